@@ -1,0 +1,47 @@
+#!/usr/bin/env bash
+# texval set-up on Debian 12, as root. Idempotent: a second run finds
+# everything in place and only re-checks it.
+#
+#   bash setup.sh             install everything, then run the main job
+#   bash setup.sh --no-run    install everything only (CI)
+#
+# 1. Debian packages: libllvm19 (Mitsuba's llvm_ad_rgb variant needs LLVM >= 16),
+#    Mesa EGL for headless OpenGL, python3 + venv.
+# 2. uv (pinned), in .tools/ unless uv is already on PATH.
+# 3. The Python environment in .venv from uv.lock (uv sync --frozen).
+# 4. The main job: texval compare on the library scene spot_cube, writing its
+#    images and result.json to out/spot_cube.
+set -euo pipefail
+cd "$(dirname "$0")"
+
+UV_VERSION=0.13.14
+DEB_PACKAGES="libllvm19 libegl1 libgl1 libopengl0 libegl-mesa0 libgl1-mesa-dri python3 python3-venv ca-certificates"
+
+missing=""
+for p in $DEB_PACKAGES; do
+  dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing="$missing $p"
+done
+if [ -n "$missing" ]; then
+  echo "setup: installing Debian packages:$missing" >&2
+  export DEBIAN_FRONTEND=noninteractive
+  apt-get update -qq
+  apt-get install -y -qq --no-install-recommends $missing >&2
+fi
+
+if command -v uv >/dev/null 2>&1; then
+  UV=$(command -v uv)
+else
+  if [ ! -x .tools/bin/uv ]; then
+    echo "setup: installing uv $UV_VERSION into .tools" >&2
+    python3 -m venv .tools
+    .tools/bin/pip install -q "uv==$UV_VERSION" >&2
+  fi
+  UV=.tools/bin/uv
+fi
+
+export UV_PYTHON_DOWNLOADS=never
+"$UV" sync --frozen --quiet >&2
+
+if [ "${1:-}" != "--no-run" ]; then
+  .venv/bin/texval compare spot_cube --out out/spot_cube
+fi

@@ -1,0 +1,49 @@
+"""Shared fixtures: one GL context per test session (EGL contexts are
+per-thread and costly), cached scenes and cached reference frames."""
+
+from __future__ import annotations
+
+import functools
+
+import pytest
+
+
+@pytest.fixture(scope="session")
+def gl_ctx():
+    from texval.rasterized.gl import gl_context
+
+    with gl_context() as ctx:
+        yield ctx
+
+
+@pytest.fixture(scope="session")
+def renderer(gl_ctx):
+    from texval.rasterized.shadows import ShadowRenderer
+
+    r = ShadowRenderer(gl_ctx)
+    yield r
+    r.release()
+
+
+@functools.lru_cache(maxsize=None)
+def library_scene(name: str):
+    from texval.scenes import load_scene
+
+    return load_scene(name)
+
+
+@functools.lru_cache(maxsize=None)
+def reference_frame(name: str):
+    from texval.reference import render_reference
+
+    return render_reference(library_scene(name), shaded=False)
+
+
+@pytest.fixture(scope="session")
+def scene():
+    return library_scene
+
+
+@pytest.fixture(scope="session")
+def reference():
+    return reference_frame

@@ -1,0 +1,195 @@
+"""Renderer against reference on the library scenes (issue 2's 'must show')."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy import ndimage
+
+import tolerances as tol
+from texval.compare.run import build_result
+from texval.compare.shadow import error_masks
+from texval.rasterized.config import ShadowMapConfig
+from texval.rasterized.lightspace import cube_edge_distance
+
+
+def measure(renderer, scene, reference, name, light=0, **cfg):
+    sc = scene(name)
+    config = ShadowMapConfig(**cfg)
+    ras = renderer.render(sc, config, lights=[light])
+    return build_result(sc, "moderngl", config, reference(name), ras, [light])["lights"][0], ras
+
+
+def test_camera_agreement(renderer, scene, reference):
+    """Raster ground-plane positions match the reference's primary hits; coverage agrees off silhouettes."""
+    sc = scene("spot_cube")
+    ref = reference("spot_cube")
+    ras = renderer.render(sc, ShadowMapConfig(resolution=256), lights=[])
+    floor = (ref.object_id == 0) & (ras.object_id == 0)
+    assert floor.sum() > 0.3 * floor.size
+    err = np.abs(ras.position[floor] - ref.position[floor]).max()
+    assert err < tol.POSITION_TOL_M, err
+    # away from silhouettes: pixels whose 3x3 neighbourhood sees one object in the reference
+    ids = ref.object_id
+    same = (ndimage.maximum_filter(ids, size=3) == ids) & (ndimage.minimum_filter(ids, size=3) == ids)
+    assert same.sum() > 0.9 * ids.size
+    assert np.count_nonzero(ras.object_id[same] != ids[same]) == 0
+
+
+@pytest.mark.parametrize("name", ["spot_cube", "directional_cube", "point_ring"])
+def test_each_light_type_working_bias(renderer, scene, reference, name):
+    e, _ = measure(renderer, scene, reference, name, resolution=2048, bias=tol.WORKING_BIAS)
+    assert e["status"] == "ok"
+    assert e["acne_rate"] <= tol.ACNE_MAX, e
+    assert e["leak_rate"] <= tol.LEAK_MAX, e
+    assert e["boundary_error_px"] <= tol.BOUNDARY_MAX_PX, e
+    assert e["receiver_pixels"] > 10000
+
+
+@pytest.mark.parametrize("name", ["spot_cube", "directional_cube", "point_ring"])
+def test_each_light_type_zero_bias_has_acne(renderer, scene, reference, name):
+    e, _ = measure(renderer, scene, reference, name, resolution=2048, bias=0.0)
+    assert e["acne_rate"] >= tol.ACNE_AT_ZERO_BIAS_MIN, e
+
+
+@pytest.mark.parametrize("bias", [0.002, 0.005, tol.WORKING_BIAS])
+@pytest.mark.parametrize("filt", ["none", "hw"])
+def test_cube_seams_not_concentrated(renderer, scene, reference, bias, filt):
+    """Errors within a few texels of a cube-face edge are no more frequent than elsewhere."""
+    R = 2048
+    sc = scene("point_ring")
+    rl = reference("point_ring").light(0)
+    ras = renderer.render(sc, ShadowMapConfig(resolution=R, bias=bias, filter=filt), lights=[0]).light(0)
+    d = np.nan_to_num(reference("point_ring").position - sc.lights[0].position)
+    edge = cube_edge_distance(d)
+    m = error_masks(rl.visibility > 0.5, np.nan_to_num(ras.visibility, nan=1.0), mask=rl.receivers)
+    err = m["acne_all"] | m["leak"]
+    band = rl.receivers & (edge < tol.SEAM_BAND_TEXELS * 2.0 / R)
+    rest = rl.receivers & ~band
+    assert band.sum() > 300, "the scene must put receivers along face edges"
+    assert err[band].mean() <= tol.SEAM_MAX_RATIO * err[rest].mean() + tol.SEAM_ABS_SLACK
+
+
+def test_point_ring_covers_several_faces(renderer, scene, reference):
+    _, ras = measure(renderer, scene, reference, "point_ring", resolution=256)
+    faces = ras.light(0).extra["cube_face"]
+    rec = reference("point_ring").light(0).receivers
+    assert len(np.unique(faces[rec])) >= 4
+
+
+def grazing_predicted_bias(renderer, scene, reference):
+    sc = scene("grazing")
+    e, _ = measure(renderer, scene, reference, "grazing", resolution=2048, bias=0.0)
+    theta = np.arccos(-sc.lights[0].direction[1])  # floor normal is +y
+    assert np.degrees(theta) > 80
+    return e["texel_world"] * np.tan(theta)
+
+
+def test_grazing_bias_semantics(renderer, scene, reference):
+    """Acne vanishes once the bias passes about texel_world * tan(theta), and not far below it.
+
+    Nearest sampling puts the stored depth within half a texel's slope of
+    the receiver's, so the measured threshold sits near half of
+    t * tan(theta): the test brackets it with GRAZING_LOW and GRAZING_HIGH.
+    """
+    b = grazing_predicted_bias(renderer, scene, reference)
+    hi, _ = measure(renderer, scene, reference, "grazing", resolution=2048, bias=tol.GRAZING_HIGH * b)
+    lo, _ = measure(renderer, scene, reference, "grazing", resolution=2048, bias=tol.GRAZING_LOW * b)
+    assert hi["acne_rate"] <= tol.ACNE_MAX, hi
+    assert lo["acne_rate"] >= tol.GRAZING_ACNE_PRESENT, lo
+
+
+@pytest.mark.parametrize("name", ["spot_cube", "directional_cube", "point_ring"])
+def test_far_from_origin(renderer, scene, name):
+    """50 km from the origin gives the same rates as at the origin (camera-relative float64 rebasing)."""
+    from texval.reference import render_reference
+
+    near_scene = scene(name)
+    far_scene = near_scene.translated([50000.0, 0.0, 0.0])
+    cfg = ShadowMapConfig(resolution=2048, bias=tol.WORKING_BIAS)
+    rates = []
+    for sc in (near_scene, far_scene):
+        ref = render_reference(sc, shaded=False)
+        ras = renderer.render(sc, cfg)
+        rates.append(build_result(sc, "moderngl", cfg, ref, ras, [0])["lights"][0])
+    for k in ("acne_rate", "leak_rate"):
+        assert abs(rates[0][k] - rates[1][k]) <= tol.FAR_RATE_TOL, (k, rates)
+
+
+def test_far_from_origin_breaks_without_rebasing(scene):
+    """Negative control: rebasing on the world origin at 50 km ruins the reference."""
+    from texval.reference import render_reference
+
+    far_scene = scene("spot_cube").translated([50000.0, 0.0, 0.0])
+    good = render_reference(far_scene, shaded=False).light(0)
+    bad = render_reference(far_scene, shaded=False, origin=np.zeros(3)).light(0)
+    rec = good.receivers & bad.receivers
+    differ = np.count_nonzero((good.visibility > 0.5)[rec] != (bad.visibility > 0.5)[rec]) / rec.sum()
+    assert differ > 5 * tol.FAR_RATE_TOL
+
+
+@pytest.mark.parametrize("fmt,bits", [("d24", 24), ("d32f", 32)])
+def test_depth_formats(gl_ctx, renderer, scene, reference, fmt, bits):
+    sc = scene("spot_cube")
+    cfg = ShadowMapConfig(resolution=512, depth_format=fmt)
+    lv = renderer.fit(sc, sc.lights[0], cfg)
+    tex, _ = renderer.depth_pass(sc, sc.lights[0], lv, cfg)
+    assert gl_ctx.extra.depth_bits(tex.glo) == bits
+    tex.release()
+    e, _ = measure(renderer, scene, reference, "spot_cube", resolution=2048, bias=tol.WORKING_BIAS, depth_format=fmt)
+    assert e["acne_rate"] <= tol.ACNE_MAX
+
+
+@pytest.mark.parametrize("filt", ["pcf3", "pcf5", "hw"])
+def test_filters_soften_edges(renderer, scene, reference, filt):
+    """PCF and the hardware compare give fractional V at shadow edges, and stay acne-free at the working bias."""
+    e, ras = measure(renderer, scene, reference, "spot_cube", resolution=1024, bias=tol.WORKING_BIAS * 2, filter=filt)
+    v = ras.light(0).visibility
+    frac = np.count_nonzero((v > 0.01) & (v < 0.99))
+    assert frac > 100
+    assert e["acne_rate"] <= 0.01
+
+
+def test_depth_bilinear_counterexample(renderer, scene, reference):
+    """Bilinear depth then one compare: V stays binary."""
+    _, ras = measure(renderer, scene, reference, "spot_cube", resolution=1024, bias=0.0, filter="depth-bilinear")
+    v = ras.light(0).visibility
+    assert set(np.unique(v[np.isfinite(v)])) <= {0.0, 1.0}
+
+
+def test_slope_bias_and_normal_offset_reduce_acne(renderer, scene, reference):
+    base, _ = measure(renderer, scene, reference, "spot_cube", resolution=1024, bias=0.0)
+    slope, _ = measure(renderer, scene, reference, "spot_cube", resolution=1024, bias=0.0, slope_bias=4.0)
+    normal, _ = measure(renderer, scene, reference, "spot_cube", resolution=1024, bias=0.0, normal_offset=2.0)
+    assert slope["acne_rate"] < 0.5 * base["acne_rate"]
+    assert normal["acne_rate"] < 0.5 * base["acne_rate"]
+
+
+def test_point_slope_bias_reduces_acne(renderer, scene, reference):
+    base, _ = measure(renderer, scene, reference, "point_ring", resolution=1024, bias=0.0)
+    slope, _ = measure(renderer, scene, reference, "point_ring", resolution=1024, bias=0.0, slope_bias=4.0)
+    assert slope["acne_rate"] < 0.5 * base["acne_rate"]
+
+
+def test_each_pass_is_timed(renderer, scene, reference):
+    e, ras = measure(renderer, scene, reference, "spot_cube", resolution=512)
+    assert e["depth_pass_ms"] > 0
+    for k in ("gbuffer", "depth_pass_0", "light_pass_0", "frame"):
+        assert ras.timing_ms[k] > 0
+
+
+def test_texel_world_directional_is_window_over_r(renderer, scene, reference):
+    e, ras = measure(renderer, scene, reference, "directional_cube", resolution=1024)
+    window = ras.meta["light_views"][0]["window"]
+    assert e["texel_world"] == pytest.approx(window / 1024, rel=1e-5)
+
+
+def test_texel_world_spot_formula(renderer, scene, reference):
+    """texel_world = median over receivers of 2 w tan(fov/2) / R, w from the reference positions."""
+    sc = scene("spot_cube")
+    lt = sc.lights[0]
+    rl = reference("spot_cube").light(0)
+    e, _ = measure(renderer, scene, reference, "spot_cube", resolution=1024)
+    w = (reference("spot_cube").position[rl.receivers] - lt.position) @ lt.axis
+    expect = np.median(2 * w * np.tan(np.radians(lt.cutoff)) / 1024)
+    assert e["texel_world"] == pytest.approx(expect, rel=1e-3)

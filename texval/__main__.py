@@ -1,0 +1,3 @@
+from texval.cli import entry
+
+entry()

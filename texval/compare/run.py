@@ -1,0 +1,187 @@
+"""``texval compare``: render a scene with the reference and one rasterizer and score it.
+
+The reference decides which pixels count (receivers, V*); the rasterizer is
+scored on exactly those pixels. Result JSON follows the results contract
+(format 1).
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import os
+import time
+from pathlib import Path
+
+import numpy as np
+
+from texval import __version__
+from texval.compare.shadow import error_masks, shadow_metrics
+from texval.errors import OptionError
+from texval.rasterized.config import ShadowMapConfig
+from texval.results import Frame
+from texval.scenes.model import Scene
+
+log = logging.getLogger("texval")
+
+BACKENDS = ("moderngl", "pyrender")
+RESULT_FORMAT = 1
+
+
+def select_lights(scene: Scene, light: int | None) -> list[int]:
+    """Indices of the lights to measure: every light that casts shadows, or just ``light``."""
+    if light is not None:
+        if not 0 <= light < len(scene.lights):
+            raise OptionError("--light", f"scene {scene.name!r} has {len(scene.lights)} light(s); {light} is out of range")
+        if not scene.lights[light].casts_shadows:
+            raise OptionError("--light", f"light {light} of scene {scene.name!r} has casts_shadows = false")
+        return [light]
+    return [i for i, lt in enumerate(scene.lights) if lt.casts_shadows]
+
+
+def light_entry(scene: Scene, ref: Frame, ras: Frame, i: int) -> dict:
+    """The contract's per-light entry, scored on the reference's receiver pixels."""
+    rl = ref.light(i)
+    lt = scene.lights[i]
+    try:
+        tl = ras.light(i)
+    except KeyError:
+        tl = None
+    entry = {"index": i, "type": lt.type}
+    if tl is None or tl.status != "ok":
+        entry.update(status="unsupported", reason=tl.reason if tl is not None else "not rendered by this backend")
+        return entry
+    rec = rl.receivers
+    v = tl.visibility
+    # pixels the rasterizer does not cover (it saw nothing there) count as lit
+    v = np.where(np.isnan(v), 1.0, v)
+    m = shadow_metrics(rl.visibility > 0.5, v, mask=rec)
+    tw = tl.texel_world[rec]
+    tw = tw[np.isfinite(tw)]
+    entry.update(
+        status="ok",
+        receiver_pixels=m["receiver_pixels"],
+        texel_world=float(np.median(tw)) if tw.size else None,
+        acne_rate=m["acne_rate"],
+        leak_rate=m["leak_rate"],
+        boundary_error_px=m["boundary_error_px"],
+        boundary_pixels=m["boundary_pixels"],
+        depth_pass_ms=round(float(tl.pass_ms), 3),
+    )
+    return entry
+
+
+def build_result(scene: Scene, backend: str, config: ShadowMapConfig, ref: Frame, ras: Frame, lights: list[int]) -> dict:
+    """The result JSON (results contract, format 1) as a dict."""
+    return {
+        "format": RESULT_FORMAT,
+        "scene": scene.name,
+        "backend": backend,
+        "settings": ras.meta.get("settings", config.to_dict()),
+        "lights": [light_entry(scene, ref, ras, i) for i in lights],
+        "timing_ms": {
+            "reference": round(float(ref.timing_ms["visibility"]), 3),
+            "raster": round(float(ras.timing_ms["frame"]), 3),
+        },
+        "versions": {"texval": __version__, **{k: ref.meta[k] for k in ("mitsuba", "drjit", "variant")}},
+    }
+
+
+def write_json_atomic(path, obj) -> Path:
+    path = Path(path)
+    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
+    tmp.write_text(json.dumps(obj, indent=2, sort_keys=False) + "\n")
+    os.replace(tmp, path)
+    return path
+
+
+def write_outputs(out: Path, scene: Scene, result: dict, ref: Frame, ras: Frame) -> list[Path]:
+    """Images (EXR + PNG), overlays and ``result.json`` in ``out``."""
+    from texval.reports.images import overlay, preview, write_exr, write_png
+
+    out.mkdir(parents=True, exist_ok=True)
+    attrs = {"scene": scene.name, "settings": result["settings"], "versions": result["versions"], "backend": result["backend"]}
+    written = []
+    exposure = None
+    if ref.shaded is not None:
+        p = np.percentile(np.nan_to_num(ref.shaded), 99)
+        exposure = 1.0 / p if p > 0 else 1.0
+    for tag, frame in (("reference", ref), ("raster", ras)):
+        a = {**attrs, "image": f"{tag} shaded, linear radiance W/(m^2 sr)"}
+        if frame.shaded is not None:
+            written.append(write_exr(out / f"{tag}_shaded.exr", frame.shaded, a))
+            written.append(write_png(out / f"{tag}_shaded.png", preview(frame.shaded, exposure=exposure)))
+        for lf in frame.lights:
+            if lf.visibility is None:
+                continue
+            a = {**attrs, "image": f"{tag} visibility of light {lf.index} (1 = lit)"}
+            written.append(write_exr(out / f"{tag}_visibility_L{lf.index}.exr", np.nan_to_num(lf.visibility, nan=0.0), a))
+            written.append(write_png(out / f"{tag}_visibility_L{lf.index}.png", preview(np.nan_to_num(lf.visibility), exposure=1.0)))
+    for entry in result["lights"]:
+        if entry["status"] != "ok":
+            continue
+        i = entry["index"]
+        rl, tl = ref.light(i), ras.light(i)
+        masks = error_masks(rl.visibility > 0.5, np.where(np.isnan(tl.visibility), 1.0, tl.visibility), mask=rl.receivers)
+        base = ref.shaded if ref.shaded is not None else rl.visibility
+        written.append(write_png(out / f"overlay_L{i}.png", overlay(base, masks["acne"], masks["leak"], exposure=exposure)))
+    written.append(write_json_atomic(out / "result.json", result))
+    return written
+
+
+def render_raster(scene: Scene, backend: str, config: ShadowMapConfig, lights: list[int], *, ctx=None) -> Frame:
+    """One frame of ``backend`` (a GL context is made here unless ``ctx`` is given)."""
+    if backend == "moderngl":
+        from texval.rasterized.gl import gl_context
+        from texval.rasterized.shadows import ShadowRenderer
+
+        if ctx is not None:
+            r = ShadowRenderer(ctx)
+            try:
+                return r.render(scene, config, lights=lights)
+            finally:
+                r.release()
+        with gl_context() as c:
+            r = ShadowRenderer(c)
+            try:
+                return r.render(scene, config, lights=lights)
+            finally:
+                r.release()
+    if backend == "pyrender":
+        raise OptionError("--backend", "pyrender is not available yet in this version of texval (see the README)")
+    raise OptionError("--backend", f"must be one of {', '.join(BACKENDS)}, got {backend!r}")
+
+
+def compare(scene: Scene, *, backend: str = "moderngl", config: ShadowMapConfig | None = None, light: int | None = None, out: Path | None = None, progress=None) -> dict:
+    """Run ``texval compare`` on a loaded scene and return the result dict.
+
+    Parameters
+    ----------
+    scene : Scene
+    backend : {"moderngl", "pyrender"}
+    config : ShadowMapConfig
+    light : int, optional
+        Only this light (0-based).
+    out : Path, optional
+        Directory for images and ``result.json``.
+    progress : callable(str), optional
+        Receives progress messages (the CLI prints them to standard error).
+    """
+    config = config or ShadowMapConfig()
+    say = progress or (lambda msg: log.info(msg))
+    if backend not in BACKENDS:
+        raise OptionError("--backend", f"must be one of {', '.join(BACKENDS)}, got {backend!r}")
+    lights = select_lights(scene, light)
+    from texval.reference import render_reference
+
+    say(f"reference: exact visibility for {len(lights)} light(s) at {scene.camera.width}x{scene.camera.height}")
+    t0 = time.perf_counter()
+    ref = render_reference(scene, lights=lights, shaded=out is not None)
+    say(f"reference done in {time.perf_counter() - t0:.2f} s ({ref.meta['variant']})")
+    say(f"{backend}: shadow maps at {config.resolution} texels, filter {config.filter}, bias {config.bias:g}")
+    ras = render_raster(scene, backend, config, lights)
+    result = build_result(scene, backend, config, ref, ras, lights)
+    if out is not None:
+        files = write_outputs(Path(out), scene, result, ref, ras)
+        say(f"wrote {len(files)} files to {out}")
+    return result

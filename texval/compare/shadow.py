@@ -1,0 +1,477 @@
+"""Shadow metrics: how a rasterizer's shadow factor departs from the reference.
+
+Every function here implements a definition of the results contract,
+section "Shadow metrics" (``/work/shared/results-contract.md``), exactly.
+They all take images of shape ``(H, W)`` indexed ``[row, column]``:
+
+``v_ref``
+    V* in {0, 1}, the reference visibility at each pixel centre (an exact ray
+    test toward the light); bool, or a number array holding only 0 and 1.
+``v``
+    V in [0, 1], the rasterizer's shadow factor for the same pixel
+    (1 = lit). Only its comparison with 0.5 matters: V >= 0.5 counts as lit,
+    V < 0.5 as shadowed. NaN (and +-inf) are rejected.
+``mask``
+    The receiver pixels of the light: True where the pixel centre sees a
+    surface that faces the light (and, for a spot, lies inside its cone).
+    The reference decides it, so every backend is scored on the same pixels.
+    Pixels outside the mask are ignored everywhere, also as neighbours when
+    finding boundary pixels.
+
+Distances are Euclidean, in pixels, between pixel centres.
+
+The rates are NaN-free: a share over an empty set is 0.0.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy import ndimage
+
+__all__ = [
+    "BOUNDARY_MARGIN_PX",
+    "LIT_THRESHOLD",
+    "acne_rate",
+    "boundary_distance",
+    "boundary_error_px",
+    "boundary_pixels",
+    "error_masks",
+    "leak_rate",
+    "shadow_metrics",
+]
+
+#: "within 2 px" of the results contract: the width of the band around the
+#: reference shadow boundary, in pixels.
+BOUNDARY_MARGIN_PX = 2.0
+
+#: The threshold on V: V >= LIT_THRESHOLD is lit, below it shadowed.
+LIT_THRESHOLD = 0.5
+
+
+# ---------------------------------------------------------------------------
+# input checks
+
+
+def _as_image(name: str, array) -> np.ndarray:
+    arr = np.asarray(array)
+    if arr.ndim != 2:
+        raise ValueError(
+            f"{name} must be a 2-D array of shape (H, W), got shape {arr.shape}"
+        )
+    return arr
+
+
+def _check_same_shape(name: str, arr: np.ndarray, ref_name: str, ref: np.ndarray) -> None:
+    if arr.shape != ref.shape:
+        raise ValueError(
+            f"{name} has shape {arr.shape} but {ref_name} has shape {ref.shape}; "
+            "they must be equal"
+        )
+
+
+def _as_binary(name: str, array) -> np.ndarray:
+    """A bool image from a bool or 0/1 array; ValueError for anything else."""
+    arr = _as_image(name, array)
+    if arr.dtype == np.bool_:
+        return arr
+    if not (np.issubdtype(arr.dtype, np.integer) or np.issubdtype(arr.dtype, np.floating)):
+        raise ValueError(f"{name} must be bool or hold only 0 and 1, got dtype {arr.dtype}")
+    is_one = arr == 1
+    if not np.all(is_one | (arr == 0)):
+        raise ValueError(f"{name} must be bool or hold only 0 and 1 (found other values or NaN)")
+    return is_one
+
+
+def _as_factor(name: str, array) -> np.ndarray:
+    """A float image of shadow factors; ValueError on NaN or infinity."""
+    arr = _as_image(name, array)
+    if arr.dtype == np.bool_:
+        return arr.astype(np.float64)
+    if not (np.issubdtype(arr.dtype, np.integer) or np.issubdtype(arr.dtype, np.floating)):
+        raise ValueError(f"{name} must be a real number array, got dtype {arr.dtype}")
+    if np.issubdtype(arr.dtype, np.floating):
+        if np.isnan(arr).any():
+            raise ValueError(f"{name} contains NaN ({int(np.isnan(arr).sum())} pixels)")
+        if not np.isfinite(arr).all():
+            raise ValueError(f"{name} contains infinite values")
+    return arr
+
+
+def _ref_and_mask(v_ref, mask) -> tuple[np.ndarray, np.ndarray]:
+    ref = _as_binary("v_ref", v_ref)
+    rec = _as_binary("mask", mask)
+    _check_same_shape("mask", rec, "v_ref", ref)
+    return ref, rec
+
+
+def _check_margin(margin) -> float:
+    margin = float(margin)
+    if not np.isfinite(margin) or margin < 0:
+        raise ValueError(f"margin must be a finite number >= 0, got {margin}")
+    return margin
+
+
+def _distance_or_compute(
+    boundary_distance_img, ref: np.ndarray, rec: np.ndarray
+) -> np.ndarray:
+    if boundary_distance_img is None:
+        return _boundary_distance(_boundary(ref, rec))
+    dist = _as_image("boundary_distance", boundary_distance_img)
+    _check_same_shape("boundary_distance", dist, "v_ref", ref)
+    if np.isnan(dist).any():
+        raise ValueError("boundary_distance contains NaN")
+    return dist
+
+
+def _share(numerator: int, denominator: int) -> float:
+    return float(numerator) / float(denominator) if denominator else 0.0
+
+
+# ---------------------------------------------------------------------------
+# core (validated inputs)
+
+
+def _boundary(ref: np.ndarray, rec: np.ndarray) -> np.ndarray:
+    dark = rec & ~ref  # receiver pixels with V* = 0
+    near_dark = np.zeros_like(dark)
+    near_dark[1:, :] |= dark[:-1, :]
+    near_dark[:-1, :] |= dark[1:, :]
+    near_dark[:, 1:] |= dark[:, :-1]
+    near_dark[:, :-1] |= dark[:, 1:]
+    return rec & ref & near_dark
+
+
+def _boundary_distance(boundary: np.ndarray) -> np.ndarray:
+    if not boundary.any():
+        return np.full(boundary.shape, np.inf)
+    # distance_transform_edt gives, for every non-zero element, the distance
+    # to the nearest zero element: make the boundary pixels the zeros.
+    return ndimage.distance_transform_edt(~boundary)
+
+
+def _masks(ref, lit, rec, dist, margin):
+    away = dist > margin
+    acne_all = rec & ref & ~lit
+    return {
+        "acne": acne_all & away,
+        "leak": rec & ~ref & lit,
+        "acne_all": acne_all,
+    }
+
+
+# ---------------------------------------------------------------------------
+# public API
+
+
+def boundary_pixels(v_ref, *, mask) -> np.ndarray:
+    """Reference shadow-boundary pixels: the lit side of each shadow edge.
+
+    A boundary pixel is a receiver pixel with V* = 1 that has a 4-neighbour
+    (up, down, left or right) receiver pixel with V* = 0. Pixels outside the
+    image and outside `mask` are not neighbours.
+
+    Parameters
+    ----------
+    v_ref : (H, W) array of bool or {0, 1}
+        Reference visibility V* (1 = lit).
+    mask : (H, W) array of bool or {0, 1}
+        Receiver pixels.
+
+    Returns
+    -------
+    boundary : (H, W) ndarray of bool
+        True at the boundary pixels. Their count is the boundary's length,
+        in pixels.
+
+    Raises
+    ------
+    ValueError
+        If an argument is not 2-D, the shapes differ, or `v_ref` / `mask`
+        hold values other than 0 and 1.
+
+    References
+    ----------
+    .. [1] texval results contract, version 1, section "Shadow metrics"
+           (``/work/shared/results-contract.md``): "Reference boundary pixels".
+    """
+    ref, rec = _ref_and_mask(v_ref, mask)
+    return _boundary(ref, rec)
+
+
+def boundary_distance(v_ref, *, mask) -> np.ndarray:
+    """Euclidean distance from every pixel to the nearest boundary pixel.
+
+    Parameters
+    ----------
+    v_ref : (H, W) array of bool or {0, 1}
+        Reference visibility V* (1 = lit).
+    mask : (H, W) array of bool or {0, 1}
+        Receiver pixels.
+
+    Returns
+    -------
+    distance : (H, W) ndarray of float64
+        Distance in pixels between pixel centres to the nearest pixel of
+        :func:`boundary_pixels` (0 on the boundary pixels themselves). It is
+        defined for every pixel of the image, receiver or not. When there is
+        no boundary pixel it is ``+inf`` everywhere.
+
+    Raises
+    ------
+    ValueError
+        As :func:`boundary_pixels`.
+
+    References
+    ----------
+    .. [1] texval results contract, version 1, section "Shadow metrics"
+           (``/work/shared/results-contract.md``): "within 2 px" is the
+           Euclidean distance to the nearest boundary pixel.
+    .. [2] :func:`scipy.ndimage.distance_transform_edt`, the exact Euclidean
+           distance transform used here.
+    """
+    ref, rec = _ref_and_mask(v_ref, mask)
+    return _boundary_distance(_boundary(ref, rec))
+
+
+def acne_rate(
+    v_ref, v, *, mask, boundary_distance=None, margin: float = BOUNDARY_MARGIN_PX
+) -> float:
+    """Share of lit receiver pixels away from edges that the test shadows.
+
+    The eligible pixels are the receiver pixels with V* = 1 whose distance to
+    the nearest reference boundary pixel is more than `margin` (strictly
+    greater); the rate is the share of them with V < 0.5 (false
+    self-shadowing, "shadow acne").
+
+    Parameters
+    ----------
+    v_ref : (H, W) array of bool or {0, 1}
+        Reference visibility V* (1 = lit).
+    v : (H, W) array of float
+        Test shadow factor V in [0, 1] (1 = lit); V < 0.5 counts as shadowed.
+    mask : (H, W) array of bool or {0, 1}
+        Receiver pixels.
+    boundary_distance : (H, W) array of float, optional
+        The result of :func:`boundary_distance` for the same `v_ref` and
+        `mask`, to avoid computing it again. Not checked against them.
+    margin : float, optional
+        Band half-width in pixels; the contract's value is 2.
+
+    Returns
+    -------
+    rate : float
+        Dimensionless share in [0, 1]. 0.0 when no pixel is eligible (empty
+        mask, no lit receiver pixel, or every lit one within `margin` of a
+        boundary).
+
+    Raises
+    ------
+    ValueError
+        If an argument is not 2-D, the shapes differ, `v_ref` / `mask` hold
+        values other than 0 and 1, `v` holds NaN or infinity, or `margin` is
+        negative.
+
+    References
+    ----------
+    .. [1] texval results contract, version 1, section "Shadow metrics"
+           (``/work/shared/results-contract.md``): ``acne_rate``.
+    """
+    ref, rec = _ref_and_mask(v_ref, mask)
+    test = _as_factor("v", v)
+    _check_same_shape("v", test, "v_ref", ref)
+    margin = _check_margin(margin)
+    dist = _distance_or_compute(boundary_distance, ref, rec)
+    eligible = rec & ref & (dist > margin)
+    return _share(np.count_nonzero(eligible & (test < LIT_THRESHOLD)), np.count_nonzero(eligible))
+
+
+def leak_rate(v_ref, v, *, mask) -> float:
+    """Share of shadowed receiver pixels that the test lights.
+
+    Among receiver pixels with V* = 0, the share with V >= 0.5 (light leaking
+    into shadow; peter-panning at contacts). Unlike :func:`acne_rate` it
+    counts pixels at any distance from the boundary.
+
+    Parameters
+    ----------
+    v_ref : (H, W) array of bool or {0, 1}
+        Reference visibility V* (1 = lit).
+    v : (H, W) array of float
+        Test shadow factor V in [0, 1] (1 = lit); V >= 0.5 counts as lit.
+    mask : (H, W) array of bool or {0, 1}
+        Receiver pixels.
+
+    Returns
+    -------
+    rate : float
+        Dimensionless share in [0, 1]; 0.0 when no receiver pixel has V* = 0.
+
+    Raises
+    ------
+    ValueError
+        As :func:`acne_rate`.
+
+    References
+    ----------
+    .. [1] texval results contract, version 1, section "Shadow metrics"
+           (``/work/shared/results-contract.md``): ``leak_rate``.
+    """
+    ref, rec = _ref_and_mask(v_ref, mask)
+    test = _as_factor("v", v)
+    _check_same_shape("v", test, "v_ref", ref)
+    dark = rec & ~ref
+    return _share(np.count_nonzero(dark & (test >= LIT_THRESHOLD)), np.count_nonzero(dark))
+
+
+def boundary_error_px(
+    v_ref, v, *, mask, boundary_distance=None, margin: float = BOUNDARY_MARGIN_PX
+) -> float:
+    """Mean displacement of the shadow edge, in pixels.
+
+    The receiver pixels within `margin` (distance <= `margin`) of a reference
+    boundary pixel that the test misclassifies (V >= 0.5 where V* = 0, or
+    V < 0.5 where V* = 1), divided by the number of boundary pixels.
+
+    Parameters
+    ----------
+    v_ref : (H, W) array of bool or {0, 1}
+        Reference visibility V* (1 = lit).
+    v : (H, W) array of float
+        Test shadow factor V in [0, 1] (1 = lit), thresholded at 0.5.
+    mask : (H, W) array of bool or {0, 1}
+        Receiver pixels.
+    boundary_distance : (H, W) array of float, optional
+        The result of :func:`boundary_distance` for the same `v_ref` and
+        `mask`, to avoid computing it again. Not checked against them.
+    margin : float, optional
+        Band half-width in pixels; the contract's value is 2.
+
+    Returns
+    -------
+    error : float
+        Pixels (misclassified pixels per pixel of boundary length), >= 0.
+        0.0 when there is no boundary pixel.
+
+    Raises
+    ------
+    ValueError
+        As :func:`acne_rate`.
+
+    Notes
+    -----
+    Only the band counts, so the value saturates for large displacements.
+    Boundary pixels lie on the lit side of the edge, so with the contract's
+    2 px the band holds the boundary row of pixels plus 2 more on the lit side
+    (3 lit rows) and 2 on the shadowed side. For a straight axis-aligned edge
+    moved by k whole pixels the result is therefore ``min(k, 2)`` when the
+    test's lit region grows into the shadow, and ``min(k, 3)`` when its
+    shadow grows into the lit region. Misclassified pixels outside the band
+    show up in :func:`acne_rate` or :func:`leak_rate` instead.
+
+    References
+    ----------
+    .. [1] texval results contract, version 1, section "Shadow metrics"
+           (``/work/shared/results-contract.md``): ``boundary_error_px``.
+    """
+    ref, rec = _ref_and_mask(v_ref, mask)
+    test = _as_factor("v", v)
+    _check_same_shape("v", test, "v_ref", ref)
+    margin = _check_margin(margin)
+    boundary = _boundary(ref, rec)
+    if boundary_distance is None:
+        dist = _boundary_distance(boundary)
+    else:
+        dist = _distance_or_compute(boundary_distance, ref, rec)
+    n_boundary = np.count_nonzero(boundary)
+    lit = test >= LIT_THRESHOLD
+    wrong = rec & (dist <= margin) & (lit != ref)
+    return _share(np.count_nonzero(wrong), n_boundary)
+
+
+def shadow_metrics(v_ref, v, *, mask) -> dict:
+    """All shadow metrics of one light, with the distance transform done once.
+
+    Parameters
+    ----------
+    v_ref : (H, W) array of bool or {0, 1}
+        Reference visibility V* (1 = lit).
+    v : (H, W) array of float
+        Test shadow factor V in [0, 1] (1 = lit), thresholded at 0.5.
+    mask : (H, W) array of bool or {0, 1}
+        Receiver pixels.
+
+    Returns
+    -------
+    metrics : dict
+        ``receiver_pixels`` (int, pixels): the number of receiver pixels;
+        ``acne_rate`` (float, share), ``leak_rate`` (float, share),
+        ``boundary_error_px`` (float, pixels) as the functions of those names
+        with the contract's 2 px band; ``boundary_pixels`` (int, pixels): the
+        boundary's length. Plain Python numbers, ready for JSON.
+
+    Raises
+    ------
+    ValueError
+        As :func:`acne_rate`.
+
+    References
+    ----------
+    .. [1] texval results contract, version 1, section "Shadow metrics"
+           (``/work/shared/results-contract.md``).
+    """
+    ref, rec = _ref_and_mask(v_ref, mask)
+    test = _as_factor("v", v)
+    _check_same_shape("v", test, "v_ref", ref)
+    boundary = _boundary(ref, rec)
+    dist = _boundary_distance(boundary)
+    lit = test >= LIT_THRESHOLD
+    n_boundary = int(np.count_nonzero(boundary))
+    m = _masks(ref, lit, rec, dist, BOUNDARY_MARGIN_PX)
+    eligible = rec & ref & (dist > BOUNDARY_MARGIN_PX)
+    dark = rec & ~ref
+    wrong = rec & (dist <= BOUNDARY_MARGIN_PX) & (lit != ref)
+    return {
+        "receiver_pixels": int(np.count_nonzero(rec)),
+        "acne_rate": _share(np.count_nonzero(m["acne"]), np.count_nonzero(eligible)),
+        "leak_rate": _share(np.count_nonzero(m["leak"]), np.count_nonzero(dark)),
+        "boundary_error_px": _share(np.count_nonzero(wrong), n_boundary),
+        "boundary_pixels": n_boundary,
+    }
+
+
+def error_masks(v_ref, v, *, mask) -> dict:
+    """Per-pixel error images for overlays.
+
+    Parameters
+    ----------
+    v_ref : (H, W) array of bool or {0, 1}
+        Reference visibility V* (1 = lit).
+    v : (H, W) array of float
+        Test shadow factor V in [0, 1] (1 = lit), thresholded at 0.5.
+    mask : (H, W) array of bool or {0, 1}
+        Receiver pixels.
+
+    Returns
+    -------
+    masks : dict of str to (H, W) ndarray of bool
+        ``acne``: receiver pixels with V* = 1 and V < 0.5 more than 2 px from
+        the reference boundary (the numerator of ``acne_rate``);
+        ``leak``: receiver pixels with V* = 0 and V >= 0.5 (the numerator of
+        ``leak_rate``); ``acne_all``: receiver pixels with V* = 1 and V < 0.5
+        at any distance.
+
+    Raises
+    ------
+    ValueError
+        As :func:`acne_rate`.
+
+    References
+    ----------
+    .. [1] texval results contract, version 1, section "Shadow metrics"
+           (``/work/shared/results-contract.md``).
+    """
+    ref, rec = _ref_and_mask(v_ref, mask)
+    test = _as_factor("v", v)
+    _check_same_shape("v", test, "v_ref", ref)
+    dist = _boundary_distance(_boundary(ref, rec))
+    return _masks(ref, test >= LIT_THRESHOLD, rec, dist, BOUNDARY_MARGIN_PX)

@@ -1,0 +1,151 @@
+"""Conventions reconciled between the backends, in one documented place.
+
+Coordinates
+    The scene model is world space in float64. Every backend renders in
+    *camera-relative* coordinates: the camera position is subtracted in
+    float64 and only then cast to float32 (:func:`rebase`). Far from the
+    origin (tens of km) float32 world coordinates lose millimetres and
+    Mitsuba's ray offsets grow with the coordinates' magnitude; relative to
+    the camera, the geometry that matters is close to zero.
+
+Images
+    Every image is linear float32, row 0 the top of the image (scene
+    format: pixel (i, j) is column i from the left, row j from the top,
+    sampled at its centre). OpenGL reads back with row 0 at the bottom:
+    :func:`flip_gl_rows` turns it over.
+
+Light-space depth w (results contract)
+    directional: distance along the light's direction (from the map's near
+    plane); spot: distance along the spot axis; point: Euclidean distance to
+    the light. A fragment is lit when ``w <= w' + bias``.
+
+Encodings
+    PNG previews use the sRGB curve (:func:`encode_srgb`, colour-science).
+    pyrender writes 8-bit ``pow(c, 1/2.2)``, undone by
+    :func:`decode_gamma22` (not the sRGB curve).
+
+Spot lights
+    Hard-edged cones: intensity inside the half-angle ``cutoff``, none
+    outside (the contract). Mitsuba's ``spot`` gets ``beam_width`` just under
+    ``cutoff_angle`` (:data:`SPOT_BEAM_FRACTION`).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+#: Mitsuba spot: beam_width = cutoff * SPOT_BEAM_FRACTION (a hard edge).
+SPOT_BEAM_FRACTION = 1.0 - 1e-4
+
+
+def rebase(points, origin) -> np.ndarray:
+    """Camera-relative float32 coordinates: ``(points - origin)`` in float64, then cast.
+
+    Parameters
+    ----------
+    points : array_like, shape (..., 3)
+        World positions in metres.
+    origin : array_like, shape (3,)
+        The camera position, float64.
+    """
+    return (np.asarray(points, np.float64) - np.asarray(origin, np.float64)).astype(np.float32)
+
+
+def flip_gl_rows(img: np.ndarray) -> np.ndarray:
+    """OpenGL read-back (row 0 at the bottom) to image order (row 0 at the top)."""
+    return np.ascontiguousarray(img[::-1])
+
+
+def look_at_matrix(eye, target, up) -> np.ndarray:
+    """Right-handed view matrix (world to eye, camera looks down -z), float64 (4, 4)."""
+    eye = np.asarray(eye, np.float64)
+    f = np.asarray(target, np.float64) - eye
+    f /= np.linalg.norm(f)
+    r = np.cross(f, np.asarray(up, np.float64))
+    r /= np.linalg.norm(r)
+    u = np.cross(r, f)
+    m = np.eye(4)
+    m[0, :3], m[1, :3], m[2, :3] = r, u, -f
+    m[:3, 3] = -m[:3, :3] @ eye
+    return m
+
+
+def perspective_matrix(fov_y_deg: float, aspect: float, near: float, far: float) -> np.ndarray:
+    """OpenGL perspective projection (NDC z in [-1, 1]), float64 (4, 4)."""
+    t = 1.0 / np.tan(np.radians(fov_y_deg) / 2.0)
+    m = np.zeros((4, 4))
+    m[0, 0] = t / aspect
+    m[1, 1] = t
+    m[2, 2] = (far + near) / (near - far)
+    m[2, 3] = 2.0 * far * near / (near - far)
+    m[3, 2] = -1.0
+    return m
+
+
+def orthographic_matrix(left, right, bottom, top, near, far) -> np.ndarray:
+    """OpenGL orthographic projection, float64 (4, 4)."""
+    m = np.eye(4)
+    m[0, 0] = 2.0 / (right - left)
+    m[1, 1] = 2.0 / (top - bottom)
+    m[2, 2] = -2.0 / (far - near)
+    m[0, 3] = -(right + left) / (right - left)
+    m[1, 3] = -(top + bottom) / (top - bottom)
+    m[2, 3] = -(far + near) / (far - near)
+    return m
+
+
+def any_perpendicular(v) -> np.ndarray:
+    """A unit vector perpendicular to ``v`` (an up vector for light views)."""
+    v = np.asarray(v, np.float64)
+    a = np.array([0.0, 1.0, 0.0]) if abs(v[1]) < 0.9 * np.linalg.norm(v) else np.array([1.0, 0.0, 0.0])
+    p = np.cross(v, a)
+    return p / np.linalg.norm(p)
+
+
+def encode_srgb(linear: np.ndarray) -> np.ndarray:
+    """Linear RGB to 8-bit sRGB (the IEC 61966-2-1 curve, through colour-science)."""
+    import colour
+
+    x = np.clip(np.nan_to_num(np.asarray(linear, np.float64)), 0.0, 1.0)
+    return np.round(colour.cctf_encoding(x, function="sRGB") * 255.0).astype(np.uint8)
+
+
+def decode_gamma22(encoded_8bit: np.ndarray) -> np.ndarray:
+    """pyrender's 8-bit ``pow(c, 1/2.2)`` output back to linear float32."""
+    return (np.asarray(encoded_8bit, np.float64) / 255.0) ** 2.2
+
+
+def light_vectors(light, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Unit direction toward the light and distance, per point (float64).
+
+    Parameters
+    ----------
+    light : SpotLight, PointLight or DirectionalLight
+    points : ndarray, shape (..., 3), world space
+
+    Returns
+    -------
+    l : ndarray, shape (..., 3)
+        Unit vectors from the points toward the light.
+    dist : ndarray, shape (...)
+        Distance to the light in metres (inf for a directional light).
+    """
+    if light.type == "directional":
+        l = np.broadcast_to(-light.direction, points.shape).copy()
+        return l, np.full(points.shape[:-1], np.inf)
+    d = light.position - points
+    dist = np.linalg.norm(d, axis=-1)
+    return d / np.maximum(dist, 1e-300)[..., None], dist
+
+
+def light_space_depth(light, points: np.ndarray, origin_plane: float = 0.0) -> np.ndarray:
+    """Light-space depth w of world points, float64, as the contract defines it.
+
+    For a directional light, ``origin_plane`` is the offset of the map's near
+    plane along the direction (w is measured from the world origin minus it).
+    """
+    if light.type == "directional":
+        return points @ light.direction - origin_plane
+    if light.type == "spot":
+        return (points - light.position) @ light.axis
+    return np.linalg.norm(points - light.position, axis=-1)

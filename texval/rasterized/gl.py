@@ -1,0 +1,118 @@
+"""The one place where OpenGL contexts are created.
+
+:func:`gl_context` is a context manager around a headless moderngl context
+on EGL (Mesa llvmpipe on a machine without a GPU). It releases the context
+and everything created in it on exit. An EGL context works only on the
+thread that created it, so create one per worker, not per task.
+
+moderngl has no 32-bit float depth textures and cannot attach a cube-map
+face to a framebuffer; the few raw GL calls needed for that go through
+``ctypes`` into the GL library that EGL dispatches to (:class:`RawGL`).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import ctypes
+import ctypes.util
+import logging
+
+from texval.errors import EnvironmentMissing
+
+log = logging.getLogger(__name__)
+
+EGL_PACKAGES = "libegl1 libgl1 libopengl0 libegl-mesa0 libgl1-mesa-dri"
+
+GL_TEXTURE_2D = 0x0DE1
+GL_TEXTURE_CUBE_MAP = 0x8513
+GL_TEXTURE_CUBE_MAP_POSITIVE_X = 0x8515
+GL_TEXTURE_CUBE_MAP_SEAMLESS = 0x884F
+GL_DEPTH_COMPONENT = 0x1902
+GL_DEPTH_COMPONENT24 = 0x81A6
+GL_DEPTH_COMPONENT32F = 0x8CAC
+GL_FLOAT = 0x1406
+GL_FRAMEBUFFER = 0x8D40
+GL_DEPTH_ATTACHMENT = 0x8D00
+GL_TEXTURE_DEPTH_SIZE = 0x884A
+GL_TEXTURE_DEPTH_TYPE = 0x8C16
+
+#: Internal formats of the ``--depth-format`` choices.
+DEPTH_FORMATS = {"d24": GL_DEPTH_COMPONENT24, "d32f": GL_DEPTH_COMPONENT32F}
+
+
+class RawGL:
+    """The handful of GL entry points moderngl does not expose."""
+
+    def __init__(self):
+        name = None
+        for cand in ("OpenGL", "GL"):
+            name = ctypes.util.find_library(cand)
+            if name:
+                break
+        if not name:
+            raise EnvironmentMissing(f"libOpenGL not found; install the Debian packages {EGL_PACKAGES}")
+        lib = ctypes.CDLL(name)
+        self.glBindTexture = lib.glBindTexture
+        self.glTexImage2D = lib.glTexImage2D
+        self.glTexImage2D.argtypes = [ctypes.c_uint, ctypes.c_int, ctypes.c_int, ctypes.c_int, ctypes.c_int, ctypes.c_int, ctypes.c_uint, ctypes.c_uint, ctypes.c_void_p]
+        self.glBindFramebuffer = lib.glBindFramebuffer
+        self.glFramebufferTexture2D = lib.glFramebufferTexture2D
+        self.glGetTexLevelParameteriv = lib.glGetTexLevelParameteriv
+        self.glEnable = lib.glEnable
+
+    def set_depth_storage(self, glo: int, size: int, fmt: str, cube: bool = False) -> None:
+        """Re-specify a depth texture's storage with the internal format of ``fmt``."""
+        internal = DEPTH_FORMATS[fmt]
+        target = GL_TEXTURE_CUBE_MAP if cube else GL_TEXTURE_2D
+        self.glBindTexture(target, glo)
+        faces = [GL_TEXTURE_CUBE_MAP_POSITIVE_X + i for i in range(6)] if cube else [GL_TEXTURE_2D]
+        for f in faces:
+            self.glTexImage2D(f, 0, internal, size, size, 0, GL_DEPTH_COMPONENT, GL_FLOAT, None)
+        self.glBindTexture(target, 0)
+
+    def depth_bits(self, glo: int, cube: bool = False) -> int:
+        """Bits of depth actually allocated for texture ``glo`` (level 0)."""
+        target = GL_TEXTURE_CUBE_MAP if cube else GL_TEXTURE_2D
+        face = GL_TEXTURE_CUBE_MAP_POSITIVE_X if cube else GL_TEXTURE_2D
+        out = ctypes.c_int(0)
+        self.glBindTexture(target, glo)
+        self.glGetTexLevelParameteriv(face, 0, GL_TEXTURE_DEPTH_SIZE, ctypes.byref(out))
+        self.glBindTexture(target, 0)
+        return out.value
+
+    def attach_cube_face(self, fbo_glo: int, cube_glo: int, face: int) -> None:
+        """Attach face ``face`` (0..5: +X, -X, +Y, -Y, +Z, -Z) of a depth cube map."""
+        self.glBindFramebuffer(GL_FRAMEBUFFER, fbo_glo)
+        self.glFramebufferTexture2D(GL_FRAMEBUFFER, GL_DEPTH_ATTACHMENT, GL_TEXTURE_CUBE_MAP_POSITIVE_X + face, cube_glo, 0)
+
+
+@contextlib.contextmanager
+def gl_context(require: int = 430):
+    """A headless moderngl context on EGL, released on exit.
+
+    Yields
+    ------
+    ctx : moderngl.Context
+        With ``ctx.extra`` set to a :class:`RawGL`.
+
+    Raises
+    ------
+    EnvironmentMissing
+        When EGL or Mesa is missing; the message names the Debian packages.
+    """
+    import moderngl
+
+    try:
+        ctx = moderngl.create_standalone_context(backend="egl", require=require)
+    except Exception as exc:  # moderngl raises bare Exception for EGL failures
+        raise EnvironmentMissing(
+            f"cannot create a headless OpenGL {require // 100}.{require % 100 // 10} context through EGL ({exc}); "
+            f"install the Debian packages {EGL_PACKAGES}"
+        ) from exc
+    try:
+        ctx.extra = RawGL()
+        ctx.extra.glEnable(GL_TEXTURE_CUBE_MAP_SEAMLESS)
+        log.debug("GL context: %s", ctx.info.get("GL_RENDERER"))
+        yield ctx
+    finally:
+        ctx.release()

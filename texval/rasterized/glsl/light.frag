@@ -1,0 +1,190 @@
+#version 430
+// Shadow lookup and unshadowed diffuse radiance for one light.
+// Defines: LIGHT_TYPE (0 spot, 1 directional, 2 point), FILTER (0 none,
+// 1 pcf, 2 hw, 3 depth-bilinear), PCF_K (kernel side). Every technique
+// parameter is a uniform; nothing is hidden here.
+in vec3 v_pos;
+in vec3 v_normal;
+in vec2 v_uv;
+
+uniform mat4 light_vp;       // spot / directional: camera-relative world -> clip
+uniform vec3 light_pos;      // spot / point, camera-relative
+uniform vec3 light_axis;     // spot axis, or the directional light's direction
+uniform vec3 light_rgb;      // W/sr (spot, point) or W/m^2 (directional)
+uniform float cos_cutoff;    // spot
+uniform float near;
+uniform float far;
+uniform float tan_half;      // spot: tan(cutoff); point: 1
+uniform float window;        // directional: map width in metres
+uniform float resolution;    // texels
+uniform float bias;          // metres of light-space depth
+uniform float normal_offset; // texels
+uniform vec3 albedo;
+uniform bool use_albedo_tex;
+uniform sampler2D albedo_tex;
+
+#if LIGHT_TYPE == 2
+uniform samplerCube depth_nearest;
+uniform samplerCube depth_linear;
+#else
+uniform sampler2D depth_nearest;
+uniform sampler2D depth_linear;
+uniform sampler2DShadow depth_compare;
+#endif
+
+layout(location = 0) out vec4 o_shadow;   // V, w, w' (nearest texel), texel width
+layout(location = 1) out vec4 o_radiance; // unshadowed radiance, cube face
+
+const float PI = 3.14159265358979323846;
+
+// window depth z in [0, 1] -> light-space depth w (metres), and back
+float to_w(float z) {
+#if LIGHT_TYPE == 0
+    float ndc = 2.0 * z - 1.0;
+    return 2.0 * far * near / ((far + near) - ndc * (far - near));
+#elif LIGHT_TYPE == 1
+    return near + z * (far - near);
+#else
+    return z * far;
+#endif
+}
+float from_w(float w) {
+#if LIGHT_TYPE == 0
+    float ndc = (far + near) / (far - near) - 2.0 * far * near / ((far - near) * w);
+    return clamp(0.5 * ndc + 0.5, 0.0, 1.0);
+#elif LIGHT_TYPE == 1
+    return clamp((w - near) / (far - near), 0.0, 1.0);
+#else
+    return clamp(w / far, 0.0, 1.0);
+#endif
+}
+
+float light_depth(vec3 p) {
+#if LIGHT_TYPE == 0
+    return dot(p - light_pos, light_axis);
+#elif LIGHT_TYPE == 1
+    return dot(p, light_axis);
+#else
+    return length(p - light_pos);
+#endif
+}
+
+float texel_world(vec3 p) {
+#if LIGHT_TYPE == 0
+    return 2.0 * dot(p - light_pos, light_axis) * tan_half / resolution;
+#elif LIGHT_TYPE == 1
+    return window / resolution;
+#else
+    vec3 d = abs(p - light_pos);
+    return 2.0 * max(d.x, max(d.y, d.z)) * tan_half / resolution;
+#endif
+}
+
+// Major axis (signed unit vector), two face tangents, and d scaled onto the unit cube.
+vec3 face_basis(vec3 d, out vec3 major, out vec3 t1, out vec3 t2) {
+    vec3 a = abs(d);
+    float m = max(a.x, max(a.y, a.z));
+    major = (a.x == m) ? vec3(sign(d.x), 0, 0) : ((a.y == m) ? vec3(0, sign(d.y), 0) : vec3(0, 0, sign(d.z)));
+    t1 = (a.x == m) ? vec3(0, 1, 0) : vec3(1, 0, 0);
+    t2 = cross(major, t1);
+    return d / m;
+}
+
+int cube_face(vec3 d) {
+    vec3 a = abs(d);
+    if (a.x >= a.y && a.x >= a.z) return d.x < 0.0 ? 1 : 0;
+    if (a.y >= a.z) return d.y < 0.0 ? 3 : 2;
+    return d.z < 0.0 ? 5 : 4;
+}
+
+void main() {
+    vec3 n = normalize(v_normal);
+    vec3 l;
+    float dist2 = 1.0;
+#if LIGHT_TYPE == 1
+    l = -light_axis;
+#else
+    vec3 tl = light_pos - v_pos;
+    dist2 = dot(tl, tl);
+    l = tl / sqrt(dist2);
+#endif
+    float cosn = dot(n, l);
+    float sin_theta = sqrt(max(0.0, 1.0 - cosn * cosn));
+    vec3 p = v_pos + n * (normal_offset * texel_world(v_pos) * sin_theta);
+    float w = light_depth(p);
+    float V;
+    float w_stored;
+    float face = -1.0;
+#if LIGHT_TYPE == 2
+    vec3 dir = p - light_pos;
+    face = float(cube_face(dir));
+    w_stored = to_w(texture(depth_nearest, dir).r);
+  #if FILTER == 0
+    V = (w <= w_stored + bias) ? 1.0 : 0.0;
+  #elif FILTER == 1
+    vec3 major, t1, t2;
+    vec3 dn = face_basis(dir, major, t1, t2);
+    float step_ = 2.0 / resolution;
+    float sum = 0.0;
+    for (int i = 0; i < PCF_K; ++i)
+        for (int j = 0; j < PCF_K; ++j) {
+            vec3 d = dn + (float(i - PCF_K / 2) * step_) * t1 + (float(j - PCF_K / 2) * step_) * t2;
+            sum += (w <= to_w(texture(depth_nearest, d).r) + bias) ? 1.0 : 0.0;
+        }
+    V = sum / float(PCF_K * PCF_K);
+  #elif FILTER == 2
+    // The 2 x 2 bilinear compare, done by hand: Mesa llvmpipe 22.3 ignores
+    // the compare mode of cube-map samplers (samplerCubeShadow returns the
+    // stored depth). Four nearest fetches at the texel centres around the
+    // lookup, addressed by direction (so they cross face edges), weighted
+    // bilinearly: what the hardware compare computes within a face.
+    vec3 major, t1, t2;
+    vec3 dn = face_basis(dir, major, t1, t2);
+    vec2 f = (vec2(dot(dn, t1), dot(dn, t2)) * 0.5 + 0.5) * resolution - 0.5;
+    vec2 b = floor(f);
+    vec2 fr = f - b;
+    V = 0.0;
+    for (int i = 0; i < 2; ++i)
+        for (int j = 0; j < 2; ++j) {
+            vec2 c = (b + vec2(i, j) + 0.5) / resolution * 2.0 - 1.0;
+            vec3 d = major + c.x * t1 + c.y * t2;
+            float lit = (w <= to_w(texture(depth_nearest, d).r) + bias) ? 1.0 : 0.0;
+            V += lit * (i == 1 ? fr.x : 1.0 - fr.x) * (j == 1 ? fr.y : 1.0 - fr.y);
+        }
+  #else
+    V = (w <= to_w(texture(depth_linear, dir).r) + bias) ? 1.0 : 0.0;
+  #endif
+#else
+    vec4 clip = light_vp * vec4(p, 1.0);
+    vec2 uv = clip.xy / clip.w * 0.5 + 0.5;
+    ivec2 texel = ivec2(floor(uv * resolution));
+    int R = int(resolution);
+    bool inside = all(greaterThanEqual(texel, ivec2(0))) && all(lessThan(texel, ivec2(R)));
+    w_stored = inside ? to_w(texelFetch(depth_nearest, texel, 0).r) : 1.0 / 0.0;
+  #if FILTER == 0
+    V = (w <= w_stored + bias) ? 1.0 : 0.0;
+  #elif FILTER == 1
+    float sum = 0.0;
+    for (int i = 0; i < PCF_K; ++i)
+        for (int j = 0; j < PCF_K; ++j) {
+            ivec2 t = clamp(texel + ivec2(i - PCF_K / 2, j - PCF_K / 2), ivec2(0), ivec2(R - 1));
+            sum += (w <= to_w(texelFetch(depth_nearest, t, 0).r) + bias) ? 1.0 : 0.0;
+        }
+    V = inside ? sum / float(PCF_K * PCF_K) : 1.0;
+  #elif FILTER == 2
+    V = inside ? texture(depth_compare, vec3(uv, from_w(w - bias))) : 1.0;
+  #else
+    V = inside ? ((w <= to_w(texture(depth_linear, uv).r) + bias) ? 1.0 : 0.0) : 1.0;
+  #endif
+#endif
+    vec3 alb = use_albedo_tex ? texture(albedo_tex, vec2(v_uv.x, 1.0 - v_uv.y)).rgb : albedo;
+    float e = max(cosn, 0.0);
+#if LIGHT_TYPE != 1
+    e /= dist2;
+#endif
+#if LIGHT_TYPE == 0
+    if (dot(-l, light_axis) < cos_cutoff) e = 0.0;
+#endif
+    o_shadow = vec4(V, w, w_stored, texel_world(v_pos));
+    o_radiance = vec4(alb / PI * light_rgb * e, face);
+}

@@ -1,0 +1,395 @@
+"""Shadow mapping in moderngl: the rasterized side of a shadow comparison.
+
+One frame is:
+
+1. a G-buffer pass from the camera (camera-relative positions, normals,
+   object ids and emission, read back as float32);
+2. for each light, its own depth pass into a square map (a cube map of six
+   faces for a point light) of ``config.depth_format``, fitted as
+   :mod:`texval.rasterized.lightspace` describes, drawing only the objects
+   that cast shadows, with ``config.slope_bias`` as polygon offset;
+3. for each light, a lighting pass from the camera that looks the fragment
+   up in the map (``config.filter``, ``config.bias``,
+   ``config.normal_offset``) and writes the shadow factor V, the fragment's
+   light-space depth w, the stored depth w' of its nearest texel, the
+   texel's world width and the unshadowed diffuse radiance.
+
+No multisampling: every value is the one at the pixel centre, as in the
+reference. All programs are compiled from the ``.glsl`` files next to this
+module with the light type and filter as defines; every number is a uniform.
+"""
+
+from __future__ import annotations
+
+import time
+from functools import lru_cache
+from importlib import resources
+
+import numpy as np
+
+from texval.conventions import flip_gl_rows, look_at_matrix, perspective_matrix, rebase
+from texval.rasterized.config import ShadowMapConfig
+from texval.rasterized.lightspace import LightView, fit_directional, fit_point, fit_spot
+from texval.results import Frame, LightFrame
+from texval.scenes.model import Scene, Texture
+
+LIGHT_TYPES = {"spot": 0, "directional": 1, "point": 2}
+FILTER_CODES = {"none": 0, "pcf3": 1, "pcf5": 1, "hw": 2, "depth-bilinear": 3}
+
+
+@lru_cache(maxsize=None)
+def glsl(name: str) -> str:
+    """Source of a shader file shipped in ``texval/rasterized/glsl``."""
+    return resources.files("texval.rasterized").joinpath("glsl", name).read_text()
+
+
+def _with_defines(src: str, defines: dict) -> str:
+    head, rest = src.split("\n", 1)
+    return head + "\n" + "".join(f"#define {k} {v}\n" for k, v in defines.items()) + rest
+
+
+def camera_view_proj(scene: Scene) -> np.ndarray:
+    """Camera-relative view-projection matrix of the scene camera, float64 (4, 4)."""
+    cam = scene.camera
+    view = look_at_matrix(np.zeros(3), cam.look_at - cam.position, cam.up)
+    proj = perspective_matrix(cam.fov_y, cam.width / cam.height, cam.near, cam.far)
+    return proj @ view
+
+
+class ShadowRenderer:
+    """Renders shadow-mapped frames of scenes in one GL context.
+
+    Parameters
+    ----------
+    ctx : moderngl.Context
+        From :func:`texval.rasterized.gl.gl_context`.
+    """
+
+    def __init__(self, ctx):
+        self.ctx = ctx
+        self._programs: dict = {}
+        self._geometry = None
+
+    # -- programs -----------------------------------------------------------
+    def program(self, kind: str, **defines):
+        key = (kind, tuple(sorted(defines.items())))
+        if key not in self._programs:
+            frag = {"gbuffer": "gbuffer.frag", "depth": "depth.frag", "light": "light.frag"}[kind]
+            self._programs[key] = self.ctx.program(
+                vertex_shader=glsl("scene.vert"),
+                fragment_shader=_with_defines(glsl(frag), defines),
+            )
+        return self._programs[key]
+
+    # -- geometry -----------------------------------------------------------
+    def _upload(self, scene: Scene):
+        """Camera-relative float32 vertex buffers, one per object (cached per scene)."""
+        if self._geometry is not None and self._geometry[0] is scene:
+            return self._geometry[1]
+        self._release_geometry()
+        origin = scene.camera.position
+        objs = []
+        for o in scene.objects:
+            m = o.mesh
+            uv = m.uvs if m.uvs is not None else np.zeros((len(m.vertices), 2))
+            data = np.hstack([rebase(m.vertices, origin), m.normals.astype(np.float32), uv.astype(np.float32)])
+            vbo = self.ctx.buffer(np.ascontiguousarray(data, dtype=np.float32).tobytes())
+            ibo = self.ctx.buffer(np.ascontiguousarray(m.faces, dtype=np.int32).tobytes())
+            objs.append((o, vbo, ibo))
+        textures = {}
+        for mat in scene.materials.values():
+            for t in mat.textures:
+                if id(t) not in textures:
+                    textures[id(t)] = self._texture(t)
+        self._geometry = (scene, (objs, textures))
+        return self._geometry[1]
+
+    def _texture(self, t: Texture):
+        data = np.ascontiguousarray(t.data, dtype=np.float32)
+        h, w, c = data.shape
+        tex = self.ctx.texture((w, h), c, data.tobytes(), dtype="f4")
+        tex.repeat_x = tex.repeat_y = False  # clamp to edge
+        import moderngl
+
+        tex.filter = (moderngl.LINEAR, moderngl.LINEAR)
+        return tex
+
+    def _release_geometry(self):
+        if self._geometry is None:
+            return
+        objs, textures = self._geometry[1]
+        for _, vbo, ibo in objs:
+            vbo.release()
+            ibo.release()
+        for t in textures.values():
+            t.release()
+        self._geometry = None
+
+    def _vao(self, prog, vbo, ibo):
+        names = [("in_pos", "3f"), ("in_normal", "3f"), ("in_uv", "2f")]
+        fmt, attrs = [], []
+        for name, f in names:
+            if name in prog:
+                fmt.append(f)
+                attrs.append(name)
+            else:
+                fmt.append(f"{f[0]}x4")
+        return self.ctx.vertex_array(prog, [(vbo, " ".join(fmt), *attrs)], index_buffer=ibo, index_element_size=4)
+
+    def _draw(self, prog, objs, per_object=None):
+        for o, vbo, ibo in objs:
+            if per_object is not None and per_object(prog, o) is False:
+                continue
+            vao = self._vao(prog, vbo, ibo)
+            vao.render()
+            vao.release()
+
+    @staticmethod
+    def _set(prog, name, value):
+        if name in prog:
+            u = prog[name]
+            if isinstance(value, np.ndarray):
+                u.write(np.ascontiguousarray(value, dtype=np.float32).tobytes())
+            else:
+                u.value = value
+
+    # -- passes -------------------------------------------------------------
+    def gbuffer(self, scene: Scene):
+        """Camera G-buffer: (position_rel (H,W,3) f32, normal (H,W,3), object_id (H,W), emission (H,W,3))."""
+        import moderngl
+
+        ctx = self.ctx
+        objs, textures = self._upload(scene)
+        w, h = scene.camera.width, scene.camera.height
+        color = [ctx.texture((w, h), 4, dtype="f4") for _ in range(3)]
+        depth = ctx.depth_texture((w, h))
+        fbo = ctx.framebuffer(color_attachments=color, depth_attachment=depth)
+        prog = self.program("gbuffer")
+        self._set(prog, "view_proj", camera_view_proj(scene).T)
+        self._set(prog, "emission_tex", 4)
+
+        def per_object(p, o):
+            mat = scene.material_of(o)
+            self._set(p, "object_id", o.index)
+            emit = mat.radiance if mat.type == "emissive" else np.zeros(3)
+            if isinstance(emit, Texture):
+                textures[id(emit)].use(4)
+                self._set(p, "emission_tex", 4)
+                self._set(p, "use_emission_tex", True)
+            else:
+                self._set(p, "use_emission_tex", False)
+                self._set(p, "emission", np.asarray(emit, np.float32)[:3])
+
+        fbo.use()
+        fbo.clear(0.0, 0.0, 0.0, 0.0, depth=1.0)
+        ctx.enable(moderngl.DEPTH_TEST)
+        ctx.disable(moderngl.CULL_FACE)
+        self._draw(prog, objs, per_object)
+        out = [flip_gl_rows(np.frombuffer(fbo.read(attachment=i, components=4, dtype="f4"), np.float32).reshape(h, w, 4)) for i in range(3)]
+        fbo.release()
+        depth.release()
+        for c in color:
+            c.release()
+        pos, nrm, emit = out
+        object_id = np.rint(nrm[..., 3]).astype(np.int32) - 1
+        return pos[..., :3], nrm[..., :3], object_id, emit[..., :3]
+
+    def fit(self, scene: Scene, light, config: ShadowMapConfig, gpos=None, gnrm=None, gid=None) -> LightView:
+        """The light's fitted map projection (camera-relative)."""
+        origin = scene.camera.position
+        casters = [o for o in scene.objects if o.casts_shadows]
+        allv = rebase(np.concatenate([o.mesh.vertices for o in scene.objects]), origin).astype(np.float64)
+        if light.type == "spot":
+            return fit_spot(light, origin, allv)
+        if light.type == "point":
+            return fit_point(light, origin, allv)
+        cv = rebase(np.concatenate([o.mesh.vertices for o in casters]), origin).astype(np.float64) if casters else allv
+        valid = gid >= 0
+        facing = valid & (np.einsum("hwc,c->hw", gnrm.astype(np.float64), -light.direction) > 0)
+        rec = gpos[facing].astype(np.float64)
+        return fit_directional(light, cv, rec, config.resolution)
+
+    def depth_pass(self, scene: Scene, light, lv: LightView, config: ShadowMapConfig):
+        """Render the light's map; returns (depth texture, milliseconds)."""
+        import moderngl
+
+        ctx = self.ctx
+        objs, _ = self._upload(scene)
+        casters = [t for t in objs if t[0].casts_shadows]
+        R = config.resolution
+        cube = light.type == "point"
+        tex = ctx.depth_texture_cube((R, R)) if cube else ctx.depth_texture((R, R))
+        if config.depth_format != "d24" or cube:
+            ctx.extra.set_depth_storage(tex.glo, R, config.depth_format, cube=cube)
+        ctx.finish()
+        t0 = time.perf_counter()
+        prog = self.program("depth", LIGHT_TYPE=LIGHT_TYPES[light.type])
+        ctx.enable(moderngl.DEPTH_TEST)
+        if config.cull == "none":
+            ctx.disable(moderngl.CULL_FACE)
+        else:
+            ctx.enable(moderngl.CULL_FACE)
+            ctx.cull_face = config.cull
+        if cube:
+            dummy = ctx.depth_texture((R, R))
+            fbo = ctx.framebuffer(depth_attachment=dummy)
+            self._set(prog, "light_pos", lv.position.astype(np.float32))
+            self._set(prog, "far", float(lv.far))
+            self._set(prog, "slope_bias", float(config.slope_bias))
+            ctx.polygon_offset = (0.0, 0.0)
+            for face in range(6):
+                fbo.use()
+                ctx.extra.attach_cube_face(fbo.glo, tex.glo, face)
+                fbo.clear(depth=1.0)
+                self._set(prog, "view_proj", lv.view_proj[face].T)
+                self._draw(prog, casters)
+            fbo.release()
+            dummy.release()
+        else:
+            fbo = ctx.framebuffer(depth_attachment=tex)
+            fbo.use()
+            fbo.clear(depth=1.0)
+            self._set(prog, "view_proj", lv.view_proj[0].T)
+            ctx.polygon_offset = (float(config.slope_bias), 0.0)
+            self._draw(prog, casters)
+            ctx.polygon_offset = (0.0, 0.0)
+            fbo.release()
+        ctx.disable(moderngl.CULL_FACE)
+        ctx.finish()
+        return tex, (time.perf_counter() - t0) * 1e3
+
+    def light_pass(self, scene: Scene, light, lv: LightView, tex, config: ShadowMapConfig):
+        """Shadow lookup from the camera: (shadow (H,W,4), radiance (H,W,4)) float32."""
+        import moderngl
+
+        ctx = self.ctx
+        objs, textures = self._upload(scene)
+        w, h = scene.camera.width, scene.camera.height
+        color = [ctx.texture((w, h), 4, dtype="f4") for _ in range(2)]
+        depth = ctx.depth_texture((w, h))
+        fbo = ctx.framebuffer(color_attachments=color, depth_attachment=depth)
+        defines = {"LIGHT_TYPE": LIGHT_TYPES[light.type], "FILTER": FILTER_CODES[config.filter], "PCF_K": config.pcf_taps}
+        prog = self.program("light", **defines)
+        s_near = ctx.sampler(texture=tex, filter=(moderngl.NEAREST, moderngl.NEAREST), repeat_x=False, repeat_y=False, repeat_z=False)
+        s_lin = ctx.sampler(texture=tex, filter=(moderngl.LINEAR, moderngl.LINEAR), repeat_x=False, repeat_y=False, repeat_z=False)
+        s_cmp = ctx.sampler(texture=tex, filter=(moderngl.LINEAR, moderngl.LINEAR), repeat_x=False, repeat_y=False, repeat_z=False, compare_func="<=")
+        for unit, s in enumerate((s_near, s_lin, s_cmp)):
+            s.use(unit)
+        for unit, name in enumerate(("depth_nearest", "depth_linear", "depth_compare")):
+            self._set(prog, name, unit)
+        # a sampler2D left on unit 0 beside a samplerCube there is GL_INVALID_OPERATION
+        self._set(prog, "albedo_tex", 3)
+        set_ = self._set
+        set_(prog, "view_proj", camera_view_proj(scene).T)
+        set_(prog, "light_vp", lv.view_proj[0].T)
+        set_(prog, "light_pos", lv.position.astype(np.float32))
+        set_(prog, "light_axis", (lv.axis if light.type != "point" else np.zeros(3)).astype(np.float32))
+        rgb = light.irradiance if light.type == "directional" else light.intensity
+        set_(prog, "light_rgb", np.asarray(rgb, np.float32))
+        set_(prog, "cos_cutoff", float(np.cos(np.radians(light.cutoff))) if light.type == "spot" else -2.0)
+        set_(prog, "near", float(lv.near))
+        set_(prog, "far", float(lv.far))
+        set_(prog, "tan_half", float(lv.tan_half))
+        set_(prog, "window", float(lv.window))
+        set_(prog, "resolution", float(config.resolution))
+        set_(prog, "bias", float(config.bias))
+        set_(prog, "normal_offset", float(config.normal_offset))
+
+        def per_object(p, o):
+            mat = scene.material_of(o)
+            alb = mat.albedo if mat.type in ("diffuse", "glossy") else np.zeros(3)
+            if mat.type == "glossy" and not isinstance(alb, Texture) and not isinstance(mat.specular, Texture):
+                alb = np.asarray(alb) * (1.0 - float(np.asarray(mat.specular).ravel()[0]))
+            if isinstance(alb, Texture):
+                textures[id(alb)].use(3)
+                set_(p, "albedo_tex", 3)
+                set_(p, "use_albedo_tex", True)
+            else:
+                set_(p, "use_albedo_tex", False)
+                set_(p, "albedo", np.asarray(alb, np.float32)[:3])
+
+        fbo.use()
+        fbo.clear(0.0, 0.0, 0.0, 0.0, depth=1.0)
+        ctx.enable(moderngl.DEPTH_TEST)
+        ctx.disable(moderngl.CULL_FACE)
+        self._draw(prog, objs, per_object)
+        out = [flip_gl_rows(np.frombuffer(fbo.read(attachment=i, components=4, dtype="f4"), np.float32).reshape(h, w, 4)) for i in range(2)]
+        for s in (s_near, s_lin, s_cmp):
+            s.release()
+        fbo.release()
+        depth.release()
+        for c in color:
+            c.release()
+        return out
+
+    # -- whole frame ----------------------------------------------------------
+    def render(self, scene: Scene, config: ShadowMapConfig, *, lights=None) -> Frame:
+        """One shadow-mapped frame (see module docstring).
+
+        Returns
+        -------
+        Frame
+            ``backend="moderngl"``; per light ``visibility`` is V,
+            ``depth`` is w, ``stored_depth`` is w' at the nearest texel and
+            ``texel_world`` the texel width; ``extra`` holds ``cube_face``
+            for point lights and ``radiance`` (unshadowed). ``timing_ms``
+            has ``gbuffer``, ``depth_pass_<i>``, ``light_pass_<i>`` and
+            ``frame`` (everything, read-backs included).
+        """
+        t_frame = time.perf_counter()
+        origin = scene.camera.position
+        if lights is None:
+            lights = [i for i, lt in enumerate(scene.lights) if lt.casts_shadows]
+        t0 = time.perf_counter()
+        gpos, gnrm, gid, emit = self.gbuffer(scene)
+        timing = {"gbuffer": (time.perf_counter() - t0) * 1e3}
+        valid = gid >= 0
+        shaded = emit.copy()
+        frames = []
+        fits = {}
+        for i in lights:
+            light = scene.lights[i]
+            lv = self.fit(scene, light, config, gpos, gnrm, gid)
+            tex, ms = self.depth_pass(scene, light, lv, config)
+            t0 = time.perf_counter()
+            shadow, rad = self.light_pass(scene, light, lv, tex, config)
+            timing[f"light_pass_{i}"] = (time.perf_counter() - t0) * 1e3
+            timing[f"depth_pass_{i}"] = ms
+            tex.release()
+            V = np.where(valid, shadow[..., 0], np.nan).astype(np.float32)
+            shaded += rad[..., :3] * np.nan_to_num(V)[..., None]
+            extra = {"radiance": rad[..., :3]}
+            if light.type == "point":
+                extra["cube_face"] = np.where(valid, np.rint(rad[..., 3]), -1).astype(np.int8)
+            fits[i] = {"near": lv.near, "far": lv.far, "window": lv.window, "tan_half": lv.tan_half}
+            frames.append(
+                LightFrame(
+                    index=i,
+                    type=light.type,
+                    visibility=V,
+                    depth=np.where(valid, shadow[..., 1], np.nan).astype(np.float32),
+                    stored_depth=np.where(valid, shadow[..., 2], np.nan).astype(np.float32),
+                    texel_world=np.where(valid, shadow[..., 3], np.nan).astype(np.float32),
+                    pass_ms=ms,
+                    extra=extra,
+                )
+            )
+        position = gpos.astype(np.float64) + origin
+        position[~valid] = np.nan
+        timing["frame"] = (time.perf_counter() - t_frame) * 1e3
+        return Frame(
+            backend="moderngl",
+            position=position,
+            normal=gnrm,
+            object_id=gid,
+            shaded=shaded.astype(np.float32),
+            lights=tuple(frames),
+            timing_ms=timing,
+            meta={"settings": config.to_dict(), "light_views": fits, "gl_renderer": self.ctx.info.get("GL_RENDERER", "")},
+        )
+
+    def release(self):
+        self._release_geometry()
+        for p in self._programs.values():
+            p.release()
+        self._programs.clear()

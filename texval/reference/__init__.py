@@ -1,0 +1,9 @@
+"""Mitsuba ground truth (see :mod:`texval.reference.render`).
+
+Mitsuba is imported lazily, on first use, by :func:`texval.reference.variant.mitsuba`.
+"""
+
+from texval.reference.render import receiver_mask, render_direct, render_reference
+from texval.reference.variant import variant, versions
+
+__all__ = ["render_reference", "render_direct", "receiver_mask", "variant", "versions"]

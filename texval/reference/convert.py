@@ -1,0 +1,229 @@
+"""The one converter from the scene model to a Mitsuba ``load_dict`` input.
+
+Everything is camera-relative (``origin`` subtracted in float64, then cast to
+float32, see :mod:`texval.conventions`). Meshes are handed to Mitsuba as the
+model's own triangles and vertex normals, so the reference sees exactly the
+triangles the rasterizers draw.
+
+Material mapping (scene format 1):
+
+=========  ==============================================================
+diffuse    ``diffuse`` (reflectance = albedo)
+mirror     ``conductor`` with ``material="none"`` (ideal, reflectance 1)
+emissive   an ``area`` emitter (front side only) with a black ``diffuse``
+glossy     ``blendbsdf`` of ``diffuse`` and ``roughconductor`` (GGX,
+           ``material="none"``: Fresnel 1), weight = specular
+opacity    wraps the BSDF in ``mask``
+=========  ==============================================================
+
+Textures go to ``bitmap`` with ``raw=True`` (the model already holds linear
+values), bilinear filtering and clamp-to-edge. Texture coordinates are passed
+as ``(u, 1 - v)`` because Mitsuba's bitmap puts v = 0 at image row 0, while
+the format puts v = 1 there.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from texval.conventions import SPOT_BEAM_FRACTION, rebase
+from texval.scenes.model import Scene, Texture
+
+
+def _spectrum(mi, value, *, linear=True):
+    if isinstance(value, Texture):
+        data = np.ascontiguousarray(value.data, dtype=np.float32)
+        return {
+            "type": "bitmap",
+            "bitmap": mi.Bitmap(data),
+            "raw": True,
+            "filter_type": "bilinear",
+            "wrap_mode": "clamp",
+        }
+    v = np.asarray(value, np.float64).ravel()
+    if v.size == 1:
+        return {"type": "rgb", "value": [float(v[0])] * 3}
+    return {"type": "rgb", "value": [float(x) for x in v[:3]]}
+
+
+def _float_tex(mi, value):
+    if isinstance(value, Texture):
+        return _spectrum(mi, value)
+    return float(np.asarray(value).ravel()[0])
+
+
+def bsdf_dict(mi, material) -> dict:
+    """Mitsuba BSDF dictionary for a model material (see module table)."""
+    t = material.type
+    if t == "diffuse":
+        b = {"type": "diffuse", "reflectance": _spectrum(mi, material.albedo)}
+    elif t == "mirror":
+        b = {"type": "conductor", "material": "none"}
+    elif t == "emissive":
+        b = {"type": "diffuse", "reflectance": {"type": "rgb", "value": [0.0, 0.0, 0.0]}}
+    elif t == "glossy":
+        b = {
+            "type": "blendbsdf",
+            "weight": _float_tex(mi, material.specular),
+            "bsdf_0": {"type": "diffuse", "reflectance": _spectrum(mi, material.albedo)},
+            "bsdf_1": {
+                "type": "roughconductor",
+                "material": "none",
+                "distribution": "ggx",
+                "alpha": float(material.roughness),
+                "sample_visible": True,
+            },
+        }
+    else:  # pragma: no cover - the loader refuses other types
+        raise ValueError(f"unknown material type {t!r}")
+    if material.opacity is not None:
+        b = {"type": "mask", "opacity": _spectrum(mi, material.opacity), "bsdf": b}
+    return b
+
+
+def make_mesh(mi, name: str, mesh, origin, *, bsdf=None, emitter=None, smooth=True):
+    """A ``mi.Mesh`` holding the model mesh's triangles, camera-relative.
+
+    With ``smooth=False`` the vertex normals are left out, so shading uses
+    the face normals (used by the scalar visibility pass).
+    """
+    import drjit as dr
+
+    props = mi.Properties()
+    if bsdf is not None:
+        props["bsdf"] = bsdf
+    if emitter is not None:
+        props["emitter"] = emitter
+    has_uv = mesh.uvs is not None
+    m = mi.Mesh(
+        name,
+        len(mesh.vertices),
+        len(mesh.faces),
+        props=props,
+        has_vertex_normals=smooth,
+        has_vertex_texcoords=has_uv,
+    )
+    p = mi.traverse(m)
+    p["vertex_positions"] = dr.ravel(mi.Point3f(rebase(mesh.vertices, origin).T))
+    p["faces"] = dr.ravel(mi.Vector3u(np.ascontiguousarray(mesh.faces.T, dtype=np.uint32)))
+    if smooth:
+        p["vertex_normals"] = dr.ravel(mi.Normal3f(mesh.normals.T.astype(np.float32)))
+    if has_uv:
+        uv = np.stack([mesh.uvs[:, 0], 1.0 - mesh.uvs[:, 1]]).astype(np.float32)
+        p["vertex_texcoords"] = dr.ravel(mi.Point2f(uv))
+    p.update()
+    return m
+
+
+def sensor_dict(mi, scene: Scene, origin=None, *, spp: int = 1) -> dict:
+    """Perspective sensor at the origin (camera-relative), pixel-centre samples.
+
+    The ``stratified`` sampler with one sample and ``jitter=False`` puts the
+    only sample of each pixel at its centre, and the ``box`` filter keeps it
+    to that pixel, so a 1-spp render is the value at the pixel centre.
+    """
+    cam = scene.camera
+    origin = cam.position if origin is None else np.asarray(origin, np.float64)
+    eye = (cam.position - origin).astype(float)
+    target = (cam.look_at - origin).astype(float)
+    sampler = (
+        {"type": "stratified", "sample_count": 1, "jitter": False}
+        if spp == 1
+        else {"type": "independent", "sample_count": int(spp)}
+    )
+    return {
+        "type": "perspective",
+        "fov": float(cam.fov_y),
+        "fov_axis": "y",
+        "near_clip": float(cam.near),
+        "far_clip": float(cam.far),
+        "to_world": mi.ScalarTransform4f().look_at(
+            origin=[float(x) for x in eye], target=[float(x) for x in target], up=[float(x) for x in cam.up]
+        ),
+        "film": {
+            "type": "hdrfilm",
+            "width": cam.width,
+            "height": cam.height,
+            "rfilter": {"type": "box"},
+            "pixel_format": "rgb",
+        },
+        "sampler": sampler,
+    }
+
+
+def emitter_dict(mi, light, origin, *, unit=False) -> dict:
+    """Mitsuba emitter for a model light; ``unit=True`` gives intensity 1 (visibility pass)."""
+
+    def rgb(v):
+        return {"type": "rgb", "value": [1.0, 1.0, 1.0] if unit else [float(x) for x in v]}
+
+    if light.type == "directional":
+        return {"type": "directional", "direction": [float(x) for x in light.direction], "irradiance": rgb(light.irradiance)}
+    pos = [float(x) for x in (light.position - origin)]
+    if light.type == "point":
+        return {"type": "point", "position": pos, "intensity": rgb(light.intensity)}
+    target = [float(x) for x in (light.look_at - origin)]
+    return {
+        "type": "spot",
+        "cutoff_angle": float(light.cutoff),
+        "beam_width": float(light.cutoff) * SPOT_BEAM_FRACTION,
+        "intensity": rgb(light.intensity),
+        "to_world": mi.ScalarTransform4f().look_at(origin=pos, target=target, up=_up_for(light)),
+    }
+
+
+def _up_for(light):
+    from texval.conventions import any_perpendicular
+
+    return [float(x) for x in any_perpendicular(light.axis)]
+
+
+def to_mitsuba_dict(
+    mi,
+    scene: Scene,
+    origin,
+    *,
+    objects=None,
+    lights=True,
+    sensor=True,
+    spp: int = 1,
+    integrator: dict | None = None,
+    material_override: dict | None = None,
+    smooth=True,
+) -> dict:
+    """The scene as a Mitsuba ``load_dict`` dictionary.
+
+    Parameters
+    ----------
+    mi : module
+        Mitsuba with a variant set.
+    scene : Scene
+    origin : ndarray, shape (3,)
+        Camera-relative origin (the camera position), float64.
+    objects : iterable of int, optional
+        Object indices to include (default all).
+    lights : bool or iterable of int
+        Which lights become emitters (True: all; False: none).
+    material_override : dict, optional
+        One BSDF dictionary used for every object (visibility passes).
+    """
+    d: dict = {"type": "scene"}
+    if integrator is not None:
+        d["integrator"] = integrator
+    if sensor:
+        d["sensor"] = sensor_dict(mi, scene, origin, spp=spp)
+    idx = set(range(len(scene.objects))) if objects is None else set(objects)
+    for obj in scene.objects:
+        if obj.index not in idx:
+            continue
+        mat = scene.material_of(obj)
+        bsdf = mi.load_dict(material_override or bsdf_dict(mi, mat))
+        emitter = None
+        if mat.type == "emissive" and material_override is None and lights is not False:
+            emitter = mi.load_dict({"type": "area", "radiance": _spectrum(mi, mat.radiance)})
+        d[f"obj{obj.index}"] = make_mesh(mi, f"obj{obj.index}", obj.mesh, origin, bsdf=bsdf, emitter=emitter, smooth=smooth)
+    if lights is not False:
+        which = range(len(scene.lights)) if lights is True else lights
+        for i in which:
+            d[f"light{i}"] = emitter_dict(mi, scene.lights[i], origin)
+    return d

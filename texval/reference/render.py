@@ -1,0 +1,256 @@
+"""Mitsuba ground truth: exact visibility at the pixel centres, and direct light.
+
+For a shadow question the reference needs no path tracing: primary rays
+through the pixel centres give each pixel's surface point, geometric normal
+and object, and one shadow ray per light (``scene.ray_test``) gives the exact
+visibility V*. Everything is vectorised over pixels.
+
+``llvm_ad_rgb``
+    Primary rays come from ``sensor.sample_ray`` at film coordinates
+    ``((i + 0.5) / W, (j + 0.5) / H)`` (these land on the OpenGL pixel
+    centres), ``scene.ray_intersect`` gives the hits, and shadow rays start
+    at ``si.spawn_ray_to(light)`` (spot, point) or ``si.spawn_ray(-d)``
+    (directional) with Mitsuba's own offset, then ``ray_test`` against a
+    scene of the shadow-casting objects only.
+
+``scalar_rgb`` (fallback without LLVM)
+    Scalar Mitsuba has no vectorised ray queries, and looping over pixels in
+    Python is not an option, so the work runs inside ``mi.render`` (C++):
+    an ``aov`` render with one pixel-centre sample gives position, geometric
+    normal and object id (encoded in the albedo); for each light, a
+    ``direct`` render with emitter sampling only, of the same triangles
+    flat-shaded with reflectance 1 and the light alone at unit intensity,
+    gives ``V * cos / (pi d^2)`` exactly (delta lights involve no random
+    sampling), and dividing by the analytic unshadowed value gives V*.
+    Limitations: a back-facing visible surface reports V* = 0, and objects
+    with ``casts_shadows = false`` are refused.
+
+The receiver mask is computed in numpy (float64) from the reference's
+positions and geometric normals: ``n . l > 0`` and, for a spot, inside the
+cone.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+
+import numpy as np
+
+from texval.conventions import light_space_depth, light_vectors
+from texval.errors import TexvalError
+from texval.reference.convert import make_mesh, sensor_dict, to_mitsuba_dict
+from texval.reference.variant import mitsuba, versions
+from texval.results import Frame, LightFrame
+from texval.scenes.model import Scene
+
+log = logging.getLogger(__name__)
+
+_ID_SCALE = 4096.0
+
+
+def receiver_mask(light, position: np.ndarray, normal: np.ndarray, valid: np.ndarray) -> np.ndarray:
+    """Receiver pixels of one light (results contract).
+
+    Parameters
+    ----------
+    light : Light
+    position : ndarray, shape (H, W, 3), float64, world space
+    normal : ndarray, shape (H, W, 3), geometric normals
+    valid : ndarray, shape (H, W), bool
+        Pixels that see a surface.
+
+    Returns
+    -------
+    ndarray, shape (H, W), bool
+        ``n . l > 0`` and, for a spot light, the point lies inside the cone.
+    """
+    p = np.where(valid[..., None], position, 0.0)
+    l, _ = light_vectors(light, p)
+    m = valid & (np.einsum("hwc,hwc->hw", normal.astype(np.float64), l) > 0.0)
+    if light.type == "spot":
+        m &= np.einsum("hwc,c->hw", -l, light.axis) >= np.cos(np.radians(light.cutoff))
+    return m
+
+
+def render_reference(scene: Scene, *, lights=None, shaded: bool = True, spp: int = 1, origin=None) -> Frame:
+    """Render the reference for ``scene``.
+
+    Parameters
+    ----------
+    scene : Scene
+    lights : iterable of int, optional
+        Light indices to evaluate (default: every light that casts shadows).
+    shaded : bool
+        Also render the direct-light image (Mitsuba ``direct``).
+    spp : int
+        Samples per pixel of the shaded image; 1 puts the sample at the
+        pixel centre, exact for delta lights.
+    origin : array_like, shape (3,), optional
+        The point subtracted (in float64) before the cast to float32;
+        default the camera position. Only tests change it, to show what
+        happens without rebasing.
+
+    Returns
+    -------
+    Frame
+        ``backend="reference"``; each light's ``visibility`` is V* (float32
+        0/1) and ``receivers`` its receiver mask. ``timing_ms`` has
+        ``visibility`` (primary + shadow rays) and ``shaded``.
+    """
+    mi = mitsuba()
+    var = versions()["variant"]
+    if lights is None:
+        lights = [i for i, lt in enumerate(scene.lights) if lt.casts_shadows]
+    lights = list(lights)
+    origin = scene.camera.position if origin is None else np.asarray(origin, np.float64)
+    if var == "scalar_rgb":
+        geo, vis, t_vis = _scalar_visibility(mi, scene, lights, origin)
+    else:
+        geo, vis, t_vis = _llvm_visibility(mi, scene, lights, origin)
+    position, normal, object_id = geo
+    valid = object_id >= 0
+    frames = []
+    for i in lights:
+        lt = scene.lights[i]
+        rec = receiver_mask(lt, position, normal, valid)
+        depth = np.where(valid, light_space_depth(lt, np.where(valid[..., None], position, 0.0)), np.nan)
+        frames.append(
+            LightFrame(
+                index=i,
+                type=lt.type,
+                visibility=vis[i].astype(np.float32),
+                receivers=rec,
+                depth=depth.astype(np.float32),
+            )
+        )
+    timing = {"visibility": t_vis}
+    img = None
+    if shaded:
+        t0 = time.perf_counter()
+        img = render_direct(scene, spp=spp)
+        timing["shaded"] = (time.perf_counter() - t0) * 1e3
+    return Frame(
+        backend="reference",
+        position=position,
+        normal=normal,
+        object_id=object_id,
+        shaded=img,
+        lights=tuple(frames),
+        timing_ms=timing,
+        meta={**versions(), "spp": spp, "integrator": "direct"},
+    )
+
+
+def render_direct(scene: Scene, *, spp: int = 1) -> np.ndarray:
+    """Direct-light radiance image (H, W, 3) float32, Mitsuba's ``direct`` integrator."""
+    mi = mitsuba()
+    origin = scene.camera.position
+    integ = {"type": "direct", "emitter_samples": 1, "bsdf_samples": 1 if spp > 1 else 0}
+    ms = mi.load_dict(to_mitsuba_dict(mi, scene, origin, spp=spp, integrator=integ))
+    return np.array(mi.render(ms, spp=spp), dtype=np.float32)[..., :3]
+
+
+def _pixel_rays(mi, sensor, w: int, h: int):
+    import drjit as dr
+
+    idx = dr.arange(mi.UInt32, w * h)
+    i = idx % w
+    j = idx // w
+    film = mi.Point2f((mi.Float(i) + 0.5) / w, (mi.Float(j) + 0.5) / h)
+    ray, _ = sensor.sample_ray(0.0, 0.5, film, mi.Point2f(0.5, 0.5))
+    return ray
+
+
+def _llvm_visibility(mi, scene: Scene, lights, origin):
+    import drjit as dr
+
+    t0 = time.perf_counter()
+    cam = scene.camera
+    w, h = cam.width, cam.height
+    ms = mi.load_dict(to_mitsuba_dict(mi, scene, origin, lights=False, sensor=True, material_override={"type": "diffuse"}))
+    casters = [o.index for o in scene.objects if o.casts_shadows]
+    if len(casters) == len(scene.objects):
+        shadow_scene = ms
+    elif casters:
+        shadow_scene = mi.load_dict(
+            to_mitsuba_dict(mi, scene, origin, objects=casters, lights=False, sensor=False, material_override={"type": "diffuse"})
+        )
+    else:
+        shadow_scene = None
+    ray = _pixel_rays(mi, ms.sensors()[0], w, h)
+    si = ms.ray_intersect(ray)
+    valid = si.is_valid()
+    # object ids from the registry ids of the shape pointers
+    shapes = ms.shapes()
+    reg = np.array(dr.reinterpret_array(mi.UInt32, ms.shapes_dr()), dtype=np.int64)
+    lut = np.full(int(reg.max()) + 2, -1, dtype=np.int32)
+    for r, s in zip(reg, shapes):
+        lut[r] = int(s.id()[3:])
+    sid = np.array(dr.reinterpret_array(mi.UInt32, si.shape), dtype=np.int64)
+    valid_np = np.array(valid, dtype=bool)
+    object_id = np.where(valid_np, lut[np.clip(sid, 0, len(lut) - 1)], -1).astype(np.int32)
+    p = np.array(si.p, dtype=np.float64).T  # (N, 3) camera-relative
+    n = np.array(si.n, dtype=np.float32).T
+    vis = {}
+    for i in lights:
+        lt = scene.lights[i]
+        if shadow_scene is None:
+            vis[i] = valid_np.reshape(h, w).copy()
+            continue
+        if lt.type == "directional":
+            sray = si.spawn_ray(mi.Vector3f(*[float(x) for x in -lt.direction]))
+        else:
+            sray = si.spawn_ray_to(mi.Point3f(*[float(x) for x in (lt.position - origin)]))
+        occ = shadow_scene.ray_test(sray, valid)
+        vis[i] = (valid_np & ~np.array(occ, dtype=bool)).reshape(h, w)
+    position = p + origin
+    position[~valid_np] = np.nan
+    n[~valid_np] = 0.0
+    t = (time.perf_counter() - t0) * 1e3
+    return (position.reshape(h, w, 3), n.reshape(h, w, 3), object_id.reshape(h, w)), vis, t
+
+
+def _scalar_visibility(mi, scene: Scene, lights, origin):
+    if any(not o.casts_shadows for o in scene.objects):
+        raise TexvalError(
+            "the scalar_rgb fallback cannot exclude objects with casts_shadows = false from shadow rays; "
+            "install libllvm19 for the llvm_ad_rgb variant"
+        )
+    t0 = time.perf_counter()
+    cam = scene.camera
+    w, h = cam.width, cam.height
+    d = {"type": "scene", "sensor": sensor_dict(mi, scene, origin, spp=1)}
+    d["integrator"] = {"type": "aov", "aovs": "p:position,n:geo_normal,a:albedo"}
+    for o in scene.objects:
+        bsdf = mi.load_dict({"type": "diffuse", "reflectance": {"type": "rgb", "value": [(o.index + 1) / _ID_SCALE] * 3}})
+        d[f"obj{o.index}"] = make_mesh(mi, f"obj{o.index}", o.mesh, origin, bsdf=bsdf, smooth=False)
+    aov = np.array(mi.render(mi.load_dict(d), spp=1), dtype=np.float64)
+    p, n, a = aov[..., 0:3], aov[..., 3:6], aov[..., 6]
+    object_id = (np.rint(a * _ID_SCALE) - 1).astype(np.int32)
+    valid = object_id >= 0
+    position = p + origin
+    position[~valid] = np.nan
+    n = np.where(valid[..., None], n, 0.0).astype(np.float32)
+    vis = {}
+    white = {"type": "diffuse", "reflectance": {"type": "rgb", "value": [1.0, 1.0, 1.0]}}
+    for i in lights:
+        lt = scene.lights[i]
+        dd = {"type": "scene", "sensor": sensor_dict(mi, scene, origin, spp=1)}
+        dd["integrator"] = {"type": "direct", "emitter_samples": 1, "bsdf_samples": 0}
+        for o in scene.objects:
+            dd[f"obj{o.index}"] = make_mesh(mi, f"obj{o.index}", o.mesh, origin, bsdf=mi.load_dict(white), smooth=False)
+        if lt.type == "directional":
+            dd["light"] = {"type": "directional", "direction": [float(x) for x in lt.direction], "irradiance": {"type": "rgb", "value": [1.0] * 3}}
+        else:
+            dd["light"] = {"type": "point", "position": [float(x) for x in lt.position - origin], "intensity": {"type": "rgb", "value": [1.0] * 3}}
+        L = np.array(mi.render(mi.load_dict(dd), spp=1), dtype=np.float64)[..., 0]
+        pp = np.where(valid[..., None], position, 0.0)
+        l, dist = light_vectors(lt, pp)
+        cos = np.einsum("hwc,hwc->hw", n.astype(np.float64), l)
+        lu = cos / np.pi if lt.type == "directional" else cos / (np.pi * dist**2)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            ratio = np.where(lu > 0, L / lu, 0.0)
+        vis[i] = valid & (ratio > 0.5)
+    t = (time.perf_counter() - t0) * 1e3
+    return (position, n, object_id), vis, t
