@@ -15,7 +15,6 @@ import sys
 from pathlib import Path
 from typing import Optional
 
-import click
 import typer
 
 from texval.errors import TexvalError
@@ -86,7 +85,7 @@ def compare_cmd(
     )
     sc = load_scene(scene)
     con = _stderr_console()
-    result = compare(sc, backend=backend, config=config, light=light, out=out, progress=lambda m: con.print(f"[texval] {m}"))
+    result = compare(sc, backend=backend, config=config, light=light, out=out, progress=lambda m: con.print(f"texval: {m}", markup=False))
     if json_:
         sys.stdout.write(json.dumps(result, indent=2) + "\n")
     else:
@@ -121,17 +120,19 @@ def main(argv: list[str] | None = None) -> int:
     except TexvalError as exc:
         sys.stderr.write(f"texval: error: {exc}\n")
         return 2
-    except click.exceptions.NoArgsIsHelp:
-        return 0
-    except click.UsageError as exc:
-        msg = exc.format_message().replace("\n", " ")
-        sys.stderr.write(f"texval: error: {msg}\n")
-        return 2
-    except click.exceptions.Abort:
+    except typer.Exit as exc:
+        return int(getattr(exc, "exit_code", 0) or 0)
+    except typer.Abort:
         sys.stderr.write("texval: aborted\n")
         return 130
-    except click.exceptions.Exit as exc:
-        return exc.exit_code
+    except typer.TyperException as exc:
+        ctx = getattr(exc, "ctx", None)
+        if type(exc).__name__ == "NoArgsIsHelpError" and ctx is not None:
+            sys.stdout.write(ctx.get_help() + "\n")
+            return 0
+        msg = exc.format_message() if hasattr(exc, "format_message") else str(exc)
+        sys.stderr.write(f"texval: error: {' '.join(msg.split())}\n")
+        return 2
     except KeyboardInterrupt:
         sys.stderr.write("texval: interrupted\n")
         return 130

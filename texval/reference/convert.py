@@ -87,8 +87,6 @@ def make_mesh(mi, name: str, mesh, origin, *, bsdf=None, emitter=None, smooth=Tr
     With ``smooth=False`` the vertex normals are left out, so shading uses
     the face normals (used by the scalar visibility pass).
     """
-    import drjit as dr
-
     props = mi.Properties()
     if bsdf is not None:
         props["bsdf"] = bsdf
@@ -104,13 +102,16 @@ def make_mesh(mi, name: str, mesh, origin, *, bsdf=None, emitter=None, smooth=Tr
         has_vertex_texcoords=has_uv,
     )
     p = mi.traverse(m)
-    p["vertex_positions"] = dr.ravel(mi.Point3f(rebase(mesh.vertices, origin).T))
-    p["faces"] = dr.ravel(mi.Vector3u(np.ascontiguousarray(mesh.faces.T, dtype=np.uint32)))
+    # the buffers' own types (drjit.llvm.ad.Float / drjit.scalar.ArrayXf, ...)
+    # take flat numpy arrays in every variant
+    fbuf, ubuf = type(p["vertex_positions"]), type(p["faces"])
+    p["vertex_positions"] = fbuf(rebase(mesh.vertices, origin).ravel())
+    p["faces"] = ubuf(np.ascontiguousarray(mesh.faces, dtype=np.uint32).ravel())
     if smooth:
-        p["vertex_normals"] = dr.ravel(mi.Normal3f(mesh.normals.T.astype(np.float32)))
+        p["vertex_normals"] = fbuf(mesh.normals.astype(np.float32).ravel())
     if has_uv:
-        uv = np.stack([mesh.uvs[:, 0], 1.0 - mesh.uvs[:, 1]]).astype(np.float32)
-        p["vertex_texcoords"] = dr.ravel(mi.Point2f(uv))
+        uv = np.stack([mesh.uvs[:, 0], 1.0 - mesh.uvs[:, 1]], axis=1).astype(np.float32)
+        p["vertex_texcoords"] = fbuf(uv.ravel())
     p.update()
     return m
 

@@ -40,7 +40,7 @@ import numpy as np
 from texval.conventions import light_space_depth, light_vectors
 from texval.errors import TexvalError
 from texval.reference.convert import make_mesh, sensor_dict, to_mitsuba_dict
-from texval.reference.variant import mitsuba, versions
+from texval.reference.variants import mitsuba, versions
 from texval.results import Frame, LightFrame
 from texval.scenes.model import Scene
 
