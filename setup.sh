@@ -15,7 +15,7 @@ set -euo pipefail
 cd "$(dirname "$0")"
 
 UV_VERSION=0.13.14
-DEB_PACKAGES="libllvm19 libegl1 libgl1 libopengl0 libegl-mesa0 libgl1-mesa-dri python3 python3-venv ca-certificates"
+DEB_PACKAGES="libllvm19 libegl1 libgl1 libopengl0 libegl-mesa0 libgl1-mesa-dri python3 python3-venv ca-certificates chromium"
 
 missing=""
 for p in $DEB_PACKAGES; do

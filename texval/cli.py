@@ -92,6 +92,82 @@ def compare_cmd(
         _print_summary(result)
 
 
+@app.command("sweep")
+def sweep_cmd(
+    scene: str = typer.Argument(..., help="Library scene name or path to a scene TOML file."),
+    out: Path = typer.Option(..., "--out", help="Directory for sweep.csv, summary.json and report.html."),
+    bias: str = typer.Option("log:1e-5:1e-1:64", "--bias", help="Constant bias axis: comma list or log:/lin:START:STOP:N."),
+    resolution: str = typer.Option("256,512,1024,2048", "--resolution", help="Shadow-map resolution axis."),
+    slope_bias: str = typer.Option("0", "--slope-bias", help="Slope-scaled bias axis."),
+    normal_offset: str = typer.Option("0", "--normal-offset", help="Normal offset axis (texels)."),
+    filter_: str = typer.Option("none", "--filter", help="Filter axis: none, pcf3, pcf5, hw, depth-bilinear."),
+    depth_format: str = typer.Option("d24", "--depth-format", help="Depth format axis: d24, d32f."),
+    backend: str = typer.Option("moderngl", "--backend", help="Backend axis."),
+    light: Optional[int] = typer.Option(None, "--light", help="Only light I (0-based)."),
+    scheduler: Optional[str] = typer.Option(None, "--scheduler", help="A running Dask scheduler, e.g. tcp://10.0.0.5:8786."),
+    quiet: bool = typer.Option(False, "--quiet", help="No progress bar."),
+    no_cache: bool = typer.Option(False, "--no-cache", help="Recompute the reference instead of using the cache."),
+    verbose: bool = typer.Option(False, "--verbose", "-v", help="Debug logging to standard error."),
+) -> None:
+    """Measure SCENE over the cross product of the axes; resumable."""
+    _setup_logging(verbose)
+    from texval.compare.axes import parse_axis
+    from texval.compare.run import BACKENDS, select_lights
+    from texval.compare.sweep import SweepSpec, sweep
+    from texval.rasterized.config import DEPTH_FORMATS, FILTERS, ShadowMapConfig
+    from texval.scenes import load_scene
+
+    spec = SweepSpec(
+        biases=tuple(parse_axis("--bias", bias)),
+        resolutions=tuple(parse_axis("--resolution", resolution, int)),
+        slope_biases=tuple(parse_axis("--slope-bias", slope_bias)),
+        normal_offsets=tuple(parse_axis("--normal-offset", normal_offset)),
+        filters=tuple(parse_axis("--filter", filter_, str, FILTERS)),
+        depth_formats=tuple(parse_axis("--depth-format", depth_format, str, DEPTH_FORMATS)),
+        backends=tuple(parse_axis("--backend", backend, str, BACKENDS)),
+    )
+    for r in spec.resolutions:
+        ShadowMapConfig(resolution=r)  # validates
+    for n in spec.normal_offsets:
+        ShadowMapConfig(normal_offset=n)
+    sc = load_scene(scene)
+    if light is not None:
+        select_lights(sc, light)
+        spec = SweepSpec(**{**spec.__dict__, "lights": (light,)})
+    con = _stderr_console()
+    if quiet:
+        summary = sweep(sc, spec, out, scheduler=scheduler, progress=lambda d, t, m: None, use_cache=not no_cache)
+    else:
+        from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+        with Progress(TextColumn("sweep"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(), TextColumn("{task.description}"), console=con) as bar:
+            task = bar.add_task("", total=None)
+
+            def tick(done, total, msg):
+                bar.update(task, completed=done, total=total, description=msg)
+
+            summary = sweep(sc, spec, out, scheduler=scheduler, progress=tick, use_cache=not no_cache)
+    for e in summary["entries"]:
+        crit = e["critical_bias"]
+        pred = e["predicted_critical_bias"]
+        con.print(
+            f"texval: {e['backend']} light {e['light']} R={e['resolution']} {e['filter']}: critical bias "
+            f"{'none' if crit is None else f'{crit:.3g}'} (predicted {'-' if pred is None else f'{pred:.3g}'}), "
+            f"best bias {e['best']['bias']:.3g}",
+            markup=False,
+        )
+    con.print(f"texval: wrote {Path(out) / 'sweep.csv'}, summary.json, report.html", markup=False)
+
+
+@app.command("report")
+def report_cmd(directory: Path = typer.Argument(..., help="A sweep's output directory.")) -> None:
+    """Rebuild DIR/report.html from the sweep's CSV, summary and images."""
+    from texval.reports.html import build_report
+
+    path = build_report(directory)
+    typer.echo(str(path))
+
+
 def _print_summary(result: dict) -> None:
     from rich.console import Console
     from rich.table import Table

@@ -258,17 +258,33 @@ class ShadowRenderer:
         ctx.finish()
         return tex, (time.perf_counter() - t0) * 1e3
 
-    def light_pass(self, scene: Scene, light, lv: LightView, tex, config: ShadowMapConfig):
-        """Shadow lookup from the camera: (shadow (H,W,4), radiance (H,W,4)) float32."""
+    def light_pass(self, scene: Scene, light, lv: LightView, tex, config: ShadowMapConfig, *, taps: bool = False):
+        """Shadow lookup from the camera.
+
+        Returns
+        -------
+        shadow : ndarray, shape (H, W, 4), float32
+            V, w, w' (nearest texel), texel width.
+        second : ndarray, float32
+            Without ``taps``: (H, W, 4) unshadowed radiance and cube face.
+            With ``taps``: (H, W, K) the per-tap differences ``w - w'_i``
+            (K = 1, or k*k for PCF); tap i is lit when its value <= bias.
+            Not available for the ``hw`` filter, whose compare happens in
+            the sampler.
+        """
         import moderngl
 
+        if taps and config.filter == "hw":
+            raise ValueError("the hw filter compares in the sampler: it has no per-tap differences")
         ctx = self.ctx
         objs, textures = self._upload(scene)
         w, h = scene.camera.width, scene.camera.height
-        color = [ctx.texture((w, h), 4, dtype="f4") for _ in range(2)]
+        color = [ctx.texture((w, h), 4, dtype="f4") for _ in range(8 if taps else 2)]
         depth = ctx.depth_texture((w, h))
         fbo = ctx.framebuffer(color_attachments=color, depth_attachment=depth)
         defines = {"LIGHT_TYPE": LIGHT_TYPES[light.type], "FILTER": FILTER_CODES[config.filter], "PCF_K": config.pcf_taps}
+        if taps:
+            defines["TAPS_OUT"] = 1
         prog = self.program("light", **defines)
         s_near = ctx.sampler(texture=tex, filter=(moderngl.NEAREST, moderngl.NEAREST), repeat_x=False, repeat_y=False, repeat_z=False)
         s_lin = ctx.sampler(texture=tex, filter=(moderngl.LINEAR, moderngl.LINEAR), repeat_x=False, repeat_y=False, repeat_z=False)
@@ -313,7 +329,9 @@ class ShadowRenderer:
         ctx.enable(moderngl.DEPTH_TEST)
         ctx.disable(moderngl.CULL_FACE)
         self._draw(prog, objs, per_object)
-        out = [flip_gl_rows(np.frombuffer(fbo.read(attachment=i, components=4, dtype="f4"), np.float32).reshape(h, w, 4)) for i in range(2)]
+        out = [flip_gl_rows(np.frombuffer(fbo.read(attachment=i, components=4, dtype="f4"), np.float32).reshape(h, w, 4)) for i in range(len(color))]
+        if taps:
+            out = [out[0], np.concatenate(out[1:], axis=2)[..., : config.pcf_taps**2]]
         for s in (s_near, s_lin, s_cmp):
             s.release()
         fbo.release()

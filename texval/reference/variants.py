@@ -95,6 +95,21 @@ def variant() -> str:
     return _state["variant"]
 
 
+def expected_versions() -> dict:
+    """Versions and the variant that :func:`mitsuba` would choose, without importing Mitsuba.
+
+    Used for cache keys, so that a cache hit costs no Mitsuba start-up.
+    """
+    from importlib import metadata
+
+    if "variant" in _state:
+        variant_ = _state["variant"]
+    else:
+        forced = os.environ.get("TEXVAL_VARIANT", "").strip()
+        variant_ = forced or ("llvm_ad_rgb" if find_llvm() else "scalar_rgb")
+    return {"mitsuba": metadata.version("mitsuba"), "drjit": metadata.version("drjit"), "variant": variant_}
+
+
 def versions() -> dict:
     """Versions of mitsuba and drjit and the variant, for results and cache keys."""
     mi = mitsuba()

@@ -33,7 +33,11 @@ uniform sampler2DShadow depth_compare;
 #endif
 
 layout(location = 0) out vec4 o_shadow;   // V, w, w' (nearest texel), texel width
+#ifdef TAPS_OUT
+layout(location = 1) out vec4 o_taps[7];  // taps[i] = w - w'_i, 28 slots (pcf5 needs 25)
+#else
 layout(location = 1) out vec4 o_radiance; // unshadowed radiance, cube face
+#endif
 
 const float PI = 3.14159265358979323846;
 
@@ -115,23 +119,30 @@ void main() {
     float V;
     float w_stored;
     float face = -1.0;
+#if FILTER == 1
+  #define NTAPS (PCF_K * PCF_K)
+#else
+  #define NTAPS 1
+#endif
+    // taps[i] = w - w'_i: tap i is lit when taps[i] <= bias. The sweep reads
+    // these back (TAPS_OUT) and evaluates every bias from them; `precise`
+    // keeps the subtraction identical in both program variants.
+    precise float taps[NTAPS];
 #if LIGHT_TYPE == 2
     vec3 dir = p - light_pos;
     face = float(cube_face(dir));
     w_stored = to_w(texture(depth_nearest, dir).r);
   #if FILTER == 0
-    V = (w <= w_stored + bias) ? 1.0 : 0.0;
+    taps[0] = w - w_stored;
   #elif FILTER == 1
     vec3 major, t1, t2;
     vec3 dn = face_basis(dir, major, t1, t2);
     float step_ = 2.0 / resolution;
-    float sum = 0.0;
     for (int i = 0; i < PCF_K; ++i)
         for (int j = 0; j < PCF_K; ++j) {
             vec3 d = dn + (float(i - PCF_K / 2) * step_) * t1 + (float(j - PCF_K / 2) * step_) * t2;
-            sum += (w <= to_w(texture(depth_nearest, d).r) + bias) ? 1.0 : 0.0;
+            taps[i * PCF_K + j] = w - to_w(texture(depth_nearest, d).r);
         }
-    V = sum / float(PCF_K * PCF_K);
   #elif FILTER == 2
     // The 2 x 2 bilinear compare, done by hand: Mesa llvmpipe 22.3 ignores
     // the compare mode of cube-map samplers (samplerCubeShadow returns the
@@ -148,11 +159,12 @@ void main() {
         for (int j = 0; j < 2; ++j) {
             vec2 c = (b + vec2(i, j) + 0.5) / resolution * 2.0 - 1.0;
             vec3 d = major + c.x * t1 + c.y * t2;
-            float lit = (w <= to_w(texture(depth_nearest, d).r) + bias) ? 1.0 : 0.0;
+            float lit = (w - to_w(texture(depth_nearest, d).r) <= bias) ? 1.0 : 0.0;
             V += lit * (i == 1 ? fr.x : 1.0 - fr.x) * (j == 1 ? fr.y : 1.0 - fr.y);
         }
+    taps[0] = w - w_stored;
   #else
-    V = (w <= to_w(texture(depth_linear, dir).r) + bias) ? 1.0 : 0.0;
+    taps[0] = w - to_w(texture(depth_linear, dir).r);
   #endif
 #else
     vec4 clip = light_vp * vec4(p, 1.0);
@@ -160,23 +172,32 @@ void main() {
     ivec2 texel = ivec2(floor(uv * resolution));
     int R = int(resolution);
     bool inside = all(greaterThanEqual(texel, ivec2(0))) && all(lessThan(texel, ivec2(R)));
+    // outside the map there is no shadow information: lit (taps = -inf)
     w_stored = inside ? to_w(texelFetch(depth_nearest, texel, 0).r) : 1.0 / 0.0;
   #if FILTER == 0
-    V = (w <= w_stored + bias) ? 1.0 : 0.0;
+    taps[0] = w - w_stored;
   #elif FILTER == 1
-    float sum = 0.0;
     for (int i = 0; i < PCF_K; ++i)
         for (int j = 0; j < PCF_K; ++j) {
             ivec2 t = clamp(texel + ivec2(i - PCF_K / 2, j - PCF_K / 2), ivec2(0), ivec2(R - 1));
-            sum += (w <= to_w(texelFetch(depth_nearest, t, 0).r) + bias) ? 1.0 : 0.0;
+            taps[i * PCF_K + j] = inside ? w - to_w(texelFetch(depth_nearest, t, 0).r) : -1.0 / 0.0;
         }
-    V = inside ? sum / float(PCF_K * PCF_K) : 1.0;
   #elif FILTER == 2
     V = inside ? texture(depth_compare, vec3(uv, from_w(w - bias))) : 1.0;
+    taps[0] = w - w_stored;
   #else
-    V = inside ? ((w <= to_w(texture(depth_linear, uv).r) + bias) ? 1.0 : 0.0) : 1.0;
+    taps[0] = inside ? w - to_w(texture(depth_linear, uv).r) : -1.0 / 0.0;
   #endif
 #endif
+#if FILTER != 2
+    float lit_taps = 0.0;
+    for (int i = 0; i < NTAPS; ++i) lit_taps += (taps[i] <= bias) ? 1.0 : 0.0;
+    V = lit_taps / float(NTAPS);
+#endif
+#ifdef TAPS_OUT
+    o_shadow = vec4(V, w, w_stored, texel_world(v_pos));
+    for (int i = 0; i < 28; ++i) o_taps[i / 4][i % 4] = (i < NTAPS) ? taps[min(i, NTAPS - 1)] : 0.0;
+#else
     vec3 alb = use_albedo_tex ? texture(albedo_tex, vec2(v_uv.x, 1.0 - v_uv.y)).rgb : albedo;
     float e = max(cosn, 0.0);
 #if LIGHT_TYPE != 1
@@ -187,4 +208,5 @@ void main() {
 #endif
     o_shadow = vec4(V, w, w_stored, texel_world(v_pos));
     o_radiance = vec4(alb / PI * light_rgb * e, face);
+#endif
 }

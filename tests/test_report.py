@@ -1,0 +1,304 @@
+"""The HTML artifact report of a sweep (texval.reports.html / plots).
+
+A synthetic sweep directory is generated in tmp_path: sweep.csv with 2
+resolutions x 8 biases for one moderngl spot light plus pyrender rows whose
+bias is ``fixed``, a summary.json with one disagreeing prediction, tiny PNGs
+made with Pillow and images/index.json.
+"""
+
+from __future__ import annotations
+
+import base64
+import csv
+import json
+import math
+import re
+import shutil
+import subprocess
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from texval.errors import TexvalError
+from texval.reports.html import build_report
+from texval.reports.plots import pareto_front
+
+COLUMNS = [
+    "scene", "backend", "light", "light_type", "resolution", "bias", "slope_bias", "normal_offset", "filter",
+    "depth_format", "acne_rate", "leak_rate", "boundary_error_px", "texel_world", "raster_ms", "aliasing_m_p95",
+    "receiver_pixels",
+]
+RESOLUTIONS = (256, 512)
+BIASES = [float(b) for b in np.logspace(-5, -1, 8)]
+FORMULA = "b_crit = texel_world * tan(theta) / 2 (receiver slope theta)"
+PLOTS_PER_SECTION = (
+    "acne rate against bias",
+    "leak rate against bias",
+    "boundary error against resolution",
+    "raster time against acne + leak rate",
+    "raster time against boundary error",
+)
+
+
+def _png(path: Path, colour, size=(24, 16)) -> None:
+    from PIL import Image
+
+    a = np.zeros((size[1], size[0], 3), np.uint8)
+    a[:] = colour
+    a[::4, ::4] = (255, 255, 255)
+    Image.fromarray(a).save(path, format="PNG")
+
+
+def _critical(res: int) -> float:
+    return 4e-3 * 256 / res
+
+
+def make_sweep(d: Path, *, summary=True, images=True, index=True) -> dict:
+    """Write a synthetic sweep into d; returns what was written."""
+    d.mkdir(parents=True, exist_ok=True)
+    rows = []
+    for res in RESOLUTIONS:
+        crit = _critical(res)
+        for b in BIASES:
+            acne = 0.4 * max(0.0, 1 - b / crit) ** 2 if b < crit else 0.0
+            leak = min(0.5, 0.8 * b) if b > 10 * crit else 1e-4 * b / crit
+            rows.append(
+                {"scene": "spot_cube", "backend": "moderngl", "light": 0, "light_type": "spot", "resolution": res,
+                 "bias": repr(b), "slope_bias": 0.0, "normal_offset": 0.0, "filter": "none", "depth_format": "d32f",
+                 "acne_rate": acne, "leak_rate": leak, "boundary_error_px": 20.0 / res + 30 * b,
+                 "texel_world": 1.7 / res, "raster_ms": 1.0 + res / 256 + (0.1 if b > 1e-3 else 0.0),
+                 "aliasing_m_p95": 2.5 * 256 / res, "receiver_pixels": 190811}
+            )
+    for res in RESOLUTIONS:
+        rows.append(
+            {"scene": "spot_cube", "backend": "pyrender", "light": 0, "light_type": "spot", "resolution": res,
+             "bias": "fixed", "slope_bias": 0.0, "normal_offset": 0.0, "filter": "none", "depth_format": "d24",
+             "acne_rate": 0.02, "leak_rate": 0.003, "boundary_error_px": 0.9, "texel_world": 1.7 / res,
+             "raster_ms": 3.0, "aliasing_m_p95": 2.5 * 256 / res, "receiver_pixels": 190811}
+        )
+    with open(d / "sweep.csv", "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=COLUMNS)
+        w.writeheader()
+        w.writerows(rows)
+
+    entries = []
+    for res in RESOLUTIONS:
+        crit = min(b for b in BIASES if b >= _critical(res))
+        pred = crit / (3.2 if res == 512 else 1.3)
+        entries.append(
+            {"backend": "moderngl", "light": 0, "light_type": "spot", "resolution": res, "slope_bias": 0.0,
+             "normal_offset": 0.0, "filter": "none", "depth_format": "d32f", "critical_bias": crit,
+             "predicted_critical_bias": pred, "prediction_ratio": crit / pred, "prediction_agrees": res != 512,
+             "best": {"bias": crit, "acne_rate": 0.0, "leak_rate": 1e-4, "boundary_error_px": 20.0 / res + 30 * crit,
+                      "raster_ms": 1.0 + res / 256}}
+        )
+        entries.append(
+            {"backend": "pyrender", "light": 0, "light_type": "spot", "resolution": res, "slope_bias": 0.0,
+             "normal_offset": 0.0, "filter": "none", "depth_format": "d24", "critical_bias": None,
+             "predicted_critical_bias": pred, "prediction_ratio": None, "prediction_agrees": None,
+             "best": {"bias": "fixed", "acne_rate": 0.02, "leak_rate": 0.003, "boundary_error_px": 0.9,
+                      "raster_ms": 3.0}}
+        )
+    if summary:
+        (d / "summary.json").write_text(
+            json.dumps({"format": 1, "scene": "spot_cube", "entries": entries, "prediction_formula": FORMULA})
+        )
+
+    idx = []
+    if images:
+        img = d / "images"
+        img.mkdir(exist_ok=True)
+        for res in RESOLUTIONS:
+            for which, col, b in (("low", (200, 30, 30), 1e-5), ("best", (90, 90, 90), _critical(res)),
+                                  ("high", (30, 60, 220), 1e-1)):
+                name = f"overlay_moderngl_L0_R{res}_{which}.png"
+                _png(img / name, col)
+                idx.append({"file": name, "kind": "overlay", "backend": "moderngl", "light": 0, "resolution": res,
+                            "which": which, "bias": b, "caption": f"{which} bias overlay"})
+            name = f"aliasing_moderngl_L0_R{res}.png"
+            _png(img / name, (250, 200, 40))
+            idx.append({"file": name, "kind": "aliasing", "backend": "moderngl", "light": 0, "resolution": res,
+                        "caption": "Lloyd m(x)"})
+        name = "prediction_moderngl_L0_R512.png"
+        _png(img / name, (120, 0, 160))
+        idx.append({"file": name, "kind": "prediction", "backend": "moderngl", "light": 0, "resolution": 512,
+                    "caption": "measured > predicted"})
+        if index:
+            (img / "index.json").write_text(json.dumps(idx))
+    return {"rows": rows, "entries": entries, "index": idx}
+
+
+def _imgs(text: str) -> list[tuple[str, str]]:
+    """(src, alt) of every <img> tag."""
+    out = []
+    for tag in re.findall(r"<img\b[^>]*>", text):
+        src = re.search(r'\bsrc="([^"]*)"', tag)
+        alt = re.search(r'\balt="([^"]*)"', tag)
+        out.append((src.group(1) if src else "", alt.group(1) if alt else ""))
+    return out
+
+
+def _assert_self_contained(text: str) -> None:
+    low = text.lower()
+    for bad in ('src="http', "src='http", 'href="http', "file:", "<link", "url(", "@import", "<iframe"):
+        assert bad not in low, bad
+    for src, _ in _imgs(text):
+        assert src.startswith("data:image/png;base64,"), src[:60]
+
+
+def test_report_has_every_plot_and_image_embedded(tmp_path):
+    made = make_sweep(tmp_path / "sw")
+    out = build_report(tmp_path / "sw")
+    assert out == tmp_path / "sw" / "report.html"
+    assert out.is_file()
+    assert [p.name for p in out.parent.iterdir() if p.name.startswith(".report")] == []  # no temp file left
+    text = out.read_text(encoding="utf-8")
+    _assert_self_contained(text)
+
+    imgs = _imgs(text)
+    # every image decodes as a PNG
+    for src, alt in imgs:
+        data = base64.b64decode(src.split(",", 1)[1], validate=True)
+        assert data[:8] == b"\x89PNG\r\n\x1a\n", alt
+    # five plots per backend and light
+    alts = [a for _, a in imgs]
+    for backend in ("moderngl", "pyrender"):
+        for p in PLOTS_PER_SECTION:
+            assert f"{p}, light 0 (spot), {backend}" in alts, (p, backend)
+    # every index entry embedded, with its exact bytes
+    srcs = {s for s, _ in imgs}
+    for e in made["index"]:
+        data = (tmp_path / "sw" / "images" / e["file"]).read_bytes()
+        assert "data:image/png;base64," + base64.b64encode(data).decode() in srcs, e["file"]
+    assert len(imgs) == 2 * len(PLOTS_PER_SECTION) + len(made["index"])
+
+    # header, settings line, tables
+    assert "spot_cube" in text
+    assert "bias: 8 values 1e-05 .. 0.1 m, log-spaced; fixed" in text
+    assert "resolution: 256, 512 texels" in text
+    assert "fixed" in text and "pyrender" in text
+    # overlay captions give the bias
+    assert "R=512, too much bias: bias = 0.1 m" in text
+    assert "acne" in text and "leaks" in text
+    # the prediction warning names light, resolution and ratio; its image is inside the warning
+    assert 'class="warn"' in text
+    assert "Prediction disagrees</strong> for moderngl light 0, resolution 512" in text
+    assert "ratio <strong>3.2</strong>" in text
+    warn = text[text.index("Prediction disagrees</strong> for moderngl"):]
+    warn = warn[: warn.index("</div></div>")]
+    assert "where they disagree" in warn and "prediction_moderngl_L0_R512.png" in warn
+    assert FORMULA in text
+    # the load-time image check script
+    assert "naturalWidth" in text and "dataset.imagesOk" in text
+
+
+def test_report_without_optional_files_notes_them(tmp_path):
+    d = tmp_path / "sw"
+    make_sweep(d, summary=False, images=False)
+    text = build_report(d).read_text(encoding="utf-8")
+    _assert_self_contained(text)
+    assert "summary.json is missing" in text
+    assert "images/ is missing" in text
+    assert 'class="warn"' not in text
+    # critical bias derived from sweep.csv still appears in the best-settings table
+    crit = min(b for b in BIASES if b >= _critical(256))
+    assert f"{crit:.3g} m" in text
+
+
+def test_report_missing_index_and_missing_image(tmp_path):
+    d = tmp_path / "sw"
+    made = make_sweep(d, index=False)
+    text = build_report(d).read_text(encoding="utf-8")
+    assert "images/index.json is missing" in text
+    # placed from file names: all images still there
+    assert len(_imgs(text)) == 2 * len(PLOTS_PER_SECTION) + len(made["index"])
+
+    idx = made["index"] + [{"file": "overlay_moderngl_L0_R256_gone.png", "kind": "overlay", "backend": "moderngl",
+                            "light": 0, "resolution": 256, "which": "best", "bias": 1e-3, "caption": "x"},
+                           {"file": "../sweep.csv", "kind": "aliasing", "backend": "moderngl", "light": 0,
+                            "resolution": 256, "caption": "escape"}]
+    (d / "images" / "index.json").write_text(json.dumps(idx))
+    text = build_report(d).read_text(encoding="utf-8")
+    assert "overlay_moderngl_L0_R256_gone.png listed in index.json is missing" in text
+    assert "not a file name in images/" in text
+    _assert_self_contained(text)
+
+
+def test_missing_sweep_csv_raises_naming_dir(tmp_path):
+    d = tmp_path / "empty_sweep"
+    d.mkdir()
+    with pytest.raises(TexvalError, match="no sweep.csv") as ei:
+        build_report(d)
+    assert str(d) in str(ei.value)
+    assert not (d / "report.html").exists()
+
+
+def test_bad_csv_header_raises(tmp_path):
+    (tmp_path / "sweep.csv").write_text("scene,backend\nx,moderngl\n")
+    with pytest.raises(TexvalError, match="missing column"):
+        build_report(tmp_path)
+
+
+def test_pareto_front_known_set():
+    times = [1.0, 2.0, 3.0, 1.5, 2.5, 4.0, 1.0, 3.0, float("nan"), 0.5]
+    errors = [0.5, 0.3, 0.1, 0.6, 0.3, 0.1, 0.5, 0.05, 0.0, 0.9]
+    # 9: fastest; 0 (dup 6 dropped); 1 beats 4 (same error, faster); 7 beats 2 and 5; 3 dominated by 0; 8 NaN
+    assert pareto_front(times, errors) == [9, 0, 1, 7]
+    assert pareto_front([], []) == []
+    assert pareto_front([1.0], [None]) == []
+    assert pareto_front([3, 2, 1], [1, 2, 3]) == [2, 1, 0]  # all on the front, ordered by time
+    with pytest.raises(ValueError):
+        pareto_front([1.0], [])
+
+
+def _brute_front(times, errors):
+    idx = []
+    for i, (t, e) in enumerate(zip(times, errors)):
+        dominated = any(
+            (t2 <= t and e2 <= e and (t2 < t or e2 < e)) or (t2 == t and e2 == e and j < i)
+            for j, (t2, e2) in enumerate(zip(times, errors))
+            if j != i
+        )
+        if not dominated:
+            idx.append(i)
+    return sorted(idx, key=lambda i: (times[i], errors[i]))
+
+
+def test_pareto_front_matches_brute_force():
+    rng = np.random.default_rng(3)
+    for _ in range(50):
+        n = int(rng.integers(1, 40))
+        t = [float(x) for x in rng.integers(0, 8, n)]
+        e = [float(x) for x in rng.integers(0, 8, n)]
+        assert pareto_front(t, e) == _brute_front(t, e)
+
+
+def test_report_in_headless_chromium(tmp_path):
+    chromium = shutil.which("chromium")
+    if chromium is None:
+        pytest.skip("chromium not installed")
+    d = tmp_path / "sw"
+    make_sweep(d)
+    report = build_report(d)
+    n_img = len(_imgs(report.read_text(encoding="utf-8")))
+    base = [chromium, "--headless=new", "--no-sandbox", "--disable-gpu", "--disable-dev-shm-usage",
+            "--no-first-run", "--hide-scrollbars", f"--user-data-dir={tmp_path / 'profile'}",
+            "--virtual-time-budget=5000"]
+    url = report.resolve().as_uri()
+    p = subprocess.run([*base, "--dump-dom", url], capture_output=True, text=True, timeout=60)
+    assert p.returncode == 0, p.stderr[-2000:]
+    assert f'data-images-ok="{n_img}/{n_img}"' in p.stdout, (n_img, re.findall(r"data-images-ok=\"[^\"]*\"", p.stdout))
+    assert f"[images {n_img}/{n_img}]" in p.stdout
+
+    shot = tmp_path / "shot.png"
+    p = subprocess.run([*base, f"--screenshot={shot}", "--window-size=1400,3000", url],
+                       capture_output=True, text=True, timeout=60)
+    assert p.returncode == 0, p.stderr[-2000:]
+    assert shot.is_file()
+    from PIL import Image
+
+    a = np.asarray(Image.open(shot).convert("L"), np.float64)
+    assert a.shape == (3000, 1400)
+    assert a.std() > 10, a.std()
+    assert math.isfinite(a.mean()) and a.mean() > 100  # a white page with content, not a black frame

@@ -1,0 +1,291 @@
+"""texval sweep: one-pass bias axis, identity with compare, exact properties,
+analytic predictions, cache, resume after a kill, and Dask."""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+import shutil
+import signal
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from texval.compare.axes import parse_axis
+from texval.compare.run import build_result
+from texval.compare.sweep import SweepSpec, Unit, lit_count_needed, reference_payload, run_unit
+from texval.errors import OptionError
+from texval.rasterized.config import ShadowMapConfig
+
+LIBRARY = ["spot_cube", "directional_cube", "point_ring", "grazing", "thin_caster"]
+
+
+def test_parse_axis():
+    assert parse_axis("--bias", "0,1e-4,1e-3") == [0.0, 1e-4, 1e-3]
+    v = parse_axis("--bias", "log:1e-5:1e-1:5")
+    assert v[0] == pytest.approx(1e-5) and v[-1] == pytest.approx(1e-1) and len(v) == 5
+    assert np.allclose(np.diff(np.log10(v)), 1.0)
+    assert parse_axis("--bias", "lin:0:0.1:11")[1] == pytest.approx(0.01)
+    assert parse_axis("--resolution", "256,512", int) == [256, 512]
+    assert parse_axis("--filter", "none,pcf3", str, ("none", "pcf3")) == ["none", "pcf3"]
+    for bad in ("", "log:0:1:3", "log:1:2", "lin:0:1:0", "1,,2", "abc", "1,1", "nan"):
+        with pytest.raises(OptionError, match="--bias"):
+            parse_axis("--bias", bad)
+    with pytest.raises(OptionError, match="--resolution"):
+        parse_axis("--resolution", "256.5", int)
+    with pytest.raises(OptionError, match="pcf9"):
+        parse_axis("--filter", "pcf9", str, ("none", "pcf3"))
+
+
+def test_lit_count_needed():
+    assert lit_count_needed(1) == 1
+    assert lit_count_needed(4) == 2
+    assert lit_count_needed(9) == 5
+    assert lit_count_needed(25) == 13
+
+
+@pytest.mark.parametrize("filt", ["none", "pcf3", "pcf5", "depth-bilinear", "hw"])
+@pytest.mark.parametrize("name", ["spot_cube", "point_ring"])
+def test_sweep_rows_equal_compare(renderer, scene, reference, name, filt):
+    """Every sweep row is exactly what texval compare --bias B gives."""
+    sc = scene(name)
+    ref = reference(name)
+    biases = [0.0, 1e-3, 4e-3, 0.0125, 0.05]
+    unit = Unit("moderngl", 0, 512, 0.0, 0.0, filt, "d24")
+    rows = run_unit(sc, unit, biases, reference_payload(ref, 0), renderer, images=False)["rows"]
+    for row in rows:
+        cfg = unit.config(row["bias"])
+        res = build_result(sc, "moderngl", cfg, ref, renderer.render(sc, cfg, lights=[0]), [0])["lights"][0]
+        for k in ("acne_rate", "leak_rate", "boundary_error_px", "texel_world", "receiver_pixels"):
+            assert row[k] == res[k], (row["bias"], k, row[k], res[k])
+
+
+@pytest.mark.parametrize("name", LIBRARY)
+def test_monotone_along_bias(renderer, scene, reference, name):
+    """With filter none, acne never rises and leaks never fall as the bias grows."""
+    biases = [float(b) for b in np.geomspace(1e-5, 0.3, 48)]
+    unit = Unit("moderngl", 0, 1024, 0.0, 0.0, "none", "d24")
+    rows = run_unit(scene(name), unit, biases, reference_payload(reference(name), 0), renderer, images=False)["rows"]
+    acne = [r["acne_rate"] for r in rows]
+    leak = [r["leak_rate"] for r in rows]
+    assert all(a >= b for a, b in zip(acne, acne[1:]))
+    assert all(a <= b for a, b in zip(leak, leak[1:]))
+    assert acne[0] > acne[-1]
+
+
+@pytest.mark.parametrize("resolution", [256, 512, 1024, 2048])
+def test_grazing_prediction(renderer, scene, reference, resolution):
+    """On grazing, the predicted acne curve follows the measured one, and the critical biases agree within 2x.
+
+    At 256 texels a texel is stretched 9.6x along the light on the floor
+    (55 cm), so the far ends of the shadows are displaced by more than the
+    contract's 2 px band and count as acne at any bias: the measured acne
+    floors at about 0.002 and the contract's critical bias (acne <= 0.001)
+    does not exist there. The curve test still covers that resolution.
+    """
+    biases = [float(b) for b in np.geomspace(1e-4, 1.0, 96)]
+    unit = Unit("moderngl", 0, resolution, 0.0, 0.0, "none", "d24")
+    res = run_unit(scene("grazing"), unit, biases, reference_payload(reference("grazing"), 0), renderer, images=False)
+    gap = max(abs(r["acne_rate"] - r["predicted_acne_rate"]) for r in res["rows"])
+    assert gap <= 0.02, gap
+    s = res["summary"]
+    assert s["predicted_critical_bias"] is not None
+    if resolution == 256:
+        assert s["critical_bias"] is None and min(r["acne_rate"] for r in res["rows"]) < 0.005
+    else:
+        assert 0.5 <= s["critical_bias"] / s["predicted_critical_bias"] <= 2.0, s
+
+
+# -- sweeps through the command line -------------------------------------------------
+
+def run_sweep(out, *extra, env=None, scene="spot_cube"):
+    cmd = [sys.executable, "-m", "texval", "sweep", scene, "--out", str(out), "--quiet", *extra]
+    return subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=900)
+
+
+def read_rows(path, drop=("raster_ms",)):
+    with open(path) as fh:
+        return [{k: v for k, v in r.items() if k not in drop} for r in csv.DictReader(fh)]
+
+
+@pytest.fixture
+def cache_env(tmp_path):
+    env = {**os.environ, "TEXVAL_CACHE_DIR": str(tmp_path / "cache")}
+    return env
+
+
+def test_sweep_outputs_and_cli_errors(tmp_path, cache_env):
+    out = tmp_path / "s"
+    p = run_sweep(out, "--bias", "1e-3,1e-2,5e-2", "--resolution", "256,512", env=cache_env)
+    assert p.returncode == 0, p.stderr
+    rows = read_rows(out / "sweep.csv", drop=())
+    assert len(rows) == 6
+    from texval.compare.sweep import CONTRACT_COLUMNS
+
+    assert list(rows[0])[: len(CONTRACT_COLUMNS)] == CONTRACT_COLUMNS
+    assert "aliasing_m_p95" in rows[0] and float(rows[0]["aliasing_m_p95"]) > 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert {e["resolution"] for e in summary["entries"]} == {256, 512}
+    for e in summary["entries"]:
+        assert {"critical_bias", "predicted_critical_bias", "best"} <= set(e)
+    assert (out / "report.html").stat().st_size > 10000
+    bad = run_sweep(tmp_path / "b", "--bias", "log:0:1:3", env=cache_env)
+    assert bad.returncode == 2 and bad.stderr.strip().startswith("texval: error: option --bias")
+    assert "Traceback" not in bad.stderr
+
+
+CACHE_TIMING = """
+import sys, time
+from texval.scenes import load_scene
+from texval.reference.cache import cached_reference
+scene = load_scene("spot_cube")
+t0 = time.perf_counter()
+frame, hit = cached_reference(scene, shaded=True)
+print(hit, time.perf_counter() - t0, "mitsuba" in sys.modules)
+"""
+
+
+def test_reference_cache_speedup(cache_env):
+    """A second sweep process gets the reference from the cache >= 5x faster, without starting Mitsuba."""
+    runs = []
+    for _ in range(2):
+        p = subprocess.run([sys.executable, "-c", CACHE_TIMING], capture_output=True, text=True, env=cache_env, timeout=300)
+        assert p.returncode == 0, p.stderr
+        hit, secs, mitsuba_loaded = p.stdout.split()
+        runs.append((hit == "True", float(secs), mitsuba_loaded == "True"))
+    (hit1, t_miss, _), (hit2, t_hit, mi2) = runs
+    assert (hit1, hit2) == (False, True)
+    assert not mi2
+    assert t_miss / t_hit >= 5, runs
+
+
+def test_reference_cache_hit_and_corrupt_entries(tmp_path, cache_env, scene, monkeypatch):
+    """Cached frames equal fresh ones; truncated or altered entries are detected and recomputed."""
+    import texval.reference.cache as cache
+
+    monkeypatch.setenv("TEXVAL_CACHE_DIR", cache_env["TEXVAL_CACHE_DIR"])
+    sc = scene("spot_cube")
+    f1, hit1 = cache.cached_reference(sc, shaded=True)
+    f2, hit2 = cache.cached_reference(sc, shaded=True)
+    assert (hit1, hit2) == (False, True)
+    assert np.array_equal(f1.light(0).visibility, f2.light(0).visibility)
+    assert np.array_equal(f1.light(0).receivers, f2.light(0).receivers)
+    assert np.array_equal(f1.position, f2.position, equal_nan=True)
+    entries = list((Path(cache_env["TEXVAL_CACHE_DIR"]) / "reference").glob("*.npz"))
+    assert len(entries) == 1
+    data = entries[0].read_bytes()
+    entries[0].write_bytes(data[: len(data) // 2])  # truncated
+    f3, hit3 = cache.cached_reference(sc, shaded=True)
+    assert hit3 is False and np.array_equal(f3.light(0).visibility, f1.light(0).visibility)
+    raw = bytearray(entries[0].read_bytes())  # bytes changed inside an array: digest mismatch
+    npy = raw.find(b"\x93NUMPY", raw.find(b"L0_visibility.npy"))
+    start = npy + 10 + int.from_bytes(raw[npy + 8 : npy + 10], "little")
+    raw[start + 4000 : start + 4010] = b"\x07" * 10
+    entries[0].write_bytes(bytes(raw))
+    with pytest.raises(cache.CorruptEntry):
+        cache.load_frame(entries[0])
+    _, hit4 = cache.cached_reference(sc, shaded=True)
+    assert hit4 is False
+    _, hit5 = cache.cached_reference(sc, shaded=True)
+    assert hit5 is True
+    assert cache.scene_digest(sc.translated([1.0, 0.0, 0.0])) != cache.scene_digest(sc)
+
+
+def test_concurrent_sweeps_share_cache(tmp_path, cache_env):
+    """Two sweeps started together on one cache both finish with identical results."""
+    args = ("--bias", "1e-3,1e-2", "--resolution", "256")
+    cmds = [[sys.executable, "-m", "texval", "sweep", "spot_cube", "--out", str(tmp_path / f"c{i}"), "--quiet", *args] for i in range(2)]
+    procs = [subprocess.Popen(c, env=cache_env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True) for c in cmds]
+    for p in procs:
+        _, err = p.communicate(timeout=600)
+        assert p.returncode == 0, err
+    assert read_rows(tmp_path / "c0" / "sweep.csv") == read_rows(tmp_path / "c1" / "sweep.csv")
+    entries = list((Path(cache_env["TEXVAL_CACHE_DIR"]) / "reference").glob("*"))
+    assert len([e for e in entries if e.suffix == ".npz"]) == 1
+    assert not [e for e in entries if e.name.endswith(".tmp")]
+
+
+def test_resume_after_kill(tmp_path, cache_env):
+    """Kill a real sweep midway; the restarted sweep loses no row and writes none twice."""
+    out = tmp_path / "r"
+    args = ["--bias", "log:1e-4:1e-1:8", "--resolution", "256,512,1024,2048", "--filter", "none,pcf3"]
+    cmd = [sys.executable, "-m", "texval", "sweep", "spot_cube", "--out", str(out), "--quiet", *args]
+    p = subprocess.Popen(cmd, env=cache_env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.time() + 600
+    while time.time() < deadline:
+        done = list((out / "units").glob("*.json")) if (out / "units").exists() else []
+        if len(done) >= 2:
+            break
+        if p.poll() is not None:
+            pytest.fail("the sweep finished before it could be killed")
+        time.sleep(0.05)
+    p.send_signal(signal.SIGKILL)
+    p.wait()
+    finished = {f.name for f in (out / "units").glob("*.json")}
+    assert 2 <= len(finished) < 8
+    before = read_rows(out / "sweep.csv", drop=())
+    assert len(before) == 8 * len(finished)
+    mtimes = {f.name: f.stat().st_mtime_ns for f in (out / "units").glob("*.json")}
+    p2 = run_sweep(out, *args, env=cache_env)
+    assert p2.returncode == 0, p2.stderr
+    after = read_rows(out / "sweep.csv", drop=())
+    assert len(after) == 64
+    keys = [(r["resolution"], r["filter"], r["bias"]) for r in after]
+    assert len(set(keys)) == 64  # none twice
+    for r in before:  # nothing finished lost or rewritten
+        assert r in after
+    for name, m in mtimes.items():
+        assert (out / "units" / name).stat().st_mtime_ns == m
+    # identical to an uninterrupted sweep (timings aside)
+    fresh = tmp_path / "fresh"
+    p3 = run_sweep(fresh, *args, env=cache_env)
+    assert p3.returncode == 0, p3.stderr
+    assert sorted(map(str, read_rows(fresh / "sweep.csv"))) == sorted(map(str, read_rows(out / "sweep.csv")))
+
+
+def _free_port():
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@pytest.mark.skipif(shutil.which("dask") is None and not (Path(sys.executable).parent / "dask").exists(), reason="dask CLI missing")
+def test_dask_cluster_matches_in_process(tmp_path, cache_env):
+    """A scheduler and two workers on 127.0.0.1 give the same CSV as the in-process sweep."""
+    dask = str(Path(sys.executable).parent / "dask")
+    port = _free_port()
+    addr = f"tcp://127.0.0.1:{port}"
+    env = {**cache_env, "PYTHONPATH": str(Path(__file__).resolve().parents[1])}
+    procs = [subprocess.Popen([dask, "scheduler", "--host", "127.0.0.1", "--port", str(port), "--no-dashboard"],
+                              env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)]
+    try:
+        for _ in range(2):
+            procs.append(subprocess.Popen([dask, "worker", addr, "--nthreads", "1", "--nworkers", "1", "--host", "127.0.0.1",
+                                           "--no-dashboard", "--memory-limit", "4GB"],
+                                          env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
+        from distributed import Client
+
+        with Client(addr, timeout=60) as c:
+            c.wait_for_workers(2, timeout=120)
+        args = ["--bias", "1e-3,1e-2,5e-2", "--resolution", "256,512", "--filter", "none,pcf3"]
+        pd = run_sweep(tmp_path / "dask", *args, "--scheduler", addr, env=env)
+        assert pd.returncode == 0, pd.stderr
+        pi = run_sweep(tmp_path / "local", *args, env=env)
+        assert pi.returncode == 0, pi.stderr
+        a = read_rows(tmp_path / "dask" / "sweep.csv")
+        b = read_rows(tmp_path / "local" / "sweep.csv")
+        assert len(a) == 12 and a == b
+    finally:
+        for p in procs[::-1]:
+            p.terminate()
+        for p in procs:
+            try:
+                p.wait(timeout=20)
+            except subprocess.TimeoutExpired:
+                p.kill()

@@ -1,0 +1,505 @@
+"""``texval sweep``: the same measurement over the cross product of its axes.
+
+Work units
+    One unit per backend x light x shadow map, a map being one combination
+    of resolution, slope bias, normal offset, filter and depth format. Each
+    unit renders its map once and evaluates every value of the bias axis.
+
+The bias axis costs almost nothing
+    A constant bias only changes the comparison ``w - w' <= bias``, not the
+    map. The lighting pass writes, per pixel, the difference ``w - w'_i`` of
+    every tap (one for ``none`` and ``depth-bilinear``, k*k for PCF). A
+    pixel counts as lit (V >= 0.5) when at least m of its K taps are lit,
+    m the smallest integer with m / K >= 0.5, so it is lit exactly when the
+    bias reaches its m-th smallest tap difference: one critical value c(x)
+    per pixel. Every metric is then a count of pixels of a fixed set
+    (acne-eligible, shadowed, near a boundary) with c(x) <= bias, so after
+    one sort per set each bias value costs a binary search, and memory does
+    not grow with the number of bias values. The comparisons use float32
+    like the shader, so a row equals ``texval compare --bias B`` exactly.
+    ``hw`` compares inside the sampler, so for it the lighting pass runs
+    once per bias value (the map is still rendered once).
+
+Resume
+    Each finished unit is written to ``DIR/units/<id>.json`` atomically
+    (temporary file, then rename); ``sweep.csv``, ``summary.json`` and the
+    report are rebuilt from the unit files after every unit, also
+    atomically. A sweep started again with the same arguments skips the
+    units already on disk: nothing finished is lost, nothing is written
+    twice.
+
+Clusters
+    With ``scheduler``, units run on a Dask cluster (one GL context per
+    worker, created once, see :mod:`texval.compare.cluster`); the reference
+    is computed (or read from the cache) once, here, and shipped to the
+    workers.
+"""
+
+from __future__ import annotations
+
+import csv
+import hashlib
+import io
+import json
+import logging
+import os
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+
+from texval import __version__
+from texval.compare.predict import (
+    ACNE_TARGET,
+    PREDICTION_FORMULA,
+    aliasing_map,
+    critical_bias_map,
+    depth_slopes,
+    predicted_acne_rate,
+    predicted_critical_bias,
+)
+from texval.compare.shadow import BOUNDARY_MARGIN_PX, boundary_distance, boundary_pixels, error_masks, shadow_metrics
+from texval.conventions import rebase
+from texval.errors import OptionError, TexvalError
+from texval.rasterized.config import ShadowMapConfig
+
+log = logging.getLogger("texval.sweep")
+
+CONTRACT_COLUMNS = [
+    "scene", "backend", "light", "light_type", "resolution", "bias", "slope_bias", "normal_offset", "filter",
+    "acne_rate", "leak_rate", "boundary_error_px", "texel_world", "raster_ms",
+]
+#: Columns added to the contract's (the contract lets options and columns be added).
+EXTRA_COLUMNS = ["depth_format", "aliasing_m_p95", "receiver_pixels", "predicted_acne_rate"]
+COLUMNS = CONTRACT_COLUMNS + EXTRA_COLUMNS
+#: A prediction "agrees" when measured / predicted lies within this factor.
+AGREEMENT_FACTOR = 2.0
+THUMB_MAX = 256
+
+
+@dataclass(frozen=True)
+class Unit:
+    """One backend x light x shadow map of a sweep."""
+
+    backend: str
+    light: int
+    resolution: int
+    slope_bias: float
+    normal_offset: float
+    filter: str
+    depth_format: str
+
+    def config(self, bias: float) -> ShadowMapConfig:
+        return ShadowMapConfig(
+            resolution=self.resolution, bias=bias, slope_bias=self.slope_bias,
+            normal_offset=self.normal_offset, filter=self.filter, depth_format=self.depth_format,
+        )
+
+    def key(self) -> str:
+        return f"{self.backend}_L{self.light}_R{self.resolution}_s{self.slope_bias:g}_n{self.normal_offset:g}_{self.filter}_{self.depth_format}"
+
+
+@dataclass(frozen=True)
+class SweepSpec:
+    """Every axis of a sweep, as parsed from the command line."""
+
+    biases: tuple
+    resolutions: tuple
+    slope_biases: tuple = (0.0,)
+    normal_offsets: tuple = (0.0,)
+    filters: tuple = ("none",)
+    depth_formats: tuple = ("d24",)
+    backends: tuple = ("moderngl",)
+    lights: tuple | None = None
+
+    def units(self, scene) -> list[Unit]:
+        lights = self.lights if self.lights is not None else [i for i, lt in enumerate(scene.lights) if lt.casts_shadows]
+        return [
+            Unit(b, l, r, s, n, f, d)
+            for b in self.backends for l in lights for r in self.resolutions for s in self.slope_biases
+            for n in self.normal_offsets for f in self.filters for d in self.depth_formats
+        ]
+
+    def fingerprint(self, scene_digest: str) -> str:
+        d = {k: list(v) if isinstance(v, tuple) else v for k, v in asdict(self).items()}
+        return hashlib.sha256(json.dumps({"spec": d, "scene": scene_digest, "texval": __version__}, sort_keys=True).encode()).hexdigest()[:16]
+
+
+# -- per-pixel critical bias --------------------------------------------------
+
+def lit_count_needed(k: int) -> int:
+    """Smallest m with float32(m) / float32(k) >= 0.5: a pixel is lit when m of its k taps are."""
+    for m in range(k + 1):
+        if np.float32(m) / np.float32(k) >= np.float32(0.5):
+            return m
+    raise ValueError(k)
+
+
+def critical_values(taps: np.ndarray, valid: np.ndarray) -> np.ndarray:
+    """Per-pixel bias at which the pixel turns lit: the m-th smallest tap difference (float32).
+
+    Pixels that see nothing (``~valid``) are lit at any bias (-inf), as
+    ``texval compare`` counts them.
+    """
+    k = taps.shape[-1]
+    m = lit_count_needed(k)
+    c = np.sort(taps, axis=-1)[..., m - 1] if k > 1 else taps[..., 0]
+    c = np.where(valid, c, -np.inf).astype(np.float32)
+    return np.where(np.isnan(c), -np.inf, c).astype(np.float32)
+
+
+class ThresholdCounter:
+    """Counts of pixels of fixed sets with c(x) <= b, for many b, from one sort per set."""
+
+    def __init__(self, c: np.ndarray, v_ref: np.ndarray, receivers: np.ndarray):
+        vref = np.asarray(v_ref) > 0.5
+        rec = np.asarray(receivers, bool)
+        dist = boundary_distance(vref, mask=rec)
+        near = dist <= BOUNDARY_MARGIN_PX
+        self.n_boundary = int(boundary_pixels(vref, mask=rec).sum())
+        self.sets = {
+            "acne": np.sort(c[rec & vref & ~near]),
+            "leak": np.sort(c[rec & ~vref]),
+            "band_dark": np.sort(c[rec & ~vref & near]),
+            "band_lit": np.sort(c[rec & vref & near]),
+        }
+        self.receiver_pixels = int(rec.sum())
+
+    def lit(self, name: str, b: np.float32) -> int:
+        return int(np.searchsorted(self.sets[name], b, side="right"))
+
+    def metrics(self, bias: float) -> dict:
+        b = np.float32(bias)
+        n_acne = self.sets["acne"].size
+        n_leak = self.sets["leak"].size
+        acne = (n_acne - self.lit("acne", b)) / n_acne if n_acne else 0.0
+        leak = self.lit("leak", b) / n_leak if n_leak else 0.0
+        wrong = self.lit("band_dark", b) + self.sets["band_lit"].size - self.lit("band_lit", b)
+        bnd = wrong / self.n_boundary if self.n_boundary else 0.0
+        return {"acne_rate": float(acne), "leak_rate": float(leak), "boundary_error_px": float(bnd)}
+
+
+# -- one unit -------------------------------------------------------------------
+
+def _sig(x, digits: int = 9):
+    return None if x is None else float(f"{x:.{digits}g}")
+
+
+def _thumb_png(rgb8: np.ndarray) -> bytes:
+    from PIL import Image
+
+    im = Image.fromarray(rgb8)
+    if max(im.size) > THUMB_MAX:
+        s = THUMB_MAX / max(im.size)
+        im = im.resize((max(1, round(im.size[0] * s)), max(1, round(im.size[1] * s))), Image.LANCZOS)
+    buf = io.BytesIO()
+    im.save(buf, format="PNG")
+    return buf.getvalue()
+
+
+def _heatmap_png(img: np.ndarray, title: str, label: str, *, log10=True, cmap="magma", vmin=None, vmax=None) -> bytes:
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.colors import LogNorm, Normalize
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(4.2, 3.6), dpi=100)
+    FigureCanvasAgg(fig)
+    ax = fig.add_subplot(1, 1, 1)
+    data = np.ma.masked_invalid(img)
+    if log10:
+        pos = data[data > 0]
+        lo = vmin or (float(pos.min()) if pos.size else 1e-3)
+        hi = vmax or (float(pos.max()) if pos.size else 1.0)
+        norm = LogNorm(vmin=lo, vmax=max(hi, lo * 1.0001))
+    else:
+        norm = Normalize(vmin=vmin, vmax=vmax)
+    im = ax.imshow(data, cmap=cmap, norm=norm, interpolation="nearest")
+    ax.set_title(title, fontsize=9)
+    ax.set_xticks([])
+    ax.set_yticks([])
+    fig.colorbar(im, ax=ax, label=label, fraction=0.046, pad=0.04)
+    fig.tight_layout()
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png")
+    return buf.getvalue()
+
+
+def run_unit(scene, unit: Unit, biases, ref: dict, renderer, *, images: bool = True) -> dict:
+    """Evaluate one unit over every bias value.
+
+    Parameters
+    ----------
+    scene : Scene
+    unit : Unit
+    biases : sequence of float
+    ref : dict
+        From :func:`reference_payload`: ``visibility``, ``receivers`` of the
+        unit's light, and ``position``, ``normal``, ``object_id``, ``shaded``.
+    renderer : ShadowRenderer
+    images : bool
+        Also make the overlay thumbnails and heatmaps (PNG bytes).
+
+    Returns
+    -------
+    dict
+        ``rows`` (list of CSV row dicts), ``summary`` (this unit's summary
+        entry) and ``images`` (list of (file name, index entry, PNG bytes)).
+    """
+    if unit.backend != "moderngl":
+        raise OptionError("--backend", f"{unit.backend} is not available in sweeps yet")
+    light = scene.lights[unit.light]
+    vref = ref["visibility"] > 0.5
+    rec = ref["receivers"]
+    cfg0 = unit.config(float(biases[0]))
+    t0 = time.perf_counter()
+    gpos, gnrm, gid, _ = renderer.gbuffer(scene)
+    g_ms = (time.perf_counter() - t0) * 1e3
+    lv = renderer.fit(scene, light, cfg0, gpos, gnrm, gid)
+    tex, depth_ms = renderer.depth_pass(scene, light, lv, cfg0)
+    valid = gid >= 0
+    try:
+        t0 = time.perf_counter()
+        shadow, _ = renderer.light_pass(scene, light, lv, tex, cfg0)
+        light_ms = (time.perf_counter() - t0) * 1e3
+        raster_ms = g_ms + depth_ms + light_ms
+        tw = np.where(valid, shadow[..., 3], np.nan)[rec]
+        tw = tw[np.isfinite(tw)]
+        texel_world = float(np.median(tw)) if tw.size else None
+        metrics = {}
+        crit = None
+        if unit.filter == "hw":
+            for b in biases:
+                sh, _ = renderer.light_pass(scene, light, lv, tex, unit.config(float(b)))
+                v = np.where(valid, sh[..., 0], 1.0)
+                m = shadow_metrics(vref, v, mask=rec)
+                metrics[b] = {k: m[k] for k in ("acne_rate", "leak_rate", "boundary_error_px")}
+            n_rec = int(rec.sum())
+        else:
+            _, taps = renderer.light_pass(scene, light, lv, tex, cfg0, taps=True)
+            crit = critical_values(taps, valid)
+            del taps
+            counter = ThresholdCounter(crit, vref, rec)
+            for b in biases:
+                metrics[b] = counter.metrics(float(b))
+            n_rec = counter.receiver_pixels
+    finally:
+        tex.release()
+
+    origin = scene.camera.position
+    pos_rel = rebase(np.where(np.isfinite(ref["position"]), ref["position"], 0.0), origin).astype(np.float64)
+    alias = aliasing_map(lv, pos_rel, ref["object_id"], unit.resolution)
+    a_rec = alias[rec & np.isfinite(alias)]
+    alias_p95 = float(np.percentile(a_rec, 95)) if a_rec.size else None
+
+    rows = []
+    for b in biases:
+        row = {
+            "scene": scene.name, "backend": unit.backend, "light": unit.light, "light_type": light.type,
+            "resolution": unit.resolution, "bias": float(b), "slope_bias": unit.slope_bias,
+            "normal_offset": unit.normal_offset, "filter": unit.filter, **metrics[b],
+            "texel_world": texel_world, "raster_ms": round(raster_ms, 3), "depth_format": unit.depth_format,
+            "aliasing_m_p95": alias_p95, "receiver_pixels": n_rec,
+        }
+        rows.append(row)
+
+    # summary entry
+    ordered = sorted(rows, key=lambda r: r["bias"])
+    critical = next((r["bias"] for r in ordered if r["acne_rate"] <= ACNE_TARGET), None)
+    best = min(rows, key=lambda r: (r["acne_rate"] + r["leak_rate"], r["bias"]))
+    predicted = None
+    bmap = None
+    texel_img = np.where(valid, shadow[..., 3], np.nan)
+    if unit.filter == "none" and unit.slope_bias == 0 and unit.normal_offset == 0 and texel_world is not None:
+        A, C = depth_slopes(lv, light, pos_rel, ref["normal"], texel_img)
+        bmap = critical_bias_map(A, C)
+        dist = boundary_distance(vref, mask=rec)
+        eligible = rec & vref & (dist > BOUNDARY_MARGIN_PX)
+        # analytic estimates, rounded to 9 digits: numpy's SIMD sums may differ
+        # in the last bit with memory alignment, and a resumed sweep must give
+        # the same rows as a fresh one
+        predicted = _sig(predicted_critical_bias(A, C, eligible))
+        for r in rows:
+            r["predicted_acne_rate"] = _sig(predicted_acne_rate(A, C, eligible, r["bias"]))
+    ratio = critical / predicted if (critical is not None and predicted) else None
+    summary = {
+        "backend": unit.backend, "light": unit.light, "light_type": light.type, "resolution": unit.resolution,
+        "slope_bias": unit.slope_bias, "normal_offset": unit.normal_offset, "filter": unit.filter,
+        "depth_format": unit.depth_format, "critical_bias": critical, "predicted_critical_bias": predicted,
+        "prediction_ratio": ratio,
+        "prediction_agrees": (1 / AGREEMENT_FACTOR <= ratio <= AGREEMENT_FACTOR) if ratio is not None else None,
+        "texel_world": texel_world, "aliasing_m_p95": alias_p95,
+        "best": {k: best[k] for k in ("bias", "acne_rate", "leak_rate", "boundary_error_px", "raster_ms")},
+    }
+
+    out_images = []
+    if images:
+        out_images = _unit_images(unit, rows, critical, best, crit, ref, alias, bmap, valid)
+    return {"unit": asdict(unit), "rows": rows, "summary": summary, "images": out_images}
+
+
+def _unit_images(unit, rows, critical, best, crit, ref, alias, bmap, valid):
+    from texval.reports.images import overlay
+
+    tag = f"{unit.backend}_L{unit.light}_R{unit.resolution}"
+    if (unit.slope_bias, unit.normal_offset, unit.filter, unit.depth_format) != (0.0, 0.0, "none", "d24"):
+        tag += f"_s{unit.slope_bias:g}_n{unit.normal_offset:g}_{unit.filter}_{unit.depth_format}"
+    out = []
+    biases = sorted(r["bias"] for r in rows)
+    vref = ref["visibility"] > 0.5
+    rec = ref["receivers"]
+    base = ref["shaded"] if ref.get("shaded") is not None else ref["visibility"]
+    p = np.percentile(np.nan_to_num(base), 99)
+    exposure = 1.0 / p if p > 0 else 1.0
+    if crit is not None:
+        low_cands = [b for b in biases if critical is None or b < critical / 4]
+        picks = {"low": low_cands[-1] if low_cands else biases[0], "best": best["bias"], "high": biases[-1]}
+        for which, b in picks.items():
+            lit = (crit <= np.float32(b)).astype(np.float32)
+            m = error_masks(vref, lit, mask=rec)
+            r = next(x for x in rows if x["bias"] == b)
+            name = f"overlay_{tag}_{which}.png"
+            caption = f"{which}: bias {b:.3g} m, acne {r['acne_rate']:.4f}, leak {r['leak_rate']:.4f}"
+            entry = {"file": name, "kind": "overlay", "backend": unit.backend, "light": unit.light,
+                     "resolution": unit.resolution, "which": which, "bias": b, "caption": caption}
+            out.append((name, entry, _thumb_png(overlay(base, m["acne"], m["leak"], exposure=exposure))))
+    name = f"aliasing_{tag}.png"
+    png = _heatmap_png(np.where(rec, alias, np.nan), f"m(x), R={unit.resolution}", "image pixels per shadow texel")
+    out.append((name, {"file": name, "kind": "aliasing", "backend": unit.backend, "light": unit.light,
+                       "resolution": unit.resolution, "caption": f"Lloyd's m(x) at {unit.resolution} texels (m > 1: blocky)"}, png))
+    if bmap is not None and crit is not None:
+        ratio = np.where(rec & vref & np.isfinite(crit), np.abs(crit.astype(np.float64)) / np.maximum(bmap, 1e-12), np.nan)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            lr = np.log2(np.where(ratio > 0, ratio, np.nan))
+        png = _heatmap_png(np.clip(lr, -4, 4), f"log2(|w - w'| / predicted), R={unit.resolution}", "log2 ratio", log10=False, cmap="coolwarm", vmin=-4, vmax=4)
+        name = f"prediction_{tag}.png"
+        out.append((name, {"file": name, "kind": "prediction", "backend": unit.backend, "light": unit.light,
+                           "resolution": unit.resolution,
+                           "caption": "per pixel: measured depth difference over the predicted bound (red: above the prediction)"}, png))
+    return out
+
+
+# -- the sweep ------------------------------------------------------------------
+
+def reference_payload(ref_frame, light: int) -> dict:
+    lf = ref_frame.light(light)
+    return {
+        "visibility": lf.visibility, "receivers": lf.receivers, "position": ref_frame.position,
+        "normal": ref_frame.normal, "object_id": ref_frame.object_id, "shaded": ref_frame.shaded,
+    }
+
+
+def _atomic_write(path: Path, data: bytes | str) -> None:
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    with open(tmp, "wb") as fh:
+        fh.write(data.encode() if isinstance(data, str) else data)
+        fh.flush()
+        os.fsync(fh.fileno())
+    os.replace(tmp, path)
+
+
+def _fmt(v):
+    if v is None:
+        return ""
+    if isinstance(v, float):
+        return repr(v)
+    return str(v)
+
+
+def write_outputs(out: Path, scene, spec: SweepSpec, units: list[Unit], report: bool = True) -> None:
+    """Rebuild sweep.csv, summary.json, images/index.json and report.html from the unit files."""
+    rows, entries, index = [], [], []
+    for u in units:
+        f = out / "units" / f"{u.key()}.json"
+        if not f.exists():
+            continue
+        d = json.loads(f.read_text())
+        rows += d["rows"]
+        entries.append(d["summary"])
+        index += d["images"]
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=COLUMNS, lineterminator="\n")
+    w.writeheader()
+    for r in rows:
+        w.writerow({k: _fmt(r.get(k)) for k in COLUMNS})
+    _atomic_write(out / "sweep.csv", buf.getvalue())
+    summary = {
+        "format": 1, "scene": scene.name, "description": scene.description, "acne_target": ACNE_TARGET,
+        "agreement_factor": AGREEMENT_FACTOR, "prediction_formula": PREDICTION_FORMULA,
+        "units_done": len(entries), "units_total": len(units), "entries": entries,
+    }
+    _atomic_write(out / "summary.json", json.dumps(summary, indent=2) + "\n")
+    (out / "images").mkdir(exist_ok=True)
+    _atomic_write(out / "images" / "index.json", json.dumps(index, indent=2) + "\n")
+    if report:
+        from texval.reports.html import build_report
+
+        build_report(out)
+
+
+def save_unit(out: Path, result: dict, image_bytes: list) -> None:
+    """Write a finished unit: its images, then its JSON (atomically, last)."""
+    (out / "images").mkdir(parents=True, exist_ok=True)
+    for name, _, png in image_bytes:
+        _atomic_write(out / "images" / name, png)
+    u = Unit(**result["unit"])
+    doc = {"unit": result["unit"], "rows": result["rows"], "summary": result["summary"], "images": [e for _, e, _ in image_bytes]}
+    (out / "units").mkdir(parents=True, exist_ok=True)
+    _atomic_write(out / "units" / f"{u.key()}.json", json.dumps(doc) + "\n")
+
+
+def sweep(scene, spec: SweepSpec, out: Path, *, scheduler: str | None = None, progress=None, use_cache: bool = True) -> dict:
+    """Run a sweep (see module docstring); returns the summary dict.
+
+    Parameters
+    ----------
+    progress : callable(done, total, message), optional
+    """
+    from texval.reference.cache import cached_reference, scene_digest
+
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    units = spec.units(scene)
+    if not units:
+        raise TexvalError(f"scene {scene.name!r} has no light that casts shadows: nothing to sweep")
+    stamp = {"scene": scene.name, "fingerprint": spec.fingerprint(scene_digest(scene)), "units": len(units)}
+    manifest = out / "sweep.json"
+    if manifest.exists():
+        old = json.loads(manifest.read_text())
+        if old.get("fingerprint") != stamp["fingerprint"]:
+            log.warning("%s: a different sweep ran here before; its unit files are kept but not reported", out)
+    _atomic_write(manifest, json.dumps(stamp, indent=2) + "\n")
+    tell = progress or (lambda done, total, msg: log.info("%d/%d %s", done, total, msg))
+    todo = [u for u in units if not (out / "units" / f"{u.key()}.json").exists()]
+    done = len(units) - len(todo)
+    tell(done, len(units), f"{done} unit(s) already done" if done else "starting")
+    t0 = time.perf_counter()
+    ref, hit = cached_reference(scene, lights=sorted({u.light for u in units}), shaded=True, use_cache=use_cache)
+    tell(done, len(units), f"reference {'from cache' if hit else 'computed'} in {time.perf_counter() - t0:.2f} s")
+    biases = list(spec.biases)
+    if todo:
+        if scheduler:
+            from texval.compare.cluster import run_on_cluster
+
+            for result in run_on_cluster(scheduler, scene, todo, biases, {u.light: reference_payload(ref, u.light) for u in todo}):
+                save_unit(out, result, result.pop("images"))
+                done += 1
+                write_outputs(out, scene, spec, units, report=False)
+                tell(done, len(units), Unit(**result["unit"]).key())
+        else:
+            from texval.rasterized.gl import gl_context
+            from texval.rasterized.shadows import ShadowRenderer
+
+            with gl_context() as ctx:
+                r = ShadowRenderer(ctx)
+                try:
+                    for u in todo:
+                        result = run_unit(scene, u, biases, reference_payload(ref, u.light), r)
+                        save_unit(out, result, result.pop("images"))
+                        done += 1
+                        write_outputs(out, scene, spec, units, report=False)
+                        tell(done, len(units), u.key())
+                finally:
+                    r.release()
+    write_outputs(out, scene, spec, units, report=True)
+    return json.loads((out / "summary.json").read_text())

@@ -1,0 +1,207 @@
+"""On-disk cache of reference frames.
+
+Where
+    ``$TEXVAL_CACHE_DIR`` if set, else ``$XDG_CACHE_HOME/texval`` , else
+    ``~/.cache/texval``; entries live in ``reference/`` below it.
+Key
+    SHA-256 of: the scene's content (every number of the model, which
+    includes the bytes of the triangles and texture texels it was built
+    from, plus the bytes of the scene file and of every mesh and texture
+    file it names), the reference settings (lights, shaded, spp, origin)
+    and the texval, mitsuba and drjit versions and the variant.
+Integrity
+    An entry is one ``.npz`` file holding the arrays and a JSON header
+    with the BLAKE2b digest of every array. It is written to a temporary file in
+    the same directory and renamed into place (``os.replace`` is atomic),
+    so concurrent sweeps sharing a cache never see a partial entry; two
+    writers of the same key write the same content and the last rename
+    wins. On reading, a truncated or corrupt entry (unreadable zip, missing
+    array, digest mismatch) is logged, deleted and recomputed, never used.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import logging
+import os
+import zipfile
+from pathlib import Path
+
+import numpy as np
+
+from texval import __version__
+from texval.results import Frame, LightFrame
+from texval.scenes.model import Scene, Texture
+
+log = logging.getLogger(__name__)
+
+CACHE_FORMAT = 2
+
+
+def cache_root() -> Path:
+    """The cache directory (see module docstring)."""
+    if os.environ.get("TEXVAL_CACHE_DIR"):
+        return Path(os.environ["TEXVAL_CACHE_DIR"])
+    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+    return Path(base) / "texval"
+
+
+def _feed(h, obj) -> None:
+    if isinstance(obj, np.ndarray):
+        h.update(str(obj.dtype).encode() + str(obj.shape).encode())
+        h.update(np.ascontiguousarray(obj).tobytes())
+    elif isinstance(obj, Texture):
+        h.update(str(obj.kind).encode())
+        _feed(h, obj.data)
+    elif isinstance(obj, (list, tuple)):
+        h.update(b"[")
+        for x in obj:
+            _feed(h, x)
+        h.update(b"]")
+    elif isinstance(obj, dict):
+        for k in sorted(obj):
+            h.update(str(k).encode())
+            _feed(h, obj[k])
+    else:
+        h.update(repr(obj).encode())
+
+
+def scene_digest(scene: Scene) -> str:
+    """SHA-256 of the scene's content and of the files it was read from."""
+    h = hashlib.sha256()
+    cam = scene.camera
+    _feed(h, [cam.position, cam.look_at, cam.up, cam.fov_y, tuple(cam.resolution), cam.near, cam.far])
+    for lt in scene.lights:
+        _feed(h, {k: getattr(lt, k) for k in sorted(vars(lt))})
+    for name in sorted(scene.materials):
+        m = scene.materials[name]
+        _feed(h, [m.name, m.type, m.albedo, m.radiance, m.specular, m.roughness, m.opacity])
+    for o in scene.objects:
+        _feed(h, [o.index, o.shape, o.material, o.casts_shadows, o.transform, o.mesh.vertices, o.mesh.faces, o.mesh.normals, o.mesh.uvs])
+    for f in scene.files():
+        if f is not None and Path(f).exists():
+            h.update(Path(f).read_bytes())
+    return h.hexdigest()
+
+
+def reference_key(scene: Scene, settings: dict) -> str:
+    """Cache key of a reference frame of ``scene`` with ``settings``."""
+    from texval.reference.variants import expected_versions
+
+    h = hashlib.sha256()
+    h.update(scene_digest(scene).encode())
+    _feed(h, settings)
+    _feed(h, {"texval": __version__, "cache_format": CACHE_FORMAT, **expected_versions()})
+    return h.hexdigest()
+
+
+def _arrays(frame: Frame) -> dict:
+    a = {"position": frame.position, "normal": frame.normal, "object_id": frame.object_id}
+    if frame.shaded is not None:
+        a["shaded"] = frame.shaded
+    for lf in frame.lights:
+        a[f"L{lf.index}_visibility"] = lf.visibility
+        a[f"L{lf.index}_receivers"] = lf.receivers
+        a[f"L{lf.index}_depth"] = lf.depth
+    return a
+
+
+def _digest(arr: np.ndarray) -> str:
+    return hashlib.blake2b(np.ascontiguousarray(arr).tobytes(), digest_size=16).hexdigest()
+
+
+def save_frame(path: Path, frame: Frame) -> None:
+    """Write a reference frame atomically (see module docstring)."""
+    arrays = _arrays(frame)
+    header = {
+        "format": CACHE_FORMAT,
+        "backend": frame.backend,
+        "lights": [{"index": lf.index, "type": lf.type} for lf in frame.lights],
+        "timing_ms": frame.timing_ms,
+        "meta": frame.meta,
+        "digests": {k: _digest(v) for k, v in arrays.items()},
+    }
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.{id(frame)}.tmp")
+    with open(tmp, "wb") as fh:
+        np.savez(fh, __header__=np.frombuffer(json.dumps(header).encode(), dtype=np.uint8), **arrays)
+        fh.flush()
+        os.fsync(fh.fileno())
+    os.replace(tmp, path)
+
+
+class CorruptEntry(Exception):
+    """A cache entry that cannot be trusted."""
+
+
+def load_frame(path: Path) -> Frame:
+    """Read a cached frame, verifying every array's digest.
+
+    Raises
+    ------
+    CorruptEntry
+        The file is truncated, unreadable or does not match its digests.
+    """
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            header = json.loads(bytes(z["__header__"]).decode())
+            arrays = {k: z[k] for k in header["digests"]}
+    except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile, json.JSONDecodeError) as exc:
+        raise CorruptEntry(f"{path}: {exc}") from exc
+    if header.get("format") != CACHE_FORMAT:
+        raise CorruptEntry(f"{path}: cache format {header.get('format')}")
+    for k, d in header["digests"].items():
+        if _digest(arrays[k]) != d:
+            raise CorruptEntry(f"{path}: digest mismatch in {k}")
+    lights = tuple(
+        LightFrame(
+            index=l["index"],
+            type=l["type"],
+            visibility=arrays[f"L{l['index']}_visibility"],
+            receivers=arrays[f"L{l['index']}_receivers"],
+            depth=arrays[f"L{l['index']}_depth"],
+        )
+        for l in header["lights"]
+    )
+    return Frame(
+        backend=header["backend"],
+        position=arrays["position"],
+        normal=arrays["normal"],
+        object_id=arrays["object_id"],
+        shaded=arrays.get("shaded"),
+        lights=lights,
+        timing_ms=header["timing_ms"],
+        meta={**header["meta"], "cache": str(path)},
+    )
+
+
+def cached_reference(scene: Scene, *, lights=None, shaded: bool = True, spp: int = 1, use_cache: bool = True):
+    """The reference frame of ``scene``, from the cache when possible.
+
+    Returns
+    -------
+    frame : Frame
+    hit : bool
+        Whether it came from the cache.
+    """
+    from texval.reference.render import render_reference
+
+    if lights is None:
+        lights = [i for i, lt in enumerate(scene.lights) if lt.casts_shadows]
+    settings = {"lights": list(lights), "shaded": shaded, "spp": spp, "origin": "camera"}
+    if not use_cache:
+        return render_reference(scene, lights=lights, shaded=shaded, spp=spp), False
+    path = cache_root() / "reference" / f"{reference_key(scene, settings)}.npz"
+    if path.exists():
+        try:
+            return load_frame(path), True
+        except CorruptEntry as exc:
+            log.warning("reference cache: %s; recomputing", exc)
+            try:
+                path.unlink()
+            except FileNotFoundError:
+                pass
+    frame = render_reference(scene, lights=lights, shaded=shaded, spp=spp)
+    save_frame(path, frame)
+    return frame, False

@@ -1,0 +1,937 @@
+"""The self-contained HTML artifact report of a sweep (``report.html``).
+
+:func:`build_report` reads what ``texval sweep`` wrote in its output
+directory and writes ``report.html`` there, atomically. The page has no
+external resource: CSS is inline, every plot and image is a base64 ``data:``
+URI, so it opens from ``file://`` without a server and can be mailed or
+archived as one file.
+
+Inputs, in ``out_dir`` (see ``results-contract.md``, ``texval sweep``):
+
+``sweep.csv`` (required)
+    Header row, then one row per light and setting. Columns read:
+    ``scene, backend, light, light_type, resolution, bias, slope_bias,
+    normal_offset, filter, depth_format, acne_rate, leak_rate,
+    boundary_error_px, texel_world, raster_ms, aliasing_m_p95,
+    receiver_pixels``. Required among them: ``backend, light, resolution,
+    bias, acne_rate, leak_rate``; the others may be absent or empty.
+    ``bias`` may be a non-numeric word (pyrender's ``fixed``): such rows are
+    drawn as horizontal lines and listed in the tables.
+``summary.json`` (optional)
+    ``{"format": 1, "scene", "entries": [...], "prediction_formula"}``; each
+    entry has ``backend, light, light_type, resolution, slope_bias,
+    normal_offset, filter, depth_format, critical_bias,
+    predicted_critical_bias, prediction_ratio, prediction_agrees`` and
+    ``best: {bias, acne_rate, leak_rate, boundary_error_px, raster_ms}``.
+    Without it the report derives the measured critical bias and the best
+    setting from ``sweep.csv`` and says so.
+``images/index.json`` (optional) and the PNG files it lists in ``images/``
+    A list of ``{"file", "kind": "overlay"|"aliasing"|"prediction",
+    "backend", "light", "resolution", "which" (overlay: low|best|high),
+    "bias" (overlay), "caption"}``. Image placement is driven by this
+    index only; an entry whose file is missing shows a visible note. File
+    names follow ``overlay_{backend}_L{light}_R{resolution}_{which}.png``,
+    ``aliasing_{backend}_L{light}_R{resolution}.png`` and
+    ``prediction_{backend}_L{light}_R{resolution}.png``; when
+    ``index.json`` is missing, files with these names are placed from
+    their names instead (with a note).
+
+The page ends with a small script that, on ``load``, counts the images that
+decoded (``complete && naturalWidth > 0``) and sets
+``document.body.dataset.imagesOk = "N/M"`` and appends ``" [images N/M]"``
+to the title, so a headless browser can check the artifact.
+"""
+
+from __future__ import annotations
+
+import base64
+import csv
+import html
+import json
+import math
+import os
+import re
+from collections import defaultdict
+from pathlib import Path
+
+from texval.errors import TexvalError
+
+#: Columns ``sweep.csv`` must have.
+REQUIRED_COLUMNS = ("backend", "light", "resolution", "bias", "acne_rate", "leak_rate")
+
+#: Numeric columns (parsed as float; empty or non-numeric becomes None).
+FLOAT_COLUMNS = (
+    "slope_bias",
+    "normal_offset",
+    "acne_rate",
+    "leak_rate",
+    "boundary_error_px",
+    "texel_world",
+    "raster_ms",
+    "aliasing_m_p95",
+    "receiver_pixels",
+)
+
+#: Acne share at or below which a bias counts as acne-free (results contract).
+ACNE_THRESHOLD = 1e-3
+
+#: Colours per resolution (matplotlib's tab10), in order of increasing resolution.
+PALETTE = (
+    "#1f77b4",
+    "#ff7f0e",
+    "#2ca02c",
+    "#9467bd",
+    "#8c564b",
+    "#e377c2",
+    "#7f7f7f",
+    "#bcbd22",
+    "#17becf",
+    "#d62728",
+)
+
+#: Curve markers per setting of the further axes (slope bias, normal offset, filter, depth format).
+VARIANT_MARKERS = (".", "s", "^", "v", "D", "x", "+", "*")
+
+OVERLAY_WHICH = (("low", "too little bias"), ("best", "just right"), ("high", "too much bias"))
+
+_IMAGE_NAME = re.compile(
+    r"^(?P<kind>overlay|aliasing|prediction)_(?P<backend>.+)_L(?P<light>\d+)_R(?P<resolution>\d+)"
+    r"(?:_(?P<which>low|best|high))?\.png$"
+)
+
+_VARIANT_KEYS = ("slope_bias", "normal_offset", "filter", "depth_format")
+
+_CSS = """
+body{font-family:system-ui,-apple-system,"Segoe UI",Roboto,Helvetica,Arial,sans-serif;margin:1.5em auto;
+max-width:1320px;padding:0 1em;color:#222;line-height:1.4;background:#fff}
+h1{font-size:1.6em;margin-bottom:.2em}h2{border-bottom:2px solid #ccc;padding-bottom:.2em;margin-top:2em}
+h3{font-size:1.05em;margin:1.4em 0 .4em}
+.desc{color:#444;margin:.2em 0}.settings{font-family:ui-monospace,Menlo,Consolas,monospace;font-size:.85em;
+background:#f5f5f5;padding:.5em .7em;border-radius:4px}
+.plots{display:flex;flex-wrap:wrap;gap:12px}.plots img{width:600px;max-width:100%;border:1px solid #ddd}
+.thumbs{display:flex;flex-wrap:wrap;gap:10px;align-items:flex-start}
+figure{margin:0;padding:6px;border:1px solid #ddd;border-radius:4px;background:#fafafa;max-width:100%}
+figure.thumb img{width:280px;max-width:100%;image-rendering:pixelated;display:block;cursor:zoom-in}
+figure.thumb img.zoom{width:auto;max-width:95vw;cursor:zoom-out}
+figcaption{font-size:.8em;color:#333;max-width:280px;margin-top:4px}
+figure.thumb:has(img.zoom) figcaption{max-width:none}
+table{border-collapse:collapse;font-size:.85em;margin:.4em 0}
+th,td{border:1px solid #ccc;padding:3px 7px;text-align:right}th{background:#eee}
+td.l,th.l{text-align:left}
+.note{background:#fff8e1;border-left:4px solid #f0b400;padding:.4em .7em;margin:.5em 0;font-size:.9em}
+.warn{background:#fdecea;border:2px solid #c62828;color:#611a15;padding:.6em .9em;margin:.8em 0;border-radius:4px}
+.warn strong{color:#b71c1c}.ok{background:#e8f5e9;border-left:4px solid #2e7d32;padding:.4em .7em;margin:.5em 0}
+.formula{font-family:ui-monospace,Menlo,Consolas,monospace;background:#f5f5f5;padding:.3em .5em}
+.sw{display:inline-block;width:.9em;height:.9em;vertical-align:-.1em;border:1px solid #555;margin:0 .25em}
+nav ul{columns:3;font-size:.9em}
+"""
+
+_SCRIPT = """
+window.addEventListener("load", function () {
+  var imgs = document.images, ok = 0;
+  for (var i = 0; i < imgs.length; i++) {
+    if (imgs[i].complete && imgs[i].naturalWidth > 0) ok++;
+  }
+  var s = ok + "/" + imgs.length;
+  document.body.dataset.imagesOk = s;
+  document.title += " [images " + s + "]";
+});
+document.addEventListener("click", function (e) {
+  var t = e.target;
+  if (t && t.tagName === "IMG" && t.closest("figure.thumb")) t.classList.toggle("zoom");
+});
+"""
+
+
+# --------------------------------------------------------------------------- reading
+
+
+def _float(s):
+    if s is None:
+        return None
+    if isinstance(s, (int, float)) and not isinstance(s, bool):
+        return float(s) if math.isfinite(float(s)) else None
+    s = str(s).strip()
+    if not s:
+        return None
+    try:
+        v = float(s)
+    except ValueError:
+        return None
+    return v if math.isfinite(v) else None
+
+
+def _int(s):
+    v = _float(s)
+    if v is None or v != int(v):
+        return None
+    return int(v)
+
+
+def _is_num(x) -> bool:
+    return isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
+
+
+def read_sweep_csv(path: Path) -> list[dict]:
+    """Rows of a ``sweep.csv`` as dicts with typed values.
+
+    ``light`` and ``resolution`` become int, the columns of
+    :data:`FLOAT_COLUMNS` float or None, ``bias`` a float or, when it is not
+    a number (pyrender's ``fixed``), the stripped string. Other columns stay
+    strings (``""`` becomes None).
+
+    Raises
+    ------
+    TexvalError
+        When the file cannot be read, lacks a required column or a row's
+        ``light`` or ``resolution`` is not an integer.
+    """
+    path = Path(path)
+    try:
+        with open(path, newline="", encoding="utf-8") as f:
+            reader = csv.DictReader(f)
+            header = [h.strip() for h in (reader.fieldnames or [])]
+            missing = [c for c in REQUIRED_COLUMNS if c not in header]
+            if missing:
+                raise TexvalError(f"{path}: missing column(s) {', '.join(missing)} (header: {', '.join(header)})")
+            reader.fieldnames = header
+            rows = []
+            for n, raw in enumerate(reader, start=2):
+                if not any((v or "").strip() for v in raw.values() if isinstance(v, str)):
+                    continue
+                row = {k: (v.strip() if isinstance(v, str) else v) or None for k, v in raw.items() if k is not None}
+                light, res = _int(row.get("light")), _int(row.get("resolution"))
+                if light is None or res is None:
+                    raise TexvalError(
+                        f"{path}: line {n}: light {row.get('light')!r} and resolution "
+                        f"{row.get('resolution')!r} must be integers"
+                    )
+                row["light"], row["resolution"] = light, res
+                for c in FLOAT_COLUMNS:
+                    row[c] = _float(row.get(c))
+                b = _float(row.get("bias"))
+                row["bias"] = b if b is not None else (row.get("bias") or "missing")
+                rows.append(row)
+    except OSError as e:
+        raise TexvalError(f"{path}: cannot read: {e.strerror or e}") from e
+    except csv.Error as e:
+        raise TexvalError(f"{path}: malformed CSV: {e}") from e
+    return rows
+
+
+def _variant(d: dict) -> tuple:
+    return tuple(d.get(k) for k in _VARIANT_KEYS)
+
+
+def _same(a, b) -> bool:
+    if a is None or b is None:
+        return True
+    if _is_num(a) and _is_num(b):
+        return math.isclose(a, b, rel_tol=1e-9, abs_tol=1e-15)
+    return str(a) == str(b)
+
+
+def _variant_match(a: tuple, b: tuple) -> bool:
+    return all(_same(x, y) for x, y in zip(a, b))
+
+
+def _variant_label(v: tuple) -> str:
+    parts = []
+    for k, x in zip(_VARIANT_KEYS, v):
+        if x is None:
+            continue
+        parts.append(f"{k}={_g(x) if _is_num(x) else x}")
+    return ", ".join(parts)
+
+
+def _derive_entries(rows: list[dict]) -> list[dict]:
+    """Summary entries computed from the rows (when summary.json is missing)."""
+    groups: dict[tuple, list[dict]] = defaultdict(list)
+    for r in rows:
+        groups[(r["backend"], r["light"], r["resolution"], _variant(r))].append(r)
+    out = []
+    for (backend, light, res, var), rs in sorted(groups.items(), key=lambda kv: str(kv[0])):
+        crit = None
+        numeric = sorted((r for r in rs if _is_num(r["bias"])), key=lambda r: r["bias"])
+        for r in numeric:
+            if _is_num(r["acne_rate"]) and r["acne_rate"] <= ACNE_THRESHOLD:
+                crit = r["bias"]
+                break
+        scored = [r for r in rs if _is_num(r["acne_rate"]) and _is_num(r["leak_rate"])]
+        best = min(scored, key=lambda r: r["acne_rate"] + r["leak_rate"]) if scored else None
+        e = {
+            "backend": backend,
+            "light": light,
+            "light_type": rs[0].get("light_type"),
+            "resolution": res,
+            **dict(zip(_VARIANT_KEYS, var)),
+            "critical_bias": crit,
+            "predicted_critical_bias": None,
+            "prediction_ratio": None,
+            "prediction_agrees": None,
+            "best": None,
+        }
+        if best is not None:
+            e["best"] = {k: best.get(k) for k in ("bias", "acne_rate", "leak_rate", "boundary_error_px", "raster_ms")}
+        out.append(e)
+    return out
+
+
+def _load_summary(path: Path, notes: list[str]) -> dict | None:
+    if not path.exists():
+        notes.append(
+            "summary.json is missing: measured critical biases and best settings are derived from "
+            "sweep.csv; predicted critical biases are not available."
+        )
+        return None
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError) as e:
+        notes.append(f"summary.json could not be read ({e}); values are derived from sweep.csv instead.")
+        return None
+    if not isinstance(data, dict) or not isinstance(data.get("entries"), list):
+        notes.append("summary.json has no list of entries; values are derived from sweep.csv instead.")
+        return None
+    if data.get("format") != 1:
+        notes.append(f"summary.json has format {data.get('format')!r}, this report reads format 1.")
+    entries = []
+    for e in data["entries"]:
+        if not isinstance(e, dict):
+            continue
+        e = dict(e)
+        e["light"] = _int(e.get("light"))
+        e["resolution"] = _int(e.get("resolution"))
+        for k in ("slope_bias", "normal_offset"):
+            if k in e:
+                e[k] = _float(e[k])
+        for k in ("critical_bias", "predicted_critical_bias", "prediction_ratio"):
+            e[k] = _float(e.get(k))
+        best = e.get("best")
+        if isinstance(best, dict):
+            best = dict(best)
+            for k in ("acne_rate", "leak_rate", "boundary_error_px", "raster_ms"):
+                best[k] = _float(best.get(k))
+            b = _float(best.get("bias"))
+            best["bias"] = b if b is not None else best.get("bias")
+            e["best"] = best
+        else:
+            e["best"] = None
+        entries.append(e)
+    data["entries"] = entries
+    return data
+
+
+def _load_index(images_dir: Path, notes: list[str]) -> list[dict]:
+    idx_path = images_dir / "index.json"
+    if not images_dir.is_dir():
+        notes.append("images/ is missing: the report has no overlay, aliasing or prediction images.")
+        return []
+    if idx_path.exists():
+        try:
+            data = json.loads(idx_path.read_text(encoding="utf-8"))
+        except (OSError, ValueError) as e:
+            notes.append(f"images/index.json could not be read ({e}); images are placed from their file names.")
+            data = None
+        if isinstance(data, dict) and isinstance(data.get("images"), list):
+            data = data["images"]
+        if isinstance(data, list):
+            out = []
+            for e in data:
+                if isinstance(e, dict) and isinstance(e.get("file"), str):
+                    e = dict(e)
+                    e["light"] = _int(e.get("light"))
+                    e["resolution"] = _int(e.get("resolution"))
+                    out.append(e)
+            return out
+        if data is not None:
+            notes.append("images/index.json is not a list; images are placed from their file names.")
+    else:
+        notes.append("images/index.json is missing; images are placed from their file names.")
+    out = []
+    for p in sorted(images_dir.glob("*.png")):
+        m = _IMAGE_NAME.match(p.name)
+        if not m:
+            continue
+        out.append(
+            {
+                "file": p.name,
+                "kind": m["kind"],
+                "backend": m["backend"],
+                "light": int(m["light"]),
+                "resolution": int(m["resolution"]),
+                "which": m["which"],
+                "caption": "",
+            }
+        )
+    return out
+
+
+# --------------------------------------------------------------------------- HTML pieces
+
+
+def _e(x) -> str:
+    return html.escape(str(x), quote=True)
+
+
+def _g(x, unit: str = "", digits: int = 3) -> str:
+    if x is None:
+        return "—"
+    if isinstance(x, bool):
+        return "yes" if x else "no"
+    if _is_num(x):
+        if x == int(x) and abs(x) < 1e6 and not isinstance(x, float):
+            s = str(int(x))
+        else:
+            s = f"{x:.{digits}g}"
+        return s + (f" {unit}" if unit else "")
+    return str(x)
+
+
+def _data_uri(data: bytes) -> str:
+    if data[:8] == b"\x89PNG\r\n\x1a\n":
+        mime = "image/png"
+    elif data[:3] == b"\xff\xd8\xff":
+        mime = "image/jpeg"
+    elif data[:6] in (b"GIF87a", b"GIF89a"):
+        mime = "image/gif"
+    elif data[:4] == b"RIFF" and data[8:12] == b"WEBP":
+        mime = "image/webp"
+    else:
+        mime = "image/png"
+    return f"data:{mime};base64,{base64.b64encode(data).decode('ascii')}"
+
+
+def _img_tag(data: bytes, alt: str, cls: str = "") -> str:
+    c = f' class="{cls}"' if cls else ""
+    return f'<img{c} src="{_data_uri(data)}" alt="{_e(alt)}">'
+
+
+def _note(text: str) -> str:
+    return f'<div class="note">{_e(text)}</div>'
+
+
+def _table(head: list[str], rows: list[list[str]], left: int = 0) -> str:
+    """An HTML table; ``left`` leading columns are left-aligned. Cells are already escaped."""
+    th = "".join(f'<th{" class=l" if i < left else ""}>{_e(h)}</th>' for i, h in enumerate(head))
+    body = "".join(
+        "<tr>" + "".join(f'<td{" class=l" if i < left else ""}>{c}</td>' for i, c in enumerate(r)) + "</tr>"
+        for r in rows
+    )
+    return f"<table><thead><tr>{th}</tr></thead><tbody>{body}</tbody></table>"
+
+
+class _Images:
+    """The index entries, their bytes (read once) and which were placed."""
+
+    def __init__(self, images_dir: Path, index: list[dict]):
+        self.dir = images_dir
+        self.index = index
+        self.used: set[int] = set()
+
+    def select(self, **match) -> list[tuple[int, dict]]:
+        out = []
+        for i, e in enumerate(self.index):
+            if all(
+                (e.get(k) == v) if not isinstance(v, str) else (str(e.get(k)) == v) for k, v in match.items()
+            ):
+                out.append((i, e))
+        return out
+
+    def figure(self, i: int, caption: str, cls: str = "thumb") -> str:
+        """``<figure>`` with the image of index entry ``i``, or a note when it cannot be read."""
+        self.used.add(i)
+        e = self.index[i]
+        name = e["file"]
+        if Path(name).name != name or name in ("", ".", ".."):
+            return _note(f"images/index.json names {name!r}, which is not a file name in images/; not shown.")
+        path = self.dir / name
+        try:
+            data = path.read_bytes()
+        except OSError:
+            return _note(f"image images/{name} listed in index.json is missing ({caption}).")
+        if not data:
+            return _note(f"image images/{name} is empty ({caption}).")
+        return (
+            f'<figure class="{cls}">{_img_tag(data, caption or name)}'
+            f"<figcaption>{_e(caption)}<br><small>{_e(name)}</small></figcaption></figure>"
+        )
+
+
+def _axis_summary(name: str, values: list, unit: str = "") -> str:
+    nums = sorted({v for v in values if _is_num(v)})
+    words = sorted({str(v) for v in values if v is not None and not _is_num(v)})
+    parts = []
+    if len(nums) > 6:
+        spacing = ""
+        if nums[0] > 0:
+            ratios = [b / a for a, b in zip(nums, nums[1:])]
+            if max(ratios) / min(ratios) < 1.05:
+                spacing = ", log-spaced"
+        diffs = [b - a for a, b in zip(nums, nums[1:])]
+        if not spacing and max(diffs) - min(diffs) <= 1e-6 * max(abs(nums[-1]), 1e-300):
+            spacing = ", evenly spaced"
+        parts.append(f"{len(nums)} values {_g(nums[0])} .. {_g(nums[-1])}{unit}{spacing}")
+    elif nums:
+        parts.append(", ".join(_g(v) for v in nums) + unit)
+    if words:
+        parts.append(", ".join(words))
+    return f"{name}: {'; '.join(parts) if parts else '—'}"
+
+
+# --------------------------------------------------------------------------- report
+
+
+def build_report(out_dir: Path) -> Path:
+    """Write ``out_dir/report.html`` from the files a sweep wrote in ``out_dir``.
+
+    Parameters
+    ----------
+    out_dir : path-like
+        The sweep's output directory (``texval sweep --out DIR``).
+
+    Returns
+    -------
+    Path
+        ``out_dir / "report.html"``, written atomically (temporary file, then
+        :func:`os.replace`).
+
+    Raises
+    ------
+    TexvalError
+        When ``out_dir/sweep.csv`` is missing or unreadable. Missing optional
+        files (``summary.json``, ``images/``, ``images/index.json``, an image
+        the index lists) give a visible note in the report instead.
+    """
+    from texval import __version__
+    from texval.reports import plots
+
+    out_dir = Path(out_dir)
+    csv_path = out_dir / "sweep.csv"
+    if not csv_path.is_file():
+        raise TexvalError(f"{out_dir}: no sweep.csv (run `texval sweep SCENE --out {out_dir}` first)")
+    notes: list[str] = []
+    rows = read_sweep_csv(csv_path)
+    summary = _load_summary(out_dir / "summary.json", notes)
+    if summary is not None:
+        entries = summary["entries"]
+        formula = summary.get("prediction_formula")
+    else:
+        entries = _derive_entries(rows)
+        formula = None
+    images = _Images(out_dir / "images", _load_index(out_dir / "images", notes))
+
+    if not rows:
+        notes.append("sweep.csv has no rows yet.")
+    scene = (summary or {}).get("scene") or next((r["scene"] for r in rows if r.get("scene")), None) or out_dir.name
+    resolutions = sorted({r["resolution"] for r in rows} | {e["resolution"] for e in entries if e["resolution"]})
+    colour = {res: PALETTE[i % len(PALETTE)] for i, res in enumerate(resolutions)}
+    numeric_biases = [r["bias"] for r in rows if _is_num(r["bias"]) and r["bias"] > 0]
+    bias_range = (min(numeric_biases), max(numeric_biases)) if numeric_biases else (1e-5, 1e-1)
+
+    groups: dict[tuple[str, int], list[dict]] = defaultdict(list)
+    for r in rows:
+        groups[(r["backend"], r["light"])].append(r)
+    for e in entries:
+        if e.get("backend") is not None and e.get("light") is not None:
+            groups.setdefault((e["backend"], e["light"]), [])
+    order = sorted(groups, key=lambda k: (k[1], str(k[0])))
+
+    def sid(key):
+        return f"L{key[1]}-{re.sub(r'[^A-Za-z0-9_-]', '_', str(key[0]))}"
+
+    # ---- page head
+    parts: list[str] = []
+    parts.append(f"<h1>Shadow-map bias sweep: {_e(scene)}</h1>")
+    parts.append(
+        '<p class="desc">Rasterized shadow maps measured against the ray-traced reference over the swept '
+        "settings: acne (false self-shadowing) and leak (light in shadow) rates, shadow-edge displacement, "
+        "speed, Lloyd's perspective aliasing m(x), and the analytic prediction of the critical bias.</p>"
+    )
+    axes = [
+        _axis_summary("backend", [r["backend"] for r in rows]),
+        _axis_summary("light", [r["light"] for r in rows]),
+        _axis_summary("bias", [r["bias"] for r in rows], " m"),
+        _axis_summary("resolution", [r["resolution"] for r in rows], " texels"),
+    ]
+    for k in _VARIANT_KEYS:
+        vals = [r.get(k) for r in rows]
+        if any(v is not None for v in vals):
+            axes.append(_axis_summary(k, vals))
+    parts.append(
+        f'<p class="settings">{_e(len(rows))} rows · ' + " · ".join(_e(a) for a in axes) + "</p>"
+    )
+    for n in notes:
+        parts.append(_note(n))
+
+    disagree = [e for e in entries if e.get("prediction_agrees") is False]
+    if disagree:
+        items = "".join(
+            f'<li><a href="#{sid((e["backend"], e["light"]))}-pred">{_e(e["backend"])} light {_e(e["light"])}, '
+            f"resolution {_e(e['resolution'])}</a>: measured critical bias {_e(_g(e['critical_bias'], 'm'))}, "
+            f"predicted {_e(_g(e['predicted_critical_bias'], 'm'))}, ratio {_e(_g(e['prediction_ratio']))}</li>"
+            for e in disagree
+        )
+        parts.append(
+            f'<div class="warn" id="prediction-warning"><strong>&#9888; Prediction check failed for '
+            f"{len(disagree)} of {len(entries)} entries</strong> (measured critical bias not within a factor 2 of "
+            f"the prediction):<ul>{items}</ul></div>"
+        )
+    elif any(e.get("prediction_agrees") is True for e in entries):
+        parts.append('<div class="ok">Every predicted critical bias agrees with the measured one within a factor 2.</div>')
+    if formula:
+        parts.append(f'<p>Prediction formula: <span class="formula">{_e(formula)}</span></p>')
+
+    if order:
+        toc = "".join(
+            f'<li><a href="#{sid(k)}">light {_e(k[1])} ({_e(next((r.get("light_type") for r in groups[k] if r.get("light_type")), "?"))})'
+            f" — {_e(k[0])}</a></li>"
+            for k in order
+        )
+        parts.append(f"<nav><ul>{toc}</ul></nav>")
+
+    # ---- one section per backend and light
+    for key in order:
+        parts.append(
+            _section(key, sid(key), groups, entries, images, colour, bias_range, formula, plots)
+        )
+
+    leftover = [i for i in range(len(images.index)) if i not in images.used]
+    if leftover:
+        parts.append("<h2>Other images</h2>")
+        parts.append(_note("These images of images/index.json match no backend and light of sweep.csv."))
+        figs = "".join(images.figure(i, images.index[i].get("caption") or images.index[i]["file"]) for i in leftover)
+        parts.append(f'<div class="thumbs">{figs}</div>')
+
+    parts.append(
+        f'<p class="desc"><small>texval {_e(__version__)} · report of {_e(out_dir.name)}/sweep.csv</small></p>'
+    )
+    doc = (
+        "<!DOCTYPE html>\n"
+        f'<html lang="en"><head><meta charset="utf-8"><meta name="viewport" content="width=device-width,initial-scale=1">'
+        f"<title>texval sweep: {_e(scene)}</title><style>{_CSS}</style></head>\n<body>\n"
+        + "\n".join(parts)
+        + f"\n<script>{_SCRIPT}</script>\n</body></html>\n"
+    )
+    target = out_dir / "report.html"
+    tmp = out_dir / f".report.html.tmp{os.getpid()}"
+    try:
+        tmp.write_text(doc, encoding="utf-8")
+        os.replace(tmp, target)
+    except OSError as e:
+        tmp.unlink(missing_ok=True)
+        raise TexvalError(f"{target}: cannot write: {e.strerror or e}") from e
+    return target
+
+
+def _section(key, anchor, groups, entries, images: _Images, colour, bias_range, formula, plots) -> str:
+    backend, light = key
+    rows = groups[key]
+    ents = [e for e in entries if e.get("backend") == backend and e.get("light") == light]
+    ltype = next((r.get("light_type") for r in rows if r.get("light_type")), None) or next(
+        (e.get("light_type") for e in ents if e.get("light_type")), "?"
+    )
+    title = f"light {light} ({ltype}), {backend}"
+    out = [f'<section id="{anchor}"><h2>Light {_e(light)} ({_e(ltype)}) — {_e(backend)}</h2>']
+    if not rows:
+        out.append(_note("sweep.csv has no rows for this backend and light (summary.json lists it)."))
+
+    variants: list[tuple] = []
+    for r in rows:
+        v = _variant(r)
+        if v not in variants:
+            variants.append(v)
+    multi = len(variants) > 1
+    vmark = {v: VARIANT_MARKERS[i % len(VARIANT_MARKERS)] for i, v in enumerate(variants)}
+    resolutions = sorted({r["resolution"] for r in rows} | {e["resolution"] for e in ents if e["resolution"]})
+
+    def label(res, v):
+        return f"R={res}" + (f" ({_variant_label(v)})" if multi else "")
+
+    def entry_for(res, v):
+        for e in ents:
+            if e["resolution"] == res and _variant_match(_variant(e), v):
+                return e
+        return None
+
+    # fixed-bias rows of this group and of other backends for the same light
+    fixed_here = [r for r in rows if not _is_num(r["bias"])]
+    fixed_other = [
+        r for (b, l), rs in groups.items() if l == light and b != backend for r in rs if not _is_num(r["bias"])
+    ]
+    has_numeric = any(_is_num(r["bias"]) for r in rows)
+
+    # ---- 1. rates against bias
+    out.append("<h3>1. Acne and leak rates against bias</h3>")
+    markers = []
+    for res in resolutions:
+        for v in variants or [(None,) * 4]:
+            e = entry_for(res, v)
+            if e is not None:
+                markers.append(
+                    {"color": colour[res], "critical": e.get("critical_bias"), "predicted": e.get("predicted_critical_bias")}
+                )
+    pngs = []
+    for metric, name, thr in (("acne_rate", "acne rate", ACNE_THRESHOLD), ("leak_rate", "leak rate", None)):
+        curves = []
+        for res in resolutions:
+            for v in variants:
+                rs = [r for r in rows if r["resolution"] == res and _variant(r) == v and _is_num(r["bias"])]
+                if rs:
+                    curves.append(
+                        {
+                            "label": label(res, v),
+                            "color": colour[res],
+                            "marker": vmark[v] if multi else ".",
+                            "bias": [r["bias"] for r in rs],
+                            "rate": [r[metric] for r in rs],
+                        }
+                    )
+        fixed = [
+            {
+                "label": f"{r['backend']} R={r['resolution']} (bias {r['bias']})",
+                "color": colour.get(r["resolution"], "k"),
+                "rate": r[metric],
+            }
+            for r in fixed_here + (fixed_other if has_numeric else [])
+        ]
+        png = plots.rate_vs_bias_png(
+            f"{name.capitalize()} vs bias — {title}",
+            f"{name} (share of pixels, symlog)",
+            curves,
+            fixed=fixed,
+            markers=markers,
+            threshold=thr,
+            xrange=bias_range,
+        )
+        pngs.append(_img_tag(png, f"{name} against bias, {title}"))
+    out.append(f'<div class="plots">{"".join(pngs)}</div>')
+    if fixed_here:
+        out.append(
+            _note(
+                f"{backend} cannot vary its bias ({', '.join(sorted({str(r['bias']) for r in fixed_here}))}): "
+                "its rows are drawn as dotted horizontal lines with a diamond, one per resolution."
+            )
+        )
+    out.append(
+        "<p><small>Vertical lines: measured critical bias (solid; smallest swept bias with acne rate &le; "
+        f"{ACNE_THRESHOLD:g}) and predicted critical bias (dashed), in the colour of their resolution.</small></p>"
+    )
+
+    # ---- 2. overlays
+    out.append("<h3>2. Error overlays at too little, just right and too much bias</h3>")
+    out.append(
+        '<p><span class="sw" style="background:#ff0000"></span>acne (lit in the reference, shadowed here) '
+        '<span class="sw" style="background:#0040ff"></span>leaks (shadowed in the reference, lit here)'
+        "<small> — click an image to enlarge it</small></p>"
+    )
+    ov = images.select(kind="overlay", backend=str(backend), light=light)
+    if not ov:
+        out.append(_note("No overlay images for this backend and light."))
+    else:
+        ov_res = sorted({e["resolution"] for _, e in ov if e["resolution"] is not None}) + (
+            [None] if any(e["resolution"] is None for _, e in ov) else []
+        )
+        for res in ov_res:
+            figs = []
+            here = [(i, e) for i, e in ov if e["resolution"] == res]
+            order = {w: n for n, (w, _) in enumerate(OVERLAY_WHICH)}
+            here.sort(key=lambda ie: (order.get(ie[1].get("which"), 9), str(ie[1].get("bias"))))
+            seen = {e.get("which") for _, e in here}
+            for i, e in here:
+                which = e.get("which")
+                what = dict(OVERLAY_WHICH).get(which, which or "overlay")
+                bias = _float(e.get("bias"))
+                cap = f"R={res}, {what}: bias = {_g(bias, 'm') if bias is not None else _g(e.get('bias'))}"
+                if e.get("caption"):
+                    cap += f" — {e['caption']}"
+                figs.append(images.figure(i, cap))
+            for w, what in OVERLAY_WHICH:
+                if w not in seen:
+                    figs.append(_note(f"R={res}: no '{w}' ({what}) overlay."))
+            out.append(f'<div class="thumbs">{"".join(figs)}</div>')
+
+    # ---- 3. boundary error against resolution
+    out.append("<h3>3. Boundary error against resolution</h3>")
+    series = []
+    for n, v in enumerate(variants or [(None,) * 4]):
+        best_res, best_err, min_res, min_err = [], [], [], []
+        for res in resolutions:
+            e = entry_for(res, v)
+            b = (e or {}).get("best") or {}
+            err = b.get("boundary_error_px")
+            if err is None and b.get("bias") is not None:
+                for r in rows:
+                    if r["resolution"] == res and _variant(r) == v and _same_bias(r["bias"], b["bias"]):
+                        err = r["boundary_error_px"]
+                        break
+            if _is_num(err):
+                best_res.append(res)
+                best_err.append(err)
+            errs = [
+                r["boundary_error_px"]
+                for r in rows
+                if r["resolution"] == res and _variant(r) == v and _is_num(r["boundary_error_px"])
+            ]
+            if errs:
+                min_res.append(res)
+                min_err.append(min(errs))
+        suffix = f" ({_variant_label(v)})" if multi else ""
+        mk = VARIANT_MARKERS[(n + 1) % len(VARIANT_MARKERS)] if multi else "o"
+        series.append(
+            {"label": "at best bias (least acne + leak)" + suffix, "color": "#1f4e9c", "marker": mk,
+             "linestyle": "-", "markersize": 8, "resolution": best_res, "error": best_err}
+        )
+        series.append(
+            {"label": "at bias minimising boundary error" + suffix, "color": "#c05800", "marker": mk,
+             "linestyle": "--", "markersize": 4, "resolution": min_res, "error": min_err}
+        )
+    png = plots.boundary_vs_resolution_png(f"Boundary error vs resolution — {title}", series)
+    out.append(f'<div class="plots">{_img_tag(png, f"boundary error against resolution, {title}")}</div>')
+
+    # ---- 4. speed against error
+    out.append("<h3>4. Speed against error</h3>")
+    pts = [r for r in rows if _is_num(r["raster_ms"])]
+    if not pts:
+        out.append(_note("sweep.csv has no raster_ms for this backend and light."))
+    else:
+        pngs, tables = [], []
+        for ename, xlabel, errf, lt in (
+            ("acne + leak rate", "acne rate + leak rate (share of pixels)",
+             lambda r: r["acne_rate"] + r["leak_rate"] if _is_num(r["acne_rate"]) and _is_num(r["leak_rate"]) else None,
+             plots.RATE_LINTHRESH),
+            ("boundary error", "boundary error (px)", lambda r: r["boundary_error_px"], 1e-2),
+        ):
+            errs = [errf(r) for r in pts]
+            times = [r["raster_ms"] for r in pts]
+            front = plots.pareto_front(times, errs)
+            grp = []
+            for res in resolutions:
+                sel = [k for k, r in enumerate(pts) if r["resolution"] == res]
+                if sel:
+                    grp.append(
+                        {"label": f"R={res}", "color": colour[res], "error": [errs[k] for k in sel],
+                         "ms": [times[k] for k in sel]}
+                    )
+            png = plots.speed_vs_error_png(
+                f"Raster time vs {ename} — {title}", xlabel, grp, [(errs[k], times[k]) for k in front], linthresh=lt
+            )
+            pngs.append(_img_tag(png, f"raster time against {ename}, {title}"))
+            trows = [
+                [_e(pts[k]["resolution"]), _e(_g(pts[k]["bias"], "m" if _is_num(pts[k]["bias"]) else "")),
+                 *([_e(_variant_label(_variant(pts[k])))] if multi else []), _e(_g(errs[k])), _e(_g(times[k]))]
+                for k in front
+            ]
+            head = ["resolution", "bias", *(["setting"] if multi else []), ename, "raster ms"]
+            tables.append(f"<div><p><small>Pareto front, {_e(ename)}:</small></p>{_table(head, trows)}</div>")
+        out.append(f'<div class="plots">{"".join(pngs)}</div>')
+        out.append(f'<div class="plots">{"".join(tables)}</div>')
+
+    # ---- 5. aliasing
+    out.append("<h3>5. Perspective aliasing m(x)</h3>")
+    al = images.select(kind="aliasing", backend=str(backend), light=light)
+    if al:
+        al.sort(key=lambda ie: (ie[1]["resolution"] is None, ie[1]["resolution"] or 0))
+        figs = "".join(
+            images.figure(i, f"R={e['resolution']}: m(x)" + (f" — {e['caption']}" if e.get("caption") else ""))
+            for i, e in al
+        )
+        out.append(f'<div class="thumbs">{figs}</div>')
+    else:
+        out.append(_note("No m(x) heatmap images for this backend and light."))
+    arows = []
+    for res in resolutions:
+        vals = sorted(r["aliasing_m_p95"] for r in rows if r["resolution"] == res and _is_num(r.get("aliasing_m_p95")))
+        if vals:
+            med = vals[len(vals) // 2] if len(vals) % 2 else 0.5 * (vals[len(vals) // 2 - 1] + vals[len(vals) // 2])
+            spread = "" if math.isclose(vals[0], vals[-1], rel_tol=1e-6) else f"{_g(vals[0])} .. {_g(vals[-1])}"
+            tw = sorted(r["texel_world"] for r in rows if r["resolution"] == res and _is_num(r.get("texel_world")))
+            arows.append([_e(res), _e(_g(med)), _e(spread), _e(_g(tw[len(tw) // 2], "m") if tw else "—")])
+    if arows:
+        out.append(_table(["resolution", "m(x) p95 (median over rows)", "range over rows", "texel_world"], arows))
+    else:
+        out.append(_note("sweep.csv has no aliasing_m_p95 values for this backend and light."))
+
+    # ---- 6. best settings
+    out.append("<h3>6. Best settings</h3>")
+    if ents:
+        trows = []
+        for e in sorted(ents, key=lambda e: (e["resolution"] or 0, str(_variant(e)))):
+            b = e.get("best") or {}
+            bb = b.get("bias")
+            agrees = e.get("prediction_agrees")
+            ratio = _e(_g(e.get("prediction_ratio")))
+            if agrees is False:
+                ratio = f'<strong style="color:#b71c1c">{ratio} &#9888;</strong>'
+            trows.append(
+                [_e(e["resolution"]), *([_e(_variant_label(_variant(e)))] if multi else []),
+                 _e(_g(bb, "m") if _is_num(bb) else _g(bb)), _e(_g(b.get("acne_rate"))), _e(_g(b.get("leak_rate"))),
+                 _e(_g(b.get("boundary_error_px"))), _e(_g(b.get("raster_ms"))),
+                 _e(_g(e.get("critical_bias"), "m")), _e(_g(e.get("predicted_critical_bias"), "m")), ratio]
+            )
+        head = ["resolution", *(["setting"] if multi else []), "best bias", "acne", "leak", "boundary err (px)",
+                "raster ms", "critical bias", "predicted", "ratio"]
+        out.append(_table(head, trows))
+        if any(e.get("critical_bias") is None for e in ents if e.get("best") is not None):
+            out.append(
+                "<p><small>critical bias —: no swept bias brought the acne rate to "
+                f"{ACNE_THRESHOLD:g} or below (or the backend's bias is fixed).</small></p>"
+            )
+    else:
+        out.append(_note("summary.json has no entries for this backend and light."))
+
+    # ---- 7. prediction check
+    out.append(f'<h3 id="{anchor}-pred">7. Prediction check</h3>')
+    if formula:
+        out.append(f'<p>Predicted critical bias: <span class="formula">{_e(formula)}</span></p>')
+    pred_imgs = images.select(kind="prediction", backend=str(backend), light=light)
+    bad = [e for e in ents if e.get("prediction_agrees") is False]
+    for e in sorted(bad, key=lambda e: e["resolution"] or 0):
+        figs = "".join(
+            images.figure(i, f"R={pe['resolution']}: where they disagree (per-pixel measured critical bias exceeds "
+                          "the prediction)" + (f" — {pe['caption']}" if pe.get("caption") else ""))
+            for i, pe in pred_imgs
+            if pe["resolution"] == e["resolution"] and i not in images.used
+        )
+        if not figs:
+            figs = _note(f"No prediction image for resolution {e['resolution']}.")
+        var = f" ({_variant_label(_variant(e))})" if multi else ""
+        out.append(
+            f'<div class="warn"><strong>&#9888; Prediction disagrees</strong> for {_e(backend)} light {_e(light)}, '
+            f"resolution {_e(e['resolution'])}{_e(var)}: measured critical bias {_e(_g(e.get('critical_bias'), 'm'))}, "
+            f"predicted {_e(_g(e.get('predicted_critical_bias'), 'm'))}, ratio "
+            f"<strong>{_e(_g(e.get('prediction_ratio')))}</strong> (outside a factor 2)."
+            f'<div class="thumbs">{figs}</div></div>'
+        )
+    good = [e for e in ents if e.get("prediction_agrees") is True]
+    unknown = [e for e in ents if e.get("prediction_agrees") is None]
+    if good:
+        out.append(
+            '<div class="ok">Agrees within a factor 2 at resolution '
+            + ", ".join(f"{_e(e['resolution'])} (ratio {_e(_g(e.get('prediction_ratio')))})" for e in good)
+            + ".</div>"
+        )
+    if unknown:
+        out.append(
+            _note(
+                "Not checked at resolution "
+                + ", ".join(str(e["resolution"]) for e in unknown)
+                + ": no measured critical bias in the swept range, or no prediction."
+            )
+        )
+    rest = [(i, pe) for i, pe in pred_imgs if i not in images.used]
+    if rest:
+        rest.sort(key=lambda ie: ie[1]["resolution"] or 0)
+        out.append("<p><small>Prediction maps (pixels whose measured critical bias exceeds the prediction):</small></p>")
+        figs = "".join(
+            images.figure(i, f"R={pe['resolution']}: prediction map" + (f" — {pe['caption']}" if pe.get("caption") else ""))
+            for i, pe in rest
+        )
+        out.append(f'<div class="thumbs">{figs}</div>')
+    out.append("</section>")
+    return "\n".join(out)
+
+
+def _same_bias(a, b) -> bool:
+    if _is_num(a) and _is_num(b):
+        return math.isclose(a, b, rel_tol=1e-6)
+    return str(a) == str(b)

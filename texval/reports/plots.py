@@ -1,0 +1,297 @@
+"""Plots of a sweep for the HTML report, rendered to PNG bytes.
+
+Matplotlib is imported lazily inside each function and used through
+:class:`matplotlib.figure.Figure` with the Agg canvas, so no global pyplot
+state or backend switch is involved. Every plot function returns the PNG
+encoding (bytes) of one figure, about 6 x 3.5 inches at 100 dpi.
+
+The inputs are plain Python structures (see :mod:`texval.reports.html`):
+
+- a *series* is ``(label, colour, xs, ys)`` or similar, documented per function;
+- missing values are ``None`` or NaN and are left out of curves.
+"""
+
+from __future__ import annotations
+
+import io
+import math
+from collections.abc import Sequence
+
+#: Figure size (inches) and resolution of every report plot.
+FIGSIZE = (6.0, 3.5)
+DPI = 100
+
+#: Rates (acne, leak) are shown on a symmetric-log axis, linear below this.
+RATE_LINTHRESH = 1e-4
+
+#: Acne threshold that defines the critical bias (results contract).
+ACNE_THRESHOLD = 1e-3
+
+
+def _finite(x) -> bool:
+    return isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
+
+
+def pareto_front(times: Sequence[float], errors: Sequence[float]) -> list[int]:
+    """Indices of the points on the Pareto front of (time, error), both minimised.
+
+    A point is on the front when no other point has a time <= and an error <=
+    with at least one of them strictly smaller. Of several identical points
+    only the first (lowest index) is kept. Points with a missing (None) or
+    non-finite time or error are ignored.
+
+    Parameters
+    ----------
+    times, errors : sequences of float, same length
+
+    Returns
+    -------
+    list of int
+        Indices into the inputs, ordered by increasing time (and so by
+        strictly decreasing error): the front as a connected line from its
+        fastest point to its most accurate one.
+    """
+    if len(times) != len(errors):
+        raise ValueError(f"pareto_front: {len(times)} times but {len(errors)} errors")
+    pts = [
+        (float(t), float(e), i)
+        for i, (t, e) in enumerate(zip(times, errors))
+        if _finite(t) and _finite(e)
+    ]
+    pts.sort()
+    front: list[int] = []
+    best_err = math.inf
+    for t, e, i in pts:
+        if e < best_err:
+            front.append(i)
+            best_err = e
+    return front
+
+
+def _new_figure(title: str, xlabel: str, ylabel: str):
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=FIGSIZE, dpi=DPI)
+    # fixed margins: constrained layout would double the drawing time
+    fig.subplots_adjust(left=0.115, right=0.975, bottom=0.135, top=0.915)
+    ax = fig.add_subplot()
+    ax.set_title(title, fontsize=10)
+    ax.set_xlabel(xlabel, fontsize=9)
+    ax.set_ylabel(ylabel, fontsize=9)
+    ax.tick_params(labelsize=8)
+    ax.grid(True, which="major", alpha=0.3)
+    return fig, ax
+
+
+def _png(fig) -> bytes:
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    FigureCanvasAgg(fig)
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=DPI, metadata={"Software": None})
+    return buf.getvalue()
+
+
+def _auto_scale(ax, axis: str, values: Sequence[float], linthresh: float) -> None:
+    """Log scale when values span more than a factor 20, symlog when some are 0."""
+    vals = [v for v in values if _finite(v)]
+    setter = ax.set_xscale if axis == "x" else ax.set_yscale
+    if not vals:
+        return
+    if min(vals) < 0:
+        return
+    pos = [v for v in vals if v > 0]
+    if len(pos) == len(vals) and max(pos) / min(pos) > 20:
+        setter("log")
+    elif pos and len(pos) < len(vals) and max(pos) > 20 * linthresh:
+        setter("symlog", linthresh=linthresh)
+
+
+def rate_vs_bias_png(
+    title: str,
+    ylabel: str,
+    curves: Sequence[dict],
+    fixed: Sequence[dict] = (),
+    markers: Sequence[dict] = (),
+    threshold: float | None = None,
+    xrange: tuple[float, float] | None = None,
+) -> bytes:
+    """A rate (acne or leak share) against constant bias, log x, symlog y.
+
+    Parameters
+    ----------
+    title, ylabel : str
+    curves : list of dict
+        ``{"label", "color", "bias": [...], "rate": [...], "marker": str}``;
+        one curve per resolution (and setting of the further axes).
+    fixed : list of dict
+        ``{"label", "color", "rate"}``: rows whose bias is not a number
+        (pyrender's fixed bias), drawn as dotted horizontal lines.
+    markers : list of dict
+        ``{"color", "critical": float|None, "predicted": float|None}``:
+        vertical lines at the measured (solid) and predicted (dashed)
+        critical bias.
+    threshold : float, optional
+        Draws a grey horizontal line at this rate (the acne threshold).
+    xrange : (float, float), optional
+        Bias range to show when there are no curves (fixed-bias rows only).
+    """
+    from matplotlib.lines import Line2D
+
+    fig, ax = _new_figure(title, "constant bias (m, light-space depth)", ylabel)
+    ax.set_xscale("log")
+    ax.set_yscale("symlog", linthresh=RATE_LINTHRESH)
+    handles = []
+    for c in curves:
+        pts = sorted((b, r) for b, r in zip(c["bias"], c["rate"]) if _finite(b) and b > 0 and _finite(r))
+        if not pts:
+            continue
+        (h,) = ax.plot(
+            [p[0] for p in pts],
+            [p[1] for p in pts],
+            color=c["color"],
+            marker=c.get("marker", "."),
+            markersize=3,
+            linewidth=1.3,
+            label=c["label"],
+        )
+        handles.append(h)
+    xs = [b for c in curves for b in c["bias"] if _finite(b) and b > 0]
+    if not xs:
+        xs = list(xrange or (1e-5, 1e-1))
+    xs += [m[k] for m in markers for k in ("critical", "predicted") if _finite(m.get(k)) and m[k] > 0]
+    lo, hi = min(xs), max(xs)
+    if lo == hi:
+        lo, hi = lo / 2, hi * 2
+    ax.set_xlim(lo / 1.3, hi * 1.3)
+    for f in fixed:
+        if not _finite(f["rate"]):
+            continue
+        h = ax.axhline(f["rate"], color=f["color"], linestyle=":", linewidth=1.5, label=f["label"])
+        ax.plot([math.sqrt(lo * hi)], [f["rate"]], color=f["color"], marker="D", markersize=5)
+        handles.append(h)
+    any_crit = any_pred = False
+    for m in markers:
+        if _finite(m.get("critical")) and m["critical"] > 0:
+            ax.axvline(m["critical"], color=m["color"], linestyle="-", linewidth=1.0, alpha=0.8)
+            any_crit = True
+        if _finite(m.get("predicted")) and m["predicted"] > 0:
+            ax.axvline(m["predicted"], color=m["color"], linestyle="--", linewidth=1.0, alpha=0.8)
+            any_pred = True
+    if threshold is not None:
+        h = ax.axhline(threshold, color="0.5", linestyle="-.", linewidth=0.8, label=f"threshold {threshold:g}")
+        handles.append(h)
+    if any_crit:
+        handles.append(Line2D([], [], color="k", linestyle="-", linewidth=1.0, label="measured critical bias"))
+    if any_pred:
+        handles.append(Line2D([], [], color="k", linestyle="--", linewidth=1.0, label="predicted critical bias"))
+    ax.set_ylim(0, 1.0)
+    if handles:
+        ax.legend(handles=handles, fontsize=7, loc="best", framealpha=0.85)
+    else:
+        ax.text(0.5, 0.5, "no data", transform=ax.transAxes, ha="center", va="center")
+    return _png(fig)
+
+
+def boundary_vs_resolution_png(title: str, series: Sequence[dict]) -> bytes:
+    """Boundary error (px) against shadow-map resolution, log2 x axis.
+
+    Parameters
+    ----------
+    series : list of dict
+        ``{"label", "color", "marker", "linestyle", "markersize", "resolution": [...], "error": [...]}``;
+        ``marker``, ``linestyle`` and ``markersize`` are optional.
+    """
+    from matplotlib.ticker import FixedLocator, NullLocator, ScalarFormatter
+
+    fig, ax = _new_figure(title, "shadow-map resolution (texels, log2)", "boundary error (px)")
+    ax.set_xscale("log", base=2)
+    allres: set[float] = set()
+    drawn = False
+    for s in series:
+        pts = sorted((r, e) for r, e in zip(s["resolution"], s["error"]) if _finite(r) and r > 0 and _finite(e))
+        if not pts:
+            continue
+        allres.update(p[0] for p in pts)
+        ax.plot(
+            [p[0] for p in pts],
+            [p[1] for p in pts],
+            color=s.get("color"),
+            marker=s.get("marker", "o"),
+            linestyle=s.get("linestyle", "-"),
+            markersize=s.get("markersize", 5),
+            linewidth=1.3,
+            label=s["label"],
+        )
+        drawn = True
+    if allres:
+        ticks = sorted(allres)
+        ax.xaxis.set_major_locator(FixedLocator(ticks))
+        ax.xaxis.set_minor_locator(NullLocator())
+        fmt = ScalarFormatter()
+        fmt.set_scientific(False)
+        ax.xaxis.set_major_formatter(fmt)
+        if len(ticks) == 1:
+            ax.set_xlim(ticks[0] / 2, ticks[0] * 2)
+        else:
+            ax.set_xlim(ticks[0] / 1.3, ticks[-1] * 1.3)
+    ax.set_ylim(bottom=0)
+    if drawn:
+        ax.legend(fontsize=7, loc="best", framealpha=0.85)
+    else:
+        ax.text(0.5, 0.5, "no data", transform=ax.transAxes, ha="center", va="center")
+    return _png(fig)
+
+
+def speed_vs_error_png(
+    title: str,
+    xlabel: str,
+    groups: Sequence[dict],
+    front: Sequence[tuple[float, float]],
+    linthresh: float = RATE_LINTHRESH,
+) -> bytes:
+    """Raster time against an error, one point per setting, Pareto front marked.
+
+    Parameters
+    ----------
+    title, xlabel : str
+    groups : list of dict
+        ``{"label", "color", "error": [...], "ms": [...]}``: points, coloured
+        by group (resolution).
+    front : list of (error, ms)
+        The Pareto front in order (from :func:`pareto_front`), drawn as a
+        connected black line with highlighted points.
+    linthresh : float
+        Linear range of the symlog x axis when some errors are 0.
+    """
+    fig, ax = _new_figure(title, xlabel, "raster time (ms)")
+    errs: list[float] = []
+    drawn = False
+    for g in groups:
+        pts = [(e, t) for e, t in zip(g["error"], g["ms"]) if _finite(e) and _finite(t)]
+        if not pts:
+            continue
+        errs += [p[0] for p in pts]
+        ax.scatter(
+            [p[0] for p in pts], [p[1] for p in pts], s=12, color=g["color"], alpha=0.6, label=g["label"], zorder=2
+        )
+        drawn = True
+    if front:
+        ax.plot(
+            [p[0] for p in front],
+            [p[1] for p in front],
+            color="k",
+            linewidth=1.4,
+            marker="o",
+            markersize=7,
+            markerfacecolor="none",
+            markeredgewidth=1.4,
+            label="Pareto front",
+            zorder=3,
+        )
+    _auto_scale(ax, "x", errs, linthresh)
+    if drawn:
+        ax.legend(fontsize=7, loc="best", framealpha=0.85)
+    else:
+        ax.text(0.5, 0.5, "no data", transform=ax.transAxes, ha="center", va="center")
+    return _png(fig)
