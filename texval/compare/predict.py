@@ -111,8 +111,94 @@ def acne_probability(A: np.ndarray, C: np.ndarray, b: float) -> np.ndarray:
     return np.clip(np.nan_to_num(out), 0.0, 0.5)
 
 
+class AcnePrediction:
+    """The predicted acne rate as a function of bias, evaluated in O(log N) per bias.
+
+    The rate at bias b is the mean over N pixels of the piecewise function
+    :func:`acne_probability`: 1/2 - b/hi below (hi - lo)/2, then
+    (edge - b)^2 / (2 hi lo) up to edge = (hi + lo)/2, then 0. Sorting the
+    pixels by both breakpoints and keeping suffix sums of 1/hi, k, e k and
+    e^2 k (k = 1 / (2 hi lo)) gives every b's mean exactly, without
+    evaluating every pixel at every bias. Pixels with lo < 1e-6 hi are
+    treated as lo = 0 (a purely linear ramp): the quadratic piece is then
+    narrower than a millionth of the ramp.
+
+    Parameters
+    ----------
+    A, C : ndarray
+        Depth change per texel along the map axes (:func:`depth_slopes`).
+    eligible : ndarray of bool
+        The acne-eligible receiver pixels.
+    """
+
+    def __init__(self, A: np.ndarray, C: np.ndarray, eligible: np.ndarray):
+        a = np.asarray(A, np.float64)[eligible]
+        c = np.asarray(C, np.float64)[eligible]
+        ok = np.isfinite(a) & np.isfinite(c)
+        a, c = a[ok], c[ok]
+        self.n = a.size
+        hi = np.maximum(a, c)
+        lo = np.minimum(a, c)
+        lo = np.where(lo < 1e-6 * hi, 0.0, lo)
+        top = (hi - lo) / 2.0
+        edge = (hi + lo) / 2.0
+        self.max_edge = float(edge.max()) if self.n else 0.0
+        with np.errstate(divide="ignore"):
+            inv_hi = np.where(hi > 0, 1.0 / hi, 0.0)
+            k = np.where((lo > 0) & (hi > 0), 1.0 / (2.0 * hi * lo), 0.0)
+        zero = hi <= 0  # flat towards the light: never acne at b >= 0
+        top = np.where(zero, -np.inf, top)
+        edge = np.where(zero, -np.inf, edge)
+
+        def suffix(order, *vals):
+            m = np.stack(vals)[:, order[::-1]]
+            cs = np.cumsum(m, axis=1)[:, ::-1]
+            return list(np.concatenate([cs, np.zeros((len(vals), 1))], axis=1))
+
+        e = np.where(np.isfinite(edge), edge, 0.0)
+        ot = np.argsort(top, kind="stable")
+        self.o_top = top[ot]
+        self.s_top_half, self.s_top_invhi, self.s_top_k, self.s_top_ek, self.s_top_eek = suffix(
+            ot, np.full(self.n, 0.5), inv_hi, k, e * k, e * e * k
+        )
+        oe = np.argsort(edge, kind="stable")
+        self.o_edge = edge[oe]
+        self.s_edge_k, self.s_edge_ek, self.s_edge_eek = suffix(oe, k, e * k, e * e * k)
+
+    def rate(self, b: float) -> float:
+        """Predicted acne rate at bias ``b`` (metres, >= 0)."""
+        if self.n == 0:
+            return 0.0
+        b = max(float(b), 0.0)
+        it = int(np.searchsorted(self.o_top, b, side="right"))  # pixels with top > b start here
+        ie = int(np.searchsorted(self.o_edge, b, side="right"))
+        linear = self.s_top_half[it] - b * self.s_top_invhi[it]
+        k = self.s_edge_k[ie] - self.s_top_k[it]
+        ek = self.s_edge_ek[ie] - self.s_top_ek[it]
+        eek = self.s_edge_eek[ie] - self.s_top_eek[it]
+        quad = eek - 2.0 * b * ek + b * b * k
+        return float(min(max((linear + max(quad, 0.0)) / self.n, 0.0), 0.5))
+
+    def critical(self, target: float = ACNE_TARGET) -> float | None:
+        """Smallest bias with predicted rate <= ``target`` (bisection to 1e-9 relative)."""
+        if self.n == 0:
+            return None
+        if self.rate(0.0) <= target:
+            return 0.0
+        lo, hi = 0.0, self.max_edge + 1e-12
+        for _ in range(80):
+            mid = 0.5 * (lo + hi)
+            if self.rate(mid) <= target:
+                hi = mid
+            else:
+                lo = mid
+            if hi - lo <= 1e-9 * hi:
+                break
+        return hi
+
+
 def predicted_acne_rate(A: np.ndarray, C: np.ndarray, eligible: np.ndarray, b: float) -> float:
-    """Mean acne probability over the eligible pixels at bias b."""
+    """Mean acne probability over the eligible pixels at bias b (direct evaluation)."""
     a, c = A[eligible], C[eligible]
     ok = np.isfinite(a) & np.isfinite(c)
     if not ok.any():
@@ -122,21 +208,7 @@ def predicted_acne_rate(A: np.ndarray, C: np.ndarray, eligible: np.ndarray, b: f
 
 def predicted_critical_bias(A: np.ndarray, C: np.ndarray, eligible: np.ndarray, target: float = ACNE_TARGET) -> float | None:
     """Smallest bias whose predicted acne rate is at most ``target``; None without eligible pixels."""
-    a, c = A[eligible], C[eligible]
-    ok = np.isfinite(a) & np.isfinite(c)
-    if not ok.any():
-        return None
-    a, c = a[ok], c[ok]
-    lo, hi = 0.0, float(np.max(0.5 * (a + c))) + 1e-12
-    if acne_probability(a, c, 0.0).mean() <= target:
-        return 0.0
-    for _ in range(60):
-        mid = 0.5 * (lo + hi)
-        if acne_probability(a, c, mid).mean() <= target:
-            hi = mid
-        else:
-            lo = mid
-    return hi
+    return AcnePrediction(A, C, eligible).critical(target)
 
 
 def map_coordinates(lv: LightView, points_rel: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -165,9 +237,10 @@ def aliasing_map(lv: LightView, points_rel: np.ndarray, object_id: np.ndarray, r
     """Lloyd's aliasing factor m(x) = 1 / (R sigma_min(d(u,v)/d(x,y))) per pixel.
 
     The Jacobian of the map coordinates (u, v) in [0, 1] with respect to
-    the image coordinates (x, y) in pixels comes from central differences
-    (one-sided at discontinuities) between neighbouring pixels that see the
-    same object and, for cube maps, the same face. m > 1 means one shadow
+    the image coordinates (x, y) in pixels comes from one-sided differences
+    (forward, or backward at the last pixel of a surface) between
+    neighbouring pixels that see the same object and, for cube maps, the
+    same face. m > 1 means one shadow
     texel covers more than one image pixel: blocky shadows.
 
     Parameters
@@ -194,28 +267,23 @@ def aliasing_map(lv: LightView, points_rel: np.ndarray, object_id: np.ndarray, r
     key = np.where(valid, object_id * 8 + face, -1)
 
     def deriv(axis):
-        fwd = np.full(uv.shape, np.nan)
-        bwd = np.full(uv.shape, np.nan)
-        sl_a = [slice(None)] * 2
-        sl_b = [slice(None)] * 2
-        sl_a[axis] = slice(1, None)
-        sl_b[axis] = slice(None, -1)
-        same = (key[tuple(sl_a)] == key[tuple(sl_b)]) & (key[tuple(sl_a)] >= 0)
-        diff = uv[tuple(sl_a)] - uv[tuple(sl_b)]
-        diff[~same] = np.nan
-        fwd[tuple(sl_b)] = diff
-        bwd[tuple(sl_a)] = diff
-        both = np.stack([fwd, bwd])
-        with np.errstate(invalid="ignore"):
-            out = np.nanmean(both, axis=0) if np.isfinite(both).any() else fwd
+        # forward difference where the next pixel sees the same surface, else backward
+        n = uv.shape[axis]
+        lo = [slice(None)] * 2
+        hi = [slice(None)] * 2
+        lo[axis], hi[axis] = slice(0, n - 1), slice(1, n)
+        lo, hi = tuple(lo), tuple(hi)
+        diff = uv[hi] - uv[lo]
+        same = (key[hi] == key[lo]) & (key[lo] >= 0)
+        out = np.full(uv.shape, np.nan)
+        fwd = out[lo]
+        np.copyto(fwd, diff, where=same[..., None])
+        bwd = out[hi]
+        np.copyto(bwd, diff, where=(same & ~np.isfinite(bwd[..., 0]))[..., None])
         return out
 
-    import warnings
-
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", RuntimeWarning)
-        dx = deriv(1)  # d(u,v)/dx (columns)
-        dy = -deriv(0)  # rows grow downward; y up
+    dx = deriv(1)  # d(u, v) / dx (columns)
+    dy = -deriv(0)  # rows grow downward; y up
     a, c = dx[..., 0], dx[..., 1]
     b, d = dy[..., 0], dy[..., 1]
     # singular values of [[a, b], [c, d]]

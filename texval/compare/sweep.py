@@ -53,11 +53,10 @@ from texval import __version__
 from texval.compare.predict import (
     ACNE_TARGET,
     PREDICTION_FORMULA,
+    AcnePrediction,
     aliasing_map,
     critical_bias_map,
     depth_slopes,
-    predicted_acne_rate,
-    predicted_critical_bias,
 )
 from texval.compare.shadow import BOUNDARY_MARGIN_PX, boundary_distance, boundary_pixels, error_masks, shadow_metrics
 from texval.conventions import rebase
@@ -152,10 +151,11 @@ def critical_values(taps: np.ndarray, valid: np.ndarray) -> np.ndarray:
 class ThresholdCounter:
     """Counts of pixels of fixed sets with c(x) <= b, for many b, from one sort per set."""
 
-    def __init__(self, c: np.ndarray, v_ref: np.ndarray, receivers: np.ndarray):
+    def __init__(self, c: np.ndarray, v_ref: np.ndarray, receivers: np.ndarray, dist: np.ndarray | None = None):
         vref = np.asarray(v_ref) > 0.5
         rec = np.asarray(receivers, bool)
-        dist = boundary_distance(vref, mask=rec)
+        if dist is None:
+            dist = boundary_distance(vref, mask=rec)
         near = dist <= BOUNDARY_MARGIN_PX
         self.n_boundary = int(boundary_pixels(vref, mask=rec).sum())
         self.sets = {
@@ -225,7 +225,7 @@ def _heatmap_png(img: np.ndarray, title: str, label: str, *, log10=True, cmap="m
     return buf.getvalue()
 
 
-def run_unit(scene, unit: Unit, biases, ref: dict, renderer, *, images: bool = True) -> dict:
+def run_unit(scene, unit: Unit, biases, ref: dict, renderer, *, images: bool = True, analyses: bool = True) -> dict:
     """Evaluate one unit over every bias value.
 
     Parameters
@@ -239,6 +239,9 @@ def run_unit(scene, unit: Unit, biases, ref: dict, renderer, *, images: bool = T
     renderer : ShadowRenderer
     images : bool
         Also make the overlay thumbnails and heatmaps (PNG bytes).
+    analyses : bool
+        Compute Lloyd's m(x) and the analytic acne prediction (per map, not
+        per bias). Off only to time the bias axis on its own.
 
     Returns
     -------
@@ -252,17 +255,29 @@ def run_unit(scene, unit: Unit, biases, ref: dict, renderer, *, images: bool = T
     vref = ref["visibility"] > 0.5
     rec = ref["receivers"]
     cfg0 = unit.config(float(biases[0]))
+    # llvmpipe compiles a program on its first draw: one untimed frame per
+    # (light type, filter) and renderer keeps that out of raster_ms
+    warm_key = (light.type, unit.filter)
+    if warm_key not in renderer.warmed:
+        renderer.render(scene, cfg0, lights=[unit.light])
+        renderer.warmed.add(warm_key)
+    # raster_ms: G-buffer + depth pass + lighting pass with read-backs, the
+    # same passes as one texval compare frame for this light
     t0 = time.perf_counter()
     gpos, gnrm, gid, _ = renderer.gbuffer(scene)
-    g_ms = (time.perf_counter() - t0) * 1e3
     lv = renderer.fit(scene, light, cfg0, gpos, gnrm, gid)
-    tex, depth_ms = renderer.depth_pass(scene, light, lv, cfg0)
+    tex, _ = renderer.depth_pass(scene, light, lv, cfg0)
     valid = gid >= 0
     try:
-        t0 = time.perf_counter()
-        shadow, _ = renderer.light_pass(scene, light, lv, tex, cfg0)
-        light_ms = (time.perf_counter() - t0) * 1e3
-        raster_ms = g_ms + depth_ms + light_ms
+        if unit.filter in ("none", "depth-bilinear"):
+            # one tap: the per-tap pass writes as many targets as the plain
+            # lighting pass and does the same work, so it is the timed pass
+            shadow, taps = renderer.light_pass(scene, light, lv, tex, cfg0, taps=True)
+            raster_ms = (time.perf_counter() - t0) * 1e3
+        else:
+            shadow, _ = renderer.light_pass(scene, light, lv, tex, cfg0)
+            raster_ms = (time.perf_counter() - t0) * 1e3
+            taps = None if unit.filter == "hw" else renderer.light_pass(scene, light, lv, tex, cfg0, taps=True)[1]
         tw = np.where(valid, shadow[..., 3], np.nan)[rec]
         tw = tw[np.isfinite(tw)]
         texel_world = float(np.median(tw)) if tw.size else None
@@ -276,10 +291,9 @@ def run_unit(scene, unit: Unit, biases, ref: dict, renderer, *, images: bool = T
                 metrics[b] = {k: m[k] for k in ("acne_rate", "leak_rate", "boundary_error_px")}
             n_rec = int(rec.sum())
         else:
-            _, taps = renderer.light_pass(scene, light, lv, tex, cfg0, taps=True)
             crit = critical_values(taps, valid)
             del taps
-            counter = ThresholdCounter(crit, vref, rec)
+            counter = ThresholdCounter(crit, vref, rec, dist=ref.get("boundary_distance"))
             for b in biases:
                 metrics[b] = counter.metrics(float(b))
             n_rec = counter.receiver_pixels
@@ -288,7 +302,7 @@ def run_unit(scene, unit: Unit, biases, ref: dict, renderer, *, images: bool = T
 
     origin = scene.camera.position
     pos_rel = rebase(np.where(np.isfinite(ref["position"]), ref["position"], 0.0), origin).astype(np.float64)
-    alias = aliasing_map(lv, pos_rel, ref["object_id"], unit.resolution)
+    alias = aliasing_map(lv, pos_rel, ref["object_id"], unit.resolution) if analyses else np.full(rec.shape, np.nan)
     a_rec = alias[rec & np.isfinite(alias)]
     alias_p95 = float(np.percentile(a_rec, 95)) if a_rec.size else None
 
@@ -310,17 +324,17 @@ def run_unit(scene, unit: Unit, biases, ref: dict, renderer, *, images: bool = T
     predicted = None
     bmap = None
     texel_img = np.where(valid, shadow[..., 3], np.nan)
-    if unit.filter == "none" and unit.slope_bias == 0 and unit.normal_offset == 0 and texel_world is not None:
+    if analyses and unit.filter == "none" and unit.slope_bias == 0 and unit.normal_offset == 0 and texel_world is not None:
         A, C = depth_slopes(lv, light, pos_rel, ref["normal"], texel_img)
         bmap = critical_bias_map(A, C)
-        dist = boundary_distance(vref, mask=rec)
-        eligible = rec & vref & (dist > BOUNDARY_MARGIN_PX)
+        dist = ref["boundary_distance"] if ref.get("boundary_distance") is not None else boundary_distance(vref, mask=rec)
+        model = AcnePrediction(A, C, rec & vref & (dist > BOUNDARY_MARGIN_PX))
         # analytic estimates, rounded to 9 digits: numpy's SIMD sums may differ
         # in the last bit with memory alignment, and a resumed sweep must give
         # the same rows as a fresh one
-        predicted = _sig(predicted_critical_bias(A, C, eligible))
+        predicted = _sig(model.critical(ACNE_TARGET))
         for r in rows:
-            r["predicted_acne_rate"] = _sig(predicted_acne_rate(A, C, eligible, r["bias"]))
+            r["predicted_acne_rate"] = _sig(model.rate(r["bias"]))
     ratio = critical / predicted if (critical is not None and predicted) else None
     summary = {
         "backend": unit.backend, "light": unit.light, "light_type": light.type, "resolution": unit.resolution,
@@ -382,10 +396,12 @@ def _unit_images(unit, rows, critical, best, crit, ref, alias, bmap, valid):
 # -- the sweep ------------------------------------------------------------------
 
 def reference_payload(ref_frame, light: int) -> dict:
+    """What a unit needs of the reference for one light (computed once, shipped to workers)."""
     lf = ref_frame.light(light)
     return {
         "visibility": lf.visibility, "receivers": lf.receivers, "position": ref_frame.position,
         "normal": ref_frame.normal, "object_id": ref_frame.object_id, "shaded": ref_frame.shaded,
+        "boundary_distance": boundary_distance(lf.visibility > 0.5, mask=lf.receivers),
     }
 
 

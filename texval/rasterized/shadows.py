@@ -69,6 +69,8 @@ class ShadowRenderer:
         self.ctx = ctx
         self._programs: dict = {}
         self._geometry = None
+        #: (light type, filter) pairs already drawn once (for timing without compilation)
+        self.warmed: set = set()
 
     # -- programs -----------------------------------------------------------
     def program(self, kind: str, **defines):
@@ -279,12 +281,13 @@ class ShadowRenderer:
         ctx = self.ctx
         objs, textures = self._upload(scene)
         w, h = scene.camera.width, scene.camera.height
-        color = [ctx.texture((w, h), 4, dtype="f4") for _ in range(8 if taps else 2)]
+        n_targets = 1 + -(-config.pcf_taps**2 // 4) if taps else 2
+        color = [ctx.texture((w, h), 4, dtype="f4") for _ in range(n_targets)]
         depth = ctx.depth_texture((w, h))
         fbo = ctx.framebuffer(color_attachments=color, depth_attachment=depth)
         defines = {"LIGHT_TYPE": LIGHT_TYPES[light.type], "FILTER": FILTER_CODES[config.filter], "PCF_K": config.pcf_taps}
         if taps:
-            defines["TAPS_OUT"] = 1
+            defines["TAPS_OUT"] = n_targets - 1
         prog = self.program("light", **defines)
         s_near = ctx.sampler(texture=tex, filter=(moderngl.NEAREST, moderngl.NEAREST), repeat_x=False, repeat_y=False, repeat_z=False)
         s_lin = ctx.sampler(texture=tex, filter=(moderngl.LINEAR, moderngl.LINEAR), repeat_x=False, repeat_y=False, repeat_z=False)

@@ -34,7 +34,8 @@ uniform sampler2DShadow depth_compare;
 
 layout(location = 0) out vec4 o_shadow;   // V, w, w' (nearest texel), texel width
 #ifdef TAPS_OUT
-layout(location = 1) out vec4 o_taps[7];  // taps[i] = w - w'_i, 28 slots (pcf5 needs 25)
+// TAPS_OUT = number of vec4 targets for the taps: ceil(NTAPS / 4), at most 7 (pcf5 needs 25 slots)
+layout(location = 1) out vec4 o_taps[TAPS_OUT];
 #else
 layout(location = 1) out vec4 o_radiance; // unshadowed radiance, cube face
 #endif
@@ -196,7 +197,7 @@ void main() {
 #endif
 #ifdef TAPS_OUT
     o_shadow = vec4(V, w, w_stored, texel_world(v_pos));
-    for (int i = 0; i < 28; ++i) o_taps[i / 4][i % 4] = (i < NTAPS) ? taps[min(i, NTAPS - 1)] : 0.0;
+    for (int i = 0; i < 4 * TAPS_OUT; ++i) o_taps[i / 4][i % 4] = (i < NTAPS) ? taps[min(i, NTAPS - 1)] : 0.0;
 #else
     vec3 alb = use_albedo_tex ? texture(albedo_tex, vec2(v_uv.x, 1.0 - v_uv.y)).rgb : albedo;
     float e = max(cosn, 0.0);
