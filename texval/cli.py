@@ -17,7 +17,7 @@ from typing import Optional
 
 import typer
 
-from texval.errors import TexvalError
+from texval.errors import OptionError, TexvalError
 
 app = typer.Typer(
     name="texval",
@@ -32,7 +32,7 @@ app = typer.Typer(
 def _stderr_console():
     from rich.console import Console
 
-    return Console(stderr=True, highlight=False)
+    return Console(stderr=True, highlight=False, soft_wrap=True)
 
 
 def _setup_logging(verbose: bool) -> None:
@@ -147,13 +147,17 @@ def sweep_cmd(
                 bar.update(task, completed=done, total=total, description=msg)
 
             summary = sweep(sc, spec, out, scheduler=scheduler, progress=tick, use_cache=not no_cache)
+    def num(x):
+        return "-" if x is None else (f"{x:.3g}" if isinstance(x, float) else str(x))
+
     for e in summary["entries"]:
-        crit = e["critical_bias"]
-        pred = e["predicted_critical_bias"]
+        head = f"texval: {e['backend']} light {e['light']} R={e['resolution']} {e['filter']}: "
+        if e.get("status") == "unsupported":
+            con.print(head + f"unsupported ({e.get('reason', '')})", markup=False)
+            continue
         con.print(
-            f"texval: {e['backend']} light {e['light']} R={e['resolution']} {e['filter']}: critical bias "
-            f"{'none' if crit is None else f'{crit:.3g}'} (predicted {'-' if pred is None else f'{pred:.3g}'}), "
-            f"best bias {e['best']['bias']:.3g}",
+            head + f"critical bias {num(e['critical_bias'])} (predicted {num(e['predicted_critical_bias'])}), "
+            f"best bias {num(e['best']['bias'])}: acne {e['best']['acne_rate']:.4g}, leak {e['best']['leak_rate']:.4g}",
             markup=False,
         )
     con.print(f"texval: wrote {Path(out) / 'sweep.csv'}, summary.json, report.html", markup=False)
@@ -166,6 +170,64 @@ def report_cmd(directory: Path = typer.Argument(..., help="A sweep's output dire
 
     path = build_report(directory)
     typer.echo(str(path))
+
+
+@app.command("bench")
+def bench_cmd(
+    quick: bool = typer.Option(False, "--quick", help="Only the small subset that CI runs on every submission."),
+    update_baseline: bool = typer.Option(False, "--update-baseline", help="Write the measured cases into the baseline."),
+    baseline: Path = typer.Option(Path("benchmarks/baseline.json"), "--baseline", help="The baseline file."),
+    out: Path = typer.Option(Path("bench-results.json"), "--out", help="Where to write this run's results (JSON)."),
+    repeat: int = typer.Option(3, "--repeat", help="Timed repetitions per case (medians are kept)."),
+    case: Optional[str] = typer.Option(None, "--case", help="Only cases whose name contains this text."),
+    verbose: bool = typer.Option(False, "--verbose", "-v", help="Debug logging to standard error."),
+) -> None:
+    """Regression benchmark: error metrics and time ratios against benchmarks/baseline.json."""
+    _setup_logging(verbose)
+    from rich.console import Console
+    from rich.table import Table
+
+    from texval.compare import bench
+
+    if repeat < 1:
+        raise OptionError("--repeat", f"must be at least 1, got {repeat}")
+    cases = bench.select(quick, case)
+    con = _stderr_console()
+    doc = bench.run_suite(cases, repeat=repeat, progress=lambda m: con.print(f"texval: {m}", markup=False))
+    bench.write_json(out, doc)
+    base = None if update_baseline and not baseline.exists() else bench.load_baseline(baseline)
+    problems = bench.compare_to_baseline(doc, base) if base else []
+    t = Table(title=f"texval bench ({'quick' if quick else 'full'}), default bias {doc['default_bias']:g}", title_justify="left")
+    for col in ("case", "light", "acne", "leak", "boundary px", "raster ms", "ref ms", "ratio", "baseline ratio"):
+        t.add_column(col)
+    bres = {r["case"]: r for r in (base or {}).get("results", [])}
+    for r in doc["results"]:
+        for l in r["lights"]:
+            br = bres.get(r["case"])
+            if l["status"] != "ok":
+                t.add_row(r["case"], str(l["index"]), l["status"], "", "", f"{r['raster_ms']:.1f}", f"{r['reference_ms']:.1f}", f"{r['time_ratio']:.2f}", "")
+                continue
+            t.add_row(
+                r["case"], str(l["index"]), f"{l['acne_rate']:.5f}", f"{l['leak_rate']:.5f}", f"{l['boundary_error_px']:.3f}",
+                f"{r['raster_ms']:.1f}", f"{r['reference_ms']:.1f}", f"{r['time_ratio']:.2f}",
+                f"{br['time_ratio']:.2f}" if br else "new",
+            )
+    Console(width=160).print(t)
+    if update_baseline:
+        merged = dict(base or doc)
+        keep = [r for r in (base or {}).get("results", []) if r["case"] not in {x["case"] for x in doc["results"]}]
+        merged.update({k: v for k, v in doc.items() if k != "results"})
+        merged["results"] = keep + doc["results"]
+        bench.write_json(baseline, merged)
+        typer.echo(f"baseline updated: {baseline} ({len(doc['results'])} case(s) measured)")
+        return
+    for m in bench.missing_cases(doc, base):
+        sys.stderr.write(f"texval: note: {m} is not in the baseline\n")
+    if problems:
+        for m in problems:
+            sys.stderr.write(f"texval: regression: {m}\n")
+        raise typer.Exit(1)
+    typer.echo(f"no regression against {baseline}")
 
 
 def _print_summary(result: dict) -> None:
@@ -183,7 +245,7 @@ def _print_summary(result: dict) -> None:
             str(e["index"]), e["type"], "ok", str(e["receiver_pixels"]), f"{e['texel_world']:.3g}",
             f"{e['acne_rate']:.5f}", f"{e['leak_rate']:.5f}", f"{e['boundary_error_px']:.3f}",
         )
-    c = Console()
+    c = Console(width=140)
     c.print(t)
     tm = result["timing_ms"]
     c.print(f"reference {tm['reference']:.1f} ms, raster frame {tm['raster']:.1f} ms, variant {result['versions']['variant']}")
@@ -192,7 +254,9 @@ def _print_summary(result: dict) -> None:
 def main(argv: list[str] | None = None) -> int:
     """Entry point: runs the app and turns expected errors into one line and exit code 2."""
     try:
-        app(args=argv, prog_name="texval", standalone_mode=False)
+        rv = app(args=argv, prog_name="texval", standalone_mode=False)
+        if isinstance(rv, int) and not isinstance(rv, bool):
+            return rv  # typer.Exit(code) comes back as the return value here
     except TexvalError as exc:
         sys.stderr.write(f"texval: error: {exc}\n")
         return 2

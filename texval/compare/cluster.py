@@ -27,8 +27,17 @@ _state = threading.local()
 _stacks: list = []
 
 
-def _renderer():
-    """This thread's ShadowRenderer, created once."""
+def _renderer(backend: str = "moderngl"):
+    """This thread's renderer of ``backend``, created once."""
+    if backend == "pyrender":
+        r = getattr(_state, "pyrender", None)
+        if r is None:
+            from texval.rasterized.pyrender_backend import PyrenderRenderer
+
+            r = _state.pyrender = PyrenderRenderer()
+            _stacks.append(contextlib.ExitStack())
+            _stacks[-1].callback(r.release)
+        return r
     r = getattr(_state, "renderer", None)
     if r is None:
         from texval.rasterized.gl import gl_context
@@ -54,7 +63,7 @@ def unit_task(scene, unit, biases, ref):
     """Dask task: one sweep unit on this worker's renderer."""
     from texval.compare.sweep import run_unit
 
-    result = run_unit(scene, unit, biases, ref, _renderer())
+    result = run_unit(scene, unit, biases, ref, _renderer(unit.backend))
     result["worker_pid"] = os.getpid()
     return result
 

@@ -148,7 +148,13 @@ def render_raster(scene: Scene, backend: str, config: ShadowMapConfig, lights: l
             finally:
                 r.release()
     if backend == "pyrender":
-        raise OptionError("--backend", "pyrender is not available yet in this version of texval (see the README)")
+        from texval.rasterized.pyrender_backend import PyrenderRenderer
+
+        r = PyrenderRenderer()
+        try:
+            return r.render(scene, config, lights=lights)
+        finally:
+            r.release()
     raise OptionError("--backend", f"must be one of {', '.join(BACKENDS)}, got {backend!r}")
 
 
@@ -178,7 +184,10 @@ def compare(scene: Scene, *, backend: str = "moderngl", config: ShadowMapConfig 
     t0 = time.perf_counter()
     ref = render_reference(scene, lights=lights, shaded=out is not None)
     say(f"reference done in {time.perf_counter() - t0:.2f} s ({ref.meta['variant']})")
-    say(f"{backend}: shadow maps at {config.resolution} texels, filter {config.filter}, bias {config.bias:g}")
+    if backend == "pyrender":
+        say(f"pyrender: its shadow maps at {config.resolution} texels (its bias and filter are fixed)")
+    else:
+        say(f"{backend}: shadow maps at {config.resolution} texels, filter {config.filter}, bias {config.bias:g}")
     ras = render_raster(scene, backend, config, lights)
     result = build_result(scene, backend, config, ref, ras, lights)
     if out is not None:

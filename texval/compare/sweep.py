@@ -74,6 +74,8 @@ EXTRA_COLUMNS = ["depth_format", "aliasing_m_p95", "receiver_pixels", "predicted
 COLUMNS = CONTRACT_COLUMNS + EXTRA_COLUMNS
 #: A prediction "agrees" when measured / predicted lies within this factor.
 AGREEMENT_FACTOR = 2.0
+#: How pyrender rows name its only filter (3 x 3 taps of bilinear compares).
+PYRENDER_FILTER = "pyrender-pcf3-bilinear"
 THUMB_MAX = 256
 
 
@@ -96,6 +98,8 @@ class Unit:
         )
 
     def key(self) -> str:
+        if self.backend == "pyrender":
+            return f"pyrender_L{self.light}_R{self.resolution}"
         return f"{self.backend}_L{self.light}_R{self.resolution}_s{self.slope_bias:g}_n{self.normal_offset:g}_{self.filter}_{self.depth_format}"
 
 
@@ -113,12 +117,19 @@ class SweepSpec:
     lights: tuple | None = None
 
     def units(self, scene) -> list[Unit]:
+        """Every unit; pyrender gets one per light and resolution (its bias, filter and depth are fixed)."""
         lights = self.lights if self.lights is not None else [i for i, lt in enumerate(scene.lights) if lt.casts_shadows]
-        return [
-            Unit(b, l, r, s, n, f, d)
-            for b in self.backends for l in lights for r in self.resolutions for s in self.slope_biases
-            for n in self.normal_offsets for f in self.filters for d in self.depth_formats
-        ]
+        out = []
+        for b in self.backends:
+            if b == "pyrender":
+                out += [Unit(b, l, r, 0.0, 0.0, PYRENDER_FILTER, "fixed") for l in lights for r in self.resolutions]
+                continue
+            out += [
+                Unit(b, l, r, s, n, f, d)
+                for l in lights for r in self.resolutions for s in self.slope_biases
+                for n in self.normal_offsets for f in self.filters for d in self.depth_formats
+            ]
+        return out
 
     def fingerprint(self, scene_digest: str) -> str:
         d = {k: list(v) if isinstance(v, tuple) else v for k, v in asdict(self).items()}
@@ -249,8 +260,8 @@ def run_unit(scene, unit: Unit, biases, ref: dict, renderer, *, images: bool = T
         ``rows`` (list of CSV row dicts), ``summary`` (this unit's summary
         entry) and ``images`` (list of (file name, index entry, PNG bytes)).
     """
-    if unit.backend != "moderngl":
-        raise OptionError("--backend", f"{unit.backend} is not available in sweeps yet")
+    if unit.backend == "pyrender":
+        return _run_pyrender_unit(scene, unit, ref, renderer, images=images)
     light = scene.lights[unit.light]
     vref = ref["visibility"] > 0.5
     rec = ref["receivers"]
@@ -350,6 +361,56 @@ def run_unit(scene, unit: Unit, biases, ref: dict, renderer, *, images: bool = T
     if images:
         out_images = _unit_images(unit, rows, critical, best, crit, ref, alias, bmap, valid)
     return {"unit": asdict(unit), "rows": rows, "summary": summary, "images": out_images}
+
+
+def _run_pyrender_unit(scene, unit: Unit, ref: dict, renderer, *, images: bool) -> dict:
+    """pyrender: one frame per light and resolution; bias, slope bias, normal offset and filter are fixed.
+
+    Its row records ``bias = "fixed"`` (and the same for the other fixed
+    settings) instead of pretending to vary; an unsupported light (point)
+    gives no row and a summary entry with ``status = "unsupported"``.
+    """
+    from texval.rasterized.config import ShadowMapConfig
+
+    light = scene.lights[unit.light]
+    cfg = ShadowMapConfig(resolution=unit.resolution)
+    frame = renderer.render(scene, cfg, lights=[unit.light])
+    lf = frame.light(unit.light)
+    base = {"backend": "pyrender", "light": unit.light, "light_type": light.type, "resolution": unit.resolution,
+            "slope_bias": "fixed", "normal_offset": "fixed", "filter": unit.filter, "depth_format": "fixed"}
+    if lf.status != "ok":
+        summary = {**base, "status": "unsupported", "reason": lf.reason, "critical_bias": None,
+                   "predicted_critical_bias": None, "prediction_ratio": None, "prediction_agrees": None, "best": None}
+        return {"unit": asdict(unit), "rows": [], "summary": summary, "images": []}
+    vref = ref["visibility"] > 0.5
+    rec = ref["receivers"]
+    v = np.where(np.isnan(lf.visibility), 1.0, lf.visibility)
+    m = shadow_metrics(vref, v, mask=rec)
+    tw = lf.texel_world[rec] if lf.texel_world is not None else np.array([])
+    tw = tw[np.isfinite(tw)]
+    row = {
+        "scene": scene.name, **{k: base[k] for k in ("backend", "light", "light_type", "resolution")}, "bias": "fixed",
+        "slope_bias": "fixed", "normal_offset": "fixed", "filter": unit.filter,
+        "acne_rate": m["acne_rate"], "leak_rate": m["leak_rate"], "boundary_error_px": m["boundary_error_px"],
+        "texel_world": float(np.median(tw)) if tw.size else None, "raster_ms": round(frame.timing_ms["frame"], 3),
+        "depth_format": "fixed", "aliasing_m_p95": None, "receiver_pixels": m["receiver_pixels"],
+    }
+    summary = {**base, "status": "ok", "critical_bias": None, "predicted_critical_bias": None, "prediction_ratio": None,
+               "prediction_agrees": None, "texel_world": row["texel_world"], "aliasing_m_p95": None,
+               "best": {"bias": "fixed", **{k: row[k] for k in ("acne_rate", "leak_rate", "boundary_error_px", "raster_ms")}}}
+    out_images = []
+    if images:
+        from texval.reports.images import overlay
+
+        masks = error_masks(vref, v, mask=rec)
+        b = ref["shaded"] if ref.get("shaded") is not None else ref["visibility"]
+        p = np.percentile(np.nan_to_num(b), 99)
+        name = f"overlay_pyrender_L{unit.light}_R{unit.resolution}_best.png"
+        entry = {"file": name, "kind": "overlay", "backend": "pyrender", "light": unit.light, "resolution": unit.resolution,
+                 "which": "best", "bias": "fixed",
+                 "caption": f"pyrender, its fixed bias: acne {row['acne_rate']:.4f}, leak {row['leak_rate']:.4f}"}
+        out_images.append((name, entry, _thumb_png(overlay(b, masks["acne"], masks["leak"], exposure=1.0 / p if p > 0 else 1.0))))
+    return {"unit": asdict(unit), "rows": [row], "summary": summary, "images": out_images}
 
 
 def _unit_images(unit, rows, critical, best, crit, ref, alias, bmap, valid):
@@ -507,15 +568,20 @@ def sweep(scene, spec: SweepSpec, out: Path, *, scheduler: str | None = None, pr
             from texval.rasterized.shadows import ShadowRenderer
 
             with gl_context() as ctx:
-                r = ShadowRenderer(ctx)
+                renderers = {"moderngl": ShadowRenderer(ctx)}
                 try:
                     for u in todo:
-                        result = run_unit(scene, u, biases, reference_payload(ref, u.light), r)
+                        if u.backend not in renderers:
+                            from texval.rasterized.pyrender_backend import PyrenderRenderer
+
+                            renderers[u.backend] = PyrenderRenderer()
+                        result = run_unit(scene, u, biases, reference_payload(ref, u.light), renderers[u.backend])
                         save_unit(out, result, result.pop("images"))
                         done += 1
                         write_outputs(out, scene, spec, units, report=False)
                         tell(done, len(units), u.key())
                 finally:
-                    r.release()
+                    for r in renderers.values():
+                        r.release()
     write_outputs(out, scene, spec, units, report=True)
     return json.loads((out / "summary.json").read_text())

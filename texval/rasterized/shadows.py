@@ -69,6 +69,8 @@ class ShadowRenderer:
         self.ctx = ctx
         self._programs: dict = {}
         self._geometry = None
+        self._fbos: dict = {}  # (w, h, n_colour) -> (framebuffer, colour textures, depth)
+        self._vaos: dict = {}  # (program glo, object index) -> vertex array
         #: (light type, filter) pairs already drawn once (for timing without compilation)
         self.warmed: set = set()
 
@@ -120,12 +122,24 @@ class ShadowRenderer:
         if self._geometry is None:
             return
         objs, textures = self._geometry[1]
+        for vao in self._vaos.values():
+            vao.release()
+        self._vaos.clear()
         for _, vbo, ibo in objs:
             vbo.release()
             ibo.release()
         for t in textures.values():
             t.release()
         self._geometry = None
+
+    def _camera_fbo(self, w: int, h: int, n: int):
+        """A cached float32 framebuffer with ``n`` RGBA colour targets and a depth buffer."""
+        key = (w, h, n)
+        if key not in self._fbos:
+            color = [self.ctx.texture((w, h), 4, dtype="f4") for _ in range(n)]
+            depth = self.ctx.depth_texture((w, h))
+            self._fbos[key] = (self.ctx.framebuffer(color_attachments=color, depth_attachment=depth), color, depth)
+        return self._fbos[key][0]
 
     def _vao(self, prog, vbo, ibo):
         names = [("in_pos", "3f"), ("in_normal", "3f"), ("in_uv", "2f")]
@@ -142,9 +156,10 @@ class ShadowRenderer:
         for o, vbo, ibo in objs:
             if per_object is not None and per_object(prog, o) is False:
                 continue
-            vao = self._vao(prog, vbo, ibo)
-            vao.render()
-            vao.release()
+            key = (prog.glo, o.index)
+            if key not in self._vaos:
+                self._vaos[key] = self._vao(prog, vbo, ibo)
+            self._vaos[key].render()
 
     @staticmethod
     def _set(prog, name, value):
@@ -163,9 +178,7 @@ class ShadowRenderer:
         ctx = self.ctx
         objs, textures = self._upload(scene)
         w, h = scene.camera.width, scene.camera.height
-        color = [ctx.texture((w, h), 4, dtype="f4") for _ in range(3)]
-        depth = ctx.depth_texture((w, h))
-        fbo = ctx.framebuffer(color_attachments=color, depth_attachment=depth)
+        fbo = self._camera_fbo(w, h, 3)
         prog = self.program("gbuffer")
         self._set(prog, "view_proj", camera_view_proj(scene).T)
         self._set(prog, "emission_tex", 4)
@@ -188,10 +201,6 @@ class ShadowRenderer:
         ctx.disable(moderngl.CULL_FACE)
         self._draw(prog, objs, per_object)
         out = [flip_gl_rows(np.frombuffer(fbo.read(attachment=i, components=4, dtype="f4"), np.float32).reshape(h, w, 4)) for i in range(3)]
-        fbo.release()
-        depth.release()
-        for c in color:
-            c.release()
         pos, nrm, emit = out
         object_id = np.rint(nrm[..., 3]).astype(np.int32) - 1
         return pos[..., :3], nrm[..., :3], object_id, emit[..., :3]
@@ -199,17 +208,27 @@ class ShadowRenderer:
     def fit(self, scene: Scene, light, config: ShadowMapConfig, gpos=None, gnrm=None, gid=None) -> LightView:
         """The light's fitted map projection (camera-relative)."""
         origin = scene.camera.position
-        casters = [o for o in scene.objects if o.casts_shadows]
-        allv = rebase(np.concatenate([o.mesh.vertices for o in scene.objects]), origin).astype(np.float64)
+        allv, cv = self._vertices(scene)
         if light.type == "spot":
             return fit_spot(light, origin, allv)
         if light.type == "point":
             return fit_point(light, origin, allv)
-        cv = rebase(np.concatenate([o.mesh.vertices for o in casters]), origin).astype(np.float64) if casters else allv
         valid = gid >= 0
         facing = valid & (np.einsum("hwc,c->hw", gnrm.astype(np.float64), -light.direction) > 0)
         rec = gpos[facing].astype(np.float64)
         return fit_directional(light, cv, rec, config.resolution)
+
+    def _vertices(self, scene: Scene):
+        """Camera-relative float64 vertices of all objects and of the casters (cached per scene)."""
+        cached = getattr(self, "_verts", None)
+        if cached is not None and cached[0] is scene:
+            return cached[1], cached[2]
+        origin = scene.camera.position
+        allv = (np.concatenate([o.mesh.vertices for o in scene.objects]) - origin)
+        casters = [o for o in scene.objects if o.casts_shadows]
+        cv = (np.concatenate([o.mesh.vertices for o in casters]) - origin) if casters else allv
+        self._verts = (scene, allv, cv)
+        return allv, cv
 
     def depth_pass(self, scene: Scene, light, lv: LightView, config: ShadowMapConfig):
         """Render the light's map; returns (depth texture, milliseconds)."""
@@ -282,9 +301,7 @@ class ShadowRenderer:
         objs, textures = self._upload(scene)
         w, h = scene.camera.width, scene.camera.height
         n_targets = 1 + -(-config.pcf_taps**2 // 4) if taps else 2
-        color = [ctx.texture((w, h), 4, dtype="f4") for _ in range(n_targets)]
-        depth = ctx.depth_texture((w, h))
-        fbo = ctx.framebuffer(color_attachments=color, depth_attachment=depth)
+        fbo = self._camera_fbo(w, h, n_targets)
         defines = {"LIGHT_TYPE": LIGHT_TYPES[light.type], "FILTER": FILTER_CODES[config.filter], "PCF_K": config.pcf_taps}
         if taps:
             defines["TAPS_OUT"] = n_targets - 1
@@ -332,15 +349,11 @@ class ShadowRenderer:
         ctx.enable(moderngl.DEPTH_TEST)
         ctx.disable(moderngl.CULL_FACE)
         self._draw(prog, objs, per_object)
-        out = [flip_gl_rows(np.frombuffer(fbo.read(attachment=i, components=4, dtype="f4"), np.float32).reshape(h, w, 4)) for i in range(len(color))]
+        out = [flip_gl_rows(np.frombuffer(fbo.read(attachment=i, components=4, dtype="f4"), np.float32).reshape(h, w, 4)) for i in range(n_targets)]
         if taps:
             out = [out[0], np.concatenate(out[1:], axis=2)[..., : config.pcf_taps**2]]
         for s in (s_near, s_lin, s_cmp):
             s.release()
-        fbo.release()
-        depth.release()
-        for c in color:
-            c.release()
         return out
 
     # -- whole frame ----------------------------------------------------------
@@ -354,8 +367,12 @@ class ShadowRenderer:
             ``depth`` is w, ``stored_depth`` is w' at the nearest texel and
             ``texel_world`` the texel width; ``extra`` holds ``cube_face``
             for point lights and ``radiance`` (unshadowed). ``timing_ms``
-            has ``gbuffer``, ``depth_pass_<i>``, ``light_pass_<i>`` and
-            ``frame`` (everything, read-backs included).
+            has ``gbuffer``, ``depth_pass_<i>``, ``light_pass_<i>``,
+            ``frame`` (everything, read-backs and scoring outputs included)
+            and ``technique`` (the depth and lighting passes with the
+            read-back of their result, plus the G-buffer pass when a
+            directional map is fitted to it: what a renderer using the
+            technique pays).
         """
         t_frame = time.perf_counter()
         origin = scene.camera.position
@@ -398,6 +415,12 @@ class ShadowRenderer:
         position = gpos.astype(np.float64) + origin
         position[~valid] = np.nan
         timing["frame"] = (time.perf_counter() - t_frame) * 1e3
+        # what a renderer using the technique pays: each light's depth pass and
+        # lighting pass (with the read-back of its result), plus the G-buffer
+        # pass when a directional map is fitted to it; not the scoring extras
+        timing["technique"] = sum(timing[f"depth_pass_{i}"] + timing[f"light_pass_{i}"] for i in lights) + (
+            timing["gbuffer"] if any(scene.lights[i].type == "directional" for i in lights) else 0.0
+        )
         return Frame(
             backend="moderngl",
             position=position,
@@ -411,6 +434,12 @@ class ShadowRenderer:
 
     def release(self):
         self._release_geometry()
+        for fbo, color, depth in self._fbos.values():
+            fbo.release()
+            depth.release()
+            for c in color:
+                c.release()
+        self._fbos.clear()
         for p in self._programs.values():
             p.release()
         self._programs.clear()

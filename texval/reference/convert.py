@@ -32,7 +32,8 @@ from texval.scenes.model import Scene, Texture
 
 def _spectrum(mi, value, *, linear=True):
     if isinstance(value, Texture):
-        data = np.ascontiguousarray(value.data, dtype=np.float32)
+        # mi.Bitmap refuses read-only arrays (the model's are read-only): copy
+        data = np.array(value.data, dtype=np.float32, order="C", copy=True)
         return {
             "type": "bitmap",
             "bitmap": mi.Bitmap(data),

@@ -1,0 +1,331 @@
+"""Image metrics: how a rasterized radiance image departs from the reference.
+
+Every metric takes ``metric(reference, test, *, mask=None, ...)`` with
+
+``reference``, ``test``
+    Linear RGB radiance, shape ``(H, W, 3)``, same shape, finite; row 0 at
+    the top.
+``mask``
+    ``(H, W)`` bool: the pixels scored (for the reflection results, the
+    mirror object's pixels). None scores every pixel. An empty mask gives
+    NaN (there is nothing to average).
+
+and returns a float (the mean over the mask). The per-pixel maps are
+available from the ``*_map`` functions. Shapes are checked and a mismatch
+raises ValueError.
+
+Parallax (results contract, "Reflection and image results"):
+:func:`parallax_error_deg` is, per pixel, the angle between the direction a
+map was looked up with and the true direction from the capture point to the
+reflected ray's hit; :func:`angle_mean` and :func:`angle_p95` summarise it.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = [
+    "FLIP_DYNAMIC_RANGES",
+    "angle_mean",
+    "angle_p95",
+    "delta_e2000_map",
+    "delta_e2000_mean",
+    "flip_map",
+    "flip_mean",
+    "image_metrics",
+    "linear_srgb_to_lab",
+    "mae",
+    "parallax_error_deg",
+    "parallax_stats",
+    "ssim",
+    "ssim_map",
+]
+
+FLIP_DYNAMIC_RANGES = ("LDR", "HDR")
+
+
+def _check(reference, test, mask):
+    ref = np.asarray(reference, dtype=np.float64)
+    tst = np.asarray(test, dtype=np.float64)
+    if ref.ndim != 3 or ref.shape[-1] != 3:
+        raise ValueError(f"reference must have shape (H, W, 3), got {ref.shape}")
+    if tst.shape != ref.shape:
+        raise ValueError(f"test has shape {tst.shape}, reference {ref.shape}")
+    if not (np.all(np.isfinite(ref)) and np.all(np.isfinite(tst))):
+        raise ValueError("images must be finite (no NaN or infinity)")
+    m = _mask(mask, ref.shape[:2])
+    return ref, tst, m
+
+
+def _mask(mask, shape):
+    if mask is None:
+        return np.ones(shape, dtype=bool)
+    m = np.asarray(mask)
+    if m.shape != tuple(shape):
+        raise ValueError(f"mask has shape {m.shape}, images {tuple(shape)}")
+    if m.dtype != bool:
+        raise ValueError(f"mask must be bool, got {m.dtype}")
+    return m
+
+
+def _masked_mean(values: np.ndarray, m: np.ndarray) -> float:
+    return float(values[m].mean()) if m.any() else float("nan")
+
+
+def mae(reference, test, *, mask=None) -> float:
+    """Mean absolute difference of linear RGB over the mask.
+
+    ``mean over pixels in mask and over the 3 channels of |test - reference|``
+    (the contract's ``mae``).
+
+    Parameters
+    ----------
+    reference, test : array_like, shape (H, W, 3)
+        Linear RGB.
+    mask : array_like of bool, shape (H, W), optional
+
+    Returns
+    -------
+    float
+        NaN for an empty mask.
+
+    References
+    ----------
+    .. [1] texval results contract, section "Reflection and image results".
+    """
+    ref, tst, m = _check(reference, test, mask)
+    return _masked_mean(np.abs(tst - ref).mean(axis=-1), m)
+
+
+def flip_map(reference, test, *, dynamic_range: str = "LDR", ppd: float | None = None) -> np.ndarray:
+    """Per-pixel FLIP error, shape (H, W), in [0, 1].
+
+    Parameters
+    ----------
+    reference, test : array_like, shape (H, W, 3)
+        Linear RGB radiance.
+    dynamic_range : {"LDR", "HDR"}
+        ``"LDR"`` (default): the linear values, clipped to [0, 1], go to
+        LDR-FLIP with ``inputsRGB=False``, i.e. FLIP is told they are
+        linear and does not decode them again (handing it linear values as
+        if they were sRGB-encoded would be the mistake to avoid; passing the
+        sRGB-encoded image with ``inputsRGB=True`` gives the same map up to
+        rounding, which the tests check). This is the error of the image
+        shown as it is, without tone mapping: right for texval's
+        reflection scenes, whose radiance (8-bit emissive textures) lies in
+        [0, 1]. ``"HDR"``: HDR-FLIP on the linear values (FLIP's own
+        exposure range from the reference and ACES tone mapping), for
+        radiance beyond 1; about 4x slower.
+    ppd : float, optional
+        Pixels per degree of visual angle (FLIP's default 67).
+
+    References
+    ----------
+    .. [1] P. Andersson, J. Nilsson, T. Akenine-Moeller, M. Oskarsson,
+       K. Astroem and M. D. Fairchild, "FLIP: A Difference Evaluator for
+       Alternating Images", Proc. ACM Comput. Graph. Interact. Tech. 3(2),
+       2020.
+    .. [2] P. Andersson, J. Nilsson, P. Shirley and T. Akenine-Moeller,
+       "Visualizing and Communicating Errors in Rendered Images", Ray
+       Tracing Gems II, chapter 19, 2021 (HDR-FLIP).
+    .. [3] flip-evaluator (NVlabs/flip), ``flip_evaluator.evaluate``.
+    """
+    ref, tst, _ = _check(reference, test, None)
+    if dynamic_range not in FLIP_DYNAMIC_RANGES:
+        raise ValueError(f"dynamic_range must be 'LDR' or 'HDR', got {dynamic_range!r}")
+    import flip_evaluator
+
+    params = {} if ppd is None else {"ppd": float(ppd)}
+    if dynamic_range == "LDR":
+        a = np.clip(ref, 0.0, 1.0).astype(np.float32)
+        b = np.clip(tst, 0.0, 1.0).astype(np.float32)
+    else:
+        a = np.clip(ref, 0.0, None).astype(np.float32)
+        b = np.clip(tst, 0.0, None).astype(np.float32)
+    err, _, _ = flip_evaluator.evaluate(
+        np.ascontiguousarray(a), np.ascontiguousarray(b), dynamic_range, inputsRGB=False, applyMagma=False, parameters=params
+    )
+    return np.asarray(err, dtype=np.float64).reshape(ref.shape[:2])
+
+
+def flip_mean(reference, test, *, mask=None, dynamic_range: str = "LDR", ppd: float | None = None) -> float:
+    """Mean FLIP error over the mask (see :func:`flip_map` for the modes).
+
+    The FLIP map is computed on the whole images (FLIP filters spatially,
+    so pixels next to the mask matter) and averaged over the mask.
+
+    References
+    ----------
+    .. [1] P. Andersson et al., "FLIP: A Difference Evaluator for
+       Alternating Images", 2020 (see :func:`flip_map`).
+    """
+    ref, tst, m = _check(reference, test, mask)
+    return _masked_mean(flip_map(ref, tst, dynamic_range=dynamic_range, ppd=ppd), m)
+
+
+def linear_srgb_to_lab(rgb) -> np.ndarray:
+    """CIE L*a*b* (D65) of linear sRGB values (Y of RGB white = 1 -> L* = 100).
+
+    Linear sRGB -> XYZ with the sRGB primaries (no decoding: the input is
+    linear already), then XYZ -> Lab with the D65 white point of sRGB.
+    """
+    import colour
+
+    cs = colour.RGB_COLOURSPACES["sRGB"]
+    xyz = colour.RGB_to_XYZ(np.asarray(rgb, np.float64), cs, illuminant=cs.whitepoint, apply_cctf_decoding=False)
+    return colour.XYZ_to_Lab(xyz, illuminant=cs.whitepoint)
+
+
+def delta_e2000_map(reference, test) -> np.ndarray:
+    """Per-pixel CIEDE2000 colour difference, shape (H, W).
+
+    References
+    ----------
+    .. [1] G. Sharma, W. Wu and E. N. Dalal, "The CIEDE2000 color-difference
+       formula: Implementation notes, supplementary test data, and
+       mathematical observations", Color Research & Application 30(1),
+       21-30, 2005.
+    .. [2] IEC 61966-2-1:1999, sRGB (primaries and D65 white point).
+    """
+    ref, tst, _ = _check(reference, test, None)
+    import colour
+
+    return np.asarray(colour.delta_E(linear_srgb_to_lab(ref), linear_srgb_to_lab(tst), method="CIE 2000"), np.float64)
+
+
+def delta_e2000_mean(reference, test, *, mask=None) -> float:
+    """Mean CIEDE2000 difference over the mask (linear sRGB -> XYZ -> Lab, D65).
+
+    References
+    ----------
+    .. [1] G. Sharma, W. Wu and E. N. Dalal, 2005 (see :func:`delta_e2000_map`).
+    """
+    ref, tst, m = _check(reference, test, mask)
+    if not m.any():
+        return float("nan")
+    return float(delta_e2000_map(ref, tst)[m].mean())
+
+
+def ssim_map(reference, test, *, data_range: float = 1.0) -> np.ndarray:
+    """Per-pixel SSIM (mean over the channels), shape (H, W).
+
+    Wang et al.'s settings: 11 x 11 Gaussian window of sigma 1.5, population
+    covariances, K1 = 0.01, K2 = 0.03, on the linear values with
+    ``data_range`` (1.0: radiance in [0, 1]).
+
+    References
+    ----------
+    .. [1] Z. Wang, A. C. Bovik, H. R. Sheikh and E. P. Simoncelli, "Image
+       quality assessment: From error visibility to structural similarity",
+       IEEE Transactions on Image Processing 13(4), 600-612, 2004.
+    .. [2] scikit-image, ``skimage.metrics.structural_similarity``.
+    """
+    ref, tst, _ = _check(reference, test, None)
+    from skimage.metrics import structural_similarity
+
+    _, full = structural_similarity(
+        ref,
+        tst,
+        channel_axis=-1,
+        data_range=float(data_range),
+        gaussian_weights=True,
+        sigma=1.5,
+        use_sample_covariance=False,
+        full=True,
+    )
+    return np.asarray(full, np.float64).mean(axis=-1)
+
+
+def ssim(reference, test, *, mask=None, data_range: float = 1.0) -> float:
+    """Mean SSIM over the mask (1 for identical images; see :func:`ssim_map`).
+
+    References
+    ----------
+    .. [1] Z. Wang et al., 2004 (see :func:`ssim_map`).
+    """
+    ref, tst, m = _check(reference, test, mask)
+    if not m.any():
+        return float("nan")
+    return float(ssim_map(ref, tst, data_range=data_range)[m].mean())
+
+
+def parallax_error_deg(lookup_dir, capture, hit_points, *, mask=None) -> np.ndarray:
+    """Per-pixel parallax error: angle between the lookup direction and ``h - capture``.
+
+    Parameters
+    ----------
+    lookup_dir : array_like, shape (H, W, 3)
+        World direction the map was looked up with.
+    capture : array_like, shape (3,)
+        World point the map was captured from.
+    hit_points : array_like, shape (H, W, 3)
+        World hit point h of the true reflected ray (NaN where it escapes).
+    mask : array_like of bool, shape (H, W), optional
+
+    Returns
+    -------
+    ndarray, shape (H, W), float64
+        Degrees in [0, 180]; NaN outside the mask, where h or the lookup
+        direction is not finite, or where h equals the capture point.
+
+    Notes
+    -----
+    ``atan2(|a x b|, a . b)``, accurate near 0 and 180 degrees. For a
+    cube map looked up with r from a point p, the error is about
+    ``|(p - c) x r| / |h - c|`` radians [2]_.
+
+    References
+    ----------
+    .. [1] texval results contract, section "Reflection and image results".
+    .. [2] S. Lagarde and A. Zanuttini, "Local Image-based Lighting With
+       Parallax-corrected Cubemap", SIGGRAPH 2012 Talks.
+    """
+    d = np.asarray(lookup_dir, np.float64)
+    h = np.asarray(hit_points, np.float64)
+    if d.ndim != 3 or d.shape[-1] != 3:
+        raise ValueError(f"lookup_dir must have shape (H, W, 3), got {d.shape}")
+    if h.shape != d.shape:
+        raise ValueError(f"hit_points has shape {h.shape}, lookup_dir {d.shape}")
+    c = np.asarray(capture, np.float64).reshape(-1)
+    if c.shape != (3,):
+        raise ValueError(f"capture must be 3 numbers, got shape {c.shape}")
+    m = _mask(mask, d.shape[:2])
+    t = h - c
+    with np.errstate(invalid="ignore"):
+        cr = np.linalg.norm(np.cross(d, t), axis=-1)
+        dt = np.sum(d * t, axis=-1)
+        ang = np.degrees(np.arctan2(cr, dt))
+    ok = m & np.all(np.isfinite(d), axis=-1) & np.all(np.isfinite(t), axis=-1)
+    ok &= (np.linalg.norm(np.where(np.isfinite(t), t, 0.0), axis=-1) > 0) & (
+        np.linalg.norm(np.where(np.isfinite(d), d, 0.0), axis=-1) > 0
+    )
+    return np.where(ok, ang, np.nan)
+
+
+def angle_mean(angles) -> float:
+    """Mean of the finite entries of an angle map (NaN when none)."""
+    a = np.asarray(angles, np.float64)
+    a = a[np.isfinite(a)]
+    return float(a.mean()) if a.size else float("nan")
+
+
+def angle_p95(angles) -> float:
+    """95th percentile (linear interpolation) of the finite entries (NaN when none)."""
+    a = np.asarray(angles, np.float64)
+    a = a[np.isfinite(a)]
+    return float(np.percentile(a, 95.0)) if a.size else float("nan")
+
+
+def parallax_stats(angles) -> dict:
+    """``{"parallax_error_deg_mean", "parallax_error_deg_p95"}`` of an angle map (contract keys)."""
+    return {"parallax_error_deg_mean": angle_mean(angles), "parallax_error_deg_p95": angle_p95(angles)}
+
+
+def image_metrics(reference, test, *, mask=None, flip_dynamic_range: str = "LDR") -> dict:
+    """``mae``, ``flip_mean``, ``delta_e2000_mean`` and ``ssim`` over the mask (contract keys)."""
+    return {
+        "mae": mae(reference, test, mask=mask),
+        "flip_mean": flip_mean(reference, test, mask=mask, dynamic_range=flip_dynamic_range),
+        "delta_e2000_mean": delta_e2000_mean(reference, test, mask=mask),
+        "ssim": ssim(reference, test, mask=mask),
+    }
