@@ -67,9 +67,13 @@ def compare_cmd(
     depth_format: Optional[str] = typer.Option(None, "--depth-format", help="d24 (default) or d32f."),
     out: Optional[Path] = typer.Option(None, "--out", help="Also write images and result.json to DIR."),
     json_: bool = typer.Option(False, "--json", help="Print the result JSON on standard output."),
+    reflection: str = typer.Option("cube", "--reflection", help="Reflection map for mirror objects: cube, sphere or box."),
+    cube_resolution: int = typer.Option(256, "--cube-resolution", help="Cube-map face size in texels."),
+    probe: Optional[str] = typer.Option(None, "--probe", help="Capture point x,y,z (default: centre of the mirror's bounds)."),
+    proxy_box: Optional[str] = typer.Option(None, "--proxy-box", help="Box projection proxy xmin,ymin,zmin,xmax,ymax,zmax (default: scene bounds)."),
     verbose: bool = typer.Option(False, "--verbose", "-v", help="Debug logging to standard error."),
 ) -> None:
-    """Render SCENE with the reference and one rasterizer and measure its shadows."""
+    """Render SCENE with the reference and one rasterizer; measure its shadows and reflections."""
     _setup_logging(verbose)
     from texval.compare.run import compare
     from texval.rasterized.config import DEFAULT_BIAS, DEFAULT_DEPTH_FORMAT, ShadowMapConfig
@@ -83,9 +87,15 @@ def compare_cmd(
         filter=filter_,
         depth_format=depth_format or DEFAULT_DEPTH_FORMAT,
     )
+    from texval.rasterized.reflections import ReflectionConfig
+
+    rcfg = ReflectionConfig(method=reflection, cube_resolution=cube_resolution, probe=probe, proxy_box=proxy_box)
     sc = load_scene(scene)
     con = _stderr_console()
-    result = compare(sc, backend=backend, config=config, light=light, out=out, progress=lambda m: con.print(f"texval: {m}", markup=False))
+    result = compare(
+        sc, backend=backend, config=config, light=light, out=out, reflection=rcfg,
+        progress=lambda m: con.print(f"texval: {m}", markup=False),
+    )
     if json_:
         sys.stdout.write(json.dumps(result, indent=2) + "\n")
     else:
@@ -105,6 +115,9 @@ def sweep_cmd(
     backend: str = typer.Option("moderngl", "--backend", help="Backend axis."),
     light: Optional[int] = typer.Option(None, "--light", help="Only light I (0-based)."),
     scheduler: Optional[str] = typer.Option(None, "--scheduler", help="A running Dask scheduler, e.g. tcp://10.0.0.5:8786."),
+    reflection: str = typer.Option("cube,sphere,box", "--reflection", help="Reflection method axis (scenes with mirrors)."),
+    cube_resolution: str = typer.Option("256", "--cube-resolution", help="Cube-map resolution axis (scenes with mirrors)."),
+    probe: Optional[str] = typer.Option(None, "--probe", help="Capture points x,y,z separated by ';' ('center' = the mirror's centre)."),
     quiet: bool = typer.Option(False, "--quiet", help="No progress bar."),
     no_cache: bool = typer.Option(False, "--no-cache", help="Recompute the reference instead of using the cache."),
     verbose: bool = typer.Option(False, "--verbose", "-v", help="Debug logging to standard error."),
@@ -112,6 +125,7 @@ def sweep_cmd(
     """Measure SCENE over the cross product of the axes; resumable."""
     _setup_logging(verbose)
     from texval.compare.axes import parse_axis
+    from texval.compare.reflect_sweep import parse_probes
     from texval.compare.run import BACKENDS, select_lights
     from texval.compare.sweep import SweepSpec, sweep
     from texval.rasterized.config import DEPTH_FORMATS, FILTERS, ShadowMapConfig
@@ -125,7 +139,14 @@ def sweep_cmd(
         filters=tuple(parse_axis("--filter", filter_, str, FILTERS)),
         depth_formats=tuple(parse_axis("--depth-format", depth_format, str, DEPTH_FORMATS)),
         backends=tuple(parse_axis("--backend", backend, str, BACKENDS)),
+        reflections=tuple(parse_axis("--reflection", reflection, str, ("cube", "sphere", "box"))),
+        cube_resolutions=tuple(parse_axis("--cube-resolution", cube_resolution, int)),
+        probes=tuple(parse_probes(probe)),
     )
+    from texval.rasterized.reflections import ReflectionConfig
+
+    for c in spec.cube_resolutions:
+        ReflectionConfig(cube_resolution=c)  # validates
     for r in spec.resolutions:
         ShadowMapConfig(resolution=r)  # validates
     for n in spec.normal_offsets:
@@ -160,6 +181,8 @@ def sweep_cmd(
             f"best bias {num(e['best']['bias'])}: acne {e['best']['acne_rate']:.4g}, leak {e['best']['leak_rate']:.4g}",
             markup=False,
         )
+    if (Path(out) / "reflect.csv").exists():
+        con.print(f"texval: wrote {Path(out) / 'reflect.csv'}", markup=False)
     con.print(f"texval: wrote {Path(out) / 'sweep.csv'}, summary.json, report.html", markup=False)
 
 
@@ -246,9 +269,30 @@ def _print_summary(result: dict) -> None:
             f"{e['acne_rate']:.5f}", f"{e['leak_rate']:.5f}", f"{e['boundary_error_px']:.3f}",
         )
     c = Console(width=140)
-    c.print(t)
+    if result["lights"]:
+        c.print(t)
+    if result.get("reflectors"):
+        rt = Table(title=f"reflections - {result.get('reflection_settings')}", title_justify="left")
+        for col in ("object", "method", "status", "pixels", "parallax mean/p95 (deg)", "mae", "flip", "dE2000", "self px", "self mae", "other mae"):
+            rt.add_column(col)
+        for e in result["reflectors"]:
+            if e["status"] != "ok":
+                rt.add_row(str(e["object"]), e["method"], f"unsupported: {e['reason']}", *[""] * 8)
+                continue
+
+            def f(x, fmt=".4f"):
+                return "-" if x is None else format(x, fmt)
+
+            rt.add_row(
+                str(e["object"]), e["method"], "ok", str(e["pixels"]),
+                f"{f(e['parallax_error_deg_mean'], '.2f')} / {f(e['parallax_error_deg_p95'], '.2f')}",
+                f(e["mae"]), f(e["flip_mean"]), f(e["delta_e2000_mean"], ".2f"), str(e["self_reflection_pixels"]),
+                f(e["self_reflection_mae"]), f(e["other_mae"]),
+            )
+        c.print(rt)
     tm = result["timing_ms"]
-    c.print(f"reference {tm['reference']:.1f} ms, raster frame {tm['raster']:.1f} ms, variant {result['versions']['variant']}")
+    c.print(f"reference {tm['reference']:.1f} ms, raster {tm['raster']:.1f} ms, variant {result['versions']['variant']}"
+            + (f"; reflections: reference {tm['reflection_reference']:.1f} ms, raster {tm['reflection_raster']:.1f} ms" if "reflection_raster" in tm else ""))
 
 
 def main(argv: list[str] | None = None) -> int:

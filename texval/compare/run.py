@@ -158,7 +158,16 @@ def render_raster(scene: Scene, backend: str, config: ShadowMapConfig, lights: l
     raise OptionError("--backend", f"must be one of {', '.join(BACKENDS)}, got {backend!r}")
 
 
-def compare(scene: Scene, *, backend: str = "moderngl", config: ShadowMapConfig | None = None, light: int | None = None, out: Path | None = None, progress=None) -> dict:
+def compare(
+    scene: Scene,
+    *,
+    backend: str = "moderngl",
+    config: ShadowMapConfig | None = None,
+    light: int | None = None,
+    out: Path | None = None,
+    progress=None,
+    reflection=None,
+) -> dict:
     """Run ``texval compare`` on a loaded scene and return the result dict.
 
     Parameters
@@ -172,25 +181,84 @@ def compare(scene: Scene, *, backend: str = "moderngl", config: ShadowMapConfig 
         Directory for images and ``result.json``.
     progress : callable(str), optional
         Receives progress messages (the CLI prints them to standard error).
+    reflection : ReflectionConfig, optional
+        Reflection-map settings for scenes with mirror objects (default
+        ``cube`` at 256 texels).
+
+    Notes
+    -----
+    Shadows are measured for each light that casts them, reflections for
+    each mirror object (moderngl only: pyrender has no reflection mapping,
+    so its mirror entries are ``unsupported``). ``timing_ms.reference`` and
+    ``timing_ms.raster`` are the shadow reference and frame; reflections add
+    ``reflection_reference`` and ``reflection_raster`` (sums over mirrors).
     """
+    from texval.compare.reflect_run import mirror_indices
+
     config = config or ShadowMapConfig()
     say = progress or (lambda msg: log.info(msg))
     if backend not in BACKENDS:
         raise OptionError("--backend", f"must be one of {', '.join(BACKENDS)}, got {backend!r}")
     lights = select_lights(scene, light)
+    mirrors = mirror_indices(scene)
+    if not lights and not mirrors:
+        raise OptionError("SCENE", f"scene {scene.name!r} has no light that casts shadows and no mirror object: nothing to measure")
     from texval.reference import render_reference
 
-    say(f"reference: exact visibility for {len(lights)} light(s) at {scene.camera.width}x{scene.camera.height}")
-    t0 = time.perf_counter()
-    ref = render_reference(scene, lights=lights, shaded=out is not None)
-    say(f"reference done in {time.perf_counter() - t0:.2f} s ({ref.meta['variant']})")
-    if backend == "pyrender":
-        say(f"pyrender: its shadow maps at {config.resolution} texels (its bias and filter are fixed)")
+    result = None
+    ref = ras = None
+    if lights or not mirrors:
+        say(f"reference: exact visibility for {len(lights)} light(s) at {scene.camera.width}x{scene.camera.height}")
+        t0 = time.perf_counter()
+        ref = render_reference(scene, lights=lights, shaded=out is not None)
+        say(f"reference done in {time.perf_counter() - t0:.2f} s ({ref.meta['variant']})")
+        if backend == "pyrender":
+            say(f"pyrender: its shadow maps at {config.resolution} texels (its bias and filter are fixed)")
+        else:
+            say(f"{backend}: shadow maps at {config.resolution} texels, filter {config.filter}, bias {config.bias:g}")
+        ras = render_raster(scene, backend, config, lights)
+        result = build_result(scene, backend, config, ref, ras, lights)
     else:
-        say(f"{backend}: shadow maps at {config.resolution} texels, filter {config.filter}, bias {config.bias:g}")
-    ras = render_raster(scene, backend, config, lights)
-    result = build_result(scene, backend, config, ref, ras, lights)
+        from texval.reference.variants import versions
+
+        result = {
+            "format": RESULT_FORMAT, "scene": scene.name, "backend": backend, "settings": config.to_dict(),
+            "lights": [], "timing_ms": {},
+            "versions": {"texval": __version__, **{k: v for k, v in versions().items()}},
+        }
+    items = []
+    if mirrors:
+        from texval.rasterized.reflections import ReflectionConfig
+
+        rcfg = reflection or ReflectionConfig()
+        result["reflection_settings"] = rcfg.to_dict()
+        if backend == "pyrender":
+            result["reflectors"] = [
+                {"object": k, "method": rcfg.method, "status": "unsupported", "reason": "pyrender has no environment or reflection mapping"}
+                for k in mirrors
+            ]
+        else:
+            from texval.compare.reflect_run import run_reflections
+
+            say(f"reflections: {len(mirrors)} mirror object(s), method {rcfg.method}, cube maps of {rcfg.cube_resolution} texels")
+            items = run_reflections(scene, rcfg, mirrors=mirrors)
+            result["reflectors"] = [{**e, "status": "ok"} for e, _, _ in items]
+            tm = result["timing_ms"]
+            tm["reflection_reference"] = round(sum(e["timing_ms"]["reference"] for e, _, _ in items), 3)
+            tm["reflection_raster"] = round(sum(e["timing_ms"]["raster"] for e, _, _ in items), 3)
+            tm.setdefault("reference", tm["reflection_reference"])
+            tm.setdefault("raster", tm["reflection_raster"])
     if out is not None:
-        files = write_outputs(Path(out), scene, result, ref, ras)
+        out = Path(out)
+        files = []
+        if ref is not None:
+            files += write_outputs(out, scene, result, ref, ras)
+        if items:
+            from texval.compare.reflect_run import write_reflection_images
+
+            out.mkdir(parents=True, exist_ok=True)
+            attrs = {"scene": scene.name, "versions": result["versions"], "backend": backend}
+            files += write_reflection_images(out, scene, attrs, items)
+            files.append(write_json_atomic(out / "result.json", result))
         say(f"wrote {len(files)} files to {out}")
     return result

@@ -115,6 +115,9 @@ class SweepSpec:
     depth_formats: tuple = ("d24",)
     backends: tuple = ("moderngl",)
     lights: tuple | None = None
+    reflections: tuple = ("cube", "sphere", "box")
+    cube_resolutions: tuple = (256,)
+    probes: tuple = (None,)
 
     def units(self, scene) -> list[Unit]:
         """Every unit; pyrender gets one per light and resolution (its bias, filter and depth are fixed)."""
@@ -536,9 +539,12 @@ def sweep(scene, spec: SweepSpec, out: Path, *, scheduler: str | None = None, pr
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
+    from texval.compare.reflect_sweep import reflect_units, run_reflect_sweep
+
     units = spec.units(scene)
-    if not units:
-        raise TexvalError(f"scene {scene.name!r} has no light that casts shadows: nothing to sweep")
+    runits = reflect_units(scene, spec.reflections, spec.cube_resolutions, spec.probes) if "moderngl" in spec.backends else []
+    if not units and not runits:
+        raise TexvalError(f"scene {scene.name!r} has no light that casts shadows and no mirror object: nothing to sweep")
     stamp = {"scene": scene.name, "fingerprint": spec.fingerprint(scene_digest(scene)), "units": len(units)}
     manifest = out / "sweep.json"
     if manifest.exists():
@@ -547,12 +553,16 @@ def sweep(scene, spec: SweepSpec, out: Path, *, scheduler: str | None = None, pr
             log.warning("%s: a different sweep ran here before; its unit files are kept but not reported", out)
     _atomic_write(manifest, json.dumps(stamp, indent=2) + "\n")
     tell = progress or (lambda done, total, msg: log.info("%d/%d %s", done, total, msg))
+    if runits:
+        run_reflect_sweep(scene, runits, out, tell=lambda d, t, m: tell(d, t, f"reflections: {m}"))
     todo = [u for u in units if not (out / "units" / f"{u.key()}.json").exists()]
     done = len(units) - len(todo)
     tell(done, len(units), f"{done} unit(s) already done" if done else "starting")
     t0 = time.perf_counter()
-    ref, hit = cached_reference(scene, lights=sorted({u.light for u in units}), shaded=True, use_cache=use_cache)
-    tell(done, len(units), f"reference {'from cache' if hit else 'computed'} in {time.perf_counter() - t0:.2f} s")
+    ref = None
+    if units:
+        ref, hit = cached_reference(scene, lights=sorted({u.light for u in units}), shaded=True, use_cache=use_cache)
+        tell(done, len(units), f"reference {'from cache' if hit else 'computed'} in {time.perf_counter() - t0:.2f} s")
     biases = list(spec.biases)
     if todo:
         if scheduler:

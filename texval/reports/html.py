@@ -595,6 +595,10 @@ def build_report(out_dir: Path) -> Path:
             _section(key, sid(key), groups, entries, images, colour, bias_range, formula, plots)
         )
 
+    from texval.reports.reflect_html import reflection_section
+
+    parts.append(reflection_section(out_dir))
+
     leftover = [i for i in range(len(images.index)) if i not in images.used]
     if leftover:
         parts.append("<h2>Other images</h2>")

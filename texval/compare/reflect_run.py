@@ -1,0 +1,119 @@
+"""Reflection mapping in ``texval compare``: one ``reflectors`` entry per mirror object.
+
+For each mirror object the Mitsuba reference (:func:`texval.reference.mirrors.render_mirror_reference`:
+ideal mirrors at the pixel centres, the true reflected ray, its hit h and
+whether it hits the mirror itself) is compared on the pixels both renderers
+see as that mirror with the moderngl reflection map of ``--reflection``
+(:class:`texval.rasterized.reflections.ReflectionRenderer`).
+
+Entry keys (results contract): ``object``, ``method``, ``pixels``,
+``parallax_error_deg_mean`` / ``_p95`` (angle between the lookup direction
+and the true direction from the capture point to h), ``mae`` (mean absolute
+linear RGB difference), ``flip_mean``, ``delta_e2000_mean``,
+``self_reflection_pixels``; added: ``ssim``, ``self_reflection_mae`` and
+``other_mae`` (the error on self-reflecting pixels and on the rest),
+``capture``, ``settings`` and ``timing_ms``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from texval.compare.images import image_metrics, mae, parallax_error_deg, parallax_stats
+
+
+def mirror_indices(scene) -> list[int]:
+    return [o.index for o in scene.objects if scene.material_of(o).type == "mirror"]
+
+
+def reflector_entry(scene, mirror: int, ref, ras) -> dict:
+    """Score one mirror object: reference ``MirrorReference`` against raster ``ReflectionFrame``."""
+    mask = ref.mirror_mask & ras.mirror_mask
+    hit_ok = mask & np.all(np.isfinite(ref.hit), axis=-1)
+    angles = parallax_error_deg(ras.lookup_dir, ras.capture, ref.hit, mask=hit_ok)
+    par = parallax_stats(angles)
+    img = image_metrics(ref.image, ras.image, mask=mask) if mask.any() else {"mae": None, "flip_mean": None, "delta_e2000_mean": None, "ssim": None}
+    self_px = mask & ref.self_hit
+    other = mask & ~ref.self_hit
+    return {
+        "object": mirror,
+        "method": ras.meta["settings"]["method"],
+        "pixels": int(mask.sum()),
+        **par,
+        **img,
+        "self_reflection_pixels": int(self_px.sum()),
+        "self_reflection_mae": mae(ref.image, ras.image, mask=self_px) if self_px.any() else None,
+        "other_mae": mae(ref.image, ras.image, mask=other) if other.any() else None,
+        "capture": [float(x) for x in ras.capture],
+        "settings": ras.meta["settings"],
+        "timing_ms": {
+            "reference": round(float(sum(ref.timing_ms.values())), 3),
+            "raster": round(float(ras.timing_ms["frame"]), 3),
+            "capture": round(float(ras.timing_ms.get("capture", 0.0)), 3),
+        },
+    }
+
+
+def run_reflections(scene, config, *, ctx=None, mirrors=None):
+    """Reference and raster for every mirror object: list of (entry, reference, raster)."""
+    from texval.rasterized.gl import gl_context
+    from texval.rasterized.reflections import ReflectionRenderer
+    from texval.reference.mirrors import render_mirror_reference
+
+    mirrors = mirror_indices(scene) if mirrors is None else list(mirrors)
+    out = []
+
+    def go(c):
+        r = ReflectionRenderer(c)
+        try:
+            for k in mirrors:
+                ref = render_mirror_reference(scene, k)
+                r.render(scene, config, k)  # warm-up: shader compilation stays out of the timing
+                ras = r.render(scene, config, k)
+                out.append((reflector_entry(scene, k, ref, ras), ref, ras))
+        finally:
+            r.release()
+
+    if ctx is not None:
+        go(ctx)
+    else:
+        with gl_context() as c:
+            go(c)
+    return out
+
+
+def write_reflection_images(out, scene, attrs: dict, items) -> list:
+    """EXR + PNG of reference and raster mirror images, an error heatmap and the self-reflection mask."""
+    from texval.reports.images import preview, write_exr, write_png
+
+    written = []
+    for entry, ref, ras in items:
+        k = entry["object"]
+        p = np.percentile(np.nan_to_num(ref.image), 99)
+        exposure = 1.0 / p if p > 0 else 1.0
+        for tag, img in (("reference", ref.image), ("raster", ras.image)):
+            a = {**attrs, "image": f"{tag} view with mirror object {k}, linear radiance", "reflection": entry["settings"]}
+            written.append(write_exr(out / f"{tag}_mirror_O{k}.exr", img, a))
+            written.append(write_png(out / f"{tag}_mirror_O{k}.png", preview(img, exposure=exposure)))
+        mask = ref.mirror_mask & ras.mirror_mask
+        err = np.where(mask, np.abs(ref.image - ras.image).mean(axis=-1), np.nan)
+        written.append(write_png(out / f"error_mirror_O{k}.png", heat_rgb8(err)))
+        selfm = np.zeros(mask.shape + (3,), np.uint8)
+        selfm[mask] = (60, 60, 60)
+        selfm[mask & ref.self_hit] = (255, 200, 0)
+        written.append(write_png(out / f"self_reflection_O{k}.png", selfm))
+    return written
+
+
+def heat_rgb8(err: np.ndarray, vmax: float | None = None) -> np.ndarray:
+    """An 8-bit heatmap (magma) of a float image; NaN is black."""
+    from matplotlib import colormaps
+
+    e = np.asarray(err, np.float64)
+    finite = np.isfinite(e)
+    if vmax is None:
+        vmax = float(np.percentile(e[finite], 99)) if finite.any() else 1.0
+    vmax = vmax if vmax > 0 else 1.0
+    rgb = colormaps["magma"](np.clip(np.nan_to_num(e) / vmax, 0, 1))[..., :3]
+    rgb[~finite] = 0
+    return (rgb * 255).astype(np.uint8)
