@@ -4,8 +4,15 @@ per-thread and costly), cached scenes and cached reference frames."""
 from __future__ import annotations
 
 import functools
+import os
+import tempfile
 
 import pytest
+
+
+def pytest_configure(config):
+    # keep the test run's reference and scene caches out of the user's ~/.cache
+    os.environ.setdefault("TEXVAL_CACHE_DIR", tempfile.mkdtemp(prefix="texval-test-cache-"))
 
 
 @pytest.fixture(scope="session")

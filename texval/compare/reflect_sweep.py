@@ -122,8 +122,8 @@ def _self_png(mask, self_hit) -> bytes:
     return buf.getvalue()
 
 
-def run_reflect_sweep(scene, units, out: Path, *, tell=None) -> None:
-    """Run the reflection units not yet on disk; rebuild reflect.csv after each."""
+def run_reflect_sweep(scene, units, out: Path, *, tell=None) -> int:
+    """Run the reflection units not yet on disk; rebuild reflect.csv after each. Returns how many ran."""
     from texval.compare.reflect_run import reflector_entry
     from texval.compare.sweep import _atomic_write
     from texval.rasterized.gl import gl_context
@@ -165,6 +165,7 @@ def run_reflect_sweep(scene, units, out: Path, *, tell=None) -> None:
             finally:
                 r.release()
     write_reflect_csv(out, units)
+    return len(todo)
 
 
 def write_reflect_csv(out: Path, units) -> list[dict]:

@@ -26,7 +26,6 @@ The rates are NaN-free: a share over an empty set is 0.0.
 from __future__ import annotations
 
 import numpy as np
-from scipy import ndimage
 
 __all__ = [
     "BOUNDARY_MARGIN_PX",
@@ -146,6 +145,8 @@ def _boundary_distance(boundary: np.ndarray) -> np.ndarray:
         return np.full(boundary.shape, np.inf)
     # distance_transform_edt gives, for every non-zero element, the distance
     # to the nearest zero element: make the boundary pixels the zeros.
+    from scipy import ndimage  # imported here: scipy.ndimage costs ~0.5 s at start-up
+
     return ndimage.distance_transform_edt(~boundary)
 
 

@@ -553,15 +553,16 @@ def sweep(scene, spec: SweepSpec, out: Path, *, scheduler: str | None = None, pr
             log.warning("%s: a different sweep ran here before; its unit files are kept but not reported", out)
     _atomic_write(manifest, json.dumps(stamp, indent=2) + "\n")
     tell = progress or (lambda done, total, msg: log.info("%d/%d %s", done, total, msg))
+    reflect_ran = 0
     if runits:
-        run_reflect_sweep(scene, runits, out, tell=lambda d, t, m: tell(d, t, f"reflections: {m}"))
+        reflect_ran = run_reflect_sweep(scene, runits, out, tell=lambda d, t, m: tell(d, t, f"reflections: {m}"))
     todo = [u for u in units if not (out / "units" / f"{u.key()}.json").exists()]
     done = len(units) - len(todo)
     tell(done, len(units), f"{done} unit(s) already done" if done else "starting")
     t0 = time.perf_counter()
     ref = None
-    if units:
-        ref, hit = cached_reference(scene, lights=sorted({u.light for u in units}), shaded=True, use_cache=use_cache)
+    if todo:
+        ref, hit = cached_reference(scene, lights=sorted({u.light for u in todo}), shaded=True, use_cache=use_cache)
         tell(done, len(units), f"reference {'from cache' if hit else 'computed'} in {time.perf_counter() - t0:.2f} s")
     biases = list(spec.biases)
     if todo:
@@ -593,5 +594,16 @@ def sweep(scene, spec: SweepSpec, out: Path, *, scheduler: str | None = None, pr
                 finally:
                     for r in renderers.values():
                         r.release()
-    write_outputs(out, scene, spec, units, report=True)
+    if todo or reflect_ran or not _report_current(out, units):
+        write_outputs(out, scene, spec, units, report=True)
     return json.loads((out / "summary.json").read_text())
+
+
+def _report_current(out: Path, units) -> bool:
+    """Whether report.html, sweep.csv and summary.json are newer than every unit file (nothing to rebuild)."""
+    outs = [out / "report.html", out / "sweep.csv", out / "summary.json"]
+    if not all(p.exists() for p in outs):
+        return False
+    oldest = min(p.stat().st_mtime_ns for p in outs)
+    files = [out / "units" / f"{u.key()}.json" for u in units]
+    return all(f.exists() and f.stat().st_mtime_ns <= oldest for f in files)

@@ -59,10 +59,26 @@ def library_path(name: str) -> Path:
 
 
 def load_scene_file(path: str | os.PathLike) -> Scene:
-    """Read a scene file (see :func:`texval.scenes.loader.load_scene_file`)."""
+    """Read a scene file (see :func:`texval.scenes.loader.load_scene_file`).
+
+    A valid scene's model is kept in the cache (``scenes/`` under
+    :func:`texval.reference.cache.cache_root`), keyed by the file's bytes
+    and the loader's own source, and reused while the file and every mesh
+    and texture it names are unchanged (their SHA-256 is checked on every
+    use). That saves triangulating again, and importing trimesh (about 2 s),
+    when a sweep is resumed. ``TEXVAL_SCENE_CACHE=0`` turns it off. Invalid
+    scenes are never cached: they are refused on every load.
+    """
+    from texval.scenes import scene_cache
+
+    cached = scene_cache.get(path)
+    if cached is not None:
+        return cached
     from texval.scenes.loader import load_scene_file as _load
 
-    return _load(path)
+    scene = _load(path)
+    scene_cache.put(path, scene)
+    return scene
 
 
 def load_scene(name_or_path: str | os.PathLike) -> Scene:

@@ -1,0 +1,80 @@
+"""A cache of loaded scene models (see :func:`texval.scenes.load_scene_file`).
+
+Entries are pickles of the frozen model written atomically under
+``<cache root>/scenes/<key>.pkl``; the key is the SHA-256 of the scene
+file's bytes and of the loader's and model's source, and each entry lists
+the SHA-256 of every file the scene depends on, checked before use. An
+entry that fails to load or to verify is ignored (and rewritten).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import logging
+import os
+import pickle
+from pathlib import Path
+
+log = logging.getLogger(__name__)
+_FORMAT = 1
+
+
+def _enabled() -> bool:
+    return os.environ.get("TEXVAL_SCENE_CACHE", "1") != "0"
+
+
+def _root() -> Path:
+    from texval.reference.cache import cache_root
+
+    return cache_root() / "scenes"
+
+
+def _sha(path) -> str:
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+
+
+def _key(path) -> str:
+    h = hashlib.sha256()
+    h.update(f"format {_FORMAT}".encode())
+    h.update(str(Path(path).resolve()).encode())
+    h.update(Path(path).read_bytes())
+    here = Path(__file__).parent
+    for src in ("loader.py", "model.py", "scene_cache.py"):
+        h.update((here / src).read_bytes())
+    return h.hexdigest()
+
+
+def get(path):
+    """The cached Scene for ``path``, or None."""
+    if not _enabled():
+        return None
+    try:
+        entry = _root() / f"{_key(path)}.pkl"
+        if not entry.exists():
+            return None
+        with open(entry, "rb") as fh:
+            doc = pickle.load(fh)
+        for f, digest in doc["files"].items():
+            if not Path(f).exists() or _sha(f) != digest:
+                return None
+        return doc["scene"]
+    except (OSError, pickle.UnpicklingError, EOFError, KeyError, AttributeError, TypeError, ValueError) as exc:
+        log.debug("scene cache: ignoring an unreadable entry for %s: %s", path, exc)
+        return None
+
+
+def put(path, scene) -> None:
+    """Store ``scene`` for ``path`` (failures to write only skip the cache)."""
+    if not _enabled():
+        return
+    try:
+        files = {str(Path(f).resolve()): _sha(f) for f in scene.files() if f is not None}
+        root = _root()
+        root.mkdir(parents=True, exist_ok=True)
+        entry = root / f"{_key(path)}.pkl"
+        tmp = entry.with_name(f".{entry.name}.{os.getpid()}.tmp")
+        with open(tmp, "wb") as fh:
+            pickle.dump({"scene": scene, "files": files}, fh, protocol=pickle.HIGHEST_PROTOCOL)
+        os.replace(tmp, entry)
+    except OSError as exc:
+        log.debug("scene cache: not written for %s: %s", path, exc)
