@@ -105,7 +105,7 @@ def _median_time(fn, repeat):
 
 def run_suite(cases, *, repeat: int = 3, progress=None) -> dict:
     """Measure ``cases``; returns the results document (see :func:`compare_to_baseline`)."""
-    from texval.compare.run import build_result, render_raster
+    from texval.compare.run import build_result
     from texval.rasterized.config import ShadowMapConfig
     from texval.rasterized.gl import gl_context
     from texval.rasterized.shadows import ShadowRenderer

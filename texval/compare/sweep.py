@@ -60,7 +60,7 @@ from texval.compare.predict import (
 )
 from texval.compare.shadow import BOUNDARY_MARGIN_PX, boundary_distance, boundary_pixels, error_masks, shadow_metrics
 from texval.conventions import rebase
-from texval.errors import OptionError, TexvalError
+from texval.errors import TexvalError
 from texval.rasterized.config import ShadowMapConfig
 
 log = logging.getLogger("texval.sweep")

@@ -50,6 +50,7 @@ import numpy as np
 from texval.conventions import flip_gl_rows, look_at_matrix, perspective_matrix, rebase
 from texval.errors import OptionError
 from texval.rasterized.envmap import SPHERE_SINGULAR_ST, cube_face_views
+from texval.rasterized.geometry import SceneBuffers, vertex_array
 from texval.rasterized.shadows import camera_view_proj, glsl
 from texval.scenes.model import Scene, Texture
 
@@ -240,55 +241,20 @@ class ReflectionRenderer:
 
     # -- geometry -----------------------------------------------------------
     def _upload(self, scene: Scene):
-        """Camera-relative float32 vertex buffers per object and textures (cached per scene)."""
-        if self._geometry is not None and self._geometry[0] is scene:
-            return self._geometry[1]
-        self._release_geometry()
-        import moderngl
-
-        origin = scene.camera.position
-        objs = []
-        for o in scene.objects:
-            m = o.mesh
-            uv = m.uvs if m.uvs is not None else np.zeros((len(m.vertices), 2))
-            data = np.hstack([rebase(m.vertices, origin), m.normals.astype(np.float32), uv.astype(np.float32)])
-            vbo = self.ctx.buffer(np.ascontiguousarray(data, dtype=np.float32).tobytes())
-            ibo = self.ctx.buffer(np.ascontiguousarray(m.faces, dtype=np.int32).tobytes())
-            objs.append((o, vbo, ibo))
-        textures = {}
-        for mat in scene.materials.values():
-            for t in mat.textures:
-                if id(t) not in textures:
-                    d = np.ascontiguousarray(t.data, dtype=np.float32)
-                    h, w, c = d.shape
-                    tex = self.ctx.texture((w, h), c, d.tobytes(), dtype="f4")
-                    tex.repeat_x = tex.repeat_y = False
-                    tex.filter = (moderngl.LINEAR, moderngl.LINEAR)
-                    textures[id(t)] = tex
-        self._geometry = (scene, (objs, textures))
-        return self._geometry[1]
+        """The scene's GPU buffers and textures (cached per scene): (objs, textures)."""
+        if self._geometry is None or self._geometry.scene is not scene:
+            self._release_geometry()
+            self._geometry = SceneBuffers(self.ctx, scene)
+        return self._geometry.objs, self._geometry.textures
 
     def _release_geometry(self):
         if self._geometry is None:
             return
-        objs, textures = self._geometry[1]
-        for _, vbo, ibo in objs:
-            vbo.release()
-            ibo.release()
-        for t in textures.values():
-            t.release()
+        self._geometry.release()
         self._geometry = None
 
     def _vao(self, prog, vbo, ibo):
-        # moderngl drops unused attributes: skip them with padding
-        fmt, attrs = [], []
-        for name, f in (("in_pos", "3f"), ("in_normal", "3f"), ("in_uv", "2f")):
-            if name in prog:
-                fmt.append(f)
-                attrs.append(name)
-            else:
-                fmt.append(f"{f[0]}x4")
-        return self.ctx.vertex_array(prog, [(vbo, " ".join(fmt), *attrs)], index_buffer=ibo, index_element_size=4)
+        return vertex_array(self.ctx, prog, vbo, ibo)
 
     def _surface_uniforms(self, prog, scene, obj, textures):
         """Emission / albedo uniforms of a non-mirror object (units 1 and 2)."""

@@ -27,8 +27,9 @@ from importlib import resources
 
 import numpy as np
 
-from texval.conventions import flip_gl_rows, look_at_matrix, perspective_matrix, rebase
+from texval.conventions import flip_gl_rows, look_at_matrix, perspective_matrix
 from texval.rasterized.config import ShadowMapConfig
+from texval.rasterized.geometry import SceneBuffers, vertex_array
 from texval.rasterized.lightspace import LightView, fit_directional, fit_point, fit_spot
 from texval.results import Frame, LightFrame
 from texval.scenes.model import Scene, Texture
@@ -87,49 +88,19 @@ class ShadowRenderer:
 
     # -- geometry -----------------------------------------------------------
     def _upload(self, scene: Scene):
-        """Camera-relative float32 vertex buffers, one per object (cached per scene)."""
-        if self._geometry is not None and self._geometry[0] is scene:
-            return self._geometry[1]
-        self._release_geometry()
-        origin = scene.camera.position
-        objs = []
-        for o in scene.objects:
-            m = o.mesh
-            uv = m.uvs if m.uvs is not None else np.zeros((len(m.vertices), 2))
-            data = np.hstack([rebase(m.vertices, origin), m.normals.astype(np.float32), uv.astype(np.float32)])
-            vbo = self.ctx.buffer(np.ascontiguousarray(data, dtype=np.float32).tobytes())
-            ibo = self.ctx.buffer(np.ascontiguousarray(m.faces, dtype=np.int32).tobytes())
-            objs.append((o, vbo, ibo))
-        textures = {}
-        for mat in scene.materials.values():
-            for t in mat.textures:
-                if id(t) not in textures:
-                    textures[id(t)] = self._texture(t)
-        self._geometry = (scene, (objs, textures))
-        return self._geometry[1]
-
-    def _texture(self, t: Texture):
-        data = np.ascontiguousarray(t.data, dtype=np.float32)
-        h, w, c = data.shape
-        tex = self.ctx.texture((w, h), c, data.tobytes(), dtype="f4")
-        tex.repeat_x = tex.repeat_y = False  # clamp to edge
-        import moderngl
-
-        tex.filter = (moderngl.LINEAR, moderngl.LINEAR)
-        return tex
+        """The scene's GPU buffers and textures (cached per scene): (objs, textures)."""
+        if self._geometry is None or self._geometry.scene is not scene:
+            self._release_geometry()
+            self._geometry = SceneBuffers(self.ctx, scene)
+        return self._geometry.objs, self._geometry.textures
 
     def _release_geometry(self):
         if self._geometry is None:
             return
-        objs, textures = self._geometry[1]
         for vao in self._vaos.values():
             vao.release()
         self._vaos.clear()
-        for _, vbo, ibo in objs:
-            vbo.release()
-            ibo.release()
-        for t in textures.values():
-            t.release()
+        self._geometry.release()
         self._geometry = None
 
     def _camera_fbo(self, w: int, h: int, n: int):
@@ -142,15 +113,7 @@ class ShadowRenderer:
         return self._fbos[key][0]
 
     def _vao(self, prog, vbo, ibo):
-        names = [("in_pos", "3f"), ("in_normal", "3f"), ("in_uv", "2f")]
-        fmt, attrs = [], []
-        for name, f in names:
-            if name in prog:
-                fmt.append(f)
-                attrs.append(name)
-            else:
-                fmt.append(f"{f[0]}x4")
-        return self.ctx.vertex_array(prog, [(vbo, " ".join(fmt), *attrs)], index_buffer=ibo, index_element_size=4)
+        return vertex_array(self.ctx, prog, vbo, ibo)
 
     def _draw(self, prog, objs, per_object=None):
         for o, vbo, ibo in objs:

@@ -218,8 +218,6 @@ def _scalar_visibility(mi, scene: Scene, lights, origin):
             "install libllvm19 for the llvm_ad_rgb variant"
         )
     t0 = time.perf_counter()
-    cam = scene.camera
-    w, h = cam.width, cam.height
     d = {"type": "scene", "sensor": sensor_dict(mi, scene, origin, spp=1)}
     d["integrator"] = {"type": "aov", "aovs": "p:position,n:geo_normal,a:albedo"}
     for o in scene.objects:
