@@ -69,6 +69,8 @@ from typing import Callable
 import numpy as np
 from scipy import special, stats
 
+from texval.compare.images import _mask
+
 __all__ = [
     "DEFAULT_EPS",
     "mitsuba_passes",
@@ -105,17 +107,6 @@ def _variance(name, v, shape):
     if np.any(x < 0):
         raise ValueError(f"{name} must be non-negative")
     return x
-
-
-def _mask(mask, shape):
-    if mask is None:
-        return np.ones(shape, dtype=bool)
-    m = np.asarray(mask)
-    if m.shape != tuple(shape):
-        raise ValueError(f"mask has shape {m.shape}, images {tuple(shape)}")
-    if m.dtype != bool:
-        raise ValueError(f"mask must be bool, got {m.dtype}")
-    return m
 
 
 def _alpha(alpha):

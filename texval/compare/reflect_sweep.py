@@ -14,7 +14,6 @@ distance from the capture point to the centre of the mirror object's bounds
 
 from __future__ import annotations
 
-import csv
 import io
 import json
 from dataclasses import asdict, dataclass
@@ -169,7 +168,7 @@ def run_reflect_sweep(scene, units, out: Path, *, tell=None) -> int:
 
 
 def write_reflect_csv(out: Path, units) -> list[dict]:
-    from texval.compare.sweep import _atomic_write, _fmt
+    from texval.compare.sweep import _atomic_write, write_csv
 
     rows, index = [], []
     for u in units:
@@ -178,11 +177,6 @@ def write_reflect_csv(out: Path, units) -> list[dict]:
             d = json.loads(f.read_text())
             rows.append(d["row"])
             index.append({"unit": d["unit"], "image": d["image"], "self_image": d["self_image"], "row": d["row"]})
-    buf = io.StringIO()
-    w = csv.DictWriter(buf, fieldnames=REFLECT_COLUMNS, lineterminator="\n")
-    w.writeheader()
-    for r in rows:
-        w.writerow({k: _fmt(r.get(k)) for k in REFLECT_COLUMNS})
-    _atomic_write(out / "reflect.csv", buf.getvalue())
+    write_csv(out / "reflect.csv", REFLECT_COLUMNS, rows)
     _atomic_write(out / "images" / "reflect_index.json", json.dumps(index, indent=2) + "\n")
     return rows

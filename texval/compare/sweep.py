@@ -486,6 +486,16 @@ def _fmt(v):
     return str(v)
 
 
+def write_csv(path: Path, columns, rows) -> None:
+    """Write ``rows`` (dicts) as CSV with ``columns``, atomically; floats exactly (repr)."""
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=columns, lineterminator="\n")
+    w.writeheader()
+    for r in rows:
+        w.writerow({k: _fmt(r.get(k)) for k in columns})
+    _atomic_write(path, buf.getvalue())
+
+
 def write_outputs(out: Path, scene, spec: SweepSpec, units: list[Unit], report: bool = True) -> None:
     """Rebuild sweep.csv, summary.json, images/index.json and report.html from the unit files."""
     rows, entries, index = [], [], []
@@ -497,12 +507,7 @@ def write_outputs(out: Path, scene, spec: SweepSpec, units: list[Unit], report: 
         rows += d["rows"]
         entries.append(d["summary"])
         index += d["images"]
-    buf = io.StringIO()
-    w = csv.DictWriter(buf, fieldnames=COLUMNS, lineterminator="\n")
-    w.writeheader()
-    for r in rows:
-        w.writerow({k: _fmt(r.get(k)) for k in COLUMNS})
-    _atomic_write(out / "sweep.csv", buf.getvalue())
+    write_csv(out / "sweep.csv", COLUMNS, rows)
     summary = {
         "format": 1, "scene": scene.name, "description": scene.description, "acne_target": ACNE_TARGET,
         "agreement_factor": AGREEMENT_FACTOR, "prediction_formula": PREDICTION_FORMULA,

@@ -51,7 +51,8 @@ from texval.conventions import flip_gl_rows, look_at_matrix, perspective_matrix,
 from texval.errors import OptionError
 from texval.rasterized.envmap import SPHERE_SINGULAR_ST, cube_face_views
 from texval.rasterized.geometry import SceneBuffers, vertex_array
-from texval.rasterized.shadows import camera_view_proj, glsl
+from texval.rasterized.programs import glsl, set_uniform as _set, with_defines as _with_defines
+from texval.rasterized.shadows import camera_view_proj
 from texval.scenes.model import Scene, Texture
 
 METHODS = ("cube", "sphere", "box")
@@ -176,20 +177,6 @@ class ReflectionFrame:
     proxy_box: np.ndarray | None
     timing_ms: dict
     meta: dict = field(default_factory=dict)
-
-
-def _with_defines(src: str, defines: dict) -> str:
-    head, rest = src.split("\n", 1)
-    return head + "\n" + "".join(f"#define {k} {v}\n" for k, v in defines.items()) + rest
-
-
-def _set(prog, name, value):
-    if name in prog:
-        u = prog[name]
-        if isinstance(value, np.ndarray):
-            u.write(np.ascontiguousarray(value, dtype=np.float32).tobytes())
-        else:
-            u.value = value
 
 
 def mirror_objects(scene: Scene) -> list[int]:

@@ -22,31 +22,19 @@ module with the light type and filter as defines; every number is a uniform.
 from __future__ import annotations
 
 import time
-from functools import lru_cache
-from importlib import resources
 
 import numpy as np
 
 from texval.conventions import flip_gl_rows, look_at_matrix, perspective_matrix
 from texval.rasterized.config import ShadowMapConfig
 from texval.rasterized.geometry import SceneBuffers, vertex_array
+from texval.rasterized.programs import glsl, set_uniform, with_defines
 from texval.rasterized.lightspace import LightView, fit_directional, fit_point, fit_spot
 from texval.results import Frame, LightFrame
 from texval.scenes.model import Scene, Texture
 
 LIGHT_TYPES = {"spot": 0, "directional": 1, "point": 2}
 FILTER_CODES = {"none": 0, "pcf3": 1, "pcf5": 1, "hw": 2, "depth-bilinear": 3}
-
-
-@lru_cache(maxsize=None)
-def glsl(name: str) -> str:
-    """Source of a shader file shipped in ``texval/rasterized/glsl``."""
-    return resources.files("texval.rasterized").joinpath("glsl", name).read_text()
-
-
-def _with_defines(src: str, defines: dict) -> str:
-    head, rest = src.split("\n", 1)
-    return head + "\n" + "".join(f"#define {k} {v}\n" for k, v in defines.items()) + rest
 
 
 def camera_view_proj(scene: Scene) -> np.ndarray:
@@ -82,7 +70,7 @@ class ShadowRenderer:
             frag = {"gbuffer": "gbuffer.frag", "depth": "depth.frag", "light": "light.frag"}[kind]
             self._programs[key] = self.ctx.program(
                 vertex_shader=glsl("scene.vert"),
-                fragment_shader=_with_defines(glsl(frag), defines),
+                fragment_shader=with_defines(glsl(frag), defines),
             )
         return self._programs[key]
 
@@ -124,14 +112,7 @@ class ShadowRenderer:
                 self._vaos[key] = self._vao(prog, vbo, ibo)
             self._vaos[key].render()
 
-    @staticmethod
-    def _set(prog, name, value):
-        if name in prog:
-            u = prog[name]
-            if isinstance(value, np.ndarray):
-                u.write(np.ascontiguousarray(value, dtype=np.float32).tobytes())
-            else:
-                u.value = value
+    _set = staticmethod(set_uniform)
 
     # -- passes -------------------------------------------------------------
     def gbuffer(self, scene: Scene):
