@@ -5,6 +5,8 @@ from __future__ import annotations
 import math
 from dataclasses import asdict, dataclass, replace
 
+import numpy as np
+
 from texval.errors import OptionError
 
 FILTERS = ("none", "pcf3", "pcf5", "hw", "depth-bilinear")
@@ -50,6 +52,14 @@ class ShadowMapConfig:
     cull : str
         Faces culled in the depth pass: ``none`` (both faces stored),
         ``front`` or ``back``.
+    alpha_threshold : float
+        Alpha test of materials with an ``opacity`` map, in [0, 1]: a
+        fragment is discarded when its opacity (sampled bilinearly at
+        ``(u, 1 - v)``) is below this value, in the G-buffer, lighting and
+        (with ``shadow_alpha``) depth passes. 0 keeps every fragment.
+    shadow_alpha : bool
+        Apply the alpha test in the depth pass too. False is the classic bug:
+        cut-out objects cast solid shadows.
     """
 
     resolution: int = 2048
@@ -59,6 +69,8 @@ class ShadowMapConfig:
     filter: str = "none"
     depth_format: str = DEFAULT_DEPTH_FORMAT
     cull: str = "none"
+    alpha_threshold: float = 0.5
+    shadow_alpha: bool = True
 
     def __post_init__(self):
         if not isinstance(self.resolution, int) or not 1 <= self.resolution <= 16384:
@@ -76,6 +88,14 @@ class ShadowMapConfig:
             raise OptionError("--depth-format", f"must be one of {', '.join(DEPTH_FORMATS)}, got {self.depth_format!r}")
         if self.cull not in CULL_MODES:
             raise OptionError("cull", f"must be one of {', '.join(CULL_MODES)}, got {self.cull!r}")
+        a = self.alpha_threshold
+        if isinstance(a, bool) or not isinstance(a, (int, float)) or not (0.0 <= a <= 1.0):
+            raise OptionError("--alpha-threshold", f"must be a number in [0, 1], got {a!r}")
+        object.__setattr__(self, "alpha_threshold", float(a))
+        if isinstance(self.shadow_alpha, np.bool_):
+            object.__setattr__(self, "shadow_alpha", bool(self.shadow_alpha))
+        if not isinstance(self.shadow_alpha, bool):
+            raise OptionError("--shadow-alpha", f"must be true or false, got {self.shadow_alpha!r}")
 
     @property
     def pcf_taps(self) -> int:

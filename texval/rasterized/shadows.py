@@ -12,7 +12,14 @@ One frame is:
    up in the map (``config.filter``, ``config.bias``,
    ``config.normal_offset``) and writes the shadow factor V, the fragment's
    light-space depth w, the stored depth w' of its nearest texel, the
-   texel's world width and the unshadowed diffuse radiance.
+   texel's world width and the unshadowed radiance (Lambertian for
+   ``diffuse``, the format's GGX blend of ``brdf.glsl`` for ``glossy``).
+
+Materials with an ``opacity`` map are alpha-tested (discarded where the
+opacity at ``(u, 1 - v)`` is below ``config.alpha_threshold``) in the
+G-buffer and lighting passes, and in the depth passes when
+``config.shadow_alpha`` is set (without it cut-out objects cast solid
+shadows).
 
 No multisampling: every value is the one at the pixel centre, as in the
 reference. All programs are compiled from the ``.glsl`` files next to this
@@ -35,6 +42,27 @@ from texval.scenes.model import Scene, Texture
 
 LIGHT_TYPES = {"spot": 0, "directional": 1, "point": 2}
 FILTER_CODES = {"none": 0, "pcf3": 1, "pcf5": 1, "hw": 2, "depth-bilinear": 3}
+
+#: Texture units of the material maps. The light pass keeps its depth
+#: samplers on units 0-2; every sampler2D uniform is pointed at its own unit
+#: even when unused, because a sampler2D left on unit 0 beside a samplerCube
+#: there is GL_INVALID_OPERATION on llvmpipe.
+UNIT_ALBEDO, UNIT_EMISSION, UNIT_OPACITY, UNIT_SPECULAR, UNIT_LIGHTMAP = 3, 4, 5, 6, 7
+
+#: Include line of a shader that the renderer replaces with the named snippet.
+_INCLUDE = '//#include "{}"'
+
+#: Fragment shader of each program kind.
+FRAGMENT_SHADERS = {"gbuffer": "gbuffer.frag", "depth": "depth.frag", "light": "light.frag", "lightmap": "lightmap.frag"}
+
+
+def expand_includes(src: str, snippets=("brdf.glsl",)) -> str:
+    """``src`` with each ``//#include "NAME"`` line replaced by that shader snippet."""
+    for name in snippets:
+        marker = _INCLUDE.format(name)
+        if marker in src:
+            src = src.replace(marker, glsl(name))
+    return src
 
 
 def camera_view_proj(scene: Scene) -> np.ndarray:
@@ -67,10 +95,10 @@ class ShadowRenderer:
     def program(self, kind: str, **defines):
         key = (kind, tuple(sorted(defines.items())))
         if key not in self._programs:
-            frag = {"gbuffer": "gbuffer.frag", "depth": "depth.frag", "light": "light.frag"}[kind]
+            frag = FRAGMENT_SHADERS[kind]
             self._programs[key] = self.ctx.program(
                 vertex_shader=glsl("scene.vert"),
-                fragment_shader=with_defines(glsl(frag), defines),
+                fragment_shader=with_defines(expand_includes(glsl(frag)), defines),
             )
         return self._programs[key]
 
@@ -114,26 +142,42 @@ class ShadowRenderer:
 
     _set = staticmethod(set_uniform)
 
+    def _set_opacity(self, prog, mat, textures, enabled: bool = True) -> None:
+        """Alpha-test uniforms of one object: its opacity map on :data:`UNIT_OPACITY`, or none."""
+        self._set(prog, "opacity_tex", UNIT_OPACITY)
+        if enabled and isinstance(mat.opacity, Texture):
+            textures[id(mat.opacity)].use(UNIT_OPACITY)
+            self._set(prog, "use_opacity_tex", True)
+        else:
+            self._set(prog, "use_opacity_tex", False)
+
     # -- passes -------------------------------------------------------------
-    def gbuffer(self, scene: Scene):
-        """Camera G-buffer: (position_rel (H,W,3) f32, normal (H,W,3), object_id (H,W), emission (H,W,3))."""
+    def gbuffer(self, scene: Scene, config: ShadowMapConfig | None = None):
+        """Camera G-buffer: (position_rel (H,W,3) f32, normal (H,W,3), object_id (H,W), emission (H,W,3)).
+
+        Opacity maps are alpha-tested at ``config.alpha_threshold`` (the
+        default config's when ``config`` is None).
+        """
         import moderngl
 
+        config = ShadowMapConfig() if config is None else config
         ctx = self.ctx
         objs, textures = self._upload(scene)
         w, h = scene.camera.width, scene.camera.height
         fbo = self._camera_fbo(w, h, 3)
         prog = self.program("gbuffer")
         self._set(prog, "view_proj", camera_view_proj(scene).T)
-        self._set(prog, "emission_tex", 4)
+        self._set(prog, "emission_tex", UNIT_EMISSION)
+        self._set(prog, "alpha_threshold", float(config.alpha_threshold))
 
         def per_object(p, o):
             mat = scene.material_of(o)
             self._set(p, "object_id", o.index)
+            self._set_opacity(p, mat, textures)
             emit = mat.radiance if mat.type == "emissive" else np.zeros(3)
             if isinstance(emit, Texture):
-                textures[id(emit)].use(4)
-                self._set(p, "emission_tex", 4)
+                textures[id(emit)].use(UNIT_EMISSION)
+                self._set(p, "emission_tex", UNIT_EMISSION)
                 self._set(p, "use_emission_tex", True)
             else:
                 self._set(p, "use_emission_tex", False)
@@ -179,7 +223,7 @@ class ShadowRenderer:
         import moderngl
 
         ctx = self.ctx
-        objs, _ = self._upload(scene)
+        objs, textures = self._upload(scene)
         casters = [t for t in objs if t[0].casts_shadows]
         R = config.resolution
         cube = light.type == "point"
@@ -189,6 +233,11 @@ class ShadowRenderer:
         ctx.finish()
         t0 = time.perf_counter()
         prog = self.program("depth", LIGHT_TYPE=LIGHT_TYPES[light.type])
+        self._set(prog, "alpha_threshold", float(config.alpha_threshold))
+
+        def alpha(p, o):
+            self._set_opacity(p, scene.material_of(o), textures, enabled=config.shadow_alpha)
+
         ctx.enable(moderngl.DEPTH_TEST)
         if config.cull == "none":
             ctx.disable(moderngl.CULL_FACE)
@@ -207,7 +256,7 @@ class ShadowRenderer:
                 ctx.extra.attach_cube_face(fbo.glo, tex.glo, face)
                 fbo.clear(depth=1.0)
                 self._set(prog, "view_proj", lv.view_proj[face].T)
-                self._draw(prog, casters)
+                self._draw(prog, casters, alpha)
             fbo.release()
             dummy.release()
         else:
@@ -216,7 +265,7 @@ class ShadowRenderer:
             fbo.clear(depth=1.0)
             self._set(prog, "view_proj", lv.view_proj[0].T)
             ctx.polygon_offset = (float(config.slope_bias), 0.0)
-            self._draw(prog, casters)
+            self._draw(prog, casters, alpha)
             ctx.polygon_offset = (0.0, 0.0)
             fbo.release()
         ctx.disable(moderngl.CULL_FACE)
@@ -257,8 +306,10 @@ class ShadowRenderer:
             s.use(unit)
         for unit, name in enumerate(("depth_nearest", "depth_linear", "depth_compare")):
             self._set(prog, name, unit)
-        # a sampler2D left on unit 0 beside a samplerCube there is GL_INVALID_OPERATION
-        self._set(prog, "albedo_tex", 3)
+        # a sampler2D left on unit 0 beside a samplerCube there is GL_INVALID_OPERATION:
+        # every sampler2D gets its own unit, used or not
+        for name, unit in (("albedo_tex", UNIT_ALBEDO), ("specular_tex", UNIT_SPECULAR), ("opacity_tex", UNIT_OPACITY)):
+            self._set(prog, name, unit)
         set_ = self._set
         set_(prog, "view_proj", camera_view_proj(scene).T)
         set_(prog, "light_vp", lv.view_proj[0].T)
@@ -274,19 +325,12 @@ class ShadowRenderer:
         set_(prog, "resolution", float(config.resolution))
         set_(prog, "bias", float(config.bias))
         set_(prog, "normal_offset", float(config.normal_offset))
+        set_(prog, "alpha_threshold", float(config.alpha_threshold))
 
         def per_object(p, o):
             mat = scene.material_of(o)
-            alb = mat.albedo if mat.type in ("diffuse", "glossy") else np.zeros(3)
-            if mat.type == "glossy" and not isinstance(alb, Texture) and not isinstance(mat.specular, Texture):
-                alb = np.asarray(alb) * (1.0 - float(np.asarray(mat.specular).ravel()[0]))
-            if isinstance(alb, Texture):
-                textures[id(alb)].use(3)
-                set_(p, "albedo_tex", 3)
-                set_(p, "use_albedo_tex", True)
-            else:
-                set_(p, "use_albedo_tex", False)
-                set_(p, "albedo", np.asarray(alb, np.float32)[:3])
+            self._set_opacity(p, mat, textures)
+            self._set_material(p, mat, textures)
 
         fbo.use()
         fbo.clear(0.0, 0.0, 0.0, 0.0, depth=1.0)
@@ -299,6 +343,30 @@ class ShadowRenderer:
         for s in (s_near, s_lin, s_cmp):
             s.release()
         return out
+
+    def _set_material(self, prog, mat, textures) -> None:
+        """Reflectance uniforms of one material: albedo (value or map on
+        :data:`UNIT_ALBEDO`), and for ``glossy`` the specular weight (value or
+        map on :data:`UNIT_SPECULAR`) and the GGX alpha. Materials other than
+        diffuse and glossy reflect nothing (albedo 0)."""
+        set_ = self._set
+        alb = mat.albedo if mat.type in ("diffuse", "glossy") else np.zeros(3)
+        if isinstance(alb, Texture):
+            textures[id(alb)].use(UNIT_ALBEDO)
+            set_(prog, "use_albedo_tex", True)
+        else:
+            set_(prog, "use_albedo_tex", False)
+            set_(prog, "albedo", np.asarray(alb, np.float32)[:3])
+        glossy = mat.type == "glossy"
+        set_(prog, "glossy", glossy)
+        spec = mat.specular if glossy else np.zeros(1)
+        if isinstance(spec, Texture):
+            textures[id(spec)].use(UNIT_SPECULAR)
+            set_(prog, "use_specular_tex", True)
+        else:
+            set_(prog, "use_specular_tex", False)
+            set_(prog, "specular", float(np.asarray(spec).ravel()[0]))
+        set_(prog, "roughness", float(mat.roughness) if glossy else 1.0)
 
     # -- whole frame ----------------------------------------------------------
     def render(self, scene: Scene, config: ShadowMapConfig, *, lights=None) -> Frame:
@@ -323,7 +391,7 @@ class ShadowRenderer:
         if lights is None:
             lights = [i for i, lt in enumerate(scene.lights) if lt.casts_shadows]
         t0 = time.perf_counter()
-        gpos, gnrm, gid, emit = self.gbuffer(scene)
+        gpos, gnrm, gid, emit = self.gbuffer(scene, config)
         timing = {"gbuffer": (time.perf_counter() - t0) * 1e3}
         valid = gid >= 0
         shaded = emit.copy()

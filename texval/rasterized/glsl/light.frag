@@ -1,8 +1,14 @@
 #version 430
-// Shadow lookup and unshadowed diffuse radiance for one light.
+// Shadow lookup and unshadowed radiance for one light.
 // Defines: LIGHT_TYPE (0 spot, 1 directional, 2 point), FILTER (0 none,
 // 1 pcf, 2 hw, 3 depth-bilinear), PCF_K (kernel side). Every technique
 // parameter is a uniform; nothing is hidden here.
+// Radiance: diffuse materials f = albedo / pi; glossy materials the format's
+// BRDF (brdf.glsl, pasted in by the renderer at the include line below) with
+// the specular weight s a uniform or the first channel of the specular map,
+// and GGX alpha `roughness`. Materials with an opacity map are alpha-tested
+// (discard where opacity < alpha_threshold), as in the G-buffer pass.
+//#include "brdf.glsl"
 in vec3 v_pos;
 in vec3 v_normal;
 in vec2 v_uv;
@@ -22,6 +28,14 @@ uniform float normal_offset; // texels
 uniform vec3 albedo;
 uniform bool use_albedo_tex;
 uniform sampler2D albedo_tex;
+uniform bool glossy;         // material: the glossy BRDF (else Lambertian)
+uniform float specular;      // glossy weight s when there is no specular map
+uniform bool use_specular_tex;
+uniform sampler2D specular_tex;
+uniform float roughness;     // GGX alpha
+uniform bool use_opacity_tex;
+uniform sampler2D opacity_tex;
+uniform float alpha_threshold;
 
 #if LIGHT_TYPE == 2
 uniform samplerCube depth_nearest;
@@ -195,11 +209,14 @@ void main() {
     for (int i = 0; i < NTAPS; ++i) lit_taps += (taps[i] <= bias) ? 1.0 : 0.0;
     V = lit_taps / float(NTAPS);
 #endif
+    vec2 st = vec2(v_uv.x, 1.0 - v_uv.y);
+    // the alpha test last: every derivative above is taken in uniform control flow
+    if (use_opacity_tex && texture(opacity_tex, st).r < alpha_threshold) discard;
 #ifdef TAPS_OUT
     o_shadow = vec4(V, w, w_stored, texel_world(v_pos));
     for (int i = 0; i < 4 * TAPS_OUT; ++i) o_taps[i / 4][i % 4] = (i < NTAPS) ? taps[min(i, NTAPS - 1)] : 0.0;
 #else
-    vec3 alb = use_albedo_tex ? texture(albedo_tex, vec2(v_uv.x, 1.0 - v_uv.y)).rgb : albedo;
+    vec3 alb = use_albedo_tex ? texture(albedo_tex, st).rgb : albedo;
     float e = max(cosn, 0.0);
 #if LIGHT_TYPE != 1
     e /= dist2;
@@ -207,7 +224,13 @@ void main() {
 #if LIGHT_TYPE == 0
     if (dot(-l, light_axis) < cos_cutoff) e = 0.0;
 #endif
+    vec3 fr_brdf = alb / PI;
+    if (glossy) {
+        float s = use_specular_tex ? texture(specular_tex, st).r : specular;
+        // the camera is at the origin: towards the viewer is -v_pos
+        fr_brdf = glossy_brdf(n, normalize(-v_pos), l, alb, s, roughness);
+    }
     o_shadow = vec4(V, w, w_stored, texel_world(v_pos));
-    o_radiance = vec4(alb / PI * light_rgb * e, face);
+    o_radiance = vec4(fr_brdf * light_rgb * e, face);
 #endif
 }
