@@ -43,3 +43,27 @@ GRAZING_ACNE_PRESENT = 0.01
 #: scalar_rgb and llvm_ad_rgb visibility: differ only where a shadow ray
 #: grazes an edge (float rounding of different code paths).
 VARIANT_MAX_DIFF_SHARE = 0.001
+
+#: Specular maps (issue 6): share of the specular plane's pixels whose
+#: difference from the noisy reference is significant (z-test, Sidak level
+#: 0.01). The BRDFs agree to 1e-6, so only what the reference integrates and
+#: the rasterizer does not (the texture and the lobe varying across a pixel)
+#: can remain; the issue's bound is 1 %.
+SPECULAR_SIGNIFICANT_MAX = 0.01
+
+#: Opacity maps, receivers behind the fence with shadow_alpha on: within the
+#: usual shadow-map error. Acne excludes the 2 px band around the slat
+#: edges, so the ACNE_MAX of an opaque caster applies; leaks count every
+#: shadowed receiver, edge pixels included, and the slats' edges are dense
+#: there (boundary pixels are about 10 % of the region), so the leak bound
+#: is that of a 0.5 px edge displacement over that edge density.
+CUTOUT_ACNE_MAX = ACNE_MAX
+CUTOUT_LEAK_MAX = 0.05
+#: With shadow_alpha off the gaps (about 30 % of the fence) are shadowed:
+#: the error must be at least this, and this many times that of on.
+CUTOUT_OFF_MIN = 0.2
+CUTOUT_OFF_RATIO = 10.0
+#: Coverage error at alpha threshold 0.5 against the reference's first hit
+#: with opacity >= 0.5: both test the same bilinear opacity at the same
+#: point; only pixels whose opacity is within float rounding of 0.5 differ.
+COVERAGE_MAX = 0.002

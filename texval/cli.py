@@ -43,6 +43,13 @@ def _setup_logging(verbose: bool) -> None:
     )
 
 
+def _on_off(option: str, value: str) -> bool:
+    v = value.strip().lower()
+    if v not in ("on", "off"):
+        raise OptionError(option, f"must be on or off, got {value!r}")
+    return v == "on"
+
+
 @app.command("scenes")
 def scenes_cmd() -> None:
     """List the scene library (names work wherever a scene is expected)."""
@@ -71,9 +78,14 @@ def compare_cmd(
     cube_resolution: int = typer.Option(256, "--cube-resolution", help="Cube-map face size in texels."),
     probe: Optional[str] = typer.Option(None, "--probe", help="Capture point x,y,z (default: centre of the mirror's bounds)."),
     proxy_box: Optional[str] = typer.Option(None, "--proxy-box", help="Box projection proxy xmin,ymin,zmin,xmax,ymax,zmax (default: scene bounds)."),
+    alpha_threshold: float = typer.Option(0.5, "--alpha-threshold", help="Opacity maps: alpha-test threshold in [0, 1]."),
+    shadow_alpha: str = typer.Option("on", "--shadow-alpha", help="Opacity maps: alpha-test in the depth pass too (on) or cast solid shadows (off)."),
+    lightmap_resolution: Optional[float] = typer.Option(None, "--lightmap-resolution", help="Also measure light maps baked at R texels per metre."),
+    lightmap_filter: str = typer.Option("bilinear", "--lightmap-filter", help="Light-map lookup: nearest or bilinear."),
+    reference_spp: Optional[int] = typer.Option(None, "--reference-spp", help="Radiance reference samples per pixel (default: chosen so its noise is well below the error)."),
     verbose: bool = typer.Option(False, "--verbose", "-v", help="Debug logging to standard error."),
 ) -> None:
-    """Render SCENE with the reference and one rasterizer; measure its shadows and reflections."""
+    """Render SCENE with the reference and one rasterizer; measure its shadows, reflections and textured techniques."""
     _setup_logging(verbose)
     from texval.compare.run import compare
     from texval.rasterized.config import DEFAULT_BIAS, DEFAULT_DEPTH_FORMAT, ShadowMapConfig
@@ -86,15 +98,24 @@ def compare_cmd(
         normal_offset=normal_offset,
         filter=filter_,
         depth_format=depth_format or DEFAULT_DEPTH_FORMAT,
+        alpha_threshold=alpha_threshold,
+        shadow_alpha=_on_off("--shadow-alpha", shadow_alpha),
     )
     from texval.rasterized.reflections import ReflectionConfig
 
     rcfg = ReflectionConfig(method=reflection, cube_resolution=cube_resolution, probe=probe, proxy_box=proxy_box)
+    lcfg = None
+    if lightmap_resolution is not None:
+        from texval.rasterized.lightmaps import LightmapConfig
+
+        lcfg = LightmapConfig(resolution=lightmap_resolution, filter=lightmap_filter)
+    elif lightmap_filter != "bilinear":
+        raise OptionError("--lightmap-filter", "only applies with --lightmap-resolution")
     sc = load_scene(scene)
     con = _stderr_console()
     result = compare(
-        sc, backend=backend, config=config, light=light, out=out, reflection=rcfg,
-        progress=lambda m: con.print(f"texval: {m}", markup=False),
+        sc, backend=backend, config=config, light=light, out=out, reflection=rcfg, lightmap=lcfg,
+        reference_spp=reference_spp, progress=lambda m: con.print(f"texval: {m}", markup=False),
     )
     if json_:
         sys.stdout.write(json.dumps(result, indent=2) + "\n")
@@ -118,6 +139,9 @@ def sweep_cmd(
     reflection: str = typer.Option("cube,sphere,box", "--reflection", help="Reflection method axis (scenes with mirrors)."),
     cube_resolution: str = typer.Option("256", "--cube-resolution", help="Cube-map resolution axis (scenes with mirrors)."),
     probe: Optional[str] = typer.Option(None, "--probe", help="Capture points x,y,z separated by ';' ('center' = the mirror's centre)."),
+    lightmap_resolution: Optional[str] = typer.Option(None, "--lightmap-resolution", help="Light-map resolution axis, texels per metre (scenes with light-mappable objects)."),
+    lightmap_filter: str = typer.Option("bilinear", "--lightmap-filter", help="Light-map filter axis: nearest, bilinear."),
+    reference_spp: Optional[int] = typer.Option(None, "--reference-spp", help="Radiance reference samples per pixel for the light-map axis (default 256)."),
     quiet: bool = typer.Option(False, "--quiet", help="No progress bar."),
     no_cache: bool = typer.Option(False, "--no-cache", help="Recompute the reference instead of using the cache."),
     verbose: bool = typer.Option(False, "--verbose", "-v", help="Debug logging to standard error."),
@@ -142,6 +166,9 @@ def sweep_cmd(
         reflections=tuple(parse_axis("--reflection", reflection, str, ("cube", "sphere", "box"))),
         cube_resolutions=tuple(parse_axis("--cube-resolution", cube_resolution, int)),
         probes=tuple(parse_probes(probe)),
+        lightmap_resolutions=tuple(parse_axis("--lightmap-resolution", lightmap_resolution)) if lightmap_resolution else (),
+        lightmap_filters=tuple(parse_axis("--lightmap-filter", lightmap_filter, str, ("nearest", "bilinear"))),
+        reference_spp=reference_spp,
     )
     from texval.rasterized.reflections import ReflectionConfig
 
@@ -181,6 +208,8 @@ def sweep_cmd(
             f"best bias {num(e['best']['bias'])}: acne {e['best']['acne_rate']:.4g}, leak {e['best']['leak_rate']:.4g}",
             markup=False,
         )
+    if (Path(out) / "lightmap.csv").exists():
+        con.print(f"texval: wrote {Path(out) / 'lightmap.csv'}", markup=False)
     if (Path(out) / "reflect.csv").exists():
         con.print(f"texval: wrote {Path(out) / 'reflect.csv'}", markup=False)
     con.print(f"texval: wrote {Path(out) / 'sweep.csv'}, summary.json, report.html", markup=False)
@@ -290,6 +319,30 @@ def _print_summary(result: dict) -> None:
                 f(e["self_reflection_mae"]), f(e["other_mae"]),
             )
         c.print(rt)
+    if result.get("images"):
+        it = Table(title="textured techniques (radiance against the reference)", title_justify="left")
+        for col in ("technique", "status", "pixels", "mae", "flip", "dE2000", "ssim", "significant", "ref spp", "ref noise", "notes"):
+            it.add_column(col)
+        for e in result["images"]:
+            if e["status"] != "ok":
+                it.add_row(e["technique"], f"unsupported: {e['reason']}", *[""] * 9)
+                continue
+
+            def g(x, fmt=".4g"):
+                return "-" if x is None else format(x, fmt)
+
+            notes = ""
+            if e["technique"] == "opacity_map":
+                sh = "; ".join(f"L{s_['light']} acne {g(s_['acne_rate'])} leak {g(s_['leak_rate'])}" for s_ in e["shadows"])
+                cp = "; ".join(f"L{s_['light']} acne {g(s_['acne_rate'])} leak {g(s_['leak_rate'])}" for s_ in e["counterpart"]["shadows"])
+                notes = (f"coverage error {g(e['coverage_error'])}; behind cut-outs, shadow-alpha {'on' if e['shadow_alpha'] else 'off'}: {sh}"
+                         f" | {'on' if e['counterpart']['shadow_alpha'] else 'off'}: {cp}")
+            elif e["technique"] == "lightmap":
+                notes = (f"{g(e['lightmap_resolution'])} texels/m {e['lightmap_filter']}; edge mae {g(e['edge_mae'])}; "
+                         f"bake {g(e['bake_ms'], '.1f')} ms = {g(e['bake_frame_ratio'], '.3g')} frames")
+            it.add_row(e["technique"], "ok", str(e["pixels"]), g(e["mae"]), g(e["flip_mean"]), g(e["delta_e2000_mean"], ".3f"),
+                       g(e["ssim"]), g(e["significant_share"]), str(e["reference_spp"]), g(e["reference_noise"]), notes)
+        c.print(it)
     tm = result["timing_ms"]
     c.print(f"reference {tm['reference']:.1f} ms, raster {tm['raster']:.1f} ms, variant {result['versions']['variant']}"
             + (f"; reflections: reference {tm['reflection_reference']:.1f} ms, raster {tm['reflection_raster']:.1f} ms" if "reflection_raster" in tm else ""))

@@ -167,6 +167,8 @@ def compare(
     out: Path | None = None,
     progress=None,
     reflection=None,
+    lightmap=None,
+    reference_spp: int | None = None,
 ) -> dict:
     """Run ``texval compare`` on a loaded scene and return the result dict.
 
@@ -184,6 +186,11 @@ def compare(
     reflection : ReflectionConfig, optional
         Reflection-map settings for scenes with mirror objects (default
         ``cube`` at 256 texels).
+    lightmap : LightmapConfig, optional
+        Also measure light maps (``--lightmap-resolution``).
+    reference_spp : int, optional
+        Fix the radiance reference's samples per pixel (default: chosen, see
+        :mod:`texval.compare.maps_run`).
 
     Notes
     -----
@@ -192,7 +199,12 @@ def compare(
     so its mirror entries are ``unsupported``). ``timing_ms.reference`` and
     ``timing_ms.raster`` are the shadow reference and frame; reflections add
     ``reflection_reference`` and ``reflection_raster`` (sums over mirrors).
+    Scenes with glossy materials or opacity maps, and light maps when
+    ``lightmap`` is given, add the ``images`` list
+    (:mod:`texval.compare.maps_run`; pyrender's entries are
+    ``unsupported``) and ``timing_ms.radiance_reference``.
     """
+    from texval.compare.maps_run import technique_objects
     from texval.compare.reflect_run import mirror_indices
 
     config = config or ShadowMapConfig()
@@ -201,8 +213,9 @@ def compare(
         raise OptionError("--backend", f"must be one of {', '.join(BACKENDS)}, got {backend!r}")
     lights = select_lights(scene, light)
     mirrors = mirror_indices(scene)
-    if not lights and not mirrors:
-        raise OptionError("SCENE", f"scene {scene.name!r} has no light that casts shadows and no mirror object: nothing to measure")
+    techs = technique_objects(scene, lightmap)
+    if not lights and not mirrors and not techs:
+        raise OptionError("SCENE", f"scene {scene.name!r} has no light that casts shadows, no mirror object and no textured technique: nothing to measure")
     from texval.reference import render_reference
 
     result = None
@@ -248,11 +261,37 @@ def compare(
             tm["reflection_raster"] = round(sum(e["timing_ms"]["raster"] for e, _, _ in items), 3)
             tm.setdefault("reference", tm["reflection_reference"])
             tm.setdefault("raster", tm["reflection_raster"])
+    maps = None
+    if techs:
+        result["settings"] = {**result["settings"], **({"lightmap": lightmap.to_dict()} if lightmap is not None else {})}
+        if backend == "pyrender":
+            result["images"] = [
+                {"technique": t, "objects": objs, "status": "unsupported",
+                 "reason": "texval's pyrender peer has no light maps, alpha-tested shadows or texval's glossy BRDF"}
+                for t, objs in techs.items()
+            ]
+        else:
+            from texval.compare.maps_run import run_maps
+
+            say(f"textured techniques: {', '.join(techs)}")
+            t0 = time.perf_counter()
+            maps = run_maps(scene, config, lightmap=lightmap, ref=ref if lights else None, lights=lights,
+                            reference_spp=reference_spp, progress=say)
+            result["images"] = maps.entries
+            result["timing_ms"]["radiance_reference"] = round(float(maps.reference.timing_ms), 3)
+            say(f"textured techniques done in {time.perf_counter() - t0:.2f} s")
     if out is not None:
         out = Path(out)
         files = []
         if ref is not None:
             files += write_outputs(out, scene, result, ref, ras)
+        if maps is not None and maps.entries:
+            from texval.compare.maps_run import write_map_images
+            from texval.reports.maps_html import compare_report
+
+            files += write_map_images(out, scene, result, maps)
+            files.append(write_json_atomic(out / "result.json", result))
+            files.append(compare_report(out, result))
         if items:
             from texval.compare.reflect_run import write_reflection_images
 

@@ -118,6 +118,9 @@ class SweepSpec:
     reflections: tuple = ("cube", "sphere", "box")
     cube_resolutions: tuple = (256,)
     probes: tuple = (None,)
+    lightmap_resolutions: tuple = ()
+    lightmap_filters: tuple = ("bilinear",)
+    reference_spp: int | None = None
 
     def units(self, scene) -> list[Unit]:
         """Every unit; pyrender gets one per light and resolution (its bias, filter and depth are fixed)."""
@@ -548,7 +551,10 @@ def sweep(scene, spec: SweepSpec, out: Path, *, scheduler: str | None = None, pr
 
     units = spec.units(scene)
     runits = reflect_units(scene, spec.reflections, spec.cube_resolutions, spec.probes) if "moderngl" in spec.backends else []
-    if not units and not runits:
+    from texval.compare.lightmap_sweep import lightmap_units, run_lightmap_sweep
+
+    lunits = lightmap_units(spec.lightmap_resolutions, spec.lightmap_filters) if "moderngl" in spec.backends else []
+    if not units and not runits and not lunits:
         raise TexvalError(f"scene {scene.name!r} has no light that casts shadows and no mirror object: nothing to sweep")
     stamp = {"scene": scene.name, "fingerprint": spec.fingerprint(scene_digest(scene)), "units": len(units)}
     manifest = out / "sweep.json"
@@ -561,6 +567,9 @@ def sweep(scene, spec: SweepSpec, out: Path, *, scheduler: str | None = None, pr
     reflect_ran = 0
     if runits:
         reflect_ran = run_reflect_sweep(scene, runits, out, tell=lambda d, t, m: tell(d, t, f"reflections: {m}"))
+    if lunits:
+        reflect_ran += run_lightmap_sweep(scene, lunits, out, reference_spp=spec.reference_spp, use_cache=use_cache,
+                                          tell=lambda d, t, m: tell(d, t, f"light maps: {m}"))
     todo = [u for u in units if not (out / "units" / f"{u.key()}.json").exists()]
     done = len(units) - len(todo)
     tell(done, len(units), f"{done} unit(s) already done" if done else "starting")
@@ -599,7 +608,7 @@ def sweep(scene, spec: SweepSpec, out: Path, *, scheduler: str | None = None, pr
                 finally:
                     for r in renderers.values():
                         r.release()
-    if todo or reflect_ran or not _report_current(out, units):
+    if todo or reflect_ran or not _report_current(out, units + lunits):
         write_outputs(out, scene, spec, units, report=True)
     return json.loads((out / "summary.json").read_text())
 

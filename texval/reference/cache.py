@@ -36,7 +36,7 @@ from texval.scenes.model import Scene, Texture
 
 log = logging.getLogger(__name__)
 
-CACHE_FORMAT = 2
+CACHE_FORMAT = 3
 
 
 def cache_root() -> Path:
@@ -104,6 +104,9 @@ def _arrays(frame: Frame) -> dict:
         a[f"L{lf.index}_visibility"] = lf.visibility
         a[f"L{lf.index}_receivers"] = lf.receivers
         a[f"L{lf.index}_depth"] = lf.depth
+        for k, v in (lf.extra or {}).items():
+            if isinstance(v, np.ndarray):
+                a[f"L{lf.index}_extra_{k}"] = v
     return a
 
 
@@ -117,7 +120,10 @@ def save_frame(path: Path, frame: Frame) -> None:
     header = {
         "format": CACHE_FORMAT,
         "backend": frame.backend,
-        "lights": [{"index": lf.index, "type": lf.type} for lf in frame.lights],
+        "lights": [
+            {"index": lf.index, "type": lf.type, "extra": sorted(k for k, v in (lf.extra or {}).items() if isinstance(v, np.ndarray))}
+            for lf in frame.lights
+        ],
         "timing_ms": frame.timing_ms,
         "meta": frame.meta,
         "digests": {k: _digest(v) for k, v in arrays.items()},
@@ -161,6 +167,7 @@ def load_frame(path: Path) -> Frame:
             visibility=arrays[f"L{l['index']}_visibility"],
             receivers=arrays[f"L{l['index']}_receivers"],
             depth=arrays[f"L{l['index']}_depth"],
+            extra={k: arrays[f"L{l['index']}_extra_{k}"] for k in l.get("extra", [])},
         )
         for l in header["lights"]
     )

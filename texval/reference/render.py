@@ -23,7 +23,15 @@ visibility V*. Everything is vectorised over pixels.
     gives ``V * cos / (pi d^2)`` exactly (delta lights involve no random
     sampling), and dividing by the analytic unshadowed value gives V*.
     Limitations: a back-facing visible surface reports V* = 0, and objects
-    with ``casts_shadows = false`` are refused.
+    with ``casts_shadows = false`` and scenes with opacity maps are refused.
+
+Opacity maps (``llvm_ad_rgb``)
+    ``ray_test`` ignores opacity, so for scenes with opacity maps the
+    primary and shadow rays are walked through the layers with Mitsuba's
+    ``mask`` BSDF (see :mod:`texval.reference.transparency`): the visible
+    surface is the first hit with opacity >= 0.5, and V* is the shadow
+    transmittance T = prod (1 - opacity) in [0, 1]; each light's
+    ``extra["cutout_shadowed"]`` marks receivers behind cut-out casters.
 
 The receiver mask is computed in numpy (float64) from the reference's
 positions and geometric normals: ``n . l > 0`` and, for a spot, inside the
@@ -40,6 +48,7 @@ import numpy as np
 from texval.conventions import light_space_depth, light_vectors
 from texval.errors import TexvalError
 from texval.reference.convert import make_mesh, sensor_dict, to_mitsuba_dict
+from texval.reference.transparency import has_opacity, llvm_visibility_transparent
 from texval.reference.variants import mitsuba, versions
 from texval.results import Frame, LightFrame
 from texval.scenes.model import Scene
@@ -104,10 +113,11 @@ def render_reference(scene: Scene, *, lights=None, shaded: bool = True, spp: int
         lights = [i for i, lt in enumerate(scene.lights) if lt.casts_shadows]
     lights = list(lights)
     origin = scene.camera.position if origin is None else np.asarray(origin, np.float64)
+    extra: dict = {}
     if var == "scalar_rgb":
         geo, vis, t_vis = _scalar_visibility(mi, scene, lights, origin)
     else:
-        geo, vis, t_vis = _llvm_visibility(mi, scene, lights, origin)
+        geo, vis, t_vis, extra = _llvm_visibility(mi, scene, lights, origin)
     position, normal, object_id = geo
     valid = object_id >= 0
     frames = []
@@ -122,6 +132,7 @@ def render_reference(scene: Scene, *, lights=None, shaded: bool = True, spp: int
                 visibility=vis[i].astype(np.float32),
                 receivers=rec,
                 depth=depth.astype(np.float32),
+                extra=extra.get(i, {}),
             )
         )
     timing = {"visibility": t_vis}
@@ -163,8 +174,18 @@ def _pixel_rays(mi, sensor, w: int, h: int):
 
 
 def _llvm_visibility(mi, scene: Scene, lights, origin):
+    """Coverage and V* (llvm): ``(geo, vis, t_ms, extra)``.
+
+    Scenes with opacity maps go through
+    :func:`texval.reference.transparency.llvm_visibility_transparent`
+    (real BSDFs, rays continued through the mask's null transmission,
+    V* = T in [0, 1], ``extra[i]["cutout_shadowed"]``); other scenes take
+    the ``ray_test`` path below unchanged, with ``extra`` empty.
+    """
     import drjit as dr
 
+    if has_opacity(scene):
+        return llvm_visibility_transparent(mi, scene, lights, origin, _pixel_rays)
     t0 = time.perf_counter()
     cam = scene.camera
     w, h = cam.width, cam.height
@@ -208,10 +229,15 @@ def _llvm_visibility(mi, scene: Scene, lights, origin):
     position[~valid_np] = np.nan
     n[~valid_np] = 0.0
     t = (time.perf_counter() - t0) * 1e3
-    return (position.reshape(h, w, 3), n.reshape(h, w, 3), object_id.reshape(h, w)), vis, t
+    return (position.reshape(h, w, 3), n.reshape(h, w, 3), object_id.reshape(h, w)), vis, t, {}
 
 
 def _scalar_visibility(mi, scene: Scene, lights, origin):
+    if has_opacity(scene):
+        raise TexvalError(
+            "the scalar_rgb fallback cannot trace visibility through opacity maps (ray_test ignores them); "
+            "install libllvm19 for the llvm_ad_rgb variant"
+        )
     if any(not o.casts_shadows for o in scene.objects):
         raise TexvalError(
             "the scalar_rgb fallback cannot exclude objects with casts_shadows = false from shadow rays; "

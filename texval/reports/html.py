@@ -598,6 +598,9 @@ def build_report(out_dir: Path) -> Path:
     from texval.reports.reflect_html import reflection_section
 
     parts.append(reflection_section(out_dir))
+    from texval.reports.maps_html import lightmap_section
+
+    parts.append(lightmap_section(out_dir))
 
     leftover = [i for i in range(len(images.index)) if i not in images.used]
     if leftover:

@@ -1,0 +1,96 @@
+"""On-disk cache of radiance references (mean and variance of the mean).
+
+Same place, key scheme and integrity rules as the visibility cache
+(:mod:`texval.reference.cache`): entries under ``<cache root>/radiance``,
+keyed by the scene's content, the passes and samples per pass, the texval,
+Mitsuba and drjit versions and the variant; one ``.npz`` per entry with a
+BLAKE2b digest per array, written to a temporary file and renamed into
+place; a corrupt entry is logged, deleted and recomputed.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import os
+import zipfile
+from pathlib import Path
+
+import numpy as np
+
+from texval.reference.cache import CorruptEntry, _digest, cache_root, reference_key
+
+log = logging.getLogger(__name__)
+
+RADIANCE_CACHE_FORMAT = 1
+
+
+def _path(scene, spp_per_pass: int, passes: int, seed0: int) -> Path:
+    settings = {"kind": "radiance", "format": RADIANCE_CACHE_FORMAT, "spp_per_pass": int(spp_per_pass), "passes": int(passes), "seed0": int(seed0)}
+    return cache_root() / "radiance" / f"{reference_key(scene, settings)}.npz"
+
+
+def _save(path: Path, ref) -> None:
+    arrays = {"mean": np.asarray(ref.mean, np.float32), "var_of_mean": np.asarray(ref.var_of_mean, np.float32)}
+    header = {
+        "format": RADIANCE_CACHE_FORMAT,
+        "fields": {k: getattr(ref, k) for k in ("spp", "passes", "integrator", "note", "variant", "timing_ms")},
+        "digests": {k: _digest(v) for k, v in arrays.items()},
+    }
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.{id(ref)}.tmp")
+    with open(tmp, "wb") as fh:
+        np.savez(fh, __header__=np.frombuffer(json.dumps(header).encode(), dtype=np.uint8), **arrays)
+        fh.flush()
+        os.fsync(fh.fileno())
+    os.replace(tmp, path)
+
+
+def _load(path: Path):
+    from texval.reference.radiance import RadianceReference
+
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            header = json.loads(bytes(z["__header__"]).decode())
+            arrays = {k: z[k] for k in header["digests"]}
+    except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile, json.JSONDecodeError) as exc:
+        raise CorruptEntry(f"{path}: {exc}") from exc
+    if header.get("format") != RADIANCE_CACHE_FORMAT:
+        raise CorruptEntry(f"{path}: cache format {header.get('format')}")
+    for k, d in header["digests"].items():
+        if _digest(arrays[k]) != d:
+            raise CorruptEntry(f"{path}: digest mismatch in {k}")
+    return RadianceReference(mean=arrays["mean"], var_of_mean=arrays["var_of_mean"], **header["fields"])
+
+
+def cached_radiance(scene, *, spp_per_pass: int, passes: int, seed0: int = 0, use_cache: bool = True):
+    """The radiance reference of ``scene``, from the cache when possible.
+
+    Parameters
+    ----------
+    scene : Scene
+    spp_per_pass, passes : int
+        See :func:`texval.reference.radiance.render_radiance`.
+    seed0 : int
+    use_cache : bool
+
+    Returns
+    -------
+    reference : RadianceReference
+    hit : bool
+        Whether it came from the cache.
+    """
+    from texval.reference.radiance import render_radiance
+
+    if not use_cache:
+        return render_radiance(scene, spp_per_pass=spp_per_pass, passes=passes, seed0=seed0), False
+    path = _path(scene, spp_per_pass, passes, seed0)
+    if path.exists():
+        try:
+            return _load(path), True
+        except CorruptEntry as exc:
+            log.warning("radiance cache: %s; recomputing", exc)
+            path.unlink(missing_ok=True)
+    ref = render_radiance(scene, spp_per_pass=spp_per_pass, passes=passes, seed0=seed0)
+    _save(path, ref)
+    return ref, False

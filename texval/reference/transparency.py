@@ -1,0 +1,370 @@
+"""Exact visibility through opacity (alpha) maps, ``llvm_ad_rgb`` only.
+
+Mitsuba's ``ray_test`` knows nothing of opacity: a cut-out fence is a solid
+wall to it. texval therefore walks rays through the layers of the scene
+itself, with Mitsuba's own ``mask`` BSDF (:func:`texval.reference.convert.bsdf_dict`
+wraps every material with ``opacity`` in one) telling how transparent each
+hit is: ``si.bsdf().eval_null_transmission(si)`` is ``1 - opacity`` for a
+mask (the opacity texture sampled bilinearly at the hit's uv, exactly as the
+reference's shading sees it) and 0 for every ordinary BSDF.
+
+Definitions
+-----------
+Visible surface (primary rays)
+    The visible surface at a pixel centre is the first hit along the camera
+    ray whose opacity is at least 0.5 (null transmission <= 0.5): the first
+    surface that contributes at least half of the radiance reaching that
+    point of the film, the rest coming from behind it. Hits with opacity
+    < 0.5 are passed (the ray is re-spawned past the hit along the same
+    direction, with Mitsuba's offset). At most :data:`MAX_LAYERS` hits are
+    examined; if all of them are mostly transparent the last one is taken
+    as the visible surface.
+Shadow transmittance (shadow rays)
+    ``T = prod_k (1 - opacity_k)`` over the shadow-casting surfaces hit
+    between the receiver and the light (first channel of
+    ``eval_null_transmission``): the ray continues past each hit until it
+    hits nothing, T reaches 0 (an opaque hit) or :data:`MAX_LAYERS` hits
+    were taken (then T is what was accumulated). Rays toward spot and point
+    lights stop at the light (``spawn_ray_to`` semantics: ``maxt`` just
+    short of the light, recomputed from each hit); rays toward directional
+    lights are unbounded. ``V* = T`` in [0, 1].
+Cut-out shadowed
+    The shadow ray hit at least one caster whose material has an opacity
+    map, whatever the opacity there: the receivers behind cut-out casters.
+
+Everything is vectorised: each iteration traces only the rays still active
+(numpy compaction, the rays rebuilt as ``mi.Ray3f`` from numpy arrays).
+Coordinates are camera-relative as everywhere (:mod:`texval.conventions`).
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from texval.scenes.model import Scene
+
+#: Most surface hits examined along one primary or shadow ray.
+MAX_LAYERS = 16
+
+#: Opacity threshold of the visible surface (null transmission <= this).
+VISIBLE_TRANSMISSION = 0.5
+
+
+def has_opacity(scene: Scene) -> bool:
+    """Whether any object's material has an opacity map.
+
+    Parameters
+    ----------
+    scene : Scene
+
+    Returns
+    -------
+    bool
+    """
+    return any(scene.material_of(o).opacity is not None for o in scene.objects)
+
+
+# -- helpers ------------------------------------------------------------------
+class ObjectIds:
+    """Object indices of the shapes of a scene built by :func:`texval.reference.convert.to_mitsuba_dict`.
+
+    The shapes' registry ids (``si.shape`` reinterpreted as integers) are
+    mapped to the object index ``k`` of their shape id ``obj{k}``.
+    """
+
+    def __init__(self, mi, ms):
+        import drjit as dr
+
+        self.mi = mi
+        reg = np.array(dr.reinterpret_array(mi.UInt32, ms.shapes_dr()), dtype=np.int64)
+        self.lut = np.full(int(reg.max()) + 2, -1, dtype=np.int32)
+        for r, s in zip(reg, ms.shapes()):
+            self.lut[r] = int(s.id()[3:])
+
+    def raw(self, si):
+        """The registry ids of the shapes hit (a drjit UInt32 array)."""
+        import drjit as dr
+
+        return dr.reinterpret_array(self.mi.UInt32, si.shape)
+
+    def lookup(self, sid: np.ndarray, valid: np.ndarray) -> np.ndarray:
+        """Object indices (N,) int32 from registry ids, -1 where ``valid`` is False."""
+        sid = np.asarray(sid, dtype=np.int64)
+        return np.where(valid, self.lut[np.clip(sid, 0, len(self.lut) - 1)], -1).astype(np.int32)
+
+    def __call__(self, si, valid: np.ndarray) -> np.ndarray:
+        """Object indices (N,) int32 of the hits of ``si``."""
+        return self.lookup(np.array(self.raw(si)), valid)
+
+
+def _np3(v) -> np.ndarray:
+    """A Mitsuba 3-vector array as numpy (N, 3) float32."""
+    return np.ascontiguousarray(np.array(v, dtype=np.float32).T)
+
+
+def _ray(mi, o: np.ndarray, d: np.ndarray, maxt: np.ndarray):
+    import drjit as dr
+
+    return mi.Ray3f(
+        mi.Point3f(np.ascontiguousarray(o.T)),
+        mi.Vector3f(np.ascontiguousarray(d.T)),
+        mi.Float(np.ascontiguousarray(maxt, dtype=np.float32)),
+        mi.Float(0.0),
+        dr.zeros(mi.Color0f),
+    )
+
+
+def rays_numpy(ray):
+    """``(o, d, maxt)`` of a ``mi.Ray3f`` as numpy: (N, 3), (N, 3), (N,) float32."""
+    o, d = _np3(ray.o), _np3(ray.d)
+    maxt = np.broadcast_to(np.array(ray.maxt, dtype=np.float32), (len(o),)).copy()
+    return o, d, maxt
+
+
+def light_target(light, origin):
+    """Camera-relative light position (3,) float32, or None for a directional light."""
+    if light.type == "directional":
+        return None
+    return (np.asarray(light.position, np.float64) - np.asarray(origin, np.float64)).astype(np.float32)
+
+
+def shadow_rays(mi, it, light, origin):
+    """Initial shadow rays from interactions ``it`` toward ``light`` (Mitsuba's offset).
+
+    Parameters
+    ----------
+    it : mitsuba.SurfaceInteraction3f or Interaction3f, width N
+        Receiver points (camera-relative) with normals.
+    light : Light
+    origin : ndarray, shape (3,)
+
+    Returns
+    -------
+    o, d, maxt : ndarray, (N, 3), (N, 3), (N,) float32
+    """
+    tgt = light_target(light, origin)
+    if tgt is None:
+        ray = it.spawn_ray(mi.Vector3f(*[float(x) for x in -np.asarray(light.direction)]))
+    else:
+        ray = it.spawn_ray_to(mi.Point3f(*[float(x) for x in tgt]))
+    return rays_numpy(ray)
+
+
+# -- the loops ----------------------------------------------------------------
+def _loop_flags(mi):
+    # position, geometric normal and uv are all a mask's null transmission
+    # and Mitsuba's ray offset need
+    return mi.RayFlags.Minimal | mi.RayFlags.UV
+
+
+def primary_surface(mi, ms, o, d, maxt, *, rng=None, emission=None, max_layers: int = MAX_LAYERS):
+    """The ray segment that finds each pixel's visible surface.
+
+    Parameters
+    ----------
+    mi : module
+    ms : mitsuba.Scene
+        Scene with real BSDFs (masks where materials have opacity).
+    o, d : ndarray, shape (N, 3), float32
+        Camera-relative ray origins and unit directions.
+    maxt : ndarray, shape (N,), float32
+    rng : numpy.random.Generator, optional
+        None: the deterministic rule of the module docstring (pass hits with
+        null transmission t > 0.5). Given: pass a hit with probability t
+        (stochastic continuation, unbiased for the mask's blend).
+    emission : ndarray, shape (N, 3), float64, optional
+        If given, the radiance of the area emitters hit (front side,
+        ``si.emitter(ms).eval``) is added into it at every hit visited.
+    max_layers : int
+
+    Returns
+    -------
+    o, d, maxt : ndarray
+        The last ray traced for each pixel; intersecting it again gives the
+        visible surface (or no hit).
+    trans : ndarray, shape (N,), float32
+        Null transmission t of the surface found (0 where none); with
+        ``rng`` the caller divides the BSDF by ``1 - t``.
+    """
+    import drjit as dr
+
+    o = np.array(o, dtype=np.float32)
+    d = np.array(d, dtype=np.float32)
+    maxt = np.array(maxt, dtype=np.float32)
+    n = len(o)
+    fo, fd, fmaxt = o.copy(), d.copy(), maxt.copy()
+    trans = np.zeros(n, dtype=np.float32)
+    idx = np.arange(n)
+    co, cd, cm = o, d, maxt
+    flags = _loop_flags(mi)
+    for layer in range(max_layers):
+        ray = _ray(mi, co, cd, cm)
+        si = ms.ray_intersect(ray, flags, False)
+        valid_dr = si.is_valid()
+        t_dr = dr.select(valid_dr, si.bsdf().eval_null_transmission(si, valid_dr)[0], 0.0)
+        nray = si.spawn_ray(ray.d)
+        outs = [valid_dr, t_dr, nray.o, si.t]
+        if emission is not None:
+            outs.append(si.emitter(ms).eval(si, valid_dr))
+        dr.eval(*outs)
+        valid = np.array(valid_dr, dtype=bool)
+        t = np.nan_to_num(np.array(t_dr, dtype=np.float32))
+        if emission is not None:
+            emission[idx] += np.nan_to_num(np.array(outs[-1], dtype=np.float64).T)
+        fo[idx], fd[idx], fmaxt[idx], trans[idx] = co, cd, cm, t
+        if rng is None:
+            cont = valid & (t > VISIBLE_TRANSMISSION)
+        else:
+            cont = valid & (rng.random(len(t)) < t)
+        if layer == max_layers - 1 or not cont.any():
+            break
+        no = _np3(nray.o)[cont]
+        tt = np.array(si.t, dtype=np.float32)[cont]
+        idx, co, cd = idx[cont], no, cd[cont]
+        cm = np.maximum(cm[cont] - tt, 0.0).astype(np.float32)
+    return fo, fd, fmaxt, trans
+
+
+def transmittance(mi, shadow_scene, o, d, maxt, target, *, opacity_objects=None, ids=None,
+                  max_layers: int = MAX_LAYERS):
+    """Shadow transmittance ``T`` along rays, through opacity maps.
+
+    Parameters
+    ----------
+    mi : module
+    shadow_scene : mitsuba.Scene
+        The shadow casters, with real BSDFs.
+    o, d : ndarray, shape (N, 3), float32
+        Camera-relative origins and unit directions (from :func:`shadow_rays`).
+    maxt : ndarray, shape (N,), float32
+    target : ndarray, shape (3,) or None
+        Camera-relative light position (rays re-spawned toward it stop
+        there), None for a directional light.
+    opacity_objects : set of int, optional
+        Object indices whose material has an opacity map (for ``cutout``).
+    ids : ObjectIds, optional
+        :class:`ObjectIds` of ``shadow_scene`` (needed with ``opacity_objects``).
+    max_layers : int
+
+    Returns
+    -------
+    T : ndarray, shape (N,), float32
+        In [0, 1]; 1 where the ray hits nothing.
+    cutout : ndarray, shape (N,), bool
+        The ray hit at least one object of ``opacity_objects``.
+    """
+    import drjit as dr
+
+    n = len(o)
+    T = np.ones(n, dtype=np.float32)
+    cut = np.zeros(n, dtype=bool)
+    idx = np.arange(n)
+    co, cd, cm = np.asarray(o, np.float32), np.asarray(d, np.float32), np.asarray(maxt, np.float32)
+    tgt = None if target is None else mi.Point3f(*[float(x) for x in target])
+    opq = sorted(opacity_objects or ())
+    flags = _loop_flags(mi)
+    for layer in range(max_layers):
+        if len(idx) == 0:
+            break
+        ray = _ray(mi, co, cd, cm)
+        si = shadow_scene.ray_intersect(ray, flags, False)
+        valid_dr = si.is_valid()
+        t_dr = dr.select(valid_dr, si.bsdf().eval_null_transmission(si, valid_dr)[0], 0.0)
+        nray = si.spawn_ray(ray.d) if tgt is None else si.spawn_ray_to(tgt)
+        outs = [valid_dr, t_dr, nray.o, nray.d, nray.maxt]
+        if opq:
+            sid = ids.raw(si)
+            outs.append(sid)
+        dr.eval(*outs)
+        valid = np.array(valid_dr, dtype=bool)
+        t = np.nan_to_num(np.array(t_dr, dtype=np.float32))
+        hit = idx[valid]
+        T[hit] *= t[valid]
+        if opq:
+            oid = ids.lookup(np.array(sid), valid)
+            cut[idx[np.isin(oid, opq)]] = True
+        cont = valid & (t > 0.0)
+        if layer == max_layers - 1 or not cont.any():
+            break
+        no, nd, nm = rays_numpy(nray)
+        idx, co, cd, cm = idx[cont], no[cont], nd[cont], nm[cont]
+    return np.clip(T, 0.0, 1.0), cut
+
+
+def opacity_objects(scene: Scene) -> set:
+    """Indices of the objects whose material has an opacity map."""
+    return {o.index for o in scene.objects if scene.material_of(o).opacity is not None}
+
+
+def llvm_visibility_transparent(mi, scene: Scene, lights, origin, pixel_rays):
+    """Primary coverage and V* through opacity maps (the ``_llvm_visibility`` contract).
+
+    Parameters
+    ----------
+    mi : module
+        Mitsuba, ``llvm_ad_rgb``.
+    scene : Scene
+    lights : list of int
+    origin : ndarray, shape (3,)
+        Camera-relative origin (camera position), float64.
+    pixel_rays : callable
+        ``pixel_rays(mi, sensor, w, h) -> mi.Ray3f`` through the pixel centres.
+
+    Returns
+    -------
+    geo : tuple
+        ``(position (H, W, 3) float64 world, NaN where nothing is seen;
+        normal (H, W, 3) float32 geometric; object_id (H, W) int32)``.
+    vis : dict of int -> ndarray (H, W) float32
+        V* = T in [0, 1] per light, 0 where no surface is seen.
+    t_ms : float
+        Wall time in milliseconds.
+    extra : dict of int -> dict
+        Per light ``{"cutout_shadowed": ndarray (H, W) bool}``.
+    """
+    from texval.reference.convert import to_mitsuba_dict
+
+    t0 = time.perf_counter()
+    cam = scene.camera
+    w, h = cam.width, cam.height
+    ms = mi.load_dict(to_mitsuba_dict(mi, scene, origin, lights=False, sensor=True))
+    casters = [o.index for o in scene.objects if o.casts_shadows]
+    if len(casters) == len(scene.objects):
+        shadow_scene = ms
+    elif casters:
+        shadow_scene = mi.load_dict(to_mitsuba_dict(mi, scene, origin, objects=casters, lights=False, sensor=False))
+    else:
+        shadow_scene = None
+    o, d, maxt = rays_numpy(pixel_rays(mi, ms.sensors()[0], w, h))
+    fo, fd, fm, _ = primary_surface(mi, ms, o, d, maxt)
+    si = ms.ray_intersect(_ray(mi, fo, fd, fm))
+    valid_dr = si.is_valid()
+    valid = np.array(valid_dr, dtype=bool)
+    object_id = ObjectIds(mi, ms)(si, valid)
+    p = np.array(si.p, dtype=np.float64).T
+    nrm = np.array(si.n, dtype=np.float32).T.copy()
+    opq = opacity_objects(scene)
+    sids = ObjectIds(mi, shadow_scene) if shadow_scene is not None else None
+    vis, extra = {}, {}
+    sel = np.flatnonzero(valid)
+    for i in lights:
+        lt = scene.lights[i]
+        T = np.zeros(w * h, dtype=np.float32)
+        cut = np.zeros(w * h, dtype=bool)
+        if shadow_scene is None:
+            T[valid] = 1.0
+        else:
+            so, sd, sm = shadow_rays(mi, si, lt, origin)
+            tv, cv = transmittance(
+                mi, shadow_scene, so[sel], sd[sel], sm[sel], light_target(lt, origin), opacity_objects=opq, ids=sids
+            )
+            T[sel], cut[sel] = tv, cv
+        vis[i] = T.reshape(h, w)
+        extra[i] = {"cutout_shadowed": cut.reshape(h, w)}
+    position = p + origin
+    position[~valid] = np.nan
+    nrm[~valid] = 0.0
+    t = (time.perf_counter() - t0) * 1e3
+    return (position.reshape(h, w, 3), nrm.reshape(h, w, 3), object_id.reshape(h, w)), vis, t, extra

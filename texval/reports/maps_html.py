@@ -1,0 +1,198 @@
+"""Report sections of the techniques judged on radiance (specular, opacity and light maps).
+
+:func:`compare_report` writes ``report.html`` into a ``texval compare --out``
+directory from its ``result.json`` entries and the images
+:func:`texval.compare.maps_run.write_map_images` wrote there: per technique
+the reference, the raster, the error heat map and the significant pixels;
+for opacity maps the shadow with ``--shadow-alpha off`` beside ``on``;
+for light maps the baked maps. :func:`lightmap_section` is the sweep
+report's section from ``lightmap.csv``: error against light-map resolution
+per filter, and the images of each unit. Images are embedded (data URIs),
+so a report is one file.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+from pathlib import Path
+
+from texval.errors import TexvalError
+
+TITLES = {
+    "specular_map": "Specular maps",
+    "opacity_map": "Opacity maps",
+    "lightmap": "Light maps",
+}
+FILTER_COLOURS = {"nearest": "#d62728", "bilinear": "#1f77b4"}
+
+
+def _fig(path: Path, caption: str, cls: str = "") -> str:
+    from texval.reports.html import _e, _img_tag, _note
+
+    if not path.is_file():
+        return _note(f"missing image {path.name}")
+    return f"<figure>{_img_tag(path.read_bytes(), caption, cls)}<figcaption>{_e(caption)}</figcaption></figure>"
+
+
+def _metrics_table(e: dict) -> str:
+    from texval.reports.html import _e, _g, _table
+
+    head = ["pixels", "MAE", "FLIP", "ΔE2000", "SSIM", "significant share", "reference spp", "reference noise", "noise / error"]
+    row = [_e(e["pixels"]), _e(_g(e["mae"])), _e(_g(e["flip_mean"])), _e(_g(e["delta_e2000_mean"])), _e(_g(e["ssim"])),
+           _e(_g(e["significant_share"])), _e(e["reference_spp"]), _e(_g(e["reference_noise"])), _e(_g(e["noise_to_error"]))]
+    return _table(head, [row])
+
+
+def _technique_section(out: Path, e: dict, result: dict) -> str:
+    from texval.reports.html import _e, _g, _note, _table
+
+    t = e["technique"]
+    parts = [f'<h2 id="{t}">{_e(TITLES.get(t, t))}</h2>']
+    if e.get("status") != "ok":
+        return "".join(parts) + _note(f"unsupported: {e.get('reason', '')}")
+    parts.append(f'<p class="desc">Objects {_e(", ".join(map(str, e["objects"])))}. Reference: {_e(e["integrator"])}, '
+                 f'{_e(e["reference_spp"])} spp in {_e(e["reference_passes"])} passes. {_e(e["reference_note"])} '
+                 f'Significant: per-pixel z-test (Student t, passes - 1 dof) at a Šidák-corrected family-wise level '
+                 f'{_e(e["significance_level"])}.</p>')
+    parts.append(_metrics_table(e))
+    scale = e.get("error_scale")
+    figs = [
+        _fig(out / "radiance_reference.png", "reference radiance"),
+        _fig(out / f"{t}_raster.png", "raster radiance"),
+        _fig(out / f"{t}_error.png", f"|error| over the scored pixels (magma, 0 to {_g(scale)})"),
+        _fig(out / f"{t}_significant.png", "significant pixels (red) given the reference's noise"),
+    ]
+    parts.append('<div class="thumbs">' + "".join(figs) + "</div>")
+    if t == "opacity_map":
+        parts.append(f"<p>Alpha threshold {_e(e['alpha_threshold'])}. Coverage error {_e(_g(e['coverage_error']))} "
+                     f"of {_e(e['footprint_pixels'])} pixels of the cut-out objects' silhouette (magenta: the visible surface differs).</p>")
+        parts.append('<div class="thumbs">' + _fig(out / "opacity_coverage.png", "coverage differences (magenta)") + "</div>")
+        rows = []
+        for label, block in ((e["shadow_alpha"], e["shadows"]), (e["counterpart"]["shadow_alpha"], e["counterpart"]["shadows"])):
+            for s in block:
+                rows.append([_e("on" if label else "off"), _e(s["light"]), _e(s["receiver_pixels"]), _e(_g(s["acne_rate"])),
+                             _e(_g(s["leak_rate"])), _e(_g(s["boundary_error_px"]))])
+        parts.append("<h3>Shadows behind the cut-outs: --shadow-alpha off beside on</h3>")
+        parts.append('<p class="desc">Receivers whose shadow ray meets a cut-out caster. With shadow-alpha off the depth pass '
+                     "ignores the opacity map, so the cut-out object casts a solid shadow: the gaps' light is lost (red: "
+                     "false shadow, counted as acne; blue: leak).</p>")
+        parts.append(_table(["shadow alpha", "light", "receivers", "acne rate", "leak rate", "boundary error (px)"], rows, left=1))
+        figs = []
+        for s in e["shadows"]:
+            i = s["light"]
+            figs.append(_fig(out / f"opacity_shadow_alpha_off_L{i}.png", f"light {i}, shadow-alpha off (the bug)"))
+            figs.append(_fig(out / f"opacity_shadow_alpha_on_L{i}.png", f"light {i}, shadow-alpha on (fixed)"))
+        parts.append('<div class="thumbs">' + "".join(figs) + "</div>")
+    if t == "lightmap":
+        parts.append(f"<p>{_e(_g(e['lightmap_resolution']))} texels per metre ({_e(_g(e['texel_world'], 'm'))} per texel), "
+                     f"{_e(e['lightmap_filter'])} lookup; maps {_e(', '.join(f'{w}x{h}' for w, h in e['texels']))} texels. "
+                     f"Error within 3 px of shadow edges: {_e(_g(e['edge_mae']))} over {_e(e['edge_pixels'])} pixels. "
+                     f"Bake {_e(_g(e['bake_ms'], 'ms'))} against one dynamic shadow-mapped frame of "
+                     f"{_e(_g(e['frame_ms'], 'ms'))}: the bake costs {_e(_g(e['bake_frame_ratio']))} frames; the light-mapped "
+                     f"pass itself takes {_e(_g(e['raster_ms'], 'ms'))}.</p>")
+        figs = [_fig(out / f"lightmap_O{k}.png", f"baked irradiance, object {k}") for k in e["objects"]]
+        parts.append('<div class="thumbs">' + "".join(figs) + "</div>")
+    return "\n".join(parts)
+
+
+def _page(title: str, parts: list[str]) -> str:
+    from texval import __version__
+    from texval.reports.html import _CSS, _e
+
+    return (
+        "<!DOCTYPE html>\n"
+        f'<html lang="en"><head><meta charset="utf-8"><meta name="viewport" content="width=device-width,initial-scale=1">'
+        f"<title>{_e(title)}</title><style>{_CSS}</style></head>\n<body>\n"
+        + "\n".join(parts)
+        + f'\n<p class="desc"><small>texval {_e(__version__)}</small></p>\n</body></html>\n'
+    )
+
+
+def _write(target: Path, doc: str) -> Path:
+    tmp = target.with_name(f".{target.name}.tmp{os.getpid()}")
+    try:
+        tmp.write_text(doc, encoding="utf-8")
+        os.replace(tmp, target)
+    except OSError as exc:
+        tmp.unlink(missing_ok=True)
+        raise TexvalError(f"{target}: cannot write: {exc.strerror or exc}") from exc
+    return target
+
+
+def compare_report(out: Path, result: dict) -> Path:
+    """Write ``out/report.html`` for a ``texval compare --out`` run (see module docstring)."""
+    from texval.reports.html import _e, _g, _table
+
+    out = Path(out)
+    parts = [f"<h1>texval compare: {_e(result['scene'])} ({_e(result['backend'])})</h1>"]
+    parts.append(f'<p class="settings">settings: {_e(json.dumps(result["settings"]))} · versions: {_e(json.dumps(result["versions"]))}</p>')
+    lights = [e for e in result.get("lights", []) if e.get("status") == "ok"]
+    if lights:
+        parts.append('<h2 id="shadows">Shadows</h2>')
+        rows = [[_e(e["index"]), _e(e["type"]), _e(e["receiver_pixels"]), _e(_g(e["texel_world"], "m")), _e(_g(e["acne_rate"])),
+                 _e(_g(e["leak_rate"])), _e(_g(e["boundary_error_px"]))] for e in lights]
+        parts.append(_table(["light", "type", "receivers", "texel", "acne rate", "leak rate", "boundary error (px)"], rows, left=2))
+        figs = [_fig(out / f"overlay_L{e['index']}.png", f"light {e['index']}: acne (red) and leaks (blue)") for e in lights]
+        parts.append('<div class="thumbs">' + "".join(figs) + "</div>")
+    for e in result.get("images", []):
+        parts.append(_technique_section(out, e, result))
+    return _write(out / "report.html", _page(f"texval compare: {result['scene']}", parts))
+
+
+def lightmap_section(out_dir: Path) -> str:
+    """The sweep report's light-map section from ``lightmap.csv`` ("" when the sweep has none)."""
+    from texval.reports.html import _e, _g, _img_tag, _note, _table
+    from texval.reports.reflect_html import _line_png, _num
+
+    out_dir = Path(out_dir)
+    path = out_dir / "lightmap.csv"
+    if not path.is_file():
+        return ""
+    with open(path, newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    for r in rows:
+        for k, v in list(r.items()):
+            if k not in ("scene", "lightmap_filter", "integrator"):
+                r[k] = _num(v)
+    parts = ['<h2 id="lightmaps">Light maps</h2>']
+    if not rows:
+        return "".join(parts) + _note("lightmap.csv has no rows yet.")
+    parts.append('<p class="desc">Light-mapped objects (albedo x baked irradiance / pi) against the Mitsuba direct-light '
+                 "reference over their pixels. Edge error: within 3 px of a reference shadow edge, where the map's "
+                 "resolution shows. Bake cost in frames of dynamic shadow mapping of the same scene.</p>")
+    filters = sorted({r["lightmap_filter"] for r in rows})
+    res = sorted({r["lightmap_resolution"] for r in rows})
+    plots = []
+    if len(res) > 1:
+        for key, label in (("mae", "mean absolute error"), ("edge_mae", "error within 3 px of shadow edges")):
+            series = [(f, [r["lightmap_resolution"] for r in rows if r["lightmap_filter"] == f],
+                       [r[key] for r in rows if r["lightmap_filter"] == f], FILTER_COLOURS.get(f)) for f in filters]
+            plots.append(_img_tag(_line_png(f"{label} vs light-map resolution", "texels per metre (log2)", label, series,
+                                            logx=True, logy=True), label, "plot"))
+        series = [(f, [r["bake_ms"] for r in rows if r["lightmap_filter"] == f], [r["mae"] for r in rows if r["lightmap_filter"] == f],
+                   FILTER_COLOURS.get(f)) for f in filters]
+        plots.append(_img_tag(_line_png("error vs bake cost", "bake (ms)", "mean absolute error", series, logx=False, logy=True),
+                              "error vs bake cost", "plot"))
+        parts.append('<div class="plots">' + "".join(plots) + "</div>")
+    else:
+        parts.append(_note("One light-map resolution only: pass several to --lightmap-resolution to plot error against resolution."))
+    head = ["texels/m", "filter", "pixels", "MAE", "edge MAE", "FLIP", "ΔE2000", "significant", "ref spp", "bake ms", "frame ms", "bake/frame"]
+    trs = [[_e(_g(r["lightmap_resolution"])), _e(r["lightmap_filter"]), _e(int(r["pixels"])), _e(_g(r["mae"])), _e(_g(r["edge_mae"])),
+            _e(_g(r["flip_mean"])), _e(_g(r["delta_e2000_mean"])), _e(_g(r["significant_share"])), _e(int(r["reference_spp"])),
+            _e(_g(r["bake_ms"])), _e(_g(r["frame_ms"])), _e(_g(r["bake_frame_ratio"]))]
+           for r in sorted(rows, key=lambda r: (r["lightmap_filter"], r["lightmap_resolution"]))]
+    parts.append(_table(head, trs, left=2))
+    index_path = out_dir / "images" / "lightmap_index.json"
+    index = json.loads(index_path.read_text()) if index_path.is_file() else []
+    figs = []
+    for item in index:
+        f = out_dir / "images" / item["image"]
+        if f.is_file():
+            r = item["row"]
+            cap = f"{r['lightmap_resolution']:g} texels/m, {r['lightmap_filter']}: MAE {r['mae']:.4g}"
+            figs.append(f"<figure>{_img_tag(f.read_bytes(), cap, 'wide')}<figcaption>{_e(cap)}</figcaption></figure>")
+    if figs:
+        parts.append('<div class="thumbs">' + "".join(figs) + "</div>")
+    return "\n".join(parts)
