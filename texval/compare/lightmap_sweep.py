@@ -27,7 +27,7 @@ import numpy as np
 
 from texval.errors import OptionError
 
-#: Reference samples per pixel of a sweep (8 passes of 32).
+#: Reference samples per pixel of a sweep (32 passes of 8).
 SWEEP_REFERENCE_SPP = 256
 
 LIGHTMAP_COLUMNS = [

@@ -52,11 +52,13 @@ Pixels scored
 
 Reference spp
     Chosen so that the reference's noise is well below the technique's
-    error: passes of :data:`START_SPP_PER_PASS` samples are doubled until
-    ``reference_noise <= NOISE_TO_ERROR * mae`` for every technique or
-    :data:`MAX_SPP` samples per pixel are reached (``--reference-spp`` fixes
-    it instead). Both the spp and the noise are recorded, so a technique
-    whose error is below what the reference resolves shows it.
+    error: :data:`PASSES` passes of :data:`START_SPP_PER_PASS` samples,
+    doubled until, for every technique, ``reference_noise <= NOISE_TO_ERROR
+    * mae`` (``error_resolved``) or ``mae <= UNRESOLVED_FACTOR *
+    reference_noise`` (the error is at the reference's noise floor: the
+    technique agrees with the reference to within what it resolves), or
+    until :data:`MAX_SPP` samples per pixel (``--reference-spp`` fixes it
+    instead). The spp, the noise and ``error_resolved`` are recorded.
 
 Direct light only
     The rasterizer models direct light from the scene's lights, so the
@@ -86,12 +88,19 @@ ALPHA = 0.01
 EDGE_PX = 3.0
 #: Silhouette pixels dropped from every technique's region (see module docstring).
 ERODE_PX = 1
-#: Reference passes (the variance comes from the spread between passes).
-PASSES = 8
-START_SPP_PER_PASS = 16
+#: Reference passes (the variance comes from the spread between passes). The
+#: z-test uses Student's t with PASSES - 1 degrees of freedom; at the Sidak
+#: level of 3 x 10^5 tests its threshold is about 8 standard errors with 32
+#: passes (against 25 with 8), so the test keeps its power.
+PASSES = 32
+START_SPP_PER_PASS = 4
 MAX_SPP = 1024
-#: The reference is fine enough when its noise is at most this times the technique's MAE.
+#: The reference is fine enough when its noise is at most this times the technique's MAE ...
 NOISE_TO_ERROR = 0.2
+#: ... or when the MAE is within this factor of the noise: the technique's
+#: error is then below what the reference resolves (more samples shrink
+#: both), the entry says ``error_resolved: false`` and the z-test decides.
+UNRESOLVED_FACTOR = 2.0
 
 TECHNIQUES = ("specular_map", "opacity_map", "lightmap")
 
@@ -207,7 +216,7 @@ def image_entry(technique: str, objects, reference, test: np.ndarray, mask: np.n
     entry = {"technique": technique, "objects": list(objects), "pixels": n}
     if n == 0:
         entry.update(mae=None, flip_mean=None, delta_e2000_mean=None, ssim=None, significant_share=None,
-                     reference_noise=None, noise_to_error=None)
+                     reference_noise=None, noise_to_error=None, error_resolved=None)
     else:
         m = image_metrics(reference.mean, test, mask=mask)
         noise = noise_level(reference.var_of_mean, mask=mask)
@@ -217,6 +226,7 @@ def image_entry(technique: str, objects, reference, test: np.ndarray, mask: np.n
                                                 dof=reference.passes - 1),
             reference_noise=noise,
             noise_to_error=(noise / m["mae"]) if m["mae"] > 0 else None,
+            error_resolved=bool(m["mae"] > 0 and noise <= NOISE_TO_ERROR * m["mae"]),
         )
     entry.update(reference_spp=int(reference.spp), reference_passes=int(reference.passes),
                  integrator=reference.integrator, reference_note=reference.note, significance_level=ALPHA)
@@ -446,16 +456,17 @@ def _choose_reference(scene, tests: dict, fixed_spp, say, use_cache):
     spp_pass = START_SPP_PER_PASS
     while True:
         ref, hit = cached_radiance(scene, spp_per_pass=spp_pass, passes=PASSES, use_cache=use_cache)
-        worst = 0.0
+        worst, settled = 0.0, True
         for img, mask in tests.values():
             if not mask.any():
                 continue
             err = mae(ref.mean, np.nan_to_num(img), mask=mask)
             noise = noise_level(ref.var_of_mean, mask=mask)
             worst = max(worst, noise / err if err > 0 else np.inf)
+            settled &= bool(noise <= NOISE_TO_ERROR * err or err <= UNRESOLVED_FACTOR * noise)
         say(f"radiance reference: {ref.spp} spp ({ref.integrator}, {'cache' if hit else f'{ref.timing_ms / 1e3:.1f} s'}), "
             f"noise/error {worst:.3g}")
-        if worst <= NOISE_TO_ERROR or spp_pass * 2 * PASSES > MAX_SPP:
+        if settled or spp_pass * 2 * PASSES > MAX_SPP:
             return ref
         spp_pass *= 2
 
