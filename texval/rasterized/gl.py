@@ -86,6 +86,45 @@ class RawGL:
         self.glFramebufferTexture2D(GL_FRAMEBUFFER, GL_DEPTH_ATTACHMENT, GL_TEXTURE_CUBE_MAP_POSITIVE_X + face, cube_glo, 0)
 
 
+_EGL_DRAW, _EGL_READ = 0x3059, 0x305A
+
+
+class _EglCurrent:
+    """The calling thread's current EGL (display, draw, read, context), saved and put back.
+
+    moderngl assumes its context is current; creating and releasing another
+    context (a nested :func:`gl_context`, pyrender's renderer) changes what
+    is current, so :func:`gl_context` puts back on exit whatever was current
+    when it was entered (nothing to do when nothing was).
+    """
+
+    def __init__(self):
+        name = ctypes.util.find_library("EGL") or "libEGL.so.1"
+        try:
+            self.lib = ctypes.CDLL(name)
+        except OSError:
+            self.lib = None
+            self.saved = None
+            return
+        lib = self.lib
+        for f in ("eglGetCurrentDisplay", "eglGetCurrentContext"):
+            getattr(lib, f).restype = ctypes.c_void_p
+        lib.eglGetCurrentSurface.restype = ctypes.c_void_p
+        lib.eglGetCurrentSurface.argtypes = [ctypes.c_int]
+        lib.eglMakeCurrent.argtypes = [ctypes.c_void_p] * 4
+        lib.eglMakeCurrent.restype = ctypes.c_uint
+        ctx = lib.eglGetCurrentContext()
+        self.saved = (
+            (lib.eglGetCurrentDisplay(), lib.eglGetCurrentSurface(_EGL_DRAW), lib.eglGetCurrentSurface(_EGL_READ), ctx)
+            if ctx else None
+        )
+
+    def restore(self) -> None:
+        if self.lib is not None and self.saved is not None:
+            if not self.lib.eglMakeCurrent(*self.saved):
+                log.warning("could not make the previous EGL context current again")
+
+
 @contextlib.contextmanager
 def gl_context(require: int = 430):
     """A headless moderngl context on EGL, released on exit.
@@ -102,6 +141,7 @@ def gl_context(require: int = 430):
     """
     import moderngl
 
+    previous = _EglCurrent()
     try:
         ctx = moderngl.create_standalone_context(backend="egl", require=require)
     except Exception as exc:  # moderngl raises bare Exception for EGL failures
@@ -116,3 +156,4 @@ def gl_context(require: int = 430):
         yield ctx
     finally:
         ctx.release()
+        previous.restore()

@@ -114,9 +114,47 @@ def _digest(arr: np.ndarray) -> str:
     return hashlib.blake2b(np.ascontiguousarray(arr).tobytes(), digest_size=16).hexdigest()
 
 
+def write_entry(path: Path, arrays: dict, header: dict) -> None:
+    """Write one cache entry atomically: ``arrays`` plus a JSON ``header`` with each array's digest.
+
+    The file is written to a temporary name in the same directory, synced,
+    then renamed into place (``os.replace`` is atomic).
+    """
+    header = {**header, "digests": {k: _digest(v) for k, v in arrays.items()}}
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.{id(arrays)}.tmp")
+    with open(tmp, "wb") as fh:
+        np.savez(fh, __header__=np.frombuffer(json.dumps(header).encode(), dtype=np.uint8), **arrays)
+        fh.flush()
+        os.fsync(fh.fileno())
+    os.replace(tmp, path)
+
+
+def read_entry(path: Path, fmt: int) -> tuple[dict, dict]:
+    """Read a cache entry written by :func:`write_entry`: ``(header, arrays)``.
+
+    Raises
+    ------
+    CorruptEntry
+        The file is truncated or unreadable, its ``format`` is not ``fmt``,
+        or an array does not match its digest.
+    """
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            header = json.loads(bytes(z["__header__"]).decode())
+            arrays = {k: z[k] for k in header["digests"]}
+    except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile, json.JSONDecodeError) as exc:
+        raise CorruptEntry(f"{path}: {exc}") from exc
+    if header.get("format") != fmt:
+        raise CorruptEntry(f"{path}: cache format {header.get('format')}")
+    for k, d in header["digests"].items():
+        if _digest(arrays[k]) != d:
+            raise CorruptEntry(f"{path}: digest mismatch in {k}")
+    return header, arrays
+
+
 def save_frame(path: Path, frame: Frame) -> None:
     """Write a reference frame atomically (see module docstring)."""
-    arrays = _arrays(frame)
     header = {
         "format": CACHE_FORMAT,
         "backend": frame.backend,
@@ -126,15 +164,8 @@ def save_frame(path: Path, frame: Frame) -> None:
         ],
         "timing_ms": frame.timing_ms,
         "meta": frame.meta,
-        "digests": {k: _digest(v) for k, v in arrays.items()},
     }
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.{id(frame)}.tmp")
-    with open(tmp, "wb") as fh:
-        np.savez(fh, __header__=np.frombuffer(json.dumps(header).encode(), dtype=np.uint8), **arrays)
-        fh.flush()
-        os.fsync(fh.fileno())
-    os.replace(tmp, path)
+    write_entry(path, _arrays(frame), header)
 
 
 class CorruptEntry(Exception):
@@ -149,17 +180,7 @@ def load_frame(path: Path) -> Frame:
     CorruptEntry
         The file is truncated, unreadable or does not match its digests.
     """
-    try:
-        with np.load(path, allow_pickle=False) as z:
-            header = json.loads(bytes(z["__header__"]).decode())
-            arrays = {k: z[k] for k in header["digests"]}
-    except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile, json.JSONDecodeError) as exc:
-        raise CorruptEntry(f"{path}: {exc}") from exc
-    if header.get("format") != CACHE_FORMAT:
-        raise CorruptEntry(f"{path}: cache format {header.get('format')}")
-    for k, d in header["digests"].items():
-        if _digest(arrays[k]) != d:
-            raise CorruptEntry(f"{path}: digest mismatch in {k}")
+    header, arrays = read_entry(path, CACHE_FORMAT)
     lights = tuple(
         LightFrame(
             index=l["index"],

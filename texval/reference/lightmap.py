@@ -37,19 +37,16 @@ Cache
 
 from __future__ import annotations
 
-import hashlib
-import json
 import logging
 import math
-import os
 import time
-import zipfile
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from texval.errors import OptionError
+from texval.reference.cache import read_entry, write_entry
 from texval.scenes.model import Scene, SceneObject
 
 log = logging.getLogger(__name__)
@@ -323,20 +320,10 @@ def bake_lightmap(scene: Scene, obj_index: int, texels_per_metre: float) -> Ligh
 # -- cache --------------------------------------------------------------------
 def lightmap_key(scene: Scene, obj_index: int, texels_per_metre: float) -> str:
     """Cache key of a bake (scene digest, object, texels/m, versions, variant)."""
-    from texval import __version__
-    from texval.reference.cache import _feed, scene_digest
-    from texval.reference.variants import expected_versions
+    from texval.reference.cache import reference_key
 
-    h = hashlib.sha256()
-    h.update(b"lightmap")
-    h.update(scene_digest(scene).encode())
-    _feed(h, {"object": int(obj_index), "texels_per_metre": float(texels_per_metre)})
-    _feed(h, {"texval": __version__, "lightmap_format": LIGHTMAP_FORMAT, **expected_versions()})
-    return h.hexdigest()
-
-
-def _digest(arr: np.ndarray) -> str:
-    return hashlib.blake2b(np.ascontiguousarray(arr).tobytes(), digest_size=16).hexdigest()
+    return reference_key(scene, {"kind": "lightmap", "lightmap_format": LIGHTMAP_FORMAT, "object": int(obj_index),
+                                 "texels_per_metre": float(texels_per_metre)})
 
 
 def save_lightmap(path: Path, lm: Lightmap) -> None:
@@ -351,15 +338,8 @@ def save_lightmap(path: Path, lm: Lightmap) -> None:
         "texels_per_metre": lay.texels_per_metre,
         "bake_ms": lm.bake_ms,
         "variant": lm.variant,
-        "digests": {k: _digest(v) for k, v in arrays.items()},
     }
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.{id(lm)}.tmp")
-    with open(tmp, "wb") as fh:
-        np.savez(fh, __header__=np.frombuffer(json.dumps(header).encode(), dtype=np.uint8), **arrays)
-        fh.flush()
-        os.fsync(fh.fileno())
-    os.replace(tmp, path)
+    write_entry(path, arrays, header)
 
 
 def load_lightmap(path: Path) -> Lightmap:
@@ -372,17 +352,7 @@ def load_lightmap(path: Path) -> Lightmap:
     """
     from texval.reference.cache import CorruptEntry
 
-    try:
-        with np.load(path, allow_pickle=False) as z:
-            header = json.loads(bytes(z["__header__"]).decode())
-            arrays = {k: z[k] for k in header["digests"]}
-    except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile, json.JSONDecodeError) as exc:
-        raise CorruptEntry(f"{path}: {exc}") from exc
-    if header.get("format") != LIGHTMAP_FORMAT:
-        raise CorruptEntry(f"{path}: light-map format {header.get('format')}")
-    for k, d in header["digests"].items():
-        if _digest(arrays[k]) != d:
-            raise CorruptEntry(f"{path}: digest mismatch in {k}")
+    header, arrays = read_entry(path, LIGHTMAP_FORMAT)
     try:
         for a in arrays.values():
             a.setflags(write=False)

@@ -10,15 +10,12 @@ place; a corrupt entry is logged, deleted and recomputed.
 
 from __future__ import annotations
 
-import json
 import logging
-import os
-import zipfile
 from pathlib import Path
 
 import numpy as np
 
-from texval.reference.cache import CorruptEntry, _digest, cache_root, reference_key
+from texval.reference.cache import CorruptEntry, cache_root, read_entry, reference_key, write_entry
 
 log = logging.getLogger(__name__)
 
@@ -32,35 +29,18 @@ def _path(scene, spp_per_pass: int, passes: int, seed0: int) -> Path:
 
 def _save(path: Path, ref) -> None:
     arrays = {"mean": np.asarray(ref.mean, np.float32), "var_of_mean": np.asarray(ref.var_of_mean, np.float32)}
-    header = {
-        "format": RADIANCE_CACHE_FORMAT,
-        "fields": {k: getattr(ref, k) for k in ("spp", "passes", "integrator", "note", "variant", "timing_ms")},
-        "digests": {k: _digest(v) for k, v in arrays.items()},
-    }
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.{id(ref)}.tmp")
-    with open(tmp, "wb") as fh:
-        np.savez(fh, __header__=np.frombuffer(json.dumps(header).encode(), dtype=np.uint8), **arrays)
-        fh.flush()
-        os.fsync(fh.fileno())
-    os.replace(tmp, path)
+    header = {"format": RADIANCE_CACHE_FORMAT, "fields": {k: getattr(ref, k) for k in ("spp", "passes", "integrator", "note", "variant", "timing_ms")}}
+    write_entry(path, arrays, header)
 
 
 def _load(path: Path):
     from texval.reference.radiance import RadianceReference
 
+    header, arrays = read_entry(path, RADIANCE_CACHE_FORMAT)
     try:
-        with np.load(path, allow_pickle=False) as z:
-            header = json.loads(bytes(z["__header__"]).decode())
-            arrays = {k: z[k] for k in header["digests"]}
-    except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile, json.JSONDecodeError) as exc:
+        return RadianceReference(mean=arrays["mean"], var_of_mean=arrays["var_of_mean"], **header["fields"])
+    except (KeyError, TypeError) as exc:
         raise CorruptEntry(f"{path}: {exc}") from exc
-    if header.get("format") != RADIANCE_CACHE_FORMAT:
-        raise CorruptEntry(f"{path}: cache format {header.get('format')}")
-    for k, d in header["digests"].items():
-        if _digest(arrays[k]) != d:
-            raise CorruptEntry(f"{path}: digest mismatch in {k}")
-    return RadianceReference(mean=arrays["mean"], var_of_mean=arrays["var_of_mean"], **header["fields"])
 
 
 def cached_radiance(scene, *, spp_per_pass: int, passes: int, seed0: int = 0, use_cache: bool = True):
