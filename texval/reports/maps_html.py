@@ -53,7 +53,7 @@ def _technique_section(out: Path, e: dict, result: dict) -> str:
     if e.get("status") != "ok":
         return "".join(parts) + _note(f"unsupported: {e.get('reason', '')}")
     parts.append(f'<p class="desc">Objects {_e(", ".join(map(str, e["objects"])))}. Reference: {_e(e["integrator"])}, '
-                 f'{_e(e["reference_spp"])} spp in {_e(e["reference_passes"])} passes. {_e(e["reference_note"])} '
+                 f'{_e(e["reference_spp"])} spp in {_e(e["reference_passes"])} passes: {_e(e["reference_note"].rstrip("."))}. '
                  f'Significant: per-pixel z-test (Student t, passes - 1 dof) at a Šidák-corrected family-wise level '
                  f'{_e(e["significance_level"])}.</p>')
     parts.append(_metrics_table(e))
