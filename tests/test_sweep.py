@@ -230,7 +230,10 @@ def test_resume_after_kill(tmp_path, cache_env):
     finished = {f.name for f in (out / "units").glob("*.json")}
     assert 2 <= len(finished) < 8
     before = read_rows(out / "sweep.csv", drop=())
-    assert len(before) == 8 * len(finished)
+    # the unit files are the record; sweep.csv is rebuilt from them after each
+    # unit, so a kill between a unit's file and that rebuild leaves the CSV one
+    # unit behind (the restart rebuilds it)
+    assert len(before) in (8 * len(finished), 8 * (len(finished) - 1))
     mtimes = {f.name: f.stat().st_mtime_ns for f in (out / "units").glob("*.json")}
     p2 = run_sweep(out, *args, env=cache_env)
     assert p2.returncode == 0, p2.stderr
