@@ -129,15 +129,6 @@ def run_lightmap_sweep(scene, units, out: Path, *, reference_spp: int | None = N
 
 
 def write_lightmap_csv(out: Path, units) -> list[dict]:
-    from texval.compare.sweep import _atomic_write, write_csv
+    from texval.compare.sweep import write_unit_csv
 
-    rows, index = [], []
-    for u in units:
-        f = out / "units" / f"{u.key()}.json"
-        if f.exists():
-            d = json.loads(f.read_text())
-            rows.append(d["row"])
-            index.append({"unit": d["unit"], "image": d["image"], "row": d["row"]})
-    write_csv(out / "lightmap.csv", LIGHTMAP_COLUMNS, rows)
-    _atomic_write(out / "images" / "lightmap_index.json", json.dumps(index, indent=2) + "\n")
-    return rows
+    return write_unit_csv(out, units, "lightmap.csv", LIGHTMAP_COLUMNS, "lightmap_index.json", ("unit", "image"))

@@ -168,15 +168,6 @@ def run_reflect_sweep(scene, units, out: Path, *, tell=None) -> int:
 
 
 def write_reflect_csv(out: Path, units) -> list[dict]:
-    from texval.compare.sweep import _atomic_write, write_csv
+    from texval.compare.sweep import write_unit_csv
 
-    rows, index = [], []
-    for u in units:
-        f = out / "units" / f"{u.key()}.json"
-        if f.exists():
-            d = json.loads(f.read_text())
-            rows.append(d["row"])
-            index.append({"unit": d["unit"], "image": d["image"], "self_image": d["self_image"], "row": d["row"]})
-    write_csv(out / "reflect.csv", REFLECT_COLUMNS, rows)
-    _atomic_write(out / "images" / "reflect_index.json", json.dumps(index, indent=2) + "\n")
-    return rows
+    return write_unit_csv(out, units, "reflect.csv", REFLECT_COLUMNS, "reflect_index.json", ("unit", "image", "self_image"))

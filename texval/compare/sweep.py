@@ -499,6 +499,25 @@ def write_csv(path: Path, columns, rows) -> None:
     _atomic_write(path, buf.getvalue())
 
 
+def write_unit_csv(out: Path, units, csv_name: str, columns, index_name: str, index_keys) -> list[dict]:
+    """Rebuild ``out/csv_name`` and ``out/images/index_name`` from the finished units' files.
+
+    Each unit file ``out/units/<key>.json`` holds ``row`` (the CSV row) and the
+    ``index_keys`` copied into the image index (with ``row``). Used by the
+    reflection and light-map axes.
+    """
+    rows, index = [], []
+    for u in units:
+        f = out / "units" / f"{u.key()}.json"
+        if f.exists():
+            d = json.loads(f.read_text())
+            rows.append(d["row"])
+            index.append({**{k: d[k] for k in index_keys}, "row": d["row"]})
+    write_csv(out / csv_name, columns, rows)
+    _atomic_write(out / "images" / index_name, json.dumps(index, indent=2) + "\n")
+    return rows
+
+
 def write_outputs(out: Path, scene, spec: SweepSpec, units: list[Unit], report: bool = True) -> None:
     """Rebuild sweep.csv, summary.json, images/index.json and report.html from the unit files."""
     rows, entries, index = [], [], []

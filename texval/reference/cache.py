@@ -153,6 +153,23 @@ def read_entry(path: Path, fmt: int) -> tuple[dict, dict]:
     return header, arrays
 
 
+def cached_entry(path: Path, load, compute, save, what: str):
+    """``(value, hit)``: ``load(path)`` when the entry is sound, else ``compute()`` saved with ``save(path, value)``.
+
+    A corrupt entry (:class:`CorruptEntry`) is logged as ``what``, deleted
+    and recomputed, never used.
+    """
+    if path.exists():
+        try:
+            return load(path), True
+        except CorruptEntry as exc:
+            log.warning("%s cache: %s; recomputing", what, exc)
+            path.unlink(missing_ok=True)
+    value = compute()
+    save(path, value)
+    return value, False
+
+
 def save_frame(path: Path, frame: Frame) -> None:
     """Write a reference frame atomically (see module docstring)."""
     header = {
@@ -221,15 +238,4 @@ def cached_reference(scene: Scene, *, lights=None, shaded: bool = True, spp: int
     if not use_cache:
         return render_reference(scene, lights=lights, shaded=shaded, spp=spp), False
     path = cache_root() / "reference" / f"{reference_key(scene, settings)}.npz"
-    if path.exists():
-        try:
-            return load_frame(path), True
-        except CorruptEntry as exc:
-            log.warning("reference cache: %s; recomputing", exc)
-            try:
-                path.unlink()
-            except FileNotFoundError:
-                pass
-    frame = render_reference(scene, lights=lights, shaded=shaded, spp=spp)
-    save_frame(path, frame)
-    return frame, False
+    return cached_entry(path, load_frame, lambda: render_reference(scene, lights=lights, shaded=shaded, spp=spp), save_frame, "reference")

@@ -37,7 +37,6 @@ Cache
 
 from __future__ import annotations
 
-import logging
 import math
 import time
 from dataclasses import dataclass
@@ -49,7 +48,6 @@ from texval.errors import OptionError
 from texval.reference.cache import read_entry, write_entry
 from texval.scenes.model import Scene, SceneObject
 
-log = logging.getLogger(__name__)
 
 OPTION = "--lightmap-resolution"
 MAX_SIDE = 8192
@@ -376,20 +374,9 @@ def cached_bake(scene: Scene, obj_index: int, texels_per_metre: float, *, use_ca
     hit : bool
         Whether it came from the cache.
     """
-    from texval.reference.cache import CorruptEntry, cache_root
+    from texval.reference.cache import cache_root, cached_entry
 
     if not use_cache:
         return bake_lightmap(scene, obj_index, texels_per_metre), False
     path = cache_root() / "lightmap" / f"{lightmap_key(scene, obj_index, texels_per_metre)}.npz"
-    if path.exists():
-        try:
-            return load_lightmap(path), True
-        except CorruptEntry as exc:
-            log.warning("light-map cache: %s; recomputing", exc)
-            try:
-                path.unlink()
-            except FileNotFoundError:
-                pass
-    lm = bake_lightmap(scene, obj_index, texels_per_metre)
-    save_lightmap(path, lm)
-    return lm, False
+    return cached_entry(path, load_lightmap, lambda: bake_lightmap(scene, obj_index, texels_per_metre), save_lightmap, "light-map")

@@ -10,14 +10,11 @@ place; a corrupt entry is logged, deleted and recomputed.
 
 from __future__ import annotations
 
-import logging
 from pathlib import Path
 
 import numpy as np
 
-from texval.reference.cache import CorruptEntry, cache_root, read_entry, reference_key, write_entry
-
-log = logging.getLogger(__name__)
+from texval.reference.cache import CorruptEntry, cache_root, cached_entry, read_entry, reference_key, write_entry
 
 RADIANCE_CACHE_FORMAT = 1
 
@@ -65,12 +62,5 @@ def cached_radiance(scene, *, spp_per_pass: int, passes: int, seed0: int = 0, us
     if not use_cache:
         return render_radiance(scene, spp_per_pass=spp_per_pass, passes=passes, seed0=seed0), False
     path = _path(scene, spp_per_pass, passes, seed0)
-    if path.exists():
-        try:
-            return _load(path), True
-        except CorruptEntry as exc:
-            log.warning("radiance cache: %s; recomputing", exc)
-            path.unlink(missing_ok=True)
-    ref = render_radiance(scene, spp_per_pass=spp_per_pass, passes=passes, seed0=seed0)
-    _save(path, ref)
-    return ref, False
+    return cached_entry(path, _load, lambda: render_radiance(scene, spp_per_pass=spp_per_pass, passes=passes, seed0=seed0),
+                        _save, "radiance")
