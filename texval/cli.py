@@ -242,13 +242,16 @@ def _sweep(kw, where) -> None:
     from texval.techniques.registry import TECHNIQUES
     from texval.techniques.session import Session
 
-    groups, _ = _groups()
+    groups, backend_groups = _groups()
+    backends = tuple(parse_axis("--backend", kw["backend"], str, tuple(b for b, e in BACKENDS.items() if e.sweep)))
+    _check_sweep_backend_options(groups, backend_groups, backends, kw, where)
+    # a backend's own axes (its config's fields marked sweep axes) join the sweep when it is on the backend axis
+    mine = [*groups, *(c for name, c in backend_groups if name in backends)]
     axes, texts = {}, {}
-    for cls in groups:
+    for cls in mine:
         texts[cls] = {k: v for k, v in _values(cls, kw, where).items() if v is not None}
         axes[cls] = parse_axes(cls, _values(cls, kw, where))
-    backends = tuple(parse_axis("--backend", kw["backend"], str, tuple(b for b, e in BACKENDS.items() if e.sweep)))
-    for cls in groups:
+    for cls in mine:
         check_axis_values(cls, axes[cls])
     out = Path(kw["out"])
     check_out_dir(out, "--out")  # before anything renders or prints progress
@@ -283,6 +286,32 @@ def _sweep(kw, where) -> None:
         if t.sweep_csv and t.sweep_csv != "sweep.csv" and (out / t.sweep_csv).exists():
             con.print(f"texval: wrote {out / t.sweep_csv}", markup=False)
     con.print(f"texval: wrote {out / 'sweep.csv'}, summary.json, report.html", markup=False)
+
+
+def _sweep_given(cls, kw, where) -> list:
+    """The sweep options of ``cls`` given on the command line (their value is not the sweep default)."""
+    return [o for d, (c, f, o) in where.items() if c is cls and kw[d] is not None and kw[d] != o.sweep_default]
+
+
+def _check_sweep_backend_options(groups, backend_groups, backends, kw, where) -> None:
+    """A backend's own axes apply to it alone; with only backends that have their own config on the axis, the
+    forward renderer's options they do not share are refused (as in ``compare``)."""
+    from texval.kit.options import options
+    from texval.rasterized.backends import BACKENDS
+
+    for name, cls in backend_groups:
+        if name not in backends:
+            for o in _sweep_given(cls, kw, where):
+                raise OptionError(o.flag, f"applies only to --backend {name}, which is not on the sweep's backend axis ({', '.join(backends)})")
+    own = [BACKENDS[b].config_class() for b in backends]
+    if all(c is not None for c in own):
+        shared_flags = {o.flag for c in own for _, o in options(c) if o.shared}
+        for cls in groups:
+            if getattr(cls, "RASTER", False):
+                for o in _sweep_given(cls, kw, where):
+                    if o.flag not in shared_flags:
+                        raise OptionError(o.flag, f"does not apply to --backend {', '.join(backends)}; use its own options "
+                                                  "(texval sweep --help)")
 
 
 _command(

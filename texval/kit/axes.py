@@ -2,7 +2,10 @@
 
 ``log:START:STOP:N``
     N values spaced evenly in log10 from START to STOP inclusive
-    (``numpy.geomspace``); START and STOP must be positive.
+    (``numpy.geomspace``); START and STOP must be both positive or both
+    negative (``log:-1e-4:-1e-1:4`` is -1e-4, -1e-3, -1e-2, -1e-1: for
+    settings whose sign is a direction, such as three.js's ``shadow.bias``;
+    a config that takes only positive values still refuses them).
 ``lin:START:STOP:N``
     N values spaced evenly from START to STOP inclusive (``numpy.linspace``).
 """
@@ -60,9 +63,9 @@ def parse_axis(option: str, text: str, kind=float, choices=None) -> list:
         if n < 1:
             raise OptionError(option, f"{text!r}: N must be at least 1")
         if parts[0] == "log":
-            if a <= 0 or b <= 0:
-                raise OptionError(option, f"{text!r}: a log range needs positive START and STOP")
-            vals = np.geomspace(a, b, n)
+            if not ((a > 0 and b > 0) or (a < 0 and b < 0)):
+                raise OptionError(option, f"{text!r}: a log range needs START and STOP of one sign, neither 0")
+            vals = np.geomspace(a, b, n)  # numpy keeps the sign of two negative ends
         else:
             vals = np.linspace(a, b, n)
         out = [float(v) for v in vals]

@@ -101,7 +101,7 @@ BACKENDS = {
                         "texval.rasterized.pyrender_backend:SUPPORT",
                         fixed=("bias", "slope_bias", "normal_offset", "filter", "depth_format"), self_warming=True),
     "threejs": Backend("threejs", "three.js", "texval.rasterized.threejs:ThreejsRenderer", "texval.rasterized.threejs:SUPPORT",
-                       config="texval.rasterized.threejs.config:ThreejsShadowConfig", eager=True, sweep=False, self_warming=True),
+                       config="texval.rasterized.threejs.config:ThreejsShadowConfig", eager=True, self_warming=True),
 }
 
 

@@ -46,7 +46,7 @@ log = logging.getLogger("texval.sweep")
 
 #: Installed distributions whose versions a unit's numbers depend on.
 UNIT_LIBRARIES = ("mitsuba", "drjit", "moderngl", "scikit-robot-pyrender", "numpy", "scipy", "flip-evaluator",
-                  "scikit-image", "colour-science", "openimageio")
+                  "scikit-image", "colour-science", "openimageio", "playwright")
 #: Files a sweep writes in DIR besides the techniques' and the units'.
 SWEEP_FILES = ("sweep.json", "report.html")
 

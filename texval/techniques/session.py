@@ -17,7 +17,8 @@ The forward renderer's settings (:meth:`raster_settings`) are the
 :class:`~texval.kit.options.Combined` of the option groups that declare
 ``RASTER = True``, in registry order (shadow map, then opacity map); a
 backend with its own config (three.js) gets that config instead, built
-from its own options and the shared fields.
+from its own options and the shared fields (in a sweep or the bench, where
+no backend config is given: :meth:`Session.backend_settings`).
 """
 
 from __future__ import annotations
@@ -141,11 +142,30 @@ class Session:
         from texval.kit.options import Combined
 
         entry = self.entry(backend)
-        if entry.config is not None and (backend is None or backend == self.backend) and self.backend_config is not None:
-            cfg = self.backend_config
-            return cfg.with_(**overrides) if overrides else cfg
+        if entry.config is not None:
+            if (backend is None or backend == self.backend) and self.backend_config is not None:
+                cfg = self.backend_config
+                return cfg.with_(**overrides) if overrides else cfg
+            return self.backend_settings(entry.name, **overrides)
         combined = Combined(*(self.config(c) for c in self.raster_groups()))
         return combined.with_(**overrides) if overrides else combined
+
+    def backend_settings(self, backend: str, **fields):
+        """The own config of ``backend`` (sweeps, bench): its ``shared`` fields from the technique options of the same
+        flag (:meth:`config` of each group), ``fields`` set, its defaults otherwise."""
+        from texval.kit.options import options
+        from texval.techniques.registry import option_groups
+
+        cls = self.entry(backend).config_class()
+        kw = {}
+        for f, o in options(cls):
+            if o.shared:
+                for group in option_groups():
+                    for g, og in options(group):
+                        if og.flag == o.flag:
+                            kw[f.name] = getattr(self.config(group), g.name)
+        kw.update(fields)
+        return cls(**kw)
 
     # -- renderers ----------------------------------------------------------
     def gl(self):

@@ -79,19 +79,26 @@ class ThreejsShadowConfig:
 
     resolution: int = field(default=512, metadata=shared("--resolution"))
     shadow_type: str = field(default="pcf", metadata=option(
-        "--threejs-shadow-type", "threejs: basic, pcf (three's default) or vsm.", kind=str, cli_default=None))
+        "--threejs-shadow-type", "threejs: basic, pcf (three's default) or vsm.", kind=str, cli_default=None,
+        choices=SHADOW_TYPES, sweep="axis", sweep_help="threejs: shadow type axis (basic, pcf, vsm; default pcf)."))
     bias: float = field(default=0.0, metadata=option(
         "--threejs-bias", "threejs: shadow.bias in three's window-depth units (default 0; negative moves toward the light).",
-        cli_default=None))
+        cli_default=None, sweep="axis",
+        sweep_help="threejs: shadow.bias axis (default 0; negative values allowed, also as log:-1e-4:-1e-1:N)."))
     normal_bias: float = field(default=0.0, metadata=option(
-        "--threejs-normal-bias", "threejs: shadow.normalBias, metres (default 0).", cli_default=None))
-    radius: float = field(default=1.0, metadata=option("--threejs-radius", "threejs: shadow.radius, texels (default 1).", cli_default=None))
+        "--threejs-normal-bias", "threejs: shadow.normalBias, metres (default 0).", cli_default=None,
+        sweep="axis", sweep_help="threejs: shadow.normalBias axis, metres (default 0)."))
+    radius: float = field(default=1.0, metadata=option("--threejs-radius", "threejs: shadow.radius, texels (default 1).", cli_default=None,
+                                                       sweep="axis", sweep_help="threejs: shadow.radius axis, texels (default 1)."))
     blur_samples: int = field(default=8, metadata=option(
-        "--threejs-blur-samples", "threejs: shadow.blurSamples, VSM (default 8).", kind=int, cli_default=None))
+        "--threejs-blur-samples", "threejs: shadow.blurSamples, VSM (default 8).", kind=int, cli_default=None,
+        sweep="axis", sweep_help="threejs: shadow.blurSamples axis, VSM (default 8)."))
     shadow_side: str = field(default="default", metadata=option(
-        "--threejs-shadow-side", "threejs: material.shadowSide: default, front, back or double.", kind=str, cli_default=None))
+        "--threejs-shadow-side", "threejs: material.shadowSide: default, front, back or double.", kind=str, cli_default=None,
+        choices=SHADOW_SIDES, sweep="axis", sweep_help="threejs: material.shadowSide axis (default, front, back, double)."))
     frustum: str = field(default="fitted", metadata=option(
-        "--threejs-frustum", "threejs: shadow cameras fitted like texval's (default) or three's defaults.", kind=str, cli_default=None))
+        "--threejs-frustum", "threejs: shadow cameras fitted like texval's (default) or three's defaults.", kind=str, cli_default=None,
+        choices=FRUSTA, sweep="axis", sweep_help="threejs: shadow camera axis (fitted, default)."))
     alpha_threshold: float = field(default=0.5, metadata=shared("--alpha-threshold"))
     shadow_alpha: bool = field(default=True, metadata=shared("--shadow-alpha"))
 

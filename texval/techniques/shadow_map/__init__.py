@@ -116,8 +116,12 @@ class ShadowMap(TechniqueBase):
         return [session.light] if session.light is not None else [i for i, lt in enumerate(session.scene.lights) if lt.casts_shadows]
 
     def units(self, session) -> list:
-        """Every unit; pyrender gets one per light and resolution (its bias, filter and depth are fixed)."""
-        from texval.techniques.shadow_map.sweep import PYRENDER_FILTER, Unit
+        """Every unit; pyrender gets one per light and resolution (its bias, filter and depth are fixed); a backend with
+        its own config (three.js) one per light, resolution and combination of its config's sweep axes (one frame each)."""
+        from itertools import product
+
+        from texval.kit.options import options
+        from texval.techniques.shadow_map.sweep import PYRENDER_FILTER, Unit, own_filter_label
 
         axes = session.axes(ShadowMapConfig)
         d = ShadowMapConfig()
@@ -125,6 +129,14 @@ class ShadowMap(TechniqueBase):
         res = axes.get("resolution") or (d.resolution,)
         out = []
         for b in session.backends:
+            own = session.entry(b).config_class()
+            if own is not None:
+                own_axes, own_default = session.axes(own), own()
+                names = [f.name for f, o in options(own) if o.sweep == "axis" and not o.shared]
+                for values in product(*[own_axes.get(n) or (getattr(own_default, n),) for n in names]):
+                    st = tuple(zip(names, values))
+                    out += [Unit(b, l, r, 0.0, 0.0, own_filter_label(b, st), "n/a", st) for l in lights for r in res]
+                continue
             if b == "pyrender":
                 out += [Unit(b, l, r, 0.0, 0.0, PYRENDER_FILTER, "fixed") for l in lights for r in res]
                 continue
@@ -147,10 +159,12 @@ class ShadowMap(TechniqueBase):
                 text = session.axis_texts.get(ShadowMapConfig, {}).get("bias")
                 return [float(b) for b in biases], ({"spec": text, "derived": False} if text is not None
                                                     else {"derived": False, "values": len(biases)})
-            if units:
-                unit_lights = sorted({u.light for u in units})
+            axis_units = [u for u in units if not u.backend_settings]  # a backend's own bias is one of its axes
+            if axis_units:
+                unit_lights = sorted({u.light for u in axis_units})
                 ref = self.reference(session, unit_lights)
-                axis, record = default_bias_axis(session.scene, ref, unit_lights, session.axes(ShadowMapConfig).get("resolution"))
+                axis, record = default_bias_axis(session.scene, ref, unit_lights,
+                                                 session.axes(ShadowMapConfig).get("resolution") or (ShadowMapConfig().resolution,))
                 return [float(b) for b in axis], record
             text = f"log:{DEFAULT_BIAS_START:g}:{DEFAULT_BIAS_TOP_MIN:g}:{DEFAULT_BIAS_COUNT}"
             return [float(b) for b in parse_axis("--bias", text)], {"spec": text, "derived": False, "rule": "no shadow units"}
@@ -163,7 +177,8 @@ class ShadowMap(TechniqueBase):
     def depends(self, session, unit) -> dict:
         biases, _ = self.bias_axis(session, self.units(session))
         settings = {"reference": SHADOW_REFERENCE}
-        if unit.backend != "pyrender":  # pyrender's bias is fixed: its units do not depend on the bias axis
+        # pyrender's bias is fixed and a backend config's bias is in its unit: those units do not depend on the bias axis
+        if unit.backend != "pyrender" and not unit.backend_settings:
             settings["biases"] = biases
         return {"kind": "shadow", "unit": asdict(unit), "settings": settings}
 
@@ -200,25 +215,36 @@ class ShadowMap(TechniqueBase):
         """Rebuild sweep.csv, summary.json and images/index.json from the matching unit files."""
         from texval.compare.predict import ACNE_TARGET, PREDICTION_FORMULA
         from texval.kit.io import write_csv, write_json
-        from texval.techniques.shadow_map.sweep import AGREEMENT_FACTOR, COLUMNS, TOO_MUCH_LEAK_FACTOR, TOO_MUCH_LEAK_GROWTH
+        from texval.techniques.shadow_map.sweep import (
+            AGREEMENT_FACTOR,
+            COLUMNS,
+            TOO_MUCH_LEAK_FACTOR,
+            TOO_MUCH_LEAK_GROWTH,
+            backend_columns,
+            own_config_entries,
+        )
 
         out = store.out
-        rows, entries, index = [], [], []
+        rows, entries, index, own = [], [], [], []
         for u in units:
             d = store.load(u.key())
             if d is None:
                 continue
             rows += d["rows"]
-            entries.append(d["summary"])
+            if u.backend_settings:  # one frame per unit: merged into one entry per map below
+                own.append(d)
+            else:
+                entries.append(d["summary"])
             index += d["images"]
-        write_csv(out / "sweep.csv", COLUMNS, rows)
+        entries += own_config_entries(own)
+        write_csv(out / "sweep.csv", COLUMNS + backend_columns(), rows)
         scene = session.scene
         _, record = self.bias_axis(session, units)
         summary = {
             "format": 1, "scene": scene.name, "description": scene.description, "acne_target": ACNE_TARGET,
             "agreement_factor": AGREEMENT_FACTOR, "prediction_formula": PREDICTION_FORMULA, "bias_axis": record,
             "too_much_bias_rule": {"leak_factor": TOO_MUCH_LEAK_FACTOR, "leak_growth": TOO_MUCH_LEAK_GROWTH},
-            "units_done": len(entries), "units_total": len(units), "entries": entries,
+            "units_done": sum(1 for u in units if store.done(u.key())), "units_total": len(units), "entries": entries,
         }
         write_json(out / "summary.json", summary)
         (out / "images").mkdir(exist_ok=True)
@@ -241,6 +267,11 @@ class ShadowMap(TechniqueBase):
             head = f"texval: {e['backend']} light {e['light']} R={e['resolution']} {e['filter']}: "
             if e.get("status") == "unsupported":
                 lines.append(head + f"unsupported ({e.get('reason', '')})")
+                continue
+            if "critical_backend_bias" in e:
+                lines.append(head + f"critical bias {num(e['critical_backend_bias'])} ({num(e['critical_bias'])} m), best bias "
+                             f"{num(e['best']['backend_bias'])} ({num(e['best']['bias'])} m): acne {e['best']['acne_rate']:.4g}, "
+                             f"leak {e['best']['leak_rate']:.4g} ({e['biases']} values)")
                 continue
             lines.append(head + f"critical bias {num(e['critical_bias'])} (predicted {num(e['predicted_critical_bias'])}), "
                          f"best bias {num(e['best']['bias'])}: acne {e['best']['acne_rate']:.4g}, leak {e['best']['leak_rate']:.4g}")

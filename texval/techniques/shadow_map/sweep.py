@@ -84,9 +84,30 @@ PYRENDER_FILTER = "pyrender-pcf3-bilinear"
 THUMB_MAX = 512
 
 
+#: How rows of a backend with its own settings (three.js) fill the forward renderer's columns it has no
+#: counterpart of (slope bias, normal offset in texels, depth format): its settings are its own columns.
+NOT_APPLICABLE = "n/a"
+
+
+def backend_columns() -> list[str]:
+    """``{backend}_{field}`` for every sweep axis of every backend config (three.js: ``threejs_bias``, ...)."""
+    from texval.kit.options import options
+    from texval.rasterized.backends import BACKENDS
+
+    return [f"{b.name}_{f.name}" for b in BACKENDS.values() if b.config is not None
+            for f, o in options(b.config_class()) if o.sweep == "axis" and not o.shared]
+
+
 @dataclass(frozen=True)
 class Unit:
-    """One backend x light x shadow map of a sweep."""
+    """One backend x light x shadow map of a sweep.
+
+    ``backend_settings``: for a backend with its own config (three.js), the
+    values of that config's sweep axes as ``(field, value)`` pairs, in field
+    order (each unit is one frame; the forward renderer's fields are then
+    unused: slope bias, normal offset 0, filter :func:`own_filter_label`,
+    depth format ``n/a``).
+    """
 
     backend: str
     light: int
@@ -95,6 +116,7 @@ class Unit:
     normal_offset: float
     filter: str
     depth_format: str
+    backend_settings: tuple = ()
 
     def config(self, bias: float) -> ShadowMapConfig:
         return ShadowMapConfig(
@@ -108,9 +130,21 @@ class Unit:
         return base.with_(**{k: v for k, v in self.config(bias).to_dict().items() if k != "cull"})
 
     def key(self) -> str:
+        if self.backend_settings:
+            return f"{self.backend}_L{self.light}_R{self.resolution}_" + "_".join(_key_text(v) for _, v in self.backend_settings)
         if self.backend == "pyrender":
             return f"pyrender_L{self.light}_R{self.resolution}"
         return f"{self.backend}_L{self.light}_R{self.resolution}_s{self.slope_bias:g}_n{self.normal_offset:g}_{self.filter}_{self.depth_format}"
+
+
+def _key_text(v) -> str:
+    return f"{v:.12g}" if isinstance(v, float) else str(v)
+
+
+def own_filter_label(backend: str, settings) -> str:
+    """The ``filter`` column of a backend-config unit: the backend and its settings but the bias (a curve of the
+    report is one such label over the bias)."""
+    return f"{backend}:" + "/".join(f"{k}={_key_text(v)}" for k, v in settings if k != "bias")
 
 
 def prediction_agrees(critical: float | None, predicted: float | None) -> bool | None:
@@ -312,6 +346,8 @@ def run_unit(scene, unit: Unit, biases, ref: dict, renderer, *, base=None, image
     """
     if base is None:
         raise TypeError("run_unit needs base, the renderer settings of the session")
+    if unit.backend_settings:
+        return _run_own_config_unit(scene, unit, ref, renderer, base=base, images=images)
     if unit.backend == "pyrender":
         return _run_pyrender_unit(scene, unit, ref, renderer, base=base, images=images)
     light = scene.lights[unit.light]
@@ -470,6 +506,102 @@ def _run_pyrender_unit(scene, unit: Unit, ref: dict, renderer, *, base, images: 
                  "caption": f"pyrender, its fixed bias: acne {row['acne_rate']:.4f}, leak {row['leak_rate']:.4f}"}
         out_images.append((name, entry, _thumb_png(overlay(b, masks["acne"], masks["leak"], exposure=exposure(b)))))
     return {"unit": asdict(unit), "rows": [row], "summary": summary, "images": out_images}
+
+
+def _run_own_config_unit(scene, unit: Unit, ref: dict, renderer, *, base, images: bool) -> dict:
+    """A backend with its own settings (three.js): one frame of ``base`` with the unit's resolution and settings.
+
+    The row's ``bias`` is the backend's bias in metres of light-space depth,
+    the median over the receivers (the frame's ``extra["bias_m"]``, as the
+    compare entry's ``bias_m_median``), so that its curves share the report's
+    metre axis with moderngl's; the backend's own value is its column
+    (``threejs_bias``). Without a metre equivalent the row's bias is None.
+    An unsupported light (three.js: point lights with VSM) gives no row and
+    a summary entry with ``status = "unsupported"``.
+    """
+    light = scene.lights[unit.light]
+    cfg = base.with_(resolution=unit.resolution, **dict(unit.backend_settings))
+    frame = renderer.render(scene, cfg, lights=[unit.light])
+    lf = frame.light(unit.light)
+    cols = {f"{unit.backend}_{k}": v for k, v in unit.backend_settings}
+    head = {"backend": unit.backend, "light": unit.light, "light_type": light.type, "resolution": unit.resolution,
+            "slope_bias": NOT_APPLICABLE, "normal_offset": NOT_APPLICABLE, "filter": unit.filter, "depth_format": NOT_APPLICABLE,
+            "backend_settings": dict(unit.backend_settings)}
+    if lf.status != "ok":
+        summary = {**head, "status": "unsupported", "reason": lf.reason, "critical_bias": None, "predicted_critical_bias": None,
+                   "prediction_ratio": None, "prediction_agrees": None, "best": None}
+        return {"unit": asdict(unit), "rows": [], "summary": summary, "images": []}
+    vref = ref["visibility"] > 0.5
+    rec = ref["receivers"]
+    v = np.where(np.isnan(lf.visibility), 1.0, lf.visibility)
+    m = shadow_metrics(vref, v, mask=rec)
+    tw = lf.texel_world[rec] if lf.texel_world is not None else np.array([])
+    tw = tw[np.isfinite(tw)]
+    bias_m = None
+    if "bias_m" in lf.extra:
+        b = lf.extra["bias_m"][rec]
+        b = b[np.isfinite(b)]
+        bias_m = _sig(float(np.median(b))) if b.size else None
+    row = {
+        "scene": scene.name, **{k: head[k] for k in ("backend", "light", "light_type", "resolution")}, "bias": bias_m,
+        "slope_bias": NOT_APPLICABLE, "normal_offset": NOT_APPLICABLE, "filter": unit.filter,
+        "acne_rate": m["acne_rate"], "leak_rate": m["leak_rate"], "boundary_error_px": m["boundary_error_px"],
+        "texel_world": float(np.median(tw)) if tw.size else None, "raster_ms": round(frame.timing_ms["frame"], 3),
+        "depth_format": NOT_APPLICABLE, "aliasing_m_p95": None, "receiver_pixels": m["receiver_pixels"],
+        "technique_ms": round(frame.timing_ms.get("technique", frame.timing_ms["frame"]), 3), **cols,
+    }
+    summary = {**head, "status": "ok", "bias_m": bias_m, "row": {k: row[k] for k in ("acne_rate", "leak_rate", "boundary_error_px",
+                                                                                         "raster_ms", "technique_ms")}}
+    out_images = []
+    if images:
+        masks = error_masks(vref, v, mask=rec)
+        bimg = ref["shaded"] if ref.get("shaded") is not None else ref["visibility"]
+        name = f"overlay_{unit.key()}.png"
+        entry = {"file": name, "kind": "overlay", "backend": unit.backend, "light": unit.light, "resolution": unit.resolution,
+                 "which": "setting", "bias": bias_m, "filter": unit.filter, "backend_settings": dict(unit.backend_settings),
+                 "caption": (f"{unit.backend} {unit.filter}, bias {dict(unit.backend_settings).get('bias')}: "
+                             f"acne {row['acne_rate']:.4f}, leak {row['leak_rate']:.4f}")}
+        out_images.append((name, entry, _thumb_png(overlay(bimg, masks["acne"], masks["leak"], exposure=exposure(bimg)))))
+    return {"unit": asdict(unit), "rows": [row], "summary": summary, "images": out_images}
+
+
+def own_config_entries(docs) -> list[dict]:
+    """The summary entries of backend-config units (one per frame) merged into one per map: backend x light x
+    resolution x settings but the bias.
+
+    ``critical_bias``: the smallest metre equivalent (row ``bias``) whose
+    acne rate is at most :data:`~texval.compare.predict.ACNE_TARGET`, as for
+    moderngl; ``critical_backend_bias``: the backend's own value there
+    (three's ``shadow.bias``); ``best``: :func:`best_row`, with the backend's
+    bias as ``backend_bias``; ``biases``: how many values were measured.
+    """
+    groups: dict = {}
+    for d in docs:
+        e = d["summary"]
+        groups.setdefault((e["backend"], e["light"], e["resolution"], e["filter"]), []).append(d)
+    out = []
+    for (backend, light, res, label), ds in groups.items():
+        e0 = ds[0]["summary"]
+        head = {k: e0[k] for k in ("backend", "light", "light_type", "resolution", "slope_bias", "normal_offset", "filter", "depth_format")}
+        head["backend_settings"] = {k: v for k, v in e0["backend_settings"].items() if k != "bias"}
+        ok = [d for d in ds if d["summary"]["status"] == "ok"]
+        if not ok:
+            out.append({**head, "status": "unsupported", "reason": e0.get("reason"), "critical_bias": None, "critical_backend_bias": None,
+                        "predicted_critical_bias": None, "prediction_ratio": None, "prediction_agrees": None, "best": None,
+                        "biases": len(ds)})
+            continue
+        rows = [{**d["rows"][0], "backend_bias": d["summary"]["backend_settings"].get("bias")} for d in ok]
+        known = sorted((r for r in rows if r["bias"] is not None), key=lambda r: r["bias"])
+        crit = next((r for r in known if r["acne_rate"] <= ACNE_TARGET), None)
+        best = min(rows, key=lambda r: (r["acne_rate"] + r["leak_rate"], abs(r["backend_bias"] or 0.0)))
+        out.append({
+            **head, "status": "ok", "biases": len(rows),
+            "critical_bias": crit["bias"] if crit else None, "critical_backend_bias": crit["backend_bias"] if crit else None,
+            "predicted_critical_bias": None, "prediction_ratio": None, "prediction_agrees": None,
+            "texel_world": rows[0]["texel_world"], "aliasing_m_p95": None,
+            "best": {k: best[k] for k in ("bias", "backend_bias", "acne_rate", "leak_rate", "boundary_error_px", "raster_ms", "technique_ms")},
+        })
+    return out
 
 
 def _unit_images(unit, rows, critical, best, crit, ref, alias, ratio_map, valid):
