@@ -513,3 +513,134 @@ def test_cutout_shadows_through_alpha_map(three):
     assert e["status"] == "ok" and e["acne_rate"] + e["leak_rate"] <= tol.THREE_SMALL_ERROR_MAX, e
     res, _ = entry(three, "fence", size=256, resolution=1024)
     assert res["lights"][0]["leak_rate"] >= 0.9  # three's default side: the fence casts nothing
+
+
+# -- texval sweep --backend threejs (issue 13) -------------------------------------------------
+def _small_spot(tmp_path):
+    from texval.scenes import library_path
+
+    p = tmp_path / "small.toml"
+    p.write_text(library_path("spot_cube").read_text().replace("resolution = [512, 512]", "resolution = [128, 128]"))
+    return p
+
+
+def _csv(path):
+    import csv
+
+    with open(path, newline="") as f:
+        return list(csv.DictReader(f))
+
+
+@needs_browser
+def test_cli_sweep_and_compare_end_to_end(capsys, tmp_path):
+    """A tiny `texval sweep --backend threejs` over three's shadow.bias (both faces in the map) on a 128 x 128
+    spot_cube, against `texval compare` at each setting (a second path: compare's session and scoring): the rows
+    equal the compare entries; the result JSON names three's revision and every setting; at bias 0 a double-sided
+    map self-shadows about half the lit receivers, at -0.005 (0.045 m, above moderngl's measured critical 0.042 m
+    at 512 texels) the acne is gone. A rerun computes nothing; one more bias value computes one unit."""
+    import os
+
+    p = _small_spot(tmp_path)
+    out = tmp_path / "sw"
+    args = ["sweep", str(p), "--out", str(out), "--backend", "threejs", "--resolution", "512",
+            "--threejs-shadow-side", "double", "--quiet"]
+    rc, cap = _cli(capsys, *args, "--threejs-bias", "0,-0.005")
+    assert rc == 0, cap.err
+    rows = _csv(out / "sweep.csv")
+    assert {"threejs_shadow_type", "threejs_bias", "threejs_normal_bias", "threejs_radius"} <= set(rows[0])
+    assert [float(r["threejs_bias"]) for r in rows] == [0.0, -0.005]
+    assert all((r["backend"], r["threejs_shadow_type"], r["threejs_shadow_side"], r["resolution"]) == ("threejs", "pcf", "double", "512")
+               for r in rows)
+    for r in rows:
+        rc, cap = _cli(capsys, "compare", str(p), "--backend", "threejs", "--resolution", "512", "--threejs-shadow-side", "double",
+                       "--threejs-bias", r["threejs_bias"], "--json")
+        assert rc == 0, cap.err
+        res = json.loads(cap.out)
+        assert res["backend"] == "threejs" and res["versions"]["three"] == "187"
+        s = res["settings"]
+        assert (s["resolution"], s["bias"], s["shadow_side"], s["shadow_side_resolved"], s["shadow_type"]) == (
+            512, float(r["threejs_bias"]), "double", "double", "pcf")
+        e = res["lights"][0]
+        for k in ("acne_rate", "leak_rate", "boundary_error_px"):
+            assert float(r[k]) == pytest.approx(e[k], abs=1e-12), k
+        assert float(r["bias"]) == pytest.approx(e["bias_m_median"], rel=1e-6)
+        assert float(r["technique_ms"]) > 0
+    acne0, acne5 = (float(r["acne_rate"]) for r in rows)
+    assert acne0 >= tol.THREE_DOUBLE_SIDED_ACNE_MIN and acne5 <= tol.THREE_SMALL_ERROR_MAX
+    summary = json.loads((out / "summary.json").read_text())
+    (e,) = summary["entries"]
+    assert e["critical_backend_bias"] == (-0.005 if acne5 <= summary["acne_target"] else None)
+    # resume: nothing recomputed; a longer axis computes the new value only
+    units = sorted((out / "units").glob("*.json"))
+    stamps = {u.name: os.stat(u).st_mtime_ns for u in units}
+    before = (out / "sweep.csv").read_bytes()
+    rc, cap = _cli(capsys, *args, "--threejs-bias", "0,-0.005")
+    assert rc == 0 and (out / "sweep.csv").read_bytes() == before
+    rc, cap = _cli(capsys, *args, "--threejs-bias", "0,-0.005,-0.002")
+    assert rc == 0, cap.err
+    after = {u.name: os.stat(u).st_mtime_ns for u in (out / "units").glob("*.json")}
+    assert len(after) == 3 and all(after[k] == v for k, v in stamps.items())
+    assert [float(r["threejs_bias"]) for r in _csv(out / "sweep.csv")] == [0.0, -0.005, -0.002]
+
+
+@pytest.mark.parametrize("args, flag", [
+    (["--threejs-bias", "-1e-3"], "--threejs-bias"),  # the default backend axis is moderngl
+    (["--backend", "threejs", "--bias", "0.1"], "--bias"),
+    (["--backend", "threejs", "--filter", "pcf3"], "--filter"),
+    (["--backend", "threejs", "--threejs-shadow-type", "soft"], "--threejs-shadow-type"),
+    (["--backend", "threejs", "--threejs-blur-samples", "0"], "--threejs-blur-samples"),
+    (["--backend", "threejs", "--threejs-bias", "log:-1e-4:1e-2:3"], "--threejs-bias"),
+    (["--backend", "threejs", "--threejs-radius", "1,-1"], "--threejs-radius"),
+    (["--backend", "moderngl", "--bias", "log:-1e-4:-1e-2:3"], "--bias"),
+])
+def test_cli_sweep_threejs_options_are_checked_first(capsys, tmp_path, args, flag):
+    """Bad or misplaced three.js sweep options: one line naming the option, exit 2, before anything renders."""
+    rc, cap = _cli(capsys, "sweep", "spot_cube", "--out", str(tmp_path / "o"), *args)
+    lines = cap.err.strip().splitlines()
+    assert rc == 2 and len(lines) == 1 and f"option {flag}" in lines[0], cap.err
+    assert not (tmp_path / "o").exists()
+
+
+def test_threejs_sweep_units_cover_the_axes_with_distinct_keys(scene):
+    """Units: the cross product of resolution and every three.js axis, one key and one depends each (resume never
+    mixes two settings); negative log ranges for shadow.bias."""
+    from texval.kit.axes import parse_axis
+    from texval.techniques.registry import technique
+    from texval.techniques.session import Session
+    from texval.techniques.shadow_map.config import ShadowMapConfig
+
+    biases = parse_axis("--threejs-bias", "log:-1e-4:-1e-2:3")
+    assert biases == pytest.approx([-1e-4, -1e-3, -1e-2])
+    axes = {ShadowMapConfig: {"resolution": (512, 2048)},
+            ThreejsShadowConfig: {"bias": tuple(biases), "shadow_side": ("default", "double"), "shadow_type": ("pcf", "basic")}}
+    s = Session(scene("spot_cube"), backend="threejs", backends=("threejs",), axes=axes)
+    t = technique("shadow_map")
+    units = t.units(s)
+    assert len(units) == 2 * 3 * 2 * 2
+    assert len({u.key() for u in units}) == len(units)
+    settings = {(u.resolution, *(v for _, v in u.backend_settings)) for u in units}
+    assert len(settings) == len(units)
+    for u in units:
+        cfg = s.raster_settings("threejs").with_(resolution=u.resolution, **dict(u.backend_settings))
+        assert isinstance(cfg, ThreejsShadowConfig) and cfg.normal_bias == 0.0 and cfg.frustum == "fitted"
+        assert "biases" not in t.depends(s, u)["settings"]  # three's bias is in the unit, not the moderngl axis
+
+
+def test_own_config_entries_critical_is_the_smallest_metre_bias_under_the_acne_target():
+    from texval.compare.predict import ACNE_TARGET
+    from texval.techniques.shadow_map.sweep import own_config_entries
+
+    def doc(b3, bm, acne, leak):
+        head = {"backend": "threejs", "light": 0, "light_type": "spot", "resolution": 512, "slope_bias": "n/a",
+                "normal_offset": "n/a", "filter": "threejs:x", "depth_format": "n/a", "backend_settings": {"bias": b3, "shadow_side": "double"}}
+        row = {"bias": bm, "acne_rate": acne, "leak_rate": leak, "boundary_error_px": 0.1, "raster_ms": 1.0, "technique_ms": 1.0,
+               "texel_world": 0.02}
+        return {"summary": {**head, "status": "ok"}, "rows": [row]}
+
+    docs = [doc(0.0, 0.0, 0.5, 0.0), doc(-0.01, 0.09, 0.0, 0.02), doc(-0.002, 0.018, ACNE_TARGET, 0.003), doc(-0.001, 0.009, 0.01, 0.001)]
+    (e,) = own_config_entries(docs)
+    assert (e["critical_backend_bias"], e["critical_bias"]) == (-0.002, 0.018)
+    assert e["best"]["backend_bias"] == -0.002 and e["biases"] == 4
+    assert e["backend_settings"] == {"shadow_side": "double"}
+    (e,) = own_config_entries(docs[:1])
+    assert e["critical_bias"] is None and e["critical_backend_bias"] is None

@@ -37,6 +37,22 @@ SUITE = [
     ("thin_caster", "pyrender", 2048, "fixed", "pyrender", False),
 ]
 
+#: Cases of backends with their own settings: (scene, backend, resolution, that backend's settings, quick). three.js:
+#: its out-of-the-box settings (frustum "default": three's shadow cameras; 512 texels, PCF, bias 0) in the quick set, its
+#: fitted maps, and both faces in the map at about its critical shadow.bias (README, "three.js").
+OWN_SUITE = [
+    ("spot_cube", "threejs", 512, {"frustum": "default"}, True),
+    ("spot_cube", "threejs", 2048, {"shadow_side": "double", "bias": -0.0015}, False),
+    ("point_ring", "threejs", 1024, {}, False),
+    ("directional_cube", "threejs", 2048, {}, False),
+    ("grazing", "threejs", 2048, {"shadow_side": "double", "bias": -0.0046}, False),
+]
+
+
+def own_case_name(scene, backend, resolution, settings) -> str:
+    text = ",".join(f"{k}={v:g}" if isinstance(v, float) else f"{k}={v}" for k, v in sorted(settings.items())) or "texval-defaults"
+    return f"{scene}/{backend}/R{resolution}/{text}"
+
 
 def default_bias() -> float:
     """:data:`DEFAULT_BIAS`, or ``TEXVAL_DEFAULT_BIAS`` when set (the bench's regression knob)."""
@@ -297,7 +313,9 @@ class ShadowMap(TechniqueBase):
     def bench_cases(self) -> list:
         return [BenchCase(self.name, case_name(sc, b, r, bias, f), sc,
                           {"backend": b, "resolution": r, "bias": bias, "filter": f}, quick=q)
-                for sc, b, r, bias, f, q in SUITE]
+                for sc, b, r, bias, f, q in SUITE] + [
+            BenchCase(self.name, own_case_name(sc, b, r, st), sc, {"backend": b, "resolution": r, "backend_settings": st}, quick=q)
+            for sc, b, r, st, q in OWN_SUITE]
 
     def bench_run(self, session, case, repeat: int) -> dict:
         import statistics
@@ -305,11 +323,18 @@ class ShadowMap(TechniqueBase):
         from texval.compare.run import light_entry
 
         st = case.settings
-        bias = default_bias() if st["bias"] == "default" else (0.0 if st["bias"] == "fixed" else float(st["bias"]))
-        filt = "none" if st["backend"] == "pyrender" else st["filter"]
         sc = session.scene
-        cfg = replace(session.config(ShadowMapConfig), resolution=st["resolution"], bias=bias, filter=filt)
-        settings = session.raster_settings(st["backend"]).with_(**{k: v for k, v in cfg.to_dict().items() if k != "cull"})
+        if "backend_settings" in st:  # a backend with its own config (OWN_SUITE)
+            settings = session.backend_settings(st["backend"], resolution=st["resolution"], **st["backend_settings"])
+            extra = {"backend": st["backend"], "resolution": st["resolution"], **{f"{st['backend']}_{k}": v for k, v in
+                                                                                    settings.to_dict().items() if k != "resolution"}}
+        else:
+            bias = default_bias() if st["bias"] == "default" else (0.0 if st["bias"] == "fixed" else float(st["bias"]))
+            filt = "none" if st["backend"] == "pyrender" else st["filter"]
+            cfg = replace(session.config(ShadowMapConfig), resolution=st["resolution"], bias=bias, filter=filt)
+            settings = session.raster_settings(st["backend"]).with_(**{k: v for k, v in cfg.to_dict().items() if k != "cull"})
+            extra = {"backend": st["backend"], "resolution": st["resolution"], "bias": bias if st["bias"] != "fixed" else "fixed",
+                     "filter": st["filter"]}
         lights = [i for i, lt in enumerate(sc.lights) if lt.casts_shadows]
         # the pixel-centre reference alone (no sub-pixel grid or caster counts): its cost is the calibration's
         ref = session.reference(lights=lights, shaded=False, options={})
@@ -319,8 +344,7 @@ class ShadowMap(TechniqueBase):
         ms = statistics.median(f.timing_ms["frame"] for f in frames)
         tms = statistics.median(f.timing_ms.get("technique", f.timing_ms["frame"]) for f in frames)
         return {"entries": [light_entry(sc, ref, frames[-1], i) for i in lights], "raster_ms": ms, "technique_ms": tms,
-                "extra": {"backend": st["backend"], "resolution": st["resolution"], "bias": bias if st["bias"] != "fixed" else "fixed",
-                          "filter": st["filter"]}}
+                "extra": extra}
 
 
 TECHNIQUE = ShadowMap()
