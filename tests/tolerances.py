@@ -36,7 +36,11 @@ FAR_NO_REBASE_MIN_DIFF = 0.02
 
 #: Cube-map seams: the error rate within SEAM_BAND_TEXELS of a face edge may
 #: exceed the rate elsewhere by at most this factor (plus SEAM_ABS_SLACK, so
-#: that a handful of pixels in a small band cannot fail the test).
+#: that a handful of pixels in a small band cannot fail the test). The same
+#: bound holds for three.js's cube shadow maps (the test's claim does not
+#: depend on the renderer; point_ring at 512 texels, 256 x 256 view, both
+#: faces in the map: band / elsewhere measured 0.0034 / 0.0034 at
+#: shadow.bias -0.002, 0 / 0.0022 at -0.01; three's defaults 0 / 0.0018).
 SEAM_BAND_TEXELS = 4
 SEAM_MAX_RATIO = 2.0
 SEAM_ABS_SLACK = 0.002

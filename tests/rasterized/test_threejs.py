@@ -286,12 +286,16 @@ def test_directional_default_frustum_is_threes_box(three):
         assert fitted["three_camera"][k] == pytest.approx(fitted[k], rel=1e-12, abs=1e-12), k
 
 
-def test_point_cube_seams(three):
-    """Errors within a few texels of a cube-face edge are no more frequent than elsewhere (texval's seam test)."""
+@pytest.mark.parametrize("side, bias", [("default", 0.0), ("double", -0.002), ("double", -0.01)])
+def test_point_cube_seams(three, side, bias):
+    """Errors within a few texels of a cube-face edge are no more frequent than elsewhere: moderngl's seam test
+    (tests/techniques/shadow_map/test_shadows_e2e.py::test_cube_seams_not_concentrated, same band and tolerances)
+    on three's cube shadow maps, at its defaults (back faces, no acne) and with both faces in the map below
+    (-0.002 = 0.034 m, acne 0.3 %) and above (-0.01 = 0.16 m) point_ring's critical shadow.bias at 512 texels."""
     R = 512
     sc = small_library("point_ring", 256)
     rl = small_reference("point_ring", 256).light(0)
-    ras = three.render(sc, ThreejsShadowConfig(resolution=R), lights=[0]).light(0)
+    ras = three.render(sc, ThreejsShadowConfig(resolution=R, shadow_side=side, bias=bias), lights=[0]).light(0)
     d = np.nan_to_num(small_reference("point_ring", 256).position - sc.lights[0].position)
     edge = cube_edge_distance(d)
     m = error_masks(rl.visibility > 0.5, np.nan_to_num(ras.visibility, nan=1.0), mask=rl.receivers)
