@@ -4,6 +4,12 @@ Work units
     One unit per backend x light x shadow map, a map being one combination
     of resolution, slope bias, normal offset, filter and depth format. Each
     unit renders its map once and evaluates every value of the bias axis.
+    A backend with its own settings (three.js) has no per-tap pass: its unit
+    is one frame of one combination of resolution and its config's sweep
+    axes (``--threejs-bias`` included), its row carries them as
+    ``{backend}_{field}`` columns and its ``bias`` as the metre equivalent,
+    and ``summary.json`` merges its frames into one entry per map with the
+    critical ``shadow.bias`` (:func:`own_config_entries`).
 
 The bias axis costs almost nothing
     A constant bias only changes the comparison ``w - w' <= bias``, not the
