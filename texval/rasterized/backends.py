@@ -11,7 +11,9 @@ Each :class:`Backend` declares
   line and apply only to that backend; its fields marked ``shared`` take
   the technique options of the same name (``--resolution``), and the
   techniques' forward-renderer options it has no field for are refused with
-  it;
+  it; in ``texval sweep`` its fields marked sweep axes (``--threejs-bias``,
+  ...) are axes of that backend's units (and refused when it is not on the
+  backend axis);
 * ``fixed``: settings the backend cannot vary, reported as ``fixed``;
 * ``eager``: open the renderer before anything else renders (a missing
   browser fails first);
