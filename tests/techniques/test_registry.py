@@ -17,7 +17,9 @@ CONTRACT_COMPARE = ["--backend", "--light", "--resolution", "--bias", "--slope-b
                     "--shadow-alpha", "--lightmap-resolution", "--lightmap-filter", "--reference-spp", "--camera",
                     "--view-resolution"]
 CONTRACT_SWEEP = ["--bias", "--resolution", "--slope-bias", "--normal-offset", "--filter", "--backend", "--out", "--scheduler",
-                  "--reflection", "--cube-resolution", "--probe", "--lightmap-resolution", "--lightmap-filter", "--reference-spp"]
+                  "--reflection", "--cube-resolution", "--probe", "--lightmap-resolution", "--lightmap-filter", "--reference-spp",
+                  "--threejs-shadow-type", "--threejs-bias", "--threejs-normal-bias", "--threejs-radius", "--threejs-blur-samples",
+                  "--threejs-shadow-side", "--threejs-frustum"]
 
 
 def test_every_technique_follows_the_protocol():
