@@ -538,8 +538,8 @@ def _csv(path):
 @needs_browser
 def test_cli_sweep_and_compare_end_to_end(capsys, tmp_path):
     """A tiny `texval sweep --backend threejs` over three's shadow.bias (both faces in the map) on a 128 x 128
-    spot_cube, against `texval compare` at each setting (a second path: compare's session and scoring): the rows
-    equal the compare entries; the result JSON names three's revision and every setting; at bias 0 a double-sided
+    spot_cube, against `texval compare` at -0.005 (a second path: compare's session and scoring): the row equals
+    the compare entry; the result JSON names three's revision and every setting; at bias 0 a double-sided
     map self-shadows about half the lit receivers, at -0.005 (0.045 m, above moderngl's measured critical 0.042 m
     at 512 texels) the acne is gone. A rerun computes nothing; one more bias value computes one unit."""
     import os
@@ -555,7 +555,7 @@ def test_cli_sweep_and_compare_end_to_end(capsys, tmp_path):
     assert [float(r["threejs_bias"]) for r in rows] == [0.0, -0.005]
     assert all((r["backend"], r["threejs_shadow_type"], r["threejs_shadow_side"], r["resolution"]) == ("threejs", "pcf", "double", "512")
                for r in rows)
-    for r in rows:
+    for r in rows[1:]:  # one compare (its reference with the sub-pixel grid costs more than the sweep's frames)
         rc, cap = _cli(capsys, "compare", str(p), "--backend", "threejs", "--resolution", "512", "--threejs-shadow-side", "double",
                        "--threejs-bias", r["threejs_bias"], "--json")
         assert rc == 0, cap.err
