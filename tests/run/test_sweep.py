@@ -3,6 +3,7 @@ analytic predictions, cache, resume after a kill, and Dask."""
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import json
 import os
@@ -314,9 +315,12 @@ def _free_port():
         return s.getsockname()[1]
 
 
-@pytest.mark.skipif(shutil.which("dask") is None and not (Path(sys.executable).parent / "dask").exists(), reason="dask CLI missing")
-def test_dask_cluster_matches_in_process(tmp_path, cache_env):
-    """A scheduler and two workers on 127.0.0.1 give the same CSV as the in-process sweep."""
+DASK = pytest.mark.skipif(shutil.which("dask") is None and not (Path(sys.executable).parent / "dask").exists(), reason="dask CLI missing")
+
+
+@contextlib.contextmanager
+def dask_cluster(cache_env, workers=2):
+    """A scheduler and ``workers`` one-thread workers on 127.0.0.1; yields (address, env)."""
     dask = str(Path(sys.executable).parent / "dask")
     port = _free_port()
     addr = f"tcp://127.0.0.1:{port}"
@@ -324,22 +328,15 @@ def test_dask_cluster_matches_in_process(tmp_path, cache_env):
     procs = [subprocess.Popen([dask, "scheduler", "--host", "127.0.0.1", "--port", str(port), "--no-dashboard"],
                               env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)]
     try:
-        for _ in range(2):
+        for _ in range(workers):
             procs.append(subprocess.Popen([dask, "worker", addr, "--nthreads", "1", "--nworkers", "1", "--host", "127.0.0.1",
                                            "--no-dashboard", "--memory-limit", "4GB"],
                                           env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
         from distributed import Client
 
         with Client(addr, timeout=60) as c:
-            c.wait_for_workers(2, timeout=120)
-        args = ["--bias", "1e-3,1e-2,5e-2", "--resolution", "256,512", "--filter", "none,pcf3"]
-        pd = run_sweep(tmp_path / "dask", *args, "--scheduler", addr, env=env)
-        assert pd.returncode == 0, pd.stderr
-        pi = run_sweep(tmp_path / "local", *args, env=env)
-        assert pi.returncode == 0, pi.stderr
-        a = read_rows(tmp_path / "dask" / "sweep.csv")
-        b = read_rows(tmp_path / "local" / "sweep.csv")
-        assert len(a) == 12 and a == b
+            c.wait_for_workers(workers, timeout=120)
+        yield addr, env
     finally:
         for p in procs[::-1]:
             p.terminate()
@@ -348,3 +345,44 @@ def test_dask_cluster_matches_in_process(tmp_path, cache_env):
                 p.wait(timeout=20)
             except subprocess.TimeoutExpired:
                 p.kill()
+
+
+@DASK
+def test_dask_cluster_matches_in_process(tmp_path, cache_env):
+    """A scheduler and two workers on 127.0.0.1 give the same CSV as the in-process sweep."""
+    with dask_cluster(cache_env) as (addr, env):
+        args = ["--bias", "1e-3,1e-2,5e-2", "--resolution", "256,512", "--filter", "none,pcf3"]
+        pd = run_sweep(tmp_path / "dask", *args, "--scheduler", addr, env=env)
+        assert pd.returncode == 0, pd.stderr
+        pi = run_sweep(tmp_path / "local", *args, env=env)
+        assert pi.returncode == 0, pi.stderr
+        a = read_rows(tmp_path / "dask" / "sweep.csv")
+        b = read_rows(tmp_path / "local" / "sweep.csv")
+        assert len(a) == 12 and a == b
+
+
+@DASK
+@pytest.mark.slow
+def test_dask_cluster_runs_threejs_units(tmp_path, cache_env):
+    """three.js units on two workers (each starts its own browser once) give the in-process sweep's rows."""
+    from texval.rasterized.threejs.session import find_chromium, find_three
+    from texval.scenes import library_path
+
+    try:
+        find_chromium()
+        find_three()
+    except Exception as exc:  # noqa: BLE001 - the environment's reason
+        pytest.skip(str(exc))
+    scene = tmp_path / "small.toml"
+    scene.write_text(library_path("spot_cube").read_text().replace("resolution = [512, 512]", "resolution = [128, 128]"))
+    with dask_cluster(cache_env) as (addr, env):
+        args = ["--backend", "moderngl,threejs", "--bias", "1e-2", "--resolution", "512", "--threejs-shadow-side", "double",
+                "--threejs-bias", "0,-0.002,-0.005"]
+        pd = run_sweep(tmp_path / "dask", *args, "--scheduler", addr, env=env, scene=str(scene))
+        assert pd.returncode == 0, pd.stderr
+        pi = run_sweep(tmp_path / "local", *args, env=env, scene=str(scene))
+        assert pi.returncode == 0, pi.stderr
+        a = read_rows(tmp_path / "dask" / "sweep.csv")
+        b = read_rows(tmp_path / "local" / "sweep.csv")
+        assert len(a) == 4 and sorted(map(str, a)) == sorted(map(str, b))
+        assert sum(r["backend"] == "threejs" for r in a) == 3
