@@ -536,3 +536,11 @@ FP32_POSITION_M = 2e-6
 #: constant mode's at the same bias (measured 1/440 at 1024 texels and 1/1500
 #: at 2048 on grazing).
 RECEIVER_PLANE_ACNE_MEAN_RATIO = 0.01
+
+#: FLIP on crops with context (``flip_at``) against the whole image's map at the
+#: same pixels. The values are FLIP's own to the last bit when the exposure range
+#: is FLIP's; ours is computed in float32 as FLIP does but summed in another
+#: order, which moves start and stop exposures by ~1e-7 and the values by less
+#: than 1e-5 (measured 4e-7 max at 300 x 340). A crop with too little context is
+#: off by 2e-3 (8 px) to 5e-2 (4 px).
+FLIP_CROP_ABS = 1e-5

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 import tolerances as tol
-from texval.compare.images import flip_mean, image_metrics, ssim, ssim_data_range
+from texval.compare.images import flip_at, flip_exposure_range, flip_map, flip_mean, image_metrics, ssim, ssim_data_range
 
 
 def _ramp(h=64, w=64, lo=0.05, hi=0.5):
@@ -133,3 +133,42 @@ def test_opacity_overlay_marks_exactly_the_acne_rate_pixels(tmp_path):
     assert red.sum() / eligible == pytest.approx(rate)
     blue = (png[..., 0] == 0) & (png[..., 2] == 255)
     assert sorted(map(tuple, np.argwhere(blue))) == [(10, 25)]
+
+
+def _hdr_pair(seed, h=300, w=340):
+    rng = np.random.default_rng(seed)
+    yy, xx = np.mgrid[0:h, 0:w]
+    base = (0.5 + 4.0 * np.exp(-((xx - w / 3) ** 2 + (yy - h / 2) ** 2) / 4000.0))[..., None] * np.array([1.0, 0.8, 0.6])
+    ref = base * (xx > 0.4 * w + 0.2 * yy)[..., None] + 0.05 * rng.random((h, w, 3))
+    tst = ref * (1.0 + 0.3 * (rng.random((h, w, 1)) - 0.5))
+    return ref, tst
+
+
+def test_flip_exposure_range_is_the_one_flip_chooses():
+    import flip_evaluator
+
+    for seed in range(3):
+        ref, tst = _hdr_pair(seed)
+        _, _, used = flip_evaluator.evaluate(ref.astype(np.float32), tst.astype(np.float32), "HDR", inputsRGB=False,
+                                             applyMagma=False)
+        start, stop = flip_exposure_range(ref)
+        assert start == pytest.approx(used["startExposure"], abs=1e-5)
+        assert stop == pytest.approx(used["stopExposure"], abs=1e-5)
+
+
+@pytest.mark.parametrize("mode", ["HDR", "LDR"])
+@pytest.mark.parametrize("where", ["band", "corner", "scattered"])
+def test_flip_at_equals_the_whole_image_map(mode, where):
+    """The cropped FLIP (a box or tiles with context) gives the whole image's values at the pixels asked for."""
+    ref, tst = _hdr_pair(7)
+    if mode == "LDR":
+        ref, tst = np.clip(ref / 5.0, 0, 1), np.clip(tst / 5.0, 0, 1)
+    h, w = ref.shape[:2]
+    yy, xx = np.mgrid[0:h, 0:w]
+    m = {"band": np.abs(xx - (0.4 * w + 0.2 * yy)) < 2.5,       # a thin diagonal: tiles
+         "corner": (yy < 20) & (xx > w - 30),                    # touches the image border: one box
+         "scattered": (yy % 97 == 3) & (xx % 89 == 5)}[where]
+    full = flip_map(ref, tst, dynamic_range=mode)[m]
+    got = flip_at(ref, tst, m, dynamic_range=mode)
+    assert got.shape == full.shape
+    np.testing.assert_allclose(got, full, rtol=0, atol=tol.FLIP_CROP_ABS)

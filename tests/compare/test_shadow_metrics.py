@@ -589,3 +589,42 @@ def test_outside_mask_is_ignored(case, data):
     v2 = np.where(mask, v, data.draw(hnp.arrays(np.float64, ref.shape,
                                                  elements=st.floats(0.0, 1.0))))
     assert shadow_metrics(ref2, v2, mask=mask) == m
+
+
+@settings(max_examples=40, deadline=None)
+@given(seed=st.integers(0, 10_000), reach=st.sampled_from([0.0, 1.0, 1.5, 2.0, 2.9, 4.0, 6.0]),
+       density=st.sampled_from([0.002, 0.05, 0.5]))
+def test_reach_limited_distance_equals_scipy_within_reach(seed, reach, density):
+    """The shifted-offset distance (no scipy) equals scipy's exact transform up to the reach, +inf beyond."""
+    from scipy import ndimage
+
+    rng = np.random.default_rng(seed)
+    h, w = int(rng.integers(5, 60)), int(rng.integers(5, 60))
+    v_ref = rng.random((h, w)) < 0.5
+    v_ref = ndimage.binary_opening(v_ref) if density > 0.01 else v_ref
+    mask = rng.random((h, w)) > density
+    full = ndimage.distance_transform_edt(~boundary_pixels(v_ref, mask=mask)) if boundary_pixels(v_ref, mask=mask).any() \
+        else np.full((h, w), np.inf)
+    got = boundary_distance(v_ref, mask=mask, reach=reach)
+    near = full <= reach
+    np.testing.assert_array_equal(got[near], full[near])
+    assert np.all(np.isinf(got[~near]))
+
+
+@settings(max_examples=25, deadline=None)
+@given(seed=st.integers(0, 10_000))
+def test_metrics_equal_with_scipy_distance(seed):
+    """Every metric gives the same value from the reach-limited distance as from scipy's full transform."""
+    from scipy import ndimage
+
+    rng = np.random.default_rng(seed)
+    v_ref = ndimage.binary_opening(rng.random((40, 50)) < 0.5)
+    v = np.where(rng.random((40, 50)) < 0.1, 1.0 - v_ref, v_ref.astype(float))
+    mask = rng.random((40, 50)) > 0.05
+    b = boundary_pixels(v_ref, mask=mask)
+    full = ndimage.distance_transform_edt(~b) if b.any() else np.full(b.shape, np.inf)
+    for f in (acne_rate, boundary_error_px):
+        assert f(v_ref, v, mask=mask) == f(v_ref, v, mask=mask, boundary_distance=full)
+    m = shadow_metrics(v_ref, v, mask=mask)
+    assert m["acne_rate"] == acne_rate(v_ref, v, mask=mask, boundary_distance=full)
+    assert m["boundary_error_px"] == boundary_error_px(v_ref, v, mask=mask, boundary_distance=full)

@@ -82,7 +82,7 @@ def cascade_keys(scene, ref, ras, i: int, v: np.ndarray) -> dict:
     views = tl.extra["cascade_views"]
     splits = tl.extra["cascade_splits"]
     R = int(ras.meta["settings"]["resolution"])
-    dist = boundary_distance(vref, mask=rec)
+    dist = boundary_distance(vref, mask=rec, reach=BOUNDARY_MARGIN_PX)
     bnd = boundary_pixels(vref, mask=rec)
     m = error_masks(vref, v, mask=rec)
     lit = v >= LIT_THRESHOLD

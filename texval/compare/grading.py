@@ -38,7 +38,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from texval.compare.shadow import acne_mean, boundary_distance, edge_band, edge_flip, edge_mae, light_bleeding
+from texval.compare.shadow import BOUNDARY_MARGIN_PX, acne_mean, boundary_distance, edge_band, edge_flip, edge_mae, light_bleeding
 
 
 def _p95(values: np.ndarray):
@@ -78,7 +78,7 @@ def graded_keys(scene, ref, ras, i: int, v: np.ndarray) -> dict:
     rl, tl = ref.light(i), ras.light(i)
     rec = rl.receivers
     vref = rl.visibility > 0.5
-    dist = boundary_distance(vref, mask=rec)
+    dist = boundary_distance(vref, mask=rec, reach=BOUNDARY_MARGIN_PX)  # every key below thresholds at 2 px
     out = {}
     lv = tl.extra.get("light_view")
     res = ras.meta.get("settings", {}).get("resolution")

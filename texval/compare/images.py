@@ -138,13 +138,14 @@ def flip_map(reference, test, *, dynamic_range: str = "LDR", ppd: float | None =
     return _flip(ref, tst, dynamic_range, ppd)[0]
 
 
-def _flip(ref: np.ndarray, tst: np.ndarray, dynamic_range: str, ppd: float | None):
+def _flip(ref: np.ndarray, tst: np.ndarray, dynamic_range: str, ppd: float | None, extra: dict | None = None):
     """FLIP map (H, W) and the parameters FLIP used (exposure range, tone mapper, ppd)."""
     if dynamic_range not in FLIP_DYNAMIC_RANGES:
         raise ValueError(f"dynamic_range must be 'LDR' or 'HDR', got {dynamic_range!r}")
     import flip_evaluator
 
     params = {} if ppd is None else {"ppd": float(ppd)}
+    params.update(extra or {})
     if dynamic_range == "LDR":
         a = np.clip(ref, 0.0, 1.0).astype(np.float32)
         b = np.clip(tst, 0.0, 1.0).astype(np.float32)
@@ -155,6 +156,93 @@ def _flip(ref: np.ndarray, tst: np.ndarray, dynamic_range: str, ppd: float | Non
         np.ascontiguousarray(a), np.ascontiguousarray(b), dynamic_range, inputsRGB=False, applyMagma=False, parameters=params
     )
     return np.asarray(err, dtype=np.float64).reshape(ref.shape[:2]), used
+
+
+#: Pixels of context around each crop of :func:`flip_at`: twice the reach of FLIP's filters at its
+#: default 67 pixels per degree (a crop with 12 px of context gives the full image's values to the
+#: last bit; 8 px does not). Scaled with ``ppd`` when another is given.
+FLIP_CONTEXT_PX = 24
+#: Tile size (px) of :func:`flip_at` when tiles cost less than one crop around every pixel asked for.
+FLIP_TILE_PX = 128
+#: ACES fit that FLIP's HDR mode tone maps with (the coefficients of flip-evaluator's ``aces``),
+#: and the tone-mapped value its exposure range is set to reach (Andersson et al. 2021, sec. 19.4).
+_ACES = (0.6 * 0.6 * 2.51, 0.6 * 0.03, 0.0, 0.6 * 0.6 * 2.43, 0.6 * 0.59, 0.14)
+_FLIP_TARGET = 0.85
+
+
+def flip_exposure_range(reference) -> tuple[float, float]:
+    """HDR-FLIP's start and stop exposures for a reference image, as FLIP chooses them.
+
+    With luminance Y of the linear sRGB reference, x_max the input at which
+    the ACES fit reaches 0.85, ``start = log2(x_max / max Y)`` and
+    ``stop = log2(x_max / median Y)`` (the median as the element at n // 2
+    of the sorted values).
+
+    References
+    ----------
+    .. [1] P. Andersson, J. Nilsson, P. Shirley and T. Akenine-Moeller,
+           "Visualizing and Communicating Errors in Rendered Images", Ray
+           Tracing Gems II, chapter 19, 2021, section 19.4.
+    .. [2] flip-evaluator (NVlabs/flip): the exposure range it returns; the
+           tests check these values against it.
+    """
+    ref = np.asarray(reference, dtype=np.float32)
+    y = (ref[..., 0] * np.float32(0.2126) + ref[..., 1] * np.float32(0.7152) + ref[..., 2] * np.float32(0.0722)).ravel()
+    med = float(np.partition(y, y.size // 2)[y.size // 2])
+    ymax = float(y.max())
+    t0, t1, t2, t3, t4, t5 = _ACES
+    a, b, c = t0 - _FLIP_TARGET * t3, t1 - _FLIP_TARGET * t4, t2 - _FLIP_TARGET * t5
+    disc = float(np.sqrt(b * b - 4.0 * a * c))
+    x_max = max((-b + disc) / (2.0 * a), (-b - disc) / (2.0 * a))
+    return float(np.log2(x_max / ymax)), float(np.log2(x_max / med))
+
+
+def flip_at(reference, test, where, *, dynamic_range: str = "LDR", ppd: float | None = None) -> np.ndarray:
+    """FLIP values at the pixels ``where``, computed on crops around them only.
+
+    Equals ``flip_map(reference, test, ...)[where]`` (the tests check it):
+    each crop keeps :data:`FLIP_CONTEXT_PX` pixels of context, beyond the
+    reach of FLIP's filters, and HDR-FLIP is given the exposure range of the
+    whole reference (:func:`flip_exposure_range`), which it would otherwise
+    take from the crop. The crops are one box around every pixel of
+    ``where`` or, when cheaper, the :data:`FLIP_TILE_PX` tiles that hold
+    them: an edge band costs its neighbourhood, not the image.
+
+    Returns
+    -------
+    values : (N,) ndarray of float64
+        In the order of ``np.nonzero(where)``.
+    """
+    ref, tst, m = _check(reference, test, where)
+    if not m.any():
+        return np.zeros(0)
+    ctx = FLIP_CONTEXT_PX if ppd is None else int(np.ceil(FLIP_CONTEXT_PX * float(ppd) / 67.0))
+    params = {}
+    if dynamic_range == "HDR":
+        start, stop = flip_exposure_range(np.clip(ref, 0.0, None))
+        params = {"startExposure": start, "stopExposure": stop}
+    h, w = m.shape
+    ys, xs = np.nonzero(m)
+    box = [(max(ys.min() - ctx, 0), min(ys.max() + 1 + ctx, h), max(xs.min() - ctx, 0), min(xs.max() + 1 + ctx, w))]
+    t = FLIP_TILE_PX
+    tiles = sorted(set(zip((ys // t).tolist(), (xs // t).tolist())))
+    tile_boxes = [(max(ty * t - ctx, 0), min(ty * t + t + ctx, h), max(tx * t - ctx, 0), min(tx * t + t + ctx, w))
+                  for ty, tx in tiles]
+
+    def area(bs):
+        return sum((y1 - y0) * (x1 - x0) for y0, y1, x0, x1 in bs)
+
+    out = np.full(m.shape, np.nan)
+    if area(tile_boxes) < area(box):
+        for (ty, tx), (y0, y1, x0, x1) in zip(tiles, tile_boxes):
+            e = _flip(ref[y0:y1, x0:x1], tst[y0:y1, x0:x1], dynamic_range, ppd, params)[0]
+            iy0, ix0 = ty * t, tx * t
+            iy1, ix1 = min(iy0 + t, h), min(ix0 + t, w)
+            out[iy0:iy1, ix0:ix1] = e[iy0 - y0:iy1 - y0, ix0 - x0:ix1 - x0]
+    else:
+        y0, y1, x0, x1 = box[0]
+        out[y0:y1, x0:x1] = _flip(ref[y0:y1, x0:x1], tst[y0:y1, x0:x1], dynamic_range, ppd, params)[0]
+    return out[m]
 
 
 def flip_mean(reference, test, *, mask=None, dynamic_range: str = "LDR", ppd: float | None = None) -> float:

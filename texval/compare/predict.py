@@ -329,7 +329,7 @@ def predicted_critical_bias_for(scene, ref_frame, light_index: int, resolution: 
     texel = lv.texel_world(pos_rel, resolution)
     A, C = depth_slopes(lv, light, pos_rel, np.nan_to_num(ref_frame.normal), texel)
     vref = lf.visibility > 0.5
-    eligible = lf.receivers & vref & (boundary_distance(vref, mask=lf.receivers) > BOUNDARY_MARGIN_PX)
+    eligible = lf.receivers & vref & (boundary_distance(vref, mask=lf.receivers, reach=BOUNDARY_MARGIN_PX) > BOUNDARY_MARGIN_PX)
     return AcnePrediction(A, C, eligible).critical(ACNE_TARGET)
 
 

@@ -120,10 +120,10 @@ def _check_margin(margin) -> float:
 
 
 def _distance_or_compute(
-    boundary_distance_img, ref: np.ndarray, rec: np.ndarray
+    boundary_distance_img, ref: np.ndarray, rec: np.ndarray, margin: float | None = None
 ) -> np.ndarray:
     if boundary_distance_img is None:
-        return _boundary_distance(_boundary(ref, rec))
+        return _boundary_distance(_boundary(ref, rec), None if margin is None else _reach(margin))
     dist = _as_image("boundary_distance", boundary_distance_img)
     _check_same_shape("boundary_distance", dist, "v_ref", ref)
     if np.isnan(dist).any():
@@ -149,14 +149,40 @@ def _boundary(ref: np.ndarray, rec: np.ndarray) -> np.ndarray:
     return rec & ref & near_dark
 
 
-def _boundary_distance(boundary: np.ndarray) -> np.ndarray:
+#: Largest ``reach`` (px) that :func:`boundary_distance` serves by shifting the boundary over
+#: the integer offsets within it; beyond, or with no reach, it runs scipy's exact transform.
+SHIFT_REACH_MAX_PX = 6.0
+
+
+def _boundary_distance(boundary: np.ndarray, reach: float | None = None) -> np.ndarray:
     if not boundary.any():
         return np.full(boundary.shape, np.inf)
+    if reach is not None and reach <= SHIFT_REACH_MAX_PX:
+        # exact up to `reach`: every boundary pixel within it lies at one of these integer offsets
+        # (pixel centres); a pixel with none gets +inf. Import-free: scipy.ndimage costs ~0.3 s at start-up.
+        r = int(np.floor(reach))
+        h, w = boundary.shape
+        d2 = np.full(boundary.shape, np.inf)
+        for dy in range(-r, r + 1):
+            for dx in range(-r, r + 1):
+                q = dy * dy + dx * dx
+                if q > reach * reach:
+                    continue
+                # pixels p with a boundary pixel at p + (dy, dx)
+                src = boundary[max(dy, 0):h + min(dy, 0), max(dx, 0):w + min(dx, 0)]
+                dst = d2[max(-dy, 0):h + min(-dy, 0), max(-dx, 0):w + min(-dx, 0)]
+                np.minimum(dst, np.where(src, float(q), np.inf), out=dst)
+        return np.sqrt(d2)
     # distance_transform_edt gives, for every non-zero element, the distance
     # to the nearest zero element: make the boundary pixels the zeros.
-    from scipy import ndimage  # imported here: scipy.ndimage costs ~0.5 s at start-up
+    from scipy import ndimage  # imported here: scipy.ndimage costs ~0.3 s at start-up
 
     return ndimage.distance_transform_edt(~boundary)
+
+
+def _reach(margin: float) -> float | None:
+    """The reach a metric with this margin needs (None: the full transform)."""
+    return margin if margin <= SHIFT_REACH_MAX_PX else None
 
 
 def _masks(ref, lit, rec, dist, margin):
@@ -208,7 +234,7 @@ def boundary_pixels(v_ref, *, mask) -> np.ndarray:
     return _boundary(ref, rec)
 
 
-def boundary_distance(v_ref, *, mask) -> np.ndarray:
+def boundary_distance(v_ref, *, mask, reach: float | None = None) -> np.ndarray:
     """Euclidean distance from every pixel to the nearest boundary pixel.
 
     Parameters
@@ -217,6 +243,14 @@ def boundary_distance(v_ref, *, mask) -> np.ndarray:
         Reference visibility V* (1 = lit).
     mask : (H, W) array of bool or {0, 1}
         Receiver pixels.
+    reach : float, optional
+        Pixels. When given, distances are exact up to ``reach`` and ``+inf``
+        beyond it: enough for every test ``distance <= m`` or
+        ``distance > m`` with ``m <= reach``, which is all the metrics ask
+        (their margin is 2 px). Up to :data:`SHIFT_REACH_MAX_PX` this shifts
+        the boundary over the integer offsets within ``reach``, without
+        scipy (whose import costs ~0.3 s of start-up); the tests check it
+        against scipy's transform.
 
     Returns
     -------
@@ -240,7 +274,9 @@ def boundary_distance(v_ref, *, mask) -> np.ndarray:
            distance transform used here.
     """
     ref, rec = _ref_and_mask(v_ref, mask)
-    return _boundary_distance(_boundary(ref, rec))
+    if reach is not None:
+        reach = _check_margin(reach)
+    return _boundary_distance(_boundary(ref, rec), reach)
 
 
 def acne_rate(
@@ -290,7 +326,7 @@ def acne_rate(
     test = _as_factor("v", v)
     _check_same_shape("v", test, "v_ref", ref)
     margin = _check_margin(margin)
-    dist = _distance_or_compute(boundary_distance, ref, rec)
+    dist = _distance_or_compute(boundary_distance, ref, rec, margin)
     eligible = rec & ref & (dist > margin)
     return _share(np.count_nonzero(eligible & (test < LIT_THRESHOLD)), np.count_nonzero(eligible))
 
@@ -389,9 +425,9 @@ def boundary_error_px(
     margin = _check_margin(margin)
     boundary = _boundary(ref, rec)
     if boundary_distance is None:
-        dist = _boundary_distance(boundary)
+        dist = _boundary_distance(boundary, _reach(margin))
     else:
-        dist = _distance_or_compute(boundary_distance, ref, rec)
+        dist = _distance_or_compute(boundary_distance, ref, rec, margin)
     n_boundary = np.count_nonzero(boundary)
     lit = test >= LIT_THRESHOLD
     wrong = rec & (dist <= margin) & (lit != ref)
@@ -433,7 +469,7 @@ def shadow_metrics(v_ref, v, *, mask) -> dict:
     test = _as_factor("v", v)
     _check_same_shape("v", test, "v_ref", ref)
     boundary = _boundary(ref, rec)
-    dist = _boundary_distance(boundary)
+    dist = _boundary_distance(boundary, _reach(BOUNDARY_MARGIN_PX))
     lit = test >= LIT_THRESHOLD
     n_boundary = int(np.count_nonzero(boundary))
     m = _masks(ref, lit, rec, dist, BOUNDARY_MARGIN_PX)
@@ -483,7 +519,7 @@ def error_masks(v_ref, v, *, mask) -> dict:
     ref, rec = _ref_and_mask(v_ref, mask)
     test = _as_factor("v", v)
     _check_same_shape("v", test, "v_ref", ref)
-    dist = _boundary_distance(_boundary(ref, rec))
+    dist = _boundary_distance(_boundary(ref, rec), _reach(BOUNDARY_MARGIN_PX))
     return _masks(ref, test >= LIT_THRESHOLD, rec, dist, BOUNDARY_MARGIN_PX)
 
 
@@ -531,7 +567,7 @@ def edge_band(v_ref, *, mask, boundary_distance=None, margin: float = BOUNDARY_M
     """
     ref, rec = _ref_and_mask(v_ref, mask)
     margin = _check_margin(margin)
-    dist = _distance_or_compute(boundary_distance, ref, rec)
+    dist = _distance_or_compute(boundary_distance, ref, rec, margin)
     return rec & (dist <= margin)
 
 
@@ -598,8 +634,10 @@ def edge_mae(v_ref_ss, v, *, mask, v_ref, boundary_distance=None, margin: float 
 def edge_flip(reference, test, *, mask, v_ref, boundary_distance=None, margin: float = BOUNDARY_MARGIN_PX) -> float:
     """Mean HDR-FLIP error of two shaded images over the edge band.
 
-    FLIP is computed on the whole images (it filters spatially) and
-    averaged over the :func:`edge_band` pixels of `v_ref` and `mask`.
+    FLIP is computed around the band only, with the whole image's exposure
+    range and enough context that each value is the whole image's
+    (:func:`texval.compare.images.flip_at`), and averaged over the
+    :func:`edge_band` pixels of `v_ref` and `mask`.
 
     Parameters
     ----------
@@ -627,7 +665,7 @@ def edge_flip(reference, test, *, mask, v_ref, boundary_distance=None, margin: f
            Tracing Gems II, chapter 19, 2021 (HDR-FLIP).
     .. [2] texval results contract, Additions: ``edge_flip``.
     """
-    from texval.compare.images import flip_map
+    from texval.compare.images import flip_at
 
     ref, rec = _ref_and_mask(v_ref, mask)
     a = np.asarray(reference, dtype=np.float64)
@@ -637,7 +675,7 @@ def edge_flip(reference, test, *, mask, v_ref, boundary_distance=None, margin: f
     band = edge_band(ref, mask=rec, boundary_distance=boundary_distance, margin=margin)
     if not band.any():
         return 0.0
-    return float(flip_map(a, b, dynamic_range="HDR")[band].mean())
+    return float(flip_at(a, b, band, dynamic_range="HDR").mean())
 
 
 def acne_mean(v_ref, v, *, mask, boundary_distance=None, margin: float = BOUNDARY_MARGIN_PX) -> float:
@@ -673,7 +711,7 @@ def acne_mean(v_ref, v, *, mask, boundary_distance=None, margin: float = BOUNDAR
     ref, rec = _ref_and_mask(v_ref, mask)
     test = _fraction_of("v", v, ref.shape)
     margin = _check_margin(margin)
-    dist = _distance_or_compute(boundary_distance, ref, rec)
+    dist = _distance_or_compute(boundary_distance, ref, rec, margin)
     eligible = rec & ref & (dist > margin)
     return float((1.0 - test[eligible]).mean()) if eligible.any() else 0.0
 
@@ -724,7 +762,7 @@ def light_bleeding(v_ref, v, *, mask, caster_count=None, boundary_distance=None,
     ref, rec = _ref_and_mask(v_ref, mask)
     test = _fraction_of("v", v, ref.shape)
     margin = _check_margin(margin)
-    dist = _distance_or_compute(boundary_distance, ref, rec)
+    dist = _distance_or_compute(boundary_distance, ref, rec, margin)
     inside = rec & ~ref & (dist > margin)
 
     def stats(sel):

@@ -216,12 +216,14 @@ def load_frame(path: Path) -> Frame:
 
 
 def cached_reference(scene: Scene, *, lights=None, shaded: bool = True, spp: int = 1, use_cache: bool = True,
-                     reference_samples: int | None = None, seed: int = 0, supersample: int | None = None):
+                     reference_samples: int | None = None, seed: int = 0, supersample: int | None = None,
+                     depth_complexity: bool = False):
     """The reference frame of ``scene``, from the cache when possible.
 
     ``reference_samples`` and ``seed`` go to
     :func:`texval.reference.render.render_reference` (area lights) and into
-    the key; so does ``supersample`` (None or 0: no V*_ss).
+    the key; so do ``supersample`` (None or 0: no V*_ss) and
+    ``depth_complexity`` (the caster counts along each shadow ray).
 
     Returns
     -------
@@ -236,10 +238,12 @@ def cached_reference(scene: Scene, *, lights=None, shaded: bool = True, spp: int
     k = 0 if supersample is None else int(supersample)
     settings = {"lights": list(lights), "shaded": shaded, "spp": spp, "origin": "camera",
                 "reference_samples": reference_samples, "seed": int(seed), "supersample": k}
+    if depth_complexity:  # only when asked, so that existing entries keep their keys
+        settings["depth_complexity"] = True
 
     def compute():
         return render_reference(scene, lights=lights, shaded=shaded, spp=spp, reference_samples=reference_samples, seed=seed,
-                                supersample=k)
+                                supersample=k, depth_complexity=bool(depth_complexity))
 
     if not use_cache:
         return compute(), False

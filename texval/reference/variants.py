@@ -111,7 +111,15 @@ def expected_versions() -> dict:
 
 
 def versions() -> dict:
-    """Versions of mitsuba and drjit and the variant, for results and cache keys."""
+    """Versions of mitsuba and drjit and the variant, for results and cache keys.
+
+    When nothing in this process has needed Mitsuba (a ``texval compare``
+    whose reference came from the cache), these are :func:`expected_versions`:
+    the installed packages' versions and the variant :func:`mitsuba` would
+    choose, so that a result costs no Mitsuba start-up.
+    """
+    if "mi" not in _state:
+        return expected_versions()
     mi = mitsuba()
     import drjit as dr
 

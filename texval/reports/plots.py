@@ -159,8 +159,10 @@ def rate_vs_bias_figure(
     fig, ax = _new_figure(title, "constant bias (m, light-space depth)", ylabel)
     has_zero = any(_finite(b) and b == 0 for c in curves for b in c["bias"])
     positive = [b for c in curves for b in c["bias"] if _finite(b) and b > 0]
-    if has_zero and positive:
-        ax.set_xscale("symlog", linthresh=min(positive), linscale=0.4)
+    # bias 0 alone (no positive bias swept): symlog all the same, linear up to the range's low end
+    zero_thresh = min(positive) if positive else float((xrange or (1e-5, 1e-1))[0])
+    if has_zero:
+        ax.set_xscale("symlog", linthresh=zero_thresh, linscale=0.4)
     else:
         ax.set_xscale("log")
     ax.set_yscale("symlog", linthresh=RATE_LINTHRESH)
@@ -186,9 +188,9 @@ def rate_vs_bias_figure(
     lo, hi = min(xs), max(xs)
     if lo == hi:
         lo, hi = lo / 2, hi * 2
-    if has_zero and positive:
+    if has_zero:
         ax.set_xlim(-0.15 * lo, hi * 1.3)
-        lo = min(positive)
+        lo = zero_thresh
     else:
         ax.set_xlim(lo / 1.3, hi * 1.3)
     for f in fixed:

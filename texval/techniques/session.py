@@ -189,10 +189,13 @@ class Session:
         for sh in ((True, False) if not shaded else (True,)):
             if ("reference", lights, sh, okey, cached) in self._memo:
                 return self._memo[("reference", lights, sh, okey, cached)]
-        if cached:
+        if cached or set(opts) <= _CACHEABLE:
+            # through the reference cache whenever the options are part of its key
+            # (``--no-cache`` recomputes); a warm ``texval compare`` loads its reference
             from texval.reference.cache import cached_reference
 
-            frame, _ = cached_reference(self.scene, lights=list(lights), shaded=shaded, spp=1, use_cache=self.use_cache)
+            frame, _ = cached_reference(self.scene, lights=list(lights), shaded=shaded, spp=1, use_cache=self.use_cache,
+                                        **opts)
         else:
             from texval.reference import render_reference
 
@@ -223,6 +226,10 @@ class Session:
         out = fn()
         self.timing_ms[key] = (time.perf_counter() - t0) * 1e3
         return out
+
+
+#: Reference options that :func:`texval.reference.cache.cached_reference` takes (and keys on).
+_CACHEABLE = frozenset({"supersample", "depth_complexity", "reference_samples", "seed"})
 
 
 def _settings_key(settings):

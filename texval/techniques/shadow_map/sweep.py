@@ -220,7 +220,7 @@ class ThresholdCounter:
         vref = np.asarray(v_ref) > 0.5
         rec = np.asarray(receivers, bool)
         if dist is None:
-            dist = boundary_distance(vref, mask=rec)
+            dist = boundary_distance(vref, mask=rec, reach=BOUNDARY_MARGIN_PX)
         near = dist <= BOUNDARY_MARGIN_PX
         self.n_boundary = int(boundary_pixels(vref, mask=rec).sum())
         self.sets = {
