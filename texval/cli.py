@@ -332,6 +332,58 @@ def scenes_cmd(
     _stderr_console().print(f"texval: wrote {out} ({len(sc.objects)} objects, {ntri} triangles, {len(sc.lights)} lights)", markup=False)
 
 
+@app.command("export")
+def export_cmd(
+    scene: str = typer.Argument(..., help=SCENE_HELP),
+    directory: Path = typer.Argument(..., help="Where to write scene.glb, view.json and README.txt (created if needed)."),
+    camera: Optional[str] = typer.Option(None, "--camera", help="glTF scenes: the camera, NAME or INDEX (default: the first)."),
+    view_resolution: Optional[str] = typer.Option(None, "--view-resolution", help="glTF scenes without extras.resolution: W,H."),
+) -> None:
+    """Write what another engine needs to render SCENE's view for texval score: scene.glb, view.json, README.txt."""
+    from texval.kit.outputs import check_out_dir
+    from texval.scenes import load_scene
+    from texval.scenes.export import export_scene
+
+    check_out_dir(directory, "DIR")
+    sc = load_scene(scene, camera=camera, view_resolution=view_resolution)
+    files = export_scene(sc, directory)
+    _progress(f"wrote {', '.join(str(f) for f in files)}")
+
+
+@app.command("score")
+def score_cmd(
+    scene: str = typer.Argument(..., help=SCENE_HELP),
+    visibility: Optional[list[str]] = typer.Option(None, "--visibility", help="I=FILE: light I's shadow factor V (1 = lit) at "
+                                                   "the pixel centres, a float EXR or a 16-bit PNG (value/65535); repeatable."),
+    shaded: Optional[Path] = typer.Option(None, "--shaded", help="The engine's shaded image (linear RGB, float EXR): shown, not scored."),
+    json_: bool = typer.Option(False, "--json", help="Print the result JSON on standard output."),
+    out: Optional[Path] = typer.Option(None, "--out", help="Also write images, result.json and report.html to DIR."),
+    camera: Optional[str] = typer.Option(None, "--camera", help="glTF scenes: the camera, NAME or INDEX (default: the first)."),
+    view_resolution: Optional[str] = typer.Option(None, "--view-resolution", help="glTF scenes without extras.resolution: W,H."),
+    verbose: bool = typer.Option(False, "--verbose", "-v", help="Debug logging to standard error."),
+) -> None:
+    """Grade images rendered elsewhere (texval export's view) against the reference, with compare's metrics and outputs."""
+    _setup_logging(verbose)
+    from texval.run.score import parse_keyed, score
+    from texval.scenes import load_scene
+    from texval.techniques.base import ExternalInput
+
+    inputs = []
+    for text in visibility or []:
+        key, path = parse_keyed("--visibility", text)
+        inputs.append(ExternalInput("--visibility", key, path, text))
+    if not inputs:
+        raise OptionError("--visibility", "give at least one image: --visibility I=FILE (light I's V, 1 = lit)")
+    if shaded is not None:
+        inputs.append(ExternalInput("--shaded", None, shaded, str(shaded)))
+    sc = load_scene(scene, camera=camera, view_resolution=view_resolution)
+    result = score(sc, inputs, out=out, progress=_progress)
+    if json_:
+        sys.stdout.write(json.dumps(result, indent=2) + "\n")
+    else:
+        _print_summary(result)
+
+
 @app.command("techniques")
 def techniques_cmd() -> None:
     """Print which backend supports which technique, light type, method and filter, with the reason where not."""

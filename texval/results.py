@@ -41,13 +41,15 @@ class LightFrame:
         value the ``none`` filter compares against).
     texel_world : ndarray, shape (H, W), float32, or None
         World width of one shadow-map texel at the pixel's depth,
-        perpendicular to the light's view axis (or cube face axis).
+        perpendicular to the light's view axis (or cube face axis); None
+        where no shadow map of texval's made the image (``texval score``).
     status : str
         ``ok`` or ``unsupported``.
     reason : str
         Why the light is unsupported.
-    pass_ms : float
-        Cost of this light's depth pass (raster) in milliseconds.
+    pass_ms : float or None
+        Cost of this light's depth pass (raster) in milliseconds; None for
+        an image rendered elsewhere (``texval score``).
     extra : dict
         Backend-specific per-light images (e.g. cube face index).
     """
@@ -61,7 +63,7 @@ class LightFrame:
     texel_world: np.ndarray | None = None
     status: str = "ok"
     reason: str = ""
-    pass_ms: float = 0.0
+    pass_ms: float | None = 0.0
     extra: dict = field(default_factory=dict)
 
 

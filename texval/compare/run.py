@@ -66,7 +66,8 @@ def light_entry(scene: Scene, ref: Frame, ras: Frame, i: int) -> dict:
     # pixels the rasterizer does not cover (it saw nothing there) count as lit
     v = np.where(np.isnan(v), 1.0, v)
     m = shadow_metrics(rl.visibility > 0.5, v, mask=rec)
-    tw = tl.texel_world[rec]
+    # an image rendered elsewhere (texval score) has no shadow map of texval's: no texel size, no depth pass
+    tw = tl.texel_world[rec] if tl.texel_world is not None else np.zeros(0)
     tw = tw[np.isfinite(tw)]
     entry.update(
         status="ok",
@@ -76,7 +77,7 @@ def light_entry(scene: Scene, ref: Frame, ras: Frame, i: int) -> dict:
         leak_rate=m["leak_rate"],
         boundary_error_px=m["boundary_error_px"],
         boundary_pixels=m["boundary_pixels"],
-        depth_pass_ms=round(float(tl.pass_ms), 3),
+        depth_pass_ms=round(float(tl.pass_ms), 3) if tl.pass_ms is not None else None,
     )
     if "bias_m" in tl.extra:  # threejs: its shadow.bias in metres of light-space depth at the receivers
         b = tl.extra["bias_m"][rec]

@@ -249,3 +249,91 @@ def triptych_png(ref_img, test_img, mask, *, vmax=None, width: int = 768, float6
 def write_text(path, text: str) -> Path:
     """A text file, atomically (for pages and notes)."""
     return atomic_write(path, text)
+
+
+#: How ``texval score`` reads a 16-bit PNG: the stored integer q in 0..65535 is the linear value q / 65535 (no
+#: sRGB or gamma curve is undone: the file holds the numbers themselves, not a picture of them).
+PNG16_ENCODING = "linear: value = q / 65535 for the stored 16-bit integer q (no sRGB or gamma curve)"
+
+
+def file_digests(path) -> dict:
+    """``{"sha256": ..., "blake2b": ..., "bytes": n}`` of a file (the records of ``texval score``'s inputs)."""
+    import hashlib
+
+    sha, b2 = hashlib.sha256(), hashlib.blake2b()
+    n = 0
+    with open(path, "rb") as fh:
+        for block in iter(lambda: fh.read(1 << 20), b""):
+            sha.update(block)
+            b2.update(block)
+            n += len(block)
+    return {"sha256": sha.hexdigest(), "blake2b": b2.hexdigest(), "bytes": n}
+
+
+def read_input_image(path, where: str, *, size: tuple[int, int], kind: str) -> np.ndarray:
+    """An image rendered elsewhere, for ``texval score``, checked: float32 (H, W) for ``kind`` "scalar", (H, W, 3) for "rgb".
+
+    Accepted files: OpenEXR (half or float channels, values as stored) and 16-bit PNG (:data:`PNG16_ENCODING`).
+    A "scalar" image has one channel, or three or four whose first three are equal at every pixel (RGB(A) grey; the
+    fourth, alpha, is ignored); an "rgb" image has three or four (alpha ignored).
+
+    Parameters
+    ----------
+    path : path-like
+    where : str
+        How the error messages name the input (``option --visibility: 0=V0.exr``).
+    size : (width, height)
+        The view's resolution; another size is refused.
+    kind : "scalar" or "rgb"
+
+    Raises
+    ------
+    TexvalError
+        One line naming ``where``: a missing or unreadable file, another format, an 8-bit PNG, another size or
+        channel count, unequal channels of a grey image.
+    """
+    import OpenImageIO as oiio
+
+    from texval.errors import TexvalError
+
+    p = Path(path)
+    if not p.is_file():
+        raise TexvalError(f"{where}: no such file: {p}")
+    suffix = p.suffix.lower()
+    if suffix not in (".exr", ".png"):
+        raise TexvalError(f"{where}: {p.name} is neither an OpenEXR (.exr) nor a 16-bit PNG (.png) file")
+    inp = oiio.ImageInput.open(str(p))
+    if inp is None:
+        raise TexvalError(f"{where}: cannot read {p}: {' '.join(oiio.geterror().split())}")
+    try:
+        spec = inp.spec()
+        fmt = str(spec.format)
+        if suffix == ".png" and fmt != "uint16":
+            raise TexvalError(f"{where}: {p.name} is a {fmt} PNG; texval score reads 16-bit PNGs ({PNG16_ENCODING}) "
+                              "or float EXRs")
+        if suffix == ".exr" and fmt not in ("half", "float"):
+            raise TexvalError(f"{where}: {p.name} holds {fmt} channels; texval score reads half or float EXR channels")
+        w, h, c = spec.width, spec.height, spec.nchannels
+        if (w, h) != tuple(size):
+            raise TexvalError(f"{where}: {p.name} is {w} x {h} pixels, but the view is {size[0]} x {size[1]}")
+        allowed = (1, 3, 4) if kind == "scalar" else (3, 4)
+        if c not in allowed:
+            what = "one channel (or RGB/RGBA with equal R, G and B)" if kind == "scalar" else "RGB or RGBA channels"
+            raise TexvalError(f"{where}: {p.name} has {c} channel(s) ({', '.join(spec.channelnames)}); it must have {what}")
+        img = inp.read_image(format=oiio.FLOAT)
+        if img is None:
+            raise TexvalError(f"{where}: cannot read {p}: {' '.join(oiio.geterror().split())}")
+    finally:
+        inp.close()
+    img = np.asarray(img, np.float32).reshape(h, w, c)
+    if kind == "rgb":
+        return np.ascontiguousarray(img[..., :3])
+    if c >= 3:
+        rgb = img[..., :3]
+        differ = ~((rgb[..., 0] == rgb[..., 1]) & (rgb[..., 1] == rgb[..., 2])
+                   | (np.isnan(rgb[..., 0]) & np.isnan(rgb[..., 1]) & np.isnan(rgb[..., 2])))
+        if differ.any():
+            j, i = np.argwhere(differ)[0]
+            raise TexvalError(f"{where}: {p.name} has {c} channels whose R, G and B differ at {int(differ.sum())} pixel(s) "
+                              f"(first at column {i}, row {j}); a visibility image has one value per pixel")
+    return np.ascontiguousarray(img[..., 0])

@@ -24,6 +24,12 @@ benchmark, the command line) loop over the registry and name no technique.
     :meth:`Technique.write_outputs` (its CSVs, summary and image index from
     the matching unit files); :meth:`Technique.sweep_section` is its part of
     the sweep's report page.
+``texval score`` (images rendered elsewhere, :mod:`texval.run.score`)
+    the techniques whose :attr:`TechniqueBase.score_options` name an image
+    option given (``--visibility``, ``--shaded``): :meth:`Technique.check_score`
+    (refuse bad inputs before the reference renders), then
+    :meth:`Technique.score`, a :class:`Contribution` like ``compare``'s,
+    scored on the same pixels with the same metric code.
 ``texval bench``
     :meth:`Technique.bench_cases`, :meth:`Technique.bench_run` (one case:
     its entries and the time to ratio against the calibration), and the
@@ -71,6 +77,27 @@ class Contribution:
     write: Callable | None = None
 
 
+#: The ``backend`` of a ``texval score`` result: images rendered by an engine texval does not run.
+EXTERNAL = "external"
+
+
+@dataclass(frozen=True)
+class ExternalInput:
+    """One image option of ``texval score``: ``--visibility I=FILE`` (``key`` I) or ``--shaded FILE`` (``key`` None).
+
+    ``text`` is the value as given; :attr:`where` names it in error messages.
+    """
+
+    option: str
+    key: int | None
+    path: Path
+    text: str
+
+    @property
+    def where(self) -> str:
+        return f"option {self.option}: {self.text}"
+
+
 @dataclass
 class UnitResult:
     """One finished sweep unit: its document (saved as ``units/<key>.json``) and its files (relative name -> bytes)."""
@@ -114,6 +141,8 @@ class Technique(Protocol):
     def sweep_section(self, out_dir: Path, page) -> str: ...
     def bench_cases(self) -> list: ...
     def bench_run(self, session, case: BenchCase, repeat: int) -> dict: ...
+    def check_score(self, session, inputs: list) -> None: ...
+    def score(self, session, inputs: list) -> Contribution: ...
 
 
 class TechniqueBase:
@@ -137,6 +166,8 @@ class TechniqueBase:
     absent: str | None = None
     #: The same for ``texval sweep`` (None: not named in its error).
     sweep_absent: str | None = None
+    #: The image options of ``texval score`` this technique grades (``("--visibility", "--shaded")``); empty: none.
+    score_options: tuple = ()
 
     def check(self, session) -> None:
         """Refuse bad settings for this scene (OptionError), before anything renders."""
@@ -178,6 +209,12 @@ class TechniqueBase:
         return []
 
     def bench_run(self, session, case: BenchCase, repeat: int) -> dict:  # pragma: no cover
+        raise NotImplementedError(self.name)
+
+    def check_score(self, session, inputs: list) -> None:
+        """Refuse bad ``texval score`` inputs (a list of :class:`ExternalInput`) before anything renders."""
+
+    def score(self, session, inputs: list) -> Contribution:  # pragma: no cover - techniques with score_options override
         raise NotImplementedError(self.name)
 
     def bench_info(self) -> dict:

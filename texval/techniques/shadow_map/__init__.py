@@ -6,7 +6,9 @@ the reference's receiver pixels against one warm raster frame
 slope bias x normal offset x filter x depth format, each unit evaluating
 the whole bias axis from one map (:mod:`.sweep`), and writes ``sweep.csv``,
 ``summary.json`` and the images of :mod:`.report`; ``texval bench`` runs
-:data:`SUITE`.
+:data:`SUITE`; ``texval score`` grades an engine's ``--visibility I=FILE``
+images (and shows its ``--shaded FILE``) with the same entry code
+(:func:`texval.techniques.shadow_map.evaluate.external_frame`).
 """
 
 from __future__ import annotations
@@ -67,6 +69,7 @@ class ShadowMap(TechniqueBase):
     sweep_csv = "sweep.csv"
     always = True
     absent = sweep_absent = "no light that casts shadows"
+    score_options = ("--visibility", "--shaded")
     #: Allowed worsening per bench metric: new <= old * (1 + rel) + abs.
     bench_tolerances = {
         "acne_rate": {"abs": 0.0005, "rel": 0.25},
@@ -105,6 +108,65 @@ class ShadowMap(TechniqueBase):
             settings = session.raster_settings().to_dict()
         settings = {**settings, "reference_supersample": session.config(ShadowReferenceConfig).reference_supersample}
         return Contribution(entries={"lights": lights}, timing_ms=tm, versions=versions, settings_replace=settings, write=write)
+
+    # -- score (images rendered elsewhere) ---------------------------------------
+    def check_score(self, session, inputs) -> None:
+        """The lights of the ``--visibility`` images (each once, in range, casting shadows, not an area light) and
+        every image read and checked (size, channels, values), before the reference renders."""
+        from texval.kit.images import read_input_image
+        from texval.scenes.model import is_area_light
+        from texval.techniques.shadow_map.evaluate import read_visibility
+
+        sc = session.scene
+        vis = [x for x in inputs if x.option == "--visibility"]
+        if not vis:
+            raise OptionError("--visibility", "give at least one image: --visibility I=FILE (light I's V, 1 = lit)")
+        seen = {}
+        for x in vis:
+            if not 0 <= x.key < len(sc.lights):
+                raise OptionError("--visibility", f"{x.text}: scene {sc.name!r} has {len(sc.lights)} light(s) "
+                                                  f"(0 to {len(sc.lights) - 1}); {x.key} is out of range")
+            if x.key in seen:
+                raise OptionError("--visibility", f"{x.text}: light {x.key} already has an image ({seen[x.key]})")
+            seen[x.key] = x.text
+            lt = sc.lights[x.key]
+            if not lt.casts_shadows:
+                raise OptionError("--visibility", f"{x.text}: light {x.key} of scene {sc.name!r} has casts_shadows = false")
+            if is_area_light(lt):
+                raise OptionError("--visibility", f"{x.text}: light {x.key} ({lt.type}) is an area light: texval does not "
+                                                  "grade area-light shadows yet")
+        images = {x.key: read_visibility(x.where, x.path, sc) for x in vis}
+        shaded = None
+        for x in inputs:
+            if x.option == "--shaded":
+                shaded = read_input_image(x.path, x.where, size=(sc.camera.width, sc.camera.height), kind="rgb")
+        session.resource(("shadow_map", "score_inputs"), lambda: {"visibility": images, "shaded": shaded,
+                                                                  "files": {x.key: x.path.name for x in vis}})
+        session.reference_options.update(supersample=session.config(ShadowReferenceConfig).reference_supersample,
+                                         depth_complexity=True)
+
+    def score(self, session, inputs) -> Contribution:
+        """The ``lights`` entries of the given images, scored by :func:`texval.compare.run.light_entry` (as ``compare``)."""
+        from texval.compare.run import light_entry
+        from texval.techniques.shadow_map.evaluate import external_frame, write_outputs
+
+        given = session.resource(("shadow_map", "score_inputs"), lambda: None)
+        lights = sorted(given["visibility"])
+        session.say(f"reference: exact visibility for {len(lights)} light(s) at "
+                    f"{session.scene.camera.width}x{session.scene.camera.height}")
+        ref = session.reference(lights=lights)
+        ras = external_frame(ref, given["visibility"], given["shaded"])
+        entries = [{**light_entry(session.scene, ref, ras, i), "visibility_file": given["files"][i]} for i in lights]
+
+        def write(d, result):
+            write_outputs(d, session.scene, result, ref, ras)
+
+        tm = {"reference": round(float(ref.timing_ms["visibility"]), 3)}
+        for k in ("supersample", "caster_count"):
+            if k in ref.timing_ms:
+                tm[f"reference_{k}"] = round(float(ref.timing_ms[k]), 3)
+        settings = {"reference_supersample": session.config(ShadowReferenceConfig).reference_supersample}
+        return Contribution(entries={"lights": entries}, timing_ms=tm, settings_replace=settings, write=write)
 
     def compare_section(self, out, result) -> str:
         from texval.techniques.shadow_map.report import compare_section
@@ -252,7 +314,8 @@ class ShadowMap(TechniqueBase):
             if e["status"] != "ok":
                 rows.append([str(e["index"]), e["type"], f"unsupported: {e['reason']}", "", "", "", "", ""])
                 continue
-            rows.append([str(e["index"]), e["type"], "ok", str(e["receiver_pixels"]), f"{e['texel_world']:.3g}",
+            tw = "-" if e["texel_world"] is None else f"{e['texel_world']:.3g}"  # None: an image rendered elsewhere
+            rows.append([str(e["index"]), e["type"], "ok", str(e["receiver_pixels"]), tw,
                          f"{e['acne_rate']:.5f}", f"{e['leak_rate']:.5f}", f"{e['boundary_error_px']:.3f}"])
         if not rows:
             return []

@@ -7,6 +7,12 @@ techniques that score the same frame). ``settings`` is what the backend
 reports it rendered with (pyrender: its fixed settings); ``timing_ms`` gets
 ``reference`` (the exact visibility), ``raster`` (the whole frame) and the
 backend's ``technique`` and ``startup``.
+
+``texval score`` grades visibility images rendered elsewhere with the same
+entry code: :func:`read_visibility` reads and checks one, and
+:func:`external_frame` wraps them in a :class:`~texval.results.Frame` that
+:func:`texval.compare.run.light_entry` scores exactly as a raster frame
+(:data:`SCORE_CONVENTION`).
 """
 
 from __future__ import annotations
@@ -18,7 +24,18 @@ import numpy as np
 
 from texval.compare.run import light_entry
 from texval.compare.shadow import error_masks
-from texval.kit.images import exposure, overlay, preview, write_exr, write_png
+from texval.errors import TexvalError
+from texval.kit.images import exposure, overlay, preview, read_input_image, write_exr, write_png
+from texval.results import Frame, LightFrame
+
+#: How ``texval score`` reads a visibility image, and what ``texval export``'s README.txt asks an engine to write.
+#: It is how ``compare`` scores its own rasterizer, whose ``raster_visibility_L{i}.exr`` holds V as scored.
+SCORE_CONVENTION = (
+    "V at each pixel centre, 1 = lit, 0 = in shadow, values in [0, 1]; V >= 0.5 counts as lit. Only the reference's "
+    "receiver pixels are scored, whatever the other pixels hold. NaN means the engine saw no surface there and is "
+    "scored as lit (1), as texval compare scores a pixel its rasterizer does not cover; +-inf and values outside "
+    "[0, 1] are refused"
+)
 
 
 def describe(session, settings) -> str:
@@ -73,9 +90,13 @@ def write_outputs(out: Path, scene, result: dict, ref, ras) -> list[Path]:
         for lf in frame.lights:
             if lf.visibility is None:
                 continue
-            a = {**attrs, "image": f"{tag} visibility of light {lf.index} (1 = lit)"}
-            written.append(write_exr(out / f"{tag}_visibility_L{lf.index}.exr", np.nan_to_num(lf.visibility, nan=0.0), a))
-            written.append(write_png(out / f"{tag}_visibility_L{lf.index}.png", preview(np.nan_to_num(lf.visibility), exposure=1.0)))
+            # the raster's V as it is scored: 1 where the rasterizer saw no surface (light_entry), so that the file
+            # is a valid texval score input giving the same numbers (SCORE_CONVENTION); the reference has no NaN
+            a = {**attrs, "image": f"{tag} visibility of light {lf.index} (1 = lit)"
+                                   + ("; 1 where nothing was rasterized, as scored" if tag == "raster" else "")}
+            v = np.nan_to_num(lf.visibility, nan=1.0 if tag == "raster" else 0.0)
+            written.append(write_exr(out / f"{tag}_visibility_L{lf.index}.exr", v, a))
+            written.append(write_png(out / f"{tag}_visibility_L{lf.index}.png", preview(v, exposure=1.0)))
     for entry in result["lights"]:
         if entry["status"] != "ok":
             continue
@@ -91,3 +112,51 @@ def build_result(scene, backend: str, settings, ref, ras, lights) -> dict:
     """The shadow part of a result (scripts): ``settings`` as the backend reports them, ``lights``, ``timing_ms``."""
     return {"scene": scene.name, "backend": backend, "settings": ras.meta.get("settings", settings.to_dict()),
             "lights": [light_entry(scene, ref, ras, i) for i in lights], "timing_ms": timing(ref, ras)}
+
+
+def read_visibility(where: str, path, scene) -> np.ndarray:
+    """An engine's visibility image for ``texval score`` (:data:`SCORE_CONVENTION`), (H, W) float32, NaN kept.
+
+    Raises
+    ------
+    TexvalError
+        One line naming ``where`` (the option and its value): what
+        :func:`texval.kit.images.read_input_image` refuses, or values that are
+        infinite or outside [0, 1].
+    """
+    cam = scene.camera
+    v = read_input_image(path, where, size=(cam.width, cam.height), kind="scalar")
+    inf = np.isinf(v)
+    if inf.any():
+        raise TexvalError(f"{where}: {int(inf.sum())} pixel(s) are infinite; V must be in [0, 1] (NaN where nothing is seen)")
+    fin = v[np.isfinite(v)]
+    bad = (fin < 0.0) | (fin > 1.0)
+    if bad.any():
+        raise TexvalError(f"{where}: {int(bad.sum())} pixel(s) lie outside [0, 1] (from {float(fin.min()):.6g} to "
+                          f"{float(fin.max()):.6g}); V is the shadow factor, 1 = lit")
+    return v
+
+
+def external_frame(ref, visibility: dict, shaded=None, meta: dict | None = None) -> Frame:
+    """A :class:`~texval.results.Frame` of images rendered elsewhere (``backend`` "external").
+
+    Parameters
+    ----------
+    ref : Frame
+        The reference (for the image shape only).
+    visibility : dict
+        Light index -> V (H, W) from :func:`read_visibility`.
+    shaded : ndarray, shape (H, W, 3), optional
+        The engine's shaded image (written and shown; no metric reads it).
+
+    The frame has no geometry of its own (positions NaN, object ids -1), no
+    texel sizes and no depth passes: the entry's ``texel_world``,
+    ``depth_pass_ms`` and ``aliasing_m_p95`` are None, and ``edge_flip``
+    (which needs the raster's unshadowed radiance) is None.
+    """
+    h, w = ref.object_id.shape
+    lights = tuple(LightFrame(index=i, type=ref.light(i).type, visibility=np.asarray(v, np.float32), texel_world=None,
+                              pass_ms=None) for i, v in sorted(visibility.items()))
+    return Frame(backend="external", position=np.full((h, w, 3), np.nan), normal=np.full((h, w, 3), np.nan, np.float32),
+                 object_id=np.full((h, w), -1, np.int32), shaded=None if shaded is None else np.asarray(shaded, np.float32),
+                 lights=lights, timing_ms={}, meta={"settings": {}, **(meta or {})})

@@ -60,6 +60,7 @@ from texval.kit.html import img_tag as _img_tag
 from texval.kit.html import is_num as _is_num
 from texval.kit.html import note as _note
 from texval.kit.html import table as _table
+from texval.techniques.base import EXTERNAL
 
 #: Columns ``sweep.csv`` must have.
 REQUIRED_COLUMNS = ("backend", "light", "resolution", "bias", "acne_rate", "leak_rate")
@@ -874,10 +875,17 @@ def compare_section(out: Path, result: dict) -> str:
         return ""
     parts = ['<h2 id="shadows">Shadows</h2>']
     s = result["settings"]
-    parts.append(f'<p class="desc">Shadow maps of {_e(s.get("resolution"))} texels, filter {_e(s.get("filter"))}, bias '
-                 f'{_e(_g(s.get("bias"), "m"))}, slope bias {_e(_g(s.get("slope_bias")))}, normal offset '
-                 f'{_e(_g(s.get("normal_offset")))} texels, depth {_e(s.get("depth_format"))}; scored on the receivers '
-                 "the reference decides (results contract).</p>")
+    external = result["backend"] == EXTERNAL
+    if external:  # texval score: images rendered elsewhere
+        files = ", ".join(f"{x['file']} ({x['option']} {x['key']})" if x.get("key") is not None else f"{x['file']} ({x['option']})"
+                          for x in result.get("inputs", []))
+        parts.append(f'<p class="desc">Images rendered elsewhere ({_e(files)}), scored on the receivers the reference '
+                     "decides, with the metrics of texval compare (results contract).</p>")
+    else:
+        parts.append(f'<p class="desc">Shadow maps of {_e(s.get("resolution"))} texels, filter {_e(s.get("filter"))}, bias '
+                     f'{_e(_g(s.get("bias"), "m"))}, slope bias {_e(_g(s.get("slope_bias")))}, normal offset '
+                     f'{_e(_g(s.get("normal_offset")))} texels, depth {_e(s.get("depth_format"))}; scored on the receivers '
+                     "the reference decides (results contract).</p>")
     rows = [[_e(e["index"]), _e(e["type"]), _e(e["receiver_pixels"]), _e(_g(e["texel_world"], "m")), _e(_g(e["acne_rate"])),
              _e(_g(e["leak_rate"])), _e(_g(e["boundary_error_px"]))] for e in lights]
     rows += [[_e(e["index"]), _e(e["type"]), f"unsupported: {_e(e.get('reason', ''))}", "", "", "", ""] for e in others]
@@ -888,6 +896,8 @@ def compare_section(out: Path, result: dict) -> str:
     figs = [figure_file(out / "reference_shaded.png", "reference (Mitsuba), shaded"),
             figure_file(out / "raster_shaded.png", f"raster ({result['backend']}), shaded")] \
         if (out / "reference_shaded.png").is_file() else []
+    if external and not (out / "raster_shaded.png").is_file():  # no --shaded image
+        figs = figs[:1]
     figs += [figure_file(out / f"overlay_L{e['index']}.png",
                          f"light {e['index']} ({e['type']}): acne {_g(e['acne_rate'])}, leak {_g(e['leak_rate'])}")
              for e in lights]
