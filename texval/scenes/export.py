@@ -55,11 +55,17 @@ DEPTH_CONVENTIONS = {
     "camera_clip": "OpenGL conventions: right-handed eye space looking down -z, clip z in [-w, w], window depth in [0, 1]",
 }
 
-#: What ``texval score`` reads (results contract, "Your own scenes and images").
+#: What ``texval score`` reads (results contract, "Your own scenes and images"); its visibility rule is the one
+#: :func:`texval.compare.run.light_entry` scores ``compare``'s rasterizers with (``texval.techniques.shadow_map.evaluate``).
 SCORE_INPUT = {
-    "visibility": "one float EXR per light (texval score --visibility I=FILE): the shadow factor V in [0, 1], 1 = lit, "
-                  "at the pixel centres, width x height, one channel (or RGB with equal channels), row 0 at the top",
-    "shaded": "optional (--shaded FILE): the shaded image, linear RGB radiance in W/(m^2 sr), float EXR",
+    "visibility": "one image per light (texval score --visibility I=FILE): the shadow factor V in [0, 1], 1 = lit, "
+                  "0 = in shadow, at the pixel centres, width x height, row 0 at the top; a float EXR (half or float, "
+                  "one channel, or RGB/RGBA with equal R, G and B) or a 16-bit PNG read as value = q / 65535 (linear, "
+                  "no sRGB curve). V >= 0.5 counts as lit. Only the reference's receiver pixels are scored, whatever "
+                  "the others hold; NaN means the engine saw no surface there and is scored as lit (1), as texval "
+                  "compare scores a pixel its rasterizer does not cover; +-inf and values outside [0, 1] are refused",
+    "shaded": "optional (--shaded FILE): the shaded image, linear RGB radiance in W/(m^2 sr), float EXR (or 16-bit "
+              "PNG as above); written and shown in report.html, not scored",
 }
 
 
@@ -135,8 +141,11 @@ def readme_text(scene: Scene) -> str:
         "",
         f"Render the view at {cam.width} x {cam.height} pixels, sampling each pixel at its centre, no antialiasing.",
         "For each light I, write a float EXR (one channel, or RGB with equal channels, row 0 at the top) holding",
-        "the shadow factor V in [0, 1] (1 = lit, 0 = in shadow) at each pixel's visible surface. Pixels that see",
-        "no surface are not scored. Optionally write the shaded image (linear RGB radiance, float EXR).",
+        "the shadow factor V in [0, 1] (1 = lit, 0 = in shadow) at each pixel's visible surface; V >= 0.5 counts",
+        "as lit. Only pixels where texval's reference sees a surface facing the light are scored; write NaN (or 1)",
+        "where your engine sees no surface: NaN is scored as lit, as texval compare scores its own rasterizers.",
+        "A 16-bit PNG is read as V = q / 65535 (linear, no sRGB curve). Optionally write the shaded image",
+        "(linear RGB radiance, float EXR); it is shown in the report, not scored.",
         "",
         "Then grade them against the ray-traced reference:",
         f"  texval score {scene.name if scene.source is None else scene.source} --visibility 0=V0.exr "

@@ -27,15 +27,12 @@ from texval.compare.shadow import error_masks
 from texval.errors import TexvalError
 from texval.kit.images import exposure, overlay, preview, read_input_image, write_exr, write_png
 from texval.results import Frame, LightFrame
+from texval.scenes.export import SCORE_INPUT
 
-#: How ``texval score`` reads a visibility image, and what ``texval export``'s README.txt asks an engine to write.
-#: It is how ``compare`` scores its own rasterizer, whose ``raster_visibility_L{i}.exr`` holds V as scored.
-SCORE_CONVENTION = (
-    "V at each pixel centre, 1 = lit, 0 = in shadow, values in [0, 1]; V >= 0.5 counts as lit. Only the reference's "
-    "receiver pixels are scored, whatever the other pixels hold. NaN means the engine saw no surface there and is "
-    "scored as lit (1), as texval compare scores a pixel its rasterizer does not cover; +-inf and values outside "
-    "[0, 1] are refused"
-)
+#: How ``texval score`` reads a visibility image, and what ``texval export``'s README.txt asks an engine to write
+#: (one text, :data:`texval.scenes.export.SCORE_INPUT`). It is how ``compare`` scores its own rasterizer (NaN, no
+#: surface, as lit), whose ``raster_visibility_L{i}.exr`` therefore holds V as scored.
+SCORE_CONVENTION = SCORE_INPUT["visibility"]
 
 
 def describe(session, settings) -> str:
