@@ -175,13 +175,19 @@ def test_injected_false_shadows_and_leaks_are_counted_exactly(scenes, reference,
     assert e["leak_rate"] == pytest.approx(exp_leak, rel=1e-12)
 
 
-def test_score_equals_compare(scenes, tmp_path, capsys):
+def test_score_equals_compare(scenes, reference, tmp_path, capsys):
     """compare's raster V, as compare --out writes it (raster_visibility_L{i}.exr, as another engine would), scored
-    for both lights of ``two`` gives compare's numbers exactly; a bias where both acne and leaks are non-zero."""
+    for both lights of ``two`` gives compare's numbers exactly; a bias where both acne and leaks are non-zero.
+    The file holds V as scored: 1 where nothing was rasterized (the background of the view)."""
+    from texval.kit.images import read_exr
+
     rc, out, err = cli(capsys, "compare", scenes["two"], "--resolution", "512", "--bias", "0.005", "--json", "--out", tmp_path / "c")
     assert rc == 0, err
     comp = json.loads(out)
     c = tmp_path / "c"
+    v0, _ = read_exr(c / "raster_visibility_L0.exr")
+    background = reference.object_id < 0  # the same camera as ``one``
+    assert background.sum() > 1000 and np.all(v0[..., 0][background] == 1.0)
     rc, out, err = cli(capsys, "score", scenes["two"], "--visibility", f"1={c / 'raster_visibility_L1.exr'}",
                        "--visibility", f"0={c / 'raster_visibility_L0.exr'}", "--shaded", c / "raster_shaded.exr",
                        "--json", "--out", tmp_path / "s")
