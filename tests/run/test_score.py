@@ -127,7 +127,7 @@ def test_reference_visibility_scores_zero(scenes, reference, tmp_path, capsys):
     for name in ("reference_shaded.exr", "reference_visibility_L0.exr", "raster_visibility_L0.exr", "overlay_L0.png", "report.html"):
         assert (o / name).stat().st_size > 0, name
     html = (o / "report.html").read_text()
-    assert "(external)" in html and "Vstar.exr" in html
+    assert "<h1>texval score: spot_cube (external)</h1>" in html and "Vstar.exr" in html
 
 
 def test_injected_false_shadows_and_leaks_are_counted_exactly(scenes, reference, tmp_path, capsys):

@@ -26,18 +26,21 @@ from texval.kit.html import e, page, write_page
 
 
 def compare_report(out: Path, result: dict) -> Path:
-    """Write ``out/report.html`` for a ``texval compare --out`` run (see module docstring)."""
+    """Write ``out/report.html`` for a ``texval compare --out`` or ``texval score --out`` run (see module docstring)."""
     from texval import __version__
     from texval.techniques.registry import TECHNIQUES
 
+    from texval.techniques.base import EXTERNAL
+
     out = Path(out)
-    parts = [f"<h1>texval compare: {e(result['scene'])} ({e(result['backend'])})</h1>"]
+    command = "score" if result["backend"] == EXTERNAL else "compare"  # texval score: images rendered elsewhere
+    parts = [f"<h1>texval {command}: {e(result['scene'])} ({e(result['backend'])})</h1>"]
     parts.append(f'<p class="settings">settings: {e(json.dumps(result["settings"]))} · versions: '
                  f'{e(json.dumps(result["versions"]))} · timing (ms): {e(json.dumps(result.get("timing_ms", {})))}</p>')
     for t in TECHNIQUES:
         parts.append(t.compare_section(out, result))
     parts.append(f'<p class="desc"><small>texval {e(__version__)}</small></p>')
-    return write_page(out / "report.html", page(f"texval compare: {result['scene']}", parts))
+    return write_page(out / "report.html", page(f"texval {command}: {result['scene']}", parts))
 
 
 def build_report(out_dir: Path) -> Path:
