@@ -478,6 +478,8 @@ def _print_summary(result: dict) -> None:
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point: runs the app and turns expected errors into one line and exit code 2."""
+    from click.exceptions import ClickException  # typer's own parser (typer is built on click)
+
     try:
         rv = app(args=argv, prog_name="texval", standalone_mode=False)
         if isinstance(rv, int) and not isinstance(rv, bool):
@@ -490,7 +492,7 @@ def main(argv: list[str] | None = None) -> int:
     except typer.Abort:
         sys.stderr.write("texval: aborted\n")
         return 130
-    except typer.TyperException as exc:
+    except ClickException as exc:
         ctx = getattr(exc, "ctx", None)
         if type(exc).__name__ == "NoArgsIsHelpError" and ctx is not None:
             sys.stdout.write(ctx.get_help() + "\n")
