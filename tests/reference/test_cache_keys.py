@@ -354,3 +354,52 @@ def test_cached_reference_recomputed_after_a_code_change(scene, tmp_path, monkey
     monkeypatch.setattr(cache, "code_fingerprint", lambda: "edited reference code")
     hits += [cache.cached_reference(sc, shaded=False)[1], cache.cached_reference(sc, shaded=False)[1]]
     assert hits == [False, True, False, True]
+
+
+def test_cached_frame_with_grid_and_caster_counts_equals_a_fresh_one(tmp_path, monkeypatch):
+    """compare's reference (V*_ss grid and caster counts) through the cache is the fresh frame, array for array."""
+    from texval.reference.cache import cached_reference
+    from texval.reference.render import render_reference
+    from texval.scenes import load_scene
+
+    monkeypatch.setenv("TEXVAL_CACHE_DIR", str(tmp_path))
+    sc = load_scene("fence")  # opacity: the frame carries cut-out arrays too
+    fresh = render_reference(sc, lights=[0], shaded=True, supersample=2, depth_complexity=True)
+    _, hit0 = cached_reference(sc, lights=[0], shaded=True, supersample=2, depth_complexity=True)
+    got, hit = cached_reference(sc, lights=[0], shaded=True, supersample=2, depth_complexity=True)
+    assert (hit0, hit) == (False, True)
+    _, other = cached_reference(sc, lights=[0], shaded=True, supersample=2)  # no caster counts: another entry
+    assert not other
+    for f in ("position", "normal", "object_id", "shaded"):
+        np.testing.assert_array_equal(getattr(got, f), getattr(fresh, f))
+    a, b = fresh.lights[0], got.lights[0]
+    for f in ("visibility", "receivers", "depth"):
+        np.testing.assert_array_equal(getattr(b, f), getattr(a, f))
+    assert set(a.extra) == set(b.extra) and {"caster_count", "visibility_ss", "cutout_shadowed"} <= set(a.extra)
+    for k, v in a.extra.items():
+        np.testing.assert_array_equal(b.extra[k], v) if isinstance(v, np.ndarray) else (b.extra[k] == v)
+
+
+def test_warm_compare_neither_traces_nor_imports_mitsuba(tmp_path):
+    """A second compare loads its reference: no Mitsuba import, and the same result apart from timings."""
+    import json
+    import os
+    import subprocess
+    import sys
+
+    env = {**os.environ, "TEXVAL_CACHE_DIR": str(tmp_path / "cache")}
+    code = ("import json, sys; from texval.cli import main; rc = main(['compare', 'spot_cube', '--resolution', '512', "
+            "'--json']); sys.stderr.write(json.dumps({'rc': rc, 'mitsuba': 'mitsuba' in sys.modules, "
+            "'scipy': 'scipy.ndimage' in sys.modules}) + chr(10))")
+    runs = []
+    for _ in range(2):
+        p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=600)
+        runs.append((json.loads(p.stdout), json.loads(p.stderr.strip().splitlines()[-1])))
+    (cold, cold_s), (warm, warm_s) = runs
+    assert cold_s["rc"] == 0 and cold_s["mitsuba"]
+    assert warm_s == {"rc": 0, "mitsuba": False, "scipy": False}
+    for r in (cold, warm):
+        r.pop("timing_ms")
+        for le in r["lights"]:
+            le.pop("depth_pass_ms", None)
+    assert warm == cold
