@@ -334,6 +334,8 @@ def threejs_bias_metres(bias: float, light_type: str, near: float, far: float, d
     w = np.asarray(depth, np.float64)
     if light_type == "directional":
         return np.broadcast_to(-float(bias) * (far - near), w.shape).astype(np.float64) * radial_scale
+    if float(bias) == 0.0:  # exactly 0 (the round trip through z would leave float64 rounding, ~1e-16 m)
+        return (w * 0.0) * radial_scale
     z = threejs_window_depth(w, near, far, light_type) + float(bias)
     den = far - z * (far - near)
     with np.errstate(divide="ignore", invalid="ignore"):
