@@ -14,7 +14,7 @@ import logging
 import numpy as np
 
 from texval.compare.shadow import shadow_metrics
-from texval.errors import OptionError, TexvalError
+from texval.errors import OptionError
 from texval.results import Frame
 from texval.scenes.model import Scene, is_area_light
 
@@ -22,13 +22,11 @@ log = logging.getLogger("texval")
 
 
 def select_lights(scene: Scene, light: int | None) -> list[int]:
-    """Indices of the lights to measure: every light that casts shadows, or just ``light``.
+    """Indices of the delta lights to measure: every one that casts shadows, or just ``light`` (checked).
 
-    Raises
-    ------
-    TexvalError
-        A selected light is an area light: no raster technique measures
-        them yet (their reference V* is :func:`texval.reference.area.area_visibility`).
+    Area lights are left out: their shadows are the area-light technique's
+    (``texval.techniques.area_shadow``), which selects them itself; a
+    ``light`` naming one gives no delta light.
     """
     if light is not None:
         if not 0 <= light < len(scene.lights):
@@ -38,15 +36,7 @@ def select_lights(scene: Scene, light: int | None) -> list[int]:
         chosen = [light]
     else:
         chosen = [i for i, lt in enumerate(scene.lights) if lt.casts_shadows]
-    for i in chosen:
-        if is_area_light(scene.lights[i]):
-            others = [j for j, lt in enumerate(scene.lights) if lt.casts_shadows and not is_area_light(lt)]
-            hint = f"; measure another light with --light ({', '.join(map(str, others))})" if others else ""
-            raise TexvalError(
-                f"light {i} ({scene.lights[i].type}) of scene {scene.name!r} is an area light: texval compare and "
-                f"sweep do not measure area-light shadows yet (no raster technique for them){hint}"
-            )
-    return chosen
+    return [i for i in chosen if not is_area_light(scene.lights[i])]
 
 
 def light_entry(scene: Scene, ref: Frame, ras: Frame, i: int) -> dict:

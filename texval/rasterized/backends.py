@@ -87,11 +87,13 @@ class Backend:
 #: moderngl renders every technique texval implements.
 MODERNGL_SUPPORT = {
     "shadow_map": {"spot": True, "directional": True, "point": True,
-                   "area": "texval's moderngl shadow maps are for point-like lights (spot, point, directional)"},
+                   "area": "texval's moderngl shadow maps are for point-like lights (spot, point, directional); area lights are area_shadow's"},
     "reflection_map": {"cube": True, "sphere": True, "box": True},
     "specular_map": True,
     "opacity_map": True,
     "light_map": True,
+    "area_shadow": {"rect": True, "disk": True,
+                    "sphere": "texval's area-light maps are perspective maps from the light's plane (rect, disk); sphere lights are not implemented"},
 }
 #: The registry, in the order of ``--backend``'s choices.
 BACKENDS = {

@@ -16,7 +16,8 @@ from typing import Protocol
 #: The light types of the shadow passes, as the shaders' LIGHT_TYPE define.
 LIGHT_TYPES = {"spot": 0, "directional": 1, "point": 2}
 
-FILTERS = ("none", "pcf3", "pcf5", "hw", "depth-bilinear", "vsm", "evsm", "msm")
+#: pcss and accumulate are for area lights (texval.techniques.area_shadow, which refuses them with delta lights).
+FILTERS = ("none", "pcf3", "pcf5", "hw", "depth-bilinear", "vsm", "evsm", "msm", "pcss", "accumulate")
 #: The moment shadow maps among FILTERS (texval.rasterized.moments).
 MOMENT_FILTERS = ("vsm", "evsm", "msm")
 DEPTH_FORMATS = ("d24", "d32f")

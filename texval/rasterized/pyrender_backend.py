@@ -868,4 +868,5 @@ SUPPORT = {
     "specular_map": MAPS_REASON,
     "opacity_map": MAPS_REASON,
     "light_map": MAPS_REASON,
+    "area_shadow": AREA_REASON,
 }

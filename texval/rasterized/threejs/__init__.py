@@ -25,6 +25,8 @@ from texval.rasterized.threejs.config import (
     ThreejsShadowConfig,
 )
 
+#: Why three.js measures no area-light shadows.
+AREA_REASON = "three.js r187 has no shadows from area lights (RectAreaLight casts none)"
 #: Technique support of the threejs backend (by technique name, light type or method, and shadow type):
 #: ``True`` or the reason it is unsupported (the backend registry, :mod:`texval.rasterized.backends`, reads it).
 SUPPORT = {
@@ -32,8 +34,9 @@ SUPPORT = {
         "spot": True,
         "directional": True,
         "point": {"basic": True, "pcf": True, "vsm": POINT_VSM_REASON},
-        "area": "three.js r187 has no shadows from area lights (RectAreaLight casts none)",
+        "area": AREA_REASON,
     },
+    "area_shadow": AREA_REASON,
     "reflection_map": {"cube": True, **REFLECTION_UNSUPPORTED},
     "opacity_map": "shadows only: alphaMap + alphaTest (and three's alpha-tested depth material) are used for the shadow factor "
                    "of cut-out objects (always alpha-tested: --shadow-alpha off is impossible in r187); the radiance comparison "

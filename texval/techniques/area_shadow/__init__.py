@@ -1,0 +1,144 @@
+"""Area-light shadows (issue 15): hard maps from the light's centre, PCSS and accumulated maps, graded against V*.
+
+``texval compare`` scores each area light (``rect``, ``disk``) that casts
+shadows, or the one ``--light`` names, against the reference's V* (the
+light-weighted visible fraction, ``--reference-samples`` per pixel, with its
+standard error), on the receivers the reference decides. The shadow map's
+``--filter`` picks the technique: ``none``, ``pcf3``, ``pcf5``, ``hw`` or
+``depth-bilinear`` (a hard map from the light's centre), ``pcss`` or
+``accumulate`` (:mod:`.passes`). The entries go into the result's ``lights``
+list beside the delta lights' (:mod:`.metrics` lists their keys); their
+settings are :class:`~texval.techniques.area_shadow.config.AreaShadowConfig`'s
+fields plus what each light's maps used (``settings.area_maps``).
+
+Refused before anything renders (one line, exit 2): ``pcss`` or
+``accumulate`` with a delta light to measure (they need a light with an
+extent); a moment-map filter with an area light. ``texval sweep`` does not
+take area lights yet (:meth:`AreaShadow.check_sweep`). pyrender and three.js
+report area lights ``unsupported`` with the reason (their support tables).
+Sphere lights are unsupported in moderngl too (the maps need the light's
+plane).
+"""
+
+from __future__ import annotations
+
+from texval.errors import OptionError, TexvalError
+from texval.techniques.area_shadow.config import HARD_FILTERS, SOFT_FILTERS, AreaShadowConfig
+from texval.techniques.base import BenchCase, Contribution, TechniqueBase
+
+#: (scene, filter, resolution, light samples, quick) of the bench.
+SUITE = [("area_soft", "pcss", 1024, 64, True), ("area_soft", "accumulate", 1024, 16, False)]
+
+
+def area_lights(session) -> list[int]:
+    """The area lights to measure: every area light that casts shadows, or ``--light`` when it names one."""
+    from texval.scenes.model import is_area_light
+
+    lights = session.scene.lights
+    if session.light is not None:
+        return [session.light] if 0 <= session.light < len(lights) and is_area_light(lights[session.light]) else []
+    return [i for i, lt in enumerate(lights) if lt.casts_shadows and is_area_light(lt)]
+
+
+class AreaShadow(TechniqueBase):
+    name = "area_shadow"
+    title = "Area-light shadows"
+    result_key = "lights"
+    configs = (AreaShadowConfig,)
+    entry_id = "index"
+    entry_label = "light"
+    absent = "no area light"
+    bench_tolerances = {
+        "visibility_mae": {"abs": 0.002, "rel": 0.25},
+        "penumbra_width_error_px": {"abs": 0.5, "rel": 0.25},
+    }
+
+    def check(self, session) -> None:
+        delta = session.lights  # validates --light
+        area = area_lights(session)
+        filt = getattr(session.raster_settings(), "filter", None)
+        sc = session.scene
+        if filt in SOFT_FILTERS:
+            if delta:
+                i = delta[0]
+                hint = f"; measure an area light with --light ({', '.join(map(str, area))})" if area else ""
+                raise OptionError("--filter", f"{filt} is for area lights, and light {i} ({sc.lights[i].type}) of scene "
+                                              f"{sc.name!r} is not one{hint}")
+            if not area:
+                raise OptionError("--filter", f"{filt} is for area lights, and scene {sc.name!r} has none that casts shadows")
+        if area and filt is not None and filt not in HARD_FILTERS + SOFT_FILTERS:
+            i = area[0]
+            raise OptionError("--filter", f"light {i} ({sc.lights[i].type}) is an area light: it takes "
+                                          f"{', '.join(HARD_FILTERS + SOFT_FILTERS)}, not {filt}")
+
+    def check_sweep(self, session) -> None:
+        """texval sweep does not measure area lights (yet): one line naming the light."""
+        area = area_lights(session)
+        if area:
+            i = area[0]
+            lt = session.scene.lights[i]
+            raise TexvalError(f"light {i} ({lt.type}) of scene {session.scene.name!r} is an area light: texval sweep does not "
+                              "measure area-light shadows yet (texval compare does, with --filter pcss, accumulate or a hard filter)")
+
+    def applies(self, session) -> bool:
+        return bool(area_lights(session))
+
+    def compare(self, session) -> Contribution:
+        from texval.techniques.area_shadow.evaluate import evaluate, write_outputs
+
+        got = evaluate(session, area_lights(session))
+        cfg = session.config(AreaShadowConfig)
+
+        def write(d, result):
+            write_outputs(d, session.scene, result, got["frames"], cfg)
+
+        tm = got["timing_ms"]
+        defaults = {k: tm[f"area_{k}"] for k in ("reference", "raster", "technique") if f"area_{k}" in tm}
+        return Contribution(entries={"lights": got["entries"]}, settings={**cfg.to_dict(), "area_maps": got["settings"]},
+                            timing_ms=tm, timing_defaults=defaults, write=write if got["frames"] else None)
+
+    def compare_section(self, out, result) -> str:
+        from texval.techniques.area_shadow.report import compare_section
+
+        return compare_section(out, result)
+
+    def summary_tables(self, result: dict) -> list:
+        rows = []
+        for e in result.get("lights", []):
+            if "visibility_mae" not in e:
+                continue
+            f = lambda x: "-" if x is None else f"{x:.4g}"  # noqa: E731
+            rows.append([str(e["index"]), e["type"], e["filter"], f(e["visibility_mae"]), str(e["penumbra_pixels"]),
+                         f(e["penumbra_width_error_px"]), f(e["penumbra_width_signed_error_px"]), f(e["significant_share"]),
+                         f(e["acne_rate"]), f(e["leak_rate"]), f(e["reference_noise"]), f(e["timing_ms"]["technique"])])
+        if not rows:
+            return []
+        cols = ["light", "type", "filter", "visibility_mae", "penumbra px", "width err px", "signed", "significant",
+                "acne", "leak", "ref noise", "technique ms"]
+        return [(f"{result['scene']} - {result['backend']} - area lights", cols, rows)]
+
+    # -- bench ---------------------------------------------------------------------
+    def bench_cases(self) -> list:
+        return [BenchCase(self.name, f"{sc}/moderngl/R{r}/{f}" + (f"/N{n}" if f == "accumulate" else ""), sc,
+                          {"backend": "moderngl", "config": {"light_samples": n}, "resolution": r, "filter": f}, quick=q)
+                for sc, f, r, n, q in SUITE]
+
+    def bench_run(self, session, case, repeat: int) -> dict:
+        import statistics
+
+        from texval.techniques.area_shadow.evaluate import evaluate
+
+        st = case.settings
+        base = session.raster_settings(st["backend"]).with_(resolution=st["resolution"], filter=st["filter"])
+        lights = area_lights(session)
+        times, tech = [], []
+        got = None
+        for _ in range(repeat):
+            got = evaluate(session, lights, settings=base)
+            times.append(got["timing_ms"]["area_raster"])
+            tech.append(got["timing_ms"]["area_technique"])
+        return {"entries": got["entries"], "raster_ms": statistics.median(times), "technique_ms": statistics.median(tech),
+                "extra": {"backend": st["backend"], "resolution": st["resolution"], "filter": st["filter"]}}
+
+
+TECHNIQUE = AreaShadow()

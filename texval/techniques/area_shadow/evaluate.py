@@ -1,0 +1,146 @@
+"""Area-light shadows in ``texval compare``: the reference V*, one warm raster frame per light, the entries and images.
+
+The reference is V* at ``reference_samples`` light samples per pixel with its
+standard error (:func:`texval.reference.render_reference`, unshaded: the
+shaded reference evaluates delta lights only). The raster is
+:func:`texval.techniques.area_shadow.passes.render_area`, timed after an
+untimed warm-up frame (compilation left out; ``accumulate`` warms up with
+one light sample, which compiles the same programs).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+
+from texval.techniques.area_shadow.config import AreaShadowConfig
+from texval.techniques.area_shadow.metrics import area_metrics, transition_width
+
+#: The technique's name in the backends' support tables.
+SUPPORT_KEY = "area_shadow"
+
+
+def describe(settings, cfg) -> str:
+    f = settings.filter
+    what = {"pcss": f"PCSS ({cfg.pcss_blocker_taps} blocker / {cfg.pcss_filter_taps} filter taps, {cfg.pcss_pattern})",
+            "accumulate": f"the average of {cfg.light_samples} maps ({cfg.accumulate_filter})"}.get(f, f"a hard map from the centre, filter {f}")
+    return f"area lights: {what} at {settings.resolution} texels, bias {settings.bias:g}"
+
+
+def support(session, light, filt):
+    return session.entry().supports(SUPPORT_KEY, light.type, filt)
+
+
+def evaluate(session, lights: list[int], settings=None) -> dict:
+    """Reference, raster and metrics of each area light in ``lights``.
+
+    ``settings``: the forward renderer's (default the session's).
+
+    Returns
+    -------
+    dict
+        ``entries`` (the light entries), ``timing_ms``, ``settings`` (per
+        light: what the passes used), ``frames`` ({index: (reference light
+        frame, raster dict)}) for :func:`write_outputs`.
+    """
+    from texval.compare.shadow import shadow_metrics
+
+    scene = session.scene
+    cfg = session.config(AreaShadowConfig)
+    settings = session.raster_settings() if settings is None else settings
+    filt = getattr(settings, "filter", None)
+    entries, frames, used = [], {}, {}
+    ok = []
+    for i in lights:
+        s = support(session, scene.lights[i], filt)
+        if not s:
+            entries.append({"index": i, "type": scene.lights[i].type, "status": "unsupported", "reason": s.reason})
+        else:
+            ok.append(i)
+    timing = {}
+    if ok:
+        session.say(f"reference: V* of {len(ok)} area light(s) at {cfg.reference_samples} samples/pixel, "
+                    f"{scene.camera.width}x{scene.camera.height}")
+        t0 = time.perf_counter()
+        ref = session.reference(lights=ok, shaded=False, options={"reference_samples": cfg.reference_samples})
+        session.say(f"reference done in {time.perf_counter() - t0:.2f} s")
+        timing["area_reference"] = round(float(ref.timing_ms["visibility"]), 3)
+        session.say(describe(settings, cfg))
+        renderer = session.renderer()
+        from texval.techniques.area_shadow.passes import render_area
+
+        tech = raster = 0.0
+        for i in ok:
+            warm_cfg = replace(cfg, light_samples=1) if filt == "accumulate" else cfg
+            render_area(renderer, scene, i, settings, warm_cfg)  # untimed: compilation
+            t0 = time.perf_counter()
+            ras = render_area(renderer, scene, i, settings, cfg)
+            raster += (time.perf_counter() - t0) * 1e3
+            tech += ras["timing_ms"]["technique"]
+            rl = ref.light(i)
+            rec = rl.receivers
+            m = area_metrics(rl.visibility, rl.extra["stderr"], rl.extra["batches"], ras["visibility"], rec,
+                             smoothing=cfg.penumbra_smoothing, alpha=cfg.significance)
+            v = np.where(np.isnan(ras["visibility"]), 1.0, ras["visibility"])
+            half = shadow_metrics(rl.visibility > 0.5, v, mask=rec)  # the V* = 0.5 contour's displacement
+            tw = ras["texel_world"][rec]
+            tw = tw[np.isfinite(tw)]
+            entry = {"index": i, "type": scene.lights[i].type, "status": "ok", "filter": filt, **m,
+                     "texel_world": float(np.median(tw)) if tw.size else None,
+                     "boundary_error_px": half["boundary_error_px"], "boundary_pixels": half["boundary_pixels"],
+                     "reference_samples": int(rl.extra["samples"]), "reference_batches": int(rl.extra["batches"]),
+                     "depth_pass_ms": round(float(ras["timing_ms"]["depth"]), 3),
+                     "timing_ms": {k: round(float(v_), 3) for k, v_ in ras["timing_ms"].items()}}
+            entries.append(entry)
+            frames[i] = (rl, ras)
+            used[str(i)] = ras["settings"]
+        timing.update(area_raster=round(raster, 3), area_technique=round(tech, 3))
+    entries.sort(key=lambda e: e["index"])
+    return {"entries": entries, "timing_ms": timing, "settings": used, "frames": frames}
+
+
+def _signed_rgb8(d, mask, vmax: float):
+    from matplotlib import colormaps
+
+    rgb = colormaps["coolwarm"](np.clip((np.nan_to_num(d) / vmax + 1) / 2, 0, 1))[..., :3]
+    rgb[~mask] = 0.5
+    return (rgb * 255).astype(np.uint8)
+
+
+def write_outputs(out: Path, scene, result: dict, frames: dict, cfg) -> list[Path]:
+    """V* and V (EXR + PNG), the signed difference and the penumbra-width maps (PNG with colour bars), the overlay."""
+    from texval.kit.images import heat_rgb8, overlay, preview, with_colorbar, write_exr, write_png
+
+    out.mkdir(parents=True, exist_ok=True)
+    attrs = {"scene": scene.name, "settings": result["settings"], "versions": result["versions"], "backend": result["backend"]}
+    written = []
+    for i, (rl, ras) in frames.items():
+        rec = rl.receivers
+        vref = np.where(rec, rl.visibility, np.nan)
+        v = ras["visibility"]
+        for tag, img, what in (("reference", vref, "reference V* (light-weighted visible fraction)"),
+                               ("raster", v, "raster V"), ("reference_stderr", np.where(rec, rl.extra["stderr"], np.nan),
+                                                          "standard error of V*")):
+            written.append(write_exr(out / f"area_{tag}_L{i}.exr", np.nan_to_num(img, nan=0.0).astype(np.float32),
+                                     {**attrs, "image": f"{what}, light {i}"}))
+        written.append(write_png(out / f"area_reference_L{i}.png", preview(np.nan_to_num(vref), exposure=1.0)))
+        written.append(write_png(out / f"area_raster_L{i}.png", preview(np.nan_to_num(v, nan=1.0), exposure=1.0)))
+        d = np.where(rec, np.nan_to_num(v, nan=1.0) - rl.visibility, np.nan)
+        written.append(write_png(out / f"area_difference_L{i}.png",
+                                 with_colorbar(_signed_rgb8(d, rec, 1.0), 1.0, "V - V* (blue: darker than the reference)",
+                                               vmin=-1.0, cmap="coolwarm")))
+        wr = transition_width(rl.visibility, rec, cfg.penumbra_smoothing)
+        wv = transition_width(np.nan_to_num(v, nan=1.0), rec, cfg.penumbra_smoothing)
+        fin = wr[np.isfinite(wr) & (rl.visibility > 0.02) & (rl.visibility < 0.98)]
+        vmax = float(np.percentile(fin, 95)) if fin.size else 1.0
+        for tag, wimg in (("reference", wr), ("raster", wv)):
+            written.append(write_png(out / f"area_width_{tag}_L{i}.png",
+                                     with_colorbar(heat_rgb8(wimg, vmax=vmax), vmax, "10-90 % transition width (px)")))
+        vv = np.nan_to_num(v, nan=1.0)
+        acne = rec & (rl.visibility == 1.0) & (vv < 0.5)
+        leak = rec & (rl.visibility == 0.0) & (vv >= 0.5)
+        written.append(write_png(out / f"overlay_L{i}.png", overlay(np.where(rec, rl.visibility, 0.0), acne, leak, exposure=1.0)))
+    return written

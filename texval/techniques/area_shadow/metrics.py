@@ -1,0 +1,137 @@
+"""Metrics of an area light's soft shadow against the reference's V* (the light-weighted visible fraction).
+
+Images are ``(H, W)`` indexed ``[row, column]``; ``mask`` is the light's
+receiver pixels (the reference decides them); V* comes with its per-pixel
+standard error ``stderr`` estimated from ``batches`` independent batches.
+
+``visibility_mae``
+    Mean |V - V*| over the receivers (``visibility_bias``: mean V - V*).
+``penumbra_pixels``
+    Receivers with :data:`PENUMBRA_LO` < V* < :data:`PENUMBRA_HI`.
+``acne_rate`` / ``leak_rate``
+    Among receivers where V* is exactly 1 (every light sample reached the
+    point), the share with V < 0.5; where V* is exactly 0, the share with
+    V >= 0.5.
+``penumbra_width_error_px``
+    The local 10-90 % transition width of a visibility image is
+    ``0.8 / |grad V|`` in pixels (exact for a linear ramp: its 10-90 % part
+    spans 0.8 of it), taken after a Gaussian of standard deviation
+    ``smoothing`` px normalised over the receivers (a receiver's smoothed
+    value mixes receivers only), with central differences at pixels whose
+    four neighbours are receivers. Widths are capped at
+    ``max(H, W)`` px (a flat image, |grad V| = 0, has no transition there;
+    the cap keeps it finite and reads as "no transition in this view").
+    The metric is the mean over penumbra pixels of |width(V) - width(V*)|;
+    ``penumbra_width_signed_error_px`` is the mean of width(V) - width(V*)
+    (negative: the raster's shadows are too hard).
+``significant_share``
+    Share of receivers whose V differs from V* by more than V*'s noise
+    explains: the two-sided Student-t test of
+    :func:`texval.compare.noise.p_values` (``dof = batches - 1``, the
+    variance floor :data:`texval.compare.noise.DEFAULT_EPS`) at the Šidák
+    level :func:`texval.compare.noise.sidak_level` of ``alpha`` over the
+    receivers (one test per pixel: V is grey). A V equal to V*'s
+    expectation flags no pixel at all with probability 1 - alpha.
+``reference_noise``
+    Mean standard error of V* over the receivers;
+    ``reference_noise_mae`` = the mean of sqrt(2 / pi) * stderr, the MAE that
+    an exact V would show against this V* (E|N(0, s^2)| = s sqrt(2 / pi)).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+#: The penumbra: receivers with PENUMBRA_LO < V* < PENUMBRA_HI (issue 15).
+PENUMBRA_LO, PENUMBRA_HI = 0.02, 0.98
+#: The 10-90 % part of a linear ramp is 0.8 of its width.
+RAMP_10_90 = 0.8
+
+
+def smooth_on(v, mask, sigma: float) -> np.ndarray:
+    """``v`` smoothed by a Gaussian of ``sigma`` px over the ``mask`` pixels only (normalised convolution); NaN outside."""
+    from scipy.ndimage import gaussian_filter
+
+    m = np.asarray(mask, bool)
+    x = np.where(m, np.nan_to_num(np.asarray(v, np.float64)), 0.0)
+    if sigma > 0:
+        num = gaussian_filter(x, sigma, mode="constant")
+        den = gaussian_filter(m.astype(np.float64), sigma, mode="constant")
+        with np.errstate(invalid="ignore", divide="ignore"):
+            x = num / den
+    return np.where(m, x, np.nan)
+
+
+def transition_width(v, mask, sigma: float, cap: float | None = None) -> np.ndarray:
+    """The local 10-90 % width ``0.8 / |grad V|`` in px (module docstring); NaN where a 4-neighbour is no receiver."""
+    m = np.asarray(mask, bool)
+    h, w = m.shape
+    cap = float(max(h, w)) if cap is None else float(cap)
+    s = smooth_on(v, m, sigma)
+    gy = np.full(m.shape, np.nan)
+    gx = np.full(m.shape, np.nan)
+    gy[1:-1, :] = (s[2:, :] - s[:-2, :]) / 2
+    gx[:, 1:-1] = (s[:, 2:] - s[:, :-2]) / 2
+    g = np.hypot(gx, gy)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        width = np.minimum(RAMP_10_90 / g, cap)
+    return np.where(m & np.isfinite(g), width, np.nan)
+
+
+def significant_share(v_ref, stderr, batches: int, v, mask, *, alpha: float = 0.01) -> float:
+    """See the module docstring; NaN for an empty mask."""
+    from texval.compare.noise import p_values, sidak_level
+
+    m = np.asarray(mask, bool)
+    n = int(m.sum())
+    if n == 0:
+        return float("nan")
+    rep = lambda a: np.repeat(np.asarray(a, np.float64)[..., None], 3, axis=-1)  # noqa: E731 - the (H, W, 3) of noise.py
+    p = p_values(rep(np.where(m, v_ref, 0.0)), rep(np.where(m, np.square(stderr), 0.0)), rep(np.where(m, np.nan_to_num(v), 0.0)),
+                 dof=max(int(batches) - 1, 1))[..., 0]
+    return float((p[m] < sidak_level(alpha, n)).sum() / n)
+
+
+def area_metrics(v_ref, stderr, batches: int, v, mask, *, smoothing: float, alpha: float) -> dict:
+    """Every metric of the module docstring, as the light entry's keys.
+
+    ``v`` NaN (the rasterizer saw nothing there) counts as lit.
+    """
+    m = np.asarray(mask, bool)
+    ref = np.asarray(v_ref, np.float64)
+    se = np.asarray(stderr, np.float64)
+    vv = np.where(np.isnan(v), 1.0, np.asarray(v, np.float64))
+    n = int(m.sum())
+    d = (vv - ref)[m]
+    pen = m & (ref > PENUMBRA_LO) & (ref < PENUMBRA_HI)
+    one, zero = m & (ref == 1.0), m & (ref == 0.0)
+    cap = float(max(m.shape))
+    wr = transition_width(ref, m, smoothing, cap)
+    wv = transition_width(vv, m, smoothing, cap)
+    both = pen & np.isfinite(wr) & np.isfinite(wv)
+    dw = (wv - wr)[both]
+
+    def share(sel, bad):
+        k = int(sel.sum())
+        return float((bad & sel).sum() / k) if k else 0.0
+
+    return {
+        "receiver_pixels": n,
+        "visibility_mae": float(np.abs(d).mean()) if n else None,
+        "visibility_bias": float(d.mean()) if n else None,
+        "penumbra_pixels": int(pen.sum()),
+        "penumbra_mae": float(np.abs(vv - ref)[pen].mean()) if pen.any() else None,
+        "lit_pixels": int(one.sum()),
+        "umbra_pixels": int(zero.sum()),
+        "acne_rate": share(one, vv < 0.5),
+        "leak_rate": share(zero, vv >= 0.5),
+        "penumbra_width_error_px": float(np.abs(dw).mean()) if dw.size else None,
+        "penumbra_width_signed_error_px": float(dw.mean()) if dw.size else None,
+        "penumbra_width_reference_px": float(wr[both].mean()) if dw.size else None,
+        "penumbra_width_smoothing_px": float(smoothing),
+        "penumbra_width_cap_px": cap,
+        "significant_share": significant_share(ref, se, batches, vv, m, alpha=alpha),
+        "significance_alpha": float(alpha),
+        "reference_noise": float(se[m].mean()) if n else None,
+        "reference_noise_mae": float(np.sqrt(2 / np.pi) * se[m].mean()) if n else None,
+    }

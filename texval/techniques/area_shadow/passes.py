@@ -1,0 +1,337 @@
+"""Raster shadows of area lights in moderngl: hard from the centre, PCSS, and the average of N maps.
+
+Built on the forward renderer's public API only (``gbuffer``, ``depth_pass``,
+``light_pass``, ``register_program``, ``program``, ``buffers``,
+``framebuffer``, ``draw``, ``set``, ``set_opacity``, ``read``); the GLSL is
+``glsl/area.frag`` of this folder. The code lives with the technique rather
+than in ``texval/rasterized/`` so that the technique is one folder.
+
+The maps (:func:`fit_area_view`)
+    A perspective depth map whose apex is a point on the light's plane and
+    whose axis is the light's emitting normal z, with the map's axes along
+    the light's local x and y. The field of view is fitted to the receivers
+    the camera sees (diffuse or glossy surfaces in front of the light's
+    plane that face it, from the G-buffer) grown by the light's half extents,
+    so one fit serves every point of the light: a map from any point of the
+    light contains every visible receiver, and so every caster between them
+    and that point. The half angle is capped at the config's
+    ``map_half_angle_max`` (a wider map spends its texels on grazing
+    receivers); receivers beyond it are outside the map, where V = 1.
+    Depth w is along z; ``near`` is the nearest caster or receiver in front
+    of the plane (it is also PCSS's search plane), ``far`` the farthest
+    receiver. Each map is the forward renderer's spot depth pass (the
+    ``--resolution``, ``--slope-bias``, ``--depth-format``, cull and alpha
+    settings apply).
+hard (``--filter none|pcf3|pcf5|hw|depth-bilinear``)
+    The map from the light's centre, looked up by the forward renderer's
+    lighting pass with a spot-light proxy there (:class:`ProxySpot`): the
+    baseline every engine starts from.
+``pcss``
+    Fernando's percentage-closer soft shadows (``glsl/area.frag``, MODE 0)
+    on the centre's map, tap counts and pattern from the config; the
+    light's shape, not a square, is the search region and the kernel.
+``accumulate``
+    N maps from stratified points on the light
+    (:func:`texval.scenes.area.jittered_grid` mapped by the light's own
+    ``sample_area``), each looked up with the accumulate filter and added
+    with weight 1/N by blending over a depth pre-pass (MODE 1 and 2), read
+    back once. The weights are equal (a renderer's average), where V*
+    weights the light's points by the geometry term: the two agree as N
+    grows up to that weighting, resolution and bias.
+
+Timing (``technique``): the G-buffer pass the fit reads, the depth passes,
+the lighting passes and the one read-back, as a renderer using the
+technique pays them (after ``ctx.finish()``).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from texval.conventions import look_at_matrix, perspective_matrix
+from texval.rasterized.lightspace import DEPTH_MARGIN, NEAR_RATIO, LightView
+
+#: The package whose ``glsl`` folder holds this technique's shaders.
+PACKAGE = "texval.techniques.area_shadow"
+#: MODE define of area.frag.
+MODES = {"pcss": 0, "accumulate": 1, "depth": 2}
+
+
+@dataclass(frozen=True, eq=False)
+class ProxySpot:
+    """What the forward renderer's passes read of a spot light, standing at a point of an area light.
+
+    ``intensity`` (W/sr) is the light's radiance times its area: the
+    radiance of the lighting pass's second output is a point-light
+    approximation, used for previews only (V is what is scored).
+    """
+
+    position: np.ndarray
+    axis: np.ndarray
+    cutoff: float
+    intensity: np.ndarray
+    casts_shadows: bool = True
+    type: str = "spot"
+
+
+def light_offsets(light, u) -> np.ndarray:
+    """Points ``u`` of [0, 1)^2 on the light's shape (its own ``sample_area``), as (x, y) metres from its centre."""
+    pts, _, _ = light.sample_area(np.asarray(u, np.float64))
+    x, y, _ = light.frame()
+    d = pts - np.asarray(light.position, np.float64)
+    return np.stack([d @ x, d @ y], axis=1)
+
+
+def half_extents(light) -> tuple[float, float]:
+    """Half the light's extent along its local x and y."""
+    if light.type == "rect":
+        return float(light.size[0]) / 2, float(light.size[1]) / 2
+    return float(light.radius), float(light.radius)
+
+
+def pattern(kind: str, n: int, seed: int) -> np.ndarray:
+    """``n`` points of [0, 1)^2: ``grid`` cell centres or ``jittered`` (one per cell) of the a x b grid of n cells."""
+    from texval.scenes.area import grid_shape, jittered_grid
+
+    if kind == "jittered":
+        return jittered_grid(n, np.random.default_rng(seed))
+    a, b = grid_shape(n)
+    k = np.arange(a * b)
+    return np.stack([(k % a + 0.5) / a, (k // a + 0.5) / b], axis=1)
+
+
+def receiver_points(scene, light, gpos, gnrm, gid) -> np.ndarray:
+    """Camera-relative visible receiver points in front of the light's plane that face its centre."""
+    origin = scene.camera.position
+    x, y, z = light.frame()
+    c = np.asarray(light.position, np.float64) - origin
+    receiving = scene.receiver_objects()
+    valid = (gid >= 0) & receiving[np.clip(gid, 0, max(len(receiving) - 1, 0))]
+    p = gpos[valid].astype(np.float64)
+    n = gnrm[valid].astype(np.float64)
+    front = ((p - c) @ z > 0) & (np.einsum("ij,ij->i", n, c - p) > 0)
+    return p[front]
+
+
+def fit_area_view(scene, light, receivers, resolution: int, apex=None, *, caster_vertices=None,
+                  max_half_angle: float = 75.0) -> LightView:
+    """The map of the module docstring, its apex at ``apex`` (camera-relative; default the light's centre).
+
+    Parameters
+    ----------
+    receivers : ndarray, shape (M, 3)
+        Camera-relative receiver points (:func:`receiver_points`).
+    caster_vertices : ndarray, shape (K, 3), optional
+        Camera-relative vertices of the casters (default: the scene's).
+    max_half_angle : float
+        Cap of the half field of view, degrees (``map_half_angle_max``).
+    """
+    origin = scene.camera.position
+    x, y, z = light.frame()
+    c = np.asarray(light.position, np.float64) - origin
+    pos = c if apex is None else np.asarray(apex, np.float64)
+    if caster_vertices is None:
+        casters = [o for o in scene.objects if o.casts_shadows]
+        caster_vertices = (np.concatenate([o.mesh.vertices for o in casters]) - origin) if casters else np.zeros((0, 3))
+    hx, hy = half_extents(light)
+    if len(receivers) == 0:
+        receivers = caster_vertices
+    d = receivers - c
+    depth = d @ z
+    keep = depth > 1e-6
+    d, depth = d[keep], depth[keep]
+    t_max = float(np.tan(np.radians(max_half_angle)))
+    t = np.maximum((np.abs(d @ x) + hx) / depth, (np.abs(d @ y) + hy) / depth) if depth.size else np.zeros(0)
+    inside = t <= t_max  # receivers beyond the cap are outside the map (lit: no shadow information)
+    if not inside.any():
+        tan_half, far = t_max, 1.0
+    else:
+        tan_half = min(float(t[inside].max()) * (1.0 + 2.0 / max(resolution, 1)), t_max)  # a texel of margin on each side
+        far = float(depth[inside].max()) * (1 + DEPTH_MARGIN)
+    cd = (caster_vertices - c) @ z
+    cand = np.concatenate([cd[cd > 1e-6], depth[inside]])
+    near = max(float(cand.min()) * (1 - DEPTH_MARGIN) if cand.size else far / NEAR_RATIO, far / NEAR_RATIO)
+    view = look_at_matrix(pos, pos + z, y)
+    proj = perspective_matrix(2.0 * float(np.degrees(np.arctan(tan_half))), 1.0, near, far)
+    return LightView("spot", (proj @ view)[None], near, far, pos, z, tan_half=tan_half)
+
+
+def proxy(light, lv: LightView) -> ProxySpot:
+    """The spot proxy at the map's apex (its cone holds the whole square map)."""
+    cutoff = float(np.degrees(np.arctan(lv.tan_half * np.sqrt(2.0))))
+    return ProxySpot(lv.position, lv.axis, cutoff, np.asarray(light.radiance, np.float64) * light.area)
+
+
+def _finish_ms(ctx, t0) -> float:
+    ctx.finish()
+    return (time.perf_counter() - t0) * 1e3
+
+
+def _program(renderer, **defines):
+    renderer.register_program("area", "area.vert", "area.frag", PACKAGE)  # idempotent
+    return renderer.program("area", **defines)
+
+
+def _bind(renderer, prog, scene, light, lv: LightView, tex, settings, view_proj):
+    """The depth sampler (unit 0; returned for release) and the uniforms every mode reads."""
+    import moderngl
+
+    ctx = renderer.ctx
+    s = ctx.sampler(texture=tex, filter=(moderngl.NEAREST, moderngl.NEAREST), repeat_x=False, repeat_y=False)
+    s.use(0)
+    x, y, _ = light.frame()
+    c = np.asarray(light.position, np.float64) - scene.camera.position
+    for name, v in (("depth_nearest", 0), ("opacity_tex", 5), ("view_proj", np.asarray(view_proj, np.float64).T),
+                    ("light_vp", lv.view_proj[0].T), ("light_pos", lv.position.astype(np.float32)),
+                    ("light_axis", lv.axis.astype(np.float32)), ("light_x", x.astype(np.float32)), ("light_y", y.astype(np.float32)),
+                    ("light_centre", c.astype(np.float32)), ("near", float(lv.near)), ("far", float(lv.far)),
+                    ("tan_half", float(lv.tan_half)), ("resolution", float(settings.resolution)), ("bias", float(settings.bias)),
+                    ("normal_offset", float(settings.normal_offset)), ("alpha_threshold", float(settings.alpha_threshold))):
+        renderer.set(prog, name, v)
+    return s
+
+
+def _per_object(renderer, scene, textures):
+    def per_object(p, o):
+        renderer.set_opacity(p, scene.material_of(o), textures)
+
+    return per_object
+
+
+def render_area(renderer, scene, index: int, settings, area_cfg) -> dict:
+    """One area light's raster visibility with ``settings.filter`` (see the module docstring).
+
+    Parameters
+    ----------
+    renderer : texval.rasterized.shadows.ForwardRenderer
+    settings : ShadowSettings
+        The forward renderer's settings (``filter``, ``resolution``, ``bias``, ...).
+    area_cfg : AreaShadowConfig
+
+    Returns
+    -------
+    dict
+        ``visibility`` (H, W) float32 (NaN where the camera sees nothing),
+        ``texel_world`` (H, W) of the centre's map, ``blocker_depth`` (PCSS:
+        the mean blocker depth w_b, NaN where no blocker was found),
+        ``timing_ms`` (``gbuffer``, ``depth``, ``lighting``, ``technique``),
+        ``settings`` (what was used: the tap patterns, the map's fit).
+    """
+    import moderngl
+
+    from texval.rasterized.shadows import camera_view_proj
+
+    ctx = renderer.ctx
+    light = scene.lights[index]
+    w, h = scene.camera.width, scene.camera.height
+    filt = settings.filter
+    ctx.finish()
+    t0 = time.perf_counter()
+    gpos, gnrm, gid, _ = renderer.gbuffer(scene, settings)
+    gbuffer_ms = _finish_ms(ctx, t0)
+    valid = gid >= 0
+    rec = receiver_points(scene, light, gpos, gnrm, gid)
+    lv = fit_area_view(scene, light, rec, settings.resolution, max_half_angle=area_cfg.map_half_angle_max)
+    used = {"map_half_angle_deg": float(np.degrees(np.arctan(lv.tan_half))), "map_near": float(lv.near),
+            "map_far": float(lv.far)}
+    vp = camera_view_proj(scene)
+    objs, textures = renderer.buffers(scene)
+    blocker = None
+    if filt == "accumulate":
+        from texval.scenes.area import jittered_grid
+
+        n = area_cfg.light_samples
+        u = jittered_grid(n, np.random.default_rng(area_cfg.light_sample_seed))
+        offs = light_offsets(light, u)
+        x, y, _ = light.frame()
+        k = {"none": 1, "pcf3": 3, "pcf5": 5}[area_cfg.accumulate_filter]
+        fbo = renderer.framebuffer(w, h, 1)
+        prog_depth = _program(renderer, MODE=MODES["depth"], PCF_K=1)
+        prog = _program(renderer, MODE=MODES["accumulate"], PCF_K=k)
+        depth_ms = light_ms = 0.0
+        # the depth pre-pass: the blended passes then add only the visible surface (depth test <=, no writes)
+        t1 = time.perf_counter()
+        fbo.use()
+        fbo.clear(0.0, 0.0, 0.0, 0.0, depth=1.0)
+        ctx.enable(moderngl.DEPTH_TEST)
+        ctx.disable(moderngl.CULL_FACE)
+        dummy = ctx.depth_texture((1, 1))
+        s = _bind(renderer, prog_depth, scene, light, lv, dummy, settings, vp)
+        renderer.draw(prog_depth, objs, _per_object(renderer, scene, textures))
+        s.release()
+        dummy.release()
+        light_ms += _finish_ms(ctx, t1)
+        for j in range(n):
+            apex = lv.position + offs[j, 0] * x + offs[j, 1] * y
+            lvj = LightView("spot", _translated(lv, apex), lv.near, lv.far, apex, lv.axis, tan_half=lv.tan_half)
+            tex, ms = renderer.depth_pass(scene, proxy(light, lvj), lvj, settings)
+            depth_ms += ms
+            t1 = time.perf_counter()
+            fbo.use()
+            ctx.enable(moderngl.DEPTH_TEST)
+            ctx.depth_func = "<="
+            fbo.depth_mask = False
+            ctx.enable(moderngl.BLEND)
+            ctx.blend_func = moderngl.ONE, moderngl.ONE
+            s = _bind(renderer, prog, scene, light, lvj, tex, settings, vp)
+            renderer.set(prog, "weight", 1.0 / n)
+            renderer.draw(prog, objs, _per_object(renderer, scene, textures))
+            s.release()
+            ctx.disable(moderngl.BLEND)
+            fbo.depth_mask = True
+            ctx.depth_func = "<"
+            light_ms += _finish_ms(ctx, t1)
+            tex.release()
+        t1 = time.perf_counter()
+        out = renderer.read(fbo, h, w)
+        light_ms += _finish_ms(ctx, t1)
+        V = out[..., 0]
+        used.update(light_samples=n, accumulate_filter=area_cfg.accumulate_filter, light_sample_seed=area_cfg.light_sample_seed)
+    else:
+        tex, depth_ms = renderer.depth_pass(scene, proxy(light, lv), lv, settings)
+        t1 = time.perf_counter()
+        if filt == "pcss":
+            nb, nf = area_cfg.pcss_blocker_taps, area_cfg.pcss_filter_taps
+            prog = _program(renderer, MODE=MODES["pcss"], N_BLOCKER=nb, N_FILTER=nf, PCF_K=1)
+            fbo = renderer.framebuffer(w, h, 1)
+            fbo.use()
+            fbo.clear(0.0, 0.0, 0.0, 0.0, depth=1.0)
+            ctx.enable(moderngl.DEPTH_TEST)
+            ctx.disable(moderngl.CULL_FACE)
+            s = _bind(renderer, prog, scene, light, lv, tex, settings, vp)
+            seed = area_cfg.light_sample_seed
+            renderer.set(prog, "receiver_plane", bool(area_cfg.pcss_receiver_plane))
+            renderer.set(prog, "blocker_offsets", light_offsets(light, pattern(area_cfg.pcss_pattern, nb, seed)))
+            renderer.set(prog, "filter_offsets", light_offsets(light, pattern(area_cfg.pcss_pattern, nf, seed + 1)))
+            renderer.draw(prog, objs, _per_object(renderer, scene, textures))
+            s.release()
+            out = renderer.read(fbo, h, w)
+            V = out[..., 0]
+            blocker = np.where(valid & (out[..., 2] > 0), out[..., 2], np.nan).astype(np.float32)
+            used.update(pcss_blocker_taps=nb, pcss_filter_taps=nf, pcss_pattern=area_cfg.pcss_pattern,
+                        pcss_receiver_plane=area_cfg.pcss_receiver_plane,
+                        pcss_search_plane="near", light_sample_seed=seed)
+        else:
+            shadow, _ = renderer.light_pass(scene, proxy(light, lv), lv, tex, settings)
+            V = shadow[..., 0]
+        light_ms = _finish_ms(ctx, t1)
+        tex.release()
+    texel = np.where(valid, lv.texel_world(gpos.astype(np.float64), settings.resolution), np.nan).astype(np.float32)
+    return {
+        "visibility": np.where(valid, V, np.nan).astype(np.float32),
+        "texel_world": texel,
+        "blocker_depth": blocker,
+        "timing_ms": {"gbuffer": gbuffer_ms, "depth": depth_ms, "lighting": light_ms,
+                      "technique": gbuffer_ms + depth_ms + light_ms},
+        "settings": used,
+    }
+
+
+def _translated(lv: LightView, apex) -> np.ndarray:
+    """The view-projection of ``lv`` with its apex moved to ``apex`` (same axes and frustum)."""
+    t = np.eye(4)
+    t[:3, 3] = lv.position - np.asarray(apex, np.float64)
+    return (lv.view_proj[0] @ t)[None]
