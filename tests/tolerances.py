@@ -536,3 +536,42 @@ FP32_POSITION_M = 2e-6
 #: constant mode's at the same bias (measured 1/440 at 1024 texels and 1/1500
 #: at 2048 on grazing).
 RECEIVER_PLANE_ACNE_MEAN_RATIO = 0.01
+
+# -- area lights, the raster side (issue 15: texval.techniques.area_shadow) -----
+
+#: The local 10-90 % width 0.8 / |grad V| of a linear ramp 20 px wide is 16 px
+#: exactly in its interior; a Gaussian of 1.5 px changes the slope only
+#: within about 3 sigma of the ramp's ends, which the test leaves out, and
+#: float64 central differences of a linear function are exact to ~1e-12.
+AREA_RAMP_WIDTH_TOL_PX = 0.01
+#: significant_share on V* = truth + noise with V = truth: the Sidak level
+#: makes the family-wise rate (any pixel flagged) at most alpha = 0.05
+#: (conservative: the noise is normal and the test is Student's t with 15
+#: degrees of freedom). Over 400 trials the flagged count is binomial(400,
+#: <= 0.05): mean <= 20, sd 4.4; at most 20 + 3 sd.
+AREA_NOISE_TRIALS = 400
+AREA_NOISE_FLAGGED_MAX = 33
+#: ... and a V off by 8 standard errors is flagged at nearly every pixel
+#: (the Sidak threshold over 1000 pixels is about t = 5.3 at 15 dof).
+AREA_OFFSET_FLAGGED_MIN = 0.95
+#: PCSS's penumbra across the edge of a plate parallel to a rect light and
+#: the floor: the analytic full width w (d_r - d_b) / d_b (similar
+#: triangles, d_b the plate's top face, which the map stores), measured by a
+#: least-squares line through 0.1 < V < 0.9 on the floor. The grid of 8 x 8
+#: filter taps makes V a staircase of 8 steps across the ramp, so the fitted
+#: slope is off by up to about half a step over the fitted range; measured
+#: +3.6 % at a 1024-texel map, 128 x 128 view.
+AREA_PCSS_WIDTH_REL_TOL = 0.06
+#: accumulate with 256 jittered light samples on the same plate: the average
+#: of 256 binary maps is a 256-level ramp whose width is exact up to the
+#: jitter of the samples' x coordinates (16 strata across: about 1/16/sqrt(12)
+#: of a stratum in the mean) and the map's texels; measured -1.6 %.
+AREA_ACCUMULATE_WIDTH_REL_TOL = 0.03
+#: accumulate against the reference V* (area_soft at 96 x 96, 1024-texel map,
+#: 64 reference samples): its visibility MAE falls with N (0.0275, 0.0124,
+#: 0.0080, 0.0063, 0.0059 at N = 1, 4, 16, 64, 256) to a floor of the map's
+#: texels and bias, the equal weights of the maps against V*'s
+#: geometry-term weights, and the reference's own noise (its MAE floor
+#: sqrt(2/pi) stderr is 0.0021). At N = 64 it must be under this, about
+#: 1.6 x the measured floor.
+AREA_ACCUMULATE_MAE_MAX = 0.01

@@ -580,12 +580,10 @@ def test_area_emitter_is_one_sided(mi):
         np.testing.assert_allclose(np.array(le).ravel(), lt.radiance if expect else 0.0)
 
 
-def test_compare_and_sweep_refuse_area_lights_in_one_line(capsys, tmp_path):
+def test_sweep_refuses_area_lights_in_one_line(capsys, tmp_path):
+    """(texval compare measures them: tests/techniques/area_shadow.)"""
     from texval.cli import main
 
-    assert main(["compare", "area_soft"]) == 2
-    err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and err[0].startswith("texval: error: light 0 (rect) of scene 'area_soft' is an area light"), err
     assert main(["sweep", "area_soft", "--out", str(tmp_path / "sw")]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "area light" in err[0] and "Traceback" not in err[0]

@@ -83,7 +83,8 @@ def evaluate(session, lights: list[int], settings=None) -> dict:
             rl = ref.light(i)
             rec = rl.receivers
             m = area_metrics(rl.visibility, rl.extra["stderr"], rl.extra["batches"], ras["visibility"], rec,
-                             smoothing=cfg.penumbra_smoothing, alpha=cfg.significance)
+                             smoothing=cfg.penumbra_smoothing, alpha=cfg.significance,
+                             samples=int(rl.extra["samples"]))
             v = np.where(np.isnan(ras["visibility"]), 1.0, ras["visibility"])
             half = shadow_metrics(rl.visibility > 0.5, v, mask=rec)  # the V* = 0.5 contour's displacement
             tw = ras["texel_world"][rec]

@@ -27,11 +27,14 @@ standard error ``stderr`` estimated from ``batches`` independent batches.
 ``significant_share``
     Share of receivers whose V differs from V* by more than V*'s noise
     explains: the two-sided Student-t test of
-    :func:`texval.compare.noise.p_values` (``dof = batches - 1``, the
-    variance floor :data:`texval.compare.noise.DEFAULT_EPS`) at the Šidák
-    level :func:`texval.compare.noise.sidak_level` of ``alpha`` over the
-    receivers (one test per pixel: V is grey). A V equal to V*'s
-    expectation flags no pixel at all with probability 1 - alpha.
+    :func:`texval.compare.noise.p_values` (``dof = batches - 1``) at the
+    Šidák level :func:`texval.compare.noise.sidak_level` of ``alpha`` over
+    the receivers (one test per pixel: V is grey). The variance floor is
+    ``(1 / samples)^2``: where every one of V*'s N samples agreed (stderr 0,
+    V* exactly 0 or 1) the estimate cannot resolve a blocked or lit share
+    below one sample's, 1 / N, and without a floor a raster V of 0.996 at
+    such a pixel would count as an error. A V equal to V*'s expectation
+    flags no pixel at all with probability about 1 - alpha.
 ``reference_noise``
     Mean standard error of V* over the receivers;
     ``reference_noise_mae`` = the mean of sqrt(2 / pi) * stderr, the MAE that
@@ -78,8 +81,10 @@ def transition_width(v, mask, sigma: float, cap: float | None = None) -> np.ndar
     return np.where(m & np.isfinite(g), width, np.nan)
 
 
-def significant_share(v_ref, stderr, batches: int, v, mask, *, alpha: float = 0.01) -> float:
-    """See the module docstring; NaN for an empty mask."""
+def significant_share(v_ref, stderr, batches: int, v, mask, *, alpha: float = 0.01, samples: int | None = None) -> float:
+    """See the module docstring; NaN for an empty mask. ``samples`` None: no variance floor but noise.py's ``DEFAULT_EPS``."""
+    from texval.compare.noise import DEFAULT_EPS
+
     from texval.compare.noise import p_values, sidak_level
 
     m = np.asarray(mask, bool)
@@ -88,11 +93,11 @@ def significant_share(v_ref, stderr, batches: int, v, mask, *, alpha: float = 0.
         return float("nan")
     rep = lambda a: np.repeat(np.asarray(a, np.float64)[..., None], 3, axis=-1)  # noqa: E731 - the (H, W, 3) of noise.py
     p = p_values(rep(np.where(m, v_ref, 0.0)), rep(np.where(m, np.square(stderr), 0.0)), rep(np.where(m, np.nan_to_num(v), 0.0)),
-                 dof=max(int(batches) - 1, 1))[..., 0]
+                 dof=max(int(batches) - 1, 1), eps=DEFAULT_EPS if samples is None else 1.0 / float(samples) ** 2)[..., 0]
     return float((p[m] < sidak_level(alpha, n)).sum() / n)
 
 
-def area_metrics(v_ref, stderr, batches: int, v, mask, *, smoothing: float, alpha: float) -> dict:
+def area_metrics(v_ref, stderr, batches: int, v, mask, *, smoothing: float, alpha: float, samples: int) -> dict:
     """Every metric of the module docstring, as the light entry's keys.
 
     ``v`` NaN (the rasterizer saw nothing there) counts as lit.
@@ -130,8 +135,9 @@ def area_metrics(v_ref, stderr, batches: int, v, mask, *, smoothing: float, alph
         "penumbra_width_reference_px": float(wr[both].mean()) if dw.size else None,
         "penumbra_width_smoothing_px": float(smoothing),
         "penumbra_width_cap_px": cap,
-        "significant_share": significant_share(ref, se, batches, vv, m, alpha=alpha),
+        "significant_share": significant_share(ref, se, batches, vv, m, alpha=alpha, samples=samples),
         "significance_alpha": float(alpha),
+        "significance_variance_floor": 1.0 / float(samples) ** 2,
         "reference_noise": float(se[m].mean()) if n else None,
         "reference_noise_mae": float(np.sqrt(2 / np.pi) * se[m].mean()) if n else None,
     }

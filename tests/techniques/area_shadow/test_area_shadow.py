@@ -1,0 +1,259 @@
+"""Area-light shadows (issue 15, the raster side): the metrics on analytic images, PCSS and accumulate on a plate of
+known penumbra, accumulate converging to the reference V*, and the clear refusals."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import textwrap
+
+import numpy as np
+import pytest
+
+import tolerances as tol
+from texval.scenes import load_scene
+from texval.techniques.area_shadow.metrics import area_metrics, significant_share, transition_width
+
+# -- metrics on analytic images ---------------------------------------------------------------
+
+
+def test_transition_width_of_a_linear_ramp():
+    """A ramp of V from 0 to 1 over 20 px has the 10-90 % width 16 px everywhere inside it (also turned 90 degrees)."""
+    h, w, W = 64, 96, 20.0
+    x = np.arange(w) + 0.5
+    ramp = np.clip((x - 30.0) / W, 0.0, 1.0)
+    v = np.tile(ramp, (h, 1))
+    mask = np.ones((h, w), bool)
+    sigma = 1.5
+    width = transition_width(v, mask, sigma)
+    inner = (x > 30 + 3 * sigma + 1) & (x < 30 + W - 3 * sigma - 1)
+    got = width[5:-5][:, inner]
+    assert np.all(np.abs(got - 0.8 * W) <= tol.AREA_RAMP_WIDTH_TOL_PX), (got.min(), got.max())
+    wt = transition_width(v.T.copy(), mask.T.copy(), sigma)
+    assert np.all(np.abs(wt[inner][:, 5:-5] - 0.8 * W) <= tol.AREA_RAMP_WIDTH_TOL_PX)
+    # flat where V is constant: capped at the image's larger side
+    assert np.nanmax(width) == pytest.approx(max(h, w))
+
+
+def test_transition_width_ignores_pixels_outside_the_mask():
+    """A receiver's smoothed value mixes receivers only: a hole of non-receivers (V* 0 there) makes no false edge."""
+    h, w = 48, 48
+    v = np.ones((h, w))
+    mask = np.ones((h, w), bool)
+    mask[20:28, 20:28] = False
+    v[~mask] = 0.0
+    width = transition_width(v, mask, 1.5)
+    assert np.all(np.isnan(width[~mask]))
+    assert np.nanmin(width) == pytest.approx(max(h, w))  # no transition anywhere on the receivers
+
+
+def test_penumbra_width_error_of_a_too_hard_shadow():
+    """A raster ramp half as wide as the reference's, centred on it, no smoothing (so every width is known by hand).
+
+    Kinks lie on pixel centres: V* = clip((x - 40.5) / 40) is 32 px wide (10-90 %) on its penumbra pixels 41..79; V =
+    clip((x - 50.5) / 20) is flat (capped at 160 px) on 41..49 and 71..79, 16 px on 51..69, and 32 px at its kinks
+    50 and 70 (central differences see half the slope there).
+    """
+    h, w = 40, 160
+    x = np.arange(w) + 0.5
+    ref = np.tile(np.clip((x - 40.5) / 40.0, 0.0, 1.0), (h, 1))
+    ras = np.tile(np.clip((x - 50.5) / 20.0, 0.0, 1.0), (h, 1))
+    mask = np.ones((h, w), bool)
+    se = np.where((ref > 0) & (ref < 1), 0.01, 0.0)
+    m = area_metrics(ref, se, 16, ras, mask, smoothing=0.0, alpha=0.01, samples=256)
+    diffs = [160 - 32] * 9 + [32 - 32] + [16 - 32] * 19 + [32 - 32] + [160 - 32] * 9
+    assert m["penumbra_pixels"] == 39 * h
+    assert m["penumbra_width_signed_error_px"] == pytest.approx(np.mean(diffs), rel=1e-9)
+    assert m["penumbra_width_error_px"] == pytest.approx(np.mean(np.abs(diffs)), rel=1e-9)
+    assert m["penumbra_width_reference_px"] == pytest.approx(32.0, rel=1e-9)
+    assert m["visibility_mae"] == pytest.approx(np.abs(ras - ref).mean())
+
+
+def test_acne_and_leak_where_the_reference_is_exact():
+    ref = np.array([[1.0, 1.0, 1.0, 1.0], [0.0, 0.0, 0.5, 0.5]])
+    ras = np.array([[1.0, 0.2, 1.0, 0.6], [0.9, 0.0, 0.0, 1.0]])
+    m = area_metrics(ref, np.zeros_like(ref), 16, ras, np.ones_like(ref, bool), smoothing=0.0, alpha=0.01, samples=256)
+    assert m["acne_rate"] == pytest.approx(1 / 4) and m["leak_rate"] == pytest.approx(1 / 2)
+    assert m["lit_pixels"] == 4 and m["umbra_pixels"] == 2 and m["penumbra_pixels"] == 2
+
+
+def test_significant_share_on_pure_noise_and_on_an_offset():
+    """V equal to the truth against V* = truth + noise: some pixel is flagged in about alpha of the trials, at most
+    alpha (Sidak); V off by 8 standard errors: flagged almost everywhere."""
+    rng = np.random.default_rng(7)
+    n, alpha, se = 1000, 0.05, 0.02
+    truth = rng.uniform(0.2, 0.8, (1, n))
+    stderr = np.full((1, n), se)
+    mask = np.ones((1, n), bool)
+    flagged = 0
+    for _ in range(tol.AREA_NOISE_TRIALS):
+        ref = truth + rng.normal(0.0, se, (1, n))
+        flagged += significant_share(ref, stderr, 16, truth, mask, alpha=alpha) > 0
+    assert flagged <= tol.AREA_NOISE_FLAGGED_MAX, flagged
+    ref = truth + rng.normal(0.0, se, (1, n))
+    assert significant_share(ref, stderr, 16, ref + 8 * se, mask, alpha=alpha) >= tol.AREA_OFFSET_FLAGGED_MIN
+
+
+def test_significant_share_floor_where_every_sample_agreed():
+    """Where V* is exactly 1 (stderr 0), a V of 1 - 1/N is within the estimate's resolution; a V of 0.5 is not."""
+    ref = np.ones((1, 200))
+    se = np.zeros_like(ref)
+    mask = np.ones_like(ref, bool)
+    assert significant_share(ref, se, 16, ref - 1 / 256, mask, samples=256) == 0.0
+    assert significant_share(ref, se, 16, ref - 0.5, mask, samples=256) == 1.0
+
+
+# -- the techniques on a plate of known penumbra ------------------------------------------------
+
+PLATE = textwrap.dedent("""
+    format = 1
+    name = "plate_parallel"
+    [camera]
+    position = [0.0, 1.2, 0.0]
+    look_at = [0.0, 0.0, 0.0]
+    up = [0.0, 0.0, -1.0]
+    fov_y = 60.0
+    resolution = [128, 128]
+    [[lights]]
+    type = "rect"
+    position = [0.0, 3.0, 0.0]
+    look_at = [0.0, 0.0, 0.0]
+    size = [0.8, 0.6]
+    radiance = [10.0, 10.0, 10.0]
+    [materials.grey]
+    type = "diffuse"
+    albedo = [0.5, 0.5, 0.5]
+    [[objects]]
+    shape = "plane"
+    size = [6.0, 6.0]
+    material = "grey"
+    [[objects]]
+    shape = "box"
+    size = [3.0, 0.02, 3.0]
+    translate = [-1.5, 1.5, 0.0]
+    material = "grey"
+""")
+
+
+@pytest.fixture(scope="module")
+def plate(tmp_path_factory):
+    p = tmp_path_factory.mktemp("plate") / "plate.toml"
+    p.write_text(PLATE)
+    return load_scene(str(p))
+
+
+def _fitted_width(renderer, scene, settings, cfg):
+    """Full width of the floor's ramp across the plate's edge (world x): 1 / slope of a line through 0.1 < V < 0.9."""
+    from texval.techniques.area_shadow.passes import render_area
+
+    out = render_area(renderer, scene, 0, settings, cfg)
+    gpos, _, gid, _ = renderer.gbuffer(scene, settings)
+    x = gpos[..., 0].astype(np.float64) + scene.camera.position[0]
+    v = out["visibility"]
+    sel = (gid == 0) & (v > 0.1) & (v < 0.9)
+    slope, _ = np.polyfit(x[sel], v[sel], 1)
+    return 1.0 / abs(slope), out
+
+
+def _analytic_width(scene):
+    """w (d_r - d_b) / d_b with w the light's extent along world x and d_b the plate's top face below the light."""
+    lt = scene.lights[0]
+    x, y, _ = lt.frame()
+    w = abs(x[0]) * lt.size[0] + abs(y[0]) * lt.size[1]
+    d_r, d_b = 3.0, 3.0 - 1.51
+    return w * (d_r - d_b) / d_b
+
+
+@pytest.mark.parametrize("filt,cfg_kw,rel", [("pcss", {}, tol.AREA_PCSS_WIDTH_REL_TOL),
+                                             ("accumulate", {"light_samples": 256}, tol.AREA_ACCUMULATE_WIDTH_REL_TOL)])
+def test_penumbra_width_of_a_parallel_plate(renderer, plate, filt, cfg_kw, rel):
+    from helpers import ShadowMapConfig
+
+    from texval.techniques.area_shadow.config import AreaShadowConfig
+
+    width, out = _fitted_width(renderer, plate, ShadowMapConfig(filter=filt, resolution=1024), AreaShadowConfig(**cfg_kw))
+    expect = _analytic_width(plate)
+    assert abs(width / expect - 1) <= rel, (width, expect)
+    if filt == "pcss":  # the blockers' mean depth is the plate's top face, 1.49 m below the light
+        b = out["blocker_depth"]
+        assert np.nanmedian(b) == pytest.approx(1.49, abs=0.01)
+
+
+def test_hard_map_from_the_centre_has_a_sharp_edge_at_the_centre_s_projection(renderer, plate):
+    """The hard map's edge lies where the centre's ray grazes the plate's edge (x = 0 on the floor), 1-2 px wide."""
+    from helpers import ShadowMapConfig
+
+    from texval.techniques.area_shadow.config import AreaShadowConfig
+    from texval.techniques.area_shadow.passes import render_area
+
+    st = ShadowMapConfig(filter="none", resolution=1024)
+    out = render_area(renderer, plate, 0, st, AreaShadowConfig())
+    gpos, _, gid, _ = renderer.gbuffer(plate, st)
+    x = gpos[..., 0] + plate.camera.position[0]
+    v = out["visibility"]
+    floor = gid == 0
+    assert np.all(v[floor & (x < -0.02)] == 0.0) and np.all(v[floor & (x > 0.02)] == 1.0)
+
+
+# -- accumulate converges to V* -------------------------------------------------------------------
+
+
+def test_accumulate_converges_to_the_reference():
+    from texval.run.compare import compare
+    from texval.techniques.area_shadow.config import AreaShadowConfig
+    from texval.techniques.shadow_map.config import ShadowMapConfig
+
+    sc = load_scene("area_soft")
+    sc = dataclasses.replace(sc, camera=dataclasses.replace(sc.camera, resolution=(96, 96)))
+    mae = {}
+    for n in (4, 64):
+        r = compare(sc, configs={ShadowMapConfig: ShadowMapConfig(filter="accumulate", resolution=1024),
+                                 AreaShadowConfig: AreaShadowConfig(light_samples=n, reference_samples=64)})
+        (e,) = r["lights"]
+        assert e["status"] == "ok" and e["filter"] == "accumulate" and e["reference_samples"] == 64
+        assert r["settings"]["light_samples"] == n and r["settings"]["area_maps"]["0"]["light_samples"] == n
+        mae[n] = e["visibility_mae"]
+        assert r["timing_ms"]["technique"] == e["timing_ms"]["technique"] > 0
+    assert mae[64] < mae[4], mae
+    assert mae[64] <= tol.AREA_ACCUMULATE_MAE_MAX, mae
+
+
+# -- refusals and unsupported backends ----------------------------------------------------------
+
+
+def _cli(capsys, *args):
+    from texval.cli import main
+
+    rc = main(list(args))
+    cap = capsys.readouterr()
+    return rc, cap.out, cap.err.strip().splitlines()
+
+
+def test_soft_filters_refuse_delta_lights(capsys):
+    rc, _, err = _cli(capsys, "compare", "spot_cube", "--filter", "pcss")
+    assert rc == 2 and len(err) == 1, err
+    assert err[0].startswith("texval: error: option --filter: pcss is for area lights, and light 0 (spot)"), err
+
+
+def test_area_lights_refuse_moment_filters(capsys):
+    rc, _, err = _cli(capsys, "compare", "area_soft", "--filter", "vsm")
+    assert rc == 2 and len(err) == 1 and "light 0 (rect) is an area light" in err[0] and "not vsm" in err[0], err
+
+
+def test_sweep_refuses_area_lights_in_one_line(capsys, tmp_path):
+    rc, _, err = _cli(capsys, "sweep", "area_soft", "--out", str(tmp_path / "sw"))
+    assert rc == 2 and len(err) == 1, err
+    assert err[0].startswith("texval: error: light 0 (rect) of scene 'area_soft' is an area light: texval sweep"), err
+
+
+def test_pyrender_and_threejs_mark_area_lights_unsupported(capsys):
+    from texval.rasterized.backends import BACKENDS
+
+    for name, why in (("pyrender", "pyrender has no area lights"), ("threejs", "RectAreaLight casts none")):
+        s = BACKENDS[name].supports("area_shadow", "rect", "pcss")
+        assert not s and why in s.reason, (name, s)
+    assert BACKENDS["moderngl"].supports("area_shadow", "rect") and not BACKENDS["moderngl"].supports("area_shadow", "sphere")
+    rc, out, _ = _cli(capsys, "compare", "area_soft", "--backend", "pyrender", "--json")
+    assert rc == 0
+    (e,) = json.loads(out)["lights"]
+    assert e["status"] == "unsupported" and "pyrender has no area lights" in e["reason"], e
