@@ -113,7 +113,7 @@ def _signed_rgb8(d, mask, vmax: float):
 
 def write_outputs(out: Path, scene, result: dict, frames: dict, cfg) -> list[Path]:
     """V* and V (EXR + PNG), the signed difference and the penumbra-width maps (PNG with colour bars), the overlay."""
-    from texval.kit.images import heat_rgb8, overlay, preview, with_colorbar, write_exr, write_png
+    from texval.kit.images import error_scale, heat_rgb8, overlay, preview, with_colorbar, write_exr, write_png
 
     out.mkdir(parents=True, exist_ok=True)
     attrs = {"scene": scene.name, "settings": result["settings"], "versions": result["versions"], "backend": result["backend"]}
@@ -130,9 +130,10 @@ def write_outputs(out: Path, scene, result: dict, frames: dict, cfg) -> list[Pat
         written.append(write_png(out / f"area_reference_L{i}.png", preview(np.nan_to_num(vref), exposure=1.0)))
         written.append(write_png(out / f"area_raster_L{i}.png", preview(np.nan_to_num(v, nan=1.0), exposure=1.0)))
         d = np.where(rec, np.nan_to_num(v, nan=1.0) - rl.visibility, np.nan)
+        dmax = error_scale(np.abs(d))  # the 99th percentile of |V - V*|: one symmetric scale
         written.append(write_png(out / f"area_difference_L{i}.png",
-                                 with_colorbar(_signed_rgb8(d, rec, 1.0), 1.0, "V - V* (blue: darker than the reference)",
-                                               vmin=-1.0, cmap="coolwarm")))
+                                 with_colorbar(_signed_rgb8(d, rec, dmax), dmax, "V - V* (blue: darker than the reference)",
+                                               vmin=-dmax, cmap="coolwarm")))
         wr = transition_width(rl.visibility, rec, cfg.penumbra_smoothing)
         wv = transition_width(np.nan_to_num(v, nan=1.0), rec, cfg.penumbra_smoothing)
         fin = wr[np.isfinite(wr) & (rl.visibility > 0.02) & (rl.visibility < 0.98)]
