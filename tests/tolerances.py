@@ -575,3 +575,13 @@ AREA_ACCUMULATE_WIDTH_REL_TOL = 0.03
 #: sqrt(2/pi) stderr is 0.0021). At N = 64 it must be under this, about
 #: 1.6 x the measured floor.
 AREA_ACCUMULATE_MAE_MAX = 0.01
+#: A disk light over the same plate against the exact share of the disk on
+#: the lit side of the edge's line (equal weights, as accumulate and PCSS
+#: weigh the light), mean |V - V_exact| over the floor's penumbra pixels.
+#: accumulate: 256 jittered points, of which the strata the cut line crosses
+#: (about 16) each add up to 1/256 of error: at most 16/256/2 = 0.03, in the
+#: mean a few 1e-3; measured 0.0047. PCSS: an 8 x 8 grid mapped onto the
+#: disk is a staircase of unequal steps (about 1/8 of V each across the cut),
+#: mean error about a sixth of a step; measured 0.020. About 2 x each:
+AREA_DISK_ACCUMULATE_MAE_MAX = 0.01
+AREA_DISK_PCSS_MAE_MAX = 0.035

@@ -179,6 +179,40 @@ def test_penumbra_width_of_a_parallel_plate(renderer, plate, filt, cfg_kw, rel):
         assert np.nanmedian(b) == pytest.approx(1.49, abs=0.01)
 
 
+def _disk_plate(plate):
+    """The plate scene with a disk light of radius 0.35 m in place of the rectangle (same centre and normal)."""
+    from texval.scenes.model import DiskLight
+
+    lt = plate.lights[0]
+    return dataclasses.replace(plate, lights=(DiskLight(lt.position, lt.look_at, 0.35, lt.radiance),))
+
+
+@pytest.mark.parametrize("filt,cfg_kw,mae_max", [("accumulate", {"light_samples": 256}, tol.AREA_DISK_ACCUMULATE_MAE_MAX),
+                                                 ("pcss", {}, tol.AREA_DISK_PCSS_MAE_MAX)])
+def test_disk_light_over_a_parallel_plate_matches_the_cut_disk(renderer, plate, filt, cfg_kw, mae_max):
+    """Behind the plate's straight edge a floor point at x sees the disk cut by the line x_l = -x (d_r - d_b) / d_b:
+    V = (acos(c) - c sqrt(1 - c^2)) / pi, c = -x (d_r - d_b) / (d_b r) (equal weights over the disk, as both
+    techniques weigh it)."""
+    from helpers import ShadowMapConfig
+
+    from texval.techniques.area_shadow.config import AreaShadowConfig
+    from texval.techniques.area_shadow.passes import render_area
+
+    sc = _disk_plate(plate)
+    st = ShadowMapConfig(filter=filt, resolution=1024)
+    out = render_area(renderer, sc, 0, st, AreaShadowConfig(**cfg_kw))
+    gpos, _, gid, _ = renderer.gbuffer(sc, st)
+    x = gpos[..., 0].astype(np.float64) + sc.camera.position[0]
+    d_r, d_b, r = 3.0, 3.0 - 1.51, 0.35
+    c = np.clip(-x * (d_r - d_b) / (d_b * r), -1.0, 1.0)
+    expect = (np.arccos(c) - c * np.sqrt(1 - c * c)) / np.pi
+    floor = gid == 0
+    pen = floor & (expect > 0.02) & (expect < 0.98)
+    assert pen.sum() > 1000
+    mae = float(np.abs(out["visibility"][pen] - expect[pen]).mean())
+    assert mae <= mae_max, mae
+
+
 def test_hard_map_from_the_centre_has_a_sharp_edge_at_the_centre_s_projection(renderer, plate):
     """The hard map's edge lies where the centre's ray grazes the plate's edge (x = 0 on the floor), 1-2 px wide."""
     from helpers import ShadowMapConfig
@@ -244,6 +278,13 @@ def test_sweep_refuses_area_lights_in_one_line(capsys, tmp_path):
     rc, _, err = _cli(capsys, "sweep", "area_soft", "--out", str(tmp_path / "sw"))
     assert rc == 2 and len(err) == 1, err
     assert err[0].startswith("texval: error: light 0 (rect) of scene 'area_soft' is an area light: texval sweep"), err
+
+
+def test_sweep_refuses_the_soft_filters_in_one_line(capsys, tmp_path):
+    rc, _, err = _cli(capsys, "sweep", "spot_cube", "--filter", "none,pcss", "--out", str(tmp_path / "sw"))
+    assert rc == 2 and len(err) == 1, err
+    assert err[0].startswith("texval: error: option --filter: pcss is an area-light filter"), err
+    assert not (tmp_path / "sw").exists()
 
 
 def test_pyrender_and_threejs_mark_area_lights_unsupported(capsys):

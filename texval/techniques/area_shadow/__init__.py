@@ -72,7 +72,12 @@ class AreaShadow(TechniqueBase):
                                           f"{', '.join(HARD_FILTERS + SOFT_FILTERS)}, not {filt}")
 
     def check_sweep(self, session) -> None:
-        """texval sweep does not measure area lights (yet): one line naming the light."""
+        """texval sweep does not measure area lights (yet), nor take their filters: one line naming the light or flag."""
+        for axes in session.axes_by_group.values():
+            soft = [f for f in (axes.get("filter") or ()) if f in SOFT_FILTERS]
+            if soft:
+                raise OptionError("--filter", f"{soft[0]} is an area-light filter, and texval sweep does not measure area lights yet "
+                                              "(texval compare does)")
         area = area_lights(session)
         if area:
             i = area[0]
