@@ -269,9 +269,11 @@ def test_soft_filters_refuse_delta_lights(capsys):
     assert err[0].startswith("texval: error: option --filter: pcss is for area lights, and light 0 (spot)"), err
 
 
-def test_area_lights_refuse_moment_filters(capsys):
+def test_area_lights_refuse_moment_filters_and_cascades(capsys):
     rc, _, err = _cli(capsys, "compare", "area_soft", "--filter", "vsm")
     assert rc == 2 and len(err) == 1 and "light 0 (rect) is an area light" in err[0] and "not vsm" in err[0], err
+    rc, _, err = _cli(capsys, "compare", "area_soft", "--cascades", "2")
+    assert rc == 2 and len(err) == 1 and err[0].startswith("texval: error: option --cascades: cascaded maps are for directional"), err
 
 
 def test_sweep_refuses_area_lights_in_one_line(capsys, tmp_path):

@@ -13,7 +13,7 @@ fields plus what each light's maps used (``settings.area_maps``).
 
 Refused before anything renders (one line, exit 2): ``pcss`` or
 ``accumulate`` with a delta light to measure (they need a light with an
-extent); a moment-map filter with an area light. ``texval sweep`` does not
+extent); a moment-map filter or cascades with an area light. ``texval sweep`` does not
 take area lights yet (:meth:`AreaShadow.check_sweep`). pyrender and three.js
 report area lights ``unsupported`` with the reason (their support tables).
 Sphere lights are unsupported in moderngl too (the maps need the light's
@@ -66,6 +66,10 @@ class AreaShadow(TechniqueBase):
                                               f"{sc.name!r} is not one{hint}")
             if not area:
                 raise OptionError("--filter", f"{filt} is for area lights, and scene {sc.name!r} has none that casts shadows")
+        if area and getattr(session.raster_settings(), "cascades", 1) > 1:
+            i = area[0]
+            raise OptionError("--cascades", f"cascaded maps are for directional lights, and light {i} ({sc.lights[i].type}) "
+                                            "is an area light")
         if area and filt is not None and filt not in HARD_FILTERS + SOFT_FILTERS:
             i = area[0]
             raise OptionError("--filter", f"light {i} ({sc.lights[i].type}) is an area light: it takes "
