@@ -247,6 +247,9 @@ def test_accumulate_converges_to_the_reference():
         assert e["status"] == "ok" and e["filter"] == "accumulate" and e["reference_samples"] == 64
         assert r["settings"]["light_samples"] == n and r["settings"]["area_maps"]["0"]["light_samples"] == n
         mae[n] = e["visibility_mae"]
+        ch = e["contact_hardening"]  # penumbrae widen away from their casters (the box stands on the floor)
+        assert len(ch["distance_m"]) == ch["bins"] and ch["distance_m"] == sorted(ch["distance_m"]) and ch["distance_m"][0] > 0
+        assert ch["width_reference_px"][-1] > ch["width_reference_px"][0], ch
         assert r["timing_ms"]["technique"] == e["timing_ms"]["technique"] > 0
     assert mae[64] < mae[4], mae
     assert mae[64] <= tol.AREA_ACCUMULATE_MAE_MAX, mae

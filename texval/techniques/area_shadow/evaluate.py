@@ -95,12 +95,54 @@ def evaluate(session, lights: list[int], settings=None) -> dict:
                      "reference_samples": int(rl.extra["samples"]), "reference_batches": int(rl.extra["batches"]),
                      "depth_pass_ms": round(float(ras["timing_ms"]["depth"]), 3),
                      "timing_ms": {k: round(float(v_), 3) for k, v_ in ras["timing_ms"].items()}}
+            entry["contact_hardening"] = contact_hardening(renderer, scene, i, settings, cfg, ref, rl, ras)
             entries.append(entry)
             frames[i] = (rl, ras)
             used[str(i)] = ras["settings"]
         timing.update(area_raster=round(raster, 3), area_technique=round(tech, 3))
     entries.sort(key=lambda e: e["index"])
     return {"entries": entries, "timing_ms": timing, "settings": used, "frames": frames}
+
+
+def contact_hardening(renderer, scene, i, settings, cfg, ref, rl, ras) -> dict:
+    """The penumbra's width against the distance from its caster, for V* and V (binned medians).
+
+    The distance is w_r - w_b along the light's normal: the receiver's depth
+    w_r minus the mean blocker depth w_b of PCSS's blocker search on the
+    centre's map (the method's own pass for ``pcss``, an untimed extra pass
+    for the others), over the penumbra pixels where the search found a
+    blocker, in :data:`CONTACT_BINS` bins of equal count.
+    """
+    from texval.techniques.area_shadow.metrics import PENUMBRA_HI, PENUMBRA_LO
+    from texval.techniques.area_shadow.passes import render_area
+
+    wb = ras["blocker_depth"]
+    if wb is None:
+        wb = render_area(renderer, scene, i, settings.with_(filter="pcss", bias_mode="constant"), cfg)["blocker_depth"]
+    light = scene.lights[i]
+    _, _, z = light.frame()
+    wr = (np.nan_to_num(ref.position) - np.asarray(light.position, np.float64)) @ z
+    dist = wr - wb
+    rec = rl.receivers
+    w_ref = transition_width(rl.visibility, rec, cfg.penumbra_smoothing)
+    w_ras = transition_width(np.nan_to_num(ras["visibility"], nan=1.0), rec, cfg.penumbra_smoothing)
+    sel = rec & (rl.visibility > PENUMBRA_LO) & (rl.visibility < PENUMBRA_HI) & np.isfinite(dist) & (dist > 0) \
+        & np.isfinite(w_ref) & np.isfinite(w_ras)
+    out = {"distance_m": [], "width_reference_px": [], "width_px": [], "pixels": [], "bins": CONTACT_BINS}
+    if sel.sum() < CONTACT_BINS:
+        return out
+    d, a, b = dist[sel], w_ref[sel], w_ras[sel]
+    order = np.argsort(d)
+    for part in np.array_split(order, CONTACT_BINS):
+        out["distance_m"].append(float(np.median(d[part])))
+        out["width_reference_px"].append(float(np.median(a[part])))
+        out["width_px"].append(float(np.median(b[part])))
+        out["pixels"].append(int(part.size))
+    return out
+
+
+#: Bins (equal pixel counts) of the contact-hardening curve.
+CONTACT_BINS = 10
 
 
 def _signed_rgb8(d, mask, vmax: float):
@@ -141,6 +183,18 @@ def write_outputs(out: Path, scene, result: dict, frames: dict, cfg) -> list[Pat
         for tag, wimg in (("reference", wr), ("raster", wv)):
             written.append(write_png(out / f"area_width_{tag}_L{i}.png",
                                      with_colorbar(heat_rgb8(wimg, vmax=vmax), vmax, "10-90 % transition width (px)")))
+        entry = next((x for x in result["lights"] if x["index"] == i and "contact_hardening" in x), None)
+        if entry is not None and entry["contact_hardening"]["distance_m"]:
+            from texval.reports.plots import line_png
+
+            ch = entry["contact_hardening"]
+            png = line_png(f"light {i}: contact hardening ({entry['filter']})",
+                           "distance from the caster along the light's normal, w_r - w_b (m)", "median 10-90 % width (px)",
+                           [("reference V*", ch["distance_m"], ch["width_reference_px"], "#444444"),
+                            (f"raster V ({entry['filter']})", ch["distance_m"], ch["width_px"], "#d62728")])
+            from texval.kit.io import atomic_write
+
+            written.append(atomic_write(out / f"area_contact_L{i}.png", png))
         vv = np.nan_to_num(v, nan=1.0)
         acne = rec & (rl.visibility == 1.0) & (vv < 0.5)
         leak = rec & (rl.visibility == 0.0) & (vv >= 0.5)

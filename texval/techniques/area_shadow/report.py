@@ -32,5 +32,7 @@ def compare_section(out: Path, result: dict) -> str:
                 figure_file(out / f"area_width_reference_L{i}.png", f"light {i}: penumbra width of V* (px)"),
                 figure_file(out / f"area_width_raster_L{i}.png",
                             f"light {i}: penumbra width of V (px), error {g(x['penumbra_width_error_px'])} px")]
+        if (out / f"area_contact_L{i}.png").is_file():
+            figs.append(figure_file(out / f"area_contact_L{i}.png", f"light {i}: contact hardening, V* and V", cls="wide"))
         parts.append('<div class="thumbs">' + "".join(figs) + "</div>")
     return "\n".join(parts)
