@@ -213,14 +213,16 @@ def test_disk_light_over_a_parallel_plate_matches_the_cut_disk(renderer, plate, 
     assert mae <= mae_max, mae
 
 
-def test_hard_map_from_the_centre_has_a_sharp_edge_at_the_centre_s_projection(renderer, plate):
-    """The hard map's edge lies where the centre's ray grazes the plate's edge (x = 0 on the floor), 1-2 px wide."""
+@pytest.mark.parametrize("filt", ["none", "pcf3", "hw"])
+def test_hard_map_from_the_centre_has_a_sharp_edge_at_the_centre_s_projection(renderer, plate, filt):
+    """The hard map's edge lies where the centre's ray grazes the plate's edge (x = 0 on the floor): a texel is about
+    2 mm there, so every filter is 0 or 1 beyond 2 cm of it."""
     from helpers import ShadowMapConfig
 
     from texval.techniques.area_shadow.config import AreaShadowConfig
     from texval.techniques.area_shadow.passes import render_area
 
-    st = ShadowMapConfig(filter="none", resolution=1024)
+    st = ShadowMapConfig(filter=filt, resolution=1024)
     out = render_area(renderer, plate, 0, st, AreaShadowConfig())
     gpos, _, gid, _ = renderer.gbuffer(plate, st)
     x = gpos[..., 0] + plate.camera.position[0]
