@@ -580,15 +580,6 @@ def test_area_emitter_is_one_sided(mi):
         np.testing.assert_allclose(np.array(le).ravel(), lt.radiance if expect else 0.0)
 
 
-def test_sweep_refuses_area_lights_in_one_line(capsys, tmp_path):
-    """(texval compare measures them: tests/techniques/area_shadow.)"""
-    from texval.cli import main
-
-    assert main(["sweep", "area_soft", "--out", str(tmp_path / "sw")]) == 2
-    err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and "area light" in err[0] and "Traceback" not in err[0]
-
-
 def test_moderngl_refuses_area_lights(renderer):
     from helpers import ShadowMapConfig
 

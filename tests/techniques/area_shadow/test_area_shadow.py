@@ -281,16 +281,47 @@ def test_area_lights_refuse_moment_filters_and_cascades(capsys):
     assert rc == 2 and len(err) == 1 and err[0].startswith("texval: error: option --cascades: cascaded maps are for directional"), err
 
 
-def test_sweep_refuses_area_lights_in_one_line(capsys, tmp_path):
-    rc, _, err = _cli(capsys, "sweep", "area_soft", "--out", str(tmp_path / "sw"))
-    assert rc == 2 and len(err) == 1, err
-    assert err[0].startswith("texval: error: light 0 (rect) of scene 'area_soft' is an area light: texval sweep"), err
+def test_sweep_of_an_area_light_equals_compare_and_reruns_equal(capsys, tmp_path):
+    """texval sweep's area units: one row per filter (accumulate per light-sample count), each equal to compare's entry;
+    a rerun into the same directory reuses every unit and writes the same area.csv; the report has the section."""
+    from texval.run.compare import compare
+    from texval.techniques.area_shadow.config import AreaShadowConfig
+    from texval.techniques.shadow_map.config import ShadowMapConfig
+
+    text = _library_text("area_soft").replace("resolution = [512, 512]", "resolution = [64, 64]")
+    scene_file = tmp_path / "area_small.toml"
+    scene_file.write_text(text)
+    out = tmp_path / "sw"
+    args = ["sweep", str(scene_file), "--out", str(out), "--filter", "none,accumulate", "--light-samples", "4,16",
+            "--resolution", "256", "--reference-samples", "16", "--quiet"]
+    rc, _, err = _cli(capsys, *args)
+    assert rc == 0, err
+    import csv
+
+    rows = list(csv.DictReader(open(out / "area.csv", newline="")))
+    assert [(r["filter"], r["light_samples"]) for r in rows] == [("none", ""), ("accumulate", "4"), ("accumulate", "16")]
+    first = (out / "area.csv").read_bytes()
+    rc, _, err = _cli(capsys, *args)
+    assert rc == 0 and (out / "area.csv").read_bytes() == first
+    assert "Area-light shadows" in (out / "report.html").read_text()
+    sc = load_scene(str(scene_file))
+    r = compare(sc, configs={ShadowMapConfig: ShadowMapConfig(filter="accumulate", resolution=256),
+                             AreaShadowConfig: AreaShadowConfig(light_samples=16, reference_samples=16)})
+    e = r["lights"][0]
+    assert float(rows[2]["visibility_mae"]) == e["visibility_mae"]
+    assert float(rows[2]["penumbra_width_error_px"]) == e["penumbra_width_error_px"]
+
+
+def _library_text(name):
+    from importlib import resources
+
+    return resources.files("texval.scenes").joinpath("library", f"{name}.toml").read_text()
 
 
 def test_sweep_refuses_the_soft_filters_in_one_line(capsys, tmp_path):
     rc, _, err = _cli(capsys, "sweep", "spot_cube", "--filter", "none,pcss", "--out", str(tmp_path / "sw"))
     assert rc == 2 and len(err) == 1, err
-    assert err[0].startswith("texval: error: option --filter: pcss is an area-light filter"), err
+    assert err[0].startswith("texval: error: option --filter: pcss is for area lights, and light 0 (spot)"), err
     assert not (tmp_path / "sw").exists()
 
 

@@ -13,8 +13,9 @@ fields plus what each light's maps used (``settings.area_maps``).
 
 Refused before anything renders (one line, exit 2): ``pcss`` or
 ``accumulate`` with a delta light to measure (they need a light with an
-extent); a moment-map filter or cascades with an area light. ``texval sweep`` does not
-take area lights yet (:meth:`AreaShadow.check_sweep`). pyrender and three.js
+extent); a moment-map filter or cascades with an area light; the same
+filters in ``texval sweep`` (:meth:`AreaShadow.check_sweep`), whose area-light
+units are :mod:`.sweep`'s. pyrender and three.js
 report area lights ``unsupported`` with the reason (their support tables).
 Sphere lights are unsupported in moderngl too (the maps need the light's
 plane).
@@ -48,6 +49,7 @@ class AreaShadow(TechniqueBase):
     entry_id = "index"
     entry_label = "light"
     absent = "no area light"
+    sweep_csv = "area.csv"
     bench_tolerances = {
         "visibility_mae": {"abs": 0.002, "rel": 0.25},
         "penumbra_width_error_px": {"abs": 0.5, "rel": 0.25},
@@ -76,18 +78,54 @@ class AreaShadow(TechniqueBase):
                                           f"{', '.join(HARD_FILTERS + SOFT_FILTERS)}, not {filt}")
 
     def check_sweep(self, session) -> None:
-        """texval sweep does not measure area lights (yet), nor take their filters: one line naming the light or flag."""
-        for axes in session.axes_by_group.values():
-            soft = [f for f in (axes.get("filter") or ()) if f in SOFT_FILTERS]
-            if soft:
-                raise OptionError("--filter", f"{soft[0]} is an area-light filter, and texval sweep does not measure area lights yet "
-                                              "(texval compare does)")
+        """Refuse the soft filters on the axis when a delta light is swept, and a moment filter with an area light."""
+        from texval.techniques.area_shadow.sweep import axis_values, soft_filters
+
+        sc = session.scene
+        soft = soft_filters(session)
+        delta = session.lights
+        if soft and delta:
+            raise OptionError("--filter", f"{soft[0]} is for area lights, and light {delta[0]} ({sc.lights[delta[0]].type}) of scene "
+                                          f"{sc.name!r} is not one (sweep an area light with --light)")
         area = area_lights(session)
-        if area:
-            i = area[0]
-            lt = session.scene.lights[i]
-            raise TexvalError(f"light {i} ({lt.type}) of scene {session.scene.name!r} is an area light: texval sweep does not "
-                              "measure area-light shadows yet (texval compare does, with --filter pcss, accumulate or a hard filter)")
+        bad = [f for f in (axis_values(session, "filter") or ()) if f not in HARD_FILTERS + SOFT_FILTERS]
+        if area and bad:
+            raise OptionError("--filter", f"light {area[0]} ({sc.lights[area[0]].type}) is an area light: it takes "
+                                          f"{', '.join(HARD_FILTERS + SOFT_FILTERS)}, not {bad[0]}")
+
+    # -- sweep (texval.techniques.area_shadow.sweep) -------------------------------------
+    def units(self, session) -> list:
+        from texval.techniques.area_shadow.sweep import units
+
+        return units(session, area_lights(session))
+
+    def depends(self, session, unit) -> dict:
+        from texval.techniques.area_shadow.sweep import depends
+
+        return depends(session, unit)
+
+    def payloads(self, session, units) -> dict:
+        from texval.techniques.area_shadow.sweep import payloads
+
+        return payloads(session, units)
+
+    def run_unit(self, session, unit, payload):
+        from texval.techniques.area_shadow.sweep import run_unit
+
+        return run_unit(session, unit, payload)
+
+    def sweep_files(self, session, units) -> list:
+        return ["area.csv", "images/area_index.json"] if units else []
+
+    def write_outputs(self, session, store, units) -> None:
+        from texval.techniques.area_shadow.sweep import write_outputs
+
+        write_outputs(store, units)
+
+    def sweep_section(self, out_dir, page) -> str:
+        from texval.techniques.area_shadow.sweep import sweep_section
+
+        return sweep_section(out_dir)
 
     def applies(self, session) -> bool:
         return bool(area_lights(session))

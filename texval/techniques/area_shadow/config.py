@@ -83,21 +83,24 @@ class AreaShadowConfig:
     """
 
     light_samples: int = field(default=64, metadata=option(
-        "--light-samples", "Area lights, --filter accumulate: shadow maps averaged, from stratified points on the light.", kind=int))
+        "--light-samples", "Area lights, --filter accumulate: shadow maps averaged, from stratified points on the light.", kind=int,
+        sweep="axis", sweep_default="64", sweep_help="Area lights, --filter accumulate: light-samples axis."))
     light_sample_seed: int = 0
     accumulate_filter: str = field(default="none", metadata=option(
         "--accumulate-filter", "Area lights, --filter accumulate: the compare inside each map (none, pcf3, pcf5).", kind=str))
     pcss_blocker_taps: int = field(default=16, metadata=option(
-        "--pcss-blocker-taps", "Area lights, --filter pcss: taps of the blocker search.", kind=int))
+        "--pcss-blocker-taps", "Area lights, --filter pcss: taps of the blocker search.", kind=int,
+        sweep="axis", sweep_default="16", sweep_help="Area lights, --filter pcss: blocker-search taps axis."))
     pcss_filter_taps: int = field(default=64, metadata=option(
-        "--pcss-filter-taps", "Area lights, --filter pcss: taps of the percentage-closer filter.", kind=int))
+        "--pcss-filter-taps", "Area lights, --filter pcss: taps of the percentage-closer filter.", kind=int,
+        sweep="axis", sweep_default="64", sweep_help="Area lights, --filter pcss: filter taps axis."))
     pcss_pattern: str = field(default="grid", metadata=option(
         "--pcss-pattern", "Area lights, --filter pcss: tap pattern, grid or jittered.", kind=str))
     pcss_receiver_plane: bool = field(default=True, metadata=option(
         "--pcss-receiver-plane", "Area lights, --filter pcss: compare each tap with the receiver plane's depth along its ray (on/off).",
         kind="on/off"))
     reference_samples: int = field(default=256, metadata=option(
-        "--reference-samples", "Area lights: light samples per pixel of the reference V*.", kind=int))
+        "--reference-samples", "Area lights: light samples per pixel of the reference V*.", kind=int, sweep="single"))
     penumbra_smoothing: float = field(default=1.5, metadata=option(
         "--penumbra-smoothing", "Area lights: Gaussian sigma (px) applied to V and V* before the penumbra-width gradient."))
     significance: float = 0.01

@@ -175,7 +175,7 @@ class ShadowMap(TechniqueBase):
 
     # -- sweep ---------------------------------------------------------------------
     def _unit_lights(self, session) -> list[int]:
-        return [session.light] if session.light is not None else [i for i, lt in enumerate(session.scene.lights) if lt.casts_shadows]
+        return session.lights  # the delta lights (area lights are area_shadow's units)
 
     def units(self, session) -> list:
         """Every unit; pyrender gets one per light and resolution (its bias, filter and depth are fixed)."""

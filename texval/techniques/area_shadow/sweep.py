@@ -1,0 +1,188 @@
+"""Area lights in ``texval sweep``: ``--filter`` x ``--resolution`` x ``--light-samples`` x the PCSS tap counts.
+
+One unit per area light x resolution x filter (the shadow map's axes, read
+by their field names ``filter`` and ``resolution`` from whichever option
+group declares them) x, for ``accumulate``, each ``--light-samples`` and,
+for ``pcss``, each ``--pcss-blocker-taps`` x ``--pcss-filter-taps`` (the other
+filters take one value of these). The bias is the shadow map's default
+(:data:`texval.rasterized.config.DEFAULT_BIAS`), or each value of a given
+``--bias`` axis. The reference V* (``--reference-samples``, cached) is
+computed once (:meth:`payloads`); each unit renders one warm frame and is
+scored with :func:`texval.techniques.area_shadow.metrics.area_metrics`, as
+``texval compare`` scores it: a unit's row equals ``compare``'s entry.
+Only backends that support the light (moderngl) get units.
+
+``area.csv`` columns: :data:`COLUMNS`; the report section plots technique
+time against visibility MAE with the Pareto front.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, replace
+
+from texval.techniques.area_shadow.config import SOFT_FILTERS, AreaShadowConfig
+
+COLUMNS = ["scene", "backend", "light", "light_type", "resolution", "bias", "filter", "light_samples", "pcss_blocker_taps",
+           "pcss_filter_taps", "visibility_mae", "visibility_bias", "penumbra_pixels", "penumbra_mae", "penumbra_width_error_px",
+           "penumbra_width_signed_error_px", "significant_share", "acne_rate", "leak_rate", "reference_samples",
+           "reference_noise", "technique_ms", "raster_ms"]
+
+
+@dataclass(frozen=True)
+class AreaUnit:
+    backend: str
+    light: int
+    resolution: int
+    bias: float
+    filter: str
+    light_samples: int
+    pcss_blocker_taps: int
+    pcss_filter_taps: int
+
+    def key(self) -> str:
+        k = f"area_{self.backend}_L{self.light}_R{self.resolution}_b{self.bias:g}_{self.filter}"
+        if self.filter == "accumulate":
+            k += f"_N{self.light_samples}"
+        if self.filter == "pcss":
+            k += f"_t{self.pcss_blocker_taps}x{self.pcss_filter_taps}"
+        return k
+
+
+def axis_values(session, name):
+    """The sweep axis of field ``name`` from whichever option group declares it (None when none does)."""
+    for axes in session.axes_by_group.values():
+        v = axes.get(name)
+        if isinstance(v, tuple):
+            return v
+    return None
+
+
+def reference_samples_of(session) -> int:
+    v = session.axes(AreaShadowConfig).get("reference_samples")
+    return AreaShadowConfig(reference_samples=int(v)).reference_samples if v is not None else AreaShadowConfig().reference_samples
+
+
+def units(session, lights) -> list[AreaUnit]:
+    from texval.rasterized.config import DEFAULT_BIAS
+
+    d = AreaShadowConfig()
+    mine = session.axes(AreaShadowConfig)
+    out = []
+    for b in session.backends:
+        for i in lights:
+            if not session.entry(b).supports("area_shadow", session.scene.lights[i].type):
+                continue
+            for r in axis_values(session, "resolution") or (2048,):
+                for bias in axis_values(session, "bias") or (DEFAULT_BIAS,):
+                    for f in axis_values(session, "filter") or ("none",):
+                        ns = (mine.get("light_samples") or (d.light_samples,)) if f == "accumulate" else (d.light_samples,)
+                        bt = (mine.get("pcss_blocker_taps") or (d.pcss_blocker_taps,)) if f == "pcss" else (d.pcss_blocker_taps,)
+                        ft = (mine.get("pcss_filter_taps") or (d.pcss_filter_taps,)) if f == "pcss" else (d.pcss_filter_taps,)
+                        out += [AreaUnit(b, i, int(r), float(bias), f, int(n), int(x), int(y)) for n in ns for x in bt for y in ft]
+    return out
+
+
+def depends(session, unit: AreaUnit) -> dict:
+    base = {k: v for k, v in session.raster_settings(unit.backend).to_dict().items()
+            if k not in ("resolution", "bias", "filter")}
+    return {"kind": "area_shadow", "unit": asdict(unit),
+            "settings": {"reference_samples": reference_samples_of(session), "raster": base,
+                         "area": {k: v for k, v in AreaShadowConfig().to_dict().items()
+                                  if k not in ("light_samples", "pcss_blocker_taps", "pcss_filter_taps", "reference_samples")}}}
+
+
+def payloads(session, units) -> dict:
+    """V* of the units' lights (through the reference cache), once."""
+    if not units:
+        return {}
+    lights = sorted({u.light for u in units})
+    n = reference_samples_of(session)
+    session.say(f"area lights: reference V* at {n} samples/pixel")
+    ref = session.reference(lights=lights, shaded=False, options={"reference_samples": n})
+    per = {i: {"light": ref.light(i)} for i in lights}
+    return {u.key(): per[u.light] for u in units}
+
+
+def run_unit(session, unit: AreaUnit, payload):
+    import time
+
+    from texval.techniques.area_shadow.metrics import area_metrics
+    from texval.techniques.area_shadow.passes import render_area
+    from texval.techniques.base import UnitResult
+
+    scene = session.scene
+    rl = payload["light"]
+    settings = session.raster_settings(unit.backend).with_(resolution=unit.resolution, bias=unit.bias, filter=unit.filter)
+    cfg = replace(AreaShadowConfig(), light_samples=unit.light_samples, pcss_blocker_taps=unit.pcss_blocker_taps,
+                  pcss_filter_taps=unit.pcss_filter_taps, reference_samples=int(rl.extra["samples"]))
+    r = session.renderer(unit.backend)
+    render_area(r, scene, unit.light, settings, replace(cfg, light_samples=1) if unit.filter == "accumulate" else cfg)  # warm-up
+    t0 = time.perf_counter()
+    ras = render_area(r, scene, unit.light, settings, cfg)
+    raster_ms = (time.perf_counter() - t0) * 1e3
+    m = area_metrics(rl.visibility, rl.extra["stderr"], rl.extra["batches"], ras["visibility"], rl.receivers,
+                     smoothing=cfg.penumbra_smoothing, alpha=cfg.significance, samples=int(rl.extra["samples"]))
+    row = {"scene": scene.name, "backend": unit.backend, "light": unit.light, "light_type": scene.lights[unit.light].type,
+           "resolution": unit.resolution, "bias": unit.bias, "filter": unit.filter,
+           "light_samples": unit.light_samples if unit.filter == "accumulate" else "",
+           "pcss_blocker_taps": unit.pcss_blocker_taps if unit.filter == "pcss" else "",
+           "pcss_filter_taps": unit.pcss_filter_taps if unit.filter == "pcss" else "",
+           **{k: m[k] for k in COLUMNS if k in m}, "reference_samples": int(rl.extra["samples"]),
+           "technique_ms": round(float(ras["timing_ms"]["technique"]), 3), "raster_ms": round(raster_ms, 3)}
+    return UnitResult({"unit": asdict(unit), "row": row})
+
+
+def write_outputs(store, units) -> None:
+    store.write_unit_csv(units, "area.csv", COLUMNS, "area_index.json", ("unit",))
+
+
+def soft_filters(session) -> list[str]:
+    return [f for f in (axis_values(session, "filter") or ()) if f in SOFT_FILTERS]
+
+
+def sweep_section(out_dir) -> str:
+    """The sweep report's area-light section from ``area.csv`` ("" when the sweep has none)."""
+    import csv
+
+    from texval.kit.html import e, g, img_tag, note, table
+    from texval.reports.plots import pareto_front, speed_vs_error_png
+
+    path = out_dir / "area.csv"
+    if not path.is_file():
+        return ""
+    with open(path, newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    parts = ['<h2 id="area-shadows">Area-light shadows</h2>']
+    if not rows:
+        return "".join(parts) + note("area.csv has no rows yet.")
+
+    def num(x):
+        try:
+            return float(x)
+        except (TypeError, ValueError):
+            return None
+
+    def label(r):
+        extra = {"accumulate": f" N={r['light_samples']}", "pcss": f" {r['pcss_blocker_taps']}/{r['pcss_filter_taps']} taps"}
+        return f"{r['filter']}{extra.get(r['filter'], '')} R{r['resolution']}"
+
+    parts.append('<p class="desc">Each method against the reference V* (visibility MAE over the receivers) and what a '
+                 "renderer pays for it (technique ms); the black line is the Pareto front.</p>")
+    for light in sorted({r["light"] for r in rows}):
+        lr = [r for r in rows if r["light"] == light]
+        ms, err = [num(r["technique_ms"]) for r in lr], [num(r["visibility_mae"]) for r in lr]
+        front = pareto_front(ms, err)
+        filters = sorted({r["filter"] for r in lr})
+        palette = ["#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b", "#e377c2"]
+        groups = [{"label": f, "color": palette[k % len(palette)],
+                   "error": [num(r["visibility_mae"]) for r in lr if r["filter"] == f],
+                   "ms": [num(r["technique_ms"]) for r in lr if r["filter"] == f]} for k, f in enumerate(filters)]
+        png = speed_vs_error_png(f"light {light}: technique time against visibility MAE", "visibility MAE", groups,
+                                 [(err[k], ms[k]) for k in front])
+        parts.append(f"<h3>light {e(light)} ({e(lr[0]['light_type'])})</h3>" + img_tag(png, "speed against error", "plot"))
+        body = [[e(label(r)), e(g(num(r["visibility_mae"]))), e(g(num(r["penumbra_width_error_px"]))),
+                 e(g(num(r["significant_share"]))), e(g(num(r["technique_ms"]))), "yes" if k in front else ""]
+                for k, r in enumerate(lr)]
+        parts.append(table(["method", "visibility MAE", "width error (px)", "significant share", "technique ms", "Pareto"], body,
+                           left=1))
+    return "\n".join(parts)
