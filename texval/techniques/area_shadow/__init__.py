@@ -23,7 +23,7 @@ plane).
 
 from __future__ import annotations
 
-from texval.errors import OptionError, TexvalError
+from texval.errors import OptionError
 from texval.techniques.area_shadow.config import HARD_FILTERS, SOFT_FILTERS, AreaShadowConfig
 from texval.techniques.base import BenchCase, Contribution, TechniqueBase
 
