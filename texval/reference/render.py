@@ -142,7 +142,11 @@ def render_reference(scene: Scene, *, lights=None, shaded: bool = True, spp: int
         Area lights (``rect``, ``disk``, ``sphere``) get V* from
         :mod:`texval.reference.area` (``llvm_ad_rgb`` only).
     shaded : bool
-        Also render the direct-light image (:func:`render_direct`).
+        Also render the direct-light image (:func:`render_direct`) of the
+        scene's delta lights: a scene with area lights gets the image of its
+        delta lights only (:func:`delta_light_scene`; an area light's
+        radiance is the noisy :func:`texval.reference.radiance.render_radiance`),
+        and ``meta["shaded_lights"]`` lists the lights it shows.
     spp : int
         Samples per pixel of the shaded image: only 1, the exact value at
         the pixel centre (the noisy pixel average is
@@ -183,8 +187,7 @@ def render_reference(scene: Scene, *, lights=None, shaded: bool = True, spp: int
     Raises
     ------
     TexvalError
-        An area light in ``scalar_rgb``; ``shaded`` with an area light in
-        the scene (:func:`render_direct` evaluates delta lights only).
+        An area light in ``scalar_rgb``.
     """
     from texval.scenes.model import is_area_light
 
@@ -195,8 +198,6 @@ def render_reference(scene: Scene, *, lights=None, shaded: bool = True, spp: int
     lights = list(lights)
     area = [i for i in lights if is_area_light(scene.lights[i])]
     delta = [i for i in lights if i not in area]
-    if shaded:
-        _check_delta_lights(scene)
     origin = scene.camera.position if origin is None else np.asarray(origin, np.float64)
     extra: dict = {}
     if area and var == "scalar_rgb":
@@ -259,9 +260,10 @@ def render_reference(scene: Scene, *, lights=None, shaded: bool = True, spp: int
             )
         )
     img = None
+    shaded_lights = [i for i, lt in enumerate(scene.lights) if not is_area_light(lt)]
     if shaded:
         t0 = time.perf_counter()
-        img = render_direct(scene, spp=spp)
+        img = render_direct(delta_light_scene(scene), spp=spp)
         timing["shaded"] = (time.perf_counter() - t0) * 1e3
     return Frame(
         backend="reference",
@@ -271,7 +273,7 @@ def render_reference(scene: Scene, *, lights=None, shaded: bool = True, spp: int
         shaded=img,
         lights=tuple(frames),
         timing_ms=timing,
-        meta={**versions(), "spp": spp, "integrator": SHADED_INTEGRATOR, "supersample": k,
+        meta={**versions(), "spp": spp, "integrator": SHADED_INTEGRATOR, "supersample": k, "shaded_lights": shaded_lights,
               **({"reference_samples": int(extra[area[0]]["samples"]), "seed": int(seed)} if area else {})},
     )
 
@@ -317,6 +319,21 @@ def render_direct(scene: Scene, *, spp: int = 1) -> np.ndarray:
     if versions()["variant"] == "scalar_rgb":
         return _scalar_direct(mi, scene)
     return _llvm_direct(mi, scene)
+
+
+def delta_light_scene(scene: Scene) -> Scene:
+    """``scene`` with its area lights removed: what :attr:`Frame.shaded` of :func:`render_reference` shows.
+
+    An area light is not drawn and blocks nothing (format 1), so removing it
+    changes nothing else; the delta lights keep their order (their indices
+    in the original scene are ``meta["shaded_lights"]`` of the frame).
+    """
+    from dataclasses import replace
+
+    from texval.scenes.model import is_area_light
+
+    lights = tuple(lt for lt in scene.lights if not is_area_light(lt))
+    return scene if len(lights) == len(scene.lights) else replace(scene, lights=lights)
 
 
 def _check_delta_lights(scene: Scene) -> None:

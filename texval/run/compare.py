@@ -5,7 +5,10 @@ exactly those pixels. The result JSON follows the results contract
 (format 1): ``format``, ``scene``, ``backend``, ``settings`` (what the
 backend rendered with, plus the techniques' own settings), then each
 applying technique's keys in registry order (lists under one key, such as
-``images``, concatenated), ``timing_ms`` and ``versions``.
+``images``, concatenated; a list that several techniques fill and whose
+entries all carry their shared integer ``entry_id``, such as ``lights``
+from the delta and the area lights, is then ordered by it, stably),
+``timing_ms`` and ``versions``.
 
 The run, for a :class:`~texval.techniques.session.Session`: every
 technique's ``check`` (bad settings refused before anything renders, and
@@ -101,12 +104,19 @@ def assemble(session, contributions, empty) -> dict:
         result[t.result_key] = []
     timing: dict = {}
     vers = {"texval": __version__, **versions()}
-    for _, c in contributions:
+    merged: dict = {}
+    for t, c in contributions:
         for k, v in c.entries.items():
             if isinstance(v, list) and isinstance(result.get(k), list):
                 result[k] = result[k] + v
             else:
                 result[k] = v
+            merged.setdefault(k, set()).add(t.entry_id)
+    for k, ids in merged.items():
+        (key,) = ids if len(ids) == 1 else (None,)
+        v = result[k]
+        if key is not None and isinstance(v, list) and all(isinstance(x, dict) and type(x.get(key)) is int for x in v):
+            result[k] = sorted(v, key=lambda x: x[key])
         timing.update(c.timing_ms)
         vers.update(c.versions)
     for _, c in contributions:

@@ -79,8 +79,9 @@ def write_outputs(out: Path, scene, result: dict, ref, ras) -> list[Path]:
     attrs = {"scene": scene.name, "settings": result["settings"], "versions": result["versions"], "backend": result["backend"]}
     written = []
     ex = exposure(ref.shaded) if ref.shaded is not None else None
+    only = shaded_lights_note(scene, ref)
     for tag, frame in (("reference", ref), ("raster", ras)):
-        a = {**attrs, "image": f"{tag} shaded, linear radiance W/(m^2 sr)"}
+        a = {**attrs, "image": f"{tag} shaded, linear radiance W/(m^2 sr)" + (f", {only}" if only else "")}
         if frame.shaded is not None:
             written.append(write_exr(out / f"{tag}_shaded.exr", frame.shaded, a))
             written.append(write_png(out / f"{tag}_shaded.png", preview(frame.shaded, exposure=ex)))
@@ -94,8 +95,9 @@ def write_outputs(out: Path, scene, result: dict, ref, ras) -> list[Path]:
             v = np.nan_to_num(lf.visibility, nan=1.0 if tag == "raster" else 0.0)
             written.append(write_exr(out / f"{tag}_visibility_L{lf.index}.exr", v, a))
             written.append(write_png(out / f"{tag}_visibility_L{lf.index}.png", preview(v, exposure=1.0)))
+    mine = {lf.index for lf in ras.lights}
     for entry in result["lights"]:
-        if entry["status"] != "ok":
+        if entry["status"] != "ok" or entry["index"] not in mine:  # another technique's light (an area light)
             continue
         i = entry["index"]
         rl, tl = ref.light(i), ras.light(i)
@@ -103,6 +105,23 @@ def write_outputs(out: Path, scene, result: dict, ref, ras) -> list[Path]:
         base = ref.shaded if ref.shaded is not None else rl.visibility
         written.append(write_png(out / f"overlay_L{i}.png", overlay(base, masks["acne"], masks["leak"], exposure=ex)))
     return written
+
+
+def shaded_lights_note(scene, ref) -> str:
+    """``"delta lights 1, 2 only (area lights 0: their V* is graded, area_*.exr)"`` when the scene has area lights, else ``""``.
+
+    The shaded images (reference and raster) show the scene's delta lights
+    only (:func:`texval.reference.render.render_reference`): an area light's
+    shading is graded in its own entry, not here.
+    """
+    from texval.scenes.model import is_area_light
+
+    area = [i for i, lt in enumerate(scene.lights) if is_area_light(lt)]
+    if not area:
+        return ""
+    delta = ref.meta.get("shaded_lights", [i for i in range(len(scene.lights)) if i not in area])
+    return (f"delta lights {', '.join(map(str, delta)) or '(none)'} only (area lights {', '.join(map(str, area))}: "
+            "their V* is graded in area_*.exr)")
 
 
 def build_result(scene, backend: str, settings, ref, ras, lights) -> dict:

@@ -869,8 +869,11 @@ def _same_bias(a, b) -> bool:
 
 def compare_section(out: Path, result: dict) -> str:
     """The shadow maps' section of the ``texval compare`` report: the metrics table, the shaded images and the overlays."""
-    lights = [e for e in result.get("lights", []) if e.get("status") == "ok"]
-    others = [e for e in result.get("lights", []) if e.get("status") != "ok"]
+    # area lights' entries (V* graded, "visibility_mae") have their own section (area_shadow)
+    area = [e for e in result.get("lights", []) if "visibility_mae" in e]
+    mine = [e for e in result.get("lights", []) if "visibility_mae" not in e]
+    lights = [e for e in mine if e.get("status") == "ok"]
+    others = [e for e in mine if e.get("status") != "ok"]
     if not lights and not others:
         return ""
     parts = ['<h2 id="shadows">Shadows</h2>']
@@ -893,8 +896,9 @@ def compare_section(out: Path, result: dict) -> str:
     parts.append('<p><span class="sw" style="background:#ff0000"></span>acne (lit in the reference, shadowed here) '
                  '<span class="sw" style="background:#0040ff"></span>leaks (shadowed in the reference, lit here), '
                  "over the reference in grey</p>")
-    figs = [figure_file(out / "reference_shaded.png", "reference (Mitsuba), shaded"),
-            figure_file(out / "raster_shaded.png", f"raster ({result['backend']}), shaded")] \
+    only = "" if not area else f" (lights {', '.join(str(e['index']) for e in lights)} only; area lights: their own section)"
+    figs = [figure_file(out / "reference_shaded.png", f"reference (Mitsuba), shaded{only}"),
+            figure_file(out / "raster_shaded.png", f"raster ({result['backend']}), shaded{only}")] \
         if (out / "reference_shaded.png").is_file() else []
     if external and not (out / "raster_shaded.png").is_file():  # no --shaded image
         figs = figs[:1]
