@@ -43,6 +43,23 @@ Standard error
     The error has K - 1 degrees of freedom (pass ``dof=batches - 1`` to the
     z-tests of :mod:`texval.compare.noise`). It is 0 where V* is exactly 0
     or 1.
+Unshadowed radiance U* (``estimate(..., unshadowed=True)``)
+    The same samples without V, turned into radiance toward the camera:
+
+        U*(x) = integral_A f(x, w_i, w_o) cos(theta_s) L_e cos(theta_l) / |x - y|^2 dA(y),
+
+    f cos(theta_s) Mitsuba's ``bsdf.eval`` of the receiver's own material
+    (shading normal, glossy lobes and textures as Mitsuba shades them; the
+    visibility scene's BSDFs are plain ``diffuse``, so a second scene with
+    the real ones gives the BSDF at the same hits), L_e the light's
+    radiance. Estimated as (1 / N) sum f cos(theta_s) L_e m, m the sample's
+    measure: A cos(theta_l) / d^2 for ``rect`` and ``disk`` (uniform by
+    area), the visible cap's solid angle for ``sphere``; its standard error
+    from the K batches as the mean of independent batch means. For a
+    diffuse receiver V* U* is the ratio estimate of the shadowed radiance
+    itself (f is constant over the light, so the weights of V* are those of
+    U*); for a glossy one it is Heitz et al.'s product of the unshadowed
+    radiance and the light-weighted visibility.
 Receivers
     Pixels whose centre sees a ``diffuse`` or ``glossy`` surface (the
     contract's receiver materials) that gets ``sum_k Y_k > 0``: some sample
@@ -132,6 +149,11 @@ class AreaVisibility:
         Independent batches; the error has ``batches - 1`` degrees of freedom.
     timing_ms : float
         Wall time of the estimate (primary rays excluded).
+    unshadowed : ndarray, shape (H, W, 3), float32, or None
+        U*, the light's unshadowed radiance toward the camera, W/(m^2 sr)
+        (module docstring; 0 off receivers), when asked for.
+    unshadowed_stderr : ndarray, shape (H, W, 3), float32, or None
+        Its standard error (``batches - 1`` degrees of freedom).
     """
 
     index: int
@@ -141,6 +163,8 @@ class AreaVisibility:
     samples: int
     batches: int
     timing_ms: float
+    unshadowed: np.ndarray | None = None
+    unshadowed_stderr: np.ndarray | None = None
 
 
 class AreaEstimator:
@@ -208,9 +232,26 @@ class AreaEstimator:
         self.normal = n.reshape(h, w, 3)
         self.object_id = np.array(oid, dtype=np.int32).reshape(h, w)
         self.primary_ms = (time.perf_counter() - t0) * 1e3
+        self._rays = None if self.opacity else pixel_rays(mi, ms.sensors()[0], w, h)
+        self._shading_si = si if self.opacity else None  # with opacity maps ms has the real BSDFs already
 
-    def estimate(self, index: int, *, samples: int = DEFAULT_SAMPLES, seed: int = 0) -> AreaVisibility:
-        """V* of area light ``index`` and its standard error (see the module docstring).
+    def shading_si(self):
+        """The pixels' surface interactions in a scene with the real BSDFs (U*'s ``bsdf.eval``), built once."""
+        if self._shading_si is None:
+            import drjit as dr
+
+            from texval.reference.convert import to_mitsuba_dict
+
+            mi = self.mi
+            real = mi.load_dict(to_mitsuba_dict(mi, self.scene, self.origin, lights=False, sensor=True))
+            si = real.ray_intersect(self._rays)
+            dr.eval(si)
+            self._shading_scene = real  # the BSDF pointers of si live as long as their scene
+            self._shading_si = si
+        return self._shading_si
+
+    def estimate(self, index: int, *, samples: int = DEFAULT_SAMPLES, seed: int = 0, unshadowed: bool = False) -> AreaVisibility:
+        """V* of area light ``index`` and its standard error (see the module docstring); with ``unshadowed``, U* too.
 
         Raises
         ------
@@ -237,6 +278,11 @@ class AreaEstimator:
         vis = np.zeros(npix, np.float32)
         err = np.zeros(npix, np.float32)
         rec = np.zeros(npix, bool)
+        if unshadowed:
+            ssi_all = self.shading_si()
+            Le = mi.Color3f(*[float(v) for v in light.radiance])
+            U_out = np.zeros((npix, 3), np.float32)
+            U_err = np.zeros((npix, 3), np.float32)
         for start in range(0, npix, per_chunk):
             m = min(per_chunk, npix - start)
             n = m * K
@@ -246,11 +292,12 @@ class AreaEstimator:
             si = dr.gather(mi.SurfaceInteraction3f, self.si, pix)
             active = dr.gather(mi.Bool, self.receiving, pix)
             sampler = rng(mi, n, seed, 1 + index, idx=pix * K + lane % K)
+            ssi = dr.gather(mi.SurfaceInteraction3f, ssi_all, pix) if unshadowed else None
 
-            def cond(j, X, Y, sampler):
+            def cond(j, X, Y, U, sampler):
                 return j < nb
 
-            def body(j, X, Y, sampler):
+            def body(j, X, Y, U, sampler):
                 u0 = (mi.Float(j % a) + sampler.next_float32()) / a
                 u1 = (mi.Float(j // a) + sampler.next_float32()) / b
                 y, g = shape.sample(si.p, si.n, u0, u1)
@@ -261,11 +308,16 @@ class AreaEstimator:
                     T = dr.select(live, 1.0, 0.0)
                 X += dr.select(live, T * g, 0.0)
                 Y += dr.select(live, g, 0.0)
-                return j + 1, X, Y, sampler
+                if unshadowed:
+                    wo = ssi.to_local(dr.normalize(y - si.p))
+                    f = ssi.bsdf().eval(mi.BSDFContext(), ssi, wo, live)
+                    U += dr.select(live, f * Le * shape.measure(si.p, y), 0.0)
+                return j + 1, X, Y, U, sampler
 
-            state = (mi.UInt32(0), dr.zeros(mi.Float, n), dr.zeros(mi.Float, n), sampler)
-            _, X, Y, _ = dr.while_loop(state, cond, body, labels=("j", "X", "Y", "sampler"), label="texval_area_visibility")
-            dr.eval(X, Y)  # the one kernel that traces; the block sums below only read its output
+            state = (mi.UInt32(0), dr.zeros(mi.Float, n), dr.zeros(mi.Float, n), dr.zeros(mi.Color3f, n), sampler)
+            _, X, Y, U, _ = dr.while_loop(state, cond, body, labels=("j", "X", "Y", "U", "sampler"),
+                                          label="texval_area_visibility")
+            dr.eval(X, Y, U)  # the one kernel that traces; the block sums below only read its output
             SX, SY = dr.block_sum(X, K), dr.block_sum(Y, K)
             lit = SY > 0.0
             R = dr.select(lit, dr.clip(SX / SY, 0.0, 1.0), 0.0)
@@ -275,6 +327,16 @@ class AreaEstimator:
             vis[start : start + m] = np.array(R, dtype=np.float32)
             err[start : start + m] = np.sqrt(np.maximum(np.array(var, dtype=np.float64), 0.0))
             rec[start : start + m] = np.array(lit, dtype=bool)
+            if unshadowed:
+                # batch means U_k = U / n_b; U* their mean, its variance sum (U_k - U*)^2 / (K (K - 1))
+                Uk = U / float(nb)
+                Um = mi.Color3f(*[dr.block_sum(Uk[c], K) / K for c in range(3)])
+                dev = Uk - dr.gather(mi.Color3f, Um, local)
+                Uv = mi.Color3f(*[dr.block_sum(dr.square(dev[c]), K) / (K * (K - 1.0)) for c in range(3)])
+                Um, Uv = dr.select(lit, Um, 0.0), dr.select(lit, Uv, 0.0)
+                dr.eval(Um, Uv)
+                U_out[start : start + m] = np.array(Um, dtype=np.float32).T
+                U_err[start : start + m] = np.sqrt(np.maximum(np.array(Uv, dtype=np.float64).T, 0.0))
         t = (time.perf_counter() - t0) * 1e3
         hw = (self.h, self.w)
         return AreaVisibility(
@@ -285,6 +347,8 @@ class AreaEstimator:
             samples=K * nb,
             batches=K,
             timing_ms=t,
+            unshadowed=U_out.reshape(*hw, 3) if unshadowed else None,
+            unshadowed_stderr=U_err.reshape(*hw, 3) if unshadowed else None,
         )
 
 

@@ -238,10 +238,33 @@ class LightShape:
         else:
             x, y, z = light.frame()
             self.x, self.y, self.z = ([float(v) for v in a] for a in (x, y, z))
+            self.area = float(light.area)  # the exact shape's (the samples cover it, not the tessellation)
             if light.type == "rect":
                 self.w, self.h = (float(v) for v in light.size)
             else:
                 self.radius = float(light.radius)
+
+    def measure(self, p, y):
+        """The measure of one sample for an unshadowed radiance integral (``Float``): U = mean of f cos L_e ``measure``.
+
+        ``rect`` / ``disk`` (uniform by area): A cos(theta_light) / d^2 (0
+        behind the light); ``sphere`` (uniform in the visible cap's cone):
+        the cone's solid angle 2 pi (1 - cos alpha), 0 inside the sphere.
+        """
+        import drjit as dr
+
+        mi = self.mi
+        c = mi.Point3f(*self.c)
+        if self.type == "sphere":
+            d2 = dr.squared_norm(c - p)
+            r2 = self.radius * self.radius
+            s2 = dr.minimum(r2 / d2, 1.0)
+            omc = s2 / (1.0 + dr.sqrt(dr.maximum(1.0 - s2, 0.0)))
+            return dr.select(d2 > r2, 2.0 * math.pi * omc, 0.0)
+        d = y - p
+        d2 = dr.squared_norm(d)
+        cl = -dr.dot(mi.Vector3f(*self.z), d)  # |d| cos(theta_light)
+        return dr.select(cl > 0.0, self.area * cl / (d2 * dr.sqrt(d2)), 0.0)
 
     def sample(self, p, n, u0, u1):
         """``(y, g)``: a point on the light (``mi.Point3f``) and its ratio weight (``Float``, >= 0)."""

@@ -175,8 +175,11 @@ def render_reference(scene: Scene, *, lights=None, shaded: bool = True, spp: int
         0/1) and ``receivers`` its receiver mask. For an area light V* is
         the light-weighted visible fraction in [0, 1], ``receivers`` the
         pixels it reaches, and ``extra`` holds ``stderr`` (H, W) float32,
-        its standard error, ``samples`` (samples per pixel used) and
-        ``batches`` (the error's degrees of freedom are ``batches - 1``).
+        its standard error, ``samples`` (samples per pixel used),
+        ``batches`` (the error's degrees of freedom are ``batches - 1``),
+        ``unshadowed`` (H, W, 3) float32, U*, the light's unshadowed
+        radiance toward the camera from the same samples, and
+        ``unshadowed_stderr`` (:mod:`texval.reference.area`).
         ``timing_ms`` has ``visibility`` (primary + shadow rays, area
         lights included), ``area_visibility_L{i}`` per area light and
         ``shaded``. With ``supersample`` and
@@ -218,9 +221,11 @@ def render_reference(scene: Scene, *, lights=None, shaded: bool = True, spp: int
         est = AreaEstimator(mi, scene, origin)
         t_vis += est.primary_ms
         for i in area:
-            av = est.estimate(i, samples=DEFAULT_SAMPLES if reference_samples is None else reference_samples, seed=seed)
+            av = est.estimate(i, samples=DEFAULT_SAMPLES if reference_samples is None else reference_samples, seed=seed,
+                              unshadowed=True)
             vis[i], area_rec[i] = av.visibility, av.receivers
-            extra[i] = {"stderr": av.stderr, "samples": av.samples, "batches": av.batches}
+            extra[i] = {"stderr": av.stderr, "samples": av.samples, "batches": av.batches,
+                        "unshadowed": av.unshadowed, "unshadowed_stderr": av.unshadowed_stderr}
             area_ms[f"area_visibility_L{i}"] = av.timing_ms
             t_vis += av.timing_ms
     timing = {"visibility": t_vis, **area_ms}

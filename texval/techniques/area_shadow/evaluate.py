@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from texval.techniques.area_shadow.config import AreaShadowConfig
-from texval.techniques.area_shadow.metrics import area_metrics, transition_width
+from texval.techniques.area_shadow.metrics import area_metrics, radiance_split, transition_width
 
 #: The technique's name in the backends' support tables.
 SUPPORT_KEY = "area_shadow"
@@ -77,8 +77,8 @@ def evaluate(session, lights: list[int], settings=None) -> dict:
             warm_cfg = replace(cfg, light_samples=1) if filt == "accumulate" else cfg
             render_area(renderer, scene, i, settings, warm_cfg)  # untimed: compilation
             t0 = time.perf_counter()
-            ras = render_area(renderer, scene, i, settings, cfg)
-            raster += (time.perf_counter() - t0) * 1e3
+            ras = render_area(renderer, scene, i, settings, cfg, shading=True)
+            raster += (time.perf_counter() - t0) * 1e3 - ras["shading_ms"]  # U's passes are the measurement's, not the frame's
             tech += ras["timing_ms"]["technique"]
             rl = ref.light(i)
             rec = rl.receivers
@@ -95,6 +95,8 @@ def evaluate(session, lights: list[int], settings=None) -> dict:
                      "reference_samples": int(rl.extra["samples"]), "reference_batches": int(rl.extra["batches"]),
                      "depth_pass_ms": round(float(ras["timing_ms"]["depth"]), 3),
                      "timing_ms": {k: round(float(v_), 3) for k, v_ in ras["timing_ms"].items()}}
+            entry.update(radiance_split(rl.visibility, rl.extra["unshadowed"], rl.extra["unshadowed_stderr"],
+                                        ras["visibility"], ras["unshadowed"], rec))
             entry["contact_hardening"] = contact_hardening(renderer, scene, i, settings, cfg, ref, rl, ras)
             entries.append(entry)
             frames[i] = (rl, ras)

@@ -35,6 +35,21 @@ standard error ``stderr`` estimated from ``batches`` independent batches.
     below one sample's, 1 / N, and without a floor a raster V of 0.996 at
     such a pixel would count as an error. A V equal to V*'s expectation
     flags no pixel at all with probability about 1 - alpha.
+``radiance_mae``, ``radiance_error_visibility``, ``radiance_error_shading``
+    The shaded image's error split into its visibility part and its shading
+    part (:func:`radiance_split`): with U* the reference's unshadowed
+    radiance of the light toward the camera (the ratio estimator's
+    denominator as radiance, :mod:`texval.reference.area`), L* = V* U*, the
+    raster's U (its own unshadowed shading of the light,
+    :mod:`texval.techniques.area_shadow.passes`) and L = V U,
+
+        L - L* = (V - V*) U* + V (U - U*)   (exactly),
+
+    and the keys are the means over the receivers and the three channels of
+    |L - L*|, |(V - V*) U*| and |V (U - U*)| (W/(m^2 sr)); the first is at
+    most the sum of the other two. ``radiance_shading_noise`` is the mean
+    of sqrt(2 / pi) V se(U*): the shading part that an exact U would show
+    against this U*. ``radiance_reference_mean`` is the mean of L*.
 ``reference_noise``
     Mean standard error of V* over the receivers;
     ``reference_noise_mae`` = the mean of sqrt(2 / pi) * stderr, the MAE that
@@ -141,3 +156,33 @@ def area_metrics(v_ref, stderr, batches: int, v, mask, *, smoothing: float, alph
         "reference_noise": float(se[m].mean()) if n else None,
         "reference_noise_mae": float(np.sqrt(2 / np.pi) * se[m].mean()) if n else None,
     }
+
+
+def radiance_split(v_ref, u_ref, u_ref_stderr, v, u, mask) -> dict:
+    """The radiance error and its visibility and shading parts (module docstring), as the light entry's keys.
+
+    ``v_ref``, ``v``: (H, W); ``u_ref``, ``u_ref_stderr``, ``u``: (H, W, 3).
+    ``v`` NaN counts as lit (as in :func:`area_metrics`); ``u`` NaN (the
+    rasterizer drew nothing there) as no light. None for an empty mask.
+    """
+    m = np.asarray(mask, bool)
+    keys = ("radiance_mae", "radiance_error_visibility", "radiance_error_shading", "radiance_shading_noise",
+            "radiance_reference_mean")
+    if not m.any():
+        return dict.fromkeys(keys)
+    parts = radiance_parts(v_ref, u_ref, v, u)
+    vv = np.where(np.isnan(v), 1.0, np.asarray(v, np.float64))
+    noise = np.sqrt(2 / np.pi) * vv[..., None] * np.asarray(u_ref_stderr, np.float64)
+    vals = [np.abs(parts["error"]), np.abs(parts["visibility"]), np.abs(parts["shading"]), noise, parts["reference"]]
+    return {k: float(x[m].mean()) for k, x in zip(keys, vals)}
+
+
+def radiance_parts(v_ref, u_ref, v, u) -> dict:
+    """Per pixel, (H, W, 3) float64: ``reference`` L* = V* U*, ``raster`` L = V U, ``error`` L - L*, ``visibility``
+    (V - V*) U* and ``shading`` V (U - U*); ``error`` = ``visibility`` + ``shading`` up to rounding."""
+    vr = np.asarray(v_ref, np.float64)[..., None]
+    ur = np.asarray(u_ref, np.float64)
+    vv = np.where(np.isnan(v), 1.0, np.asarray(v, np.float64))[..., None]
+    uu = np.nan_to_num(np.asarray(u, np.float64), nan=0.0)
+    ref, ras = vr * ur, vv * uu
+    return {"reference": ref, "raster": ras, "error": ras - ref, "visibility": (vv - vr) * ur, "shading": vv * (uu - ur)}

@@ -39,6 +39,21 @@ hard (``--filter none|pcf3|pcf5|hw|depth-bilinear``)
     weights the light's points by the geometry term: the two agree as N
     grows up to that weighting, resolution and bias.
 
+Shading (``render_area(..., shading=True)``, untimed)
+    U, the technique's unshadowed radiance of the light toward the camera
+    (the radiance split of :func:`texval.techniques.area_shadow.metrics.radiance_split`):
+    the forward renderer's lighting pass with the spot proxy at a point of
+    the light (its BRDF, intensity L_e A) times cos(theta_light) of that
+    point toward the pixel (a one-sided flat emitter's intensity is
+    L_e A cos(theta_light); the spot proxy has no such falloff, so the factor
+    is applied to the read-back, per pixel, from the G-buffer's positions),
+    over the light's whole front half-space (the proxy's cone is opened to
+    90 degrees: the maps' cap limits the shadows, not the light).
+    Hard maps and ``pcss``: one point, the centre (the point-light
+    stand-in). ``accumulate``: the mean over its N points (an estimate of
+    the light's integral uniform by area, so U converges to the
+    reference's U* as N grows).
+
 Timing (``technique``): the G-buffer pass the fit reads, the depth passes,
 the lighting passes and the one read-back, as a renderer using the
 technique pays them (after ``ctx.finish()``).
@@ -56,6 +71,8 @@ from texval.rasterized.lightspace import DEPTH_MARGIN, NEAR_RATIO, LightView
 
 #: The package whose ``glsl`` folder holds this technique's shaders.
 PACKAGE = "texval.techniques.area_shadow"
+#: Cutoff (degrees) of the spot proxy of :func:`stand_in_radiance`: the light's whole front half-space.
+HEMISPHERE_CUTOFF = 90.0
 #: MODE define of area.frag.
 MODES = {"pcss": 0, "accumulate": 1, "depth": 2}
 
@@ -201,7 +218,18 @@ def _per_object(renderer, scene, textures):
     return per_object
 
 
-def render_area(renderer, scene, index: int, settings, area_cfg) -> dict:
+def stand_in_radiance(renderer, scene, light, lv: LightView, tex, settings, gpos) -> np.ndarray:
+    """(H, W, 3) float32: the unshadowed radiance of a Lambertian emitter point at ``lv``'s apex (module docstring, Shading)."""
+    # the whole front half-space (cutoff 90 degrees), not the map's cone: the map's cap limits shadows, not light
+    front = ProxySpot(lv.position, lv.axis, HEMISPHERE_CUTOFF, np.asarray(light.radiance, np.float64) * light.area)
+    _, rad = renderer.light_pass(scene, front, lv, tex, settings.with_(filter="none", bias_mode="constant"))
+    d = gpos.astype(np.float64) - lv.position
+    with np.errstate(invalid="ignore", divide="ignore"):
+        cos_l = np.maximum((d @ lv.axis) / np.linalg.norm(d, axis=-1), 0.0)
+    return (rad[..., :3] * np.nan_to_num(cos_l)[..., None]).astype(np.float32)
+
+
+def render_area(renderer, scene, index: int, settings, area_cfg, *, shading: bool = False) -> dict:
     """One area light's raster visibility with ``settings.filter`` (see the module docstring).
 
     Parameters
@@ -218,7 +246,10 @@ def render_area(renderer, scene, index: int, settings, area_cfg) -> dict:
         ``texel_world`` (H, W) of the centre's map, ``blocker_depth`` (PCSS:
         the mean blocker depth w_b, NaN where no blocker was found),
         ``timing_ms`` (``gbuffer``, ``depth``, ``lighting``, ``technique``),
-        ``settings`` (what was used: the tap patterns, the map's fit).
+        ``settings`` (what was used: the tap patterns, the map's fit), and
+        with ``shading`` ``unshadowed`` (H, W, 3) float32, U (module
+        docstring; NaN where the camera sees nothing) and ``shading_ms``,
+        the time of its passes (outside ``timing_ms``).
     """
     import moderngl
 
@@ -252,6 +283,7 @@ def render_area(renderer, scene, index: int, settings, area_cfg) -> dict:
         prog_depth = _program(renderer, MODE=MODES["depth"], PCF_K=1)
         prog = _program(renderer, MODE=MODES["accumulate"], PCF_K=k)
         depth_ms = light_ms = 0.0
+        U_sum = shading_ms = 0.0
         # the depth pre-pass: the blended passes then add only the visible surface (depth test <=, no writes)
         t1 = time.perf_counter()
         fbo.use()
@@ -284,7 +316,12 @@ def render_area(renderer, scene, index: int, settings, area_cfg) -> dict:
             fbo.depth_mask = True
             ctx.depth_func = "<"
             light_ms += _finish_ms(ctx, t1)
+            if shading:
+                t1 = time.perf_counter()
+                U_sum = U_sum + stand_in_radiance(renderer, scene, light, lvj, tex, settings, gpos)
+                shading_ms += (time.perf_counter() - t1) * 1e3
             tex.release()
+        U = U_sum / n if shading else None
         t1 = time.perf_counter()
         out = renderer.read(fbo, h, w)
         light_ms += _finish_ms(ctx, t1)
@@ -318,6 +355,9 @@ def render_area(renderer, scene, index: int, settings, area_cfg) -> dict:
             shadow, _ = renderer.light_pass(scene, proxy(light, lv), lv, tex, settings)
             V = shadow[..., 0]
         light_ms = _finish_ms(ctx, t1)
+        t1 = time.perf_counter()
+        U = stand_in_radiance(renderer, scene, light, lv, tex, settings, gpos) if shading else None
+        shading_ms = (time.perf_counter() - t1) * 1e3 if shading else 0.0
         tex.release()
     texel = np.where(valid, lv.texel_world(gpos.astype(np.float64), settings.resolution), np.nan).astype(np.float32)
     return {
@@ -327,6 +367,8 @@ def render_area(renderer, scene, index: int, settings, area_cfg) -> dict:
         "timing_ms": {"gbuffer": gbuffer_ms, "depth": depth_ms, "lighting": light_ms,
                       "technique": gbuffer_ms + depth_ms + light_ms},
         "settings": used,
+        **({"unshadowed": np.where(valid[..., None], U, np.nan).astype(np.float32), "shading_ms": shading_ms}
+           if shading else {}),
     }
 
 
