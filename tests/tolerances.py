@@ -597,3 +597,31 @@ AREA_DISK_PCSS_MAE_MAX = 0.035
 #: than 1e-5 (measured 4e-7 max at 300 x 340). A crop with too little context is
 #: off by 2e-3 (8 px) to 5e-2 (4 px).
 FLIP_CROP_ABS = 1e-5
+
+# -- issue 15 follow-up: the radiance split of an area light ----------------------
+
+#: U* (the V* estimator's samples as unshadowed radiance) against Lambert's
+#: polygon formula on an unoccluded diffuse floor: mean relative error over
+#: the 4096 pixels (per-pixel noise about 1e-3 relative at 256 samples,
+#: averaging to ~2e-5; the stratified estimate is unbiased; float32
+#: accumulation of 16 samples per lane ~1e-6). Measured 1.1e-5, with 0.07 %
+#: of the pixels beyond 4 standard errors and mean z^2 1.17.
+AREA_UNSHADOWED_MEAN_REL_TOL = 1e-3
+#: The entry's split means against the same means recomputed from the
+#: written float32 EXRs (V, V*, U, U* each rounded to float32, relative
+#: 6e-8 each; a mean of products over thousands of pixels keeps that).
+AREA_SPLIT_FLOAT32_REL_TOL = 1e-5
+#: accumulate's U over 256 stratified points against U* (itself 256
+#: samples): an exact U would give the shading part radiance_shading_noise
+#: (sqrt(2/pi) V se(U*)); the raster's own 256-point estimate adds an
+#: independent error of similar size (the same number of stratified points
+#: on the same smooth integrand), so sqrt(2) times that, plus float32 GPU
+#: shading (~1e-6 relative). Measured ratio 1.09 (1.41 at 64 points, 5.9
+#: at 16, where the raster's own error dominates).
+AREA_ACCUMULATE_SHADING_NOISE_RATIO = 2.0
+#: A 1 cm x 1 cm light 1.8 m to 3.4 m from the floor points: the point
+#: stand-in's relative error is O((0.005 / 1.8)^2) = 8e-6, and U*'s noise at
+#: 64 samples on so flat an integrand is below that; GPU float32 shading and
+#: interpolated positions add ~1e-5. Measured 3.2e-5 (the hard map's V
+#: equals V* there: the visibility part is 0).
+AREA_POINT_STAND_IN_REL_TOL = 1e-4

@@ -156,7 +156,8 @@ def _signed_rgb8(d, mask, vmax: float):
 
 
 def write_outputs(out: Path, scene, result: dict, frames: dict, cfg) -> list[Path]:
-    """V* and V (EXR + PNG), the signed difference and the penumbra-width maps (PNG with colour bars), the overlay."""
+    """V* and V (EXR + PNG), L*, L, U* (with its error) and U (EXR, :func:`~texval.techniques.area_shadow.metrics.radiance_parts`),
+    the signed difference and the penumbra-width maps (PNG with colour bars), the overlay."""
     from texval.kit.images import error_scale, heat_rgb8, overlay, preview, with_colorbar, write_exr, write_png
 
     out.mkdir(parents=True, exist_ok=True)
@@ -171,6 +172,17 @@ def write_outputs(out: Path, scene, result: dict, frames: dict, cfg) -> list[Pat
                                                           "standard error of V*")):
             written.append(write_exr(out / f"area_{tag}_L{i}.exr", np.nan_to_num(img, nan=0.0).astype(np.float32),
                                      {**attrs, "image": f"{what}, light {i}"}))
+        from texval.techniques.area_shadow.metrics import radiance_parts
+
+        parts = radiance_parts(rl.visibility, rl.extra["unshadowed"], ras["visibility"], ras["unshadowed"])
+        for tag, img, what in (("radiance_reference", parts["reference"], "reference radiance L* = V* U*"),
+                               ("radiance_raster", parts["raster"], "raster radiance L = V U"),
+                               ("unshadowed_reference", rl.extra["unshadowed"], "reference unshadowed radiance U*"),
+                               ("unshadowed_reference_stderr", rl.extra["unshadowed_stderr"], "standard error of U*"),
+                               ("unshadowed_raster", np.nan_to_num(ras["unshadowed"], nan=0.0), "raster unshadowed radiance U")):
+            img = np.where(rec[..., None], img, 0.0).astype(np.float32)
+            written.append(write_exr(out / f"area_{tag}_L{i}.exr", img,
+                                     {**attrs, "image": f"{what} of light {i}, W/(m^2 sr), 0 off the receivers"}))
         written.append(write_png(out / f"area_reference_L{i}.png", preview(np.nan_to_num(vref), exposure=1.0)))
         written.append(write_png(out / f"area_raster_L{i}.png", preview(np.nan_to_num(v, nan=1.0), exposure=1.0)))
         d = np.where(rec, np.nan_to_num(v, nan=1.0) - rl.visibility, np.nan)
