@@ -7,7 +7,9 @@ standard error), on the receivers the reference decides. The shadow map's
 ``--filter`` picks the technique: ``none``, ``pcf3``, ``pcf5``, ``hw`` or
 ``depth-bilinear`` (a hard map from the light's centre), ``pcss`` or
 ``accumulate`` (:mod:`.passes`). The entries go into the result's ``lights``
-list beside the delta lights' (:mod:`.metrics` lists their keys); their
+list beside the delta lights', ordered by light index (:mod:`.metrics` lists
+their keys, the radiance error split into its visibility and shading parts
+among them); their
 settings are :class:`~texval.techniques.area_shadow.config.AreaShadowConfig`'s
 fields plus what each light's maps used (``settings.area_maps``).
 
@@ -157,11 +159,12 @@ class AreaShadow(TechniqueBase):
             f = lambda x: "-" if x is None else f"{x:.4g}"  # noqa: E731
             rows.append([str(e["index"]), e["type"], e["filter"], f(e["visibility_mae"]), str(e["penumbra_pixels"]),
                          f(e["penumbra_width_error_px"]), f(e["penumbra_width_signed_error_px"]), f(e["significant_share"]),
-                         f(e["acne_rate"]), f(e["leak_rate"]), f(e["reference_noise"]), f(e["timing_ms"]["technique"])])
+                         f(e["acne_rate"]), f(e["leak_rate"]), f(e["reference_noise"]), f(e.get("radiance_mae")),
+                         f(e.get("radiance_error_visibility")), f(e.get("radiance_error_shading")), f(e["timing_ms"]["technique"])])
         if not rows:
             return []
         cols = ["light", "type", "filter", "visibility_mae", "penumbra px", "width err px", "signed", "significant",
-                "acne", "leak", "ref noise", "technique ms"]
+                "acne", "leak", "ref noise", "radiance mae", "visibility part", "shading part", "technique ms"]
         return [(f"{result['scene']} - {result['backend']} - area lights", cols, rows)]
 
     # -- bench ---------------------------------------------------------------------

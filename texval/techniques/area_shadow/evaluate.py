@@ -1,11 +1,14 @@
 """Area-light shadows in ``texval compare``: the reference V*, one warm raster frame per light, the entries and images.
 
 The reference is V* at ``reference_samples`` light samples per pixel with its
-standard error (:func:`texval.reference.render_reference`, unshaded: the
-shaded reference evaluates delta lights only). The raster is
+standard error, and U*, the light's unshadowed radiance from the same
+samples (:func:`texval.reference.render_reference`, unshaded: its shaded
+image shows the delta lights only). The raster is
 :func:`texval.techniques.area_shadow.passes.render_area`, timed after an
 untimed warm-up frame (compilation left out; ``accumulate`` warms up with
-one light sample, which compiles the same programs).
+one light sample, which compiles the same programs); its U (``shading``)
+passes are left out of ``timing_ms``. The entry's radiance keys are
+:func:`texval.techniques.area_shadow.metrics.radiance_split`'s.
 """
 
 from __future__ import annotations

@@ -24,6 +24,16 @@ def compare_section(out: Path, result: dict) -> str:
             for x in area]
     parts.append(table(["light", "type", "filter", "visibility MAE", "penumbra px", "width error (px)", "signed (px)",
                         "significant share", "acne", "leak", "reference noise", "technique ms"], rows, left=3))
+    if any(x.get("radiance_mae") is not None for x in area):
+        parts.append('<p class="desc">Shaded image: L* = V* U* and L = V U, U* the reference\'s unshadowed radiance of the '
+                     "light (the V* samples without visibility), U the raster's own shading; L - L* = (V - V*) U* + V (U - U*) "
+                     "exactly, and the means of |L - L*|, of the visibility part and of the shading part (W/(m<sup>2</sup> sr)) "
+                     "are:</p>")
+        parts.append(table(["light", "filter", "radiance MAE", "visibility part", "shading part", "shading part of an exact U",
+                            "mean L*"],
+                           [[e(x["index"]), e(x["filter"]), e(g(x["radiance_mae"])), e(g(x["radiance_error_visibility"])),
+                             e(g(x["radiance_error_shading"])), e(g(x["radiance_shading_noise"])),
+                             e(g(x["radiance_reference_mean"]))] for x in area], left=2))
     for x in area:
         i = x["index"]
         figs = [figure_file(out / f"area_reference_L{i}.png", f"light {i}: reference V*"),
