@@ -51,7 +51,9 @@ Unshadowed radiance U* (``estimate(..., unshadowed=True)``)
     f cos(theta_s) Mitsuba's ``bsdf.eval`` of the receiver's own material
     (shading normal, glossy lobes and textures as Mitsuba shades them; the
     visibility scene's BSDFs are plain ``diffuse``, so a second scene with
-    the real ones gives the BSDF at the same hits), L_e the light's
+    the real ones gives the BSDF at the same hits; through an opacity map
+    the ``mask`` BSDF's opacity factor is divided out, as the rasterizer
+    draws the visible surface opaque), L_e the light's
     radiance. Estimated as (1 / N) sum f cos(theta_s) L_e m, m the sample's
     measure: A cos(theta_l) / d^2 for ``rect`` and ``disk`` (uniform by
     area), the visible cap's solid angle for ``sphere``; its standard error
@@ -214,14 +216,16 @@ class AreaEstimator:
             self.casters = None
         w, h = scene.camera.width, scene.camera.height
         self.w, self.h = w, h
-        si, _ = first_surface(mi, ms, pixel_rays(mi, ms.sensors()[0], w, h), opacity=self.opacity)
+        si, t_null = first_surface(mi, ms, pixel_rays(mi, ms.sensors()[0], w, h), opacity=self.opacity)
+        # a mask BSDF's eval carries the opacity factor 1 - t; the visible surface is drawn opaque (U* divides it out)
+        self._unmask = dr.rcp(dr.maximum(1.0 - t_null, 1e-12))
         ids = ObjectIds(mi, ms)
         lut = mi.Int32(ids.lut)
         valid = si.is_valid()
         oid = dr.select(valid, dr.gather(mi.Int32, lut, dr.minimum(ids.raw(si), len(ids.lut) - 1)), -1)
         receiving = mi.Bool(np.asarray(scene.receiver_objects(), dtype=bool))
         self.receiving = valid & dr.gather(mi.Bool, receiving, mi.UInt32(dr.maximum(oid, 0)))
-        dr.eval(si, oid, self.receiving)
+        dr.eval(si, oid, self.receiving, self._unmask)
         self.si = si
         valid_np = np.array(valid, dtype=bool)
         p = np.array(si.p, dtype=np.float64).T + self.origin
@@ -293,6 +297,7 @@ class AreaEstimator:
             active = dr.gather(mi.Bool, self.receiving, pix)
             sampler = rng(mi, n, seed, 1 + index, idx=pix * K + lane % K)
             ssi = dr.gather(mi.SurfaceInteraction3f, ssi_all, pix) if unshadowed else None
+            unmask = dr.gather(mi.Float, self._unmask, pix) if unshadowed else None
 
             def cond(j, X, Y, U, sampler):
                 return j < nb
@@ -310,7 +315,7 @@ class AreaEstimator:
                 Y += dr.select(live, g, 0.0)
                 if unshadowed:
                     wo = ssi.to_local(dr.normalize(y - si.p))
-                    f = ssi.bsdf().eval(mi.BSDFContext(), ssi, wo, live)
+                    f = ssi.bsdf().eval(mi.BSDFContext(), ssi, wo, live) * unmask
                     U += dr.select(live, f * Le * shape.measure(si.p, y), 0.0)
                 return j + 1, X, Y, U, sampler
 
