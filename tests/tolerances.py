@@ -364,8 +364,11 @@ GRAZING_256_ACNE_FLOOR_MAX = 0.005
 #: sweep's AGREEMENT_FACTOR, README).
 PREDICTION_AGREEMENT = 2.0
 #: A cached reference loads at least this many times faster than it renders
-#: (measured 8-10x, README).
-CACHE_SPEEDUP_MIN = 5.0
+#: (measured 8-10x on a quiet machine, 4.4x with the 2 cores shared by five
+#: processes: the render is Dr.Jit threads, the load one numpy read, so load
+#: narrows the gap; 2x still tells a load from a render, whose Mitsuba start-up
+#: alone costs more than the load).
+CACHE_SPEEDUP_MIN = 2.0
 
 # -- reflections through the command line (tests/test_reflect_cli.py) -----
 #: reflect_room with box projection at 512 texels: box projection is exact

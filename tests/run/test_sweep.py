@@ -209,7 +209,7 @@ print(hit, time.perf_counter() - t0, "mitsuba" in sys.modules)
 
 
 def test_reference_cache_speedup(cache_env):
-    """A second sweep process gets the reference from the cache >= 5x faster, without starting Mitsuba."""
+    """A second sweep process gets the reference from the cache faster (tolerances.CACHE_SPEEDUP_MIN), without starting Mitsuba."""
     runs = []
     for _ in range(2):
         p = subprocess.run([sys.executable, "-c", CACHE_TIMING], capture_output=True, text=True, env=cache_env, timeout=300)
