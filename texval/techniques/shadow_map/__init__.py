@@ -57,6 +57,20 @@ def case_name(scene, backend, resolution, bias, filt) -> str:
     return f"{scene}/{backend}/R{resolution}/bias={b}/{filt}"
 
 
+def setting_text(e: dict) -> str:
+    """The issue-14 settings of a summary entry that differ from their defaults, as a short text (" receiver-plane")."""
+    d = ShadowMapConfig()
+    parts = []
+    if e.get("bias_mode", d.bias_mode) != d.bias_mode:
+        parts.append(str(e["bias_mode"]))
+    if (e.get("cascades") or 1) > 1:
+        parts.append(f"{e['cascades']} cascades {e.get('split')} {e.get('cascade_fit')} blend {e.get('cascade_blend'):g} "
+                     f"bias {e.get('cascade_bias')}")
+    if e.get("filter") in ("vsm", "evsm", "msm"):
+        parts.append(f"radius {e.get('filter_radius', d.filter_radius):g} A {e.get('light_bleeding_reduction', 0.0):g}")
+    return "".join(f" {p}" for p in parts)
+
+
 class ShadowMap(TechniqueBase):
     name = "shadow_map"
     title = "Shadow maps"
@@ -116,25 +130,62 @@ class ShadowMap(TechniqueBase):
         return [session.light] if session.light is not None else [i for i, lt in enumerate(session.scene.lights) if lt.casts_shadows]
 
     def units(self, session) -> list:
-        """Every unit; pyrender gets one per light and resolution (its bias, filter and depth are fixed)."""
-        from texval.techniques.shadow_map.sweep import PYRENDER_FILTER, Unit
+        """Every unit; pyrender gets one per light and resolution (its bias, filter and depth are fixed).
+
+        The technique axes (bias mode, cascades, moment prefilter) cross the
+        others; a setting that does not apply to a light or filter is held at
+        its default (:func:`texval.techniques.shadow_map.sweep.applicable`),
+        so that no map is rendered twice under two names.
+        """
+        import itertools
+
+        from texval.techniques.shadow_map.sweep import PYRENDER_FILTER, TECHNIQUE_AXES, Unit, applicable
 
         axes = session.axes(ShadowMapConfig)
         d = ShadowMapConfig()
         lights = self._unit_lights(session)
         res = axes.get("resolution") or (d.resolution,)
+        names = ("slope_bias", "normal_offset", "filter", "depth_format", *TECHNIQUE_AXES)
+        values = [axes.get(n) or (getattr(d, n),) for n in names]
         out = []
         for b in session.backends:
             if b == "pyrender":
                 out += [Unit(b, l, r, 0.0, 0.0, PYRENDER_FILTER, "fixed") for l in lights for r in res]
                 continue
-            out += [
-                Unit(b, l, r, s, n, f, fmt)
-                for l in lights for r in res for s in axes.get("slope_bias") or (d.slope_bias,)
-                for n in axes.get("normal_offset") or (d.normal_offset,) for f in axes.get("filter") or (d.filter,)
-                for fmt in axes.get("depth_format") or (d.depth_format,)
-            ]
+            for l in lights:
+                lt = session.scene.lights[l].type
+                for r in res:
+                    for combo in itertools.product(*values):
+                        u = Unit(b, l, r, **applicable(dict(zip(names, combo)), lt))
+                        if u not in out:
+                            out.append(u)
         return out
+
+    def check_sweep(self, session) -> None:
+        """Refuse, before anything renders, axes that combine into a map the renderer cannot make, or that apply to no light."""
+        from texval.kit.options import flag
+        from texval.techniques.shadow_map.sweep import CASCADE_AXES, MOMENT_AXES
+
+        axes = session.axes(ShadowMapConfig)
+        d = ShadowMapConfig()
+        for u in self.units(session):
+            if u.backend != "pyrender":
+                u.config(d.bias)  # OptionError naming the option (a bias mode with a moment map, cascades with vsm, ...)
+        lights = self._unit_lights(session)
+        directional = [l for l in lights if session.scene.lights[l].type == "directional"]
+        given = {k for k, v in axes.items() if v is not None and tuple(v) != (getattr(d, k),)}
+        for k in ("cascades", *CASCADE_AXES):
+            if k in given and not directional:
+                raise OptionError(flag(ShadowMapConfig, k), f"applies to directional lights only; the swept lights of scene "
+                                  f"{session.scene.name!r} are {', '.join(sorted({session.scene.lights[l].type for l in lights}))}")
+        for k in CASCADE_AXES:
+            if k in given and not any(c > 1 for c in (axes.get("cascades") or (d.cascades,))):
+                raise OptionError(flag(ShadowMapConfig, k), "applies to cascaded maps only: give --cascades above 1")
+        from texval.rasterized.config import MOMENT_FILTERS
+
+        for k in MOMENT_AXES:
+            if k in given and not any(f in MOMENT_FILTERS for f in (axes.get("filter") or (d.filter,))):
+                raise OptionError(flag(ShadowMapConfig, k), f"applies to the moment maps only: give --filter {'|'.join(MOMENT_FILTERS)}")
 
     def bias_axis(self, session, units) -> tuple[list, dict]:
         """The bias axis and its record (``summary.json``'s ``bias_axis``): the given one, or the default derived from the reference."""
@@ -158,11 +209,21 @@ class ShadowMap(TechniqueBase):
         return session.resource(("shadow_map", "bias_axis"), make)
 
     def reference(self, session, unit_lights):
-        return session.reference(lights=unit_lights, shaded=SHADOW_REFERENCE["shaded"], cached=True)
+        """The units' reference (through the cache), with V*_ss on the K x K grid of ``--reference-supersample``."""
+        k = session.config(ShadowReferenceConfig).reference_supersample
+
+        def make():
+            from texval.reference.cache import cached_reference
+
+            return cached_reference(session.scene, lights=list(unit_lights), shaded=SHADOW_REFERENCE["shaded"],
+                                    spp=SHADOW_REFERENCE["spp"], use_cache=session.use_cache, supersample=k)[0]
+
+        return session.resource(("shadow_map", "reference", tuple(unit_lights), k), make)
 
     def depends(self, session, unit) -> dict:
         biases, _ = self.bias_axis(session, self.units(session))
-        settings = {"reference": SHADOW_REFERENCE}
+        settings = {"reference": {**SHADOW_REFERENCE,
+                                  "supersample": session.config(ShadowReferenceConfig).reference_supersample}}
         if unit.backend != "pyrender":  # pyrender's bias is fixed: its units do not depend on the bias axis
             settings["biases"] = biases
         return {"kind": "shadow", "unit": asdict(unit), "settings": settings}
@@ -238,7 +299,7 @@ class ShadowMap(TechniqueBase):
 
         lines = []
         for e in json.loads((out_dir / "summary.json").read_text())["entries"]:
-            head = f"texval: {e['backend']} light {e['light']} R={e['resolution']} {e['filter']}: "
+            head = f"texval: {e['backend']} light {e['light']} R={e['resolution']} {e['filter']}{setting_text(e)}: "
             if e.get("status") == "unsupported":
                 lines.append(head + f"unsupported ({e.get('reason', '')})")
                 continue

@@ -45,6 +45,7 @@ from texval.compare.predict import (
 from texval.compare.shadow import BOUNDARY_MARGIN_PX, boundary_distance, boundary_pixels, error_masks, shadow_metrics
 from texval.conventions import rebase
 from texval.kit.images import exposure, overlay, png_bytes
+from texval.rasterized.config import MOMENT_FILTERS
 from texval.techniques.shadow_map.config import ShadowMapConfig
 
 log = logging.getLogger("texval.sweep")
@@ -55,7 +56,11 @@ CONTRACT_COLUMNS = [
 ]
 #: Columns added to the contract's (the contract lets options and columns be added).
 EXTRA_COLUMNS = ["depth_format", "aliasing_m_p95", "receiver_pixels", "predicted_acne_rate", "technique_ms"]
-COLUMNS = CONTRACT_COLUMNS + EXTRA_COLUMNS
+#: Issue 14's settings (sweep axes, named as their ``settings`` keys) and fractional grades (the light entry's keys,
+#: results contract, Additions), after the columns above so that a reader of the old columns sees them unchanged.
+TECHNIQUE_COLUMNS = ["bias_mode", "cascades", "split", "cascade_fit", "cascade_blend", "cascade_bias", "filter_radius",
+                     "light_bleeding_reduction", "acne_mean", "light_bleeding_mean", "light_bleeding_rate", "edge_mae"]
+COLUMNS = CONTRACT_COLUMNS + EXTRA_COLUMNS + TECHNIQUE_COLUMNS
 #: A prediction "agrees" when measured / predicted lies within this factor.
 AGREEMENT_FACTOR = 2.0
 #: The default ``--bias`` axis is ``log:DEFAULT_BIAS_START:TOP:DEFAULT_BIAS_COUNT``
@@ -84,9 +89,27 @@ PYRENDER_FILTER = "pyrender-pcf3-bilinear"
 THUMB_MAX = 512
 
 
+_D = ShadowMapConfig()
+
+#: The unit's settings besides the contract's (bias mode, cascades, moment prefilter), each a sweep axis, with
+#: its default: a unit at every default has the key and CSV values it had before these axes existed.
+TECHNIQUE_AXES = ("bias_mode", "cascades", "split", "cascade_fit", "cascade_blend", "cascade_bias", "filter_radius",
+                  "light_bleeding_reduction")
+#: The cascade settings, which apply to directional lights with ``cascades`` > 1 only.
+CASCADE_AXES = ("split", "cascade_fit", "cascade_blend", "cascade_bias")
+#: The moment maps' settings, which apply to the filters vsm, evsm and msm only.
+MOMENT_AXES = ("filter_radius", "light_bleeding_reduction")
+
+
 @dataclass(frozen=True)
 class Unit:
-    """One backend x light x shadow map of a sweep."""
+    """One backend x light x shadow map of a sweep.
+
+    A setting that does not apply to the unit's map is held at its default
+    (and recorded so in its rows): the cascade settings for a light that is
+    not directional or a unit of one cascade, the moment prefilter for a
+    filter that is not a moment map (:func:`applicable`).
+    """
 
     backend: str
     light: int
@@ -95,22 +118,64 @@ class Unit:
     normal_offset: float
     filter: str
     depth_format: str
+    bias_mode: str = _D.bias_mode
+    cascades: int = _D.cascades
+    split: str = _D.split
+    cascade_fit: str = _D.cascade_fit
+    cascade_blend: float = _D.cascade_blend
+    cascade_bias: str = _D.cascade_bias
+    filter_radius: float = _D.filter_radius
+    light_bleeding_reduction: float = _D.light_bleeding_reduction
+
+    def fields(self, bias: float) -> dict:
+        """The shadow map's fields of this unit at ``bias``."""
+        return {"resolution": self.resolution, "bias": float(bias), "slope_bias": self.slope_bias,
+                "normal_offset": self.normal_offset, "filter": self.filter, "depth_format": self.depth_format,
+                **{k: getattr(self, k) for k in TECHNIQUE_AXES}}
 
     def config(self, bias: float) -> ShadowMapConfig:
-        return ShadowMapConfig(
-            resolution=self.resolution, bias=bias, slope_bias=self.slope_bias,
-            normal_offset=self.normal_offset, filter=self.filter, depth_format=self.depth_format,
-        )
+        return ShadowMapConfig(**self.fields(bias))
 
     def settings(self, base, bias: float):
         """The renderer's settings: ``base`` (the session's, :meth:`texval.techniques.session.Session.raster_settings`)
         with this unit's shadow map at ``bias``."""
-        return base.with_(**{k: v for k, v in self.config(bias).to_dict().items() if k != "cull"})
+        return base.with_(**self.fields(bias))
+
+    @property
+    def cascaded(self) -> bool:
+        return self.cascades > 1
 
     def key(self) -> str:
         if self.backend == "pyrender":
             return f"pyrender_L{self.light}_R{self.resolution}"
-        return f"{self.backend}_L{self.light}_R{self.resolution}_s{self.slope_bias:g}_n{self.normal_offset:g}_{self.filter}_{self.depth_format}"
+        key = f"{self.backend}_L{self.light}_R{self.resolution}_s{self.slope_bias:g}_n{self.normal_offset:g}_{self.filter}_{self.depth_format}"
+        return key + self.suffix()
+
+    def suffix(self) -> str:
+        """The key's part for the settings that differ from their defaults (empty at every default)."""
+        out = ""
+        if self.bias_mode != _D.bias_mode:
+            out += f"_bm-{self.bias_mode}"
+        if self.cascades != _D.cascades:
+            out += f"_c{self.cascades}"
+        if (self.split, self.cascade_fit, self.cascade_blend, self.cascade_bias) != (_D.split, _D.cascade_fit, _D.cascade_blend, _D.cascade_bias):
+            out += f"_{self.split.replace(':', '-')}_{self.cascade_fit}_w{self.cascade_blend:g}_{self.cascade_bias}"
+        if (self.filter_radius, self.light_bleeding_reduction) != (_D.filter_radius, _D.light_bleeding_reduction):
+            out += f"_r{self.filter_radius:g}_a{self.light_bleeding_reduction:g}"
+        return out
+
+
+def applicable(settings: dict, light_type: str) -> dict:
+    """``settings`` (the unit's axes) with those that do not apply to its map set to their defaults (see :class:`Unit`)."""
+    out = dict(settings)
+    if light_type != "directional" or out.get("cascades", _D.cascades) == 1:
+        out["cascades"] = _D.cascades
+        out.update({k: getattr(_D, k) for k in CASCADE_AXES})
+    from texval.rasterized.config import MOMENT_FILTERS
+
+    if out.get("filter") not in MOMENT_FILTERS:
+        out.update({k: getattr(_D, k) for k in MOMENT_AXES})
+    return out
 
 
 def prediction_agrees(critical: float | None, predicted: float | None) -> bool | None:
@@ -245,6 +310,90 @@ class ThresholdCounter:
         return {"acne_rate": float(acne), "leak_rate": float(leak), "boundary_error_px": float(bnd)}
 
 
+class GradedCounter:
+    """The fractional keys of a map for many b from its per-tap differences (results contract, Additions).
+
+    V(x) = (number of taps with w - w'_i <= b) / K, as the shader counts.
+    ``acne_mean`` and ``light_bleeding_mean`` are means of V over fixed sets,
+    so one sort of all the set's tap values gives them for every b (the
+    count of tap values <= b over K times the set's size);
+    ``light_bleeding_rate`` is a count of critical values c(x) <= b;
+    ``edge_mae`` (mean |V - V*_ss| over the edge band) is evaluated on the
+    band's pixels alone. They equal :func:`texval.compare.grading.graded_keys`
+    of a render at b up to the rounding of the sums (tested).
+    """
+
+    def __init__(self, taps, valid, crit, v_ref, receivers, dist, v_ss=None):
+        vref = np.asarray(v_ref) > 0.5
+        rec = np.asarray(receivers, bool)
+        near = dist <= BOUNDARY_MARGIN_PX
+        t = np.where(np.isnan(taps) | ~valid[..., None], -np.inf, taps).astype(np.float32)
+        self.k = t.shape[-1]
+        acne = rec & vref & ~near
+        bleed = rec & ~vref & ~near
+        self.n_acne, self.n_bleed = int(acne.sum()), int(bleed.sum())
+        self.acne = np.sort(t[acne].ravel())
+        self.bleed = np.sort(t[bleed].ravel())
+        self.bleed_crit = np.sort(crit[bleed])
+        self.band_taps = self.band_ss = None
+        if v_ss is not None:
+            band = rec & near & np.isfinite(v_ss)
+            self.band_taps, self.band_ss = t[band], np.asarray(v_ss, np.float64)[band]
+
+    def metrics(self, bias: float) -> dict:
+        b = np.float32(bias)
+        k = self.k
+        lit_a = int(np.searchsorted(self.acne, b, side="right"))
+        lit_b = int(np.searchsorted(self.bleed, b, side="right"))
+        out = {
+            "acne_mean": 1.0 - lit_a / (self.n_acne * k) if self.n_acne else 0.0,
+            "light_bleeding_mean": lit_b / (self.n_bleed * k) if self.n_bleed else 0.0,
+            "light_bleeding_rate": int(np.searchsorted(self.bleed_crit, b, side="right")) / self.n_bleed if self.n_bleed else 0.0,
+            "edge_mae": None,
+        }
+        if self.band_taps is not None:
+            v = (self.band_taps <= b).sum(axis=-1).astype(np.float32) / np.float32(k)
+            out["edge_mae"] = float(np.abs(v.astype(np.float64) - self.band_ss).mean()) if v.size else 0.0
+        return {key: _sig(x, 12) for key, x in out.items()}
+
+
+def graded_metrics(v_ref, v, receivers, dist, v_ss=None) -> dict:
+    """The fractional keys of one V image (the per-bias passes), as :func:`texval.compare.grading.graded_keys` has them."""
+    from texval.compare.shadow import acne_mean, edge_mae, light_bleeding
+
+    lb = light_bleeding(v_ref, v, mask=receivers, boundary_distance=dist)
+    out = {"acne_mean": acne_mean(v_ref, v, mask=receivers, boundary_distance=dist),
+           "light_bleeding_mean": lb["mean"], "light_bleeding_rate": lb["rate"],
+           "edge_mae": None if v_ss is None else edge_mae(v_ss, v, mask=receivers, v_ref=v_ref, boundary_distance=dist)}
+    return {key: _sig(x, 12) for key, x in out.items()}
+
+
+def cascade_of(splits, camera, points_rel, valid) -> np.ndarray:
+    """Each pixel's cascade as the shader selects it (the slice of its view depth; -1 where nothing is seen)."""
+    from texval.rasterized.lightspace import camera_basis
+
+    f, _, _ = camera_basis(camera)
+    vd = points_rel @ np.asarray(f, np.float64)
+    k = np.zeros(vd.shape, np.int64)
+    for d in splits[1:-1]:
+        k += vd >= d
+    return np.where(valid, k, -1)
+
+
+def unpredicted_reason(unit: Unit, cascaded: bool) -> str:
+    """Why a unit's summary has no predicted critical bias (``prediction``)."""
+    if unit.bias_mode != "constant":
+        # the floor of predict.predicted_critical_bias_mode (half a depth step) is a lower bound: on grazing the
+        # measured critical bias of receiver-plane and adaptive is 40 to 80 times it (README, issue 14)
+        return (f"bias mode {unit.bias_mode}: the residual model (depth quantum and shading-normal slopes) is a lower "
+                "bound that misses the measured critical bias by more than 10x")
+    if cascaded:
+        return "cascaded maps: the model is of one map"
+    if unit.filter != "none":
+        return f"filter {unit.filter}: the model is of one nearest compare"
+    return "slope bias or normal offset: the model is of a constant bias alone"
+
+
 # -- one unit -------------------------------------------------------------------
 
 def _sig(x, digits: int = 9):
@@ -318,9 +467,14 @@ def run_unit(scene, unit: Unit, biases, ref: dict, renderer, *, base=None, image
     vref = ref["visibility"] > 0.5
     rec = ref["receivers"]
     cfg0 = unit.settings(base, float(biases[0]))
+    cascaded = light.type == "directional" and unit.cascaded
+    moment = unit.filter in MOMENT_FILTERS
+    # one lighting pass per bias value where V is not a count of tap compares: hw (the sampler compares), the
+    # moment maps (V is a bound of the moments at w - bias) and blended cascades (V cross-faded)
+    per_bias = unit.filter == "hw" or moment or (cascaded and unit.cascade_blend > 0)
     # llvmpipe compiles a program on its first draw: one untimed frame per
-    # (light type, filter) and renderer keeps that out of raster_ms
-    warm_key = (light.type, unit.filter)
+    # program and renderer keeps that out of raster_ms
+    warm_key = (light.type, unit.filter, unit.bias_mode, unit.cascades if cascaded else 1)
     if warm_key not in renderer.warmed:
         renderer.render(scene, cfg0, lights=[unit.light])
         renderer.warmed.add(warm_key)
@@ -329,49 +483,75 @@ def run_unit(scene, unit: Unit, biases, ref: dict, renderer, *, base=None, image
     t0 = time.perf_counter()
     gpos, gnrm, gid, _ = renderer.gbuffer(scene)
     t_gbuffer = (time.perf_counter() - t0) * 1e3
-    lv = renderer.fit(scene, light, cfg0, gpos, gnrm, gid)
-    tex, depth_ms = renderer.depth_pass(scene, light, lv, cfg0)
+    mtex = casc = None
+    if cascaded:
+        casc = renderer.fit_cascades(scene, light, cfg0)
+        lv = casc[1][0]
+        tex, depth_ms = renderer.cascade_pass(scene, light, casc[1], cfg0)
+    else:
+        lv = renderer.fit(scene, light, cfg0, gpos, gnrm, gid)
+        if moment:
+            tex, mtex, depth_ms = renderer.moment_pass(scene, light, lv, cfg0)
+        else:
+            tex, depth_ms = renderer.depth_pass(scene, light, lv, cfg0)
+    maps = {"moments": mtex, "cascades": casc}
     valid = gid >= 0
+    dist = ref["boundary_distance"] if ref.get("boundary_distance") is not None else boundary_distance(vref, mask=rec)
     try:
         t1 = time.perf_counter()
-        if unit.filter in ("none", "depth-bilinear"):
+        if unit.filter in ("none", "depth-bilinear") and not per_bias:
             # one tap: the per-tap pass writes as many targets as the plain
             # lighting pass and does the same work, so it is the timed pass
-            shadow, taps = renderer.light_pass(scene, light, lv, tex, cfg0, taps=True)
+            shadow, taps = renderer.light_pass(scene, light, lv, tex, cfg0, taps=True, **maps)
             raster_ms = (time.perf_counter() - t0) * 1e3
         else:
-            shadow, _ = renderer.light_pass(scene, light, lv, tex, cfg0)
+            shadow, _ = renderer.light_pass(scene, light, lv, tex, cfg0, **maps)
             raster_ms = (time.perf_counter() - t0) * 1e3
         # what a renderer using the technique pays (as the frame's timing_ms.technique): the depth pass and the
         # lighting pass with its read-back, plus the G-buffer pass when a directional map is fitted to it
-        technique_ms = depth_ms + (time.perf_counter() - t1) * 1e3 + (t_gbuffer if light.type == "directional" else 0.0)
-        if unit.filter not in ("none", "depth-bilinear"):
-            taps = None if unit.filter == "hw" else renderer.light_pass(scene, light, lv, tex, cfg0, taps=True)[1]
+        technique_ms = depth_ms + (time.perf_counter() - t1) * 1e3 + (t_gbuffer if light.type == "directional" and not cascaded else 0.0)
+        if unit.filter not in ("none", "depth-bilinear") and not per_bias:
+            taps = renderer.light_pass(scene, light, lv, tex, cfg0, taps=True, **maps)[1]
         tw = np.where(valid, shadow[..., 3], np.nan)[rec]
         tw = tw[np.isfinite(tw)]
         texel_world = float(np.median(tw)) if tw.size else None
         metrics = {}
         crit = None
-        if unit.filter == "hw":
+        if per_bias:
             for b in biases:
-                sh, _ = renderer.light_pass(scene, light, lv, tex, unit.settings(base, float(b)))
+                sh, _ = renderer.light_pass(scene, light, lv, tex, unit.settings(base, float(b)), **maps)
                 v = np.where(valid, sh[..., 0], 1.0)
                 m = shadow_metrics(vref, v, mask=rec)
                 metrics[b] = {k: m[k] for k in ("acne_rate", "leak_rate", "boundary_error_px")}
+                metrics[b].update(graded_metrics(vref, v, rec, dist, ref.get("visibility_ss")))
             n_rec = int(rec.sum())
         else:
             crit = critical_values(taps, valid)
+            counter = ThresholdCounter(crit, vref, rec, dist=dist)
+            graded = GradedCounter(taps, valid, crit, vref, rec, dist, ref.get("visibility_ss"))
             del taps
-            counter = ThresholdCounter(crit, vref, rec, dist=ref.get("boundary_distance"))
             for b in biases:
-                metrics[b] = counter.metrics(float(b))
+                metrics[b] = {**counter.metrics(float(b)), **graded.metrics(float(b))}
             n_rec = counter.receiver_pixels
     finally:
         tex.release()
+        if mtex is not None:
+            mtex.release()
 
     origin = scene.camera.position
     pos_rel = rebase(np.where(np.isfinite(ref["position"]), ref["position"], 0.0), origin).astype(np.float64)
-    alias = aliasing_map(lv, pos_rel, ref["object_id"], unit.resolution) if analyses else np.full(rec.shape, np.nan)
+    cascade_index = None
+    if not analyses:
+        alias = np.full(rec.shape, np.nan)
+    elif cascaded:
+        # each pixel's m(x) in its own cascade's map
+        cascade_index = cascade_of(casc[0], scene.camera, pos_rel, valid)
+        alias = np.full(rec.shape, np.nan)
+        for k, view in enumerate(casc[1]):
+            in_k = cascade_index == k
+            alias[in_k] = aliasing_map(view, pos_rel, np.where(in_k, ref["object_id"], -1), unit.resolution)[in_k]
+    else:
+        alias = aliasing_map(lv, pos_rel, ref["object_id"], unit.resolution)
     a_rec = alias[rec & np.isfinite(alias)]
     alias_p95 = float(np.percentile(a_rec, 95)) if a_rec.size else None
 
@@ -383,6 +563,7 @@ def run_unit(scene, unit: Unit, biases, ref: dict, renderer, *, base=None, image
             "normal_offset": unit.normal_offset, "filter": unit.filter, **metrics[b],
             "texel_world": texel_world, "raster_ms": round(raster_ms, 3), "depth_format": unit.depth_format,
             "aliasing_m_p95": alias_p95, "receiver_pixels": n_rec, "technique_ms": round(technique_ms, 3),
+            **{k: getattr(unit, k) for k in TECHNIQUE_AXES},
         }
         rows.append(row)
 
@@ -394,9 +575,10 @@ def run_unit(scene, unit: Unit, biases, ref: dict, renderer, *, base=None, image
     ratio_map = None
     bound_p99 = None
     texel_img = np.where(valid, shadow[..., 3], np.nan)
-    if analyses and unit.filter == "none" and unit.slope_bias == 0 and unit.normal_offset == 0 and texel_world is not None:
+    predictable = (unit.filter == "none" and unit.slope_bias == 0 and unit.normal_offset == 0 and unit.bias_mode == "constant"
+                   and not cascaded)
+    if analyses and predictable and texel_world is not None:
         A, C = depth_slopes(lv, light, pos_rel, ref["normal"], texel_img)
-        dist = ref["boundary_distance"] if ref.get("boundary_distance") is not None else boundary_distance(vref, mask=rec)
         eligible = rec & vref & (dist > BOUNDARY_MARGIN_PX)
         ratio_map = bound_ratio_map(crit, critical_bias_map(A, C), rec & vref)
         r_el = ratio_map[eligible & np.isfinite(ratio_map)]
@@ -412,7 +594,9 @@ def run_unit(scene, unit: Unit, biases, ref: dict, renderer, *, base=None, image
     summary = {
         "backend": unit.backend, "light": unit.light, "light_type": light.type, "resolution": unit.resolution,
         "slope_bias": unit.slope_bias, "normal_offset": unit.normal_offset, "filter": unit.filter,
-        "depth_format": unit.depth_format, "critical_bias": critical, "predicted_critical_bias": predicted,
+        "depth_format": unit.depth_format, **{k: getattr(unit, k) for k in TECHNIQUE_AXES},
+        "critical_bias": critical, "predicted_critical_bias": predicted,
+        "prediction": "predicted" if predictable else "not predicted: " + unpredicted_reason(unit, cascaded),
         "prediction_ratio": ratio,
         "prediction_agrees": prediction_agrees(critical, predicted),
         "depth_error_bound_p99": bound_p99,
@@ -422,7 +606,7 @@ def run_unit(scene, unit: Unit, biases, ref: dict, renderer, *, base=None, image
 
     out_images = []
     if images:
-        out_images = _unit_images(unit, rows, critical, best, crit, ref, alias, ratio_map, valid)
+        out_images = _unit_images(unit, rows, critical, best, crit, ref, alias, ratio_map, valid, cascade_index)
     return {"unit": asdict(unit), "rows": rows, "summary": summary, "images": out_images}
 
 
@@ -472,10 +656,10 @@ def _run_pyrender_unit(scene, unit: Unit, ref: dict, renderer, *, base, images: 
     return {"unit": asdict(unit), "rows": [row], "summary": summary, "images": out_images}
 
 
-def _unit_images(unit, rows, critical, best, crit, ref, alias, ratio_map, valid):
+def _unit_images(unit, rows, critical, best, crit, ref, alias, ratio_map, valid, cascade_index=None):
     tag = f"{unit.backend}_L{unit.light}_R{unit.resolution}"
-    if (unit.slope_bias, unit.normal_offset, unit.filter, unit.depth_format) != (0.0, 0.0, "none", "d24"):
-        tag += f"_s{unit.slope_bias:g}_n{unit.normal_offset:g}_{unit.filter}_{unit.depth_format}"
+    if (unit.slope_bias, unit.normal_offset, unit.filter, unit.depth_format) != (0.0, 0.0, "none", "d24") or unit.suffix():
+        tag += f"_s{unit.slope_bias:g}_n{unit.normal_offset:g}_{unit.filter}_{unit.depth_format}" + unit.suffix()
     out = []
     biases = sorted(r["bias"] for r in rows)
     vref = ref["visibility"] > 0.5
@@ -483,7 +667,7 @@ def _unit_images(unit, rows, critical, best, crit, ref, alias, ratio_map, valid)
     base = ref["shaded"] if ref.get("shaded") is not None else ref["visibility"]
     ex = exposure(base)
     setting = {"slope_bias": unit.slope_bias, "normal_offset": unit.normal_offset, "filter": unit.filter,
-               "depth_format": unit.depth_format}
+               "depth_format": unit.depth_format, **{k: getattr(unit, k) for k in TECHNIQUE_AXES}}
     if crit is not None:
         low_cands = [b for b in biases if critical is None or b < critical / 4]
         high, grown = too_much_bias(rows)
@@ -507,6 +691,14 @@ def _unit_images(unit, rows, critical, best, crit, ref, alias, ratio_map, valid)
     png = _heatmap_png(np.where(rec, alias, np.nan), f"m(x), R={unit.resolution}", "image pixels per shadow texel")
     out.append((name, {"file": name, "kind": "aliasing", "backend": unit.backend, "light": unit.light,
                        "resolution": unit.resolution, **setting, "caption": "m > 1: blocky"}, png))
+    if cascade_index is not None:
+        name = f"cascades_{tag}.png"
+        png = _heatmap_png(np.where(rec, cascade_index.astype(np.float64), np.nan),
+                           f"cascade index, {unit.cascades} x R={unit.resolution}, {unit.split}, {unit.cascade_fit}", "cascade",
+                           log10=False, cmap="viridis", vmin=-0.5, vmax=unit.cascades - 0.5)
+        out.append((name, {"file": name, "kind": "cascades", "backend": unit.backend, "light": unit.light,
+                           "resolution": unit.resolution, **setting,
+                           "caption": f"which of the {unit.cascades} cascades each receiver is looked up in (view depth)"}, png))
     if ratio_map is not None:
         with np.errstate(divide="ignore", invalid="ignore"):
             lr = np.log2(np.where(ratio_map > 0, ratio_map, np.nan))
@@ -527,4 +719,5 @@ def reference_payload(ref_frame, light: int) -> dict:
         "visibility": lf.visibility, "receivers": lf.receivers, "position": ref_frame.position,
         "normal": ref_frame.normal, "object_id": ref_frame.object_id, "shaded": ref_frame.shaded,
         "boundary_distance": boundary_distance(lf.visibility > 0.5, mask=lf.receivers),
+        "visibility_ss": lf.extra.get("visibility_ss"),
     }
