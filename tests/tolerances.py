@@ -536,3 +536,8 @@ FP32_POSITION_M = 2e-6
 #: constant mode's at the same bias (measured 1/440 at 1024 texels and 1/1500
 #: at 2048 on grazing).
 RECEIVER_PLANE_ACNE_MEAN_RATIO = 0.01
+
+#: The sweep's fractional keys (acne_mean, light_bleeding_mean, edge_mae) from one sort of the tap differences
+#: against the same keys of a render at that bias: the same counts summed in another order, the row rounded to
+#: 12 significant digits (issue 14 sweep axes). 1e-9 relative is far below one pixel's share (about 4e-6 at 512 x 512).
+GRADED_SWEEP_REL = 1e-9

@@ -313,10 +313,11 @@ class ThresholdCounter:
 class GradedCounter:
     """The fractional keys of a map for many b from its per-tap differences (results contract, Additions).
 
-    V(x) = (number of taps with w - w'_i <= b) / K, as the shader counts.
-    ``acne_mean`` and ``light_bleeding_mean`` are means of V over fixed sets,
-    so one sort of all the set's tap values gives them for every b (the
-    count of tap values <= b over K times the set's size);
+    V(x) = float32(number of taps with w - w'_i <= b) / float32(K), as the
+    shader divides. ``acne_mean`` and ``light_bleeding_mean`` are means of V
+    over fixed sets: with the pixels' m-th smallest tap values sorted (one
+    sort per m), the count of pixels with at least m lit taps is a binary
+    search, and the mean is their sum weighted by V's steps;
     ``light_bleeding_rate`` is a count of critical values c(x) <= b;
     ``edge_mae`` (mean |V - V*_ss| over the edge band) is evaluated on the
     band's pixels alone. They equal :func:`texval.compare.grading.graded_keys`
@@ -332,22 +333,33 @@ class GradedCounter:
         acne = rec & vref & ~near
         bleed = rec & ~vref & ~near
         self.n_acne, self.n_bleed = int(acne.sum()), int(bleed.sum())
-        self.acne = np.sort(t[acne].ravel())
-        self.bleed = np.sort(t[bleed].ravel())
+        # V = float32(m / K) with m lit taps, as the shader divides: the share of pixels with at least m lit taps
+        # (the m-th smallest tap <= b) weighs the step float32(m / K) - float32((m - 1) / K)
+        k = self.k
+        self.steps = [float(np.float32(m) / np.float32(k)) - float(np.float32(m - 1) / np.float32(k)) for m in range(1, k + 1)]
+        self.acne = self._columns(t[acne])
+        self.bleed = self._columns(t[bleed])
         self.bleed_crit = np.sort(crit[bleed])
         self.band_taps = self.band_ss = None
         if v_ss is not None:
             band = rec & near & np.isfinite(v_ss)
             self.band_taps, self.band_ss = t[band], np.asarray(v_ss, np.float64)[band]
 
+    @staticmethod
+    def _columns(t: np.ndarray) -> list:
+        """Per m = 1..K, the sorted m-th smallest tap value of each pixel of the set."""
+        per_pixel = np.sort(t, axis=-1)
+        return [np.sort(per_pixel[:, m]) for m in range(per_pixel.shape[-1])]
+
+    def _sum_v(self, columns, b) -> float:
+        return sum(w * int(np.searchsorted(c, b, side="right")) for w, c in zip(self.steps, columns))
+
     def metrics(self, bias: float) -> dict:
         b = np.float32(bias)
         k = self.k
-        lit_a = int(np.searchsorted(self.acne, b, side="right"))
-        lit_b = int(np.searchsorted(self.bleed, b, side="right"))
         out = {
-            "acne_mean": 1.0 - lit_a / (self.n_acne * k) if self.n_acne else 0.0,
-            "light_bleeding_mean": lit_b / (self.n_bleed * k) if self.n_bleed else 0.0,
+            "acne_mean": 1.0 - self._sum_v(self.acne, b) / self.n_acne if self.n_acne else 0.0,
+            "light_bleeding_mean": self._sum_v(self.bleed, b) / self.n_bleed if self.n_bleed else 0.0,
             "light_bleeding_rate": int(np.searchsorted(self.bleed_crit, b, side="right")) / self.n_bleed if self.n_bleed else 0.0,
             "edge_mae": None,
         }
