@@ -92,19 +92,24 @@ class ShadowMap(TechniqueBase):
         session.lights  # noqa: B018 - checks --light
         # the fractional keys (edge_mae, edge_flip, light bleeding by depth complexity) need the reference's
         # sub-pixel grid and caster counts
-        session.reference_options.update(supersample=session.config(ShadowReferenceConfig).reference_supersample,
-                                         depth_complexity=True)
+        grading = session.config(ShadowReferenceConfig)
+        session.reference_options.update(supersample=grading.reference_supersample, depth_complexity=True)
+        if grading.shimmer == "on" and session.backend != "moderngl":
+            raise OptionError("--shimmer", f"on is measured with moderngl only, not {session.backend}")
+        if grading.shimmer == "on" and not any(session.scene.lights[i].type == "directional" for i in session.lights):
+            raise OptionError("--shimmer", f"on applies to directional lights; scene {session.scene.name!r} measures none")
 
     def applies(self, session) -> bool:
         return bool(session.lights)  # every result has "lights" all the same (always), empty without one
 
     def compare(self, session) -> Contribution:
-        from texval.techniques.shadow_map.evaluate import entries, frames, timing, write_outputs
+        from texval.techniques.shadow_map.evaluate import add_shimmer, entries, frames, timing, write_outputs
 
         if not session.lights:
             return Contribution(entries={"lights": []})
         ref, ras = frames(session)
         lights = entries(session, ref, ras)
+        shimmer_ms = add_shimmer(session, lights, ref, ras)
 
         def write(d, result):
             write_outputs(d, session.scene, result, ref, ras)
@@ -117,7 +122,10 @@ class ShadowMap(TechniqueBase):
         settings = ras.meta.get("settings")
         if settings is None:
             settings = session.raster_settings().to_dict()
-        settings = {**settings, "reference_supersample": session.config(ShadowReferenceConfig).reference_supersample}
+        if shimmer_ms is not None:
+            tm["shimmer"] = round(shimmer_ms, 3)
+        grading = session.config(ShadowReferenceConfig)
+        settings = {**settings, "reference_supersample": grading.reference_supersample, "shimmer": grading.shimmer}
         return Contribution(entries={"lights": lights}, timing_ms=tm, versions=versions, settings_replace=settings, write=write)
 
     def compare_section(self, out, result) -> str:

@@ -268,6 +268,10 @@ def _two_numbers(text: str) -> tuple:
         raise OptionError("--evsm-exponents", f"must be two numbers c+,c-, got {text!r}") from None
 
 
+#: ``--shimmer`` values (:class:`ShadowReferenceConfig`).
+SHIMMER_MODES = ("auto", "on", "off")
+
+
 @dataclass(frozen=True)
 class ShadowReferenceConfig:
     """What the shadow technique asks of the reference besides V* at the pixel centres.
@@ -279,11 +283,21 @@ class ShadowReferenceConfig:
         fractional keys ``edge_mae`` and ``edge_flip``
         (:mod:`texval.reference.supersample`), 0..8; 0 leaves them out.
         Recorded as ``settings.reference_supersample``.
+    shimmer : str
+        ``shimmer_rate`` of directional lights (the camera moved 1 cm
+        sideways: a second reference and raster frame,
+        :func:`texval.compare.cascade_metrics.shimmer`): ``auto`` measures
+        it for cascaded maps (``--cascades`` > 1), ``on`` for every
+        directional light, ``off`` never. moderngl only. Recorded as
+        ``settings.shimmer``.
     """
 
     reference_supersample: int = field(default=4, metadata=option(
         "--reference-supersample", "K of the K x K sub-pixel grid of the reference's V*_ss (edge_mae, edge_flip); 0 leaves it out.",
         kind=int))
+    shimmer: str = field(default="auto", metadata=option(
+        "--shimmer", "shimmer_rate of directional lights (camera moved 1 cm sideways): auto (cascaded maps), on or off.",
+        kind=str))
 
     def __post_init__(self):
         from texval.reference.supersample import MAX_SUPERSAMPLE
@@ -292,6 +306,8 @@ class ShadowReferenceConfig:
         if isinstance(k, bool) or not isinstance(k, (int, np.integer)) or not 0 <= int(k) <= MAX_SUPERSAMPLE:
             raise OptionError(flag(type(self), "reference_supersample"), f"must be an integer in 0..{MAX_SUPERSAMPLE}, got {k!r}")
         object.__setattr__(self, "reference_supersample", int(k))
+        if self.shimmer not in SHIMMER_MODES:
+            raise OptionError(flag(type(self), "shimmer"), f"must be one of {', '.join(SHIMMER_MODES)}, got {self.shimmer!r}")
 
     def to_dict(self) -> dict:
         return asdict(self)

@@ -51,6 +51,39 @@ def entries(session, ref, ras) -> list[dict]:
     return [light_entry(session.scene, ref, ras, i) for i in session.lights]
 
 
+def shimmer_lights(session, entries) -> list[int]:
+    """The lights whose ``shimmer_rate`` is measured (``--shimmer``, :class:`ShadowReferenceConfig`)."""
+    from texval.techniques.shadow_map.config import ShadowReferenceConfig
+
+    mode = session.config(ShadowReferenceConfig).shimmer
+    if mode == "off" or session.backend != "moderngl":
+        return []
+    cascaded = session.raster_settings().cascades > 1
+    return [e["index"] for e in entries
+            if e.get("status") == "ok" and e["type"] == "directional" and (mode == "on" or cascaded)]
+
+
+def add_shimmer(session, entries, ref, ras) -> float | None:
+    """Add ``shimmer_rate`` and its companions to the entries of :func:`shimmer_lights`; their cost in ms (None: none measured).
+
+    The unmoved frames are the compare's own; the moved ones are rendered
+    once per light (:func:`texval.compare.cascade_metrics.shimmer`).
+    """
+    from texval.compare.cascade_metrics import shimmer
+
+    chosen = shimmer_lights(session, entries)
+    if not chosen:
+        return None
+    t0 = time.perf_counter()
+    settings = session.raster_settings()
+    renderer = session.renderer()
+    for e in entries:
+        if e["index"] in chosen:
+            session.say(f"shimmer: light {e['index']} with the camera moved 1 cm sideways")
+            e.update(shimmer(session.scene, settings, e["index"], renderer=renderer, ref=ref, ras=ras))
+    return (time.perf_counter() - t0) * 1e3
+
+
 def timing(ref, ras) -> dict:
     return {
         "reference": round(float(ref.timing_ms["visibility"]), 3),
