@@ -117,7 +117,23 @@ def write_outputs(out: Path, scene, result: dict, ref, ras) -> list[Path]:
         masks = error_masks(rl.visibility > 0.5, np.where(np.isnan(tl.visibility), 1.0, tl.visibility), mask=rl.receivers)
         base = ref.shaded if ref.shaded is not None else rl.visibility
         written.append(write_png(out / f"overlay_L{i}.png", overlay(base, masks["acne"], masks["leak"], exposure=ex)))
+        if "cascade_index" in tl.extra:
+            written.append(write_png(out / f"cascade_index_L{i}.png", cascade_index_rgb8(tl.extra["cascade_index"], rl.receivers)))
     return written
+
+
+#: Colours of cascades 0..7 in ``cascade_index_L{i}.png`` (matplotlib's tab10); pixels that are not receivers are grey.
+CASCADE_COLOURS = np.array([[31, 119, 180], [255, 127, 14], [44, 160, 44], [214, 39, 40], [148, 103, 189], [140, 86, 75],
+                            [227, 119, 194], [188, 189, 34]], np.uint8)
+
+
+def cascade_index_rgb8(index: np.ndarray, receivers: np.ndarray) -> np.ndarray:
+    """The cascade each receiver pixel is looked up in, as an RGB image (:data:`CASCADE_COLOURS`)."""
+    idx = np.asarray(index).astype(np.int64)
+    img = np.full(idx.shape + (3,), 96, np.uint8)
+    ok = receivers & (idx >= 0)
+    img[ok] = CASCADE_COLOURS[np.clip(idx[ok], 0, len(CASCADE_COLOURS) - 1)]
+    return img
 
 
 def build_result(scene, backend: str, settings, ref, ras, lights) -> dict:

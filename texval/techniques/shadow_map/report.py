@@ -75,6 +75,15 @@ FLOAT_COLUMNS = (
     "raster_ms",
     "aliasing_m_p95",
     "receiver_pixels",
+    # issue 14
+    "cascades",
+    "cascade_blend",
+    "filter_radius",
+    "light_bleeding_reduction",
+    "acne_mean",
+    "light_bleeding_mean",
+    "light_bleeding_rate",
+    "edge_mae",
 )
 
 #: Colours per resolution (matplotlib's tab10), in order of increasing resolution.
@@ -101,7 +110,8 @@ _IMAGE_NAME = re.compile(
     r"(?:_(?P<which>low|best|high))?\.png$"
 )
 
-_VARIANT_KEYS = ("slope_bias", "normal_offset", "filter", "depth_format")
+_VARIANT_KEYS = ("slope_bias", "normal_offset", "filter", "depth_format", "bias_mode", "cascades", "split", "cascade_fit",
+                 "cascade_blend", "cascade_bias", "filter_radius", "light_bleeding_reduction")
 
 # --------------------------------------------------------------------------- reading
 
@@ -192,7 +202,9 @@ def _variant_match(a: tuple, b: tuple) -> bool:
 
 
 #: Short names of the further axes in labels and banners.
-_SHORT = {"slope_bias": "slope", "normal_offset": "offset", "filter": "", "depth_format": ""}
+_SHORT = {"slope_bias": "slope", "normal_offset": "offset", "filter": "", "depth_format": "", "bias_mode": "",
+          "cascades": "cascades", "split": "", "cascade_fit": "", "cascade_blend": "blend", "cascade_bias": "cascade bias",
+          "filter_radius": "radius", "light_bleeding_reduction": "A"}
 
 
 def _short_variant(v: tuple, variants=None) -> str:
@@ -217,6 +229,13 @@ def _setting_text(e: dict) -> str:
         parts.append(f"normal offset {_g(e['normal_offset'])}")
     if e.get("depth_format") not in (None, "d24", "fixed"):
         parts.append(str(e["depth_format"]))
+    if e.get("bias_mode") not in (None, "constant"):
+        parts.append(f"bias mode {e['bias_mode']}")
+    if _is_num(e.get("cascades")) and e["cascades"] > 1:
+        parts.append(f"{int(e['cascades'])} cascades {e.get('split')} {e.get('cascade_fit')}, blend {_g(e.get('cascade_blend'))}, "
+                     f"{e.get('cascade_bias')} cascade bias")
+    if e.get("filter") in ("vsm", "evsm", "msm") and _is_num(e.get("filter_radius")):
+        parts.append(f"radius {_g(e['filter_radius'])}, A {_g(e.get('light_bleeding_reduction'))}")
     return ", ".join(parts)
 
 
@@ -529,6 +548,10 @@ def sweep_section(out_dir: Path, page) -> str:
         body.append(
             _section(key, sid(key), groups, entries, images, colour, bias_range, formula, plots, factor)
         )
+
+    from texval.techniques.shadow_map.report_engines import engine_sections
+
+    body.append(engine_sections(rows, entries, images, plots))
 
     leftover = [i for i in range(len(images.index)) if i not in images.used]
     if leftover:
@@ -892,4 +915,7 @@ def compare_section(out: Path, result: dict) -> str:
                          f"light {e['index']} ({e['type']}): acne {_g(e['acne_rate'])}, leak {_g(e['leak_rate'])}")
              for e in lights]
     parts.append('<div class="thumbs">' + "".join(figs) + "</div>")
+    from texval.techniques.shadow_map.report_engines import compare_engine_section
+
+    parts.append(compare_engine_section(out, lights))
     return "\n".join(parts)
