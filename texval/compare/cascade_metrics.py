@@ -156,10 +156,15 @@ def shimmer(scene, config, light: int, *, renderer, ref=None, ras=None, step: fl
         ras = renderer.render(scene, config, lights=[light])
     ref2 = render_reference(moved, lights=[light], shaded=False, supersample=0, depth_complexity=False)
     ras2 = renderer.render(moved, config, lights=[light])
-    rec = ref.light(light).receivers & ref2.light(light).receivers
-    v1 = np.nan_to_num(ras.light(light).visibility, nan=1.0)
-    v2 = np.nan_to_num(ras2.light(light).visibility, nan=1.0)
-    r1, r2 = ref.light(light).visibility > 0.5, ref2.light(light).visibility > 0.5
+    return shimmer_rates(ref.light(light), ref2.light(light), ras.light(light).visibility, ras2.light(light).visibility, step)
+
+
+def shimmer_rates(ref1, ref2, v1, v2, step: float = SHIMMER_STEP_M) -> dict:
+    """The shimmer keys (module docstring) from the two reference light frames (``visibility``, ``receivers``) and raster V's."""
+    rec = ref1.receivers & ref2.receivers
+    v1 = np.nan_to_num(v1, nan=1.0)
+    v2 = np.nan_to_num(v2, nan=1.0)
+    r1, r2 = ref1.visibility > 0.5, ref2.visibility > 0.5
     n = int(rec.sum())
     return {
         "shimmer_rate": _share(np.count_nonzero(rec & ((v1 >= LIT_THRESHOLD) != (v2 >= LIT_THRESHOLD))), n),

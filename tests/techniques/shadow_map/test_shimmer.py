@@ -59,3 +59,21 @@ def test_shimmer_on_needs_a_directional_light(tmp_path):
     assert p.returncode == 2 and "Traceback" not in p.stderr
     assert p.stderr.strip().splitlines()[-1] == ("texval: error: option --shimmer: on applies to directional lights; "
                                                  "scene 'spot_cube' measures none"), p.stderr
+
+
+def test_sweep_shimmer_of_a_cascaded_unit_is_compares(renderer, scene, reference):
+    """The sweep's summary entry carries the shimmer of its best bias, equal to the compare path's at that bias."""
+    from texval.compare.cascade_metrics import moved_camera
+    from texval.reference import render_reference
+    from texval.techniques.shadow_map.sweep import Unit, reference_payload, run_unit
+
+    sc = scene("directional_cube")
+    ref = reference("directional_cube")
+    moved = render_reference(moved_camera(sc), lights=[0], shaded=False, supersample=0, depth_complexity=False)
+    unit = Unit("moderngl", 0, 256, 0.0, 0.0, "none", "d24", cascades=3, cascade_fit="stable")
+    out = run_unit(sc, unit, [0.01, 0.04], reference_payload(ref, 0, moved), renderer, base=ShadowMapConfig(), images=False)
+    got = out["summary"]["shimmer"]
+    want = shimmer(sc, unit.settings(ShadowMapConfig(), got["bias"]), 0, renderer=renderer, ref=ref)
+    assert got["bias"] == out["summary"]["best"]["bias"]
+    for k in ("shimmer_rate", "reference_shimmer_rate", "shimmer_excess_rate", "shimmer_pixels"):
+        assert got[k] == pytest.approx(want[k], rel=1e-11), k

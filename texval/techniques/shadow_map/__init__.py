@@ -243,8 +243,20 @@ class ShadowMap(TechniqueBase):
             return {}
         biases, _ = self.bias_axis(session, self.units(session))
         ref = self.reference(session, sorted({u.light for u in self.units(session)}))
-        per_light = {l: {"ref": reference_payload(ref, l), "biases": biases} for l in sorted({u.light for u in units})}
+        # the shimmer of cascaded units needs the reference with the camera moved sideways
+        shimmering = sorted({u.light for u in units if u.cascades > 1 and u.backend != "pyrender"})
+        moved = self.moved_reference(session, shimmering) if shimmering else None
+        per_light = {l: {"ref": reference_payload(ref, l, moved if l in shimmering else None), "biases": biases}
+                     for l in sorted({u.light for u in units})}
         return {u.key(): per_light[u.light] for u in units}
+
+    def moved_reference(self, session, lights):
+        """The reference of ``lights`` with the camera moved 1 cm sideways (through the cache), for the cascades' shimmer."""
+        from texval.compare.cascade_metrics import SHIMMER_STEP_M, moved_camera
+        from texval.reference.cache import cached_reference
+
+        return cached_reference(moved_camera(session.scene, SHIMMER_STEP_M), lights=list(lights), shaded=False, spp=1,
+                                use_cache=session.use_cache)[0]
 
     def run_unit(self, session, unit, payload):
         from texval.techniques.base import UnitResult

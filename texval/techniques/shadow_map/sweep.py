@@ -380,6 +380,24 @@ def graded_metrics(v_ref, v, receivers, dist, v_ss=None) -> dict:
     return {key: _sig(x, 12) for key, x in out.items()}
 
 
+def unit_shimmer(scene, unit: Unit, ref: dict, renderer, base, bias: float) -> dict:
+    """``shimmer_rate`` and its companions of a cascaded unit at ``bias`` (its best): two renders, the camera moved 1 cm sideways.
+
+    As ``texval compare`` measures it (:func:`texval.compare.cascade_metrics.shimmer`), with the moved
+    reference from the payload; recorded in the unit's summary entry as ``shimmer`` with the ``bias``.
+    """
+    from types import SimpleNamespace
+
+    from texval.compare.cascade_metrics import SHIMMER_STEP_M, moved_camera, shimmer_rates
+
+    cfg = unit.settings(base, float(bias))
+    v1 = renderer.render(scene, cfg, lights=[unit.light]).light(unit.light).visibility
+    v2 = renderer.render(moved_camera(scene, SHIMMER_STEP_M), cfg, lights=[unit.light]).light(unit.light).visibility
+    r1 = SimpleNamespace(visibility=ref["visibility"], receivers=ref["receivers"])
+    r2 = SimpleNamespace(**ref["moved"])
+    return {"bias": float(bias), **{k: _sig(v, 12) if isinstance(v, float) else v for k, v in shimmer_rates(r1, r2, v1, v2).items()}}
+
+
 def cascade_of(splits, camera, points_rel, valid) -> np.ndarray:
     """Each pixel's cascade as the shader selects it (the slice of its view depth; -1 where nothing is seen)."""
     from texval.rasterized.lightspace import camera_basis
@@ -602,6 +620,9 @@ def run_unit(scene, unit: Unit, biases, ref: dict, renderer, *, base=None, image
         predicted = _sig(model.critical(ACNE_TARGET))
         for r in rows:
             r["predicted_acne_rate"] = _sig(model.rate(r["bias"]))
+    shimmer = None
+    if cascaded and ref.get("moved") is not None:
+        shimmer = unit_shimmer(scene, unit, ref, renderer, base, best["bias"])
     ratio = critical / predicted if (critical is not None and predicted) else None
     summary = {
         "backend": unit.backend, "light": unit.light, "light_type": light.type, "resolution": unit.resolution,
@@ -615,6 +636,8 @@ def run_unit(scene, unit: Unit, biases, ref: dict, renderer, *, base=None, image
         "texel_world": texel_world, "aliasing_m_p95": alias_p95,
         "best": {k: best[k] for k in ("bias", "acne_rate", "leak_rate", "boundary_error_px", "raster_ms")},
     }
+    if shimmer is not None:
+        summary["shimmer"] = shimmer
 
     out_images = []
     if images:
@@ -724,10 +747,19 @@ def _unit_images(unit, rows, critical, best, crit, ref, alias, ratio_map, valid,
 
 # -- the sweep ------------------------------------------------------------------
 
-def reference_payload(ref_frame, light: int) -> dict:
-    """What a unit needs of the reference for one light (computed once, shipped to workers)."""
+def reference_payload(ref_frame, light: int, moved=None) -> dict:
+    """What a unit needs of the reference for one light (computed once, shipped to workers).
+
+    ``moved``: the reference frame with the camera moved sideways
+    (:func:`texval.compare.cascade_metrics.moved_camera`), for the shimmer
+    of cascaded units.
+    """
     lf = ref_frame.light(light)
-    return {
+    extra = {}
+    if moved is not None:
+        ml = moved.light(light)
+        extra["moved"] = {"visibility": ml.visibility, "receivers": ml.receivers}
+    return {**extra,
         "visibility": lf.visibility, "receivers": lf.receivers, "position": ref_frame.position,
         "normal": ref_frame.normal, "object_id": ref_frame.object_id, "shaded": ref_frame.shaded,
         "boundary_distance": boundary_distance(lf.visibility > 0.5, mask=lf.receivers),
