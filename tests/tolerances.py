@@ -264,6 +264,7 @@ BENCH_METRIC_TOLERANCES = {
     "acne_rate": {"abs": 0.0005, "rel": 0.25},
     "leak_rate": {"abs": 0.001, "rel": 0.25},
     "boundary_error_px": {"abs": 0.05, "rel": 0.25},
+    "light_bleeding_mean": {"abs": 0.0005, "rel": 0.25},
 }
 
 #: receiver_pixels and boundary_pixels recounted from the contract with

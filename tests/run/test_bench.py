@@ -18,9 +18,10 @@ ROOT = Path(__file__).resolve().parents[2]
 BASELINE = ROOT / "benchmarks" / "baseline.json"
 
 
-def doc(acne=0.0004, leak=0.002, bnd=0.1, ratio=1.0, status="ok"):
+def doc(acne=0.0004, leak=0.002, bnd=0.1, ratio=1.0, status="ok", bleed=0.001):
     return {"results": [{"case": "c1", "technique": "shadow_map", "time_ratio": ratio, "lights": [
-        {"index": 0, "status": status, "acne_rate": acne, "leak_rate": leak, "boundary_error_px": bnd}]}]}
+        {"index": 0, "status": status, "acne_rate": acne, "leak_rate": leak, "boundary_error_px": bnd,
+         "light_bleeding_mean": bleed}]}]}
 
 
 def test_compare_to_baseline_rules():
@@ -45,12 +46,12 @@ def test_each_metric_tolerance_is_the_documented_one(metric):
     t = tol.BENCH_METRIC_TOLERANCES[metric]
     old = 0.02
     limit = old * (1 + t["rel"]) + t["abs"]
-    values = {"acne_rate": 0.0004, "leak_rate": 0.002, "boundary_error_px": 0.1, metric: old}
-    base = doc(acne=values["acne_rate"], leak=values["leak_rate"], bnd=values["boundary_error_px"])
+    values = {"acne_rate": 0.0004, "leak_rate": 0.002, "boundary_error_px": 0.1, "light_bleeding_mean": 0.001, metric: old}
+    arg = {"acne_rate": "acne", "leak_rate": "leak", "boundary_error_px": "bnd", "light_bleeding_mean": "bleed"}
+    base = doc(**{arg[k]: v for k, v in values.items()})
 
     def current(v):
-        return doc(**{"acne": values["acne_rate"], "leak": values["leak_rate"], "bnd": values["boundary_error_px"],
-                      {"acne_rate": "acne", "leak_rate": "leak", "boundary_error_px": "bnd"}[metric]: v})
+        return doc(**{**{arg[k]: x for k, x in values.items()}, arg[metric]: v})
 
     assert bench.compare_to_baseline(current(limit * (1 - 1e-6)), base) == []
     msgs = bench.compare_to_baseline(current(limit * (1 + 1e-6)), base)

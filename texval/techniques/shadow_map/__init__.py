@@ -36,6 +36,12 @@ SUITE = [
     ("thin_caster", "moderngl", 2048, "default", "none", False),
     ("thin_caster", "pyrender", 2048, "fixed", "pyrender", False),
 ]
+#: Issue 14's techniques: (scene, backend, resolution, bias, filter, quick, further settings of ShadowMapConfig).
+SUITE_ENGINES = [
+    ("outdoor", "moderngl", 1024, 0.05, "none", False, {"cascades": 4, "split": "practical:0.75"}),
+    ("grazing", "moderngl", 1024, 1e-4, "none", False, {"bias_mode": "receiver-plane"}),
+    ("stacked", "moderngl", 1024, 0.02, "vsm", True, {"filter_radius": 2.0}),
+]
 
 
 def default_bias() -> float:
@@ -52,9 +58,10 @@ def default_bias() -> float:
     return v
 
 
-def case_name(scene, backend, resolution, bias, filt) -> str:
+def case_name(scene, backend, resolution, bias, filt, more=None) -> str:
     b = bias if isinstance(bias, str) else f"{bias:g}"
-    return f"{scene}/{backend}/R{resolution}/bias={b}/{filt}"
+    tail = "".join(f"/{k}={v:g}" if isinstance(v, float) else f"/{k}={v}" for k, v in (more or {}).items())
+    return f"{scene}/{backend}/R{resolution}/bias={b}/{filt}{tail}"
 
 
 def setting_text(e: dict) -> str:
@@ -86,6 +93,8 @@ class ShadowMap(TechniqueBase):
         "acne_rate": {"abs": 0.0005, "rel": 0.25},
         "leak_rate": {"abs": 0.001, "rel": 0.25},
         "boundary_error_px": {"abs": 0.05, "rel": 0.25},
+        # the moment maps' regression: light inside shadows (vsm R=2 on stacked at 1024 texels: about 1e-3)
+        "light_bleeding_mean": {"abs": 0.0005, "rel": 0.25},
     }
 
     def check(self, session) -> None:
@@ -347,7 +356,10 @@ class ShadowMap(TechniqueBase):
     def bench_cases(self) -> list:
         return [BenchCase(self.name, case_name(sc, b, r, bias, f), sc,
                           {"backend": b, "resolution": r, "bias": bias, "filter": f}, quick=q)
-                for sc, b, r, bias, f, q in SUITE]
+                for sc, b, r, bias, f, q in SUITE] + [
+            BenchCase(self.name, case_name(sc, b, r, bias, f, more), sc,
+                      {"backend": b, "resolution": r, "bias": bias, "filter": f, "shadow": more}, quick=q)
+            for sc, b, r, bias, f, q, more in SUITE_ENGINES]
 
     def bench_run(self, session, case, repeat: int) -> dict:
         import statistics
@@ -358,7 +370,7 @@ class ShadowMap(TechniqueBase):
         bias = default_bias() if st["bias"] == "default" else (0.0 if st["bias"] == "fixed" else float(st["bias"]))
         filt = "none" if st["backend"] == "pyrender" else st["filter"]
         sc = session.scene
-        cfg = replace(session.config(ShadowMapConfig), resolution=st["resolution"], bias=bias, filter=filt)
+        cfg = replace(session.config(ShadowMapConfig), resolution=st["resolution"], bias=bias, filter=filt, **st.get("shadow", {}))
         settings = session.raster_settings(st["backend"]).with_(**{k: v for k, v in cfg.to_dict().items() if k != "cull"})
         lights = [i for i, lt in enumerate(sc.lights) if lt.casts_shadows]
         # the pixel-centre reference alone (no sub-pixel grid or caster counts): its cost is the calibration's
@@ -370,7 +382,7 @@ class ShadowMap(TechniqueBase):
         tms = statistics.median(f.timing_ms.get("technique", f.timing_ms["frame"]) for f in frames)
         return {"entries": [light_entry(sc, ref, frames[-1], i) for i in lights], "raster_ms": ms, "technique_ms": tms,
                 "extra": {"backend": st["backend"], "resolution": st["resolution"], "bias": bias if st["bias"] != "fixed" else "fixed",
-                          "filter": st["filter"]}}
+                          "filter": st["filter"], **st.get("shadow", {})}}
 
 
 TECHNIQUE = ShadowMap()
