@@ -211,7 +211,7 @@ class ReflectionRenderer:
 
         Returns
         -------
-        view_maps, capture_maps : list of (light, LightView, depth texture)
+        view_maps, capture_maps : list of (light, LightView, depth texture, moment texture or None, cascades or None)
             In light order. Spot and point maps do not depend on the viewer,
             so both lists hold the same map; a directional light's view map
             is fitted to the receivers the camera sees (as the main view's),
@@ -227,12 +227,24 @@ class ReflectionRenderer:
             gpos, gnrm, gid, _ = self.shadows.gbuffer(scene, shadow)
             g = (gpos, gnrm, gid)
         view_maps, capture_maps = [], []
+
+        def one_map(light, lv):
+            # the moment maps' lookup needs the prefiltered moments beside the depth map
+            if shadow.is_moment_map:
+                tex, mtex, _ = self.shadows.moment_pass(scene, light, lv, shadow)
+                return (light, lv, tex, mtex, None)
+            return (light, lv, self.shadows.depth_pass(scene, light, lv, shadow)[0], None, None)
+
         for light in scene.lights:
-            lv = self.shadows.fit(scene, light, shadow, *g)
-            view_maps.append((light, lv, self.shadows.depth_pass(scene, light, lv, shadow)[0]))
+            if light.type == "directional" and shadow.cascades > 1:
+                # the view's cascades are fitted to the camera, as the main view's; the capture (seen from the
+                # probe, not the camera) takes the single map of the whole scene below
+                casc = self.shadows.fit_cascades(scene, light, shadow)
+                view_maps.append((light, casc[1][0], self.shadows.cascade_pass(scene, light, casc[1], shadow)[0], None, casc))
+            else:
+                view_maps.append(one_map(light, self.shadows.fit(scene, light, shadow, *g)))
             if light.type == "directional":
-                lv = self.shadows.fit(scene, light, shadow, whole_scene=True)
-                capture_maps.append((light, lv, self.shadows.depth_pass(scene, light, lv, shadow)[0]))
+                capture_maps.append(one_map(light, self.shadows.fit(scene, light, shadow, whole_scene=True)))
             else:
                 capture_maps.append(view_maps[-1])
         self.ctx.finish()
@@ -243,10 +255,11 @@ class ReflectionRenderer:
         """Release the depth textures of :meth:`shadow_maps` (each once)."""
         seen = set()
         for maps in map_lists:
-            for _, _, tex in maps:
-                if id(tex) not in seen:
-                    seen.add(id(tex))
-                    tex.release()
+            for _, _, *textures, _ in maps:
+                for tex in textures:
+                    if tex is not None and id(tex) not in seen:
+                        seen.add(id(tex))
+                        tex.release()
 
     def _add_lights(self, scene: Scene, fbo, maps, shadow: ShadowSettings, view_proj, eye) -> None:
         """Add every light's shadowed radiance into ``fbo`` over the depth its base pass wrote."""
@@ -262,8 +275,8 @@ class ReflectionRenderer:
         ctx.blend_equation = moderngl.FUNC_ADD
         ctx.blend_func = moderngl.ONE, moderngl.ONE
         try:
-            for light, lv, tex in maps:
-                self.shadows.shade_pass(scene, light, lv, tex, shadow, view_proj=view_proj, eye=eye)
+            for light, lv, tex, mtex, casc in maps:
+                self.shadows.shade_pass(scene, light, lv, tex, shadow, view_proj=view_proj, eye=eye, moments=mtex, cascades=casc)
         finally:
             ctx.disable(moderngl.BLEND)
             ctx.blend_func = moderngl.DEFAULT_BLENDING

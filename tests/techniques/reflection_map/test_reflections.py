@@ -543,3 +543,29 @@ def test_far_from_origin_same_error(refl):
         e0 = mae(ref0.image, f0.image, mask=mirror_pixels(f0, ref0))
         e = mae(ref.image, f.image, mask=mirror_pixels(f, ref))
         assert abs(e - e0) < tol.REFLECT_FAR_REL * e0 + tol.REFLECT_FAR_ABS
+
+
+@pytest.mark.parametrize("settings", [{"filter": "vsm"}, {"filter": "msm", "filter_radius": 1.0}, {"cascades": 3}, {"bias_mode": "receiver-plane"}])
+def test_capture_with_issue14_shadow_settings(refl, settings):
+    """Moment maps, cascades and bias modes light the capture too (they raised ValueError before): the capture
+    still equals the exact environment map. The capture (seen from the probe) takes a directional light's single
+    map of the whole scene; the view's cascades are the camera's."""
+    from texval.rasterized.envmap import cube_direction
+    from texval.reference.mirrors import environment_reference
+
+    s = _three_light_room()
+    c = default_capture(s, MIRROR)
+    R = 128
+    shadow = ShadowMapConfig(**settings)
+    frame = refl.render(s, ReflectionConfig("cube", R), MIRROR, shadow, keep_cube=True)
+    faces = frame.cube_faces
+    centres = (np.arange(R) + 0.5) / R
+    t, u = np.meshgrid(centres, centres, indexing="ij")
+    dirs = np.stack([cube_direction(f, u, t) for f in range(6)])
+    exact = environment_reference(s, c, dirs.reshape(-1, 3)).reshape(faces.shape)
+    d = np.abs(faces - exact)
+    share = float((d.max(axis=-1) > CAPTURE_OUTLIER_DIFF).mean())
+    print(f"{settings}: capture vs exact environment map: MAE {d.mean():.2e}, outlier share {share:.2e}")
+    assert d.mean() < CAPTURE_MAE_MAX
+    assert share <= CAPTURE_OUTLIER_SHARE
+    assert frame.meta["settings"]["lighting"]["shadow_map"] == shadow.to_dict()
