@@ -445,6 +445,13 @@ def predicted_critical_bias_mode(mode: str, lv: LightView, light, points_rel, ge
     step remains where the slopes leave none (receiver-plane on a plane);
     the 99.9th percentile of the step over the eligible pixels is used.
     None without eligible pixels.
+
+    For receiver-plane and adaptive this is a lower bound, not a
+    prediction: on ``grazing`` (filter none) it gives 4.0e-7 m at 1024 and
+    2048 texels where the measured critical bias is 1.2e-5 to 2.6e-5 m (30
+    to 65 times more; the float32 plane reconstruction from screen-space
+    derivatives, which the model leaves out). The sweep reports those modes
+    as not predicted (``prediction`` of its summary entries).
     """
     A, C = bias_mode_slopes(mode, lv, light, points_rel, geometric_normals, shading_normals, texel)
     crit = AcnePrediction(A, C, eligible).critical(target)

@@ -414,7 +414,8 @@ def unpredicted_reason(unit: Unit, cascaded: bool) -> str:
     """Why a unit's summary has no predicted critical bias (``prediction``)."""
     if unit.bias_mode != "constant":
         # the floor of predict.predicted_critical_bias_mode (half a depth step) is a lower bound: on grazing the
-        # measured critical bias of receiver-plane and adaptive is 40 to 80 times it (README, issue 14)
+        # measured critical bias of receiver-plane and adaptive is 30 to 65 times it at 1024 and 2048 texels
+        # (4.0e-7 predicted, 1.2e-5 to 2.6e-5 measured; README, issue 14), so no prediction is claimed
         return (f"bias mode {unit.bias_mode}: the residual model (depth quantum and shading-normal slopes) is a lower "
                 "bound that misses the measured critical bias by more than 10x")
     if cascaded:
