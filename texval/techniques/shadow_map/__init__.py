@@ -2,11 +2,14 @@
 
 ``texval compare`` scores each light that casts shadows (or ``--light``) on
 the reference's receiver pixels against one warm raster frame
-(:mod:`.evaluate`); ``texval sweep`` crosses backend x light x resolution x
-slope bias x normal offset x filter x depth format, each unit evaluating
-the whole bias axis from one map (:mod:`.sweep`), and writes ``sweep.csv``,
-``summary.json`` and the images of :mod:`.report`; ``texval bench`` runs
-:data:`SUITE`.
+(:mod:`.evaluate`; directional lights with cascades also get
+``shimmer_rate``, ``--shimmer``); ``texval sweep`` crosses backend x light x
+resolution x slope bias x normal offset x filter x depth format x bias mode x
+cascade settings x moment prefilter, each unit evaluating the whole bias
+axis from one map (:mod:`.sweep`), and writes ``sweep.csv``,
+``summary.json`` and the images of :mod:`.report` (issue 14's sections:
+:mod:`.report_engines`); ``texval bench`` runs :data:`SUITE` and
+:data:`SUITE_ENGINES`.
 """
 
 from __future__ import annotations

@@ -2,8 +2,15 @@
 
 Work units
     One unit per backend x light x shadow map, a map being one combination
-    of resolution, slope bias, normal offset, filter and depth format. Each
-    unit renders its map once and evaluates every value of the bias axis.
+    of resolution, slope bias, normal offset, filter, depth format and
+    issue 14's settings (bias mode, cascades with their split, fit, blend
+    and bias, the moment maps' prefilter radius and light-bleeding
+    reduction; :data:`TECHNIQUE_AXES`). A setting that does not apply to a
+    map (cascades of a spot light, a radius of pcf3) is held at its default
+    (:func:`applicable`). Each unit renders its map once and evaluates
+    every value of the bias axis. Its key is the old one plus a suffix for
+    every setting away from its default (:meth:`Unit.suffix`), so a sweep at
+    the defaults keeps its keys, and its ``depends`` holds every setting.
 
 The bias axis costs almost nothing
     A constant bias only changes the comparison ``w - w' <= bias``, not the
@@ -17,8 +24,17 @@ The bias axis costs almost nothing
     one sort per set each bias value costs a binary search, and memory does
     not grow with the number of bias values. The comparisons use float32
     like the shader, so a row equals ``texval compare --bias B`` exactly.
-    ``hw`` compares inside the sampler, so for it the lighting pass runs
-    once per bias value (the map is still rendered once).
+    ``hw`` compares inside the sampler, the moment maps bound the moments
+    at ``w - bias`` and blended cascades cross-fade two lookups, so for them
+    the lighting pass runs once per bias value (the map is still rendered
+    once). The fractional keys (``acne_mean``, ``light_bleeding_mean`` and
+    ``_rate``, ``edge_mae``) come from the same tap differences
+    (:class:`GradedCounter`).
+
+Shimmer
+    A cascaded unit measures ``shimmer_rate`` at its best bias (two more
+    renders, the camera moved 1 cm sideways, the moved reference shipped in
+    the payload): its summary entry's ``shimmer``.
 
 Resume, reruns and clusters are the generic sweep's (:mod:`texval.run.sweep`):
 a unit's numbers depend on the scene, the unit, the bias axis and the
