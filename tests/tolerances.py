@@ -542,3 +542,11 @@ RECEIVER_PLANE_ACNE_MEAN_RATIO = 0.01
 #: against the same keys of a render at that bias: the same counts summed in another order, the row rounded to
 #: 12 significant digits (issue 14 sweep axes). 1e-9 relative is far below one pixel's share (about 4e-6 at 512 x 512).
 GRADED_SWEEP_REL = 1e-9
+
+#: FLIP on crops with context (``flip_at``) against the whole image's map at the
+#: same pixels. The values are FLIP's own to the last bit when the exposure range
+#: is FLIP's; ours is computed in float32 as FLIP does but summed in another
+#: order, which moves start and stop exposures by ~1e-7 and the values by less
+#: than 1e-5 (measured 4e-7 max at 300 x 340). A crop with too little context is
+#: off by 2e-3 (8 px) to 5e-2 (4 px).
+FLIP_CROP_ABS = 1e-5
