@@ -23,17 +23,19 @@ CASES = {
     "receiver-plane": dict(filter="pcf3", bias_mode="receiver-plane"),
     "cascades": dict(filter="pcf3", cascades=3, split="log", cascade_fit="stable", cascade_bias="constant"),
     "cascades-blend": dict(filter="none", cascades=3, cascade_blend=0.3),
-    "vsm": dict(filter="vsm", filter_radius=3.0, light_bleeding_reduction=0.2),
+    # on stacked: overlapping casters, where the moment maps bleed (light_bleeding by depth complexity is not 0)
+    "vsm": dict(filter="vsm", filter_radius=3.0, light_bleeding_reduction=0.2, scene="stacked"),
 }
 
 
 @pytest.mark.parametrize("case", sorted(CASES))
 def test_technique_axis_rows_equal_compare(renderer, scene, graded_reference, case):
     """Each row (contract metrics exactly, fractional keys to summation order) is the render at its bias."""
-    sc = scene("directional_cube")
-    ref = graded_reference("directional_cube")
+    name = CASES[case].get("scene", "directional_cube")
+    sc = scene(name)
+    ref = graded_reference(name)
     unit = Unit("moderngl", 0, 512, 0.0, 0.0, CASES[case]["filter"], "d24",
-                **{k: v for k, v in CASES[case].items() if k != "filter"})
+                **{k: v for k, v in CASES[case].items() if k not in ("filter", "scene")})
     biases = [2e-3, 0.02]
     out = run_unit(sc, unit, biases, reference_payload(ref, 0), renderer, base=ShadowMapConfig(), images=False)
     for row in out["rows"]:
@@ -43,12 +45,18 @@ def test_technique_axis_rows_equal_compare(renderer, scene, graded_reference, ca
             assert row[k] == e[k], (case, row["bias"], k, row[k], e[k])
         for k in ("acne_mean", "light_bleeding_mean", "light_bleeding_rate", "edge_mae"):
             assert row[k] == pytest.approx(e[k], rel=tol.GRADED_SWEEP_REL, abs=1e-12), (case, row["bias"], k)
+        for name, col in (("1", "casters_1"), ("2+", "casters_2plus")):
+            for k in ("mean", "rate"):
+                assert row[f"light_bleeding_{k}_{col}"] == pytest.approx(e["light_bleeding_by_casters"][name][k],
+                                                                        rel=tol.GRADED_SWEEP_REL, abs=1e-12), (case, name, k)
         for k in TECHNIQUE_AXES:
             assert row[k] == getattr(cfg, k), k
         if unit.cascades > 1:
             # the row's m(x) is over each pixel's own cascade, as the light entry's
             assert row["aliasing_m_p95"] == pytest.approx(e["aliasing_m_p95"], rel=1e-6)
     assert out["summary"]["prediction"].startswith("not predicted")
+    if case == "vsm":
+        assert out["rows"][0]["light_bleeding_mean_casters_2plus"] > 0 and out["rows"][0]["light_bleeding_mean_casters_1"] > 0
 
 
 def test_unit_keys_hold_every_setting():

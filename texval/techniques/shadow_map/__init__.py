@@ -291,21 +291,24 @@ class ShadowMap(TechniqueBase):
         return session.resource(("shadow_map", "bias_axis"), make)
 
     def reference(self, session, unit_lights):
-        """The units' reference (through the cache), with V*_ss on the K x K grid of ``--reference-supersample``."""
+        """The units' reference (through the cache), with V*_ss on the K x K grid of ``--reference-supersample`` and the
+        caster counts along each shadow ray (light bleeding by depth complexity)."""
         k = session.config(ShadowReferenceConfig).reference_supersample
 
         def make():
             from texval.reference.cache import cached_reference
 
             return cached_reference(session.scene, lights=list(unit_lights), shaded=SHADOW_REFERENCE["shaded"],
-                                    spp=SHADOW_REFERENCE["spp"], use_cache=session.use_cache, supersample=k)[0]
+                                    spp=SHADOW_REFERENCE["spp"], use_cache=session.use_cache, supersample=k,
+                                    depth_complexity=True)[0]
 
         return session.resource(("shadow_map", "reference", tuple(unit_lights), k), make)
 
     def depends(self, session, unit) -> dict:
         biases, _ = self.bias_axis(session, self.units(session))
         settings = {"reference": {**SHADOW_REFERENCE,
-                                  "supersample": session.config(ShadowReferenceConfig).reference_supersample}}
+                                  "supersample": session.config(ShadowReferenceConfig).reference_supersample,
+                                  "depth_complexity": True}}
         if unit.backend != "pyrender":  # pyrender's bias is fixed: its units do not depend on the bias axis
             settings["biases"] = biases
         return {"kind": "shadow", "unit": asdict(unit), "settings": settings}

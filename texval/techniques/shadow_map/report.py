@@ -85,6 +85,10 @@ FLOAT_COLUMNS = (
     "light_bleeding_mean",
     "light_bleeding_rate",
     "edge_mae",
+    "light_bleeding_mean_casters_1",
+    "light_bleeding_rate_casters_1",
+    "light_bleeding_mean_casters_2plus",
+    "light_bleeding_rate_casters_2plus",
 )
 
 #: Colours per resolution (matplotlib's tab10), in order of increasing resolution.

@@ -24,9 +24,8 @@ Cascades
     entries carry it.
 Light bleeding
     ``light_bleeding_mean`` and ``_rate`` per filter setting and
-    resolution at the best bias. The split by depth complexity needs the
-    reference's caster counts, which ``texval compare`` has (its report:
-    :func:`compare_engine_section`); the sweep's cached reference has not.
+    resolution at the best bias, and the same split by depth complexity
+    (the ``_casters_1`` and ``_casters_2plus`` columns).
 
 :func:`compare_engine_section` adds to the ``texval compare`` report, per
 light, the fractional keys, light bleeding by depth complexity, the
@@ -227,8 +226,8 @@ def _bleeding(gs) -> str:
     out = ["<h3>Light bleeding</h3>",
            '<p class="desc">Over receivers in shadow more than 2 px from a reference edge: the mean of V (moment maps bleed '
            "faintly and widely, which only the mean shows) and the share with V &gt;= 0.5, at each map's best bias, beside "
-           "the comparison filters of the same light. The split by depth complexity (one caster or overlapping casters) is "
-           "in the texval compare report: it needs the reference's caster counts.</p>"]
+           "the comparison filters of the same light, split by the depth complexity of the reference's shadow ray (one "
+           "caster, or overlapping casters, where the Chebyshev bound of variance shadow maps bleeds).</p>"]
     lights = {(k[0], k[1]) for k in moment}
     trs = []
     for k, rs in sorted(gs.items(), key=lambda kv: (kv[0][1], str(kv[0][0]), label(kv[1][0]), kv[0][2])):
@@ -236,9 +235,12 @@ def _bleeding(gs) -> str:
             continue
         b = best(rs)
         trs.append([e(k[1]), e(k[0]), e(label(b)), e(k[2]), e(g(b.get("light_bleeding_mean"))), e(g(b.get("light_bleeding_rate"))),
+                    e(f"{g(b.get('light_bleeding_mean_casters_1'))} / {g(b.get('light_bleeding_rate_casters_1'))}"),
+                    e(f"{g(b.get('light_bleeding_mean_casters_2plus'))} / {g(b.get('light_bleeding_rate_casters_2plus'))}"),
                     e(g(b.get("edge_mae"))), e(g(b["bias"], "m")), e(g(b.get("technique_ms"), "ms"))])
-    out.append(table(["light", "backend", "filter", "texels", "light_bleeding_mean", "light_bleeding_rate", "edge_mae",
-                      "best bias", "technique ms"], trs, left=3))
+    out.append(table(["light", "backend", "filter", "texels", "light_bleeding_mean", "light_bleeding_rate",
+                      "one caster: mean / rate", "overlapping casters: mean / rate", "edge_mae", "best bias", "technique ms"],
+                     trs, left=3))
     return "\n".join(out)
 
 

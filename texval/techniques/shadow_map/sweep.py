@@ -75,7 +75,11 @@ EXTRA_COLUMNS = ["depth_format", "aliasing_m_p95", "receiver_pixels", "predicted
 #: Issue 14's settings (sweep axes, named as their ``settings`` keys) and fractional grades (the light entry's keys,
 #: results contract, Additions), after the columns above so that a reader of the old columns sees them unchanged.
 TECHNIQUE_COLUMNS = ["bias_mode", "cascades", "split", "cascade_fit", "cascade_blend", "cascade_bias", "filter_radius",
-                     "light_bleeding_reduction", "acne_mean", "light_bleeding_mean", "light_bleeding_rate", "edge_mae"]
+                     "light_bleeding_reduction", "acne_mean", "light_bleeding_mean", "light_bleeding_rate", "edge_mae",
+                     "light_bleeding_mean_casters_1", "light_bleeding_rate_casters_1", "light_bleeding_mean_casters_2plus",
+                     "light_bleeding_rate_casters_2plus"]
+#: The depth-complexity classes of the light-bleeding columns: the light entry's ``light_bleeding_by_casters`` keys.
+CASTER_COLUMNS = {"1": "casters_1", "2+": "casters_2plus"}
 COLUMNS = CONTRACT_COLUMNS + EXTRA_COLUMNS + TECHNIQUE_COLUMNS
 #: A prediction "agrees" when measured / predicted lies within this factor.
 AGREEMENT_FACTOR = 2.0
@@ -340,7 +344,7 @@ class GradedCounter:
     of a render at b up to the rounding of the sums (tested).
     """
 
-    def __init__(self, taps, valid, crit, v_ref, receivers, dist, v_ss=None):
+    def __init__(self, taps, valid, crit, v_ref, receivers, dist, v_ss=None, caster_count=None):
         vref = np.asarray(v_ref) > 0.5
         rec = np.asarray(receivers, bool)
         near = dist <= BOUNDARY_MARGIN_PX
@@ -356,6 +360,15 @@ class GradedCounter:
         self.acne = self._columns(t[acne])
         self.bleed = self._columns(t[bleed])
         self.bleed_crit = np.sort(crit[bleed])
+        # the same per depth complexity of the reference's shadow ray (one caster, overlapping casters)
+        self.classes = {}
+        if caster_count is not None:
+            from texval.compare.shadow import CASTER_CLASSES
+
+            cc = np.asarray(caster_count).astype(np.int64)
+            for name, (lo, hi) in CASTER_CLASSES.items():
+                sel = bleed & (cc >= lo) & (True if hi is None else cc <= hi)
+                self.classes[name] = (int(sel.sum()), self._columns(t[sel]), np.sort(crit[sel]))
         self.band_taps = self.band_ss = None
         if v_ss is not None:
             band = rec & near & np.isfinite(v_ss)
@@ -379,20 +392,28 @@ class GradedCounter:
             "light_bleeding_rate": int(np.searchsorted(self.bleed_crit, b, side="right")) / self.n_bleed if self.n_bleed else 0.0,
             "edge_mae": None,
         }
+        for name, col in CASTER_COLUMNS.items():
+            n, cols, cr = self.classes.get(name, (0, None, None))
+            out[f"light_bleeding_mean_{col}"] = (self._sum_v(cols, b) / n if n else 0.0) if self.classes else None
+            out[f"light_bleeding_rate_{col}"] = (int(np.searchsorted(cr, b, side="right")) / n if n else 0.0) if self.classes else None
         if self.band_taps is not None:
             v = (self.band_taps <= b).sum(axis=-1).astype(np.float32) / np.float32(k)
             out["edge_mae"] = float(np.abs(v.astype(np.float64) - self.band_ss).mean()) if v.size else 0.0
         return {key: _sig(x, 12) for key, x in out.items()}
 
 
-def graded_metrics(v_ref, v, receivers, dist, v_ss=None) -> dict:
+def graded_metrics(v_ref, v, receivers, dist, v_ss=None, caster_count=None) -> dict:
     """The fractional keys of one V image (the per-bias passes), as :func:`texval.compare.grading.graded_keys` has them."""
     from texval.compare.shadow import acne_mean, edge_mae, light_bleeding
 
-    lb = light_bleeding(v_ref, v, mask=receivers, boundary_distance=dist)
+    lb = light_bleeding(v_ref, v, mask=receivers, boundary_distance=dist, caster_count=caster_count)
     out = {"acne_mean": acne_mean(v_ref, v, mask=receivers, boundary_distance=dist),
            "light_bleeding_mean": lb["mean"], "light_bleeding_rate": lb["rate"],
            "edge_mae": None if v_ss is None else edge_mae(v_ss, v, mask=receivers, v_ref=v_ref, boundary_distance=dist)}
+    for name, col in CASTER_COLUMNS.items():
+        c = (lb.get("by_casters") or {}).get(name)
+        out[f"light_bleeding_mean_{col}"] = None if c is None else c["mean"]
+        out[f"light_bleeding_rate_{col}"] = None if c is None else c["rate"]
     return {key: _sig(x, 12) for key, x in out.items()}
 
 
@@ -570,12 +591,12 @@ def run_unit(scene, unit: Unit, biases, ref: dict, renderer, *, base=None, image
                 v = np.where(valid, sh[..., 0], 1.0)
                 m = shadow_metrics(vref, v, mask=rec)
                 metrics[b] = {k: m[k] for k in ("acne_rate", "leak_rate", "boundary_error_px")}
-                metrics[b].update(graded_metrics(vref, v, rec, dist, ref.get("visibility_ss")))
+                metrics[b].update(graded_metrics(vref, v, rec, dist, ref.get("visibility_ss"), ref.get("caster_count")))
             n_rec = int(rec.sum())
         else:
             crit = critical_values(taps, valid)
             counter = ThresholdCounter(crit, vref, rec, dist=dist)
-            graded = GradedCounter(taps, valid, crit, vref, rec, dist, ref.get("visibility_ss"))
+            graded = GradedCounter(taps, valid, crit, vref, rec, dist, ref.get("visibility_ss"), ref.get("caster_count"))
             del taps
             for b in biases:
                 metrics[b] = {**counter.metrics(float(b)), **graded.metrics(float(b))}
@@ -781,4 +802,5 @@ def reference_payload(ref_frame, light: int, moved=None) -> dict:
         "normal": ref_frame.normal, "object_id": ref_frame.object_id, "shaded": ref_frame.shaded,
         "boundary_distance": boundary_distance(lf.visibility > 0.5, mask=lf.receivers),
         "visibility_ss": lf.extra.get("visibility_ss"),
+        "caster_count": lf.extra.get("caster_count"),
     }
