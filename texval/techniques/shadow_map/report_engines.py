@@ -100,7 +100,7 @@ def engine_sections(rows: list[dict], entries: list[dict], images, plots) -> str
     gs = groups(rows)
     if not gs:
         return ""
-    parts = [_filters(gs, plots), _bias_modes(gs, plots), _cascades(gs, entries, images), _bleeding(gs)]
+    parts = [_filters(gs, plots), _bias_modes(gs, plots), _cascades(gs, entries, images, plots), _bleeding(gs)]
     parts = [p for p in parts if p]
     if not parts:
         return ""
@@ -180,7 +180,7 @@ def _bias_modes(gs, plots) -> str:
     return "\n".join(out)
 
 
-def _cascades(gs, entries, images) -> str:
+def _cascades(gs, entries, images, plots) -> str:
     casc = {k: rs for k, rs in gs.items() if is_num(rs[0].get("cascades")) and rs[0]["cascades"] > 1}
     if not casc:
         return ""
@@ -200,6 +200,9 @@ def _cascades(gs, entries, images) -> str:
                     e(g(c["bias"], "m") if c else "none")])
     out.append(table(["light", "backend", "maps", "texels", "m(x) p95", "acne", "leak", "boundary px", "best bias",
                       "critical bias"], trs, left=3))
+    figs = _split_plots(casc, plots)
+    if figs:
+        out.append(f'<div class="plots">{figs}</div>')
     shim = [x for x in entries if isinstance(x.get("shimmer"), dict)]
     if shim:
         srows = [[e(x["light"]), e(x["backend"]), e(label(x)), e(x["resolution"]), e(g(x["shimmer"].get("bias"), "m")),
@@ -217,6 +220,46 @@ def _cascades(gs, entries, images) -> str:
     if figs:
         out.append(f'<div class="thumbs">{"".join(figs)}</div>')
     return "\n".join(out)
+
+
+def split_l(split: str):
+    """Zhang's L of a split scheme: uniform 0, log 1, practical:L (None if unknown)."""
+    if split == "uniform":
+        return 0.0
+    if split == "log":
+        return 1.0
+    if isinstance(split, str) and split.startswith("practical:"):
+        try:
+            return float(split.split(":", 1)[1])
+        except ValueError:
+            return None
+    return None
+
+
+def _split_plots(casc, plots) -> str:
+    """m(x) p95 and the leak rate at the best bias against Zhang's L (uniform = 0, log = 1), one curve per other setting."""
+    curves = defaultdict(list)
+    for (backend, light, res, _), rs in casc.items():
+        b = best(rs)
+        lam = split_l(b.get("split"))
+        if lam is not None:
+            curves[(light, backend, int(b["cascades"]), res, b.get("cascade_fit"))].append((lam, b))
+    curves = {k: sorted(v, key=lambda t: t[0]) for k, v in curves.items() if len(v) > 1}
+    if not curves:
+        return ""
+    lights = len({k[:2] for k in curves}) > 1
+
+    def name(k):  # short: the legend sits beside the plot
+        return (f"L{k[0]} " if lights else "") + f"{k[4]} {k[2]}x{k[3]}"
+
+    curves = {name(k): v for k, v in curves.items()}
+    out = []
+    for key, what, label_ in (("aliasing_m_p95", "m(x) p95", "m(x) p95"), ("leak_rate", "leak rate", "leak rate"),
+                              ("boundary_error_px", "boundary error", "boundary error (px)")):
+        series = [(k, [lam for lam, _ in v], [b.get(key) for _, b in v], None) for k, v in sorted(curves.items())]
+        out.append(_img(plots.line_png(f"{what} at the best bias against the split's L", "L (0 uniform, 1 log)", label_, series),
+                        f"{what} against split L"))
+    return "".join(out)
 
 
 def _bleeding(gs) -> str:
