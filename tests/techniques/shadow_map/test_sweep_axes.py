@@ -132,3 +132,24 @@ def test_sweep_refusal_is_one_line_exit_2(tmp_path):
     assert p.stderr.strip() == ("texval: error: option --cascades: applies to directional lights only; the swept lights of "
                                 "scene 'spot_cube' are spot"), p.stderr
     assert not (tmp_path / "o" / "sweep.csv").exists()
+
+
+def test_sweep_reference_supersample_is_in_every_units_depends(scene):
+    """--reference-supersample of a sweep (0: no edge_mae) changes what a unit depends on, so units are redone."""
+    from texval.errors import OptionError
+    from texval.techniques.session import Session
+    from texval.techniques.shadow_map import TECHNIQUE
+    from texval.techniques.shadow_map.config import ShadowMapConfig as Shadow
+    from texval.techniques.shadow_map.config import ShadowReferenceConfig
+
+    deps = {}
+    for k in (None, 0, 2):
+        axes = {Shadow: {"bias": (0.02,), "resolution": (256,)}, ShadowReferenceConfig: {"reference_supersample": k}}
+        with Session(scene("spot_cube"), backends=("moderngl",), axes=axes) as s:
+            (u,) = TECHNIQUE.units(s)
+            deps[k] = TECHNIQUE.depends(s, u)
+    assert deps[None]["settings"]["reference"]["supersample"] == 4
+    assert len({repr(d) for d in deps.values()}) == 3
+    with Session(scene("spot_cube"), backends=("moderngl",), axes={ShadowReferenceConfig: {"reference_supersample": 9}}) as s:
+        with pytest.raises(OptionError, match="^option --reference-supersample:"):
+            TECHNIQUE.check_sweep(s)

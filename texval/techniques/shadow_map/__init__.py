@@ -250,6 +250,7 @@ class ShadowMap(TechniqueBase):
 
         axes = session.axes(ShadowMapConfig)
         d = ShadowMapConfig()
+        self.reference_supersample(session)  # OptionError naming --reference-supersample
         for u in self.units(session):
             if u.backend != "pyrender":
                 u.config(d.bias)  # OptionError naming the option (a bias mode with a moment map, cascades with vsm, ...)
@@ -290,10 +291,17 @@ class ShadowMap(TechniqueBase):
 
         return session.resource(("shadow_map", "bias_axis"), make)
 
+    def reference_supersample(self, session) -> int:
+        """K of the sweep reference's V*_ss grid: ``--reference-supersample`` of the sweep, else the default."""
+        v = session.axes(ShadowReferenceConfig).get("reference_supersample")
+        if v is None:
+            return session.config(ShadowReferenceConfig).reference_supersample
+        return ShadowReferenceConfig(reference_supersample=v).reference_supersample
+
     def reference(self, session, unit_lights):
         """The units' reference (through the cache), with V*_ss on the K x K grid of ``--reference-supersample`` and the
         caster counts along each shadow ray (light bleeding by depth complexity)."""
-        k = session.config(ShadowReferenceConfig).reference_supersample
+        k = self.reference_supersample(session)
 
         def make():
             from texval.reference.cache import cached_reference
@@ -307,8 +315,7 @@ class ShadowMap(TechniqueBase):
     def depends(self, session, unit) -> dict:
         biases, _ = self.bias_axis(session, self.units(session))
         settings = {"reference": {**SHADOW_REFERENCE,
-                                  "supersample": session.config(ShadowReferenceConfig).reference_supersample,
-                                  "depth_complexity": True}}
+                                  "supersample": self.reference_supersample(session), "depth_complexity": True}}
         if unit.backend != "pyrender":  # pyrender's bias is fixed: its units do not depend on the bias axis
             settings["biases"] = biases
         return {"kind": "shadow", "unit": asdict(unit), "settings": settings}

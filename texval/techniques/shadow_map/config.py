@@ -294,7 +294,8 @@ class ShadowReferenceConfig:
 
     reference_supersample: int = field(default=4, metadata=option(
         "--reference-supersample", "K of the K x K sub-pixel grid of the reference's V*_ss (edge_mae, edge_flip); 0 leaves it out.",
-        kind=int))
+        kind=int, sweep="single", sweep_help="K of the sweep reference's sub-pixel grid for edge_mae (default 4; 0: no edge_mae, "
+        "and no cost of the grid on the first run of a scene)."))
     shimmer: str = field(default="auto", metadata=option(
         "--shimmer", "shimmer_rate of directional lights (camera moved 1 cm sideways): auto (cascaded maps), on or off.",
         kind=str))
