@@ -268,6 +268,7 @@ BENCH_METRIC_TOLERANCES = {
     "acne_rate": {"abs": 0.0005, "rel": 0.25},
     "leak_rate": {"abs": 0.001, "rel": 0.25},
     "boundary_error_px": {"abs": 0.05, "rel": 0.25},
+    "light_bleeding_mean": {"abs": 0.0005, "rel": 0.25},
 }
 
 #: receiver_pixels and boundary_pixels recounted from the contract with
@@ -592,6 +593,11 @@ AREA_ACCUMULATE_MAE_MAX = 0.01
 #: mean error about a sixth of a step; measured 0.020. About 2 x each:
 AREA_DISK_ACCUMULATE_MAE_MAX = 0.01
 AREA_DISK_PCSS_MAE_MAX = 0.035
+
+#: The sweep's fractional keys (acne_mean, light_bleeding_mean, edge_mae) from one sort of the tap differences
+#: against the same keys of a render at that bias: the same counts summed in another order, the row rounded to
+#: 12 significant digits (issue 14 sweep axes). 1e-9 relative is far below one pixel's share (about 4e-6 at 512 x 512).
+GRADED_SWEEP_REL = 1e-9
 
 #: FLIP on crops with context (``flip_at``) against the whole image's map at the
 #: same pixels. The values are FLIP's own to the last bit when the exposure range
