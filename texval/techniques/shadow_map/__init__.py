@@ -2,11 +2,14 @@
 
 ``texval compare`` scores each light that casts shadows (or ``--light``) on
 the reference's receiver pixels against one warm raster frame
-(:mod:`.evaluate`); ``texval sweep`` crosses backend x light x resolution x
-slope bias x normal offset x filter x depth format, each unit evaluating
-the whole bias axis from one map (:mod:`.sweep`), and writes ``sweep.csv``,
-``summary.json`` and the images of :mod:`.report`; ``texval bench`` runs
-:data:`SUITE`; ``texval score`` grades an engine's ``--visibility I=FILE``
+(:mod:`.evaluate`; directional lights with cascades also get
+``shimmer_rate``, ``--shimmer``); ``texval sweep`` crosses backend x light x
+resolution x slope bias x normal offset x filter x depth format x bias mode x
+cascade settings x moment prefilter, each unit evaluating the whole bias
+axis from one map (:mod:`.sweep`), and writes ``sweep.csv``,
+``summary.json`` and the images of :mod:`.report` (issue 14's sections:
+:mod:`.report_engines`); ``texval bench`` runs :data:`SUITE` and
+:data:`SUITE_ENGINES`; ``texval score`` grades an engine's ``--visibility I=FILE``
 images (and shows its ``--shaded FILE``) with the same entry code
 (:func:`texval.techniques.shadow_map.evaluate.external_frame`).
 """
@@ -37,6 +40,12 @@ SUITE = [
     ("grazing", "pyrender", 2048, "fixed", "pyrender", False),
     ("thin_caster", "moderngl", 2048, "default", "none", False),
     ("thin_caster", "pyrender", 2048, "fixed", "pyrender", False),
+]
+#: Issue 14's techniques: (scene, backend, resolution, bias, filter, quick, further settings of ShadowMapConfig).
+SUITE_ENGINES = [
+    ("outdoor", "moderngl", 1024, 0.05, "none", False, {"cascades": 4, "split": "practical:0.75"}),
+    ("grazing", "moderngl", 1024, 1e-4, "none", False, {"bias_mode": "receiver-plane"}),
+    ("stacked", "moderngl", 1024, 0.02, "vsm", True, {"filter_radius": 2.0}),
 ]
 
 #: Cases of backends with their own settings: (scene, backend, resolution, that backend's settings, quick). three.js:
@@ -70,9 +79,24 @@ def default_bias() -> float:
     return v
 
 
-def case_name(scene, backend, resolution, bias, filt) -> str:
+def case_name(scene, backend, resolution, bias, filt, more=None) -> str:
     b = bias if isinstance(bias, str) else f"{bias:g}"
-    return f"{scene}/{backend}/R{resolution}/bias={b}/{filt}"
+    tail = "".join(f"/{k}={v:g}" if isinstance(v, float) else f"/{k}={v}" for k, v in (more or {}).items())
+    return f"{scene}/{backend}/R{resolution}/bias={b}/{filt}{tail}"
+
+
+def setting_text(e: dict) -> str:
+    """The issue-14 settings of a summary entry that differ from their defaults, as a short text (" receiver-plane")."""
+    d = ShadowMapConfig()
+    parts = []
+    if e.get("bias_mode", d.bias_mode) != d.bias_mode:
+        parts.append(str(e["bias_mode"]))
+    if (e.get("cascades") or 1) > 1:
+        parts.append(f"{e['cascades']} cascades {e.get('split')} {e.get('cascade_fit')} blend {e.get('cascade_blend'):g} "
+                     f"bias {e.get('cascade_bias')}")
+    if e.get("filter") in ("vsm", "evsm", "msm"):
+        parts.append(f"radius {e.get('filter_radius', d.filter_radius):g} A {e.get('light_bleeding_reduction', 0.0):g}")
+    return "".join(f" {p}" for p in parts)
 
 
 class ShadowMap(TechniqueBase):
@@ -91,25 +115,32 @@ class ShadowMap(TechniqueBase):
         "acne_rate": {"abs": 0.0005, "rel": 0.25},
         "leak_rate": {"abs": 0.001, "rel": 0.25},
         "boundary_error_px": {"abs": 0.05, "rel": 0.25},
+        # the moment maps' regression: light inside shadows (vsm R=2 on stacked at 1024 texels: about 1e-3)
+        "light_bleeding_mean": {"abs": 0.0005, "rel": 0.25},
     }
 
     def check(self, session) -> None:
         session.lights  # noqa: B018 - checks --light
         # the fractional keys (edge_mae, edge_flip, light bleeding by depth complexity) need the reference's
         # sub-pixel grid and caster counts
-        session.reference_options.update(supersample=session.config(ShadowReferenceConfig).reference_supersample,
-                                         depth_complexity=True)
+        grading = session.config(ShadowReferenceConfig)
+        session.reference_options.update(supersample=grading.reference_supersample, depth_complexity=True)
+        if grading.shimmer == "on" and session.backend != "moderngl":
+            raise OptionError("--shimmer", f"on is measured with moderngl only, not {session.backend}")
+        if grading.shimmer == "on" and not any(session.scene.lights[i].type == "directional" for i in session.lights):
+            raise OptionError("--shimmer", f"on applies to directional lights; scene {session.scene.name!r} measures none")
 
     def applies(self, session) -> bool:
         return bool(session.lights)  # every result has "lights" all the same (always), empty without one
 
     def compare(self, session) -> Contribution:
-        from texval.techniques.shadow_map.evaluate import entries, frames, timing, write_outputs
+        from texval.techniques.shadow_map.evaluate import add_shimmer, entries, frames, timing, write_outputs
 
         if not session.lights:
             return Contribution(entries={"lights": []})
         ref, ras = frames(session)
         lights = entries(session, ref, ras)
+        shimmer_ms = add_shimmer(session, lights, ref, ras)
 
         def write(d, result):
             write_outputs(d, session.scene, result, ref, ras)
@@ -122,7 +153,10 @@ class ShadowMap(TechniqueBase):
         settings = ras.meta.get("settings")
         if settings is None:
             settings = session.raster_settings().to_dict()
-        settings = {**settings, "reference_supersample": session.config(ShadowReferenceConfig).reference_supersample}
+        if shimmer_ms is not None:
+            tm["shimmer"] = round(shimmer_ms, 3)
+        grading = session.config(ShadowReferenceConfig)
+        settings = {**settings, "reference_supersample": grading.reference_supersample, "shimmer": grading.shimmer}
         return Contribution(entries={"lights": lights}, timing_ms=tm, versions=versions, settings_replace=settings, write=write)
 
     # -- score (images rendered elsewhere) ---------------------------------------
@@ -195,36 +229,73 @@ class ShadowMap(TechniqueBase):
 
     def units(self, session) -> list:
         """Every unit; pyrender gets one per light and resolution (its bias, filter and depth are fixed); a backend with
-        its own config (three.js) one per light, resolution and combination of its config's sweep axes (one frame each)."""
-        from itertools import product
+        its own config (three.js) one per light, resolution and combination of its config's sweep axes (one frame each).
+
+        The technique axes (bias mode, cascades, moment prefilter) cross the
+        others; a setting that does not apply to a light or filter is held at
+        its default (:func:`texval.techniques.shadow_map.sweep.applicable`),
+        so that no map is rendered twice under two names.
+        """
+        import itertools
 
         from texval.kit.options import options
-        from texval.techniques.shadow_map.sweep import PYRENDER_FILTER, Unit, own_filter_label
+        from texval.techniques.shadow_map.sweep import PYRENDER_FILTER, TECHNIQUE_AXES, Unit, applicable, own_filter_label
 
         axes = session.axes(ShadowMapConfig)
         d = ShadowMapConfig()
         lights = self._unit_lights(session)
         res = axes.get("resolution") or (d.resolution,)
+        names = ("slope_bias", "normal_offset", "filter", "depth_format", *TECHNIQUE_AXES)
+        values = [axes.get(n) or (getattr(d, n),) for n in names]
         out = []
         for b in session.backends:
             own = session.entry(b).config_class()
             if own is not None:
                 own_axes, own_default = session.axes(own), own()
-                names = [f.name for f, o in options(own) if o.sweep == "axis" and not o.shared]
-                for values in product(*[own_axes.get(n) or (getattr(own_default, n),) for n in names]):
-                    st = tuple(zip(names, values))
-                    out += [Unit(b, l, r, 0.0, 0.0, own_filter_label(b, st), "n/a", st) for l in lights for r in res]
+                own_names = [f.name for f, o in options(own) if o.sweep == "axis" and not o.shared]
+                for own_values in itertools.product(*[own_axes.get(n) or (getattr(own_default, n),) for n in own_names]):
+                    st = tuple(zip(own_names, own_values))
+                    out += [Unit(b, l, r, 0.0, 0.0, own_filter_label(b, st), "n/a", backend_settings=st)
+                            for l in lights for r in res]
                 continue
             if b == "pyrender":
                 out += [Unit(b, l, r, 0.0, 0.0, PYRENDER_FILTER, "fixed") for l in lights for r in res]
                 continue
-            out += [
-                Unit(b, l, r, s, n, f, fmt)
-                for l in lights for r in res for s in axes.get("slope_bias") or (d.slope_bias,)
-                for n in axes.get("normal_offset") or (d.normal_offset,) for f in axes.get("filter") or (d.filter,)
-                for fmt in axes.get("depth_format") or (d.depth_format,)
-            ]
+            for l in lights:
+                lt = session.scene.lights[l].type
+                for r in res:
+                    for combo in itertools.product(*values):
+                        u = Unit(b, l, r, **applicable(dict(zip(names, combo)), lt))
+                        if u not in out:
+                            out.append(u)
         return out
+
+    def check_sweep(self, session) -> None:
+        """Refuse, before anything renders, axes that combine into a map the renderer cannot make, or that apply to no light."""
+        from texval.kit.options import flag
+        from texval.techniques.shadow_map.sweep import CASCADE_AXES, MOMENT_AXES
+
+        axes = session.axes(ShadowMapConfig)
+        d = ShadowMapConfig()
+        self.reference_supersample(session)  # OptionError naming --reference-supersample
+        for u in self.units(session):
+            if u.backend != "pyrender" and not u.backend_settings:  # a backend config's unit has no map of ours
+                u.config(d.bias)  # OptionError naming the option (a bias mode with a moment map, cascades with vsm, ...)
+        lights = self._unit_lights(session)
+        directional = [l for l in lights if session.scene.lights[l].type == "directional"]
+        given = {k for k, v in axes.items() if v is not None and tuple(v) != (getattr(d, k),)}
+        for k in ("cascades", *CASCADE_AXES):
+            if k in given and not directional:
+                raise OptionError(flag(ShadowMapConfig, k), f"applies to directional lights only; the swept lights of scene "
+                                  f"{session.scene.name!r} are {', '.join(sorted({session.scene.lights[l].type for l in lights}))}")
+        for k in CASCADE_AXES:
+            if k in given and not any(c > 1 for c in (axes.get("cascades") or (d.cascades,))):
+                raise OptionError(flag(ShadowMapConfig, k), "applies to cascaded maps only: give --cascades above 1")
+        from texval.rasterized.config import MOMENT_FILTERS
+
+        for k in MOMENT_AXES:
+            if k in given and not any(f in MOMENT_FILTERS for f in (axes.get("filter") or (d.filter,))):
+                raise OptionError(flag(ShadowMapConfig, k), f"applies to the moment maps only: give --filter {'|'.join(MOMENT_FILTERS)}")
 
     def bias_axis(self, session, units) -> tuple[list, dict]:
         """The bias axis and its record (``summary.json``'s ``bias_axis``): the given one, or the default derived from the reference."""
@@ -249,12 +320,31 @@ class ShadowMap(TechniqueBase):
 
         return session.resource(("shadow_map", "bias_axis"), make)
 
+    def reference_supersample(self, session) -> int:
+        """K of the sweep reference's V*_ss grid: ``--reference-supersample`` of the sweep, else the default."""
+        v = session.axes(ShadowReferenceConfig).get("reference_supersample")
+        if v is None:
+            return session.config(ShadowReferenceConfig).reference_supersample
+        return ShadowReferenceConfig(reference_supersample=v).reference_supersample
+
     def reference(self, session, unit_lights):
-        return session.reference(lights=unit_lights, shaded=SHADOW_REFERENCE["shaded"], cached=True)
+        """The units' reference (through the cache), with V*_ss on the K x K grid of ``--reference-supersample`` and the
+        caster counts along each shadow ray (light bleeding by depth complexity)."""
+        k = self.reference_supersample(session)
+
+        def make():
+            from texval.reference.cache import cached_reference
+
+            return cached_reference(session.scene, lights=list(unit_lights), shaded=SHADOW_REFERENCE["shaded"],
+                                    spp=SHADOW_REFERENCE["spp"], use_cache=session.use_cache, supersample=k,
+                                    depth_complexity=True)[0]
+
+        return session.resource(("shadow_map", "reference", tuple(unit_lights), k), make)
 
     def depends(self, session, unit) -> dict:
         biases, _ = self.bias_axis(session, self.units(session))
-        settings = {"reference": SHADOW_REFERENCE}
+        settings = {"reference": {**SHADOW_REFERENCE,
+                                  "supersample": self.reference_supersample(session), "depth_complexity": True}}
         # pyrender's bias is fixed and a backend config's bias is in its unit: those units do not depend on the bias axis
         if unit.backend != "pyrender" and not unit.backend_settings:
             settings["biases"] = biases
@@ -267,8 +357,20 @@ class ShadowMap(TechniqueBase):
             return {}
         biases, _ = self.bias_axis(session, self.units(session))
         ref = self.reference(session, sorted({u.light for u in self.units(session)}))
-        per_light = {l: {"ref": reference_payload(ref, l), "biases": biases} for l in sorted({u.light for u in units})}
+        # the shimmer of cascaded units needs the reference with the camera moved sideways
+        shimmering = sorted({u.light for u in units if u.cascades > 1 and u.backend != "pyrender"})
+        moved = self.moved_reference(session, shimmering) if shimmering else None
+        per_light = {l: {"ref": reference_payload(ref, l, moved if l in shimmering else None), "biases": biases}
+                     for l in sorted({u.light for u in units})}
         return {u.key(): per_light[u.light] for u in units}
+
+    def moved_reference(self, session, lights):
+        """The reference of ``lights`` with the camera moved 1 cm sideways (through the cache), for the cascades' shimmer."""
+        from texval.compare.cascade_metrics import SHIMMER_STEP_M, moved_camera
+        from texval.reference.cache import cached_reference
+
+        return cached_reference(moved_camera(session.scene, SHIMMER_STEP_M), lights=list(lights), shaded=False, spp=1,
+                                use_cache=session.use_cache)[0]
 
     def run_unit(self, session, unit, payload):
         from texval.techniques.base import UnitResult
@@ -342,7 +444,7 @@ class ShadowMap(TechniqueBase):
 
         lines = []
         for e in json.loads((out_dir / "summary.json").read_text())["entries"]:
-            head = f"texval: {e['backend']} light {e['light']} R={e['resolution']} {e['filter']}: "
+            head = f"texval: {e['backend']} light {e['light']} R={e['resolution']} {e['filter']}{setting_text(e)}: "
             if e.get("status") == "unsupported":
                 lines.append(head + f"unsupported ({e.get('reason', '')})")
                 continue
@@ -378,7 +480,10 @@ class ShadowMap(TechniqueBase):
                           {"backend": b, "resolution": r, "bias": bias, "filter": f}, quick=q)
                 for sc, b, r, bias, f, q in SUITE] + [
             BenchCase(self.name, own_case_name(sc, b, r, st), sc, {"backend": b, "resolution": r, "backend_settings": st}, quick=q)
-            for sc, b, r, st, q in OWN_SUITE]
+            for sc, b, r, st, q in OWN_SUITE] + [
+            BenchCase(self.name, case_name(sc, b, r, bias, f, more), sc,
+                      {"backend": b, "resolution": r, "bias": bias, "filter": f, "shadow": more}, quick=q)
+            for sc, b, r, bias, f, q, more in SUITE_ENGINES]
 
     def bench_run(self, session, case, repeat: int) -> dict:
         import statistics
@@ -394,10 +499,10 @@ class ShadowMap(TechniqueBase):
         else:
             bias = default_bias() if st["bias"] == "default" else (0.0 if st["bias"] == "fixed" else float(st["bias"]))
             filt = "none" if st["backend"] == "pyrender" else st["filter"]
-            cfg = replace(session.config(ShadowMapConfig), resolution=st["resolution"], bias=bias, filter=filt)
+            cfg = replace(session.config(ShadowMapConfig), resolution=st["resolution"], bias=bias, filter=filt, **st.get("shadow", {}))
             settings = session.raster_settings(st["backend"]).with_(**{k: v for k, v in cfg.to_dict().items() if k != "cull"})
             extra = {"backend": st["backend"], "resolution": st["resolution"], "bias": bias if st["bias"] != "fixed" else "fixed",
-                     "filter": st["filter"]}
+                     "filter": st["filter"], **st.get("shadow", {})}
         lights = [i for i, lt in enumerate(sc.lights) if lt.casts_shadows]
         # the pixel-centre reference alone (no sub-pixel grid or caster counts): its cost is the calibration's
         ref = session.reference(lights=lights, shaded=False, options={})

@@ -65,6 +65,39 @@ def entries(session, ref, ras) -> list[dict]:
     return [light_entry(session.scene, ref, ras, i) for i in session.lights]
 
 
+def shimmer_lights(session, entries) -> list[int]:
+    """The lights whose ``shimmer_rate`` is measured (``--shimmer``, :class:`ShadowReferenceConfig`)."""
+    from texval.techniques.shadow_map.config import ShadowReferenceConfig
+
+    mode = session.config(ShadowReferenceConfig).shimmer
+    if mode == "off" or session.backend != "moderngl":
+        return []
+    cascaded = session.raster_settings().cascades > 1
+    return [e["index"] for e in entries
+            if e.get("status") == "ok" and e["type"] == "directional" and (mode == "on" or cascaded)]
+
+
+def add_shimmer(session, entries, ref, ras) -> float | None:
+    """Add ``shimmer_rate`` and its companions to the entries of :func:`shimmer_lights`; their cost in ms (None: none measured).
+
+    The unmoved frames are the compare's own; the moved ones are rendered
+    once per light (:func:`texval.compare.cascade_metrics.shimmer`).
+    """
+    from texval.compare.cascade_metrics import shimmer
+
+    chosen = shimmer_lights(session, entries)
+    if not chosen:
+        return None
+    t0 = time.perf_counter()
+    settings = session.raster_settings()
+    renderer = session.renderer()
+    for e in entries:
+        if e["index"] in chosen:
+            session.say(f"shimmer: light {e['index']} with the camera moved 1 cm sideways")
+            e.update(shimmer(session.scene, settings, e["index"], renderer=renderer, ref=ref, ras=ras))
+    return (time.perf_counter() - t0) * 1e3
+
+
 def timing(ref, ras) -> dict:
     return {
         "reference": round(float(ref.timing_ms["visibility"]), 3),
@@ -104,6 +137,8 @@ def write_outputs(out: Path, scene, result: dict, ref, ras) -> list[Path]:
         masks = error_masks(rl.visibility > 0.5, np.where(np.isnan(tl.visibility), 1.0, tl.visibility), mask=rl.receivers)
         base = ref.shaded if ref.shaded is not None else rl.visibility
         written.append(write_png(out / f"overlay_L{i}.png", overlay(base, masks["acne"], masks["leak"], exposure=ex)))
+        if "cascade_index" in tl.extra:
+            written.append(write_png(out / f"cascade_index_L{i}.png", cascade_index_rgb8(tl.extra["cascade_index"], rl.receivers)))
     return written
 
 
@@ -122,6 +157,20 @@ def shaded_lights_note(scene, ref) -> str:
     delta = ref.meta.get("shaded_lights", [i for i in range(len(scene.lights)) if i not in area])
     return (f"delta lights {', '.join(map(str, delta)) or '(none)'} only (area lights {', '.join(map(str, area))}: "
             "their V* is graded in area_*.exr)")
+
+
+#: Colours of cascades 0..7 in ``cascade_index_L{i}.png`` (matplotlib's tab10); pixels that are not receivers are grey.
+CASCADE_COLOURS = np.array([[31, 119, 180], [255, 127, 14], [44, 160, 44], [214, 39, 40], [148, 103, 189], [140, 86, 75],
+                            [227, 119, 194], [188, 189, 34]], np.uint8)
+
+
+def cascade_index_rgb8(index: np.ndarray, receivers: np.ndarray) -> np.ndarray:
+    """The cascade each receiver pixel is looked up in, as an RGB image (:data:`CASCADE_COLOURS`)."""
+    idx = np.asarray(index).astype(np.int64)
+    img = np.full(idx.shape + (3,), 96, np.uint8)
+    ok = receivers & (idx >= 0)
+    img[ok] = CASCADE_COLOURS[np.clip(idx[ok], 0, len(CASCADE_COLOURS) - 1)]
+    return img
 
 
 def build_result(scene, backend: str, settings, ref, ras, lights) -> dict:

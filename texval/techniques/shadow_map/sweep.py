@@ -2,8 +2,15 @@
 
 Work units
     One unit per backend x light x shadow map, a map being one combination
-    of resolution, slope bias, normal offset, filter and depth format. Each
-    unit renders its map once and evaluates every value of the bias axis.
+    of resolution, slope bias, normal offset, filter, depth format and
+    issue 14's settings (bias mode, cascades with their split, fit, blend
+    and bias, the moment maps' prefilter radius and light-bleeding
+    reduction; :data:`TECHNIQUE_AXES`). A setting that does not apply to a
+    map (cascades of a spot light, a radius of pcf3) is held at its default
+    (:func:`applicable`). Each unit renders its map once and evaluates
+    every value of the bias axis. Its key is the old one plus a suffix for
+    every setting away from its default (:meth:`Unit.suffix`), so a sweep at
+    the defaults keeps its keys, and its ``depends`` holds every setting.
     A backend with its own settings (three.js) has no per-tap pass: its unit
     is one frame of one combination of resolution and its config's sweep
     axes (``--threejs-bias`` included), its row carries them as
@@ -23,8 +30,17 @@ The bias axis costs almost nothing
     one sort per set each bias value costs a binary search, and memory does
     not grow with the number of bias values. The comparisons use float32
     like the shader, so a row equals ``texval compare --bias B`` exactly.
-    ``hw`` compares inside the sampler, so for it the lighting pass runs
-    once per bias value (the map is still rendered once).
+    ``hw`` compares inside the sampler, the moment maps bound the moments
+    at ``w - bias`` and blended cascades cross-fade two lookups, so for them
+    the lighting pass runs once per bias value (the map is still rendered
+    once). The fractional keys (``acne_mean``, ``light_bleeding_mean`` and
+    ``_rate``, ``edge_mae``) come from the same tap differences
+    (:class:`GradedCounter`).
+
+Shimmer
+    A cascaded unit measures ``shimmer_rate`` at its best bias (two more
+    renders, the camera moved 1 cm sideways, the moved reference shipped in
+    the payload): its summary entry's ``shimmer``.
 
 Resume, reruns and clusters are the generic sweep's (:mod:`texval.run.sweep`):
 a unit's numbers depend on the scene, the unit, the bias axis and the
@@ -51,6 +67,7 @@ from texval.compare.predict import (
 from texval.compare.shadow import BOUNDARY_MARGIN_PX, boundary_distance, boundary_pixels, error_masks, shadow_metrics
 from texval.conventions import rebase
 from texval.kit.images import exposure, overlay, png_bytes
+from texval.rasterized.config import MOMENT_FILTERS
 from texval.techniques.shadow_map.config import ShadowMapConfig
 
 log = logging.getLogger("texval.sweep")
@@ -61,7 +78,15 @@ CONTRACT_COLUMNS = [
 ]
 #: Columns added to the contract's (the contract lets options and columns be added).
 EXTRA_COLUMNS = ["depth_format", "aliasing_m_p95", "receiver_pixels", "predicted_acne_rate", "technique_ms"]
-COLUMNS = CONTRACT_COLUMNS + EXTRA_COLUMNS
+#: Issue 14's settings (sweep axes, named as their ``settings`` keys) and fractional grades (the light entry's keys,
+#: results contract, Additions), after the columns above so that a reader of the old columns sees them unchanged.
+TECHNIQUE_COLUMNS = ["bias_mode", "cascades", "split", "cascade_fit", "cascade_blend", "cascade_bias", "filter_radius",
+                     "light_bleeding_reduction", "acne_mean", "light_bleeding_mean", "light_bleeding_rate", "edge_mae",
+                     "light_bleeding_mean_casters_1", "light_bleeding_rate_casters_1", "light_bleeding_mean_casters_2plus",
+                     "light_bleeding_rate_casters_2plus"]
+#: The depth-complexity classes of the light-bleeding columns: the light entry's ``light_bleeding_by_casters`` keys.
+CASTER_COLUMNS = {"1": "casters_1", "2+": "casters_2plus"}
+COLUMNS = CONTRACT_COLUMNS + EXTRA_COLUMNS + TECHNIQUE_COLUMNS
 #: A prediction "agrees" when measured / predicted lies within this factor.
 AGREEMENT_FACTOR = 2.0
 #: The default ``--bias`` axis is ``log:DEFAULT_BIAS_START:TOP:DEFAULT_BIAS_COUNT``
@@ -104,15 +129,32 @@ def backend_columns() -> list[str]:
             for f, o in options(b.config_class()) if o.sweep == "axis" and not o.shared]
 
 
+_D = ShadowMapConfig()
+
+#: The unit's settings besides the contract's (bias mode, cascades, moment prefilter), each a sweep axis, with
+#: its default: a unit at every default has the key and CSV values it had before these axes existed.
+TECHNIQUE_AXES = ("bias_mode", "cascades", "split", "cascade_fit", "cascade_blend", "cascade_bias", "filter_radius",
+                  "light_bleeding_reduction")
+#: The cascade settings, which apply to directional lights with ``cascades`` > 1 only.
+CASCADE_AXES = ("split", "cascade_fit", "cascade_blend", "cascade_bias")
+#: The moment maps' settings, which apply to the filters vsm, evsm and msm only.
+MOMENT_AXES = ("filter_radius", "light_bleeding_reduction")
+
+
 @dataclass(frozen=True)
 class Unit:
     """One backend x light x shadow map of a sweep.
+
+    A setting that does not apply to the unit's map is held at its default
+    (and recorded so in its rows): the cascade settings for a light that is
+    not directional or a unit of one cascade, the moment prefilter for a
+    filter that is not a moment map (:func:`applicable`).
 
     ``backend_settings``: for a backend with its own config (three.js), the
     values of that config's sweep axes as ``(field, value)`` pairs, in field
     order (each unit is one frame; the forward renderer's fields are then
     unused: slope bias, normal offset 0, filter :func:`own_filter_label`,
-    depth format ``n/a``).
+    depth format ``n/a``, the technique axes at their defaults).
     """
 
     backend: str
@@ -122,25 +164,67 @@ class Unit:
     normal_offset: float
     filter: str
     depth_format: str
+    bias_mode: str = _D.bias_mode
+    cascades: int = _D.cascades
+    split: str = _D.split
+    cascade_fit: str = _D.cascade_fit
+    cascade_blend: float = _D.cascade_blend
+    cascade_bias: str = _D.cascade_bias
+    filter_radius: float = _D.filter_radius
+    light_bleeding_reduction: float = _D.light_bleeding_reduction
     backend_settings: tuple = ()
 
+    def fields(self, bias: float) -> dict:
+        """The shadow map's fields of this unit at ``bias``."""
+        return {"resolution": self.resolution, "bias": float(bias), "slope_bias": self.slope_bias,
+                "normal_offset": self.normal_offset, "filter": self.filter, "depth_format": self.depth_format,
+                **{k: getattr(self, k) for k in TECHNIQUE_AXES}}
+
     def config(self, bias: float) -> ShadowMapConfig:
-        return ShadowMapConfig(
-            resolution=self.resolution, bias=bias, slope_bias=self.slope_bias,
-            normal_offset=self.normal_offset, filter=self.filter, depth_format=self.depth_format,
-        )
+        return ShadowMapConfig(**self.fields(bias))
 
     def settings(self, base, bias: float):
         """The renderer's settings: ``base`` (the session's, :meth:`texval.techniques.session.Session.raster_settings`)
         with this unit's shadow map at ``bias``."""
-        return base.with_(**{k: v for k, v in self.config(bias).to_dict().items() if k != "cull"})
+        return base.with_(**self.fields(bias))
+
+    @property
+    def cascaded(self) -> bool:
+        return self.cascades > 1
 
     def key(self) -> str:
         if self.backend_settings:
             return f"{self.backend}_L{self.light}_R{self.resolution}_" + "_".join(_key_text(v) for _, v in self.backend_settings)
         if self.backend == "pyrender":
             return f"pyrender_L{self.light}_R{self.resolution}"
-        return f"{self.backend}_L{self.light}_R{self.resolution}_s{self.slope_bias:g}_n{self.normal_offset:g}_{self.filter}_{self.depth_format}"
+        key = f"{self.backend}_L{self.light}_R{self.resolution}_s{self.slope_bias:g}_n{self.normal_offset:g}_{self.filter}_{self.depth_format}"
+        return key + self.suffix()
+
+    def suffix(self) -> str:
+        """The key's part for the settings that differ from their defaults (empty at every default)."""
+        out = ""
+        if self.bias_mode != _D.bias_mode:
+            out += f"_bm-{self.bias_mode}"
+        if self.cascades != _D.cascades:
+            out += f"_c{self.cascades}"
+        if (self.split, self.cascade_fit, self.cascade_blend, self.cascade_bias) != (_D.split, _D.cascade_fit, _D.cascade_blend, _D.cascade_bias):
+            out += f"_{self.split.replace(':', '-')}_{self.cascade_fit}_w{self.cascade_blend:g}_{self.cascade_bias}"
+        if (self.filter_radius, self.light_bleeding_reduction) != (_D.filter_radius, _D.light_bleeding_reduction):
+            out += f"_r{self.filter_radius:g}_a{self.light_bleeding_reduction:g}"
+        return out
+
+
+def applicable(settings: dict, light_type: str) -> dict:
+    """``settings`` (the unit's axes) with those that do not apply to its map set to their defaults (see :class:`Unit`)."""
+    out = dict(settings)
+    if light_type != "directional" or out.get("cascades", _D.cascades) == 1:
+        out["cascades"] = _D.cascades
+        out.update({k: getattr(_D, k) for k in CASCADE_AXES})
+    from texval.rasterized.config import MOMENT_FILTERS
+
+    if out.get("filter") not in MOMENT_FILTERS:
+        out.update({k: getattr(_D, k) for k in MOMENT_AXES})
+    return out
 
 
 def _key_text(v) -> str:
@@ -285,6 +369,138 @@ class ThresholdCounter:
         return {"acne_rate": float(acne), "leak_rate": float(leak), "boundary_error_px": float(bnd)}
 
 
+class GradedCounter:
+    """The fractional keys of a map for many b from its per-tap differences (results contract, Additions).
+
+    V(x) = float32(number of taps with w - w'_i <= b) / float32(K), as the
+    shader divides. ``acne_mean`` and ``light_bleeding_mean`` are means of V
+    over fixed sets: with the pixels' m-th smallest tap values sorted (one
+    sort per m), the count of pixels with at least m lit taps is a binary
+    search, and the mean is their sum weighted by V's steps;
+    ``light_bleeding_rate`` is a count of critical values c(x) <= b;
+    ``edge_mae`` (mean |V - V*_ss| over the edge band) is evaluated on the
+    band's pixels alone. They equal :func:`texval.compare.grading.graded_keys`
+    of a render at b up to the rounding of the sums (tested).
+    """
+
+    def __init__(self, taps, valid, crit, v_ref, receivers, dist, v_ss=None, caster_count=None):
+        vref = np.asarray(v_ref) > 0.5
+        rec = np.asarray(receivers, bool)
+        near = dist <= BOUNDARY_MARGIN_PX
+        t = np.where(np.isnan(taps) | ~valid[..., None], -np.inf, taps).astype(np.float32)
+        self.k = t.shape[-1]
+        acne = rec & vref & ~near
+        bleed = rec & ~vref & ~near
+        self.n_acne, self.n_bleed = int(acne.sum()), int(bleed.sum())
+        # V = float32(m / K) with m lit taps, as the shader divides: the share of pixels with at least m lit taps
+        # (the m-th smallest tap <= b) weighs the step float32(m / K) - float32((m - 1) / K)
+        k = self.k
+        self.steps = [float(np.float32(m) / np.float32(k)) - float(np.float32(m - 1) / np.float32(k)) for m in range(1, k + 1)]
+        self.acne = self._columns(t[acne])
+        self.bleed = self._columns(t[bleed])
+        self.bleed_crit = np.sort(crit[bleed])
+        # the same per depth complexity of the reference's shadow ray (one caster, overlapping casters)
+        self.classes = {}
+        if caster_count is not None:
+            from texval.compare.shadow import CASTER_CLASSES
+
+            cc = np.asarray(caster_count).astype(np.int64)
+            for name, (lo, hi) in CASTER_CLASSES.items():
+                sel = bleed & (cc >= lo) & (True if hi is None else cc <= hi)
+                self.classes[name] = (int(sel.sum()), self._columns(t[sel]), np.sort(crit[sel]))
+        self.band_taps = self.band_ss = None
+        if v_ss is not None:
+            band = rec & near & np.isfinite(v_ss)
+            self.band_taps, self.band_ss = t[band], np.asarray(v_ss, np.float64)[band]
+
+    @staticmethod
+    def _columns(t: np.ndarray) -> list:
+        """Per m = 1..K, the sorted m-th smallest tap value of each pixel of the set."""
+        per_pixel = np.sort(t, axis=-1)
+        return [np.sort(per_pixel[:, m]) for m in range(per_pixel.shape[-1])]
+
+    def _sum_v(self, columns, b) -> float:
+        return sum(w * int(np.searchsorted(c, b, side="right")) for w, c in zip(self.steps, columns))
+
+    def metrics(self, bias: float) -> dict:
+        b = np.float32(bias)
+        k = self.k
+        out = {
+            "acne_mean": 1.0 - self._sum_v(self.acne, b) / self.n_acne if self.n_acne else 0.0,
+            "light_bleeding_mean": self._sum_v(self.bleed, b) / self.n_bleed if self.n_bleed else 0.0,
+            "light_bleeding_rate": int(np.searchsorted(self.bleed_crit, b, side="right")) / self.n_bleed if self.n_bleed else 0.0,
+            "edge_mae": None,
+        }
+        for name, col in CASTER_COLUMNS.items():
+            n, cols, cr = self.classes.get(name, (0, None, None))
+            out[f"light_bleeding_mean_{col}"] = (self._sum_v(cols, b) / n if n else 0.0) if self.classes else None
+            out[f"light_bleeding_rate_{col}"] = (int(np.searchsorted(cr, b, side="right")) / n if n else 0.0) if self.classes else None
+        if self.band_taps is not None:
+            v = (self.band_taps <= b).sum(axis=-1).astype(np.float32) / np.float32(k)
+            out["edge_mae"] = float(np.abs(v.astype(np.float64) - self.band_ss).mean()) if v.size else 0.0
+        return {key: _sig(x, 12) for key, x in out.items()}
+
+
+def graded_metrics(v_ref, v, receivers, dist, v_ss=None, caster_count=None) -> dict:
+    """The fractional keys of one V image (the per-bias passes), as :func:`texval.compare.grading.graded_keys` has them."""
+    from texval.compare.shadow import acne_mean, edge_mae, light_bleeding
+
+    lb = light_bleeding(v_ref, v, mask=receivers, boundary_distance=dist, caster_count=caster_count)
+    out = {"acne_mean": acne_mean(v_ref, v, mask=receivers, boundary_distance=dist),
+           "light_bleeding_mean": lb["mean"], "light_bleeding_rate": lb["rate"],
+           "edge_mae": None if v_ss is None else edge_mae(v_ss, v, mask=receivers, v_ref=v_ref, boundary_distance=dist)}
+    for name, col in CASTER_COLUMNS.items():
+        c = (lb.get("by_casters") or {}).get(name)
+        out[f"light_bleeding_mean_{col}"] = None if c is None else c["mean"]
+        out[f"light_bleeding_rate_{col}"] = None if c is None else c["rate"]
+    return {key: _sig(x, 12) for key, x in out.items()}
+
+
+def unit_shimmer(scene, unit: Unit, ref: dict, renderer, base, bias: float) -> dict:
+    """``shimmer_rate`` and its companions of a cascaded unit at ``bias`` (its best): two renders, the camera moved 1 cm sideways.
+
+    As ``texval compare`` measures it (:func:`texval.compare.cascade_metrics.shimmer`), with the moved
+    reference from the payload; recorded in the unit's summary entry as ``shimmer`` with the ``bias``.
+    """
+    from types import SimpleNamespace
+
+    from texval.compare.cascade_metrics import SHIMMER_STEP_M, moved_camera, shimmer_rates
+
+    cfg = unit.settings(base, float(bias))
+    v1 = renderer.render(scene, cfg, lights=[unit.light]).light(unit.light).visibility
+    v2 = renderer.render(moved_camera(scene, SHIMMER_STEP_M), cfg, lights=[unit.light]).light(unit.light).visibility
+    r1 = SimpleNamespace(visibility=ref["visibility"], receivers=ref["receivers"])
+    r2 = SimpleNamespace(**ref["moved"])
+    return {"bias": float(bias), **{k: _sig(v, 12) if isinstance(v, float) else v for k, v in shimmer_rates(r1, r2, v1, v2).items()}}
+
+
+def cascade_of(splits, camera, points_rel, valid) -> np.ndarray:
+    """Each pixel's cascade as the shader selects it (the slice of its view depth; -1 where nothing is seen)."""
+    from texval.rasterized.lightspace import camera_basis
+
+    f, _, _ = camera_basis(camera)
+    vd = points_rel @ np.asarray(f, np.float64)
+    k = np.zeros(vd.shape, np.int64)
+    for d in splits[1:-1]:
+        k += vd >= d
+    return np.where(valid, k, -1)
+
+
+def unpredicted_reason(unit: Unit, cascaded: bool) -> str:
+    """Why a unit's summary has no predicted critical bias (``prediction``)."""
+    if unit.bias_mode != "constant":
+        # the floor of predict.predicted_critical_bias_mode (half a depth step) is a lower bound: on grazing the
+        # measured critical bias of receiver-plane and adaptive is 30 to 65 times it at 1024 and 2048 texels
+        # (4.0e-7 predicted, 1.2e-5 to 2.6e-5 measured; README, issue 14), so no prediction is claimed
+        return (f"bias mode {unit.bias_mode}: the residual model (depth quantum and shading-normal slopes) is a lower "
+                "bound that misses the measured critical bias by more than 10x")
+    if cascaded:
+        return "cascaded maps: the model is of one map"
+    if unit.filter != "none":
+        return f"filter {unit.filter}: the model is of one nearest compare"
+    return "slope bias or normal offset: the model is of a constant bias alone"
+
+
 # -- one unit -------------------------------------------------------------------
 
 def _sig(x, digits: int = 9):
@@ -360,9 +576,14 @@ def run_unit(scene, unit: Unit, biases, ref: dict, renderer, *, base=None, image
     vref = ref["visibility"] > 0.5
     rec = ref["receivers"]
     cfg0 = unit.settings(base, float(biases[0]))
+    cascaded = light.type == "directional" and unit.cascaded
+    moment = unit.filter in MOMENT_FILTERS
+    # one lighting pass per bias value where V is not a count of tap compares: hw (the sampler compares), the
+    # moment maps (V is a bound of the moments at w - bias) and blended cascades (V cross-faded)
+    per_bias = unit.filter == "hw" or moment or (cascaded and unit.cascade_blend > 0)
     # llvmpipe compiles a program on its first draw: one untimed frame per
-    # (light type, filter) and renderer keeps that out of raster_ms
-    warm_key = (light.type, unit.filter)
+    # program and renderer keeps that out of raster_ms
+    warm_key = (light.type, unit.filter, unit.bias_mode, unit.cascades if cascaded else 1)
     if warm_key not in renderer.warmed:
         renderer.render(scene, cfg0, lights=[unit.light])
         renderer.warmed.add(warm_key)
@@ -371,49 +592,75 @@ def run_unit(scene, unit: Unit, biases, ref: dict, renderer, *, base=None, image
     t0 = time.perf_counter()
     gpos, gnrm, gid, _ = renderer.gbuffer(scene)
     t_gbuffer = (time.perf_counter() - t0) * 1e3
-    lv = renderer.fit(scene, light, cfg0, gpos, gnrm, gid)
-    tex, depth_ms = renderer.depth_pass(scene, light, lv, cfg0)
+    mtex = casc = None
+    if cascaded:
+        casc = renderer.fit_cascades(scene, light, cfg0)
+        lv = casc[1][0]
+        tex, depth_ms = renderer.cascade_pass(scene, light, casc[1], cfg0)
+    else:
+        lv = renderer.fit(scene, light, cfg0, gpos, gnrm, gid)
+        if moment:
+            tex, mtex, depth_ms = renderer.moment_pass(scene, light, lv, cfg0)
+        else:
+            tex, depth_ms = renderer.depth_pass(scene, light, lv, cfg0)
+    maps = {"moments": mtex, "cascades": casc}
     valid = gid >= 0
+    dist = ref["boundary_distance"] if ref.get("boundary_distance") is not None else boundary_distance(vref, mask=rec)
     try:
         t1 = time.perf_counter()
-        if unit.filter in ("none", "depth-bilinear"):
+        if unit.filter in ("none", "depth-bilinear") and not per_bias:
             # one tap: the per-tap pass writes as many targets as the plain
             # lighting pass and does the same work, so it is the timed pass
-            shadow, taps = renderer.light_pass(scene, light, lv, tex, cfg0, taps=True)
+            shadow, taps = renderer.light_pass(scene, light, lv, tex, cfg0, taps=True, **maps)
             raster_ms = (time.perf_counter() - t0) * 1e3
         else:
-            shadow, _ = renderer.light_pass(scene, light, lv, tex, cfg0)
+            shadow, _ = renderer.light_pass(scene, light, lv, tex, cfg0, **maps)
             raster_ms = (time.perf_counter() - t0) * 1e3
         # what a renderer using the technique pays (as the frame's timing_ms.technique): the depth pass and the
         # lighting pass with its read-back, plus the G-buffer pass when a directional map is fitted to it
-        technique_ms = depth_ms + (time.perf_counter() - t1) * 1e3 + (t_gbuffer if light.type == "directional" else 0.0)
-        if unit.filter not in ("none", "depth-bilinear"):
-            taps = None if unit.filter == "hw" else renderer.light_pass(scene, light, lv, tex, cfg0, taps=True)[1]
+        technique_ms = depth_ms + (time.perf_counter() - t1) * 1e3 + (t_gbuffer if light.type == "directional" and not cascaded else 0.0)
+        if unit.filter not in ("none", "depth-bilinear") and not per_bias:
+            taps = renderer.light_pass(scene, light, lv, tex, cfg0, taps=True, **maps)[1]
         tw = np.where(valid, shadow[..., 3], np.nan)[rec]
         tw = tw[np.isfinite(tw)]
         texel_world = float(np.median(tw)) if tw.size else None
         metrics = {}
         crit = None
-        if unit.filter == "hw":
+        if per_bias:
             for b in biases:
-                sh, _ = renderer.light_pass(scene, light, lv, tex, unit.settings(base, float(b)))
+                sh, _ = renderer.light_pass(scene, light, lv, tex, unit.settings(base, float(b)), **maps)
                 v = np.where(valid, sh[..., 0], 1.0)
                 m = shadow_metrics(vref, v, mask=rec)
                 metrics[b] = {k: m[k] for k in ("acne_rate", "leak_rate", "boundary_error_px")}
+                metrics[b].update(graded_metrics(vref, v, rec, dist, ref.get("visibility_ss"), ref.get("caster_count")))
             n_rec = int(rec.sum())
         else:
             crit = critical_values(taps, valid)
+            counter = ThresholdCounter(crit, vref, rec, dist=dist)
+            graded = GradedCounter(taps, valid, crit, vref, rec, dist, ref.get("visibility_ss"), ref.get("caster_count"))
             del taps
-            counter = ThresholdCounter(crit, vref, rec, dist=ref.get("boundary_distance"))
             for b in biases:
-                metrics[b] = counter.metrics(float(b))
+                metrics[b] = {**counter.metrics(float(b)), **graded.metrics(float(b))}
             n_rec = counter.receiver_pixels
     finally:
         tex.release()
+        if mtex is not None:
+            mtex.release()
 
     origin = scene.camera.position
     pos_rel = rebase(np.where(np.isfinite(ref["position"]), ref["position"], 0.0), origin).astype(np.float64)
-    alias = aliasing_map(lv, pos_rel, ref["object_id"], unit.resolution) if analyses else np.full(rec.shape, np.nan)
+    cascade_index = None
+    if not analyses:
+        alias = np.full(rec.shape, np.nan)
+    elif cascaded:
+        # each pixel's m(x) in its own cascade's map
+        cascade_index = cascade_of(casc[0], scene.camera, pos_rel, valid)
+        alias = np.full(rec.shape, np.nan)
+        for k, view in enumerate(casc[1]):
+            in_k = cascade_index == k
+            alias[in_k] = aliasing_map(view, pos_rel, np.where(in_k, ref["object_id"], -1), unit.resolution)[in_k]
+    else:
+        alias = aliasing_map(lv, pos_rel, ref["object_id"], unit.resolution)
     a_rec = alias[rec & np.isfinite(alias)]
     alias_p95 = float(np.percentile(a_rec, 95)) if a_rec.size else None
 
@@ -425,6 +672,7 @@ def run_unit(scene, unit: Unit, biases, ref: dict, renderer, *, base=None, image
             "normal_offset": unit.normal_offset, "filter": unit.filter, **metrics[b],
             "texel_world": texel_world, "raster_ms": round(raster_ms, 3), "depth_format": unit.depth_format,
             "aliasing_m_p95": alias_p95, "receiver_pixels": n_rec, "technique_ms": round(technique_ms, 3),
+            **{k: getattr(unit, k) for k in TECHNIQUE_AXES},
         }
         rows.append(row)
 
@@ -436,9 +684,10 @@ def run_unit(scene, unit: Unit, biases, ref: dict, renderer, *, base=None, image
     ratio_map = None
     bound_p99 = None
     texel_img = np.where(valid, shadow[..., 3], np.nan)
-    if analyses and unit.filter == "none" and unit.slope_bias == 0 and unit.normal_offset == 0 and texel_world is not None:
+    predictable = (unit.filter == "none" and unit.slope_bias == 0 and unit.normal_offset == 0 and unit.bias_mode == "constant"
+                   and not cascaded)
+    if analyses and predictable and texel_world is not None:
         A, C = depth_slopes(lv, light, pos_rel, ref["normal"], texel_img)
-        dist = ref["boundary_distance"] if ref.get("boundary_distance") is not None else boundary_distance(vref, mask=rec)
         eligible = rec & vref & (dist > BOUNDARY_MARGIN_PX)
         ratio_map = bound_ratio_map(crit, critical_bias_map(A, C), rec & vref)
         r_el = ratio_map[eligible & np.isfinite(ratio_map)]
@@ -450,21 +699,28 @@ def run_unit(scene, unit: Unit, biases, ref: dict, renderer, *, base=None, image
         predicted = _sig(model.critical(ACNE_TARGET))
         for r in rows:
             r["predicted_acne_rate"] = _sig(model.rate(r["bias"]))
+    shimmer = None
+    if cascaded and ref.get("moved") is not None:
+        shimmer = unit_shimmer(scene, unit, ref, renderer, base, best["bias"])
     ratio = critical / predicted if (critical is not None and predicted) else None
     summary = {
         "backend": unit.backend, "light": unit.light, "light_type": light.type, "resolution": unit.resolution,
         "slope_bias": unit.slope_bias, "normal_offset": unit.normal_offset, "filter": unit.filter,
-        "depth_format": unit.depth_format, "critical_bias": critical, "predicted_critical_bias": predicted,
+        "depth_format": unit.depth_format, **{k: getattr(unit, k) for k in TECHNIQUE_AXES},
+        "critical_bias": critical, "predicted_critical_bias": predicted,
+        "prediction": "predicted" if predictable else "not predicted: " + unpredicted_reason(unit, cascaded),
         "prediction_ratio": ratio,
         "prediction_agrees": prediction_agrees(critical, predicted),
         "depth_error_bound_p99": bound_p99,
         "texel_world": texel_world, "aliasing_m_p95": alias_p95,
         "best": {k: best[k] for k in ("bias", "acne_rate", "leak_rate", "boundary_error_px", "raster_ms")},
     }
+    if shimmer is not None:
+        summary["shimmer"] = shimmer
 
     out_images = []
     if images:
-        out_images = _unit_images(unit, rows, critical, best, crit, ref, alias, ratio_map, valid)
+        out_images = _unit_images(unit, rows, critical, best, crit, ref, alias, ratio_map, valid, cascade_index)
     return {"unit": asdict(unit), "rows": rows, "summary": summary, "images": out_images}
 
 
@@ -610,10 +866,10 @@ def own_config_entries(docs) -> list[dict]:
     return out
 
 
-def _unit_images(unit, rows, critical, best, crit, ref, alias, ratio_map, valid):
+def _unit_images(unit, rows, critical, best, crit, ref, alias, ratio_map, valid, cascade_index=None):
     tag = f"{unit.backend}_L{unit.light}_R{unit.resolution}"
-    if (unit.slope_bias, unit.normal_offset, unit.filter, unit.depth_format) != (0.0, 0.0, "none", "d24"):
-        tag += f"_s{unit.slope_bias:g}_n{unit.normal_offset:g}_{unit.filter}_{unit.depth_format}"
+    if (unit.slope_bias, unit.normal_offset, unit.filter, unit.depth_format) != (0.0, 0.0, "none", "d24") or unit.suffix():
+        tag += f"_s{unit.slope_bias:g}_n{unit.normal_offset:g}_{unit.filter}_{unit.depth_format}" + unit.suffix()
     out = []
     biases = sorted(r["bias"] for r in rows)
     vref = ref["visibility"] > 0.5
@@ -621,7 +877,7 @@ def _unit_images(unit, rows, critical, best, crit, ref, alias, ratio_map, valid)
     base = ref["shaded"] if ref.get("shaded") is not None else ref["visibility"]
     ex = exposure(base)
     setting = {"slope_bias": unit.slope_bias, "normal_offset": unit.normal_offset, "filter": unit.filter,
-               "depth_format": unit.depth_format}
+               "depth_format": unit.depth_format, **{k: getattr(unit, k) for k in TECHNIQUE_AXES}}
     if crit is not None:
         low_cands = [b for b in biases if critical is None or b < critical / 4]
         high, grown = too_much_bias(rows)
@@ -645,6 +901,14 @@ def _unit_images(unit, rows, critical, best, crit, ref, alias, ratio_map, valid)
     png = _heatmap_png(np.where(rec, alias, np.nan), f"m(x), R={unit.resolution}", "image pixels per shadow texel")
     out.append((name, {"file": name, "kind": "aliasing", "backend": unit.backend, "light": unit.light,
                        "resolution": unit.resolution, **setting, "caption": "m > 1: blocky"}, png))
+    if cascade_index is not None:
+        name = f"cascades_{tag}.png"
+        png = _heatmap_png(np.where(rec, cascade_index.astype(np.float64), np.nan),
+                           f"cascade index, {unit.cascades} x R={unit.resolution}, {unit.split}, {unit.cascade_fit}", "cascade",
+                           log10=False, cmap="viridis", vmin=-0.5, vmax=unit.cascades - 0.5)
+        out.append((name, {"file": name, "kind": "cascades", "backend": unit.backend, "light": unit.light,
+                           "resolution": unit.resolution, **setting,
+                           "caption": f"which of the {unit.cascades} cascades each receiver is looked up in (view depth)"}, png))
     if ratio_map is not None:
         with np.errstate(divide="ignore", invalid="ignore"):
             lr = np.log2(np.where(ratio_map > 0, ratio_map, np.nan))
@@ -658,11 +922,22 @@ def _unit_images(unit, rows, critical, best, crit, ref, alias, ratio_map, valid)
 
 # -- the sweep ------------------------------------------------------------------
 
-def reference_payload(ref_frame, light: int) -> dict:
-    """What a unit needs of the reference for one light (computed once, shipped to workers)."""
+def reference_payload(ref_frame, light: int, moved=None) -> dict:
+    """What a unit needs of the reference for one light (computed once, shipped to workers).
+
+    ``moved``: the reference frame with the camera moved sideways
+    (:func:`texval.compare.cascade_metrics.moved_camera`), for the shimmer
+    of cascaded units.
+    """
     lf = ref_frame.light(light)
-    return {
+    extra = {}
+    if moved is not None:
+        ml = moved.light(light)
+        extra["moved"] = {"visibility": ml.visibility, "receivers": ml.receivers}
+    return {**extra,
         "visibility": lf.visibility, "receivers": lf.receivers, "position": ref_frame.position,
         "normal": ref_frame.normal, "object_id": ref_frame.object_id, "shaded": ref_frame.shaded,
         "boundary_distance": boundary_distance(lf.visibility > 0.5, mask=lf.receivers),
+        "visibility_ss": lf.extra.get("visibility_ss"),
+        "caster_count": lf.extra.get("caster_count"),
     }
