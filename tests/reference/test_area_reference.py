@@ -399,8 +399,10 @@ def test_render_reference_folds_area_lights(mi):
     lf = fr.light(0)
     assert lf.type == "rect" and lf.visibility.dtype == np.float32
     assert np.all((lf.visibility >= 0) & (lf.visibility <= 1))
-    assert set(lf.extra) == {"stderr", "samples", "batches"} and lf.extra["samples"] == 64
+    # V*'s standard error, and the unshadowed radiance U* of the same samples with its own (the radiance split)
+    assert set(lf.extra) == {"stderr", "samples", "batches", "unshadowed", "unshadowed_stderr"} and lf.extra["samples"] == 64
     assert lf.extra["stderr"].shape == lf.visibility.shape and lf.extra["stderr"].dtype == np.float32
+    assert lf.extra["unshadowed"].shape[:2] == lf.visibility.shape
     pen = lf.receivers & (lf.visibility > 0.02) & (lf.visibility < 0.98)
     assert pen.sum() > 50 and np.all(lf.extra["stderr"][pen] > 0)
     assert fr.meta["reference_samples"] == 64
