@@ -65,3 +65,36 @@ def sweep(scene, out, *, progress=None, use_cache=True, backends=("moderngl",), 
         groups[cls][field] = v
     with Session(scene, backends=backends, axes=groups, light=light, use_cache=use_cache) as s:
         return run_sweep(s, out, progress=progress)
+
+
+def plate_scene_text(name: str, *, resolution: int, size=(0.8, 0.6), radiance: float = 10.0, height: float = 3.0,
+                     albedo: float = 0.5) -> str:
+    """The area-light plate scene: the floor seen from 1.2 m straight above; a plate at 1.5 m covers x < 0 (a
+    penumbra across x = 0); a rect light parallel to the floor at ``height``, centred above the camera."""
+    return f"""format = 1
+name = "{name}"
+[camera]
+position = [0.0, 1.2, 0.0]
+look_at = [0.0, 0.0, 0.0]
+up = [0.0, 0.0, -1.0]
+fov_y = 60.0
+resolution = [{resolution}, {resolution}]
+[[lights]]
+type = "rect"
+position = [0.0, {height}, 0.0]
+look_at = [0.0, 0.0, 0.0]
+size = [{size[0]}, {size[1]}]
+radiance = [{radiance}, {radiance}, {radiance}]
+[materials.grey]
+type = "diffuse"
+albedo = [{albedo}, {albedo}, {albedo}]
+[[objects]]
+shape = "plane"
+size = [6.0, 6.0]
+material = "grey"
+[[objects]]
+shape = "box"
+size = [3.0, 0.02, 3.0]
+translate = [-1.5, 1.5, 0.0]
+material = "grey"
+"""

@@ -10,47 +10,16 @@ import numpy as np
 import pytest
 
 import tolerances as tol
+from helpers import plate_scene_text
 from texval.scenes import load_scene
 
 RES = 64
 ALBEDO, RADIANCE, HEIGHT = 0.5, 10.0, 3.0
 
 
-def _scene_text(size, name):
-    # the floor seen from 1.2 m straight above; a plate at 1.5 m covers x < 0 (a penumbra across x = 0); the
-    # light is parallel to the floor, centred above the camera (the camera sees the floor only)
-    return f"""format = 1
-name = "{name}"
-[camera]
-position = [0.0, 1.2, 0.0]
-look_at = [0.0, 0.0, 0.0]
-up = [0.0, 0.0, -1.0]
-fov_y = 60.0
-resolution = [{RES}, {RES}]
-[[lights]]
-type = "rect"
-position = [0.0, {HEIGHT}, 0.0]
-look_at = [0.0, 0.0, 0.0]
-size = [{size[0]}, {size[1]}]
-radiance = [{RADIANCE}, {RADIANCE}, {RADIANCE}]
-[materials.grey]
-type = "diffuse"
-albedo = [{ALBEDO}, {ALBEDO}, {ALBEDO}]
-[[objects]]
-shape = "plane"
-size = [6.0, 6.0]
-material = "grey"
-[[objects]]
-shape = "box"
-size = [3.0, 0.02, 3.0]
-translate = [-1.5, 1.5, 0.0]
-material = "grey"
-"""
-
-
 def _load(tmp_path, size, name):
     p = tmp_path / f"{name}.toml"
-    p.write_text(_scene_text(size, name))
+    p.write_text(plate_scene_text(name, resolution=RES, size=size, radiance=RADIANCE, height=HEIGHT, albedo=ALBEDO))
     return load_scene(str(p))
 
 

@@ -5,12 +5,12 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import textwrap
 
 import numpy as np
 import pytest
 
 import tolerances as tol
+from helpers import plate_scene_text
 from texval.scenes import load_scene
 from texval.techniques.area_shadow.metrics import area_metrics, significant_share, transition_width
 
@@ -105,34 +105,7 @@ def test_significant_share_floor_where_every_sample_agreed():
 
 # -- the techniques on a plate of known penumbra ------------------------------------------------
 
-PLATE = textwrap.dedent("""
-    format = 1
-    name = "plate_parallel"
-    [camera]
-    position = [0.0, 1.2, 0.0]
-    look_at = [0.0, 0.0, 0.0]
-    up = [0.0, 0.0, -1.0]
-    fov_y = 60.0
-    resolution = [128, 128]
-    [[lights]]
-    type = "rect"
-    position = [0.0, 3.0, 0.0]
-    look_at = [0.0, 0.0, 0.0]
-    size = [0.8, 0.6]
-    radiance = [10.0, 10.0, 10.0]
-    [materials.grey]
-    type = "diffuse"
-    albedo = [0.5, 0.5, 0.5]
-    [[objects]]
-    shape = "plane"
-    size = [6.0, 6.0]
-    material = "grey"
-    [[objects]]
-    shape = "box"
-    size = [3.0, 0.02, 3.0]
-    translate = [-1.5, 1.5, 0.0]
-    material = "grey"
-""")
+PLATE = plate_scene_text("plate_parallel", resolution=128)
 
 
 @pytest.fixture(scope="module")
