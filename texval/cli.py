@@ -458,9 +458,12 @@ def bench_cmd(
         check_out_file(baseline, "--baseline")
     cases = bench.select(quick, case)
     con = _stderr_console()
-    doc = bench.run_suite(cases, repeat=repeat, progress=lambda m: con.print(f"texval: {m}", markup=False))
-    bench.write_json(out, doc)
+    say = lambda m: con.print(f"texval: {m}", markup=False)  # noqa: E731
     base = None if update_baseline and not baseline.exists() else bench.load_baseline(baseline)
+    doc = bench.run_suite(cases, repeat=repeat, progress=say)
+    if base and not update_baseline:
+        doc = bench.confirm_time_regressions(doc, base, cases, repeat=repeat, progress=say)
+    bench.write_json(out, doc)
     problems = bench.compare_to_baseline(doc, base) if base else []
     knobs = ", ".join(f"{k} {v:g}" for k, v in doc.items() if k.startswith("default_") and isinstance(v, (int, float)))
     t = Table(title=f"texval bench ({'quick' if quick else 'full'}), {knobs}", title_justify="left")

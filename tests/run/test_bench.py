@@ -30,10 +30,49 @@ def test_compare_to_baseline_rules():
     within = doc(acne=0.0004 * 1.25 + 0.0005 - 1e-9)
     assert bench.compare_to_baseline(within, base) == []
     for bad, word in ((doc(acne=0.002), "acne_rate"), (doc(leak=0.01), "leak_rate"), (doc(bnd=0.3), "boundary_error_px"),
-                      (doc(ratio=1.51), "time ratio"), (doc(status="unsupported"), "unsupported")):
+                      (doc(ratio=2.01), "time ratio"), (doc(status="unsupported"), "unsupported")):
         msgs = bench.compare_to_baseline(bad, base)
         assert len(msgs) == 1 and msgs[0].startswith("c1:") and word in msgs[0], msgs
-    assert bench.compare_to_baseline(doc(ratio=1.49), base) == []
+    assert bench.compare_to_baseline(doc(ratio=1.99), base) == []
+
+
+def test_time_regression_is_confirmed_by_measuring_again(monkeypatch):
+    """A case over the time limit is measured again: a one-off slow frame passes, a repeated one fails.
+
+    run_suite is replaced by a list of the ratios later attempts measure, so
+    the test checks the rule (how many attempts, which one is kept, when it
+    stops), not timing.
+    """
+    base = doc(ratio=1.0)
+    case = bench.BenchCase("shadow_map", "c1", "spot_cube", {}) if hasattr(bench, "BenchCase") else None
+    from texval.techniques.base import BenchCase
+
+    case = BenchCase("shadow_map", "c1", "spot_cube", {})
+    calls = []
+
+    def fake_suite(measured):
+        def run_suite(cases, *, repeat=3, progress=None):
+            calls.append([c.name for c in cases])
+            return {"results": [{**doc(ratio=measured.pop(0))["results"][0]}]}
+        return run_suite
+
+    # one slow measurement, then a normal one: kept, no regression, both recorded
+    monkeypatch.setattr(bench, "run_suite", fake_suite([1.1]))
+    out = bench.confirm_time_regressions(doc(ratio=2.5), base, [case], repeat=3)
+    assert out["results"][0]["time_ratio"] == 1.1 and out["results"][0]["time_ratio_attempts"] == [2.5, 1.1]
+    assert calls == [["c1"]] and bench.compare_to_baseline(out, base) == []
+    # slow every time: measured TIME_CONFIRM_ATTEMPTS more times, the best kept, still a regression
+    calls.clear()
+    monkeypatch.setattr(bench, "run_suite", fake_suite([2.4, 2.2]))
+    out = bench.confirm_time_regressions(doc(ratio=2.5), base, [case], repeat=3)
+    assert len(calls) == bench.TIME_CONFIRM_ATTEMPTS == 2
+    assert out["results"][0]["time_ratio"] == 2.2 and out["results"][0]["time_ratio_attempts"] == [2.5, 2.4, 2.2]
+    msgs = bench.compare_to_baseline(out, base)
+    assert len(msgs) == 1 and "time ratio" in msgs[0] and "3 attempts" in msgs[0], msgs
+    # within the limit: not measured again
+    calls.clear()
+    out = bench.confirm_time_regressions(doc(ratio=1.9), base, [case], repeat=3)
+    assert calls == [] and "time_ratio_attempts" not in out["results"][0]
 
 
 @pytest.mark.parametrize("metric", sorted(tol.BENCH_METRIC_TOLERANCES))

@@ -12,8 +12,27 @@ baseline made on one machine holds on another.
 A case fails when an error metric of one of its entries worsens by more
 than the technique's tolerance (:attr:`Technique.bench_tolerances`: new >
 old x (1 + rel) + abs), or when its time ratio worsens by more than
-:data:`TIME_RATIO_TOLERANCE` (50 %). ``texval bench`` then exits 1 and names
-the case. The baseline is ``benchmarks/baseline.json`` and changes only with
+:data:`TIME_RATIO_TOLERANCE` (2x). ``texval bench`` then exits 1 and names
+the case.
+
+Timing is the noisy half, so three rules keep a slow frame from failing a
+run that has no regression:
+
+- the calibration is measured right before each case (the median of
+  ``repeat`` reference frames), not once per scene, so a change in the
+  machine's load between a scene's cases reaches both sides of the ratio;
+- a case whose time ratio is over the limit is measured again, with a fresh
+  calibration, up to :data:`TIME_CONFIRM_ATTEMPTS` more times, and fails only
+  if every attempt is over (the kept result is the attempt with the lowest
+  ratio; ``time_ratio_attempts`` lists them all). A real slow-down repeats;
+  a burst of load does not;
+- the limit is 2x: the ratio of a llvmpipe frame to a Mitsuba frame also
+  moves between machines (CI, on a machine other than the one that made the
+  baseline, measured ``directional_cube`` at 2.08 against 1.57, 1.32x, and
+  ``reflect_room`` cube at 0.93 against 0.60 in one run, while the sphere and
+  box cases beside it stayed within 1.03x). The regressions the time check
+  is for (a lost warm-up, a recompile or readback per frame, a loop gone
+  quadratic) cost several times the frame. The baseline is ``benchmarks/baseline.json`` and changes only with
 ``--update-baseline``. Each case also records ``technique_ms`` (what a
 renderer using the technique pays, as ``timing_ms.technique``) and its
 ratio ``technique_ratio``, reported but not checked.
@@ -37,8 +56,11 @@ from texval.errors import OptionError, TexvalError
 
 BENCH_FORMAT = 1
 
-#: A time ratio (raster / reference, same run) may grow by at most this factor.
-TIME_RATIO_TOLERANCE = 1.5
+#: A time ratio (raster / reference, same run) may grow by at most this factor (module docstring: why 2).
+TIME_RATIO_TOLERANCE = 2.0
+
+#: How many more times a case over the time limit is measured before it counts as a regression.
+TIME_CONFIRM_ATTEMPTS = 2
 
 
 def all_cases() -> list:
@@ -98,8 +120,10 @@ def run_suite(cases, *, repeat: int = 3, progress=None) -> dict:
                     sc = load_scene(case.scene)
                     scenes[case.scene] = sc
                     render_reference(sc, shaded=False)  # warm-up (JIT)
-                    calib[case.scene], _ = _median_time(lambda: render_reference(sc, shaded=False), repeat)
                     sessions[case.scene] = Session(sc, ctx=ctx)
+                sc = scenes[case.scene]
+                # the calibration right before the case (module docstring)
+                calib[case.scene], _ = _median_time(lambda: render_reference(sc, shaded=False), repeat)
                 s = sessions[case.scene]
                 s.configs = _configs(t, case)
                 r = t.bench_run(s, case, repeat)
@@ -133,6 +157,39 @@ def _techniques():
     return TECHNIQUES
 
 
+def time_regressed(result: dict, base: dict | None) -> bool:
+    """Whether ``result``'s time ratio is over :data:`TIME_RATIO_TOLERANCE` x the baseline case ``base``'s."""
+    return base is not None and result["time_ratio"] > base["time_ratio"] * TIME_RATIO_TOLERANCE
+
+
+def confirm_time_regressions(doc: dict, baseline: dict, cases, *, repeat: int, attempts: int = TIME_CONFIRM_ATTEMPTS,
+                             progress=None) -> dict:
+    """``doc`` with every case over the time limit measured again, up to ``attempts`` more times.
+
+    Each attempt is a fresh :func:`run_suite` of the case alone (its own
+    calibration). The case keeps the attempt with the lowest time ratio, and
+    ``time_ratio_attempts`` records every attempt's ratio in order; a case
+    still over the limit after all attempts is a regression for
+    :func:`compare_to_baseline`. Cases within the limit are left as measured.
+    """
+    base = {r["case"]: r for r in baseline.get("results", [])}
+    by_name = {c.name: c for c in cases}
+    say = progress or (lambda m: None)
+    results = []
+    for r in doc["results"]:
+        b = base.get(r["case"])
+        tries = [r]
+        while time_regressed(tries[-1], b) and len(tries) <= attempts and r["case"] in by_name:
+            say(f"{r['case']}: time ratio {tries[-1]['time_ratio']:.3f} over {TIME_RATIO_TOLERANCE:g} x baseline "
+                f"{b['time_ratio']:.3f}; measuring again ({len(tries)} of {attempts})")
+            tries.append(run_suite([by_name[r["case"]]], repeat=repeat)["results"][0])
+        if len(tries) > 1:
+            best = min(tries, key=lambda x: x["time_ratio"])
+            r = {**best, "time_ratio_attempts": [x["time_ratio"] for x in tries]}
+        results.append(r)
+    return {**doc, "results": results}
+
+
 def compare_to_baseline(current: dict, baseline: dict) -> list[str]:
     """Regressions of ``current`` against ``baseline``: one message per failing case and quantity."""
     from texval.techniques.registry import technique
@@ -143,9 +200,12 @@ def compare_to_baseline(current: dict, baseline: dict) -> list[str]:
         b = base.get(r["case"])
         if b is None:
             continue
-        if r["time_ratio"] > b["time_ratio"] * TIME_RATIO_TOLERANCE:
+        if time_regressed(r, b):
+            tries = r.get("time_ratio_attempts")
+            also = f" (best of {len(tries)} attempts: {', '.join(f'{x:.3f}' for x in tries)})" if tries else ""
             problems.append(
-                f"{r['case']}: time ratio raster/reference {r['time_ratio']:.3f} > {TIME_RATIO_TOLERANCE} x baseline {b['time_ratio']:.3f}"
+                f"{r['case']}: time ratio raster/reference {r['time_ratio']:.3f} > {TIME_RATIO_TOLERANCE:g} x baseline "
+                f"{b['time_ratio']:.3f}{also}"
             )
         t = technique(r["technique"])
         idk = t.entry_id
