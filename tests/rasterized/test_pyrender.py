@@ -53,7 +53,6 @@ def entry(scene, reference, name, frame, backend):
 def test_status_leak_and_receivers(frames, scene, reference, name):
     fp, fm = frames[name]
     e = entry(scene, reference, name, fp, "pyrender")
-    em = entry(scene, reference, name, fm, "moderngl")
     assert e["status"] == "ok", e
     assert e["leak_rate"] < tol.PYRENDER_LEAK_MAX, e
     # receiver_pixels and boundary_pixels come from the reference alone (equal for every backend by

@@ -8,7 +8,6 @@ import json
 import re
 from pathlib import Path
 
-import pytest
 
 from texval.cli import main
 from texval.kit.outputs import MANIFEST_NAME

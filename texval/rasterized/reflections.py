@@ -66,7 +66,6 @@ use is a uniform; the method is a define.
 
 from __future__ import annotations
 
-import math
 import time
 from dataclasses import dataclass, field
 

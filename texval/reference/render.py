@@ -83,7 +83,7 @@ from texval.errors import TexvalError
 from texval.reference.convert import make_mesh, sensor_dict, to_mitsuba_dict
 from texval.reference.mitsuba_kit import ObjectIds, pixel_rays
 from texval.reference.mitsuba_kit import shadow_scene as caster_scene
-from texval.reference.supersample import DEFAULT_SUPERSAMPLE, block_visibility, caster_counts, check_supersample, supersampled_scene
+from texval.reference.supersample import block_visibility, caster_counts, check_supersample, supersampled_scene
 from texval.reference.transparency import has_opacity, llvm_visibility_transparent
 from texval.reference.variants import mitsuba, versions
 from texval.results import Frame, LightFrame
@@ -500,7 +500,6 @@ def _llvm_visibility(mi, scene: Scene, lights, origin):
     V* = T in [0, 1], ``extra[i]["cutout_shadowed"]``); other scenes take
     the ``ray_test`` path below unchanged, with ``extra`` empty.
     """
-    import drjit as dr
 
     if has_opacity(scene):
         return llvm_visibility_transparent(mi, scene, lights, origin, pixel_rays)

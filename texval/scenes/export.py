@@ -26,7 +26,6 @@ the same, which ``view.json`` says.
 from __future__ import annotations
 
 import json
-import os
 from pathlib import Path
 
 import numpy as np

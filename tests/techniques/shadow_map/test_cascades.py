@@ -16,7 +16,6 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-import tolerances as tol
 from texval.compare.cascade_metrics import seam_band
 from helpers import build_result
 from texval.compare.shadow import shadow_metrics

@@ -494,7 +494,6 @@ class ThreejsRenderer:
         mirrors = scene.mirror_objects()
         if mirror not in mirrors:
             raise OptionError("mirror", f"object {mirror} is not a mirror object; mirrors: {mirrors}")
-        session = self.session
         t_frame = time.perf_counter()
         self._load(scene)
         cam = scene.camera

@@ -137,7 +137,6 @@ import re
 import struct
 import tempfile
 import urllib.parse
-from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
