@@ -438,25 +438,289 @@ def bias_mode_slopes(mode: str, lv: LightView, light, points_rel, geometric_norm
 
 
 def predicted_critical_bias_mode(mode: str, lv: LightView, light, points_rel, geometric_normals, shading_normals, texel,
-                                 eligible, depth_format: str = "d24", target: float = ACNE_TARGET):
-    """Predicted critical bias of a bias mode: the residual slopes' critical bias plus half a depth step.
+                                 eligible, depth_format: str = "d24", target: float = ACNE_TARGET, *,
+                                 object_id=None, resolution: int | None = None):
+    """Predicted critical bias of a bias mode (filter none), from the reference's geometry.
 
-    The stored depth is rounded to its format's step, so a residual of half a
-    step remains where the slopes leave none (receiver-plane on a plane);
-    the 99.9th percentile of the step over the eligible pixels is used.
-    None without eligible pixels.
+    ``constant``: :class:`AcnePrediction` of the surface's slopes (as
+    :func:`predicted_critical_bias_for`). ``receiver-plane`` and
+    ``adaptive``: :class:`ResidualPrediction` of the slopes the mode leaves
+    (:func:`bias_mode_slopes`) and the float32 residual
+    (:func:`residual_sigma`, which needs ``object_id`` and ``resolution``,
+    image-shaped inputs and a spot or directional map). None without
+    eligible pixels.
 
-    For receiver-plane and adaptive this is a lower bound, not a
-    prediction: on ``grazing`` (filter none) it gives 4.0e-7 m at 1024 and
-    2048 texels where the measured critical bias is 1.2e-5 to 2.6e-5 m (30
-    to 65 times more; the float32 plane reconstruction from screen-space
-    derivatives, which the model leaves out). The sweep reports those modes
-    as not predicted (``prediction`` of its summary entries).
+    On ``grazing`` (84 degrees, filter none) this gives 1.95e-5 m (adaptive)
+    and 2.3e-5 / 1.9e-5 m (receiver-plane, 1024 / 2048 texels), where the
+    sweep measures 2.2e-5 / 1.2e-5 (adaptive) and 2.6e-5 / 2.2e-5
+    (receiver-plane): the measured tap residual there is 6-7e-6 m RMS, made
+    of the receiver point's interpolation error times 9.6 (5.6e-6) and the
+    stored depth's (2.8e-6 RMS about a per-triangle offset of -3.8e-6 at
+    1024 and +4.5e-6 at 2048 texels, which the model cannot know: the
+    reason adaptive's critical bias halves from 1024 to 2048 texels).
     """
     A, C = bias_mode_slopes(mode, lv, light, points_rel, geometric_normals, shading_normals, texel)
-    crit = AcnePrediction(A, C, eligible).critical(target)
-    if crit is None:
-        return None
-    q = depth_quantum(lv, points_rel, depth_format)[eligible]
-    q = q[np.isfinite(q)]
-    return float(crit + (0.5 * np.quantile(q, 0.999) if q.size else 0.0))
+    if mode == "constant":
+        return AcnePrediction(A, C, eligible).critical(target)
+    if object_id is None or resolution is None:
+        raise ValueError("predicted_critical_bias_mode needs object_id and resolution for receiver-plane and adaptive")
+    sigma = residual_sigma(mode, lv, light, points_rel, geometric_normals, object_id, resolution, depth_format)
+    return ResidualPrediction(A, C, sigma, eligible).critical(target)
+
+
+# -- the float32 residual of receiver-plane and adaptive (issue 14) -------------
+
+#: Unit roundoff of float32 (round to nearest): a rounded result is within half
+#: a unit in the last place, np.spacing(x) / 2, of the exact one.
+FP32_U = 2.0**-24
+#: Roundings of one perspective-correct interpolated attribute (per pixel): the
+#: plane of a / w (2 products, 2 sums), the plane of 1 / w (2 products, 2 sums),
+#: the reciprocal and the final product.
+K_INTERP = 10
+#: Roundings of a vertex's clip-space x (or y): 3 products and 3 sums of
+#: M v (the product with v_w = 1 is exact), each at the spacing of an NDC
+#: value of magnitude below 1 (2^-24); then the viewport's x_ndc + 1, at the
+#: spacing of a value in [1, 2) (2^-23). In texels (x R / 2) these are
+#: R 2^-25 and R 2^-24.
+K_CLIP = 6
+#: Roundings of the adaptive mode's unprojection ``light_vp_inv * vec4(ndc, z, 1)``
+#: per component: 2 products (the products with -1 or 0 and with 1 are exact) and
+#: 3 sums, plus the division by q.w.
+K_UNPROJECT = 6
+#: Per-pixel roundings of an interpolated attribute that differ between two
+#: neighbouring pixels of the same triangle (the plane coefficients are shared,
+#: so only the final product differs): what dFdx / dFdy of the receiver point
+#: carry, the receiver-plane mode's gradient.
+K_DERIVATIVE = 1
+#: Midpoint cells per axis of the sub-texel offset when slopes and rounding combine (ResidualPrediction).
+RESIDUAL_CELLS = 8
+
+RESIDUAL_FORMULA = (
+    "receiver-plane and adaptive: w_ref - w' = A du + C dv + e per pixel, A, C the slopes the mode leaves "
+    "(bias_mode_slopes: 0 on flat facets, the shading-normal tilt for adaptive), e ~ N(0, sigma^2) the float32 "
+    "residual (residual_sigma): the interpolated receiver point off its plane, amplified by (d.a) / |n.d|, the "
+    "depth pass's vertex window coordinates times the surface's depth slope per texel, the stored depth's step, "
+    "the adaptive unprojection of the texel centre and the receiver-plane gradient from screen derivatives. "
+    "Each rounding is uniform within half a unit in the last place (variance spacing^2 / 12), independent."
+)
+
+
+def fp32_spacing(x) -> np.ndarray:
+    """The float32 unit in the last place at |x| (float64 result)."""
+    return np.spacing(np.abs(np.asarray(x, np.float64)).astype(np.float32)).astype(np.float64)
+
+
+def _ray_dirs(lv: LightView, light, points_rel: np.ndarray) -> np.ndarray:
+    """Unit direction of the light's ray through each point (from the light)."""
+    if lv.type == "directional":
+        return np.broadcast_to(np.asarray(light.direction, np.float64), points_rel.shape)
+    d = points_rel - lv.position
+    return d / np.maximum(np.linalg.norm(d, axis=-1, keepdims=True), 1e-300)
+
+
+def map_jacobian(lv: LightView, points_rel: np.ndarray, object_id: np.ndarray, resolution: int) -> np.ndarray:
+    """d(map texels) / d(image pixels) per pixel, shape (H, W, 2, 2) (columns: x, y up), NaN where unknown.
+
+    One-sided differences between neighbouring pixels of the same object and
+    face, as :func:`aliasing_map` takes them.
+    """
+    valid = object_id >= 0
+    p = np.where(valid[..., None], points_rel, 0.0)
+    uv, face = map_coordinates(lv, p)
+    key = np.where(valid, object_id * 8 + face, -1)
+
+    def deriv(axis):
+        n = uv.shape[axis]
+        lo = [slice(None)] * 2
+        hi = [slice(None)] * 2
+        lo[axis], hi[axis] = slice(0, n - 1), slice(1, n)
+        lo, hi = tuple(lo), tuple(hi)
+        diff = uv[hi] - uv[lo]
+        same = (key[hi] == key[lo]) & (key[lo] >= 0)
+        out = np.full(uv.shape, np.nan)
+        fwd = out[lo]
+        np.copyto(fwd, diff, where=same[..., None])
+        bwd = out[hi]
+        np.copyto(bwd, diff, where=(same & ~np.isfinite(bwd[..., 0]))[..., None])
+        return out
+
+    return np.stack([deriv(1), -deriv(0)], axis=-1) * resolution
+
+
+def residual_sigma(mode: str, lv: LightView, light, points_rel: np.ndarray, normals: np.ndarray, object_id: np.ndarray,
+                   resolution: int, depth_format: str = "d24") -> np.ndarray:
+    """Standard deviation of the float32 residual of ``w_ref - w'`` per pixel (metres), from the reference's geometry.
+
+    Every term is a sum of independent roundings, each uniform within half a
+    unit in the last place of the rounded value (variance ``spacing^2 / 12``,
+    :func:`fp32_spacing`), propagated to light-space depth at the texel
+    centre. With n the geometric normal, d the light's ray direction and a
+    the depth axis (d = a for a directional light), a plane shifted by delta
+    along n has, at a fixed texel centre, its depth shifted by
+    ``g delta`` with ``g = (d.a) / |n.d|``: 1 / cos(theta) for a directional
+    light, 9.6 on ``grazing``.
+
+    point (both modes)
+        The receiver point is a perspective-correct interpolated float32
+        attribute (:data:`K_INTERP` roundings per coordinate at the spacing
+        of that coordinate); the plane goes through it, so its error along n
+        reaches the depth times g.
+    map (both modes)
+        The stored depth is the depth pass's plane through the caster's
+        vertices, placed at window coordinates rounded in the clip transform
+        and the viewport (:data:`K_CLIP` roundings at R 2^-25 texels, one at
+        R 2^-24); a window shift s of the vertices moves the stored depth by
+        s times the surface's depth slope per texel, ``t sqrt(1 - (n.d)^2)
+        / |n.d| (d.a)``, independent of R (the slope halves as R doubles,
+        the spacing doubles). Plus the depth format's step (uniform rounding).
+    unprojection (adaptive)
+        The ray through the texel centre: ``light_vp_inv * vec4(ndc, z, 1)``
+        (:data:`K_UNPROJECT` roundings per component at the spacing of the
+        result). Directional: the ray's origin o on the near plane moves the
+        depth by ``(a - n (d.a) / (n.d)) . delta_o``. Spot: the point at
+        NDC z = 0 (light depth 2 far near / (far + near)) moves the ray's
+        direction by ``(I - d d^T) delta_q / |q - light|``, the depth by
+        ``|p - light| (a - n (d.a) / (n.d)) . delta_d``.
+    gradient (receiver-plane)
+        dFdx, dFdy of the receiver point differ from the exact steps by the
+        final rounding of each of the two interpolated values
+        (:data:`K_DERIVATIVE`; the shared plane coefficients cancel), along
+        n. The plane's tilt error reaches the texel centre over its offset
+        in pixels, ``J^-1 (du, dv)`` with J = d(texels)/d(pixels)
+        (:func:`map_jacobian`) and (du, dv) uniform in the texel: mean
+        square ``|J^-1|_F^2 / 12``.
+
+    Left out: the float32 arithmetic of the plane's evaluation (a few
+    spacings of the depth, not amplified by g), the clipping of triangles
+    (more roundings of the same size as the clip transform's) and any
+    correlation between pixels (the setup's shared coefficients make the
+    point term a smooth field over a triangle, so the measured tail is
+    shorter than the normal model's). Point lights (cube maps) are not
+    modelled: None is returned by the callers.
+
+    Parameters
+    ----------
+    points_rel, normals : ndarray, shape (H, W, 3)
+        Camera-relative reference points (float64) and geometric normals.
+    object_id : ndarray, shape (H, W)
+    resolution : int
+    depth_format : str
+
+    Returns
+    -------
+    ndarray, shape (H, W), metres (NaN where nothing is seen).
+
+    References
+    ----------
+    .. [1] Higham, N. J. "Accuracy and Stability of Numerical Algorithms",
+       2nd ed., SIAM 2002, sections 2.2 (the model of rounding) and 2.8
+       (statistical error analysis: independent roundings add in variance).
+    .. [2] Goldberg, D. "What every computer scientist should know about
+       floating-point arithmetic", ACM Computing Surveys 23(1), 1991.
+    .. [3] Dou, H. et al. "Adaptive depth bias for shadow maps", JCGT 3(4), 2014.
+    .. [4] Isidoro, J. "Shadow mapping: GPU-based tips and techniques", GDC 2006.
+    """
+    if lv.type == "point":
+        raise ValueError("residual_sigma models spot and directional maps (cube maps are not modelled)")
+    if mode not in ("receiver-plane", "adaptive"):
+        raise ValueError(f"residual_sigma is for receiver-plane and adaptive, got {mode!r}")
+    p = np.asarray(points_rel, np.float64)
+    n = np.asarray(normals, np.float64)
+    n = n / np.maximum(np.linalg.norm(n, axis=-1, keepdims=True), 1e-300)
+    a = np.asarray(lv.axis, np.float64)
+    d = _ray_dirs(lv, light, p)
+    nd_s = np.einsum("...c,...c->...", n, d)
+    nd = np.maximum(np.abs(nd_s), 1e-12)
+    da = np.abs(np.einsum("...c,c->...", d, a))
+    g = da / nd
+    sp_n2 = np.einsum("...c->...", (n * fp32_spacing(p)) ** 2)  # sum_i (n_i spacing(p_i))^2
+    var = K_INTERP / 12.0 * sp_n2 * g**2
+    # map: vertex window coordinates times the slope per texel
+    texel = lv.texel_world(p, resolution)
+    slope = texel * np.sqrt(np.maximum(1.0 - nd**2, 0.0)) / nd * da
+    s_win2 = (K_CLIP * (resolution * 2.0**-25) ** 2 + (resolution * 2.0**-24) ** 2) / 12.0
+    var = var + s_win2 * slope**2 + depth_quantum(lv, p, depth_format) ** 2 / 12.0
+    amp = a - n * (da / nd_s)[..., None]  # d(depth) / d(ray origin), per unit of origin shift
+    if mode == "adaptive":
+        if lv.type == "directional":
+            o = p - (np.einsum("...c,c->...", p, a) - lv.near)[..., None] * a
+            var = var + K_UNPROJECT / 12.0 * np.einsum("...c->...", (fp32_spacing(o) * amp) ** 2)
+        else:
+            w_mid = 2.0 * lv.far * lv.near / (lv.far + lv.near)
+            qlen = w_mid / np.maximum(da, 1e-12)
+            q = lv.position + d * qlen[..., None]
+            dist = np.linalg.norm(p - lv.position, axis=-1)
+            # (I - d d^T) amp, scaled by |p - light| / |q - light|
+            v = amp - d * np.einsum("...c,...c->...", d, amp)[..., None]
+            v = v * (dist / qlen)[..., None]
+            var = var + K_UNPROJECT / 12.0 * np.einsum("...c->...", (fp32_spacing(q) * v) ** 2)
+    else:
+        J = map_jacobian(lv, p, object_id, resolution)
+        ok = np.all(np.isfinite(J), axis=(-2, -1))
+        Jf = np.where(ok[..., None, None], J, np.eye(2))
+        det = Jf[..., 0, 0] * Jf[..., 1, 1] - Jf[..., 0, 1] * Jf[..., 1, 0]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            inv_f2 = np.einsum("...ij->...", Jf**2) / det**2  # |J^-1|_F^2 = |J|_F^2 / det^2 for 2 x 2
+        inv_f2 = np.where(ok & np.isfinite(inv_f2), inv_f2, np.nan)
+        var = var + 2.0 * K_DERIVATIVE / 12.0 * sp_n2 * g**2 * inv_f2 / 12.0
+    return np.where(object_id >= 0, np.sqrt(var), np.nan)
+
+
+class ResidualPrediction:
+    """Predicted acne rate of receiver-plane or adaptive: slopes plus a normal float32 residual.
+
+    Pixel i's ``w_ref - w'`` is ``A_i du + C_i dv + e_i`` with (du, dv)
+    uniform in [-1/2, 1/2]^2 (as in :class:`AcnePrediction`) and e_i normal
+    with standard deviation sigma_i (:func:`residual_sigma`). The rate at b
+    is the mean over the eligible pixels of ``P(A du + C dv + e > b)``: the
+    normal tail where A = C = 0, else the mean over RESIDUAL_CELLS^2
+    midpoint cells of the offset of the normal tail with each cell's own
+    spread added to the variance ((A^2 + C^2) / (12 k^2), a cell's uniform
+    spread), which tends to the exact trapezoid as sigma -> 0.
+    """
+
+    def __init__(self, A, C, sigma, eligible):
+        a = np.asarray(A, np.float64)[eligible]
+        c = np.asarray(C, np.float64)[eligible]
+        s = np.asarray(sigma, np.float64)[eligible]
+        ok = np.isfinite(a) & np.isfinite(c) & np.isfinite(s)
+        a, c, s = a[ok], c[ok], np.maximum(s[ok], 1e-30)
+        self.n = a.size
+        flat = (a == 0) & (c == 0)
+        self.s_flat = s[flat]
+        k = RESIDUAL_CELLS
+        off = (np.arange(k) + 0.5) / k - 0.5
+        du, dv = np.meshgrid(off, off, indexing="ij")
+        a, c, s = a[~flat], c[~flat], s[~flat]
+        self.mean_cells = (a[:, None] * du.ravel()[None, :] + c[:, None] * dv.ravel()[None, :])
+        self.s_cells = np.sqrt(s[:, None] ** 2 + ((a**2 + c**2) / (12.0 * k * k))[:, None])
+        self.top = float(max(np.max(0.5 * (a + c) + 10 * s, initial=0.0), np.max(10 * self.s_flat, initial=0.0)))
+
+    def rate(self, b: float) -> float:
+        """Predicted acne rate at bias ``b`` (metres)."""
+        from scipy.special import ndtr
+
+        if self.n == 0:
+            return 0.0
+        b = float(b)
+        tot = float(ndtr(-b / self.s_flat).sum())
+        if self.mean_cells.size:
+            tot += float(ndtr((self.mean_cells - b) / self.s_cells).mean(axis=1).sum())
+        return tot / self.n
+
+    def critical(self, target: float = ACNE_TARGET) -> float | None:
+        """Smallest bias with predicted rate <= ``target`` (bisection to 1e-6 relative)."""
+        if self.n == 0:
+            return None
+        if self.rate(0.0) <= target:
+            return 0.0
+        lo, hi = 0.0, self.top
+        for _ in range(60):
+            mid = 0.5 * (lo + hi)
+            if self.rate(mid) <= target:
+                hi = mid
+            else:
+                lo = mid
+            if hi - lo <= 1e-6 * hi:
+                break
+        return hi

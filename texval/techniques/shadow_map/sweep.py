@@ -60,9 +60,12 @@ from texval.compare.predict import (
     ACNE_TARGET,
     PREDICTION_FORMULA,
     AcnePrediction,
+    ResidualPrediction,
     aliasing_map,
+    bias_mode_slopes,
     critical_bias_map,
     depth_slopes,
+    residual_sigma,
 )
 from texval.compare.shadow import BOUNDARY_MARGIN_PX, boundary_distance, boundary_pixels, error_masks, shadow_metrics
 from texval.conventions import rebase
@@ -486,16 +489,39 @@ def cascade_of(splits, camera, points_rel, valid) -> np.ndarray:
     return np.where(valid, k, -1)
 
 
-def unpredicted_reason(unit: Unit, cascaded: bool) -> str:
+#: Shading-normal slopes below this (metres per texel) count as none: a flat facet's own normal (adaptive).
+FLAT_SLOPE_M = 1e-9
+
+
+def mode_prediction_scope(unit: Unit, light_type: str, smooth_share: float | None = None) -> str | None:
+    """Why a receiver-plane or adaptive unit is outside the residual model (None: inside it).
+
+    The model (:class:`texval.compare.predict.ResidualPrediction`) is of one
+    spot or directional map, filter none, a constant bias alone. For
+    adaptive it also needs flat-shaded receivers: where the interpolated
+    normal tilts from the facet (``smooth_share``, the share of eligible
+    pixels with shading-normal slopes, above the acne target), its
+    shading-normal slope term over-predicts 4 to 14 times (spot_cube,
+    directional_cube; README, issue 14), so no prediction is claimed there.
+    """
+    if unit.filter != "none":
+        return f"filter {unit.filter}: the model is of one nearest compare"
+    if light_type == "point":
+        return f"bias mode {unit.bias_mode}: the float32 residual is modelled for spot and directional maps, not cube maps"
+    if unit.slope_bias != 0 or unit.normal_offset != 0:
+        return "slope bias or normal offset: the model is of a constant bias alone"
+    if unit.bias_mode == "adaptive" and smooth_share is not None and smooth_share > ACNE_TARGET:
+        return (f"bias mode adaptive on smooth-shaded receivers ({smooth_share:.3g} of the eligible pixels): the "
+                "shading-normal slope term over-predicts 4 to 14x (spot_cube, directional_cube)")
+    return None
+
+
+def unpredicted_reason(unit: Unit, cascaded: bool, light_type: str = "spot", smooth_share: float | None = None) -> str:
     """Why a unit's summary has no predicted critical bias (``prediction``)."""
-    if unit.bias_mode != "constant":
-        # the floor of predict.predicted_critical_bias_mode (half a depth step) is a lower bound: on grazing the
-        # measured critical bias of receiver-plane and adaptive is 30 to 65 times it at 1024 and 2048 texels
-        # (4.0e-7 predicted, 1.2e-5 to 2.6e-5 measured; README, issue 14), so no prediction is claimed
-        return (f"bias mode {unit.bias_mode}: the residual model (depth quantum and shading-normal slopes) is a lower "
-                "bound that misses the measured critical bias by more than 10x")
     if cascaded:
         return "cascaded maps: the model is of one map"
+    if unit.bias_mode != "constant":
+        return mode_prediction_scope(unit, light_type, smooth_share) or "outside the model"
     if unit.filter != "none":
         return f"filter {unit.filter}: the model is of one nearest compare"
     return "slope bias or normal offset: the model is of a constant bias alone"
@@ -686,7 +712,25 @@ def run_unit(scene, unit: Unit, biases, ref: dict, renderer, *, base=None, image
     texel_img = np.where(valid, shadow[..., 3], np.nan)
     predictable = (unit.filter == "none" and unit.slope_bias == 0 and unit.normal_offset == 0 and unit.bias_mode == "constant"
                    and not cascaded)
-    if analyses and predictable and texel_world is not None:
+    smooth_share = None
+    mode_model = None
+    if analyses and unit.bias_mode != "constant" and not cascaded and texel_world is not None \
+            and mode_prediction_scope(unit, light.type) is None:
+        # receiver-plane and adaptive: the slopes the mode leaves plus the float32 residual (issue 14)
+        eligible = rec & vref & (dist > BOUNDARY_MARGIN_PX)
+        A, C = bias_mode_slopes(unit.bias_mode, lv, light, pos_rel, ref["normal"], gnrm, texel_img)
+        el_ok = eligible & np.isfinite(A) & np.isfinite(C)
+        smooth_share = float(((A + C)[el_ok] > FLAT_SLOPE_M).mean()) if el_ok.any() else 0.0
+        if mode_prediction_scope(unit, light.type, smooth_share) is None:
+            sigma = residual_sigma(unit.bias_mode, lv, light, pos_rel, ref["normal"], ref["object_id"], unit.resolution,
+                                   unit.depth_format)
+            mode_model = ResidualPrediction(np.where(A > FLAT_SLOPE_M, A, 0.0), np.where(C > FLAT_SLOPE_M, C, 0.0), sigma,
+                                            eligible)
+            predictable = True
+            predicted = _sig(mode_model.critical(ACNE_TARGET))
+            for r in rows:
+                r["predicted_acne_rate"] = _sig(mode_model.rate(r["bias"]))
+    if analyses and predictable and mode_model is None and texel_world is not None:
         A, C = depth_slopes(lv, light, pos_rel, ref["normal"], texel_img)
         eligible = rec & vref & (dist > BOUNDARY_MARGIN_PX)
         ratio_map = bound_ratio_map(crit, critical_bias_map(A, C), rec & vref)
@@ -708,7 +752,7 @@ def run_unit(scene, unit: Unit, biases, ref: dict, renderer, *, base=None, image
         "slope_bias": unit.slope_bias, "normal_offset": unit.normal_offset, "filter": unit.filter,
         "depth_format": unit.depth_format, **{k: getattr(unit, k) for k in TECHNIQUE_AXES},
         "critical_bias": critical, "predicted_critical_bias": predicted,
-        "prediction": "predicted" if predictable else "not predicted: " + unpredicted_reason(unit, cascaded),
+        "prediction": "predicted" if predictable else "not predicted: " + unpredicted_reason(unit, cascaded, light.type, smooth_share),
         "prediction_ratio": ratio,
         "prediction_agrees": prediction_agrees(critical, predicted),
         "depth_error_bound_p99": bound_p99,
