@@ -634,3 +634,19 @@ AREA_ACCUMULATE_SHADING_NOISE_RATIO = 2.0
 #: interpolated positions add ~1e-5. Measured 3.2e-5 (the hard map's V
 #: equals V* there: the visibility part is 0).
 AREA_POINT_STAND_IN_REL_TOL = 1e-4
+#: A per-tap difference w_ref - w' above this (metres) on grazing's lit floor is
+#: a texel centre that holds another surface (a box beside its base), not the
+#: floor's plane: the float32 residual there is 1e-5 m (measured: 0.1 % of the
+#: floor's taps exceed it at 1024 texels, 0.04 % at 2048).
+PLANE_TAP_MAX_M = 1e-3
+#: RMS of the float32 residual of receiver-plane and adaptive on grazing's
+#: floor, measured over predicted (residual_sigma): 1.05 / 1.22 at 1024 texels,
+#: 1.05 / 1.14 at 2048 (receiver-plane / adaptive). Rounding models are
+#: order-of-magnitude models (each rounding taken at half an ulp, operation
+#: counts of a nominal interpolation and clip transform), so 1.5 x.
+RESIDUAL_RMS_FACTOR = 1.5
+#: ResidualPrediction with sigma -> 0 against the exact trapezoid of
+#: AcnePrediction: the midpoint cells (RESIDUAL_CELLS = 8 per axis) with each
+#: cell's spread as a normal; measured 1.1e-4 relative (critical bias) and
+#: 1.2e-4 (rate) on random slopes.
+RESIDUAL_CELL_REL = 0.01

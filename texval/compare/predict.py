@@ -630,7 +630,8 @@ def residual_sigma(mode: str, lv: LightView, light, points_rel: np.ndarray, norm
     a = np.asarray(lv.axis, np.float64)
     d = _ray_dirs(lv, light, p)
     nd_s = np.einsum("...c,...c->...", n, d)
-    nd = np.maximum(np.abs(nd_s), 1e-12)
+    nd_s = np.where(np.abs(nd_s) < 1e-12, 1e-12, nd_s)
+    nd = np.abs(nd_s)
     da = np.abs(np.einsum("...c,c->...", d, a))
     g = da / nd
     sp_n2 = np.einsum("...c->...", (n * fp32_spacing(p)) ** 2)  # sum_i (n_i spacing(p_i))^2

@@ -110,8 +110,8 @@ def test_one_pass_bias_axis_still_equals_a_render(renderer, scene, reference, mo
 
 
 def test_prediction_per_mode(renderer, scene, reference):
-    """grazing's floor is flat: receiver-plane and adaptive predict a critical bias of half a depth step;
-    constant predicts about t tan(theta) / 2; the measured acne agrees on both sides."""
+    """grazing's floor is flat: the modes leave no slope (A = C = 0) and their prediction is the float32
+    residual alone, far below constant's t tan(theta) / 2 and above half a depth step."""
     sc = scene("grazing")
     ref = reference("grazing")
     rl = ref.light(0)
@@ -123,12 +123,13 @@ def test_prediction_per_mode(renderer, scene, reference):
     texel = np.where(rl.receivers, ras.light(0).texel_world, np.nan).astype(np.float64)
     elig = rl.receivers & vref & (boundary_distance(vref, mask=rl.receivers) > BOUNDARY_MARGIN_PX)
     t = float(np.nanmedian(texel[rl.receivers]))
-    crit = {m: predicted_critical_bias_mode(m, lv, sc.lights[0], pos, ref.normal, ras.normal, texel, elig)
+    crit = {m: predicted_critical_bias_mode(m, lv, sc.lights[0], pos, ref.normal, ras.normal, texel, elig,
+                                            object_id=ref.object_id, resolution=1024)
             for m in ("constant",) + MODES}
     assert crit["constant"] == pytest.approx(t * np.tan(GRAZING_THETA) / 2, rel=0.15)
     q = depth_quantum(lv, pos[elig])
     for m in MODES:
-        assert crit[m] <= q.max(), (m, crit[m])
+        assert q.max() < crit[m] < crit["constant"] / 100, (m, crit[m])
         A, C = bias_mode_slopes(m, lv, sc.lights[0], pos[elig], ref.normal[elig], ras.normal[elig], texel[elig])
         assert np.nanmax(A + C) < 1e-6
         e = build_result(sc, "moderngl", cfg.with_(bias=1e-4, bias_mode=m), ref,
