@@ -392,14 +392,21 @@ def bias_mode_slopes(mode: str, lv: LightView, light, points_rel, geometric_norm
         slope.
     ``receiver-plane``
         0: the plane is the rasterized triangle's, which holds the stored
-        depth exactly within a facet. The residual is then the depth
-        quantum (:func:`depth_quantum`) and, on curved meshes, the change
-        of facet between the receiver and the tap's texel centre, which
-        this per-pixel model leaves out.
+        depth exactly within a facet. What remains is float32 rounding
+        (:func:`residual_sigma`, combined with these slopes by
+        :class:`ResidualPrediction`) and, on curved meshes, the change of
+        facet between the receiver and the tap's texel centre, which this
+        per-pixel model leaves out.
     ``adaptive``
         ``|a_geometric - a_shading|`` and likewise along v: the tangent
         plane of the interpolated normal against the facet's plane, the
         residual of Dou et al.'s extrapolation (0 on flat-shaded surfaces).
+        On smooth meshes it over-predicts the measured critical bias 4 to
+        14 times (spot_cube's sphere: 2.0e-3 / 9.9e-4 m predicted at 1024
+        / 2048 texels, 2.5e-4 m measured at both), and the measured value
+        does not shrink with the texel as this term does: the sweep does
+        not claim a prediction there
+        (:func:`texval.techniques.shadow_map.sweep.mode_prediction_scope`).
 
     Parameters
     ----------
@@ -450,14 +457,28 @@ def predicted_critical_bias_mode(mode: str, lv: LightView, light, points_rel, ge
     image-shaped inputs and a spot or directional map). None without
     eligible pixels.
 
-    On ``grazing`` (84 degrees, filter none) this gives 1.95e-5 m (adaptive)
-    and 2.3e-5 / 1.9e-5 m (receiver-plane, 1024 / 2048 texels), where the
-    sweep measures 2.2e-5 / 1.2e-5 (adaptive) and 2.6e-5 / 2.2e-5
-    (receiver-plane): the measured tap residual there is 6-7e-6 m RMS, made
-    of the receiver point's interpolation error times 9.6 (5.6e-6) and the
-    stored depth's (2.8e-6 RMS about a per-triangle offset of -3.8e-6 at
-    1024 and +4.5e-6 at 2048 texels, which the model cannot know: the
-    reason adaptive's critical bias halves from 1024 to 2048 texels).
+    Measured against predicted (``texval sweep grazing --out G --bias
+    log:1e-6:0.1:61 --resolution 1024,2048 --bias-mode
+    constant,receiver-plane,adaptive``, filter none), metres:
+
+    - grazing, 1024 texels: receiver-plane 2.61e-5 / 2.27e-5, adaptive
+      2.15e-5 / 1.99e-5;
+    - grazing, 2048 texels: receiver-plane 2.15e-5 / 1.86e-5, adaptive
+      1.21e-5 / 1.99e-5
+
+    (constant: 0.0681 / 0.0662 and 0.0383 / 0.0331). Receiver-plane on
+    ``spot_cube`` (``--bias log:1e-7:1e-3:41``): 3.98e-6 / 3.92e-6 (1024),
+    3.16e-6 / 3.73e-6 (2048); on ``directional_cube`` 3.16e-6 / 5.88e-6
+    and 3.16e-6 / 5.02e-6 (ratios 0.54 and 0.63: the model is high there;
+    its gradient term adds 1.3e-6 / 0.5e-6 to the 4.55e-6 of the others).
+    On grazing's floor the measured residual is 6-8e-6 m RMS (the model's
+    6.0-7.1e-6): the receiver point's interpolation error along n (1.2
+    ulps of its y RMS, 5.8e-7 m) times 1/cos(84 deg) = 9.6, and the stored
+    depth's, 2.8e-6 m RMS about a per-triangle offset of -3.8e-6 m at 1024
+    texels and +4.5e-6 m at 2048. The offset is a draw of the depth pass's
+    roundings that the model (zero mean) cannot know; it is why adaptive's
+    critical bias halves from 1024 to 2048 texels while the prediction
+    stays (ratio 0.61).
     """
     A, C = bias_mode_slopes(mode, lv, light, points_rel, geometric_normals, shading_normals, texel)
     if mode == "constant":

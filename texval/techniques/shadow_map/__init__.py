@@ -393,7 +393,7 @@ class ShadowMap(TechniqueBase):
 
     def write_outputs(self, session, store, units) -> None:
         """Rebuild sweep.csv, summary.json and images/index.json from the matching unit files."""
-        from texval.compare.predict import ACNE_TARGET, PREDICTION_FORMULA
+        from texval.compare.predict import ACNE_TARGET, PREDICTION_FORMULA, RESIDUAL_FORMULA
         from texval.kit.io import write_csv, write_json
         from texval.techniques.shadow_map.sweep import (
             AGREEMENT_FACTOR,
@@ -422,7 +422,7 @@ class ShadowMap(TechniqueBase):
         _, record = self.bias_axis(session, units)
         summary = {
             "format": 1, "scene": scene.name, "description": scene.description, "acne_target": ACNE_TARGET,
-            "agreement_factor": AGREEMENT_FACTOR, "prediction_formula": PREDICTION_FORMULA, "bias_axis": record,
+            "agreement_factor": AGREEMENT_FACTOR, "prediction_formula": PREDICTION_FORMULA + " " + RESIDUAL_FORMULA, "bias_axis": record,
             "too_much_bias_rule": {"leak_factor": TOO_MUCH_LEAK_FACTOR, "leak_growth": TOO_MUCH_LEAK_GROWTH},
             "units_done": sum(1 for u in units if store.done(u.key())), "units_total": len(units), "entries": entries,
         }

@@ -867,7 +867,9 @@ def _section(key, anchor, groups, entries, images: _Images, colour, bias_range, 
             f"ratio {_e(_g(e.get('prediction_ratio')))}).</div>"
         )
     for e in sorted((e for e in ents if e.get("prediction_agrees") is None), key=by_map):
-        if e.get("predicted_critical_bias") is None:
+        if e.get("predicted_critical_bias") is None and str(e.get("prediction", "")).startswith("not predicted: "):
+            why = "no prediction: " + e["prediction"][len("not predicted: "):]
+        elif e.get("predicted_critical_bias") is None:
             why = ("no prediction: it covers the plain map (filter none, no slope bias or normal offset) of a backend "
                    "whose bias texval sets")
         else:
