@@ -489,8 +489,10 @@ def cascade_of(splits, camera, points_rel, valid) -> np.ndarray:
     return np.where(valid, k, -1)
 
 
-#: Shading-normal slopes below this (metres per texel) count as none: a flat facet's own normal (adaptive).
-FLAT_SLOPE_M = 1e-9
+#: sin of the angle between the raster's interpolated normal and the reference's geometric normal above
+#: which a receiver pixel counts as smooth-shaded (adaptive). A flat facet's vertex normals are its own
+#: normal, equal to float32 rounding (1e-7); a tessellated sphere's tilt by half a facet's angle is 1e-2.
+FLAT_NORMAL_SIN = 1e-5
 
 
 def mode_prediction_scope(unit: Unit, light_type: str, smooth_share: float | None = None) -> str | None:
@@ -500,9 +502,13 @@ def mode_prediction_scope(unit: Unit, light_type: str, smooth_share: float | Non
     spot or directional map, filter none, a constant bias alone. For
     adaptive it also needs flat-shaded receivers: where the interpolated
     normal tilts from the facet (``smooth_share``, the share of eligible
-    pixels with shading-normal slopes, above the acne target), its
-    shading-normal slope term over-predicts 4 to 14 times (spot_cube,
-    directional_cube; README, issue 14), so no prediction is claimed there.
+    pixels tilted by more than :data:`FLAT_NORMAL_SIN`, above the acne
+    target), its shading-normal slope term over-predicts 4 to 14 times
+    (spot_cube, directional_cube: their spheres; README, issue 14), so no
+    prediction is claimed there. Without the spheres' pixels the model
+    holds there too (adaptive: measured 2.4e-6 / predicted 3.1e-6 m on
+    spot_cube, 2.6e-6 / 2.7e-6 and 1.7e-6 / 2.7e-6 on directional_cube at
+    1024 / 2048 texels).
     """
     if unit.filter != "none":
         return f"filter {unit.filter}: the model is of one nearest compare"
@@ -719,13 +725,15 @@ def run_unit(scene, unit: Unit, biases, ref: dict, renderer, *, base=None, image
         # receiver-plane and adaptive: the slopes the mode leaves plus the float32 residual (issue 14)
         eligible = rec & vref & (dist > BOUNDARY_MARGIN_PX)
         A, C = bias_mode_slopes(unit.bias_mode, lv, light, pos_rel, ref["normal"], gnrm, texel_img)
-        el_ok = eligible & np.isfinite(A) & np.isfinite(C)
-        smooth_share = float(((A + C)[el_ok] > FLAT_SLOPE_M).mean()) if el_ok.any() else 0.0
+        ns = gnrm.astype(np.float64)
+        ns = ns / np.maximum(np.linalg.norm(ns, axis=-1, keepdims=True), 1e-30)
+        smooth = np.linalg.norm(np.cross(ns, np.nan_to_num(ref["normal"]).astype(np.float64)), axis=-1) > FLAT_NORMAL_SIN
+        smooth_share = float(smooth[eligible].mean()) if eligible.any() else 0.0
         if mode_prediction_scope(unit, light.type, smooth_share) is None:
             sigma = residual_sigma(unit.bias_mode, lv, light, pos_rel, ref["normal"], ref["object_id"], unit.resolution,
                                    unit.depth_format)
-            mode_model = ResidualPrediction(np.where(A > FLAT_SLOPE_M, A, 0.0), np.where(C > FLAT_SLOPE_M, C, 0.0), sigma,
-                                            eligible)
+            # flat facets: the interpolated normal is the facet's, the slopes left are its float32 rounding (0)
+            mode_model = ResidualPrediction(np.where(smooth, A, 0.0), np.where(smooth, C, 0.0), sigma, eligible)
             predictable = True
             predicted = _sig(mode_model.critical(ACNE_TARGET))
             for r in rows:
