@@ -130,3 +130,25 @@ def test_adaptive_on_smooth_receivers_is_not_predicted(renderer, scene, referenc
     s = out["summary"]
     assert s["prediction"].startswith("not predicted: bias mode adaptive on smooth-shaded receivers"), s["prediction"]
     assert s["predicted_critical_bias"] is None
+
+
+def test_adaptive_on_flat_receivers_under_a_spot_is_predicted(renderer, tmp_path):
+    """spot_cube without its sphere (a box on a floor, every receiver flat-shaded): adaptive's spot path (the ray
+    from the light through the texel centre, unprojected at NDC z = 0) is predicted within AGREEMENT_FACTOR."""
+    from importlib.resources import files
+
+    from texval.reference import render_reference
+    from texval.scenes import load_scene
+
+    text = (files("texval.scenes") / "library" / "spot_cube.toml").read_text()
+    head, sphere = text.split('shape = "sphere"')
+    assert "[[objects]]" not in sphere  # the sphere is the last object
+    path = tmp_path / "spot_box.toml"
+    path.write_text(head[: head.rindex("[[objects]]")].replace('name = "spot_cube"', 'name = "spot_box"'))
+    sc = load_scene(path)
+    ref = render_reference(sc, shaded=False, supersample=0, depth_complexity=False)
+    unit = Unit("moderngl", 0, 1024, 0.0, 0.0, "none", "d24", bias_mode="adaptive")
+    s = run_unit(sc, unit, BIASES, reference_payload(ref, 0), renderer, base=ShadowMapConfig(), images=False)["summary"]
+    assert s["prediction"] == "predicted", s["prediction"]
+    ratio = s["critical_bias"] / s["predicted_critical_bias"]
+    assert 1 / AGREEMENT_FACTOR <= ratio <= AGREEMENT_FACTOR, (s["critical_bias"], s["predicted_critical_bias"])
