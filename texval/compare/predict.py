@@ -453,9 +453,8 @@ def predicted_critical_bias_mode(mode: str, lv: LightView, light, points_rel, ge
     :func:`predicted_critical_bias_for`). ``receiver-plane`` and
     ``adaptive``: :class:`ResidualPrediction` of the slopes the mode leaves
     (:func:`bias_mode_slopes`) and the float32 residual
-    (:func:`residual_sigma`, which needs ``object_id`` and ``resolution``,
-    image-shaped inputs and a spot or directional map). None without
-    eligible pixels.
+    (:func:`residual_sigma`, which needs ``object_id`` and ``resolution``
+    and image-shaped inputs). None without eligible pixels.
 
     Measured against predicted (``texval sweep grazing --out G --bias
     log:1e-6:0.1:61 --resolution 1024,2048 --bias-mode
@@ -468,7 +467,8 @@ def predicted_critical_bias_mode(mode: str, lv: LightView, light, points_rel, ge
 
     (constant: 0.0681 / 0.0662 and 0.0383 / 0.0331). Receiver-plane on
     ``spot_cube`` (``--bias log:1e-7:1e-3:41``): 3.98e-6 / 3.92e-6 (1024),
-    3.16e-6 / 3.73e-6 (2048); on ``directional_cube`` 3.16e-6 / 5.88e-6
+    3.16e-6 / 3.73e-6 (2048); on ``point_ring`` (a cube map) 1.26e-5 /
+    8.53e-6 and 7.94e-6 / 8.23e-6; on ``directional_cube`` 3.16e-6 / 5.88e-6
     and 3.16e-6 / 5.02e-6 (ratios 0.54 and 0.63: the model is high there;
     its gradient term adds 1.3e-6 / 0.5e-6 to the 4.55e-6 of the others).
     On grazing's floor the measured residual is 6-8e-6 m RMS (the model's
@@ -616,8 +616,10 @@ def residual_sigma(mode: str, lv: LightView, light, points_rel: np.ndarray, norm
     (more roundings of the same size as the clip transform's) and any
     correlation between pixels (the setup's shared coefficients make the
     point term a smooth field over a triangle, so the measured tail is
-    shorter than the normal model's). Point lights (cube maps) are not
-    modelled: None is returned by the callers.
+    shorter than the normal model's). Cube maps (point lights): the depth
+    axis is the ray itself (d.a = 1; the map stores the distance), and
+    adaptive has no unprojection (the texel centre's direction is built
+    from face coordinates, a rounding at the spacing of 1, not amplified).
 
     Parameters
     ----------
@@ -641,19 +643,18 @@ def residual_sigma(mode: str, lv: LightView, light, points_rel: np.ndarray, norm
     .. [3] Dou, H. et al. "Adaptive depth bias for shadow maps", JCGT 3(4), 2014.
     .. [4] Isidoro, J. "Shadow mapping: GPU-based tips and techniques", GDC 2006.
     """
-    if lv.type == "point":
-        raise ValueError("residual_sigma models spot and directional maps (cube maps are not modelled)")
     if mode not in ("receiver-plane", "adaptive"):
         raise ValueError(f"residual_sigma is for receiver-plane and adaptive, got {mode!r}")
     p = np.asarray(points_rel, np.float64)
     n = np.asarray(normals, np.float64)
     n = n / np.maximum(np.linalg.norm(n, axis=-1, keepdims=True), 1e-300)
-    a = np.asarray(lv.axis, np.float64)
     d = _ray_dirs(lv, light, p)
+    # the depth axis: the spot axis or light direction; a cube map stores the distance along the ray itself
+    a = d if lv.type == "point" else np.broadcast_to(np.asarray(lv.axis, np.float64), p.shape)
     nd_s = np.einsum("...c,...c->...", n, d)
     nd_s = np.where(np.abs(nd_s) < 1e-12, 1e-12, nd_s)
     nd = np.abs(nd_s)
-    da = np.abs(np.einsum("...c,c->...", d, a))
+    da = np.abs(np.einsum("...c,...c->...", d, a))
     g = da / nd
     sp_n2 = np.einsum("...c->...", (n * fp32_spacing(p)) ** 2)  # sum_i (n_i spacing(p_i))^2
     var = K_INTERP / 12.0 * sp_n2 * g**2
@@ -663,9 +664,9 @@ def residual_sigma(mode: str, lv: LightView, light, points_rel: np.ndarray, norm
     s_win2 = (K_CLIP * (resolution * 2.0**-25) ** 2 + (resolution * 2.0**-24) ** 2) / 12.0
     var = var + s_win2 * slope**2 + depth_quantum(lv, p, depth_format) ** 2 / 12.0
     amp = a - n * (da / nd_s)[..., None]  # d(depth) / d(ray origin), per unit of origin shift
-    if mode == "adaptive":
+    if mode == "adaptive" and lv.type != "point":
         if lv.type == "directional":
-            o = p - (np.einsum("...c,c->...", p, a) - lv.near)[..., None] * a
+            o = p - (np.einsum("...c,...c->...", p, a) - lv.near)[..., None] * a
             var = var + K_UNPROJECT / 12.0 * np.einsum("...c->...", (fp32_spacing(o) * amp) ** 2)
         else:
             w_mid = 2.0 * lv.far * lv.near / (lv.far + lv.near)
@@ -676,7 +677,7 @@ def residual_sigma(mode: str, lv: LightView, light, points_rel: np.ndarray, norm
             v = amp - d * np.einsum("...c,...c->...", d, amp)[..., None]
             v = v * (dist / qlen)[..., None]
             var = var + K_UNPROJECT / 12.0 * np.einsum("...c->...", (fp32_spacing(q) * v) ** 2)
-    else:
+    elif mode == "receiver-plane":
         J = map_jacobian(lv, p, object_id, resolution)
         ok = np.all(np.isfinite(J), axis=(-2, -1))
         Jf = np.where(ok[..., None, None], J, np.eye(2))

@@ -100,7 +100,7 @@ def test_residual_sigma_matches_the_measured_tap_spread(grazing_taps, mode, reso
 @pytest.mark.parametrize("name,resolution,mode", [
     ("grazing", 1024, "receiver-plane"), ("grazing", 1024, "adaptive"),
     ("grazing", 2048, "receiver-plane"), ("grazing", 2048, "adaptive"),
-    ("spot_cube", 1024, "receiver-plane"),
+    ("spot_cube", 1024, "receiver-plane"), ("point_ring", 1024, "receiver-plane"),
 ])
 def test_sweep_predicts_the_measured_critical_bias(renderer, scene, reference, name, resolution, mode):
     """The sweep's summary predicts the measured critical bias of receiver-plane and adaptive within AGREEMENT_FACTOR."""

@@ -495,11 +495,11 @@ def cascade_of(splits, camera, points_rel, valid) -> np.ndarray:
 FLAT_NORMAL_SIN = 1e-5
 
 
-def mode_prediction_scope(unit: Unit, light_type: str, smooth_share: float | None = None) -> str | None:
+def mode_prediction_scope(unit: Unit, smooth_share: float | None = None) -> str | None:
     """Why a receiver-plane or adaptive unit is outside the residual model (None: inside it).
 
     The model (:class:`texval.compare.predict.ResidualPrediction`) is of one
-    spot or directional map, filter none, a constant bias alone. For
+    map (spot, directional or cube), filter none, a constant bias alone. For
     adaptive it also needs flat-shaded receivers: where the interpolated
     normal tilts from the facet (``smooth_share``, the share of eligible
     pixels tilted by more than :data:`FLAT_NORMAL_SIN`, above the acne
@@ -512,8 +512,6 @@ def mode_prediction_scope(unit: Unit, light_type: str, smooth_share: float | Non
     """
     if unit.filter != "none":
         return f"filter {unit.filter}: the model is of one nearest compare"
-    if light_type == "point":
-        return f"bias mode {unit.bias_mode}: the float32 residual is modelled for spot and directional maps, not cube maps"
     if unit.slope_bias != 0 or unit.normal_offset != 0:
         return "slope bias or normal offset: the model is of a constant bias alone"
     if unit.bias_mode == "adaptive" and smooth_share is not None and smooth_share > ACNE_TARGET:
@@ -522,12 +520,12 @@ def mode_prediction_scope(unit: Unit, light_type: str, smooth_share: float | Non
     return None
 
 
-def unpredicted_reason(unit: Unit, cascaded: bool, light_type: str = "spot", smooth_share: float | None = None) -> str:
+def unpredicted_reason(unit: Unit, cascaded: bool, smooth_share: float | None = None) -> str:
     """Why a unit's summary has no predicted critical bias (``prediction``)."""
     if cascaded:
         return "cascaded maps: the model is of one map"
     if unit.bias_mode != "constant":
-        return mode_prediction_scope(unit, light_type, smooth_share) or "outside the model"
+        return mode_prediction_scope(unit, smooth_share) or "outside the model"
     if unit.filter != "none":
         return f"filter {unit.filter}: the model is of one nearest compare"
     return "slope bias or normal offset: the model is of a constant bias alone"
@@ -721,7 +719,7 @@ def run_unit(scene, unit: Unit, biases, ref: dict, renderer, *, base=None, image
     smooth_share = None
     mode_model = None
     if analyses and unit.bias_mode != "constant" and not cascaded and texel_world is not None \
-            and mode_prediction_scope(unit, light.type) is None:
+            and mode_prediction_scope(unit) is None:
         # receiver-plane and adaptive: the slopes the mode leaves plus the float32 residual (issue 14)
         eligible = rec & vref & (dist > BOUNDARY_MARGIN_PX)
         A, C = bias_mode_slopes(unit.bias_mode, lv, light, pos_rel, ref["normal"], gnrm, texel_img)
@@ -729,7 +727,7 @@ def run_unit(scene, unit: Unit, biases, ref: dict, renderer, *, base=None, image
         ns = ns / np.maximum(np.linalg.norm(ns, axis=-1, keepdims=True), 1e-30)
         smooth = np.linalg.norm(np.cross(ns, np.nan_to_num(ref["normal"]).astype(np.float64)), axis=-1) > FLAT_NORMAL_SIN
         smooth_share = float(smooth[eligible].mean()) if eligible.any() else 0.0
-        if mode_prediction_scope(unit, light.type, smooth_share) is None:
+        if mode_prediction_scope(unit, smooth_share) is None:
             sigma = residual_sigma(unit.bias_mode, lv, light, pos_rel, ref["normal"], ref["object_id"], unit.resolution,
                                    unit.depth_format)
             # flat facets: the interpolated normal is the facet's, the slopes left are its float32 rounding (0)
@@ -760,7 +758,7 @@ def run_unit(scene, unit: Unit, biases, ref: dict, renderer, *, base=None, image
         "slope_bias": unit.slope_bias, "normal_offset": unit.normal_offset, "filter": unit.filter,
         "depth_format": unit.depth_format, **{k: getattr(unit, k) for k in TECHNIQUE_AXES},
         "critical_bias": critical, "predicted_critical_bias": predicted,
-        "prediction": "predicted" if predictable else "not predicted: " + unpredicted_reason(unit, cascaded, light.type, smooth_share),
+        "prediction": "predicted" if predictable else "not predicted: " + unpredicted_reason(unit, cascaded, smooth_share),
         "prediction_ratio": ratio,
         "prediction_agrees": prediction_agrees(critical, predicted),
         "depth_error_bound_p99": bound_p99,
