@@ -233,6 +233,36 @@ def map_coordinates(lv: LightView, points_rel: np.ndarray) -> tuple[np.ndarray, 
     return c[..., :2] / c[..., 3:4] * 0.5 + 0.5, np.zeros(points_rel.shape[:-1], int)
 
 
+def _uv_derivatives(lv: LightView, points_rel: np.ndarray, object_id: np.ndarray):
+    """d(u, v)/dx and d(u, v)/dy (y up) per pixel, shape (H, W, 2) each, map coordinates in [0, 1].
+
+    Forward differences where the next pixel sees the same object and face,
+    else backward; NaN where neither does.
+    """
+    valid = object_id >= 0
+    p = np.where(valid[..., None], points_rel, 0.0)
+    uv, face = map_coordinates(lv, p)
+    key = np.where(valid, object_id * 8 + face, -1)
+
+    def deriv(axis):
+        # forward difference where the next pixel sees the same surface, else backward
+        n = uv.shape[axis]
+        lo = [slice(None)] * 2
+        hi = [slice(None)] * 2
+        lo[axis], hi[axis] = slice(0, n - 1), slice(1, n)
+        lo, hi = tuple(lo), tuple(hi)
+        diff = uv[hi] - uv[lo]
+        same = (key[hi] == key[lo]) & (key[lo] >= 0)
+        out = np.full(uv.shape, np.nan)
+        fwd = out[lo]
+        np.copyto(fwd, diff, where=same[..., None])
+        bwd = out[hi]
+        np.copyto(bwd, diff, where=(same & ~np.isfinite(bwd[..., 0]))[..., None])
+        return out
+
+    return deriv(1), -deriv(0)  # columns; rows grow downward, y up
+
+
 def aliasing_map(lv: LightView, points_rel: np.ndarray, object_id: np.ndarray, resolution: int) -> np.ndarray:
     """Lloyd's aliasing factor m(x) = 1 / (R sigma_min(d(u,v)/d(x,y))) per pixel.
 
@@ -262,28 +292,7 @@ def aliasing_map(lv: LightView, points_rel: np.ndarray, object_id: np.ndarray, r
        maps", ACM TOG 27(4), 2008.
     """
     valid = object_id >= 0
-    p = np.where(valid[..., None], points_rel, 0.0)
-    uv, face = map_coordinates(lv, p)
-    key = np.where(valid, object_id * 8 + face, -1)
-
-    def deriv(axis):
-        # forward difference where the next pixel sees the same surface, else backward
-        n = uv.shape[axis]
-        lo = [slice(None)] * 2
-        hi = [slice(None)] * 2
-        lo[axis], hi[axis] = slice(0, n - 1), slice(1, n)
-        lo, hi = tuple(lo), tuple(hi)
-        diff = uv[hi] - uv[lo]
-        same = (key[hi] == key[lo]) & (key[lo] >= 0)
-        out = np.full(uv.shape, np.nan)
-        fwd = out[lo]
-        np.copyto(fwd, diff, where=same[..., None])
-        bwd = out[hi]
-        np.copyto(bwd, diff, where=(same & ~np.isfinite(bwd[..., 0]))[..., None])
-        return out
-
-    dx = deriv(1)  # d(u, v) / dx (columns)
-    dy = -deriv(0)  # rows grow downward; y up
+    dx, dy = _uv_derivatives(lv, points_rel, object_id)
     a, c = dx[..., 0], dx[..., 1]
     b, d = dy[..., 0], dy[..., 1]
     # singular values of [[a, b], [c, d]]
@@ -545,27 +554,8 @@ def map_jacobian(lv: LightView, points_rel: np.ndarray, object_id: np.ndarray, r
     One-sided differences between neighbouring pixels of the same object and
     face, as :func:`aliasing_map` takes them.
     """
-    valid = object_id >= 0
-    p = np.where(valid[..., None], points_rel, 0.0)
-    uv, face = map_coordinates(lv, p)
-    key = np.where(valid, object_id * 8 + face, -1)
-
-    def deriv(axis):
-        n = uv.shape[axis]
-        lo = [slice(None)] * 2
-        hi = [slice(None)] * 2
-        lo[axis], hi[axis] = slice(0, n - 1), slice(1, n)
-        lo, hi = tuple(lo), tuple(hi)
-        diff = uv[hi] - uv[lo]
-        same = (key[hi] == key[lo]) & (key[lo] >= 0)
-        out = np.full(uv.shape, np.nan)
-        fwd = out[lo]
-        np.copyto(fwd, diff, where=same[..., None])
-        bwd = out[hi]
-        np.copyto(bwd, diff, where=(same & ~np.isfinite(bwd[..., 0]))[..., None])
-        return out
-
-    return np.stack([deriv(1), -deriv(0)], axis=-1) * resolution
+    dx, dy = _uv_derivatives(lv, points_rel, object_id)
+    return np.stack([dx, dy], axis=-1) * resolution
 
 
 def residual_sigma(mode: str, lv: LightView, light, points_rel: np.ndarray, normals: np.ndarray, object_id: np.ndarray,
