@@ -33,8 +33,17 @@ def test_bias_modes_table_shows_each_modes_critical_bias_and_its_leak():
             row("receiver-plane", 1e-3, 0.0, 0.006)]
     t = text(engine_sections(rows, [], NoImages(), plots))
     assert "Bias modes side by side" in t
-    assert "none · constant 0.001 m 0.003 0.0005" in t, t
-    assert "none · receiver-plane 0.0001 m 0.005 0.0005" in t, t
+    assert "none · constant 0.001 m — 0.003 0.0005" in t, t
+    assert "none · receiver-plane 0.0001 m — 0.005 0.0005" in t, t
+    # the summary entries' prediction beside the measured critical bias, or why there is none
+    keys = {k: rows[0][k] for k in ("backend", "light", "resolution", "filter", "cascades", "split", "cascade_fit", "cascade_blend",
+                                    "cascade_bias", "filter_radius", "light_bleeding_reduction", "slope_bias", "normal_offset",
+                                    "depth_format")}
+    entries = [{**keys, "bias_mode": "constant", "predicted_critical_bias": 0.0012, "prediction": "predicted"},
+               {**keys, "bias_mode": "receiver-plane", "predicted_critical_bias": None, "prediction": "not predicted: why"}]
+    t = text(engine_sections(rows, entries, NoImages(), plots))
+    assert "none · constant 0.001 m 0.0012 m 0.003 0.0005" in t, t
+    assert "none · receiver-plane 0.0001 m not predicted: why 0.005 0.0005" in t, t
     assert critical([r for r in rows if r["bias_mode"] == "constant"])["bias"] == 1e-3
     # one mode only: no side-by-side section
     assert "Bias modes side by side" not in text(engine_sections(rows[:3], [], NoImages(), plots))

@@ -14,7 +14,8 @@ Filtered edges per filter and resolution
 Bias modes side by side
     Acne and leak rates against bias, one curve pair per mode and
     resolution, and each mode's critical bias (the smallest swept bias with
-    ``acne_rate`` <= 0.001) with its leak and ``acne_mean`` there.
+    ``acne_rate`` <= 0.001) beside the summary's predicted one (or why there
+    is none), with its leak and ``acne_mean`` there.
 Cascades
     Per cascade setting at its best bias: m(x) p95, acne, leak, boundary
     error, and the seam keys' images: the cascade-index image and the m(x)
@@ -100,7 +101,7 @@ def engine_sections(rows: list[dict], entries: list[dict], images, plots) -> str
     gs = groups(rows)
     if not gs:
         return ""
-    parts = [_filters(gs, plots), _bias_modes(gs, plots), _cascades(gs, entries, images, plots), _bleeding(gs)]
+    parts = [_filters(gs, plots), _bias_modes(gs, entries, plots), _cascades(gs, entries, images, plots), _bleeding(gs)]
     parts = [p for p in parts if p]
     if not parts:
         return ""
@@ -146,7 +147,7 @@ def _img(png: bytes, alt: str) -> str:
     return f"<figure>{img_tag(png, alt)}</figure>"
 
 
-def _bias_modes(gs, plots) -> str:
+def _bias_modes(gs, entries, plots) -> str:
     modes = sorted({r.get("bias_mode") for rs in gs.values() for r in rs if r.get("bias_mode")})
     if len(modes) < 2:
         return ""
@@ -155,7 +156,9 @@ def _bias_modes(gs, plots) -> str:
            "(receiver-plane: each tap against the receiver plane's depth at its texel centre; adaptive: Dou et al. 2014, "
            "the bias the small constant). The critical bias is the smallest swept bias with acne_rate &lt;= "
            f"{g(ACNE_TARGET)}; acne_mean there is how much lit receivers are still darkened (PCF kernels that half-shadow "
-           "a plane).</p>"]
+           "a plane). <b>predicted</b> is the summary's predicted critical bias (constant: the slope model; "
+           "receiver-plane and adaptive: the float32 residual model), or why there is none.</p>"]
+    pred = {(x.get("backend"), x.get("light"), x.get("resolution"), _map(x)): x for x in entries}
     per = defaultdict(lambda: defaultdict(list))  # (backend, light, resolution) -> mode label -> rows
     for (backend, light, res, _), rs in gs.items():
         per[(backend, light, res)][label(rs[0], bias_mode=False) + " · " + str(rs[0].get("bias_mode"))] += rs
@@ -170,13 +173,17 @@ def _bias_modes(gs, plots) -> str:
             series.append((f"{name}: acne", xs, [r["acne_rate"] for r in rs if r["bias"] > 0], None))
             series.append((f"{name}: leak", xs, [r["leak_rate"] for r in rs if r["bias"] > 0], None))
             c = critical(rs)
-            trs.append([e(light), e(backend), e(res), e(name), e(g(c["bias"], "m") if c else "none on the axis"),
+            x = pred.get((backend, light, res, _map(rs[0]))) or {}
+            why = str(x.get("prediction") or "")
+            p = (g(x["predicted_critical_bias"], "m") if is_num(x.get("predicted_critical_bias"))
+                 else (why if why.startswith("not predicted") else "—"))
+            trs.append([e(light), e(backend), e(res), e(name), e(g(c["bias"], "m") if c else "none on the axis"), e(p),
                         e(g(c["leak_rate"]) if c else "—"), e(g(c.get("acne_mean")) if c else "—")])
         figs.append(_img(plots.line_png(f"light {light} {backend} R={res}: rates against bias per mode", "bias (m)", "rate",
                                         series, logx=True), f"rates against bias per mode, R={res}"))
     out.append(f'<div class="plots">{"".join(figs)}</div>')
-    out.append(table(["light", "backend", "resolution", "map · bias mode", "critical bias", "leak there", "acne_mean there"], trs,
-                     left=4))
+    out.append(table(["light", "backend", "resolution", "map · bias mode", "critical bias", "predicted", "leak there",
+                      "acne_mean there"], trs, left=4))
     return "\n".join(out)
 
 
