@@ -58,7 +58,6 @@ import numpy as np
 
 from texval.compare.predict import (
     ACNE_TARGET,
-    PREDICTION_FORMULA,
     AcnePrediction,
     ResidualPrediction,
     aliasing_map,
