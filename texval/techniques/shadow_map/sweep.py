@@ -504,10 +504,13 @@ def mode_prediction_scope(unit: Unit, smooth_share: float | None = None) -> str 
     pixels tilted by more than :data:`FLAT_NORMAL_SIN`, above the acne
     target), its shading-normal slope term over-predicts 4 to 14 times
     (spot_cube, directional_cube: their spheres; README, issue 14), so no
-    prediction is claimed there. Without the spheres' pixels the model
-    holds there too (adaptive: measured 2.4e-6 / predicted 3.1e-6 m on
-    spot_cube, 2.6e-6 / 2.7e-6 and 1.7e-6 / 2.7e-6 on directional_cube at
-    1024 / 2048 texels).
+    prediction is claimed there. Off the spheres the model holds there
+    too: the 99.9th percentile of adaptive's measured w_ref - w' over the
+    eligible pixels off the sphere against the model's critical bias over
+    the same pixels is 2.4e-6 / 3.1e-6 m on spot_cube (1024 and 2048
+    texels), 2.6e-6 / 2.7e-6 and 1.7e-6 / 2.7e-6 on directional_cube (1024
+    / 2048); the sweep of spot_cube without its sphere gives 2.5e-6 against
+    3.1e-6 (tests/techniques/shadow_map/test_bias_mode_prediction.py).
     """
     if unit.filter != "none":
         return f"filter {unit.filter}: the model is of one nearest compare"
