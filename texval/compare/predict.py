@@ -508,10 +508,10 @@ FP32_U = 2.0**-24
 #: the reciprocal and the final product.
 K_INTERP = 10
 #: Roundings of a vertex's clip-space x (or y): 3 products and 3 sums of
-#: M v (the product with v_w = 1 is exact), each at the spacing of an NDC
-#: value of magnitude below 1 (2^-24); then the viewport's x_ndc + 1, at the
-#: spacing of a value in [1, 2) (2^-23). In texels (x R / 2) these are
-#: R 2^-25 and R 2^-24.
+#: M v (the product with v_w = 1 is exact), taken at the spacing of an NDC
+#: value in [1/2, 1), 2^-24 (smaller values round finer, vertices outside the
+#: map coarser); then the viewport's x_ndc + 1, at the spacing of a value in
+#: [1, 2), 2^-23. In texels (x R / 2) these are R 2^-25 and R 2^-24.
 K_CLIP = 6
 #: Roundings of the adaptive mode's unprojection ``light_vp_inv * vec4(ndc, z, 1)``
 #: per component: 2 products (the products with -1 or 0 and with 1 are exact) and
@@ -583,7 +583,9 @@ def residual_sigma(mode: str, lv: LightView, light, points_rel: np.ndarray, norm
         R 2^-24); a window shift s of the vertices moves the stored depth by
         s times the surface's depth slope per texel, ``t sqrt(1 - (n.d)^2)
         / |n.d| (d.a)``, independent of R (the slope halves as R doubles,
-        the spacing doubles). Plus the depth format's step (uniform rounding).
+        the spacing doubles). A cube map's depth pass computes the distance
+        from the interpolated position at the texel centre, which the same
+        shift moves. Plus the depth format's step (uniform rounding).
     unprojection (adaptive)
         The ray through the texel centre: ``light_vp_inv * vec4(ndc, z, 1)``
         (:data:`K_UNPROJECT` roundings per component at the spacing of the
@@ -602,7 +604,9 @@ def residual_sigma(mode: str, lv: LightView, light, points_rel: np.ndarray, norm
         square ``|J^-1|_F^2 / 12``.
 
     Left out: the float32 arithmetic of the plane's evaluation (a few
-    spacings of the depth, not amplified by g), the clipping of triangles
+    spacings of the depth, not amplified by g; receiver-plane's rounded map
+    coordinate of the receiver, 1e-6 m RMS on grazing in a float32
+    emulation of the shader), the clipping of triangles
     (more roundings of the same size as the clip transform's) and any
     correlation between pixels (the setup's shared coefficients make the
     point term a smooth field over a triangle, so the measured tail is
@@ -610,6 +614,17 @@ def residual_sigma(mode: str, lv: LightView, light, points_rel: np.ndarray, norm
     axis is the ray itself (d.a = 1; the map stores the distance), and
     adaptive has no unprojection (the texel centre's direction is built
     from face coordinates, a rounding at the spacing of 1, not amplified).
+
+    Measured on ``grazing``'s floor (84 degrees, camera-relative y = -6.5 m,
+    where a float32 ulp is 4.8e-7 m), against the raster's G-buffer and
+    taps: the interpolated point's offset along n is 1.21 ulps RMS (the
+    model: sqrt(K_INTERP / 12) = 0.91), so the point term is 5.6e-6 m
+    (model 4.2e-6); the stored depth is off by 2.8e-6 m RMS about a
+    per-triangle offset of -3.8e-6 m (1024 texels) and +4.5e-6 m (2048),
+    4.8-5.2e-6 m RMS in all (model 3.7e-6 at both); the tap residual
+    w_ref - w' is 6.3-7.9e-6 m RMS (model 6.0-7.1e-6). A float32 emulation
+    of the adaptive shader on the G-buffer's points reproduces w_ref to 1.3
+    ulps at the 99.9th percentile, with the point term the largest.
 
     Parameters
     ----------
@@ -651,7 +666,7 @@ def residual_sigma(mode: str, lv: LightView, light, points_rel: np.ndarray, norm
     # map: vertex window coordinates times the slope per texel
     texel = lv.texel_world(p, resolution)
     slope = texel * np.sqrt(np.maximum(1.0 - nd**2, 0.0)) / nd * da
-    s_win2 = (K_CLIP * (resolution * 2.0**-25) ** 2 + (resolution * 2.0**-24) ** 2) / 12.0
+    s_win2 = (K_CLIP * (resolution * FP32_U / 2) ** 2 + (resolution * FP32_U) ** 2) / 12.0
     var = var + s_win2 * slope**2 + depth_quantum(lv, p, depth_format) ** 2 / 12.0
     amp = a - n * (da / nd_s)[..., None]  # d(depth) / d(ray origin), per unit of origin shift
     if mode == "adaptive" and lv.type != "point":
