@@ -623,8 +623,8 @@ def residual_sigma(mode: str, lv: LightView, light, points_rel: np.ndarray, norm
     per-triangle offset of -3.8e-6 m (1024 texels) and +4.5e-6 m (2048),
     4.8-5.2e-6 m RMS in all (model 3.7e-6 at both); the tap residual
     w_ref - w' is 6.3-7.9e-6 m RMS (model 6.0-7.1e-6). A float32 emulation
-    of the adaptive shader on the G-buffer's points reproduces w_ref to 1.3
-    ulps at the 99.9th percentile, with the point term the largest.
+    of the adaptive shader on the G-buffer's points reproduces w_ref to 1.3e-6
+    m at the 99.9th percentile (its error: 1.6e-5), the point term the largest.
 
     Parameters
     ----------
