@@ -305,8 +305,13 @@ def aliasing_map(lv: LightView, points_rel: np.ndarray, object_id: np.ndarray, r
     return m
 
 
-def predicted_critical_bias_for(scene, ref_frame, light_index: int, resolution: int) -> float | None:
+def predicted_critical_bias_for(scene, ref_frame, light_index: int, resolution: int, mode: str = "constant") -> float | None:
     """Predicted critical bias of one light's plain map (filter none) at ``resolution``, from the reference alone.
+
+    ``mode`` ``receiver-plane`` or ``adaptive``: the float32 residual alone
+    (:func:`residual_sigma`, :class:`ResidualPrediction` with A = C = 0),
+    the flat-facet floor of the mode (the shading-normal slopes of adaptive
+    need the raster's interpolated normals).
 
     The map is fitted as the rasterizer fits it (:mod:`texval.rasterized.lightspace`),
     except that a directional window is fitted to the reference's visible
@@ -336,9 +341,13 @@ def predicted_critical_bias_for(scene, ref_frame, light_index: int, resolution: 
         facing = valid & (np.einsum("hwc,c->hw", np.nan_to_num(ref_frame.normal).astype(np.float64), -light.direction) > 0)
         lv = fit_directional(light, cv, pos_rel[facing], resolution)
     texel = lv.texel_world(pos_rel, resolution)
-    A, C = depth_slopes(lv, light, pos_rel, np.nan_to_num(ref_frame.normal), texel)
     vref = lf.visibility > 0.5
     eligible = lf.receivers & vref & (boundary_distance(vref, mask=lf.receivers, reach=BOUNDARY_MARGIN_PX) > BOUNDARY_MARGIN_PX)
+    if mode != "constant":
+        sigma = residual_sigma(mode, lv, light, pos_rel, np.nan_to_num(ref_frame.normal), ref_frame.object_id, resolution)
+        zero = np.zeros(sigma.shape)
+        return ResidualPrediction(zero, zero, sigma, eligible).critical(ACNE_TARGET)
+    A, C = depth_slopes(lv, light, pos_rel, np.nan_to_num(ref_frame.normal), texel)
     return AcnePrediction(A, C, eligible).critical(ACNE_TARGET)
 
 

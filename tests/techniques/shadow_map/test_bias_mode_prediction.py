@@ -152,3 +152,22 @@ def test_adaptive_on_flat_receivers_under_a_spot_is_predicted(renderer, tmp_path
     assert s["prediction"] == "predicted", s["prediction"]
     ratio = s["critical_bias"] / s["predicted_critical_bias"]
     assert 1 / AGREEMENT_FACTOR <= ratio <= AGREEMENT_FACTOR, (s["critical_bias"], s["predicted_critical_bias"])
+
+
+def test_default_bias_axis_starts_below_the_receiver_modes_critical_bias(renderer, scene, reference):
+    """spot_cube's receiver-plane critical bias (4e-6 m) is below the default axis's usual start (1e-5 m): with the mode
+    swept the axis starts lower, so the measured critical bias lies inside it (the first bias still has acne)."""
+    from texval.techniques.shadow_map.sweep import DEFAULT_BIAS_START, default_bias_axis
+
+    sc = scene("spot_cube")
+    ref = reference("spot_cube")
+    plain, _ = default_bias_axis(sc, ref, [0], [1024])
+    assert min(plain) == pytest.approx(DEFAULT_BIAS_START)
+    axis, record = default_bias_axis(sc, ref, [0], [1024], {"constant", "receiver-plane"})
+    assert min(axis) < DEFAULT_BIAS_START and max(axis) == max(plain)
+    assert min(axis) <= record["predicted_residual_bias"]["0 receiver-plane"] / 10
+    unit = Unit("moderngl", 0, 1024, 0.0, 0.0, "none", "d24", bias_mode="receiver-plane")
+    out = run_unit(sc, unit, [float(b) for b in axis], reference_payload(ref, 0), renderer, base=ShadowMapConfig(), images=False)
+    rows = sorted(out["rows"], key=lambda r: r["bias"])
+    assert rows[0]["acne_rate"] > ACNE_TARGET, rows[0]
+    assert out["summary"]["prediction_agrees"] is True, out["summary"]

@@ -313,7 +313,8 @@ class ShadowMap(TechniqueBase):
                 unit_lights = sorted({u.light for u in axis_units})
                 ref = self.reference(session, unit_lights)
                 axis, record = default_bias_axis(session.scene, ref, unit_lights,
-                                                 session.axes(ShadowMapConfig).get("resolution") or (ShadowMapConfig().resolution,))
+                                                 session.axes(ShadowMapConfig).get("resolution") or (ShadowMapConfig().resolution,),
+                                                 {u.bias_mode for u in axis_units})
                 return [float(b) for b in axis], record
             text = f"log:{DEFAULT_BIAS_START:g}:{DEFAULT_BIAS_TOP_MIN:g}:{DEFAULT_BIAS_COUNT}"
             return [float(b) for b in parse_axis("--bias", text)], {"spec": text, "derived": False, "rule": "no shadow units"}

@@ -100,6 +100,14 @@ AGREEMENT_FACTOR = 2.0
 #: predicted critical bias at 256 texels (thin_caster to spot_cube, at any
 #: resolution), so 10x reaches it on every one of them.
 DEFAULT_BIAS_START = 1e-5
+#: With receiver-plane or adaptive among the swept bias modes the axis starts
+#: at most at their smallest predicted critical bias (the float32 residual on
+#: flat facets, at the highest resolution) / DEFAULT_BIAS_START_FACTOR, rounded
+#: down to 1, 2 or 5 x 10^k: their critical bias (2e-6 to 3e-5 m on the library
+#: scenes) lies below 1e-5 m on spot_cube, directional_cube and
+#: spot_cube without its sphere, where an axis starting at 1e-5 m would put it
+#: at the axis's first value and the prediction would seem to disagree.
+DEFAULT_BIAS_START_FACTOR = 10.0
 DEFAULT_BIAS_COUNT = 64
 DEFAULT_BIAS_TOP_FACTOR = 10.0
 DEFAULT_BIAS_TOP_MIN = 0.1
@@ -257,15 +265,29 @@ def _nice_ceil(x: float) -> float:
     return float(10.0 ** (k + 1))
 
 
-def default_bias_axis(scene, ref_frame, lights, resolutions) -> tuple[list[float], dict]:
+def _nice_floor(x: float) -> float:
+    """The largest of 1, 2 or 5 x 10^k that is <= x (x > 0)."""
+    k = np.floor(np.log10(x))
+    for m in (5.0, 2.0, 1.0):
+        v = float(f"{m * 10.0**k:.12g}")
+        if v <= x * (1 + 1e-12):
+            return v
+    return float(10.0 ** (k - 1))
+
+
+def default_bias_axis(scene, ref_frame, lights, resolutions, bias_modes=("constant",)) -> tuple[list[float], dict]:
     """The default ``--bias`` axis of a sweep and its record (see :data:`DEFAULT_BIAS_TOP_FACTOR`).
+
+    With receiver-plane or adaptive in ``bias_modes`` the axis may start
+    lower (:data:`DEFAULT_BIAS_START_FACTOR`).
 
     Returns
     -------
     biases : list of float
     record : dict
         ``spec`` (the axis as ``--bias`` text), ``derived: true``, ``rule``,
-        ``resolution`` (the lowest) and ``predicted_critical_bias`` per light.
+        ``resolution`` (the lowest) and ``predicted_critical_bias`` per light;
+        with those modes also ``predicted_residual_bias`` per light and mode.
     """
     from texval.kit.axes import parse_axis
     from texval.compare.predict import predicted_critical_bias_for
@@ -274,12 +296,25 @@ def default_bias_axis(scene, ref_frame, lights, resolutions) -> tuple[list[float
     preds = {str(l): predicted_critical_bias_for(scene, ref_frame, l, r0) for l in lights}
     known = [p for p in preds.values() if p]
     top = max(DEFAULT_BIAS_TOP_MIN, _nice_ceil(DEFAULT_BIAS_TOP_FACTOR * max(known))) if known else DEFAULT_BIAS_TOP_MIN
-    text = f"log:{DEFAULT_BIAS_START:g}:{top:g}:{DEFAULT_BIAS_COUNT}"
-    record = {
-        "spec": text, "derived": True, "resolution": r0, "predicted_critical_bias": {k: _sig(v) for k, v in preds.items()},
-        "rule": (f"top = {DEFAULT_BIAS_TOP_FACTOR:g} x the largest predicted critical bias at the lowest resolution, "
-                 f"rounded up to 1, 2 or 5 x 10^k, at least {DEFAULT_BIAS_TOP_MIN:g} m"),
-    }
+    start = DEFAULT_BIAS_START
+    modes = sorted(m for m in set(bias_modes) if m != "constant")
+    residual = {}
+    if modes:
+        r1 = max(resolutions)
+        residual = {f"{l} {m}": predicted_critical_bias_for(scene, ref_frame, l, r1, mode=m) for l in lights for m in modes}
+        floor = [p for p in residual.values() if p]
+        if floor:
+            start = min(start, _nice_floor(min(floor) / DEFAULT_BIAS_START_FACTOR))
+    text = f"log:{start:g}:{top:g}:{DEFAULT_BIAS_COUNT}"
+    rule = (f"top = {DEFAULT_BIAS_TOP_FACTOR:g} x the largest predicted critical bias at the lowest resolution, "
+            f"rounded up to 1, 2 or 5 x 10^k, at least {DEFAULT_BIAS_TOP_MIN:g} m")
+    record = {"spec": text, "derived": True, "resolution": r0, "predicted_critical_bias": {k: _sig(v) for k, v in preds.items()},
+              "rule": rule}
+    if modes:
+        record["predicted_residual_bias"] = {k: _sig(v) for k, v in residual.items()}
+        record["rule"] = rule + (f"; start = the smaller of {DEFAULT_BIAS_START:g} m and the smallest predicted critical "
+                                 f"bias of {', '.join(modes)} (float32 residual, flat facets, at the highest resolution) "
+                                 f"/ {DEFAULT_BIAS_START_FACTOR:g}, rounded down to 1, 2 or 5 x 10^k")
     return parse_axis("--bias", text), record
 
 
