@@ -562,7 +562,7 @@ def unpredicted_reason(unit: Unit, cascaded: bool, smooth_share: float | None = 
     if cascaded:
         return "cascaded maps: the model is of one map"
     if unit.bias_mode != "constant":
-        return mode_prediction_scope(unit, smooth_share) or "outside the model"
+        return mode_prediction_scope(unit, smooth_share) or "not evaluated (the unit ran without its analyses, or has no receivers)"
     if unit.filter != "none":
         return f"filter {unit.filter}: the model is of one nearest compare"
     return "slope bias or normal offset: the model is of a constant bias alone"
