@@ -313,7 +313,8 @@ class ShadowMap(TechniqueBase):
                 unit_lights = sorted({u.light for u in axis_units})
                 ref = self.reference(session, unit_lights)
                 axis, record = default_bias_axis(session.scene, ref, unit_lights,
-                                                 session.axes(ShadowMapConfig).get("resolution") or (ShadowMapConfig().resolution,))
+                                                 session.axes(ShadowMapConfig).get("resolution") or (ShadowMapConfig().resolution,),
+                                                 {u.bias_mode for u in axis_units})
                 return [float(b) for b in axis], record
             text = f"log:{DEFAULT_BIAS_START:g}:{DEFAULT_BIAS_TOP_MIN:g}:{DEFAULT_BIAS_COUNT}"
             return [float(b) for b in parse_axis("--bias", text)], {"spec": text, "derived": False, "rule": "no shadow units"}
@@ -393,7 +394,7 @@ class ShadowMap(TechniqueBase):
 
     def write_outputs(self, session, store, units) -> None:
         """Rebuild sweep.csv, summary.json and images/index.json from the matching unit files."""
-        from texval.compare.predict import ACNE_TARGET, PREDICTION_FORMULA
+        from texval.compare.predict import ACNE_TARGET, PREDICTION_FORMULA, RESIDUAL_FORMULA
         from texval.kit.io import write_csv, write_json
         from texval.techniques.shadow_map.sweep import (
             AGREEMENT_FACTOR,
@@ -422,7 +423,7 @@ class ShadowMap(TechniqueBase):
         _, record = self.bias_axis(session, units)
         summary = {
             "format": 1, "scene": scene.name, "description": scene.description, "acne_target": ACNE_TARGET,
-            "agreement_factor": AGREEMENT_FACTOR, "prediction_formula": PREDICTION_FORMULA, "bias_axis": record,
+            "agreement_factor": AGREEMENT_FACTOR, "prediction_formula": PREDICTION_FORMULA + " " + RESIDUAL_FORMULA, "bias_axis": record,
             "too_much_bias_rule": {"leak_factor": TOO_MUCH_LEAK_FACTOR, "leak_growth": TOO_MUCH_LEAK_GROWTH},
             "units_done": sum(1 for u in units if store.done(u.key())), "units_total": len(units), "entries": entries,
         }

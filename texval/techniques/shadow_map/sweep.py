@@ -58,11 +58,13 @@ import numpy as np
 
 from texval.compare.predict import (
     ACNE_TARGET,
-    PREDICTION_FORMULA,
     AcnePrediction,
+    ResidualPrediction,
     aliasing_map,
+    bias_mode_slopes,
     critical_bias_map,
     depth_slopes,
+    residual_sigma,
 )
 from texval.compare.shadow import BOUNDARY_MARGIN_PX, boundary_distance, boundary_pixels, error_masks, shadow_metrics
 from texval.conventions import rebase
@@ -98,6 +100,14 @@ AGREEMENT_FACTOR = 2.0
 #: predicted critical bias at 256 texels (thin_caster to spot_cube, at any
 #: resolution), so 10x reaches it on every one of them.
 DEFAULT_BIAS_START = 1e-5
+#: With receiver-plane or adaptive among the swept bias modes the axis starts
+#: at most at their smallest predicted critical bias (the float32 residual on
+#: flat facets, at the highest resolution) / DEFAULT_BIAS_START_FACTOR, rounded
+#: down to 1, 2 or 5 x 10^k: their critical bias (2e-6 to 3e-5 m on the library
+#: scenes) lies below 1e-5 m on spot_cube, directional_cube and
+#: spot_cube without its sphere, where an axis starting at 1e-5 m would put it
+#: at the axis's first value and the prediction would seem to disagree.
+DEFAULT_BIAS_START_FACTOR = 10.0
 DEFAULT_BIAS_COUNT = 64
 DEFAULT_BIAS_TOP_FACTOR = 10.0
 DEFAULT_BIAS_TOP_MIN = 0.1
@@ -255,15 +265,29 @@ def _nice_ceil(x: float) -> float:
     return float(10.0 ** (k + 1))
 
 
-def default_bias_axis(scene, ref_frame, lights, resolutions) -> tuple[list[float], dict]:
+def _nice_floor(x: float) -> float:
+    """The largest of 1, 2 or 5 x 10^k that is <= x (x > 0)."""
+    k = np.floor(np.log10(x))
+    for m in (5.0, 2.0, 1.0):
+        v = float(f"{m * 10.0**k:.12g}")
+        if v <= x * (1 + 1e-12):
+            return v
+    return float(10.0 ** (k - 1))
+
+
+def default_bias_axis(scene, ref_frame, lights, resolutions, bias_modes=("constant",)) -> tuple[list[float], dict]:
     """The default ``--bias`` axis of a sweep and its record (see :data:`DEFAULT_BIAS_TOP_FACTOR`).
+
+    With receiver-plane or adaptive in ``bias_modes`` the axis may start
+    lower (:data:`DEFAULT_BIAS_START_FACTOR`).
 
     Returns
     -------
     biases : list of float
     record : dict
         ``spec`` (the axis as ``--bias`` text), ``derived: true``, ``rule``,
-        ``resolution`` (the lowest) and ``predicted_critical_bias`` per light.
+        ``resolution`` (the lowest) and ``predicted_critical_bias`` per light;
+        with those modes also ``predicted_residual_bias`` per light and mode.
     """
     from texval.kit.axes import parse_axis
     from texval.compare.predict import predicted_critical_bias_for
@@ -272,12 +296,25 @@ def default_bias_axis(scene, ref_frame, lights, resolutions) -> tuple[list[float
     preds = {str(l): predicted_critical_bias_for(scene, ref_frame, l, r0) for l in lights}
     known = [p for p in preds.values() if p]
     top = max(DEFAULT_BIAS_TOP_MIN, _nice_ceil(DEFAULT_BIAS_TOP_FACTOR * max(known))) if known else DEFAULT_BIAS_TOP_MIN
-    text = f"log:{DEFAULT_BIAS_START:g}:{top:g}:{DEFAULT_BIAS_COUNT}"
-    record = {
-        "spec": text, "derived": True, "resolution": r0, "predicted_critical_bias": {k: _sig(v) for k, v in preds.items()},
-        "rule": (f"top = {DEFAULT_BIAS_TOP_FACTOR:g} x the largest predicted critical bias at the lowest resolution, "
-                 f"rounded up to 1, 2 or 5 x 10^k, at least {DEFAULT_BIAS_TOP_MIN:g} m"),
-    }
+    start = DEFAULT_BIAS_START
+    modes = sorted(m for m in set(bias_modes) if m != "constant")
+    residual = {}
+    if modes:
+        r1 = max(resolutions)
+        residual = {f"{l} {m}": predicted_critical_bias_for(scene, ref_frame, l, r1, mode=m) for l in lights for m in modes}
+        floor = [p for p in residual.values() if p]
+        if floor:
+            start = min(start, _nice_floor(min(floor) / DEFAULT_BIAS_START_FACTOR))
+    text = f"log:{start:g}:{top:g}:{DEFAULT_BIAS_COUNT}"
+    rule = (f"top = {DEFAULT_BIAS_TOP_FACTOR:g} x the largest predicted critical bias at the lowest resolution, "
+            f"rounded up to 1, 2 or 5 x 10^k, at least {DEFAULT_BIAS_TOP_MIN:g} m")
+    record = {"spec": text, "derived": True, "resolution": r0, "predicted_critical_bias": {k: _sig(v) for k, v in preds.items()},
+              "rule": rule}
+    if modes:
+        record["predicted_residual_bias"] = {k: _sig(v) for k, v in residual.items()}
+        record["rule"] = rule + (f"; start = the smaller of {DEFAULT_BIAS_START:g} m and the smallest predicted critical "
+                                 f"bias of {', '.join(modes)} (float32 residual, flat facets, at the highest resolution) "
+                                 f"/ {DEFAULT_BIAS_START_FACTOR:g}, rounded down to 1, 2 or 5 x 10^k")
     return parse_axis("--bias", text), record
 
 
@@ -486,16 +523,46 @@ def cascade_of(splits, camera, points_rel, valid) -> np.ndarray:
     return np.where(valid, k, -1)
 
 
-def unpredicted_reason(unit: Unit, cascaded: bool) -> str:
+#: sin of the angle between the raster's interpolated normal and the reference's geometric normal above
+#: which a receiver pixel counts as smooth-shaded (adaptive). A flat facet's vertex normals are its own
+#: normal, equal to float32 rounding (1e-7); a tessellated sphere's tilt by half a facet's angle is 1e-2.
+FLAT_NORMAL_SIN = 1e-5
+
+
+def mode_prediction_scope(unit: Unit, smooth_share: float | None = None) -> str | None:
+    """Why a receiver-plane or adaptive unit is outside the residual model (None: inside it).
+
+    The model (:class:`texval.compare.predict.ResidualPrediction`) is of one
+    map (spot, directional or cube), filter none, a constant bias alone. For
+    adaptive it also needs flat-shaded receivers: where the interpolated
+    normal tilts from the facet (``smooth_share``, the share of eligible
+    pixels tilted by more than :data:`FLAT_NORMAL_SIN`, above the acne
+    target), its shading-normal slope term over-predicts 4 to 14 times
+    (spot_cube, directional_cube: their spheres; README, issue 14), so no
+    prediction is claimed there. Off the spheres the model holds there
+    too: the 99.9th percentile of adaptive's measured w_ref - w' over the
+    eligible pixels off the sphere against the model's critical bias over
+    the same pixels is 2.4e-6 / 3.1e-6 m on spot_cube (1024 and 2048
+    texels), 2.6e-6 / 2.7e-6 and 1.7e-6 / 2.7e-6 on directional_cube (1024
+    / 2048); the sweep of spot_cube without its sphere gives 2.5e-6 against
+    3.1e-6 (tests/techniques/shadow_map/test_bias_mode_prediction.py).
+    """
+    if unit.filter != "none":
+        return f"filter {unit.filter}: the model is of one nearest compare"
+    if unit.slope_bias != 0 or unit.normal_offset != 0:
+        return "slope bias or normal offset: the model is of a constant bias alone"
+    if unit.bias_mode == "adaptive" and smooth_share is not None and smooth_share > ACNE_TARGET:
+        return (f"bias mode adaptive on smooth-shaded receivers ({smooth_share:.3g} of the eligible pixels): the "
+                "shading-normal slope term over-predicts 4 to 14x (spot_cube, directional_cube)")
+    return None
+
+
+def unpredicted_reason(unit: Unit, cascaded: bool, smooth_share: float | None = None) -> str:
     """Why a unit's summary has no predicted critical bias (``prediction``)."""
-    if unit.bias_mode != "constant":
-        # the floor of predict.predicted_critical_bias_mode (half a depth step) is a lower bound: on grazing the
-        # measured critical bias of receiver-plane and adaptive is 30 to 65 times it at 1024 and 2048 texels
-        # (4.0e-7 predicted, 1.2e-5 to 2.6e-5 measured; README, issue 14), so no prediction is claimed
-        return (f"bias mode {unit.bias_mode}: the residual model (depth quantum and shading-normal slopes) is a lower "
-                "bound that misses the measured critical bias by more than 10x")
     if cascaded:
         return "cascaded maps: the model is of one map"
+    if unit.bias_mode != "constant":
+        return mode_prediction_scope(unit, smooth_share) or "not evaluated (the unit ran without its analyses, or has no receivers)"
     if unit.filter != "none":
         return f"filter {unit.filter}: the model is of one nearest compare"
     return "slope bias or normal offset: the model is of a constant bias alone"
@@ -686,7 +753,27 @@ def run_unit(scene, unit: Unit, biases, ref: dict, renderer, *, base=None, image
     texel_img = np.where(valid, shadow[..., 3], np.nan)
     predictable = (unit.filter == "none" and unit.slope_bias == 0 and unit.normal_offset == 0 and unit.bias_mode == "constant"
                    and not cascaded)
-    if analyses and predictable and texel_world is not None:
+    smooth_share = None
+    mode_model = None
+    if analyses and unit.bias_mode != "constant" and not cascaded and texel_world is not None \
+            and mode_prediction_scope(unit) is None:
+        # receiver-plane and adaptive: the slopes the mode leaves plus the float32 residual (issue 14)
+        eligible = rec & vref & (dist > BOUNDARY_MARGIN_PX)
+        A, C = bias_mode_slopes(unit.bias_mode, lv, light, pos_rel, ref["normal"], gnrm, texel_img)
+        ns = gnrm.astype(np.float64)
+        ns = ns / np.maximum(np.linalg.norm(ns, axis=-1, keepdims=True), 1e-30)
+        smooth = np.linalg.norm(np.cross(ns, np.nan_to_num(ref["normal"]).astype(np.float64)), axis=-1) > FLAT_NORMAL_SIN
+        smooth_share = float(smooth[eligible].mean()) if eligible.any() else 0.0
+        if mode_prediction_scope(unit, smooth_share) is None:
+            sigma = residual_sigma(unit.bias_mode, lv, light, pos_rel, ref["normal"], ref["object_id"], unit.resolution,
+                                   unit.depth_format)
+            # flat facets: the interpolated normal is the facet's, the slopes left are its float32 rounding (0)
+            mode_model = ResidualPrediction(np.where(smooth, A, 0.0), np.where(smooth, C, 0.0), sigma, eligible)
+            predictable = True
+            predicted = _sig(mode_model.critical(ACNE_TARGET))
+            for r in rows:
+                r["predicted_acne_rate"] = _sig(mode_model.rate(r["bias"]))
+    if analyses and predictable and mode_model is None and texel_world is not None:
         A, C = depth_slopes(lv, light, pos_rel, ref["normal"], texel_img)
         eligible = rec & vref & (dist > BOUNDARY_MARGIN_PX)
         ratio_map = bound_ratio_map(crit, critical_bias_map(A, C), rec & vref)
@@ -708,7 +795,7 @@ def run_unit(scene, unit: Unit, biases, ref: dict, renderer, *, base=None, image
         "slope_bias": unit.slope_bias, "normal_offset": unit.normal_offset, "filter": unit.filter,
         "depth_format": unit.depth_format, **{k: getattr(unit, k) for k in TECHNIQUE_AXES},
         "critical_bias": critical, "predicted_critical_bias": predicted,
-        "prediction": "predicted" if predictable else "not predicted: " + unpredicted_reason(unit, cascaded),
+        "prediction": "predicted" if predictable else "not predicted: " + unpredicted_reason(unit, cascaded, smooth_share),
         "prediction_ratio": ratio,
         "prediction_agrees": prediction_agrees(critical, predicted),
         "depth_error_bound_p99": bound_p99,
