@@ -268,6 +268,7 @@ def test_concurrent_sweeps_share_cache(tmp_path, cache_env):
     assert not [e for e in entries if e.name.endswith(".tmp")]
 
 
+@pytest.mark.slow  # 32 s: a sweep killed mid-run, then resumed
 def test_resume_after_kill(tmp_path, cache_env):
     """Kill a real sweep midway; the restarted sweep loses no row and writes none twice."""
     out = tmp_path / "r"
@@ -348,6 +349,7 @@ def dask_cluster(cache_env, workers=2):
 
 
 @DASK
+@pytest.mark.slow  # 40 s: a two-worker cluster's start and a sweep on it
 def test_dask_cluster_matches_in_process(tmp_path, cache_env):
     """A scheduler and two workers on 127.0.0.1 give the same CSV as the in-process sweep."""
     with dask_cluster(cache_env) as (addr, env):

@@ -89,6 +89,7 @@ def test_pyrender_reflectors_unsupported():
     assert e["status"] == "unsupported" and "pyrender" in e["reason"]
 
 
+@pytest.mark.slow  # 30 s: a reflection sweep, killed and resumed
 def test_sweep_reflect_csv_and_resume(tmp_path):
     env = {**os.environ, "TEXVAL_CACHE_DIR": str(tmp_path / "cache")}
     out = tmp_path / "s"
