@@ -98,3 +98,16 @@ size = [3.0, 0.02, 3.0]
 translate = [-1.5, 1.5, 0.0]
 material = "grey"
 """
+
+
+def tap_pass(renderer, scene, config, light=0):
+    """(shadow (H,W,4), taps (H,W,K), light view, G-buffer ids, camera-relative positions, interpolated normals)."""
+    lt = scene.lights[light]
+    gpos, gnrm, gid, _ = renderer.gbuffer(scene, config)
+    lv = renderer.fit(scene, lt, config, gpos, gnrm, gid)
+    tex, _ = renderer.depth_pass(scene, lt, lv, config)
+    try:
+        shadow, taps = renderer.light_pass(scene, lt, lv, tex, config, taps=True)
+    finally:
+        tex.release()
+    return shadow, taps, lv, gid, gpos, gnrm

@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 import tolerances as tol
-from helpers import ShadowMapConfig
+from helpers import ShadowMapConfig, tap_pass
 from texval.compare.predict import ACNE_TARGET, AcnePrediction, ResidualPrediction, residual_sigma
 from texval.compare.shadow import BOUNDARY_MARGIN_PX, boundary_distance
 from texval.conventions import rebase
@@ -69,16 +69,9 @@ def grazing_taps(renderer, scene, reference):
     for resolution in (1024, 2048):
         for mode in MODES:
             cfg = ShadowMapConfig(resolution=resolution, bias=0.0, filter="none", bias_mode=mode)
-            lt = sc.lights[0]
-            gpos, gnrm, gid, _ = renderer.gbuffer(sc, cfg)
-            lv = renderer.fit(sc, lt, cfg, gpos, gnrm, gid)
-            tex, _ = renderer.depth_pass(sc, lt, lv, cfg)
-            try:
-                _, taps = renderer.light_pass(sc, lt, lv, tex, cfg, taps=True)
-            finally:
-                tex.release()
+            _, taps, lv, gid, _, _ = tap_pass(renderer, sc, cfg)
             sel = floor & (gid == 0)
-            sigma = residual_sigma(mode, lv, lt, pos, ref.normal, ref.object_id, resolution)
+            sigma = residual_sigma(mode, lv, sc.lights[0], pos, ref.normal, ref.object_id, resolution)
             out[mode, resolution] = (taps[..., 0][sel].astype(np.float64), sigma[sel])
     return out
 

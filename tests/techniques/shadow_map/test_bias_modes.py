@@ -15,7 +15,7 @@ import pytest
 
 import tolerances as tol
 from texval.compare.predict import bias_mode_slopes, depth_quantum, predicted_critical_bias_mode
-from helpers import build_result
+from helpers import build_result, tap_pass
 from texval.compare.shadow import BOUNDARY_MARGIN_PX, boundary_distance, shadow_metrics
 from texval.techniques.shadow_map.sweep import ThresholdCounter, critical_values
 from texval.conventions import rebase
@@ -24,19 +24,6 @@ from helpers import ShadowMapConfig
 
 MODES = ("receiver-plane", "adaptive")
 GRAZING_THETA = np.radians(84.0)
-
-
-def tap_pass(renderer, scene, config, light=0):
-    """(shadow (H,W,4), taps (H,W,K), light view, G-buffer ids, camera-relative positions, interpolated normals)."""
-    lt = scene.lights[light]
-    gpos, gnrm, gid, _ = renderer.gbuffer(scene, config)
-    lv = renderer.fit(scene, lt, config, gpos, gnrm, gid)
-    tex, _ = renderer.depth_pass(scene, lt, lv, config)
-    try:
-        shadow, taps = renderer.light_pass(scene, lt, lv, tex, config, taps=True)
-    finally:
-        tex.release()
-    return shadow, taps, lv, gid, gpos, gnrm
 
 
 def lit_floor_away_from_edges(reference, name, light=0):

@@ -811,6 +811,31 @@ def run_unit(scene, unit: Unit, biases, ref: dict, renderer, *, base=None, image
     return {"unit": asdict(unit), "rows": rows, "summary": summary, "images": out_images}
 
 
+def _unsupported_unit(unit: Unit, head: dict, lf) -> dict:
+    """The result of a single-frame unit whose light the backend does not support: no row, a summary that says why."""
+    summary = {**head, "status": "unsupported", "reason": lf.reason, "critical_bias": None, "predicted_critical_bias": None,
+               "prediction_ratio": None, "prediction_agrees": None, "best": None}
+    return {"unit": asdict(unit), "rows": [], "summary": summary, "images": []}
+
+
+def _frame_grades(ref: dict, lf):
+    """A single frame's light graded on the reference: (V* > 0.5, receivers, V, shadow_metrics, median texel_world or None)."""
+    vref = ref["visibility"] > 0.5
+    rec = ref["receivers"]
+    v = np.where(np.isnan(lf.visibility), 1.0, lf.visibility)
+    m = shadow_metrics(vref, v, mask=rec)
+    tw = lf.texel_world[rec] if lf.texel_world is not None else np.array([])
+    tw = tw[np.isfinite(tw)]
+    return vref, rec, v, m, (float(np.median(tw)) if tw.size else None)
+
+
+def _frame_overlay(ref: dict, vref, v, rec) -> bytes:
+    """The acne / leak overlay thumbnail of a single frame, over the reference's shaded image (else its V*)."""
+    masks = error_masks(vref, v, mask=rec)
+    b = ref["shaded"] if ref.get("shaded") is not None else ref["visibility"]
+    return _thumb_png(overlay(b, masks["acne"], masks["leak"], exposure=exposure(b)))
+
+
 def _run_pyrender_unit(scene, unit: Unit, ref: dict, renderer, *, base, images: bool) -> dict:
     """pyrender: one frame per light and resolution; bias, slope bias, normal offset and filter are fixed.
 
@@ -825,20 +850,13 @@ def _run_pyrender_unit(scene, unit: Unit, ref: dict, renderer, *, base, images: 
     base = {"backend": "pyrender", "light": unit.light, "light_type": light.type, "resolution": unit.resolution,
             "slope_bias": "fixed", "normal_offset": "fixed", "filter": unit.filter, "depth_format": "fixed"}
     if lf.status != "ok":
-        summary = {**base, "status": "unsupported", "reason": lf.reason, "critical_bias": None,
-                   "predicted_critical_bias": None, "prediction_ratio": None, "prediction_agrees": None, "best": None}
-        return {"unit": asdict(unit), "rows": [], "summary": summary, "images": []}
-    vref = ref["visibility"] > 0.5
-    rec = ref["receivers"]
-    v = np.where(np.isnan(lf.visibility), 1.0, lf.visibility)
-    m = shadow_metrics(vref, v, mask=rec)
-    tw = lf.texel_world[rec] if lf.texel_world is not None else np.array([])
-    tw = tw[np.isfinite(tw)]
+        return _unsupported_unit(unit, base, lf)
+    vref, rec, v, m, texel_median = _frame_grades(ref, lf)
     row = {
         "scene": scene.name, **{k: base[k] for k in ("backend", "light", "light_type", "resolution")}, "bias": "fixed",
         "slope_bias": "fixed", "normal_offset": "fixed", "filter": unit.filter,
         "acne_rate": m["acne_rate"], "leak_rate": m["leak_rate"], "boundary_error_px": m["boundary_error_px"],
-        "texel_world": float(np.median(tw)) if tw.size else None, "raster_ms": round(frame.timing_ms["frame"], 3),
+        "texel_world": texel_median, "raster_ms": round(frame.timing_ms["frame"], 3),
         "depth_format": "fixed", "aliasing_m_p95": None, "receiver_pixels": m["receiver_pixels"],
         "technique_ms": round(frame.timing_ms.get("technique", frame.timing_ms["frame"]), 3),
     }
@@ -847,13 +865,11 @@ def _run_pyrender_unit(scene, unit: Unit, ref: dict, renderer, *, base, images: 
                "best": {"bias": "fixed", **{k: row[k] for k in ("acne_rate", "leak_rate", "boundary_error_px", "raster_ms")}}}
     out_images = []
     if images:
-        masks = error_masks(vref, v, mask=rec)
-        b = ref["shaded"] if ref.get("shaded") is not None else ref["visibility"]
         name = f"overlay_pyrender_L{unit.light}_R{unit.resolution}_best.png"
         entry = {"file": name, "kind": "overlay", "backend": "pyrender", "light": unit.light, "resolution": unit.resolution,
                  "which": "best", "bias": "fixed",
                  "caption": f"pyrender, its fixed bias: acne {row['acne_rate']:.4f}, leak {row['leak_rate']:.4f}"}
-        out_images.append((name, entry, _thumb_png(overlay(b, masks["acne"], masks["leak"], exposure=exposure(b)))))
+        out_images.append((name, entry, _frame_overlay(ref, vref, v, rec)))
     return {"unit": asdict(unit), "rows": [row], "summary": summary, "images": out_images}
 
 
@@ -877,15 +893,8 @@ def _run_own_config_unit(scene, unit: Unit, ref: dict, renderer, *, base, images
             "slope_bias": NOT_APPLICABLE, "normal_offset": NOT_APPLICABLE, "filter": unit.filter, "depth_format": NOT_APPLICABLE,
             "backend_settings": dict(unit.backend_settings)}
     if lf.status != "ok":
-        summary = {**head, "status": "unsupported", "reason": lf.reason, "critical_bias": None, "predicted_critical_bias": None,
-                   "prediction_ratio": None, "prediction_agrees": None, "best": None}
-        return {"unit": asdict(unit), "rows": [], "summary": summary, "images": []}
-    vref = ref["visibility"] > 0.5
-    rec = ref["receivers"]
-    v = np.where(np.isnan(lf.visibility), 1.0, lf.visibility)
-    m = shadow_metrics(vref, v, mask=rec)
-    tw = lf.texel_world[rec] if lf.texel_world is not None else np.array([])
-    tw = tw[np.isfinite(tw)]
+        return _unsupported_unit(unit, head, lf)
+    vref, rec, v, m, texel_median = _frame_grades(ref, lf)
     bias_m = None
     if "bias_m" in lf.extra:
         b = lf.extra["bias_m"][rec]
@@ -895,7 +904,7 @@ def _run_own_config_unit(scene, unit: Unit, ref: dict, renderer, *, base, images
         "scene": scene.name, **{k: head[k] for k in ("backend", "light", "light_type", "resolution")}, "bias": bias_m,
         "slope_bias": NOT_APPLICABLE, "normal_offset": NOT_APPLICABLE, "filter": unit.filter,
         "acne_rate": m["acne_rate"], "leak_rate": m["leak_rate"], "boundary_error_px": m["boundary_error_px"],
-        "texel_world": float(np.median(tw)) if tw.size else None, "raster_ms": round(frame.timing_ms["frame"], 3),
+        "texel_world": texel_median, "raster_ms": round(frame.timing_ms["frame"], 3),
         "depth_format": NOT_APPLICABLE, "aliasing_m_p95": None, "receiver_pixels": m["receiver_pixels"],
         "technique_ms": round(frame.timing_ms.get("technique", frame.timing_ms["frame"]), 3), **cols,
     }
@@ -903,14 +912,12 @@ def _run_own_config_unit(scene, unit: Unit, ref: dict, renderer, *, base, images
                                                                                          "raster_ms", "technique_ms")}}
     out_images = []
     if images:
-        masks = error_masks(vref, v, mask=rec)
-        bimg = ref["shaded"] if ref.get("shaded") is not None else ref["visibility"]
         name = f"overlay_{unit.key()}.png"
         entry = {"file": name, "kind": "overlay", "backend": unit.backend, "light": unit.light, "resolution": unit.resolution,
                  "which": "setting", "bias": bias_m, "filter": unit.filter, "backend_settings": dict(unit.backend_settings),
                  "caption": (f"{unit.backend} {unit.filter}, bias {dict(unit.backend_settings).get('bias')}: "
                              f"acne {row['acne_rate']:.4f}, leak {row['leak_rate']:.4f}")}
-        out_images.append((name, entry, _thumb_png(overlay(bimg, masks["acne"], masks["leak"], exposure=exposure(bimg)))))
+        out_images.append((name, entry, _frame_overlay(ref, vref, v, rec)))
     return {"unit": asdict(unit), "rows": [row], "summary": summary, "images": out_images}
 
 
