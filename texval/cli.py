@@ -9,15 +9,16 @@ hand-written one.
 
 Heavy modules (mitsuba, OpenGL, colour, OpenImageIO) are imported inside the
 commands, so ``texval --help`` stays instant. Errors caused by input or the
-environment print one line, ``texval: error: ...``, and exit with code 2;
-results go to standard output (``--json``), progress and logs to standard
-error.
+environment print one line, ``texval: error: ...``, and exit with code 2 (bad
+input or options) or 3 (the environment: an output that cannot be written, a
+missing system component); results go to standard output (``--json``, strict
+JSON), progress and logs to standard error.
 """
 
 from __future__ import annotations
 
+import errno
 import inspect
-import json
 import logging
 import os
 import sys
@@ -26,7 +27,7 @@ from typing import Optional
 
 import typer
 
-from texval.errors import OptionError, TexvalError
+from texval.errors import EnvironmentFailure, OptionError, TexvalError
 
 app = typer.Typer(
     name="texval",
@@ -212,7 +213,7 @@ def _compare(kw, where) -> None:
     result = compare(sc, backend=entry.name, configs=configs, backend_config=bc, light=kw["light"],
                      out=Path(kw["out"]) if kw["out"] is not None else None, progress=_progress)
     if kw["json"]:
-        sys.stdout.write(json.dumps(result, indent=2) + "\n")
+        _print_json(result)
     else:
         _print_summary(result)
     del BACKENDS
@@ -408,7 +409,7 @@ def score_cmd(
     sc = load_scene(scene, camera=camera, view_resolution=view_resolution)
     result = score(sc, inputs, out=out, progress=_progress)
     if json_:
-        sys.stdout.write(json.dumps(result, indent=2) + "\n")
+        _print_json(result)
     else:
         _print_summary(result)
 
@@ -485,6 +486,13 @@ def bench_cmd(
     typer.echo(f"no regression against {baseline}")
 
 
+def _print_json(result: dict) -> None:
+    """``--json``: the result as strict JSON on standard output."""
+    from texval.kit.io import json_text
+
+    sys.stdout.write(json_text(result, where="standard output (--json)", indent=2) + "\n")
+
+
 def _print_summary(result: dict) -> None:
     """The techniques' tables of a result (tables of one title merged), then the timings."""
     from rich.console import Console
@@ -508,8 +516,20 @@ def _print_summary(result: dict) -> None:
     c.print("timing (ms): " + ", ".join(f"{k} {v:.1f}" for k, v in tm.items()) + f"; variant {result['versions']['variant']}")
 
 
+#: Error numbers of the machine's failures (disk full, quota, file-size limit, read-only, I/O error, no memory, too
+#: many open files): an :class:`OSError` with one of these is one line and exit code 3 wherever it was raised.
+ENVIRONMENT_ERRNOS = frozenset({errno.ENOSPC, errno.EDQUOT, errno.EFBIG, errno.EROFS, errno.EIO, errno.ENOMEM,
+                                errno.EMFILE, errno.ENFILE})
+
+
 def main(argv: list[str] | None = None) -> int:
-    """Entry point: runs the app and turns expected errors into one line and exit code 2."""
+    """Entry point: runs the app and turns expected errors into one line and their exit code.
+
+    0: done; 1: ``bench`` found a regression; 2: bad input or options
+    (:class:`~texval.errors.TexvalError`); 3: the environment
+    (:class:`~texval.errors.EnvironmentFailure`, or an :class:`OSError`
+    with one of :data:`ENVIRONMENT_ERRNOS`); 130: interrupted.
+    """
     from click.exceptions import ClickException  # typer's own parser (typer is built on click)
 
     try:
@@ -518,7 +538,14 @@ def main(argv: list[str] | None = None) -> int:
             return rv  # typer.Exit(code) comes back as the return value here
     except TexvalError as exc:
         sys.stderr.write(f"texval: error: {exc}\n")
-        return 2
+        return exc.exit_code
+    except OSError as exc:
+        if exc.errno not in ENVIRONMENT_ERRNOS:
+            raise
+        # a write that did not go through texval.kit.io: the same one line as an OutputError
+        where = f"{exc.filename}: " if exc.filename else ""
+        sys.stderr.write(f"texval: error: {where}{exc.strerror or exc}\n")
+        return EnvironmentFailure.exit_code
     except typer.Exit as exc:
         return int(getattr(exc, "exit_code", 0) or 0)
     except typer.Abort:

@@ -1,8 +1,11 @@
 """Exceptions raised by texval.
 
-Every error that a user can cause derives from :class:`TexvalError`; the
-command line turns it into a one-line message and exit code 2. Library code
-never calls ``sys.exit``.
+Every error that a user or the machine can cause derives from
+:class:`TexvalError`; the command line turns it into a one-line message and
+the error's :attr:`~TexvalError.exit_code`: 2 for bad input and bad options,
+3 for the environment (:class:`EnvironmentFailure`: a missing system
+component, an output that cannot be written). Library code never calls
+``sys.exit``.
 """
 
 from __future__ import annotations
@@ -10,6 +13,9 @@ from __future__ import annotations
 
 class TexvalError(Exception):
     """Base class of errors caused by input or environment, shown without traceback."""
+
+    #: The command line's exit code for this error.
+    exit_code = 2
 
 
 class SceneError(TexvalError):
@@ -41,5 +47,66 @@ class OptionError(TexvalError):
         super().__init__(f"option {option}: {message}")
 
 
-class EnvironmentMissing(TexvalError):
+class EnvironmentFailure(TexvalError):
+    """The machine, not the input, stopped the run (exit code 3)."""
+
+    exit_code = 3
+
+
+class EnvironmentMissing(EnvironmentFailure):
     """A system component (EGL, LLVM) is missing; the message names the Debian package."""
+
+
+class OutputError(EnvironmentFailure, OSError):
+    """A file cannot be written: a full disk, a quota, a file-size limit, a read-only file system, an I/O error.
+
+    It is an :class:`OSError` too (``errno``, ``strerror``, ``filename``), so
+    code that tolerates a failed write (a cache) still catches it.
+
+    Parameters
+    ----------
+    path : str or Path
+        The file that could not be written, as the user knows it (not a temporary name).
+    reason : str
+        The cause, the system's words for it (``No space left on device``).
+    errno : int, optional
+        The error number, when the system gave one.
+    """
+
+    def __init__(self, path, reason: str, errno: int | None = None):
+        super().__init__(errno, reason, str(path))
+        self.path = str(path)
+        self.reason = reason
+
+    def __str__(self) -> str:
+        return f"cannot write {self.path}: {self.reason}"
+
+    def __reduce__(self):
+        return (type(self), (self.path, self.reason, self.errno))
+
+
+class NonFiniteJSON(ValueError):
+    """An internal error: a NaN or an infinity reached a JSON writer (a value that cannot be computed must be
+    ``None`` beside a ``<key>_reason`` string, set where the value is made).
+
+    Parameters
+    ----------
+    where : str
+        The document being written (a file name, ``standard output``).
+    key : str
+        The key path of the value, for example ``reflectors[0].parallax_error_deg_mean``.
+    value : float
+    """
+
+    def __init__(self, where: str, key: str, value: float):
+        self.where, self.key, self.value = str(where), key, value
+        super().__init__(f"internal error: {self.where}: {key or 'the document'} is {value!r}, which is not JSON; a value "
+                         f"that cannot be computed must be null beside a {_reason_key(key)} string")
+
+    def __reduce__(self):
+        return (type(self), (self.where, self.key, self.value))
+
+
+def _reason_key(key: str) -> str:
+    last = key.rsplit(".", 1)[-1]
+    return f"{last.split('[', 1)[0] or 'value'}_reason"

@@ -54,7 +54,7 @@ def write_entry(path: Path, arrays: dict, header: dict) -> None:
     """Write one cache entry atomically: ``arrays`` plus a JSON ``header`` with each array's digest."""
     import numpy as np
 
-    from texval.kit.io import atomic_writer
+    from texval.kit.io import atomic_writer, json_text
 
     header = {**header, "digests": {k: array_digest(v) for k, v in arrays.items()}}
     path = Path(path)
@@ -62,7 +62,7 @@ def write_entry(path: Path, arrays: dict, header: dict) -> None:
 
     def write(tmp):
         with open(tmp, "wb") as fh:
-            np.savez(fh, __header__=np.frombuffer(json.dumps(header).encode(), dtype=np.uint8), **arrays)
+            np.savez(fh, __header__=np.frombuffer(json_text(header, where=f"cache header of {path.name}").encode(), dtype=np.uint8), **arrays)
 
     atomic_writer(path, write)
 

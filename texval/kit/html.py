@@ -13,8 +13,6 @@ import html
 import math
 from pathlib import Path
 
-from texval.errors import TexvalError
-
 CSS = """
 body{font-family:system-ui,-apple-system,"Segoe UI",Roboto,Helvetica,Arial,sans-serif;margin:1.5em auto;
 max-width:1320px;padding:0 1em;color:#222;line-height:1.4;background:#fff}
@@ -149,10 +147,7 @@ def page(title: str, parts: list[str], *, script: bool = False) -> str:
 
 
 def write_page(target: Path, doc: str) -> Path:
-    """Write an HTML page atomically; TexvalError naming the file when it cannot."""
+    """Write an HTML page atomically; :class:`~texval.errors.OutputError` naming the file when it cannot."""
     from texval.kit.io import atomic_write
 
-    try:
-        return atomic_write(Path(target), doc.encode("utf-8"))
-    except OSError as exc:
-        raise TexvalError(f"{target}: cannot write: {exc.strerror or exc}") from exc
+    return atomic_write(Path(target), doc.encode("utf-8"))

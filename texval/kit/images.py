@@ -17,13 +17,12 @@ canvas, both imported only when a heat map is drawn.
 from __future__ import annotations
 
 import io
-import json
 from pathlib import Path
 
 import numpy as np
 
 from texval.conventions import encode_srgb  # noqa: F401 (the one sRGB encoder, re-exported)
-from texval.kit.io import atomic_write, atomic_writer
+from texval.kit.io import atomic_write, atomic_writer, json_text, write_failure
 
 #: Overlay colours (linear RGB before encoding): acne red, leaks blue.
 ACNE_RGB = (1.0, 0.0, 0.0)
@@ -106,6 +105,10 @@ def write_png(path, rgb8: np.ndarray) -> Path:
 def write_exr(path, image: np.ndarray, attributes: dict | None = None) -> Path:
     """Write a linear float32 image (H, W) or (H, W, C) as EXR, atomically.
 
+    A failed write raises :class:`~texval.errors.OutputError` naming ``path``
+    and the system's cause (:func:`texval.kit.io.write_failure`: OpenImageIO
+    itself says nothing on a full disk).
+
     Parameters
     ----------
     path : path-like
@@ -126,16 +129,27 @@ def write_exr(path, image: np.ndarray, attributes: dict | None = None) -> Path:
         spec.channelnames = ("R", "G", "B")
     spec.attribute("compression", "zip")
     for k, v in (attributes or {}).items():
-        spec.attribute(f"texval:{k}", v if isinstance(v, str) else json.dumps(v, sort_keys=True))
+        spec.attribute(f"texval:{k}", v if isinstance(v, str) else json_text(v, where=f"{Path(path).name} header texval:{k}",
+                                                                             sort_keys=True))
+
+    def failed(tmp, what, out=None):
+        # OpenImageIO's message is empty when the file system refuses a write (a full disk): ask the file system
+        message = " ".join(f"{out.geterror() if out is not None else ''} {oiio.geterror()}".split())
+        cause = write_failure(tmp, img.nbytes + (1 << 16))
+        if cause is not None:
+            raise OSError(cause.errno, cause.strerror or str(cause))
+        raise OSError(f"OpenImageIO could not {what}" + (f" ({message})" if message else " and gave no reason"))
 
     def write(tmp):
         out = oiio.ImageOutput.create(str(tmp))
-        if out is None or not out.open(str(tmp), spec):
-            raise OSError(f"cannot write {path}: {oiio.geterror()}")
+        if out is None:
+            failed(tmp, "create an EXR writer")
+        if not out.open(str(tmp), spec):
+            failed(tmp, "open the file", out)
         ok = out.write_image(np.ascontiguousarray(img))
-        out.close()
+        ok = bool(out.close()) and ok
         if not ok:
-            raise OSError(f"cannot write {path}: {oiio.geterror()}")
+            failed(tmp, "write the image", out)
 
     # OpenImageIO picks the format from the suffix: the temporary name keeps ".exr"
     return atomic_writer(Path(path), write)

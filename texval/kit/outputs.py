@@ -241,6 +241,7 @@ class Manifest:
         return removed
 
     def write(self) -> None:
+        """Write the manifest atomically (strict JSON); :class:`~texval.errors.OutputError` when it cannot be."""
         from texval.kit.io import write_json
 
         doc = {"format": MANIFEST_FORMAT, "note": "files texval wrote here (name -> SHA-256); texval removes only these",
@@ -262,15 +263,34 @@ def replace_outputs(out: Path, write) -> list[str]:
     -------
     list of str
         This run's files, relative to ``out``.
+
+    Raises
+    ------
+    OutputError
+        A file could not be written (a full disk, a file-size limit):
+        named as it would have been in ``out``, not by its staging name.
+        The staging directory is removed; a failure while writing it
+        leaves ``out``'s earlier files as they were.
     """
     import tempfile
 
+    from texval.errors import OutputError
+    from texval.kit.io import output_error
+
     out = Path(out)
     man = Manifest(out)
-    staging = Path(tempfile.mkdtemp(prefix=STAGING_PREFIX, dir=out))
-    man.intend([staging.name])
     try:
-        write(staging)
+        staging = Path(tempfile.mkdtemp(prefix=STAGING_PREFIX, dir=out))
+    except OSError as exc:
+        raise output_error(out / f"{STAGING_PREFIX}*", exc) from None
+    try:
+        man.intend([staging.name])
+        try:
+            write(staging)
+        except OutputError as exc:
+            raise _unstaged(exc, staging, out, f" (no output in {out} was changed)") from None
+        except OSError as exc:  # a writer that did not go through texval.kit.io
+            raise _unstaged(output_error(exc.filename or staging, exc), staging, out, f" (no output in {out} was changed)") from None
         names = sorted(p.relative_to(staging).as_posix() for p in staging.rglob("*") if p.is_file())
         man.intend(names)
         for n in names:
@@ -279,9 +299,21 @@ def replace_outputs(out: Path, write) -> list[str]:
                 target.parent.mkdir(parents=True, exist_ok=True)
                 os.replace(staging / n, target)
             except OSError as exc:
-                raise OptionError("--out", f"cannot write {target}: {exc.strerror or exc}") from None
+                raise output_error(target, exc) from None
         man.record(names)
     finally:
         shutil.rmtree(staging, ignore_errors=True)
     man.prune(names)
     return names
+
+
+def _unstaged(exc, staging: Path, out: Path, note: str):
+    """``exc`` (an OutputError) naming the file as it would be in ``out`` rather than in the staging directory."""
+    from texval.errors import OutputError
+
+    p = Path(exc.path)
+    try:
+        p = out / p.relative_to(staging)
+    except ValueError:
+        return exc
+    return OutputError(p, exc.reason + note, exc.errno)

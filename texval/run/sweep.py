@@ -142,7 +142,9 @@ class UnitStore:
         for rel, data in files.items():
             self.write(rel, data)
         doc = {**doc, "depends": self.depends[key], "files": sorted({*files, *shared})}
-        self.write(f"units/{key}.json", json.dumps(doc) + "\n")
+        from texval.kit.io import json_text
+
+        self.write(f"units/{key}.json", json_text(doc, where=f"units/{key}.json") + "\n")
         self._docs[key] = doc
 
     def current_files(self, keys) -> list[str]:

@@ -25,7 +25,6 @@ the same, which ``view.json`` says.
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import numpy as np
@@ -178,7 +177,9 @@ def export_scene(scene: Scene, out_dir) -> list[Path]:
     out.mkdir(parents=True, exist_ok=True)
     glb = write_glb(scene, out / "scene.glb")
     view = out / "view.json"
-    _atomic_write(view, (json.dumps(view_description(scene), indent=2) + "\n").encode())
+    from texval.kit.io import json_text
+
+    _atomic_write(view, (json_text(view_description(scene), where="view.json", indent=2) + "\n").encode())
     readme = out / "README.txt"
     _atomic_write(readme, readme_text(scene).encode())
     return [glb, view, readme]

@@ -36,9 +36,18 @@ def reflector_entry(scene, mirror: int, ref, ras) -> dict:
     mask = ref.mirror_mask & ras.mirror_mask
     hit_ok = mask & np.all(np.isfinite(ref.hit), axis=-1)
     angles = parallax_error_deg(ras.lookup_dir, ras.capture, ref.hit, mask=hit_ok)
-    par = parallax_stats(angles)
+    no_mirror = "no pixel is this mirror in both the reference and the raster view"
+    if np.isfinite(angles).any():
+        par = parallax_stats(angles)
+    else:  # the statistics of no angle: null beside the reason (strict JSON)
+        why = no_mirror if not mask.any() else (
+            "no pixel of the mirror reflects a point of the scene (every reflected ray leaves it), or the raster "
+            "lookup direction is zero there")
+        par = {k: None for k in ("parallax_error_deg_mean", "parallax_error_deg_p95")}
+        par.update({f"{k}_reason": why for k in list(par)})
     img = image_metrics(ref.image, ras.image, mask=mask) if mask.any() else {
-        "mae": None, "flip_mean": None, "delta_e2000_mean": None, "ssim": None, "flip_mode": None, "ssim_data_range": None}
+        "mae": None, "flip_mean": None, "delta_e2000_mean": None, "ssim": None, "flip_mode": None, "ssim_data_range": None,
+        **{f"{k}_reason": no_mirror for k in ("mae", "flip_mean", "delta_e2000_mean", "ssim")}}
     self_px = mask & ref.self_hit
     other = mask & ~ref.self_hit
     return {
@@ -49,7 +58,10 @@ def reflector_entry(scene, mirror: int, ref, ras) -> dict:
         **img,
         "self_reflection_pixels": int(self_px.sum()),
         "self_reflection_mae": mae(ref.image, ras.image, mask=self_px) if self_px.any() else None,
+        **({} if self_px.any() else {"self_reflection_mae_reason": "no pixel of the mirror reflects the mirror itself"}),
         "other_mae": mae(ref.image, ras.image, mask=other) if other.any() else None,
+        **({} if other.any() else {"other_mae_reason": "every pixel of the mirror reflects the mirror itself"
+                                   if mask.any() else no_mirror}),
         "capture": [float(x) for x in ras.capture],
         "settings": ras.meta["settings"],
         "timing_ms": {
