@@ -12,7 +12,7 @@ from texval.kit.io import loads_strict
 LIBRARY = Path(__file__).resolve().parents[2] / "texval" / "scenes" / "library"
 
 
-def tiny_scene(name: str, where: Path, size=(40, 30)) -> Path:
+def tiny_scene(name: str, where: Path, size=(48, 36)) -> Path:
     """Library scene ``name`` with its view shrunk to ``size``, written in ``where`` (its textures and meshes linked)."""
     where.mkdir(parents=True, exist_ok=True)
     text = (LIBRARY / f"{name}.toml").read_text()
