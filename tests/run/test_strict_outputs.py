@@ -67,6 +67,20 @@ def test_reflection_sweep_and_bench_write_strict_json(tmp_path, capsys):
     assert doc["results"] and reason_siblings(doc) == []
 
 
+@pytest.mark.slow
+def test_cut_outs_outside_the_view_have_no_coverage_error_but_a_reason(tmp_path, capsys):
+    """The fence moved out of the view: its footprint is empty, so the coverage error and the image errors are null
+    beside their reasons (the coverage error was NaN in result.json)."""
+    scene = tiny_scene("fence", tmp_path / "scenes")
+    scene.write_text(scene.read_text().replace("translate = [0.0, 0.8, 0.0]", "translate = [30.0, 0.8, 30.0]"))
+    res = _compare(scene, tmp_path / "c", capsys)
+    (e,) = [x for x in res["images"] if x["technique"] == "opacity_map"]
+    assert e["footprint_pixels"] == 0 and e["pixels"] == 0, e
+    assert e["coverage_error"] is None and e["coverage_error_reason"] == "no cut-out object is in the view"
+    for k in ("mae", "flip_mean", "significant_share"):
+        assert e[k] is None and e[f"{k}_reason"].startswith("no pixel to score"), (k, e)
+
+
 def _frames(hit, lookup, capture=(0.0, 0.0, 0.0), n=16):
     """A synthetic mirror reference and raster frame of n x n mirror pixels (all seen by both)."""
     rng = np.random.default_rng(1)

@@ -201,8 +201,10 @@ def image_entry(technique: str, objects, reference, test: np.ndarray, mask: np.n
     n = int(mask.sum())
     entry = {"technique": technique, "objects": list(objects), "pixels": n}
     if n == 0:
-        entry.update(mae=None, flip_mean=None, delta_e2000_mean=None, ssim=None, flip_mode=None, ssim_data_range=None,
-                     significant_share=None, reference_noise=None, noise_to_error=None, error_resolved=None)
+        keys = ("mae", "flip_mean", "delta_e2000_mean", "ssim", "significant_share", "reference_noise", "noise_to_error",
+                "error_resolved")
+        why = "no pixel to score: the objects are not seen as the same object by both renderers (inside a 1 px border)"
+        entry.update({k: None for k in (*keys, "flip_mode", "ssim_data_range")}, **{f"{k}_reason": why for k in keys})
     else:
         m = image_metrics(reference.mean, test, mask=mask)
         noise = noise_level(reference.var_of_mean, mask=mask)
@@ -213,6 +215,8 @@ def image_entry(technique: str, objects, reference, test: np.ndarray, mask: np.n
             noise_to_error=(noise / m["mae"]) if m["mae"] > 0 else None,
             error_resolved=bool(m["mae"] > 0 and noise <= NOISE_TO_ERROR * m["mae"]),
         )
+        if not m["mae"] > 0:
+            entry["noise_to_error_reason"] = "the raster image equals the reference on every scored pixel (error 0)"
     entry.update(reference_spp=int(reference.spp), reference_passes=int(reference.passes),
                  integrator=reference.integrator, reference_note=reference.note, significance_level=ALPHA)
     return entry

@@ -57,7 +57,8 @@ class OpacityMap(TechniqueBase):
         extra = {
             "alpha_threshold": settings.alpha_threshold,
             "shadow_alpha": settings.shadow_alpha,
-            "coverage_error": _coverage_error(ref.object_id, ras.object_id, footprint),
+            "coverage_error": _coverage_error(ref.object_id, ras.object_id, footprint) if footprint.any() else None,
+            **({} if footprint.any() else {"coverage_error_reason": "no cut-out object is in the view"}),
             "footprint_pixels": int(footprint.sum()),
             "shadows": light_shadow_entries(scene, ref, ras, lights),
             "counterpart": {"shadow_alpha": not settings.shadow_alpha, "shadows": light_shadow_entries(scene, ref, other, lights)},
