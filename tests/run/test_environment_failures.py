@@ -151,3 +151,37 @@ def test_a_file_size_limit_is_one_line_too(command, tmp_path, capsys):
     assert leftovers(out) == []
     check_strict_tree(out)
     assert resource.getrlimit(resource.RLIMIT_FSIZE)[0] == resource.RLIM_INFINITY  # the limit stayed in the child
+
+
+def test_a_raw_environment_oserror_is_one_line_and_a_bug_is_not(tmp_path, monkeypatch, capsys):
+    """An OSError of the machine raised outside texval's writers (ENOSPC from a mkdir) is one line and exit 3; one
+    that is a bug's (ENOENT) keeps its traceback."""
+    import texval.scenes.export as export
+
+    target = tmp_path / "e" / "scene.glb"
+
+    def full(scene, out):
+        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), str(target))
+
+    monkeypatch.setattr(export, "export_scene", full)
+    assert main(["export", "spot_cube", str(tmp_path / "e")]) == 3
+    assert capsys.readouterr().err.splitlines()[-1] == f"texval: error: {target}: {NO_SPACE}"
+
+    def bug(scene, out):
+        raise FileNotFoundError(errno.ENOENT, os.strerror(errno.ENOENT), str(target))
+
+    monkeypatch.setattr(export, "export_scene", bug)
+    with pytest.raises(FileNotFoundError):
+        main(["export", "spot_cube", str(tmp_path / "e")])
+
+
+def test_output_errors_cross_processes_whole():
+    """A Dask worker's OutputError arrives as it was raised (file, cause, errno, exit code)."""
+    import pickle
+
+    from texval.errors import NonFiniteJSON, OutputError
+
+    e = pickle.loads(pickle.dumps(OutputError("/d/f.exr", NO_SPACE, errno.ENOSPC)))
+    assert (str(e), e.errno, e.exit_code, isinstance(e, OSError)) == (f"cannot write /d/f.exr: {NO_SPACE}", errno.ENOSPC, 3, True)
+    n = pickle.loads(pickle.dumps(NonFiniteJSON("r.json", "a[0].b", float("inf"))))
+    assert str(n).startswith("internal error: r.json: a[0].b is inf") and n.key == "a[0].b"
