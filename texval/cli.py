@@ -17,7 +17,6 @@ JSON), progress and logs to standard error.
 
 from __future__ import annotations
 
-import errno
 import inspect
 import logging
 import os
@@ -27,7 +26,7 @@ from typing import Optional
 
 import typer
 
-from texval.errors import EnvironmentFailure, OptionError, TexvalError
+from texval.errors import ENVIRONMENT_ERRNOS, EnvironmentFailure, OptionError, TexvalError
 
 app = typer.Typer(
     name="texval",
@@ -516,19 +515,13 @@ def _print_summary(result: dict) -> None:
     c.print("timing (ms): " + ", ".join(f"{k} {v:.1f}" for k, v in tm.items()) + f"; variant {result['versions']['variant']}")
 
 
-#: Error numbers of the machine's failures (disk full, quota, file-size limit, read-only, I/O error, no memory, too
-#: many open files): an :class:`OSError` with one of these is one line and exit code 3 wherever it was raised.
-ENVIRONMENT_ERRNOS = frozenset({errno.ENOSPC, errno.EDQUOT, errno.EFBIG, errno.EROFS, errno.EIO, errno.ENOMEM,
-                                errno.EMFILE, errno.ENFILE})
-
-
 def main(argv: list[str] | None = None) -> int:
     """Entry point: runs the app and turns expected errors into one line and their exit code.
 
     0: done; 1: ``bench`` found a regression; 2: bad input or options
     (:class:`~texval.errors.TexvalError`); 3: the environment
     (:class:`~texval.errors.EnvironmentFailure`, or an :class:`OSError`
-    with one of :data:`ENVIRONMENT_ERRNOS`); 130: interrupted.
+    with one of :data:`texval.errors.ENVIRONMENT_ERRNOS`); 130: interrupted.
     """
     from click.exceptions import ClickException  # typer's own parser (typer is built on click)
 

@@ -10,6 +10,14 @@ component, an output that cannot be written). Library code never calls
 
 from __future__ import annotations
 
+import errno as _errno
+
+#: Error numbers of the machine's failures (a full disk, a quota, a file-size limit, a read-only file system, an I/O
+#: error, no memory, too many open files): an :class:`OSError` with one of these is the environment's, wherever it
+#: was raised (the command line prints it as one line, exit code 3).
+ENVIRONMENT_ERRNOS = frozenset({_errno.ENOSPC, _errno.EDQUOT, _errno.EFBIG, _errno.EROFS, _errno.EIO, _errno.ENOMEM,
+                                _errno.EMFILE, _errno.ENFILE})
+
 
 class TexvalError(Exception):
     """Base class of errors caused by input or environment, shown without traceback."""

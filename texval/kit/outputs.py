@@ -274,7 +274,7 @@ def replace_outputs(out: Path, write) -> list[str]:
     """
     import tempfile
 
-    from texval.errors import OutputError
+    from texval.errors import ENVIRONMENT_ERRNOS, OutputError
     from texval.kit.io import output_error
 
     out = Path(out)
@@ -289,7 +289,9 @@ def replace_outputs(out: Path, write) -> list[str]:
             write(staging)
         except OutputError as exc:
             raise _unstaged(exc, staging, out, f" (no output in {out} was changed)") from None
-        except OSError as exc:  # a writer that did not go through texval.kit.io
+        except OSError as exc:  # a writer that did not go through texval.kit.io; another OSError is a bug's
+            if exc.errno not in ENVIRONMENT_ERRNOS:
+                raise
             raise _unstaged(output_error(exc.filename or staging, exc), staging, out, f" (no output in {out} was changed)") from None
         names = sorted(p.relative_to(staging).as_posix() for p in staging.rglob("*") if p.is_file())
         man.intend(names)
