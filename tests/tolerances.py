@@ -650,3 +650,23 @@ RESIDUAL_RMS_FACTOR = 1.5
 #: cell's spread as a normal; measured 1.1e-4 relative (critical bias) and
 #: 1.2e-4 (rate) on random slopes.
 RESIDUAL_CELL_REL = 0.01
+
+#: Files from real exporters (three.js's GLTFExporter, trimesh) against their
+#: TOML twin (tests/scenes/test_real_exporters.py): the glTF file stores
+#: float32 vertices where the twin has float64 ones, a move of up to 2.4e-7 m
+#: at these scenes' 2-4 m coordinates, about 2e-5 of a pixel at the 128 x 96
+#: and 128 x 128 views: a pixel centre that close to a silhouette or shadow edge can flip
+#: (it is a receiver, or lit, in one and not the other). One flip is allowed.
+#: Measured: no pixel differs (every metric equal) in both tests.
+REAL_EXPORTER_PIXEL_FLIPS = 1
+#: One flipped pixel moves a rate k/n (acne: lit receivers away from edges;
+#: leak: shadowed receivers) by at most 2/(n - 1). The smallest population at
+#: these views is the trimesh scene's shadowed receivers, 238 (leak_rate
+#: 2/238 = 0.0084; the three.js scene's: 4/439): 2/237 < 0.01.
+REAL_EXPORTER_RATE_TOL = 0.01
+#: boundary_error_px is a mean over boundary pixels (the test requires at
+#: least REAL_EXPORTER_MIN_BOUNDARY_PIXELS): one flipped pixel, displaced by
+#: under 2 px (the means here are under 1 px), moves it by under 2/75 px.
+#: Measured: 142 boundary pixels (three.js scene), 76 (trimesh scene).
+REAL_EXPORTER_MIN_BOUNDARY_PIXELS = 75
+REAL_EXPORTER_BOUNDARY_TOL_PX = 0.03

@@ -63,13 +63,30 @@ What is read
       ``innerConeAngle`` kept as ``SpotLight.inner_cutoff``, degrees, and not
       rendered), ``point``, ``directional`` (the node's -z). Intensities
       converted by :func:`texval.conventions.photometric_to_radiometric`
-      (candela and lux at 1/683 W per lumen). ``range``: format 1 lights
-      have none, so a ``range`` is accepted only when every vertex of the
-      scene is within it (then it changes nothing: the specification asks
-      for inverse-square falloff inside the range), else an error; on a
-      directional light (where the specification does not define it) it is
-      ignored with a warning. A node's ``extras.texval.casts_shadows``
-      (false) sets ``casts_shadows`` of its object or light.
+      (candela and lux at 1/683 W per lumen). A node's
+      ``extras.texval.casts_shadows`` (false) sets ``casts_shadows`` of its
+      object or light. What texval's lights cannot model is named, with the
+      light (its ``name``, else its index), in one warning line each:
+
+      ================================  ========================================================
+      in the file                       read as
+      ================================  ========================================================
+      ``innerConeAngle`` =              the hard cone it means (the specification asks for
+      ``outerConeAngle`` (relative      inner < outer; three.js's ``GLTFExporter`` writes equal
+      1e-6, float32 rounding)           angles for a penumbra-0 ``SpotLight``): one note line
+      outer x SPOT_BEAM_FRACTION <=     a hard cone, silently (the band texval itself writes
+      inner < outer                     and gives Mitsuba, :data:`~texval.conventions.SPOT_BEAM_FRACTION`)
+      inner below that                  a hard cone at the outer angle: the smooth falloff in
+                                        between is not modelled (warning)
+      inner > outer                     error
+      ``range`` covering every vertex   no range: inverse square everywhere, where a renderer
+                                        may fade toward the range (the warning gives the
+                                        suggested window 1 - (d/range)^4 at the farthest vertex)
+      ``range`` short of a vertex       error: the light would not reach part of the scene
+      ``range`` on a directional light  ignored (the specification does not define it)
+      ``spot`` on a point/directional   ignored
+      other keys, light ``extensions``  ignored
+      ================================  ========================================================
     * Materials (``pbrMetallicRoughness``; a primitive without one gets
       glTF's default material: white, metallic 1, roughness 1):
 
@@ -141,7 +158,7 @@ from pathlib import Path
 
 import numpy as np
 
-from texval.conventions import GLTF_EMISSION_TO_RADIANCE, photometric_to_radiometric
+from texval.conventions import GLTF_EMISSION_TO_RADIANCE, SPOT_BEAM_FRACTION, photometric_to_radiometric
 from texval.errors import OptionError, SceneError
 from texval.scenes.loader import fit_near_far, read_image, read_texture, transform_geometry
 from texval.scenes.model import (
@@ -173,6 +190,11 @@ SUPPORTED_EXTENSIONS = ("KHR_lights_punctual", "KHR_materials_emissive_strength"
 #: View height in pixels when neither the file nor the caller gives a resolution.
 DEFAULT_VIEW_HEIGHT = 512
 MAX_RESOLUTION = 8192
+#: innerConeAngle within this fraction of outerConeAngle (float32 rounding of
+#: either angle, 2^-23 relative, with room) counts as equal: a hard cone.
+SPOT_EQUAL_CONE_RTOL = 1e-6
+#: The keys of a KHR_lights_punctual light; any other is ignored with a warning.
+_LIGHT_KEYS = ("name", "type", "color", "intensity", "range", "spot", "extensions", "extras")
 
 _GLB_MAGIC = b"glTF"
 _CHUNK_JSON = 0x4E4F534A
@@ -1160,6 +1182,17 @@ class _Reader:
         t = self.string(lt["type"], f"{lkey}.type")
         if t not in ("spot", "point", "directional"):
             self.fail(f"{lkey}.type", f"unknown light type {t!r} (spot, point or directional)")
+        nm = lt.get("name")
+        who = f"{t} light {nm!r}" if isinstance(nm, str) and nm else f"{t} light {li}"
+        unknown = sorted(k for k in lt if k not in _LIGHT_KEYS)
+        if unknown:
+            self.warn(lkey, f"{who}: {', '.join(unknown)} {'is' if len(unknown) == 1 else 'are'} not part of "
+                      "KHR_lights_punctual: ignored")
+        lexts = self.obj(lt.get("extensions", {}), f"{lkey}.extensions")
+        if lexts:
+            self.warn(f"{lkey}.extensions", f"{who}: light extensions are not read: {', '.join(sorted(lexts))}")
+        if "spot" in lt and t != "spot":
+            self.warn(f"{lkey}.spot", f"{who}: cone angles apply to spot lights only: ignored")
         color = self.numbers(lt.get("color", [1.0, 1.0, 1.0]), f"{lkey}.color", 3, 0.0, 1.0)
         intensity = self.number(lt.get("intensity", 1.0), f"{lkey}.intensity", 0.0)
         rgb = photometric_to_radiometric(color, intensity)
@@ -1173,7 +1206,7 @@ class _Reader:
         if "range" in lt:
             rng = self.number(lt["range"], f"{lkey}.range", 0.0, lo_open=True)
             if t == "directional":
-                self.warn(f"{lkey}.range", "range is not defined for directional lights: ignored")
+                self.warn(f"{lkey}.range", f"{who}: range is not defined for directional lights: ignored")
             else:
                 far = float(np.linalg.norm(verts - pos, axis=1).max())
                 if rng < far:
@@ -1183,6 +1216,14 @@ class _Reader:
                         f"format 1 lights have no range (inverse-square falloff everywhere): remove range or "
                         f"make it at least {far:.6g}",
                     )
+                window = max(0.0, 1.0 - (far / rng) ** 4)
+                self.warn(
+                    f"{lkey}.range",
+                    f"{who}: range {rng:g} m covers the scene, and is read as no range: texval's lights fall off "
+                    f"as inverse square everywhere, where a renderer may fade toward the range "
+                    f"(KHR_lights_punctual's suggested window 1 - (d/range)^4 is {window:.3g} at the farthest "
+                    f"vertex, {far:.4g} m away)",
+                )
         if t == "point":
             return PointLight(position=pos, intensity=rgb, casts_shadows=casts)
         axis = axis / alen
@@ -1192,11 +1233,32 @@ class _Reader:
             self.fail(f"{lkey}.spot", "required key is missing (a spot light needs its cone angles)")
         sk = f"{lkey}.spot"
         spot = self.obj(lt["spot"], sk)
+        unknown = sorted(k for k in spot if k not in ("innerConeAngle", "outerConeAngle", "extensions", "extras"))
+        if unknown:
+            self.warn(sk, f"{who}: {', '.join(unknown)} {'is' if len(unknown) == 1 else 'are'} not part of "
+                      "KHR_lights_punctual's spot: ignored")
         outer = self.number(spot.get("outerConeAngle", math.pi / 4), f"{sk}.outerConeAngle", 0.0, math.pi / 2, lo_open=True)
-        inner = self.number(spot.get("innerConeAngle", 0.0), f"{sk}.innerConeAngle", 0.0, outer, hi_open=True)
         cutoff = math.degrees(outer)
         if not cutoff < 90.0:
             self.fail(f"{sk}.outerConeAngle", "must be below pi/2: format 1 spot cones have a half-angle under 90 degrees")
+        # innerConeAngle < outerConeAngle by the letter of the specification; equal
+        # (to float32 rounding) is what exporters write for a hard cone.
+        equal_tol = SPOT_EQUAL_CONE_RTOL * outer
+        inner = self.number(spot.get("innerConeAngle", 0.0), f"{sk}.innerConeAngle", 0.0, outer + equal_tol)
+        if inner >= outer - equal_tol:
+            self.warn(
+                f"{sk}.innerConeAngle",
+                f"{who}: innerConeAngle equals outerConeAngle ({cutoff:g} degrees), which exporters write "
+                "for a hard-edged cone (three.js's penumbra 0): read as texval's hard cone",
+            )
+            inner = outer
+        elif inner < outer * SPOT_BEAM_FRACTION:
+            self.warn(
+                f"{sk}.innerConeAngle",
+                f"{who}: the smooth falloff from innerConeAngle ({math.degrees(inner):g} degrees) to outerConeAngle "
+                f"({cutoff:g} degrees) is not modelled: approximated by a hard cone at {cutoff:g} degrees "
+                "(full intensity inside, none outside)",
+            )
         return SpotLight(
             position=pos, look_at=pos + axis, cutoff=cutoff, intensity=rgb, casts_shadows=casts,
             inner_cutoff=math.degrees(inner),
