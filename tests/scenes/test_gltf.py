@@ -25,6 +25,7 @@ from PIL import Image
 from scipy.spatial.transform import Rotation
 
 from texval.cli import main
+from texval.conventions import SPOT_BEAM_FRACTION
 from texval.errors import SceneError
 from texval.scenes import library_names, load_scene, load_scene_file
 from texval.scenes.gltf import read_gltf, scene_alpha_cutoff, write_glb
@@ -200,7 +201,7 @@ def base_doc() -> GltfDoc:
     g.node(mesh=mesh, name="floor")
     g.camera(look_matrix([0.0, 3.0, 5.0], [0.0, -3.0, -5.0]), name="main")
     g.light("spot", node={"matrix": col_major(look_matrix([0.0, 4.0, 0.0], [0.0, -1.0, 0.0], up=(0.0, 0.0, -1.0)))},
-            intensity=683.0 * 10.0, spot={"outerConeAngle": math.radians(40.0), "innerConeAngle": math.radians(30.0)})
+            intensity=683.0 * 10.0, spot={"outerConeAngle": math.radians(40.0), "innerConeAngle": math.radians(40.0 * (1 - 1e-5))})
     return g
 
 
@@ -468,15 +469,20 @@ def spot_cube_gltf(tmp_path, container="glb") -> Path:
     g.camera(inv @ cam, yfov_deg=45.0, znear=toml.camera.near, resolution=(512, 512), parent=n_group)
     light = look_matrix([3.0, 5.5, 1.5], -np.array([3.0, 5.5, 1.5]))
     g.light("spot", parent=n_group, node={"matrix": col_major(inv @ light)}, intensity=40.0 * 683.0,
-            spot={"outerConeAngle": math.radians(45.0), "innerConeAngle": math.radians(35.0)})
+            spot={"outerConeAngle": math.radians(45.0), "innerConeAngle": math.radians(45.0)})  # a hard cone, as three.js writes it
     return g.write(tmp_path / f"spot_cube.{'glb' if container == 'glb' else 'gltf'}", container)
 
 
 @pytest.mark.parametrize("container", ["glb", "datauri", "external"])
 def test_hand_built_spot_cube_matches_toml(tmp_path, container):
     a = load_scene("spot_cube")
-    b, warnings = read_gltf(spot_cube_gltf(tmp_path, container))
-    assert warnings == []
+    path = spot_cube_gltf(tmp_path, container)
+    b, warnings = read_gltf(path)
+    assert warnings == [
+        f"{path}: extensions.KHR_lights_punctual.lights[0].spot.innerConeAngle: spot light 0: innerConeAngle equals "
+        "outerConeAngle (45 degrees), which exporters write for a hard-edged cone (three.js's penumbra 0): read as "
+        "texval's hard cone"
+    ]
     assert len(b.objects) == 3
     for oa, ob in zip(a.objects, b.objects):
         ta, tb = oa.mesh.vertices[oa.mesh.faces], ob.mesh.vertices[ob.mesh.faces]
@@ -495,7 +501,7 @@ def test_hand_built_spot_cube_matches_toml(tmp_path, container):
     assert lb.type == "spot"
     np.testing.assert_allclose(lb.position, la.position, atol=1e-12)
     np.testing.assert_allclose(lb.axis, la.axis, atol=1e-12)
-    assert lb.cutoff == pytest.approx(45.0, rel=1e-14) and lb.inner_cutoff == pytest.approx(35.0, rel=1e-14)
+    assert lb.cutoff == pytest.approx(45.0, rel=1e-14) and lb.inner_cutoff == pytest.approx(45.0, rel=1e-14)
     np.testing.assert_allclose(lb.intensity, la.intensity, rtol=1e-14)
     assert b.materials["grey"].type == "diffuse"
     np.testing.assert_allclose(b.materials["grey"].albedo, [0.7, 0.7, 0.7], rtol=0)
@@ -731,7 +737,7 @@ def test_light_units_and_types(tmp_path):
     sc, _ = read_gltf(g.write(tmp_path / "lights.gltf"))
     spot, point, sun = sc.lights
     np.testing.assert_allclose(spot.intensity, [10.0, 10.0, 10.0], rtol=1e-15)
-    assert spot.cutoff == pytest.approx(40.0) and spot.inner_cutoff == pytest.approx(30.0)
+    assert spot.cutoff == pytest.approx(40.0) and spot.inner_cutoff == pytest.approx(40.0 * (1 - 1e-5), rel=1e-14)
     np.testing.assert_allclose(spot.axis, [0.0, -1.0, 0.0], atol=1e-15)
     assert point.type == "point"
     np.testing.assert_array_equal(point.position, [1.0, 2.0, 3.0])
@@ -741,11 +747,81 @@ def test_light_units_and_types(tmp_path):
     np.testing.assert_allclose(sun.irradiance, [2.0, 2.0, 2.0], rtol=1e-15)
 
 
-def test_range_covering_the_scene_is_accepted(tmp_path):
+def spot_cones(tmp_path, inner_deg, outer_deg=40.0, name=None):
     g = base_doc()
-    g.doc["extensions"]["KHR_lights_punctual"]["lights"][0]["range"] = 100.0
+    light = g.doc["extensions"]["KHR_lights_punctual"]["lights"][0]
+    light["spot"] = {"outerConeAngle": math.radians(outer_deg)}
+    if inner_deg is not None:
+        light["spot"]["innerConeAngle"] = math.radians(inner_deg)
+    if name:
+        light["name"] = name
+    return read_gltf(g.write(tmp_path / "cones.gltf"))
+
+
+def test_spot_equal_cones_are_a_hard_cone_with_one_note(tmp_path):
+    """innerConeAngle == outerConeAngle (three.js's penumbra 0) is texval's hard cone: one note, the outer angle."""
+    sc, w = spot_cones(tmp_path, 40.0, name="key")
+    (spot,) = sc.lights
+    assert spot.cutoff == pytest.approx(40.0, rel=1e-14) and spot.inner_cutoff == pytest.approx(40.0, rel=1e-14)
+    assert len(w) == 1 and f"{L0}.spot.innerConeAngle: spot light 'key': innerConeAngle equals outerConeAngle (40 degrees)" in w[0]
+    # equal to float32 rounding (an exporter storing one angle as float32) is equal too; a real excess is an error
+    f32 = float(np.float32(math.radians(40.0)))
+    assert f32 < math.radians(40.0)  # inner (float64) above outer (float32) by the rounding
+    g = base_doc()
+    g.doc["extensions"]["KHR_lights_punctual"]["lights"][0]["spot"] = {"outerConeAngle": f32, "innerConeAngle": math.radians(40.0)}
+    sc, w = read_gltf(g.write(tmp_path / "f32.gltf"))
+    (spot,) = sc.lights
+    assert len(w) == 1 and "equals outerConeAngle" in w[0] and spot.cutoff == pytest.approx(40.0, rel=1e-7)
+    with pytest.raises(SceneError, match=r"spot\.innerConeAngle: must be in \[0, 0\.69813"):
+        spot_cones(tmp_path, 40.0 * (1 + 1e-5))
+
+
+def test_spot_soft_edge_is_named_in_a_warning(tmp_path):
+    """inner < outer: the smooth falloff is approximated by the hard cone at the outer angle, and said so."""
+    sc, w = spot_cones(tmp_path, 30.0)
+    (spot,) = sc.lights
+    assert spot.cutoff == pytest.approx(40.0) and spot.inner_cutoff == pytest.approx(30.0)
+    assert w == [f"{tmp_path / 'cones.gltf'}: {L0}.spot.innerConeAngle: spot light 0: the smooth falloff from "
+                 "innerConeAngle (30 degrees) to outerConeAngle (40 degrees) is not modelled: approximated by a hard "
+                 "cone at 40 degrees (full intensity inside, none outside)"]
+    # glTF's default innerConeAngle is 0: the softest edge
+    w = spot_cones(tmp_path, None, name="lamp")[1]
+    assert len(w) == 1 and "spot light 'lamp': the smooth falloff from innerConeAngle (0 degrees)" in w[0]
+    # the band texval itself writes (and gives Mitsuba) is a hard edge: silent on either side of its bound
+    assert spot_cones(tmp_path, 40.0 * SPOT_BEAM_FRACTION)[1] == []
+    assert len(spot_cones(tmp_path, 40.0 * SPOT_BEAM_FRACTION * (1 - 1e-6))[1]) == 1
+
+
+def test_range_covering_the_scene_is_accepted_with_a_warning(tmp_path):
+    """A range that covers every vertex is read as none, with the suggested window's value at the farthest vertex."""
+    g = base_doc()
+    g.doc["extensions"]["KHR_lights_punctual"]["lights"][0]["range"] = 6.0
     sc, w = read_gltf(g.write(tmp_path / "range.gltf"))
-    assert len(sc.lights) == 1 and w == []
+    assert len(sc.lights) == 1 and len(w) == 1
+    # the floor's corners (+-2, 0, +-2) are sqrt(24) m from the light at (0, 4, 0): 1 - (24/36)^2 = 5/9
+    assert f"{L0}.range: spot light 0: range 6 m covers the scene" in w[0]
+    assert "is 0.556 at the farthest vertex, 4.899 m away" in w[0]
+
+
+def test_other_light_attributes_are_named_in_a_warning(tmp_path):
+    """Keys outside KHR_lights_punctual, a light's own extensions and a spot block on a point light: ignored, named."""
+    g = base_doc()
+    spot = g.doc["extensions"]["KHR_lights_punctual"]["lights"][0]
+    spot.update(decay=1.0, extensions={"EXT_light_ies": {}})
+    spot["spot"]["penumbra"] = 0.2
+    g.light("point", node={"translation": [1.0, 2.0, 3.0]}, name="bulb", spot={"outerConeAngle": 0.5})
+    g.light("directional", range=5.0)
+    sc, w = read_gltf(g.write(tmp_path / "extra.gltf"))
+    assert [lt.type for lt in sc.lights] == ["spot", "point", "directional"]
+    L1, L2 = L0.replace("[0]", "[1]"), L0.replace("[0]", "[2]")
+    got = [line.split(": ", 1)[1] for line in w]
+    assert got == [
+        f"{L0}: spot light 0: decay is not part of KHR_lights_punctual: ignored",
+        f"{L0}.extensions: spot light 0: light extensions are not read: EXT_light_ies",
+        f"{L0}.spot: spot light 0: penumbra is not part of KHR_lights_punctual's spot: ignored",
+        f"{L1}.spot: point light 'bulb': cone angles apply to spot lights only: ignored",
+        f"{L2}.range: directional light 2: range is not defined for directional lights: ignored",
+    ]
 
 
 def test_camera_choice_and_resolution(tmp_path):
@@ -878,6 +954,7 @@ BAD = [
     ("texcoord_1", _bad_texcoord, "datauri", [], "materials[0].pbrMetallicRoughness.baseColorTexture.texCoord", "only TEXCOORD_0"),
     ("missing_image_file", _missing_image, "datauri", [], "images[0].uri", "image file not found"),
     ("range_too_short", _set(["extensions", "KHR_lights_punctual", "lights", 0, "range"], 1.0), "datauri", [], f"{L0}.range", "format 1 lights have no range"),
+    ("spot_inner_above_outer", _set(["extensions", "KHR_lights_punctual", "lights", 0, "spot", "innerConeAngle"], math.radians(41.0)), "datauri", [], f"{L0}.spot.innerConeAngle", "must be in [0, 0.69813"),
     ("spot_cone_90", _set(["extensions", "KHR_lights_punctual", "lights", 0, "spot", "outerConeAngle"], math.pi / 2), "datauri", [], f"{L0}.spot.outerConeAngle", "below pi/2"),
     ("glb_truncated", None, "glb_cut", [], None, "GLB file truncated"),
 ]
