@@ -49,6 +49,7 @@ HERE = Path(__file__).resolve().parent
 EXPORT_SCRIPT = HERE / "threejs_export_glb.mjs"
 SHADOW_MAP = "512"
 METRICS = ("receiver_pixels", "acne_rate", "leak_rate", "boundary_error_px", "boundary_pixels")
+EDGE_METRICS = ("edge_pixels", "edge_mae", "edge_flip", "texel_world")
 
 
 def ry(deg: float) -> np.ndarray:
@@ -74,11 +75,12 @@ def compare_json(args: list[str], capsys, caplog) -> tuple[dict, list[str]]:
 
 def shadow_metrics(result: dict) -> dict:
     (light,) = result["lights"]
-    return {k: light[k] for k in METRICS}
+    assert light["status"] == "ok"
+    return {k: light[k] for k in METRICS + EDGE_METRICS}
 
 
 def assert_same_metrics(got: dict, twin: dict) -> None:
-    print({k: (got[k], twin[k]) for k in METRICS})
+    print({k: (got[k], twin[k]) for k in METRICS + EDGE_METRICS})
     # the views see receivers and shadow edges: the equality is not vacuous, and the
     # boundary mean is over enough pixels for its tolerance (tests/tolerances.py)
     assert got["receiver_pixels"] > 5000 and got["boundary_pixels"] >= REAL_EXPORTER_MIN_BOUNDARY_PIXELS
@@ -87,6 +89,44 @@ def assert_same_metrics(got: dict, twin: dict) -> None:
     for k in ("acne_rate", "leak_rate"):
         assert got[k] == pytest.approx(twin[k], abs=REAL_EXPORTER_RATE_TOL), k
     assert got["boundary_error_px"] == pytest.approx(twin["boundary_error_px"], abs=REAL_EXPORTER_BOUNDARY_TOL_PX)
+    # the edge band's means of values in [0, 1]: one flipped pixel moves them by at most 2/(n - 1)
+    n = twin["edge_pixels"]
+    assert n > 100 and abs(got["edge_pixels"] - n) <= REAL_EXPORTER_PIXEL_FLIPS
+    for k in ("edge_mae", "edge_flip"):
+        assert got[k] == pytest.approx(twin[k], abs=2.0 * REAL_EXPORTER_PIXEL_FLIPS / (n - 1)), k
+    assert got["texel_world"] == pytest.approx(twin["texel_world"], rel=1e-6)  # the same light frustum
+
+
+def assert_same_model(glb: Path, toml: Path, **options) -> None:
+    """The two files' scene models: the same light in texval's units, camera, albedos and triangles.
+
+    The shadow metrics depend on visibility only, so a light's intensity (a
+    candela or lux conversion) is checked here.
+    """
+    from texval.scenes import load_scene
+
+    a, b = load_scene(str(glb), **options), load_scene(str(toml))
+    (la,), (lb,) = a.lights, b.lights
+    assert la.type == lb.type
+    for k in ("intensity", "irradiance", "position", "direction"):
+        if hasattr(lb, k):
+            np.testing.assert_allclose(getattr(la, k), getattr(lb, k), rtol=1e-12, atol=1e-12, err_msg=k)
+    if lb.type == "spot":
+        np.testing.assert_allclose(la.axis, lb.axis, atol=1e-12)
+        assert la.cutoff == pytest.approx(lb.cutoff, rel=1e-12)
+    ca, cb = a.camera, b.camera
+    assert ca.resolution == cb.resolution
+    np.testing.assert_allclose(np.stack(ca.basis()), np.stack(cb.basis()), atol=1e-12)
+    np.testing.assert_allclose(ca.position, cb.position, atol=1e-12)
+    assert ca.fov_y == pytest.approx(cb.fov_y, rel=1e-12)
+    assert (ca.near, ca.far) == pytest.approx((cb.near, cb.far), rel=1e-6)
+    assert len(a.objects) == len(b.objects)
+    for oa, ob in zip(a.objects, b.objects):
+        np.testing.assert_allclose(a.materials[oa.material].albedo, b.materials[ob.material].albedo, rtol=1e-6)
+        assert oa.mesh.faces.shape == ob.mesh.faces.shape
+        # the same surface: each file's triangles cover the same bounds (their order may differ)
+        for f in (np.min, np.max):
+            np.testing.assert_allclose(f(oa.mesh.vertices, axis=0), f(ob.mesh.vertices, axis=0), atol=1e-6)
 
 
 # ---------------------------------------------------------------------------
@@ -208,13 +248,14 @@ def threejs_glb(tmp: Path, spec: dict) -> Path:
     node = shutil.which("node")
     if node is None:
         pytest.fail("node is not on PATH: setup.sh installs it (Debian's nodejs); this test needs it")
-    find_three()  # EnvironmentMissing (run `npm ci`) when node_modules/three is missing or not the pinned one
+    three = find_three().parent  # EnvironmentMissing (run `npm ci`) when three is missing or not the pinned one
     (tmp / "spec.json").write_text(json.dumps(spec))
     out = tmp / "three.glb"
-    done = subprocess.run([node, str(EXPORT_SCRIPT), str(tmp / "spec.json"), str(out)],
+    done = subprocess.run([node, str(EXPORT_SCRIPT), str(tmp / "spec.json"), str(out), str(three)],
                           capture_output=True, text=True, timeout=60, cwd=HERE)
     assert done.returncode == 0, done.stderr
     assert "THREE.GLTFExporter" not in done.stderr, done.stderr  # three warned (a light direction or decay lost)
+    assert done.stdout.rstrip().endswith("three r187)"), done.stdout  # the pinned three ran
     return out
 
 
@@ -228,8 +269,10 @@ def test_threejs_gltf_exporter_glb_measures_like_its_toml_twin(tmp_path, capsys,
     # one note line, and nothing else approximated
     assert len(warned) == 1 and "innerConeAngle equals outerConeAngle" in warned[0], warned
     assert "spot light 'key'" in warned[0] and "hard" in warned[0]
-    twin, twin_warned = compare_json([str(threejs_twin_toml(tmp_path, THREE_SPEC))], capsys, caplog)
+    toml = threejs_twin_toml(tmp_path, THREE_SPEC)
+    twin, twin_warned = compare_json([str(toml)], capsys, caplog)
     assert twin_warned == []
+    assert_same_model(glb, toml, camera="main", view_resolution=(w, h))
     assert_same_metrics(shadow_metrics(got), shadow_metrics(twin))
 
 
@@ -387,6 +430,8 @@ def test_trimesh_glb_measures_like_its_toml_twin(tmp_path, capsys, caplog):
     w, h = TRIMESH_SPEC["camera"]["resolution"]
     got, warned = compare_json([str(glb), "--camera", "main", "--view-resolution", f"{w},{h}"], capsys, caplog)
     assert warned == []
-    twin, twin_warned = compare_json([str(trimesh_twin_toml(tmp_path, TRIMESH_SPEC))], capsys, caplog)
+    toml = trimesh_twin_toml(tmp_path, TRIMESH_SPEC)
+    twin, twin_warned = compare_json([str(toml)], capsys, caplog)
     assert twin_warned == []
+    assert_same_model(glb, toml, camera="main", view_resolution=(w, h))
     assert_same_metrics(shadow_metrics(got), shadow_metrics(twin))

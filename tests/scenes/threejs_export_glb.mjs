@@ -1,6 +1,10 @@
 // Build a small scene with three.js and write it as .glb with three's own GLTFExporter.
 //
-//   node tests/scenes/threejs_export_glb.mjs SPEC.json OUT.glb
+//   node tests/scenes/threejs_export_glb.mjs SPEC.json OUT.glb [THREE_DIR]
+//
+// THREE_DIR: the three package folder (node_modules/three, the one
+// texval.rasterized.threejs.session.find_three checks); default: the
+// repository's node_modules/three.
 //
 // SPEC.json gives the numbers (tests/scenes/test_real_exporters.py writes it
 // and writes the same scene as a format-1 TOML file): a floor, a group holding
@@ -12,8 +16,14 @@
 // Blobs back as an ArrayBuffer: the stand-in below does that with
 // Blob.arrayBuffer() (node 18+ has Blob).
 import { readFileSync, writeFileSync } from 'node:fs';
-import * as THREE from 'three';
-import { GLTFExporter } from 'three/examples/jsm/exporters/GLTFExporter.js';
+import { resolve } from 'node:path';
+import { fileURLToPath, pathToFileURL } from 'node:url';
+
+const [ specPath, outPath, threeArg ] = process.argv.slice( 2 );
+const threeDir = resolve( threeArg || fileURLToPath( new URL( '../../node_modules/three', import.meta.url ) ) );
+// the exporter imports 'three' itself, which resolves to the same build/three.module.js
+const THREE = await import( pathToFileURL( resolve( threeDir, 'build/three.module.js' ) ).href );
+const { GLTFExporter } = await import( pathToFileURL( resolve( threeDir, 'examples/jsm/exporters/GLTFExporter.js' ) ).href );
 
 class FileReaderStandIn {
 	readAsArrayBuffer( blob ) {
@@ -26,7 +36,6 @@ class FileReaderStandIn {
 }
 globalThis.FileReader = globalThis.FileReader || FileReaderStandIn;
 
-const [ specPath, outPath ] = process.argv.slice( 2 );
 const spec = JSON.parse( readFileSync( specPath, 'utf8' ) );
 const deg = THREE.MathUtils.degToRad;
 
