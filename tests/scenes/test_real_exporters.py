@@ -18,8 +18,11 @@ one light, a named camera) at a small view, so each test takes seconds:
 Each file's ``texval compare`` result is checked against the result of its
 twin, a format-1 TOML file written here by hand from the scene's numbers (not
 from the glTF file nor through the glTF reader): the same receivers, acne,
-leak and boundary error, within one silhouette pixel (float32 vertices in the
-file; ``tests/tolerances.py``).
+leak, boundary error and edge-band errors, within one silhouette pixel
+(float32 vertices in the file; ``tests/tolerances.py``; measured: equal). The
+two scene models are compared too, since the shadow metrics depend on
+visibility only: the light in texval's units (three's candela and trimesh's
+lux over 683 lm/W), the camera, the albedos and each object's bounds.
 
 node is required, not optional: CI installs it (``setup.sh``), so a missing
 node or ``node_modules/three`` fails these tests rather than skipping them.
