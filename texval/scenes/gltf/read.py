@@ -68,25 +68,29 @@ What is read
       object or light. What texval's lights cannot model is named, with the
       light (its ``name``, else its index), in one warning line each:
 
-      ================================  ========================================================
-      in the file                       read as
-      ================================  ========================================================
-      ``innerConeAngle`` =              the hard cone it means (the specification asks for
-      ``outerConeAngle`` (relative      inner < outer; three.js's ``GLTFExporter`` writes equal
-      1e-6, float32 rounding)           angles for a penumbra-0 ``SpotLight``): one note line
-      outer x SPOT_BEAM_FRACTION <=     a hard cone, silently (the band texval itself writes
-      inner < outer                     and gives Mitsuba, :data:`~texval.conventions.SPOT_BEAM_FRACTION`)
-      inner below that                  a hard cone at the outer angle: the smooth falloff in
-                                        between is not modelled (warning)
-      inner > outer                     error
-      ``range`` covering every vertex   no range: inverse square everywhere, where a renderer
-                                        may fade toward the range (the warning gives the
-                                        suggested window 1 - (d/range)^4 at the farthest vertex)
-      ``range`` short of a vertex       error: the light would not reach part of the scene
-      ``range`` on a directional light  ignored (the specification does not define it)
-      ``spot`` on a point/directional   ignored
-      other keys, light ``extensions``  ignored
-      ================================  ========================================================
+      =====================================  ===================================================
+      in the file                            read as
+      =====================================  ===================================================
+      inner = outer (to 1e-6 relative)       the hard cone it means, with one note line (the
+                                             specification asks for inner < outer; three.js's
+                                             ``GLTFExporter`` writes equal angles for a
+                                             penumbra-0 ``SpotLight``)
+      outer x SPOT_BEAM_FRACTION <= inner    a hard cone, silently (the band texval writes and
+                                             gives Mitsuba,
+                                             :data:`~texval.conventions.SPOT_BEAM_FRACTION`)
+      a smaller inner (glTF's default 0)     a hard cone at the outer angle: the smooth falloff
+                                             in between is not modelled (warning)
+      inner > outer                          error
+      ``range`` covering every vertex        no range: inverse square everywhere, where a
+                                             renderer may fade toward the range (the warning
+                                             gives the suggested window 1 - (d/range)^4 at the
+                                             farthest vertex)
+      ``range`` short of a vertex            error: the light would not reach part of the scene
+      ``range`` on a directional light       ignored (the specification does not define it)
+      ``spot`` on a point/directional        ignored
+      other keys, a light's ``extensions``   ignored
+      =====================================  ===================================================
+
     * Materials (``pbrMetallicRoughness``; a primitive without one gets
       glTF's default material: white, metallic 1, roughness 1):
 
