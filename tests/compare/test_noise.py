@@ -189,8 +189,8 @@ def test_shape_and_nan_errors():
         significant_share(a, v, a, alpha=1.5)
     with pytest.raises(ValueError):
         significant_share(a, v, a, dof=0)
-    assert np.isnan(significant_share(a, v, a, mask=np.zeros((4, 5), bool)))
-    assert np.isnan(noise_level(v, mask=np.zeros((4, 5), bool)))
+    assert significant_share(a, v, a, mask=np.zeros((4, 5), bool)) is None
+    assert noise_level(v, mask=np.zeros((4, 5), bool)) is None
     # reference_with_variance
     with pytest.raises(ValueError, match="passes"):
         reference_with_variance(lambda s: a, 1)

@@ -8,11 +8,14 @@ Every metric takes ``metric(reference, test, *, mask=None, ...)`` with
 ``mask``
     ``(H, W)`` bool: the pixels scored (for the reflection results, the
     mirror object's pixels). None scores every pixel. An empty mask gives
-    NaN (there is nothing to average).
+    None (there is nothing to average; :data:`EMPTY_MASK_REASON` says so
+    beside it in a result).
 
-and returns a float (the mean over the mask). The per-pixel maps are
-available from the ``*_map`` functions. Shapes are checked and a mismatch
-raises ValueError.
+and returns a float (the mean over the mask), or None where it is not
+defined. The per-pixel maps are available from the ``*_map`` functions.
+Shapes are checked and a mismatch raises ValueError. The value of every
+metric on degenerate inputs (empty mask, black or constant images, one
+pixel) is tabled in the README, "Degenerate inputs".
 
 Parallax (results contract, "Reflection and image results"):
 :func:`parallax_error_deg` is, per pixel, the angle between the direction a
@@ -25,12 +28,17 @@ from __future__ import annotations
 import numpy as np
 
 __all__ = [
+    "EMPTY_MASK_REASON",
     "FLIP_DYNAMIC_RANGES",
+    "FLIP_LUMINANCE_FLOOR",
+    "NO_ANGLE_REASON",
     "IMAGE_FLIP_MODE",
     "angle_mean",
     "angle_p95",
     "delta_e2000_map",
     "delta_e2000_mean",
+    "flip_exposure",
+    "flip_exposure_range",
     "flip_map",
     "flip_mean",
     "image_metrics",
@@ -44,6 +52,12 @@ __all__ = [
 ]
 
 FLIP_DYNAMIC_RANGES = ("LDR", "HDR")
+
+#: Why an image metric is None: the mask holds no pixel.
+EMPTY_MASK_REASON = "no pixel to score: the mask is empty"
+#: Why a parallax statistic is None: no scored pixel has a defined angle.
+NO_ANGLE_REASON = ("no scored pixel has a defined parallax angle (the mask is empty, or every reflected ray "
+                   "escapes the scene or starts at the capture point)")
 
 
 def _check(reference, test, mask):
@@ -71,11 +85,11 @@ def check_mask(mask, shape):
     return m
 
 
-def _masked_mean(values: np.ndarray, m: np.ndarray) -> float:
-    return float(values[m].mean()) if m.any() else float("nan")
+def _masked_mean(values: np.ndarray, m: np.ndarray) -> float | None:
+    return float(values[m].mean()) if m.any() else None
 
 
-def mae(reference, test, *, mask=None) -> float:
+def mae(reference, test, *, mask=None) -> float | None:
     """Mean absolute difference of linear RGB over the mask.
 
     ``mean over pixels in mask and over the 3 channels of |test - reference|``
@@ -89,8 +103,9 @@ def mae(reference, test, *, mask=None) -> float:
 
     Returns
     -------
-    float
-        NaN for an empty mask.
+    float or None
+        Radiance units, >= 0; None for an empty mask. Constant images a
+        and b give |a - b| (the mean over the channels).
 
     References
     ----------
@@ -138,8 +153,48 @@ def flip_map(reference, test, *, dynamic_range: str = "LDR", ppd: float | None =
     return _flip(ref, tst, dynamic_range, ppd)[0]
 
 
+#: The most exposures texval lets HDR-FLIP evaluate. With both luminances floored at
+#: :data:`FLIP_LUMINANCE_FLOOR` the range is at most log2(float32 max / floor) = 151 stops,
+#: so this only stops exposures given by hand (FLIP would evaluate 2e9 of them for -1e9..1e9).
+FLIP_MAX_EXPOSURES = 256
+
+
+def _flip_guard(a: np.ndarray, b: np.ndarray, dynamic_range: str, params: dict) -> None:
+    """Refuse, with ValueError, every input on which flip-evaluator ends the process or answers nonsense.
+
+    Found by running it in a subprocess (``tests/compare/test_degenerate_inputs.py`` keeps each input):
+    an HDR reference whose maximum luminance is 0 or below the median floor (the start exposure is
+    then above the stop: FLIP calls ``exit(-1)``, which aborts with "terminate called without an
+    active exception" once Mitsuba's threads run), a start exposure above the stop, a huge exposure
+    range (2e9 exposures: it never returns), ``ppd <= 0`` (``exit(1)``), an empty image (a
+    segmentation fault in HDR), and NaN or infinity, which FLIP takes without a word and answers
+    with a mean of 0 (no exposure evaluated) or garbage.
+    """
+    if a.ndim != 3 or a.shape[-1] != 3 or a.shape[0] < 1 or a.shape[1] < 1:
+        raise ValueError(f"FLIP needs images of shape (H, W, 3) with H, W >= 1, got {a.shape}")
+    if b.shape != a.shape:
+        raise ValueError(f"test has shape {b.shape}, reference {a.shape}")
+    if not (np.all(np.isfinite(a)) and np.all(np.isfinite(b))):
+        raise ValueError("FLIP needs finite values in float32 (no NaN, no infinity, nothing above 3.4e38)")
+    if "ppd" in params and not (np.isfinite(params["ppd"]) and params["ppd"] > 0):
+        raise ValueError(f"ppd must be a finite number > 0, got {params['ppd']}")
+    if dynamic_range == "HDR":
+        start, stop = params.get("startExposure"), params.get("stopExposure")
+        if start is None or stop is None:
+            raise ValueError("HDR-FLIP is given its exposure range by texval (flip_exposure), never left to FLIP")
+        if not (np.isfinite(start) and np.isfinite(stop) and start <= stop):
+            raise ValueError(f"HDR-FLIP's exposures must be finite with start <= stop, got {start} and {stop}")
+        if max(2.0, np.ceil(stop - start)) > FLIP_MAX_EXPOSURES:
+            raise ValueError(f"HDR-FLIP's exposure range {start}..{stop} needs more than {FLIP_MAX_EXPOSURES} exposures")
+
+
 def _flip(ref: np.ndarray, tst: np.ndarray, dynamic_range: str, ppd: float | None, extra: dict | None = None):
-    """FLIP map (H, W) and the parameters FLIP used (exposure range, tone mapper, ppd)."""
+    """FLIP map (H, W) and the parameters FLIP used (exposure range, tone mapper, ppd; HDR: ``rule`` too).
+
+    HDR-FLIP always gets its exposure range from :func:`flip_exposure` (of the whole reference, or
+    the one in ``extra``), so that FLIP never chooses one it then refuses, and every input is checked
+    by :func:`_flip_guard` first: flip-evaluator ends the process on some inputs.
+    """
     if dynamic_range not in FLIP_DYNAMIC_RANGES:
         raise ValueError(f"dynamic_range must be 'LDR' or 'HDR', got {dynamic_range!r}")
     import flip_evaluator
@@ -152,9 +207,19 @@ def _flip(ref: np.ndarray, tst: np.ndarray, dynamic_range: str, ppd: float | Non
     else:
         a = np.clip(ref, 0.0, None).astype(np.float32)
         b = np.clip(tst, 0.0, None).astype(np.float32)
+    rule = params.pop("rule", None)
+    if dynamic_range == "HDR" and "startExposure" not in params:
+        if a.size and np.all(np.isfinite(a)):
+            e = flip_exposure(a)
+            params.update(startExposure=e["start"], stopExposure=e["stop"])
+            rule = e["rule"]
+    _flip_guard(a, b, dynamic_range, params)
     err, _, used = flip_evaluator.evaluate(
         np.ascontiguousarray(a), np.ascontiguousarray(b), dynamic_range, inputsRGB=False, applyMagma=False, parameters=params
     )
+    used = dict(used)
+    if dynamic_range == "HDR":
+        used["rule"] = rule or "given"
     return np.asarray(err, dtype=np.float64).reshape(ref.shape[:2]), used
 
 
@@ -168,33 +233,93 @@ FLIP_TILE_PX = 128
 #: and the tone-mapped value its exposure range is set to reach (Andersson et al. 2021, sec. 19.4).
 _ACES = (0.6 * 0.6 * 2.51, 0.6 * 0.03, 0.0, 0.6 * 0.6 * 2.43, 0.6 * 0.59, 0.14)
 _FLIP_TARGET = 0.85
+#: The luminance floor of HDR-FLIP's exposure range: float32's machine epsilon, 2^-23. flip-evaluator
+#: 1.7 floors the median luminance at it (a reference more than half black gets the stop exposure
+#: log2(x_max / 2^-23) = 24.08); texval floors the maximum luminance at it too, which FLIP does not.
+FLIP_LUMINANCE_FLOOR = float(np.finfo(np.float32).eps)
+#: ``flip_exposure["rule"]``: which rule set the range. ``"flip"``: FLIP's own (median and maximum
+#: luminance above the floor); ``"median-floor"``: FLIP's own, its median floored (half or more of the
+#: reference black); ``"black-reference"``: texval's, where FLIP has none (maximum luminance at or below
+#: the floor, e.g. an all-black reference: FLIP's start exposure would be infinite or above its stop,
+#: and it ends the process); start = stop = log2(x_max / 2^-23), the exposure FLIP gives a black median.
+FLIP_EXPOSURE_RULES = ("flip", "median-floor", "black-reference")
 
 
-def flip_exposure_range(reference) -> tuple[float, float]:
-    """HDR-FLIP's start and stop exposures for a reference image, as FLIP chooses them.
+def _x_max() -> float:
+    t0, t1, t2, t3, t4, t5 = _ACES
+    a, b, c = t0 - _FLIP_TARGET * t3, t1 - _FLIP_TARGET * t4, t2 - _FLIP_TARGET * t5
+    disc = float(np.sqrt(b * b - 4.0 * a * c))
+    return max((-b + disc) / (2.0 * a), (-b - disc) / (2.0 * a))
 
-    With luminance Y of the linear sRGB reference, x_max the input at which
-    the ACES fit reaches 0.85, ``start = log2(x_max / max Y)`` and
-    ``stop = log2(x_max / median Y)`` (the median as the element at n // 2
-    of the sorted values).
+
+def flip_exposure(reference) -> dict:
+    """HDR-FLIP's exposure range for a reference image and the rule that set it.
+
+    With luminance Y of the linear sRGB reference (negative values clipped
+    to 0, as HDR-FLIP's input is), x_max the input at which the ACES fit
+    reaches 0.85, the median as the element at n // 2 of the sorted values
+    and F = :data:`FLIP_LUMINANCE_FLOOR` (2^-23)::
+
+        start = log2(x_max / max(max Y, F)),  stop = log2(x_max / max(median Y, F))
+
+    FLIP's own rule floors the median only; the floor on the maximum is
+    texval's, for references FLIP cannot expose (see
+    :data:`FLIP_EXPOSURE_RULES`). start <= stop always.
+
+    Parameters
+    ----------
+    reference : array_like, shape (H, W, 3)
+        Linear RGB radiance, finite, at least one pixel.
+
+    Returns
+    -------
+    dict
+        ``start``, ``stop`` (stops of exposure, float), ``count``
+        (``max(2, ceil(stop - start))``, the exposures FLIP evaluates),
+        ``rule`` (one of :data:`FLIP_EXPOSURE_RULES`), ``median_luminance``
+        and ``max_luminance`` (of the reference, before the floor).
+
+    Raises
+    ------
+    ValueError
+        No pixel, or a value that is not finite in float32.
 
     References
     ----------
     .. [1] P. Andersson, J. Nilsson, P. Shirley and T. Akenine-Moeller,
            "Visualizing and Communicating Errors in Rendered Images", Ray
            Tracing Gems II, chapter 19, 2021, section 19.4.
-    .. [2] flip-evaluator (NVlabs/flip): the exposure range it returns; the
-           tests check these values against it.
+    .. [2] flip-evaluator 1.7 (NVlabs/flip): the exposure range it returns,
+           median floor included; the tests check these values against it.
     """
-    ref = np.asarray(reference, dtype=np.float32)
+    ref = np.clip(np.asarray(reference, dtype=np.float32), np.float32(0.0), None)
+    if ref.ndim != 3 or ref.shape[-1] != 3 or ref.shape[0] * ref.shape[1] == 0:
+        raise ValueError(f"reference must have shape (H, W, 3) with at least one pixel, got {ref.shape}")
+    if not np.all(np.isfinite(ref)):
+        raise ValueError("reference must be finite in float32 (no NaN, no infinity, nothing above 3.4e38)")
     y = (ref[..., 0] * np.float32(0.2126) + ref[..., 1] * np.float32(0.7152) + ref[..., 2] * np.float32(0.0722)).ravel()
+    if not np.all(np.isfinite(y)):
+        raise ValueError("the reference's luminance overflows float32")
     med = float(np.partition(y, y.size // 2)[y.size // 2])
     ymax = float(y.max())
-    t0, t1, t2, t3, t4, t5 = _ACES
-    a, b, c = t0 - _FLIP_TARGET * t3, t1 - _FLIP_TARGET * t4, t2 - _FLIP_TARGET * t5
-    disc = float(np.sqrt(b * b - 4.0 * a * c))
-    x_max = max((-b + disc) / (2.0 * a), (-b - disc) / (2.0 * a))
-    return float(np.log2(x_max / ymax)), float(np.log2(x_max / med))
+    floor = FLIP_LUMINANCE_FLOOR
+    rule = "black-reference" if ymax <= floor else ("median-floor" if med < floor else "flip")
+    x_max = _x_max()
+    start = float(np.log2(x_max / max(ymax, floor)))
+    stop = float(np.log2(x_max / max(med, floor)))
+    return {"start": start, "stop": stop, "count": int(max(2.0, np.ceil(stop - start))), "rule": rule,
+            "median_luminance": med, "max_luminance": ymax}
+
+
+def flip_exposure_range(reference) -> tuple[float, float]:
+    """HDR-FLIP's start and stop exposures for a reference image: ``(start, stop)`` of :func:`flip_exposure`.
+
+    References
+    ----------
+    .. [1] P. Andersson et al., 2021, section 19.4 (see :func:`flip_exposure`).
+    """
+    e = flip_exposure(reference)
+    return e["start"], e["stop"]
 
 
 def flip_at(reference, test, where, *, dynamic_range: str = "LDR", ppd: float | None = None) -> np.ndarray:
@@ -203,7 +328,7 @@ def flip_at(reference, test, where, *, dynamic_range: str = "LDR", ppd: float | 
     Equals ``flip_map(reference, test, ...)[where]`` (the tests check it):
     each crop keeps :data:`FLIP_CONTEXT_PX` pixels of context, beyond the
     reach of FLIP's filters, and HDR-FLIP is given the exposure range of the
-    whole reference (:func:`flip_exposure_range`), which it would otherwise
+    whole reference (:func:`flip_exposure`), which it would otherwise
     take from the crop. The crops are one box around every pixel of
     ``where`` or, when cheaper, the :data:`FLIP_TILE_PX` tiles that hold
     them: an edge band costs its neighbourhood, not the image.
@@ -219,8 +344,8 @@ def flip_at(reference, test, where, *, dynamic_range: str = "LDR", ppd: float | 
     ctx = FLIP_CONTEXT_PX if ppd is None else int(np.ceil(FLIP_CONTEXT_PX * float(ppd) / 67.0))
     params = {}
     if dynamic_range == "HDR":
-        start, stop = flip_exposure_range(np.clip(ref, 0.0, None))
-        params = {"startExposure": start, "stopExposure": stop}
+        e = flip_exposure(ref)
+        params = {"startExposure": e["start"], "stopExposure": e["stop"], "rule": e["rule"]}
     h, w = m.shape
     ys, xs = np.nonzero(m)
     box = [(max(ys.min() - ctx, 0), min(ys.max() + 1 + ctx, h), max(xs.min() - ctx, 0), min(xs.max() + 1 + ctx, w))]
@@ -245,11 +370,12 @@ def flip_at(reference, test, where, *, dynamic_range: str = "LDR", ppd: float | 
     return out[m]
 
 
-def flip_mean(reference, test, *, mask=None, dynamic_range: str = "LDR", ppd: float | None = None) -> float:
+def flip_mean(reference, test, *, mask=None, dynamic_range: str = "LDR", ppd: float | None = None) -> float | None:
     """Mean FLIP error over the mask (see :func:`flip_map` for the modes).
 
     The FLIP map is computed on the whole images (FLIP filters spatially,
-    so pixels next to the mask matter) and averaged over the mask.
+    so pixels next to the mask matter) and averaged over the mask. None for
+    an empty mask (FLIP is then not run).
 
     References
     ----------
@@ -257,6 +383,8 @@ def flip_mean(reference, test, *, mask=None, dynamic_range: str = "LDR", ppd: fl
        Alternating Images", 2020 (see :func:`flip_map`).
     """
     ref, tst, m = _check(reference, test, mask)
+    if not m.any():
+        return None
     return _masked_mean(flip_map(ref, tst, dynamic_range=dynamic_range, ppd=ppd), m)
 
 
@@ -290,8 +418,8 @@ def delta_e2000_map(reference, test) -> np.ndarray:
     return np.asarray(colour.delta_E(linear_srgb_to_lab(ref), linear_srgb_to_lab(tst), method="CIE 2000"), np.float64)
 
 
-def delta_e2000_mean(reference, test, *, mask=None) -> float:
-    """Mean CIEDE2000 difference over the mask (linear sRGB -> XYZ -> Lab, D65).
+def delta_e2000_mean(reference, test, *, mask=None) -> float | None:
+    """Mean CIEDE2000 difference over the mask (linear sRGB -> XYZ -> Lab, D65); None for an empty mask.
 
     References
     ----------
@@ -299,8 +427,13 @@ def delta_e2000_mean(reference, test, *, mask=None) -> float:
     """
     ref, tst, m = _check(reference, test, mask)
     if not m.any():
-        return float("nan")
+        return None
     return float(delta_e2000_map(ref, tst)[m].mean())
+
+
+#: The smallest side scikit-image's SSIM takes with Wang et al.'s Gaussian window (11 x 11);
+#: :func:`ssim_map` pads smaller images to it.
+SSIM_MIN_SIDE = 11
 
 
 def ssim_map(reference, test, *, data_range: float = 1.0) -> np.ndarray:
@@ -320,6 +453,10 @@ def ssim_map(reference, test, *, data_range: float = 1.0) -> np.ndarray:
     ref, tst, _ = _check(reference, test, None)
     from skimage.metrics import structural_similarity
 
+    h, w = ref.shape[:2]
+    if h < SSIM_MIN_SIDE or w < SSIM_MIN_SIDE:  # scikit-image refuses images smaller than its 7 x 7 window
+        pad = ((0, max(SSIM_MIN_SIDE - h, 0)), (0, max(SSIM_MIN_SIDE - w, 0)), (0, 0))
+        return ssim_map(np.pad(ref, pad, mode="edge"), np.pad(tst, pad, mode="edge"), data_range=data_range)[:h, :w]
     _, full = structural_similarity(
         ref,
         tst,
@@ -333,8 +470,15 @@ def ssim_map(reference, test, *, data_range: float = 1.0) -> np.ndarray:
     return np.asarray(full, np.float64).mean(axis=-1)
 
 
-def ssim(reference, test, *, mask=None, data_range: float = 1.0) -> float:
-    """Mean SSIM over the mask (1 for identical images; see :func:`ssim_map`).
+def ssim(reference, test, *, mask=None, data_range: float = 1.0) -> float | None:
+    """Mean SSIM over the mask (1 for identical images; see :func:`ssim_map`); None for an empty mask.
+
+    scikit-image needs images of at least :data:`SSIM_MIN_SIDE` (11) pixels
+    a side (the Gaussian window); :func:`ssim_map` edge-pads smaller ones to
+    it and scores the original pixels. So a 1 x 1 pair of grey levels a, b
+    scores SSIM's value for two constant images,
+    ``(2 a b + C1) / (a^2 + b^2 + C1)``, C1 = (0.01 L)^2 (the contrast and
+    structure terms are 1).
 
     References
     ----------
@@ -342,7 +486,7 @@ def ssim(reference, test, *, mask=None, data_range: float = 1.0) -> float:
     """
     ref, tst, m = _check(reference, test, mask)
     if not m.any():
-        return float("nan")
+        return None
     return float(ssim_map(ref, tst, data_range=data_range)[m].mean())
 
 
@@ -399,23 +543,38 @@ def parallax_error_deg(lookup_dir, capture, hit_points, *, mask=None) -> np.ndar
     return np.where(ok, ang, np.nan)
 
 
-def angle_mean(angles) -> float:
-    """Mean of the finite entries of an angle map (NaN when none)."""
+def angle_mean(angles) -> float | None:
+    """Mean of the finite entries of an angle map (None when none: :data:`NO_ANGLE_REASON`)."""
     a = np.asarray(angles, np.float64)
     a = a[np.isfinite(a)]
-    return float(a.mean()) if a.size else float("nan")
+    return float(a.mean()) if a.size else None
 
 
-def angle_p95(angles) -> float:
-    """95th percentile (linear interpolation) of the finite entries (NaN when none)."""
+def angle_p95(angles) -> float | None:
+    """95th percentile (linear interpolation) of the finite entries (None when none: :data:`NO_ANGLE_REASON`)."""
     a = np.asarray(angles, np.float64)
     a = a[np.isfinite(a)]
-    return float(np.percentile(a, 95.0)) if a.size else float("nan")
+    return float(np.percentile(a, 95.0)) if a.size else None
 
 
 def parallax_stats(angles) -> dict:
-    """``{"parallax_error_deg_mean", "parallax_error_deg_p95"}`` of an angle map (contract keys)."""
-    return {"parallax_error_deg_mean": angle_mean(angles), "parallax_error_deg_p95": angle_p95(angles)}
+    """``{"parallax_error_deg_mean", "parallax_error_deg_p95"}`` of an angle map (contract keys).
+
+    Where no entry is finite both are None, each with its ``*_reason``
+    (:data:`NO_ANGLE_REASON`).
+    """
+    out = {"parallax_error_deg_mean": angle_mean(angles), "parallax_error_deg_p95": angle_p95(angles)}
+    return with_reasons(out, NO_ANGLE_REASON)
+
+
+def with_reasons(values: dict, reason: str) -> dict:
+    """``values`` with a ``KEY_reason`` beside every None (a value that cannot be computed, results contract)."""
+    out = {}
+    for k, v in values.items():
+        out[k] = v
+        if v is None and not k.endswith("_reason"):
+            out[f"{k}_reason"] = reason
+    return out
 
 
 def ssim_data_range(reference, *, mask=None) -> float:
@@ -467,15 +626,25 @@ def ssim_data_range(reference, *, mask=None) -> float:
 IMAGE_FLIP_MODE = "HDR"
 
 
+#: Why ``flip_mean`` is None on radiance FLIP cannot take (it computes in float32).
+FLIP_RANGE_REASON = "the radiance exceeds float32's range (3.4e38), in which FLIP computes"
+
+
 def image_metrics(reference, test, *, mask=None, flip_dynamic_range: str = IMAGE_FLIP_MODE) -> dict:
     """The image-error keys of an entry over the mask: ``mae``, ``flip_mean``, ``delta_e2000_mean``, ``ssim``.
 
     Besides the contract's keys it returns how they were taken:
     ``flip_mode`` (``"HDR"``: HDR-FLIP, :data:`IMAGE_FLIP_MODE`; ``"LDR"``
     when asked), ``flip_exposure`` (HDR: the start and stop exposures and
-    their count, from the reference, and the tone mapper) and
-    ``ssim_data_range`` (:func:`ssim_data_range` of the reference over the
-    mask, the L of SSIM's constants).
+    their count, from the reference, the tone mapper, and ``rule``: which of
+    :data:`FLIP_EXPOSURE_RULES` set the range, ``"black-reference"`` where
+    FLIP's own has none) and ``ssim_data_range`` (:func:`ssim_data_range`
+    of the reference over the mask, the L of SSIM's constants).
+
+    A key that cannot be computed is None with a ``KEY_reason`` beside it:
+    all four over an empty mask (:data:`EMPTY_MASK_REASON`; FLIP is not
+    run and there is no ``flip_exposure``), ``flip_mean`` on radiance
+    beyond float32 (:data:`FLIP_RANGE_REASON`).
 
     Parameters
     ----------
@@ -490,17 +659,28 @@ def image_metrics(reference, test, *, mask=None, flip_dynamic_range: str = IMAGE
     .. [2] Z. Wang et al., 2004 (see :func:`ssim_map`).
     """
     ref, tst, m = _check(reference, test, mask)
-    fmap, used = _flip(ref, tst, flip_dynamic_range, None)
+    if flip_dynamic_range not in FLIP_DYNAMIC_RANGES:
+        raise ValueError(f"dynamic_range must be 'LDR' or 'HDR', got {flip_dynamic_range!r}")
     L = ssim_data_range(ref, mask=m)
+    if not m.any():
+        out = with_reasons({"mae": None, "flip_mean": None, "delta_e2000_mean": None, "ssim": None}, EMPTY_MASK_REASON)
+        return {**out, "flip_mode": flip_dynamic_range, "ssim_data_range": L}
     out = {
         "mae": mae(ref, tst, mask=m),
-        "flip_mean": _masked_mean(fmap, m),
+        "flip_mean": None,
         "delta_e2000_mean": delta_e2000_mean(ref, tst, mask=m),
         "ssim": ssim(ref, tst, mask=m, data_range=L),
         "flip_mode": flip_dynamic_range,
         "ssim_data_range": L,
     }
+    f32 = np.finfo(np.float32).max
+    if np.abs(ref).max() > f32 or np.abs(tst).max() > f32:
+        out["flip_mean_reason"] = FLIP_RANGE_REASON
+        return out
+    fmap, used = _flip(ref, tst, flip_dynamic_range, None)
+    out["flip_mean"] = _masked_mean(fmap, m)
     if flip_dynamic_range == "HDR":
         out["flip_exposure"] = {"start": float(used["startExposure"]), "stop": float(used["stopExposure"]),
-                                "count": int(used["numExposures"]), "tonemapper": str(used["tonemapper"])}
+                                "count": int(used["numExposures"]), "tonemapper": str(used["tonemapper"]),
+                                "rule": str(used["rule"])}
     return out

@@ -246,7 +246,7 @@ def significant_map(ref_mean, ref_var_of_mean, test, *, mask=None, alpha: float 
 
 
 def significant_share(ref_mean, ref_var_of_mean, test, *, mask=None, alpha: float = 0.01,
-                      eps: float = DEFAULT_EPS, dof: float | None = None) -> float:
+                      eps: float = DEFAULT_EPS, dof: float | None = None) -> float | None:
     """Share of the masked pixels whose difference is significant.
 
     Parameters
@@ -269,8 +269,8 @@ def significant_share(ref_mean, ref_var_of_mean, test, *, mask=None, alpha: floa
 
     Returns
     -------
-    float
-        In [0, 1]; NaN for an empty mask.
+    float or None
+        In [0, 1]; None for an empty mask (no pixel to test).
 
     References
     ----------
@@ -281,10 +281,10 @@ def significant_share(ref_mean, ref_var_of_mean, test, *, mask=None, alpha: floa
     sig = significant_map(ref_mean, ref_var_of_mean, test, mask=mask, alpha=alpha, eps=eps, dof=dof)
     m = _mask(mask, sig.shape)
     n = int(m.sum())
-    return float(sig[m].sum() / n) if n else float("nan")
+    return float(sig[m].sum() / n) if n else None
 
 
-def noise_level(ref_var_of_mean, *, mask=None) -> float:
+def noise_level(ref_var_of_mean, *, mask=None) -> float | None:
     """Mean standard error of the reference over the mask.
 
     ``mean over masked pixels and the 3 channels of sqrt(var_of_mean)``, in
@@ -300,8 +300,9 @@ def noise_level(ref_var_of_mean, *, mask=None) -> float:
 
     Returns
     -------
-    float
-        NaN for an empty mask.
+    float or None
+        Radiance units, >= 0; None for an empty mask. A constant variance v
+        gives sqrt(v).
 
     References
     ----------
@@ -312,4 +313,4 @@ def noise_level(ref_var_of_mean, *, mask=None) -> float:
     if np.any(v < 0):
         raise ValueError("ref_var_of_mean must be non-negative")
     m = _mask(mask, v.shape[:2])
-    return float(np.sqrt(v[m]).mean()) if m.any() else float("nan")
+    return float(np.sqrt(v[m]).mean()) if m.any() else None

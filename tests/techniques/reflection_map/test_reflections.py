@@ -448,7 +448,7 @@ def test_mae_analytic():
     c = a.copy()
     c[4:] = 1.0  # differences only outside the mask
     assert mae(a, c, mask=mask) == 0.0
-    assert np.isnan(mae(a, c, mask=np.zeros((32, 32), bool)))
+    assert mae(a, c, mask=np.zeros((32, 32), bool)) is None
     with pytest.raises(ValueError):
         mae(a, b[:, :16])
     with pytest.raises(ValueError):
@@ -519,7 +519,7 @@ def test_parallax_analytic():
     assert angle_mean(a) == pytest.approx(45.0 * 2 / 4)
     assert angle_p95(a) == pytest.approx(np.percentile([45, 45, 0, 0], 95))
     assert parallax_stats(a)["parallax_error_deg_mean"] == pytest.approx(22.5)
-    assert np.isnan(angle_mean(np.full((2, 2), np.nan)))
+    assert angle_mean(np.full((2, 2), np.nan)) is None
 
 
 def test_image_metrics_keys():

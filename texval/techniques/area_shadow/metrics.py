@@ -97,7 +97,7 @@ def transition_width(v, mask, sigma: float, cap: float | None = None) -> np.ndar
 
 
 def significant_share(v_ref, stderr, batches: int, v, mask, *, alpha: float = 0.01, samples: int | None = None) -> float:
-    """See the module docstring; NaN for an empty mask. ``samples`` None: no variance floor but noise.py's ``DEFAULT_EPS``."""
+    """See the module docstring; None for an empty mask. ``samples`` None: no variance floor but noise.py's ``DEFAULT_EPS``."""
     from texval.compare.noise import DEFAULT_EPS
 
     from texval.compare.noise import p_values, sidak_level
@@ -105,7 +105,7 @@ def significant_share(v_ref, stderr, batches: int, v, mask, *, alpha: float = 0.
     m = np.asarray(mask, bool)
     n = int(m.sum())
     if n == 0:
-        return float("nan")
+        return None
     rep = lambda a: np.repeat(np.asarray(a, np.float64)[..., None], 3, axis=-1)  # noqa: E731 - the (H, W, 3) of noise.py
     p = p_values(rep(np.where(m, v_ref, 0.0)), rep(np.where(m, np.square(stderr), 0.0)), rep(np.where(m, np.nan_to_num(v), 0.0)),
                  dof=max(int(batches) - 1, 1), eps=DEFAULT_EPS if samples is None else 1.0 / float(samples) ** 2)[..., 0]
