@@ -37,6 +37,7 @@ __all__ = [
     "angle_p95",
     "delta_e2000_map",
     "delta_e2000_mean",
+    "flip_evaluate",
     "flip_exposure",
     "flip_exposure_range",
     "flip_map",
@@ -205,8 +206,9 @@ def _flip(ref: np.ndarray, tst: np.ndarray, dynamic_range: str, ppd: float | Non
         a = np.clip(ref, 0.0, 1.0).astype(np.float32)
         b = np.clip(tst, 0.0, 1.0).astype(np.float32)
     else:
-        a = np.clip(ref, 0.0, None).astype(np.float32)
-        b = np.clip(tst, 0.0, None).astype(np.float32)
+        with np.errstate(over="ignore"):  # beyond float32: infinity, refused by the guard below
+            a = np.clip(ref, 0.0, None).astype(np.float32)
+            b = np.clip(tst, 0.0, None).astype(np.float32)
     rule = params.pop("rule", None)
     if dynamic_range == "HDR" and "startExposure" not in params:
         if a.size and np.all(np.isfinite(a)):
@@ -221,6 +223,41 @@ def _flip(ref: np.ndarray, tst: np.ndarray, dynamic_range: str, ppd: float | Non
     if dynamic_range == "HDR":
         used["rule"] = rule or "given"
     return np.asarray(err, dtype=np.float64).reshape(ref.shape[:2]), used
+
+
+def flip_evaluate(reference, test, *, dynamic_range: str = "HDR", ppd: float | None = None,
+                  start_exposure: float | None = None, stop_exposure: float | None = None):
+    """flip-evaluator on checked inputs: the FLIP map (H, W) and the parameters it used.
+
+    Every texval FLIP goes through here (or :func:`flip_map`, :func:`flip_at`), so that no input
+    reaches flip-evaluator on which it ends the process (:func:`_flip_guard` lists them); such an
+    input raises ValueError instead. HDR without exposures takes :func:`flip_exposure`'s range
+    and reports its ``rule``; given exposures report ``rule: "given"``.
+
+    Parameters
+    ----------
+    reference, test : array_like, shape (H, W, 3)
+        Linear RGB radiance (clipped to [0, 1] for LDR, to [0, inf) for HDR).
+    dynamic_range : {"HDR", "LDR"}
+    ppd : float, optional
+        Pixels per degree, > 0 (FLIP's default 67).
+    start_exposure, stop_exposure : float, optional
+        HDR: both or neither; finite, start <= stop.
+
+    References
+    ----------
+    .. [1] flip-evaluator (NVlabs/flip), ``flip_evaluator.evaluate``.
+    """
+    ref = np.asarray(reference, np.float64)
+    tst = np.asarray(test, np.float64)
+    extra = {}
+    if (start_exposure is None) != (stop_exposure is None):
+        raise ValueError("give both start_exposure and stop_exposure, or neither")
+    if start_exposure is not None:
+        extra = {"startExposure": float(start_exposure), "stopExposure": float(stop_exposure)}
+    if ref.ndim != 3 or ref.shape[-1] != 3 or tst.shape != ref.shape:
+        raise ValueError(f"reference and test must have the same shape (H, W, 3), got {ref.shape} and {tst.shape}")
+    return _flip(ref, tst, dynamic_range, ppd, extra)
 
 
 #: Pixels of context around each crop of :func:`flip_at`: twice the reach of FLIP's filters at its

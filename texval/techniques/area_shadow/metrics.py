@@ -115,7 +115,11 @@ def significant_share(v_ref, stderr, batches: int, v, mask, *, alpha: float = 0.
 def area_metrics(v_ref, stderr, batches: int, v, mask, *, smoothing: float, alpha: float, samples: int) -> dict:
     """Every metric of the module docstring, as the light entry's keys.
 
-    ``v`` NaN (the rasterizer saw nothing there) counts as lit.
+    ``v`` NaN (the rasterizer saw nothing there) counts as lit. A key that
+    cannot be computed is None with a ``KEY_reason`` beside it (no
+    receivers, no penumbra pixel, no penumbra pixel with a width); the
+    shares over an empty set (``acne_rate`` with no V* = 1 receiver,
+    ``leak_rate`` with no V* = 0 one) are 0.0, as the contract's.
     """
     m = np.asarray(mask, bool)
     ref = np.asarray(v_ref, np.float64)
@@ -135,7 +139,7 @@ def area_metrics(v_ref, stderr, batches: int, v, mask, *, smoothing: float, alph
         k = int(sel.sum())
         return float((bad & sel).sum() / k) if k else 0.0
 
-    return {
+    out = {
         "receiver_pixels": n,
         "visibility_mae": float(np.abs(d).mean()) if n else None,
         "visibility_bias": float(d.mean()) if n else None,
@@ -156,6 +160,25 @@ def area_metrics(v_ref, stderr, batches: int, v, mask, *, smoothing: float, alph
         "reference_noise": float(se[m].mean()) if n else None,
         "reference_noise_mae": float(np.sqrt(2 / np.pi) * se[m].mean()) if n else None,
     }
+    return with_reasons(out, n, int(pen.sum()))
+
+
+#: Why an area-light key is None (the results contract's ``KEY_reason``).
+NO_RECEIVERS_REASON = "the light has no receiver pixels in this view"
+NO_PENUMBRA_REASON = "no receiver pixel lies in the penumbra (0.02 < V* < 0.98)"
+NO_WIDTH_REASON = ("no penumbra pixel has a transition width in both images "
+                   "(each needs its four neighbours on receivers)")
+
+
+def with_reasons(entry: dict, receivers: int, penumbra: int) -> dict:
+    """``entry`` with a ``KEY_reason`` beside each None key: no receivers, no penumbra, or no measurable width."""
+    out = {}
+    for k, v in entry.items():
+        out[k] = v
+        if v is None:
+            out[f"{k}_reason"] = (NO_RECEIVERS_REASON if receivers == 0 else NO_PENUMBRA_REASON if penumbra == 0 or k == "penumbra_mae"
+                                  else NO_WIDTH_REASON)
+    return out
 
 
 def radiance_split(v_ref, u_ref, u_ref_stderr, v, u, mask) -> dict:
@@ -163,13 +186,13 @@ def radiance_split(v_ref, u_ref, u_ref_stderr, v, u, mask) -> dict:
 
     ``v_ref``, ``v``: (H, W); ``u_ref``, ``u_ref_stderr``, ``u``: (H, W, 3).
     ``v`` NaN counts as lit (as in :func:`area_metrics`); ``u`` NaN (the
-    rasterizer drew nothing there) as no light. None for an empty mask.
+    rasterizer drew nothing there) as no light. None for an empty mask, each with its ``KEY_reason``.
     """
     m = np.asarray(mask, bool)
     keys = ("radiance_mae", "radiance_error_visibility", "radiance_error_shading", "radiance_shading_noise",
             "radiance_reference_mean")
     if not m.any():
-        return dict.fromkeys(keys)
+        return {x: y for k in keys for x, y in ((k, None), (f"{k}_reason", NO_RECEIVERS_REASON))}
     parts = radiance_parts(v_ref, u_ref, v, u)
     vv = np.where(np.isnan(v), 1.0, np.asarray(v, np.float64))
     noise = np.sqrt(2 / np.pi) * vv[..., None] * np.asarray(u_ref_stderr, np.float64)
