@@ -160,7 +160,7 @@ def flip_map(reference, test, *, dynamic_range: str = "LDR", ppd: float | None =
 FLIP_MAX_EXPOSURES = 256
 
 
-def _flip_guard(a: np.ndarray, b: np.ndarray, dynamic_range: str, params: dict) -> None:
+def _flip_guard(a: np.ndarray, b: np.ndarray, dynamic_range: str, params: dict, rule: str | None) -> None:
     """Refuse, with ValueError, every input on which flip-evaluator ends the process or answers nonsense.
 
     Found by running it in a subprocess (``tests/compare/test_degenerate_inputs.py`` keeps each input):
@@ -181,8 +181,13 @@ def _flip_guard(a: np.ndarray, b: np.ndarray, dynamic_range: str, params: dict) 
         raise ValueError(f"ppd must be a finite number > 0, got {params['ppd']}")
     if dynamic_range == "HDR":
         start, stop = params.get("startExposure"), params.get("stopExposure")
-        if start is None or stop is None:
-            raise ValueError("HDR-FLIP is given its exposure range by texval (flip_exposure), never left to FLIP")
+        if (start is None) != (stop is None):
+            raise ValueError("HDR-FLIP needs both exposures or neither")
+        if start is None:
+            # FLIP's own range: finite and ordered, at most 151 exposures, when the maximum is above the floor
+            if rule not in ("flip", "median-floor"):
+                raise ValueError("HDR-FLIP cannot choose an exposure range for this reference (flip_exposure has it)")
+            return
         if not (np.isfinite(start) and np.isfinite(stop) and start <= stop):
             raise ValueError(f"HDR-FLIP's exposures must be finite with start <= stop, got {start} and {stop}")
         if max(2.0, np.ceil(stop - start)) > FLIP_MAX_EXPOSURES:
@@ -192,9 +197,11 @@ def _flip_guard(a: np.ndarray, b: np.ndarray, dynamic_range: str, params: dict) 
 def _flip(ref: np.ndarray, tst: np.ndarray, dynamic_range: str, ppd: float | None, extra: dict | None = None):
     """FLIP map (H, W) and the parameters FLIP used (exposure range, tone mapper, ppd; HDR: ``rule`` too).
 
-    HDR-FLIP always gets its exposure range from :func:`flip_exposure` (of the whole reference, or
-    the one in ``extra``), so that FLIP never chooses one it then refuses, and every input is checked
-    by :func:`_flip_guard` first: flip-evaluator ends the process on some inputs.
+    HDR-FLIP chooses its own exposure range where it has one (:func:`flip_exposure`'s rule
+    ``"flip"`` or ``"median-floor"``, the same range); on a black reference it gets
+    :func:`flip_exposure`'s, and the range in ``extra`` when given (:func:`flip_at`'s, of the whole
+    image). Every input is checked by :func:`_flip_guard` first: flip-evaluator ends the process on
+    some inputs.
     """
     if dynamic_range not in FLIP_DYNAMIC_RANGES:
         raise ValueError(f"dynamic_range must be 'LDR' or 'HDR', got {dynamic_range!r}")
@@ -210,12 +217,13 @@ def _flip(ref: np.ndarray, tst: np.ndarray, dynamic_range: str, ppd: float | Non
             a = np.clip(ref, 0.0, None).astype(np.float32)
             b = np.clip(tst, 0.0, None).astype(np.float32)
     rule = params.pop("rule", None)
-    if dynamic_range == "HDR" and "startExposure" not in params:
-        if a.size and np.all(np.isfinite(a)):
-            e = flip_exposure(a)
+    if dynamic_range == "HDR" and "startExposure" not in params and a.size and np.all(np.isfinite(a)):
+        e = flip_exposure(a)
+        rule = e["rule"]
+        if rule == "black-reference":  # FLIP has no range here (it would exit): texval's
             params.update(startExposure=e["start"], stopExposure=e["stop"])
-            rule = e["rule"]
-    _flip_guard(a, b, dynamic_range, params)
+        # otherwise FLIP chooses its own range, the same as flip_exposure's to float32 rounding
+    _flip_guard(a, b, dynamic_range, params, rule)
     err, _, used = flip_evaluator.evaluate(
         np.ascontiguousarray(a), np.ascontiguousarray(b), dynamic_range, inputsRGB=False, applyMagma=False, parameters=params
     )

@@ -21,7 +21,15 @@ They all take images of shape ``(H, W)`` indexed ``[row, column]``:
 
 Distances are Euclidean, in pixels, between pixel centres.
 
-The rates are NaN-free: a share over an empty set is 0.0.
+The rates are NaN-free: a share over an empty set is 0.0, and so is a mean
+over an empty set (``edge_mae``, ``edge_flip`` and ``acne_mean`` with no
+eligible pixel, the light-bleeding mean with no shadowed pixel away from an
+edge): nothing there was measured wrong, and the pixel counts beside them
+(``receiver_pixels``, ``boundary_pixels``, ``edge_pixels``,
+``light_bleeding_pixels``) say that the set was empty. No edge means no
+boundary pixel: every lit receiver is then eligible for acne (its distance
+to a boundary is +inf) and ``boundary_error_px`` is 0.0. The README's
+"Degenerate inputs" tables every case.
 """
 
 from __future__ import annotations
@@ -656,7 +664,11 @@ def edge_flip(reference, test, *, mask, v_ref, boundary_distance=None, margin: f
     -------
     flip : float
         Mean FLIP value in [0, 1] (dimensionless; 0 = indistinguishable).
-        0.0 when the band is empty.
+        0.0 when the band is empty. A reference that is black over half the
+        image or more (shadowed receivers, black albedo) gets FLIP's own
+        median floor, and an all-black one texval's floor of the maximum
+        (:func:`texval.compare.images.flip_exposure`): a light leak into a
+        black band is then a large error, never a crash.
 
     References
     ----------
