@@ -273,6 +273,12 @@ def test_image_metrics_record_the_exposure_rule():
     black = images.image_metrics(grey(0), grey(B))
     assert black["flip_exposure"]["rule"] == "black-reference"
     assert black["flip_exposure"]["start"] == black["flip_exposure"]["stop"] == pytest.approx(np.log2(X_MAX / FLOOR), abs=1e-5)
+    # where FLIP has a rule, texval leaves the range to FLIP: the map is FLIP's own to the last bit
+    import flip_evaluator
+
+    a = HALF_BLACK.astype(np.float32)
+    own, _, _ = flip_evaluator.evaluate(a, a * np.float32(0.5), "HDR", inputsRGB=False, applyMagma=False)
+    assert np.array_equal(images.flip_map(HALF_BLACK, a * np.float32(0.5), dynamic_range="HDR"), np.asarray(own, np.float64)[..., 0])
     # just above the floor FLIP's own rule applies again, and the range is continuous across it
     above = images.flip_exposure(grey(2 * FLOOR))
     assert above["rule"] == "flip" and above["start"] == pytest.approx(np.log2(X_MAX / FLOOR) - 1, abs=1e-4)

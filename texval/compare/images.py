@@ -133,7 +133,8 @@ def flip_map(reference, test, *, dynamic_range: str = "LDR", ppd: float | None =
         shown as it is, without tone mapping: right for texval's
         reflection scenes, whose radiance (8-bit emissive textures) lies in
         [0, 1]. ``"HDR"``: HDR-FLIP on the linear values (FLIP's own
-        exposure range from the reference and ACES tone mapping), for
+        exposure range from the reference, texval's floor where FLIP has
+        none, see :func:`flip_exposure`, and ACES tone mapping), for
         radiance beyond 1 (the mode of :func:`image_metrics`); about 1.7x
         slower (0.73 s against 0.43 s at 512 x 512 here).
     ppd : float, optional
