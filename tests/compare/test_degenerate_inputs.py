@@ -347,3 +347,33 @@ def test_flip_refuses_values_flip_evaluator_would_score_silently(bad):
         out = images.image_metrics(ref, grey(B))
         assert out["flip_mean"] is None and out["flip_mean_reason"] == images.FLIP_RANGE_REASON
         assert out["mae"] == pytest.approx(((bad - B) + (H * W - 1) * (A - B)) / (H * W))
+
+
+# -- the light entry's edge_flip, where compare met ZeroDivisionError ---------------------------------------------
+def _graded(visibility_ref, v, radiance):
+    """``graded_keys`` of one light on synthetic frames (no map projection: aliasing is left out)."""
+    from types import SimpleNamespace
+
+    from texval.compare.grading import graded_keys
+
+    rl = SimpleNamespace(receivers=ALL, visibility=visibility_ref.astype(np.float64),
+                         extra={"visibility_ss": visibility_ref.astype(np.float64)})
+    tl = SimpleNamespace(extra={"radiance": radiance})
+    ref = SimpleNamespace(light=lambda i: rl)
+    ras = SimpleNamespace(light=lambda i: tl, meta={"settings": {}})
+    return graded_keys(None, ref, ras, 0, v)
+
+
+@pytest.mark.parametrize(("lit_cols", "rule"), [(W // 2 - 1, "median-floor"), (0, "black-reference"), (W, "flip")])
+def test_edge_flip_of_a_dark_band_is_scored_and_its_rule_recorded(lit_cols, rule):
+    """Half the receivers or more in shadow make the median of V* x radiance 0 (the outdoor scene's case); all of
+    them make the reference black. edge_flip is a number in [0, 1] and ``edge_flip_exposure`` names the rule."""
+    vref = mid_plane(lit_cols)
+    v = np.where(vref, 1.0, 0.0)
+    v[:, lit_cols:lit_cols + 1] = 1.0  # a one-pixel leak beside the edge (no edge when every receiver is lit)
+    out = _graded(vref, v, grey(A))
+    assert out["edge_flip_exposure"]["rule"] == rule
+    assert 0.0 <= out["edge_flip"] <= 1.0
+    assert (out["edge_flip"] > 0.1) == (0 < lit_cols < W)  # a leak at a real edge is visible; no edge, no band
+    if rule != "flip":
+        assert out["edge_flip_exposure"]["stop"] == pytest.approx(np.log2(X_MAX / FLOOR), abs=1e-5)

@@ -20,7 +20,11 @@ aliasing factor. Each comes from a metric of :mod:`texval.compare.shadow`
     the raster's unshadowed radiance agrees with the reference's to about
     1e-7 (README, "Design"), and using one radiance for both keeps shading
     differences out of a shadow metric. Where V*_ss is undefined the
-    pixel-centre V* is used. None without radiance or V*_ss.
+    pixel-centre V* is used. None without radiance or V*_ss. Beside it
+    ``edge_flip_exposure``: the exposure range (``start``, ``stop``,
+    ``count``) and the ``rule`` that set it
+    (:func:`texval.compare.images.flip_exposure`: ``"median-floor"`` when
+    half the reference is black, ``"black-reference"`` when all of it is).
 ``acne_mean``
     Mean of 1 - V over the pixels ``acne_rate`` counts.
 ``light_bleeding_mean``, ``light_bleeding_rate``, ``light_bleeding_pixels``
@@ -38,6 +42,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from texval.compare.images import flip_exposure
 from texval.compare.shadow import BOUNDARY_MARGIN_PX, acne_mean, boundary_distance, edge_band, edge_flip, edge_mae, light_bleeding
 
 
@@ -93,6 +98,8 @@ def graded_keys(scene, ref, ras, i: int, v: np.ndarray) -> dict:
             rad = np.nan_to_num(np.asarray(rad, np.float64))
             v_target = np.where(np.isfinite(ss), ss, vref.astype(np.float64))
             out["edge_flip"] = edge_flip(rad * v_target[..., None], rad * v[..., None], mask=rec, v_ref=vref, boundary_distance=dist)
+            e = flip_exposure(rad * v_target[..., None])  # the range edge_flip's HDR-FLIP used, and the rule that set it
+            out["edge_flip_exposure"] = {k: e[k] for k in ("start", "stop", "count", "rule")}
         else:
             out["edge_flip"] = None
     else:
