@@ -175,6 +175,55 @@ def test_injected_false_shadows_and_leaks_are_counted_exactly(scenes, reference,
     assert e["leak_rate"] == pytest.approx(exp_leak, rel=1e-12)
 
 
+#: 16-bit codes at both ends of the scale and around its middle: the ends tell q / 65535 from the wrong scales
+#: that agree with it at mid-scale (q / 65536, (q >> 8) / 255, q / 65536 rounded), the middle the 0.5 threshold.
+PNG16_CODES = np.array([0, 1, 2, 255, 256, 257, 32767, 32768, 65280, 65534, 65535], np.uint16)
+
+
+@pytest.mark.parametrize("kind", ["scalar", "rgb"])
+def test_png16_codes_decode_to_q_over_65535_at_both_ends(tmp_path, kind):
+    """Every code of :data:`PNG16_CODES` reads back as q / 65535 (float64 here): 65535 is exactly 1, 0 exactly 0,
+    1 is 1/65535 (1/65536 and q >> 8 give 0.99998, 1.5e-5 and 0 at the ends)."""
+    import OpenImageIO as oiio
+
+    from texval.kit.images import read_input_image
+
+    q = np.resize(PNG16_CODES, (H, W))
+    c = 1 if kind == "scalar" else 3
+    qq = np.ascontiguousarray(np.repeat(q[..., None], c, axis=2))
+    path = tmp_path / f"codes_{kind}.png"
+    out = oiio.ImageOutput.create(str(path))
+    assert out.open(str(path), oiio.ImageSpec(W, H, c, oiio.UINT16))
+    assert out.write_image(qq)
+    out.close()
+    v = read_input_image(path, "option --visibility: 0=codes.png", size=(W, H), kind=kind)
+    v0 = v if kind == "scalar" else v[..., 1]
+    assert v.dtype == np.float32
+    ones, zeros = q == 65535, q == 0
+    assert (v0[ones] == 1.0).all() and (v0[zeros] == 0.0).all()
+    # float32 of q / 65535: one rounding (2^-24 relative); the wrong scales are off by 1.5e-5 relative or more
+    np.testing.assert_allclose(v0, q / 65535.0, rtol=2**-23, atol=0)
+    assert v0[q == 1].max() == pytest.approx(1 / 65535, rel=2**-23)
+
+
+def test_png16_ends_through_score(scenes, reference, tmp_path, capsys):
+    """A V of 16-bit codes 65535 on the lit receivers and 1 in the shadows: acne_mean is exactly 0 (every lit pixel
+    is V = 1, not 65535/65536), and light_bleeding_mean, the mean V over the shadows away from edges, is 1/65535
+    (not 1/65536, nor 0 as with q >> 8); with 0 in the shadows it is exactly 0."""
+    rl = reference.light(0)
+    vref, rec = rl.visibility > 0.5, rl.receivers
+    for dark_code, expected in ((1, 1 / 65535), (0, 0.0), (65534 // 2, (65534 // 2) / 65535)):
+        q = np.where(vref, 65535, dark_code).astype(np.uint16)
+        p = write_png16(tmp_path / f"V{dark_code}.png", q)
+        rc, out, err = cli(capsys, "score", scenes["one"], "--visibility", f"0={p}", "--json")
+        assert rc == 0, err
+        e = json.loads(out)["lights"][0]
+        assert e["acne_mean"] == 0.0 and e["acne_rate"] == 0.0 and e["leak_rate"] == 0.0
+        assert e["light_bleeding_pixels"] > 100
+        assert e["light_bleeding_mean"] == pytest.approx(expected, rel=1e-9, abs=0), dark_code
+        assert e["light_bleeding_rate"] == 0.0  # 32767 / 65535 < 0.5
+
+
 def test_score_equals_compare(scenes, reference, tmp_path, capsys):
     """compare's raster V, as compare --out writes it (raster_visibility_L{i}.exr, as another engine would), scored
     for both lights of ``two`` gives compare's numbers exactly; a bias where both acne and leaks are non-zero.
