@@ -650,3 +650,20 @@ RESIDUAL_RMS_FACTOR = 1.5
 #: cell's spread as a normal; measured 1.1e-4 relative (critical bias) and
 #: 1.2e-4 (rate) on random slopes.
 RESIDUAL_CELL_REL = 0.01
+
+# -- moment maps where no caster is (tests/rasterized/test_moments.py) ----------
+
+#: A texel that no caster covers holds the clear value, the moments of the far
+#: plane z = 1 (the prefilter averages equal values, and its weights sum to 1
+#: in float32): float32 rounding of values up to e^(2 c+) = e^80 only.
+MOMENT_CLEAR_REL_TOL = 1e-5
+#: Share of receiver pixels with V < 0.5 against the reference's share with
+#: V* = 0 on a plate over a floor that casts nothing (the plate's shadow is
+#: 3-6 % of the receivers at 128 x 96): the moment filters' upper bounds are lit
+#: where the plate covers less than about 85 % of the prefilter's footprint,
+#: which shrinks the shadow by about one prefilter sigma (1 texel of a 512
+#: map, a fraction of a pixel) along its edge. Measured: VSM 0.0044 below the
+#: reference (spot), EVSM 0.0015, MSM 0.0003. A clear value that is not the
+#: far plane's shadows the uncovered floor, most of the receivers; a map with
+#: no shadow at all is 0.033 off at least.
+MOMENT_UNCOVERED_V_SHARE_TOL = 0.01
