@@ -667,3 +667,19 @@ MOMENT_CLEAR_REL_TOL = 1e-5
 #: far plane's shadows the uncovered floor, most of the receivers; a map with
 #: no shadow at all is 0.033 off at least.
 MOMENT_UNCOVERED_V_SHARE_TOL = 0.01
+
+# -- reported standard errors against the spread of runs (tests/reference/test_stderr_spread.py)
+
+#: Independent runs (disjoint seeds) per estimate.
+STDERR_RUNS = 8
+#: The runs' sample variance (STDERR_RUNS - 1 = 7 degrees of freedom per pixel: relative sd sqrt(2 / 7) = 0.53)
+#: averaged over the pixels, against the mean reported variance of the mean (8 x 3 = 24 or 8 x 15 = 120
+#: degrees of freedom per pixel: its spread is smaller). Over a few hundred effectively independent pixels the
+#: ratio's own sd is a few per cent, so the range is several sd wide; an error reported x2 or x0.5 gives a
+#: ratio of 0.25 or 4.
+STDERR_SPREAD_RATIO_RANGE = (0.75, 1.33)
+#: A mean absolute error against what the reported standard errors predict (E|N(0, s^2)| = s sqrt(2 / pi)): a
+#: first moment, whose relative spread per pixel (0.75) is below a variance's, averaged over the runs and
+#: pixels; the shapes of the estimators' errors are near-normal (16 batches, stratified samples), not exactly. A
+#: standard error reported x2 or x0.5 gives 0.5 or 2.
+NOISE_MAE_RATIO_RANGE = (0.8, 1.25)
