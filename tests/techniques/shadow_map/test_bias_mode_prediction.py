@@ -159,6 +159,18 @@ def test_default_bias_axis_starts_below_the_receiver_modes_critical_bias(rendere
     axis, record = default_bias_axis(sc, ref, [0], [1024], {"constant", "receiver-plane"})
     assert min(axis) < DEFAULT_BIAS_START and max(axis) == max(plain)
     assert min(axis) <= record["predicted_residual_bias"]["0 receiver-plane"] / 10
+    # the start is the largest of 1, 2 or 5 x 10^k at most a tenth of the mode's prediction at the highest
+    # resolution (enumerated here), not any smaller power of ten, nor the prediction at a lower resolution
+    from texval.compare.predict import predicted_critical_bias_for
+
+    pred = {r: predicted_critical_bias_for(sc, ref, 0, r, mode="receiver-plane") for r in (256, 1024)}
+    assert pred[256] != pytest.approx(pred[1024], rel=0.05), pred
+    for resolutions in ([1024], [256, 1024]):
+        axis2, record2 = default_bias_axis(sc, ref, [0], resolutions, {"constant", "receiver-plane"})
+        assert record2["predicted_residual_bias"]["0 receiver-plane"] == pytest.approx(pred[1024], rel=1e-8)
+        nice = [m * 10.0**k for k in range(-12, 0) for m in (1, 2, 5)]
+        expected = max(v for v in nice if v <= pred[1024] / 10 * (1 + 1e-12))
+        assert min(axis2) == pytest.approx(expected, rel=1e-9), (min(axis2), expected, pred)
     unit = Unit("moderngl", 0, 1024, 0.0, 0.0, "none", "d24", bias_mode="receiver-plane")
     out = run_unit(sc, unit, [float(b) for b in axis], reference_payload(ref, 0), renderer, base=ShadowMapConfig(), images=False)
     rows = sorted(out["rows"], key=lambda r: r["bias"])
