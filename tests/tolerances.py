@@ -650,3 +650,55 @@ RESIDUAL_RMS_FACTOR = 1.5
 #: cell's spread as a normal; measured 1.1e-4 relative (critical bias) and
 #: 1.2e-4 (rate) on random slopes.
 RESIDUAL_CELL_REL = 0.01
+
+#: Files from real exporters (three.js's GLTFExporter, trimesh) against their
+#: TOML twin (tests/scenes/test_real_exporters.py): the glTF file stores
+#: float32 vertices where the twin has float64 ones, a move of up to 2.4e-7 m
+#: at these scenes' 2-4 m coordinates, about 2e-5 of a pixel at the 128 x 96
+#: and 128 x 128 views: a pixel centre that close to a silhouette or shadow edge can flip
+#: (it is a receiver, or lit, in one and not the other). One flip is allowed.
+#: Measured: no pixel differs (every metric equal) in both tests.
+REAL_EXPORTER_PIXEL_FLIPS = 1
+#: One flipped pixel moves a rate k/n (acne: lit receivers away from edges;
+#: leak: shadowed receivers) by at most 2/(n - 1). The smallest population at
+#: these views is the trimesh scene's shadowed receivers, 238 (leak_rate
+#: 2/238 = 0.0084; the three.js scene's: 4/439): 2/237 < 0.01.
+REAL_EXPORTER_RATE_TOL = 0.01
+#: boundary_error_px is a mean over boundary pixels (the test requires at
+#: least REAL_EXPORTER_MIN_BOUNDARY_PIXELS): one flipped pixel, displaced by
+#: under 2 px (the means here are under 1 px), moves it by under 2/75 px.
+#: Measured: 142 boundary pixels (three.js scene), 76 (trimesh scene).
+REAL_EXPORTER_MIN_BOUNDARY_PIXELS = 75
+REAL_EXPORTER_BOUNDARY_TOL_PX = 0.03
+# -- moment maps where no caster is (tests/rasterized/test_moments.py) ----------
+
+#: A texel that no caster covers holds the clear value, the moments of the far
+#: plane z = 1 (the prefilter averages equal values, and its weights sum to 1
+#: in float32): float32 rounding of values up to e^(2 c+) = e^80 only.
+MOMENT_CLEAR_REL_TOL = 1e-5
+#: Share of receiver pixels with V < 0.5 against the reference's share with
+#: V* = 0 on a plate over a floor that casts nothing (the plate's shadow is
+#: 3-6 % of the receivers at 128 x 96): the moment filters' upper bounds are lit
+#: where the plate covers less than about 85 % of the prefilter's footprint,
+#: which shrinks the shadow by about one prefilter sigma (1 texel of a 512
+#: map, a fraction of a pixel) along its edge. Measured: VSM 0.0044 below the
+#: reference (spot), EVSM 0.0015, MSM 0.0003. A clear value that is not the
+#: far plane's shadows the uncovered floor, most of the receivers; a map with
+#: no shadow at all is 0.033 off at least.
+MOMENT_UNCOVERED_V_SHARE_TOL = 0.01
+
+# -- reported standard errors against the spread of runs (tests/reference/test_stderr_spread.py)
+
+#: Independent runs (disjoint seeds) per estimate.
+STDERR_RUNS = 8
+#: The runs' sample variance (STDERR_RUNS - 1 = 7 degrees of freedom per pixel: relative sd sqrt(2 / 7) = 0.53)
+#: averaged over the pixels, against the mean reported variance of the mean (8 x 3 = 24 or 8 x 15 = 120
+#: degrees of freedom per pixel: its spread is smaller). Over a few hundred effectively independent pixels the
+#: ratio's own sd is a few per cent, so the range is several sd wide; an error reported x2 or x0.5 gives a
+#: ratio of 0.25 or 4.
+STDERR_SPREAD_RATIO_RANGE = (0.75, 1.33)
+#: A mean absolute error against what the reported standard errors predict (E|N(0, s^2)| = s sqrt(2 / pi)): a
+#: first moment, whose relative spread per pixel (0.75) is below a variance's, averaged over the runs and
+#: pixels; the shapes of the estimators' errors are near-normal (16 batches, stratified samples), not exactly. A
+#: standard error reported x2 or x0.5 gives 0.5 or 2.
+NOISE_MAE_RATIO_RANGE = (0.8, 1.25)
