@@ -102,7 +102,7 @@ def test_parallax_of_a_mirror_that_reflects_nothing_is_null_with_its_reason():
     ref, ras = _frames(hit=(np.inf, np.inf, np.inf), lookup=(0.0, 0.0, 1.0))
     e = reflector_entry(None, 0, ref, ras)
     for k in ("parallax_error_deg_mean", "parallax_error_deg_p95"):
-        assert e[k] is None and "reflected ray leaves" in e[f"{k}_reason"], e
+        assert e[k] is None and "reflected ray" in e[f"{k}_reason"], e
     assert e["mae"] == pytest.approx(float(np.abs(ref.image * 0.1).mean()), rel=1e-5)  # the image is still scored
     assert e["self_reflection_mae"] is None and e["self_reflection_mae_reason"]
     assert e["other_mae"] == pytest.approx(e["mae"]) and "other_mae_reason" not in e

@@ -37,14 +37,7 @@ def reflector_entry(scene, mirror: int, ref, ras) -> dict:
     hit_ok = mask & np.all(np.isfinite(ref.hit), axis=-1)
     angles = parallax_error_deg(ras.lookup_dir, ras.capture, ref.hit, mask=hit_ok)
     no_mirror = "no pixel is this mirror in both the reference and the raster view"
-    if np.isfinite(angles).any():
-        par = parallax_stats(angles)
-    else:  # the statistics of no angle: null beside the reason (strict JSON)
-        why = no_mirror if not mask.any() else (
-            "no pixel of the mirror reflects a point of the scene (every reflected ray leaves it), or the raster "
-            "lookup direction is zero there")
-        par = {k: None for k in ("parallax_error_deg_mean", "parallax_error_deg_p95")}
-        par.update({f"{k}_reason": why for k in list(par)})
+    par = parallax_stats(angles)  # None beside its reason where no angle is defined (strict JSON)
     img = image_metrics(ref.image, ras.image, mask=mask) if mask.any() else {
         "mae": None, "flip_mean": None, "delta_e2000_mean": None, "ssim": None, "flip_mode": None, "ssim_data_range": None,
         **{f"{k}_reason": no_mirror for k in ("mae", "flip_mean", "delta_e2000_mean", "ssim")}}
