@@ -1,18 +1,22 @@
-"""The cache root, digested cache entries and source fingerprints: one of each.
+"""The cache root, checksummed cache entries and source fingerprints: one of each.
 
 Where
     ``$TEXVAL_CACHE_DIR`` if set, else ``$XDG_CACHE_HOME/texval``, else
     ``~/.cache/texval`` (:func:`cache_root`); each cache keeps a folder below
     it (``reference/``, ``radiance/``, ``lightmap/``, ``scenes/``).
 Entries
-    One ``.npz`` file holding the arrays and a JSON header with the BLAKE2b
-    digest of every array (:func:`write_entry`), written to a temporary file
-    in the same directory, synced and renamed into place (``os.replace`` is
-    atomic), so concurrent runs sharing a cache never see a partial entry.
-    On reading (:func:`read_entry`), a truncated or corrupt entry
-    (unreadable zip, missing array, digest mismatch, other format) raises
-    :class:`CorruptEntry`; :func:`cached_entry` then logs it, deletes it and
-    recomputes, never uses it.
+    One ``.npz`` file (uncompressed, read with ``allow_pickle=False``, so
+    that reading an entry can never run code): the arrays, plus a JSON
+    header (the member ``__header__``) that carries the SHA-256 of the
+    whole payload (:func:`payload_sha256`: the header's other fields and
+    every array's name, dtype, shape and bytes), written by
+    :func:`write_entry` to a temporary file in the same directory, synced
+    and renamed into place (``os.replace`` is atomic), so concurrent runs
+    sharing a cache never see a partial entry.
+    On reading (:func:`read_entry`), a damaged entry (truncated, unreadable
+    zip or JSON, missing array, checksum mismatch, other format) raises
+    :class:`CorruptEntry`; :func:`cached_entry` then logs one warning line
+    naming the entry, recomputes, and rewrites it, never uses it.
 Fingerprints
     :func:`source_fingerprint` hashes source files by their path relative to
     a base directory and their bytes, so that a cache or a resumed run never
@@ -25,10 +29,24 @@ import hashlib
 import json
 import logging
 import os
+import struct
 import zipfile
+import zlib
 from pathlib import Path
 
 log = logging.getLogger("texval.cache")
+
+#: The layout of an entry (``__header__`` with ``entry``, ``arrays`` and
+#: ``sha256``); another value is a corrupt entry.
+ENTRY_FORMAT = 2
+
+#: What reading a damaged ``.npz`` can raise (numpy, zipfile, json); each
+#: becomes :class:`CorruptEntry`. A flipped bit in a zip header can ask for
+#: an unknown compression (NotImplementedError) or a password
+#: (RuntimeError); a damaged ``.npy`` header fails numpy's literal parser
+#: (SyntaxError) and a pickled member is refused (ValueError).
+READ_ERRORS = (OSError, ValueError, KeyError, TypeError, EOFError, SyntaxError, NotImplementedError, RuntimeError,
+               OverflowError, MemoryError, struct.error, zlib.error, zipfile.BadZipFile, json.JSONDecodeError)
 
 
 def cache_root() -> Path:
@@ -43,20 +61,49 @@ class CorruptEntry(Exception):
     """A cache entry that cannot be trusted."""
 
 
-def array_digest(arr) -> str:
-    """BLAKE2b (16 bytes, hex) of an array's bytes."""
+def _canonical(header: dict) -> bytes:
+    return json.dumps(header, sort_keys=True, separators=(",", ":")).encode()
+
+
+def payload_sha256(header: dict, arrays: dict) -> str:
+    """SHA-256 (hex) of an entry's payload: ``header`` (canonical JSON) and each array's name, dtype, shape and bytes.
+
+    ``header`` is the entry's JSON header without its ``sha256`` field, as
+    read back (JSON types: lists, string keys); the arrays are fed in name
+    order, each framed by its name, dtype (with byte order) and shape, so
+    that moving bytes between arrays or reshaping one changes the sum.
+    """
     import numpy as np
 
-    return hashlib.blake2b(np.ascontiguousarray(arr).tobytes(), digest_size=16).hexdigest()
+    h = hashlib.sha256()
+    body = _canonical(header)
+    h.update(len(body).to_bytes(8, "little") + body)
+    for name in sorted(arrays):
+        a = np.ascontiguousarray(arrays[name])
+        h.update(f"\0{name}\0{a.dtype.str}\0{a.shape}\0".encode())
+        h.update(a.nbytes.to_bytes(8, "little"))
+        h.update(a.tobytes())
+    return h.hexdigest()
 
 
 def write_entry(path: Path, arrays: dict, header: dict) -> None:
-    """Write one cache entry atomically: ``arrays`` plus a JSON ``header`` with each array's digest."""
+    """Write one cache entry atomically: ``arrays`` plus a JSON ``header`` carrying the payload's SHA-256.
+
+    Raises
+    ------
+    TypeError
+        An array of Python objects (it could only be stored as a pickle),
+        or a header that is not JSON.
+    """
     import numpy as np
 
     from texval.kit.io import atomic_writer
 
-    header = {**header, "digests": {k: array_digest(v) for k, v in arrays.items()}}
+    for k, v in arrays.items():
+        if k.startswith("__") or np.asarray(v).dtype.hasobject:
+            raise TypeError(f"cache entry {path}: array {k!r} cannot be stored without pickle")
+    header = json.loads(json.dumps({**header, "entry": ENTRY_FORMAT, "arrays": sorted(arrays)}))
+    header["sha256"] = payload_sha256(header, arrays)
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
 
@@ -68,41 +115,55 @@ def write_entry(path: Path, arrays: dict, header: dict) -> None:
 
 
 def read_entry(path: Path, fmt: int) -> tuple[dict, dict]:
-    """Read a cache entry written by :func:`write_entry`: ``(header, arrays)``.
+    """Read a cache entry written by :func:`write_entry`: ``(header, arrays)``, its checksum verified.
+
+    The returned header has neither ``sha256``, ``entry`` nor ``arrays``.
 
     Raises
     ------
     CorruptEntry
-        The file is truncated or unreadable, its ``format`` is not ``fmt``,
-        or an array does not match its digest.
+        The file is truncated or unreadable, is not an entry (a pickle, an
+        array of objects), its ``format`` is not ``fmt``, or its payload
+        does not match its SHA-256.
     """
     import numpy as np
 
     try:
         with np.load(path, allow_pickle=False) as z:
             header = json.loads(bytes(z["__header__"]).decode())
-            arrays = {k: z[k] for k in header["digests"]}
-    except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile, json.JSONDecodeError) as exc:
-        raise CorruptEntry(f"{path}: {exc}") from exc
+            if not isinstance(header, dict) or header.get("entry") != ENTRY_FORMAT:
+                raise CorruptEntry(f"{path}: not a cache entry of this texval")
+            stored = header.pop("sha256")
+            arrays = {k: z[k] for k in header["arrays"]}
+    except CorruptEntry:
+        raise
+    except READ_ERRORS as exc:
+        raise CorruptEntry(f"{path}: {type(exc).__name__}: {exc}") from exc
+    if payload_sha256(header, arrays) != stored:
+        raise CorruptEntry(f"{path}: checksum mismatch")
     if header.get("format") != fmt:
-        raise CorruptEntry(f"{path}: cache format {header.get('format')}")
-    for k, d in header["digests"].items():
-        if array_digest(arrays[k]) != d:
-            raise CorruptEntry(f"{path}: digest mismatch in {k}")
+        raise CorruptEntry(f"{path}: cache format {header.get('format')}, expected {fmt}")
+    for k in ("entry", "arrays"):
+        header.pop(k)
     return header, arrays
+
+
+def _one_line(text: str) -> str:
+    return " ".join(str(text).split())
 
 
 def cached_entry(path: Path, load, compute, save, what: str):
     """``(value, hit)``: ``load(path)`` when the entry is sound, else ``compute()`` saved with ``save(path, value)``.
 
-    A corrupt entry (:class:`CorruptEntry`) is logged as ``what``, deleted
-    and recomputed, never used.
+    A corrupt entry (:class:`CorruptEntry`) is one warning line naming
+    ``what`` and the entry; it is deleted, recomputed and rewritten, never
+    used.
     """
     if path.exists():
         try:
             return load(path), True
         except CorruptEntry as exc:
-            log.warning("%s cache: %s; recomputing", what, exc)
+            log.warning("%s cache: damaged entry ignored, recomputing and rewriting it (%s)", what, _one_line(exc))
             path.unlink(missing_ok=True)
     value = compute()
     save(path, value)
