@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import copy
+import json
 import dataclasses
 import shutil
 from pathlib import Path
@@ -403,3 +404,145 @@ def test_warm_compare_neither_traces_nor_imports_mitsuba(tmp_path):
         for le in r["lights"]:
             le.pop("depth_pass_ms", None)
     assert warm == cold
+
+
+# -- the scene model as arrays and JSON (the scene cache's entries) ------------------------------------------------------
+def _odd_values(sc, tmp):
+    """``sc`` with the field values a scene file rarely gives: numpy scalars, an infinite far plane, a NaN,
+    no source file, an empty tuple, a 0-d array, integer and float64 textures."""
+    from texval.scenes.model import Texture
+
+    cam = _with(sc.camera, "far", float("inf"))
+    cam = _with(cam, "fov_y", np.float64(45.0))
+    cam = _with(cam, "resolution", (np.int64(32), 24))
+    mats = dict(sc.materials)
+    m = next(iter(mats.values()))
+    m = _with(m, "roughness", float("nan"))
+    m = _with(m, "specular", Texture(path=tmp / "t.png", data=np.zeros((2, 3, 1), np.float32), kind="data"))
+    mats[next(iter(mats))] = m
+    obj = _with(sc.objects[0], "index", np.int32(0))
+    obj = _with(obj, "transform", np.array(2.5))
+    return _with(_with(_with(_with(sc, "camera", cam), "materials", mats), "objects", (obj,) + sc.objects[1:]),
+                 "source", None), _with(sc, "mesh_files", ())
+
+
+def test_every_field_type_round_trips_as_arrays_and_json(all_fields_scene, tmp_path):
+    """Every field of every model dataclass, with every kind of value it holds (arrays of each dtype, floats
+    finite or not, numpy scalars, ints, bools, strings, paths, None, tuples, dicts, nested dataclasses), comes
+    back from an entry equal bit for bit; the entry is arrays plus JSON, no pickle."""
+    import zipfile
+
+    from cache_helpers import assert_same_model
+
+    from texval.kit.cache import read_entry, write_entry
+    from texval.scenes.scene_cache import decode_model, encode_model
+
+    seen = set()
+    list(_variants(all_fields_scene, "scene", tmp_path, seen))  # the fields the scene reaches
+    expected = {f"{name}.{f.name}" for name, cls in _model_classes().items() for f in dataclasses.fields(cls)}
+    assert expected - seen == set(), f"fields the scene does not reach: {sorted(expected - seen)}"
+    for i, sc in enumerate((all_fields_scene, *_odd_values(all_fields_scene, tmp_path))):
+        tree, arrays = encode_model(sc)
+        path = tmp_path / f"e{i}.npz"
+        write_entry(path, arrays, {"format": 1, "scene": tree})
+        with zipfile.ZipFile(path) as z:
+            assert all(n.endswith(".npy") for n in z.namelist())
+        header, back = read_entry(path, 1)
+        assert_same_model(sc, decode_model(header["scene"], back))
+    # the odd values went through as themselves
+    odd = decode_model(*(lambda t, a: (t, a))(*encode_model(_odd_values(all_fields_scene, tmp_path)[0])))
+    assert odd.camera.far == float("inf") and type(odd.camera.fov_y) is np.float64 and odd.source is None
+    assert type(odd.camera.resolution[0]) is np.int64 and type(odd.camera.resolution[1]) is int
+    assert odd.objects[0].transform.shape == () and next(iter(odd.materials.values())).roughness != 0.0
+
+
+def test_a_new_model_field_is_stored_without_a_change_to_the_codec(all_fields_scene, monkeypatch):
+    """A dataclass with fields of new names and types (added the way the model grows) round-trips, and a value
+    that does not match its field's type hint is refused on writing and on reading."""
+    from dataclasses import dataclass, field
+    from pathlib import Path
+
+    from cache_helpers import assert_same_model
+
+    import texval.scenes.scene_cache as sc_cache
+    from texval.scenes.model import Camera
+
+    @dataclass(frozen=True, eq=False)
+    class ExposedCamera(Camera):
+        exposure: float = 1.0
+        tags: tuple[str, ...] = ()
+        extra: dict[str, int] = field(default_factory=dict)
+        lut: Path | None = None
+        kind: str = field(default="exposed", init=False)
+
+    classes = {**sc_cache.model_classes(), "ExposedCamera": ExposedCamera}
+    monkeypatch.setattr(sc_cache, "model_classes", lambda: classes)
+    c = all_fields_scene.camera
+    cam = ExposedCamera(position=c.position, look_at=c.look_at, up=c.up, fov_y=c.fov_y, resolution=c.resolution,
+                        near=c.near, far=c.far, exposure=-2.5, tags=("a", "b"), extra={"k": 3}, lut=Path("/x.cube"))
+    sc = _with(all_fields_scene, "camera", cam)
+    tree, arrays = sc_cache.encode_model(sc)
+    back = sc_cache.decode_model(json.loads(json.dumps(tree)), arrays)
+    assert_same_model(sc, back)
+    assert back.camera.exposure == -2.5 and back.camera.tags == ("a", "b") and back.camera.kind == "exposed"
+    # both sides of the type hints: a str where a tuple of str belongs, an int where a Path belongs
+    for name, bad in (("tags", "ab"), ("lut", 3), ("extra", {"k": "3"}), ("exposure", True)):
+        with pytest.raises(TypeError, match=name):
+            sc_cache.encode_model(_with(sc, "camera", _with(cam, name, bad)))
+    tree = json.loads(json.dumps(tree))
+    tree["fields"]["camera"]["fields"]["tags"] = {"$tuple": ["a", 2]}
+    with pytest.raises(ValueError, match="tags"):
+        sc_cache.decode_model(tree, arrays)
+
+
+def test_the_decoder_builds_only_model_classes(all_fields_scene):
+    """An entry naming another class, a field set that is not the class's, an unknown tag, or a missing array
+    is refused (ValueError or KeyError, which the scene cache reports as a damaged entry)."""
+    from texval.scenes.scene_cache import decode_model, encode_model
+
+    tree, arrays = encode_model(all_fields_scene)
+    good = json.dumps(tree)
+    for old, new in (('"$model": "Camera"', '"$model": "Popen"'), ('"$model": "Camera"', '"$model": "Path"'),
+                     ('"fov_y"', '"fov_z"'), ('"$path"', '"$exec"'), ('"$array": "a0"', '"$array": "a99999"')):
+        assert old in good
+        with pytest.raises((ValueError, KeyError)):
+            decode_model(json.loads(good.replace(old, new, 1)), arrays)
+    with pytest.raises(TypeError, match="no cache rule"):
+        encode_model(_with(all_fields_scene, "lights", (object(),)))  # `lights: tuple` takes it; no rule does
+
+
+@pytest.mark.parametrize("how", ["half", "header", "truncated", "rezipped_array"])
+def test_damaged_radiance_and_lightmap_entries_are_recomputed(how, tmp_path, monkeypatch, caplog):
+    """A damaged radiance or light-map entry is one warning naming it, then the fresh value (equal to the first
+    computation's, array for array), and the entry is rewritten (the next call is a hit)."""
+    import logging
+
+    from cache_helpers import damage
+
+    from texval.reference.lightmap import cached_bake
+    from texval.reference.radiance_cache import cached_radiance
+    from texval.scenes import load_scene
+
+    monkeypatch.setenv("TEXVAL_CACHE_DIR", str(tmp_path))
+    sc = load_scene("lightmap_room")
+    sc = dataclasses.replace(sc, camera=dataclasses.replace(sc.camera, resolution=(32, 24)))
+    calls = {
+        "radiance": (lambda: cached_radiance(sc, spp_per_pass=2, passes=2), ("mean", "var_of_mean")),
+        "lightmap": (lambda: cached_bake(sc, 0, 4.0), ("irradiance",)),
+    }
+    for kind, (call, fields) in calls.items():
+        first, hit = call()
+        assert not hit
+        (entry,) = (tmp_path / kind).glob("*.npz")
+        damage(entry, how)
+        caplog.clear()
+        with caplog.at_level(logging.WARNING, logger="texval.cache"):
+            again, hit = call()
+        warned = [r.getMessage() for r in caplog.records if r.name == "texval.cache"]
+        assert not hit and len(warned) == 1 and entry.name in warned[0], (kind, warned)
+        for f in fields:
+            np.testing.assert_array_equal(getattr(again, f), getattr(first, f))
+        third, hit = call()
+        assert hit
+        for f in fields:
+            np.testing.assert_array_equal(getattr(third, f), getattr(first, f))
