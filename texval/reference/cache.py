@@ -15,9 +15,10 @@ Key
     keys with :func:`reference_key` too.
 Integrity
     An entry is one ``.npz`` file holding the arrays and a JSON header
-    with the BLAKE2b digest of every array (:mod:`texval.kit.cache`, which
-    also holds the cache root): written atomically, and a truncated or
-    corrupt entry is logged, deleted and recomputed, never used.
+    with the SHA-256 of the whole payload (:mod:`texval.kit.cache`, which
+    also holds the cache root): written atomically, read without pickle,
+    and a truncated or damaged entry is one warning naming it, then
+    recomputed and rewritten, never used.
 """
 
 from __future__ import annotations
@@ -184,14 +185,22 @@ def save_frame(path: Path, frame: Frame) -> None:
 
 
 def load_frame(path: Path) -> Frame:
-    """Read a cached frame, verifying every array's digest.
+    """Read a cached frame, verifying the entry's checksum.
 
     Raises
     ------
     CorruptEntry
-        The file is truncated, unreadable or does not match its digests.
+        The file is truncated, unreadable, does not match its checksum, or
+        its header does not describe a frame.
     """
     header, arrays = read_entry(path, CACHE_FORMAT)
+    try:
+        return _frame(path, header, arrays)
+    except (KeyError, TypeError, ValueError, AttributeError) as exc:
+        raise CorruptEntry(f"{path}: {type(exc).__name__}: {exc}") from exc
+
+
+def _frame(path: Path, header: dict, arrays: dict) -> Frame:
     lights = tuple(
         LightFrame(
             index=l["index"],

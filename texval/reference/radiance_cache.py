@@ -3,9 +3,10 @@
 Same place, key scheme and integrity rules as the visibility cache
 (:mod:`texval.reference.cache`): entries under ``<cache root>/radiance``,
 keyed by the scene's content, the passes and samples per pass, the texval,
-Mitsuba and drjit versions and the variant; one ``.npz`` per entry with a
-BLAKE2b digest per array, written to a temporary file and renamed into
-place; a corrupt entry is logged, deleted and recomputed.
+Mitsuba and drjit versions and the variant; one ``.npz`` per entry with the
+SHA-256 of its payload in its header, written to a temporary file and
+renamed into place; a damaged entry is one warning, recomputed and
+rewritten.
 """
 
 from __future__ import annotations
@@ -36,7 +37,7 @@ def _load(path: Path):
     header, arrays = read_entry(path, RADIANCE_CACHE_FORMAT)
     try:
         return RadianceReference(mean=arrays["mean"], var_of_mean=arrays["var_of_mean"], **header["fields"])
-    except (KeyError, TypeError) as exc:
+    except (KeyError, TypeError, ValueError) as exc:
         raise CorruptEntry(f"{path}: {exc}") from exc
 
 
