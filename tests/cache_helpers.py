@@ -62,10 +62,10 @@ def _rezip(path: Path, member: str, change) -> None:
 
 
 def _flip_digits(text: bytearray, start: int, end: int) -> None:
-    """Change the last two digits of the JSON number nearest the middle of ``text[start:end]`` (XOR 1:
-    '0' <-> '1', '2' <-> '3', ...): the JSON stays valid, one number in it changes."""
+    """Change the last two digits of the JSON number (three digits or more) nearest the middle of
+    ``text[start:end]`` (XOR 1: '0' <-> '1', '2' <-> '3', ...): the JSON stays valid, one number changes."""
     body = bytes(text[start:end])
-    numbers = [m for m in re.finditer(rb"(?<=[:\[,] )-?[0-9.eE+-]*[0-9]{2}(?=[,\]}])", body)]
+    numbers = [m for m in re.finditer(rb"(?<=[:\[,] )-?[0-9.eE+-]*[0-9]{3}(?=[,\]}])", body)]
     m = min(numbers, key=lambda m: abs(m.end() - len(body) // 2))
     for j in (start + m.end() - 2, start + m.end() - 1):
         text[j] ^= 0x01

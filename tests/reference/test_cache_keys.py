@@ -435,7 +435,7 @@ def test_every_field_type_round_trips_as_arrays_and_json(all_fields_scene, tmp_p
     from cache_helpers import assert_same_model
 
     from texval.kit.cache import read_entry, write_entry
-    from texval.scenes.scene_cache import decode_model, encode_model
+    from texval.scenes.scene_cache import decode_model, encode_model, pack_arrays, unpack_arrays
 
     seen = set()
     list(_variants(all_fields_scene, "scene", tmp_path, seen))  # the fields the scene reaches
@@ -443,14 +443,16 @@ def test_every_field_type_round_trips_as_arrays_and_json(all_fields_scene, tmp_p
     assert expected - seen == set(), f"fields the scene does not reach: {sorted(expected - seen)}"
     for i, sc in enumerate((all_fields_scene, *_odd_values(all_fields_scene, tmp_path))):
         tree, arrays = encode_model(sc)
+        packed, packing = pack_arrays(arrays)
         path = tmp_path / f"e{i}.npz"
-        write_entry(path, arrays, {"format": 1, "scene": tree})
+        write_entry(path, packed, {"format": 1, "scene": tree, "packing": packing})
         with zipfile.ZipFile(path) as z:
             assert all(n.endswith(".npy") for n in z.namelist())
+            assert len(z.namelist()) == 1 + len({a.dtype.str for a in arrays.values()})  # one member per dtype
         header, back = read_entry(path, 1)
-        assert_same_model(sc, decode_model(header["scene"], back))
+        assert_same_model(sc, decode_model(header["scene"], unpack_arrays(back, header["packing"])))
     # the odd values went through as themselves
-    odd = decode_model(*(lambda t, a: (t, a))(*encode_model(_odd_values(all_fields_scene, tmp_path)[0])))
+    odd = decode_model(*encode_model(_odd_values(all_fields_scene, tmp_path)[0]))
     assert odd.camera.far == float("inf") and type(odd.camera.fov_y) is np.float64 and odd.source is None
     assert type(odd.camera.resolution[0]) is np.int64 and type(odd.camera.resolution[1]) is int
     assert odd.objects[0].transform.shape == () and next(iter(odd.materials.values())).roughness != 0.0

@@ -206,9 +206,10 @@ def test_a_pickle_in_the_cache_is_never_unpickled(tmp_path, monkeypatch, caplog)
                     np.save(npy, np.array([_Planted(marker)], dtype=object), allow_pickle=True)
                     data = npy.getvalue()
                 dst.writestr(info, data)
+        assert f"{member}.npy" in zipfile.ZipFile(io.BytesIO(out.getvalue())).namelist()
         return out.getvalue()
 
-    planted = [pickle.dumps(_Planted(marker)), sound_entry_with_object_array("__header__"), sound_entry_with_object_array("a0")]
+    planted = [pickle.dumps(_Planted(marker)), sound_entry_with_object_array("__header__"), sound_entry_with_object_array("p0")]
     for i, payload in enumerate(planted):
         entry.write_bytes(payload)
         entry.with_suffix(".pkl").write_bytes(pickle.dumps(_Planted(marker)))

@@ -82,7 +82,7 @@ def payload_sha256(header: dict, arrays: dict) -> str:
         a = np.ascontiguousarray(arrays[name])
         h.update(f"\0{name}\0{a.dtype.str}\0{a.shape}\0".encode())
         h.update(a.nbytes.to_bytes(8, "little"))
-        h.update(a.tobytes())
+        h.update(a.reshape(-1).view(np.uint8))  # the bytes, without a copy
     return h.hexdigest()
 
 

@@ -10,7 +10,8 @@ Entry
     :mod:`texval.kit.cache` (read with ``allow_pickle=False``: no pickle,
     so a shared cache directory cannot run code in the reader). The frozen
     model is stored by :func:`encode_model`: every numpy array (and numpy
-    scalar) as an array of the ``.npz``, everything else as tagged JSON in
+    scalar) as an array of the ``.npz`` (one member per dtype,
+    :func:`pack_arrays`), everything else as tagged JSON in
     the entry's header, walked reflectively through
     :func:`dataclasses.fields` and checked against each field's type hint on
     writing and on reading, so a field added to the model is stored without
@@ -265,6 +266,46 @@ def _decode(t, arrays: dict, where: str):
     return out
 
 
+def pack_arrays(arrays: dict) -> tuple[dict, dict]:
+    """``(packed, packing)``: the arrays of one dtype raveled into one array ``p<i>`` each, and where each array is.
+
+    A scene holds tens of small arrays; reading one ``.npz`` member costs
+    about half a millisecond, so the entry holds one member per dtype.
+    ``packing[name]`` is ``[member, offset, shape]`` (offset in elements).
+    """
+    import numpy as np
+
+    groups: dict = {}
+    packing = {}
+    for name, a in arrays.items():
+        a = np.ascontiguousarray(a)
+        member, parts, size = groups.setdefault(a.dtype.str, (f"p{len(groups)}", [], [0]))
+        packing[name] = [member, size[0], list(a.shape)]
+        parts.append(a.reshape(-1))
+        size[0] += a.size
+    return {member: np.concatenate(parts) for member, parts, _ in groups.values()}, packing
+
+
+def unpack_arrays(packed: dict, packing: dict) -> dict:
+    """The arrays of :func:`pack_arrays` again (views of the packed members).
+
+    Raises
+    ------
+    ValueError
+        A member, offset or shape that the packed arrays do not hold.
+    """
+    import numpy as np
+
+    out = {}
+    for name, (member, offset, shape) in packing.items():
+        flat = packed[member]
+        n = int(np.prod(shape, dtype=np.int64))
+        if flat.ndim != 1 or not (0 <= offset and offset + n <= flat.size):
+            raise ValueError(f"array {name}: {n} elements at {offset} of a {flat.shape} member {member}")
+        out[name] = flat[offset : offset + n].reshape(shape)
+    return out
+
+
 # -- get and put ------------------------------------------------------------------------------------------------------
 def get(path, options=None):
     """The cached Scene for ``path`` loaded with ``options`` (glTF: a dict), or None.
@@ -286,9 +327,9 @@ def get(path, options=None):
         log.debug("scene cache: no key for %s: %s", path, exc)
         return None
     try:
-        header, arrays = read_entry(entry, SCENE_FORMAT)
+        header, packed = read_entry(entry, SCENE_FORMAT)
         try:
-            scene = decode_model(header["scene"], arrays)
+            scene = decode_model(header["scene"], unpack_arrays(packed, header["packing"]))
             files = {str(f): str(d) for f, d in header["files"].items()}
             warnings = [str(w) for w in header["warnings"]]
         except (KeyError, TypeError, ValueError, AttributeError) as exc:
@@ -323,8 +364,10 @@ def put(path, scene, options=None, warnings=()) -> None:
     try:
         files = {str(Path(f).resolve()): _sha(f) for f in scene.files() if f is not None}
         tree, arrays = encode_model(scene)
-        header = {"format": SCENE_FORMAT, "scene": tree, "files": files, "warnings": [str(w) for w in warnings]}
-        write_entry(entry_path(path, options), arrays, header)
+        packed, packing = pack_arrays(arrays)
+        header = {"format": SCENE_FORMAT, "scene": tree, "packing": packing, "files": files,
+                  "warnings": [str(w) for w in warnings]}
+        write_entry(entry_path(path, options), packed, header)
     except TypeError as exc:
         log.debug("scene cache: %s cannot be cached: %s", path, exc)
     except OSError as exc:
