@@ -43,6 +43,8 @@ def test_payload_sha256_covers_header_names_dtypes_shapes_and_bytes():
         (HEADER, {**a, "f": a["f"] + np.array([[0, 0, 0], [0, 0, 2.0**-52]])}),
         (HEADER, {**a, "i": a["i"].astype(np.uint32)}),
         (HEADER, {**a, "f": a["f"].reshape(3, 2)}),
+        (HEADER, {**a, "z": np.array(1.5)}),
+        (HEADER, {**a, "z": np.array([1.5])}),
         (HEADER, {**{k: v for k, v in a.items() if k != "b"}, "c": a["b"]}),
         (HEADER, {**a, "i": a["i"][:4], "b": np.concatenate([a["b"], a["i"][4:].astype(bool)])}),
     ]

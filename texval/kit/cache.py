@@ -79,8 +79,9 @@ def payload_sha256(header: dict, arrays: dict) -> str:
     body = _canonical(header)
     h.update(len(body).to_bytes(8, "little") + body)
     for name in sorted(arrays):
+        shape = np.shape(arrays[name])  # before np.ascontiguousarray, which makes a 0-d array 1-d
         a = np.ascontiguousarray(arrays[name])
-        h.update(f"\0{name}\0{a.dtype.str}\0{a.shape}\0".encode())
+        h.update(f"\0{name}\0{a.dtype.str}\0{shape}\0".encode())
         h.update(a.nbytes.to_bytes(8, "little"))
         h.update(a.reshape(-1).view(np.uint8))  # the bytes, without a copy
     return h.hexdigest()

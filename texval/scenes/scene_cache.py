@@ -278,10 +278,10 @@ def pack_arrays(arrays: dict) -> tuple[dict, dict]:
     groups: dict = {}
     packing = {}
     for name, a in arrays.items():
-        a = np.ascontiguousarray(a)
+        a = np.asarray(a)  # (np.ascontiguousarray would make a 0-d array 1-d)
         member, parts, size = groups.setdefault(a.dtype.str, (f"p{len(groups)}", [], [0]))
         packing[name] = [member, size[0], list(a.shape)]
-        parts.append(a.reshape(-1))
+        parts.append(np.ascontiguousarray(a).reshape(-1))
         size[0] += a.size
     return {member: np.concatenate(parts) for member, parts, _ in groups.values()}, packing
 
@@ -302,7 +302,7 @@ def unpack_arrays(packed: dict, packing: dict) -> dict:
         n = int(np.prod(shape, dtype=np.int64))
         if flat.ndim != 1 or not (0 <= offset and offset + n <= flat.size):
             raise ValueError(f"array {name}: {n} elements at {offset} of a {flat.shape} member {member}")
-        out[name] = flat[offset : offset + n].reshape(shape)
+        out[name] = flat[offset : offset + n].reshape(tuple(shape))
     return out
 
 
