@@ -160,3 +160,24 @@ def test_cached_entry_warns_once_recomputes_and_rewrites(tmp_path, caplog):
     _same((HEADER, got), HEADER, _arrays())
     _, hit3 = cached_entry(path, load, compute, save, "probe")  # rewritten: a hit now
     assert hit3 and len(calls) == 2
+
+
+def test_an_entry_that_cannot_be_written_or_deleted_only_skips_the_cache(tmp_path, monkeypatch, caplog):
+    """A full disk or a read-only shared cache: the value comes back, with one warning, and nothing is raised."""
+    from pathlib import Path
+
+    path = tmp_path / "e.npz"
+    write_entry(path, _arrays(), HEADER)
+    raw = bytearray(path.read_bytes())
+    raw[len(raw) // 2] ^= 0xFF
+    path.write_bytes(bytes(raw))
+
+    def refuse(*a, **k):
+        raise PermissionError(13, "Permission denied")
+
+    monkeypatch.setattr(Path, "unlink", refuse)
+    with caplog.at_level(logging.WARNING, logger="texval.cache"):
+        got, hit = cached_entry(path, lambda p: read_entry(p, 7)[1], _arrays, refuse, "probe")
+    warned = [r.getMessage() for r in caplog.records if r.name == "texval.cache"]
+    assert not hit and sorted(got) == sorted(_arrays())
+    assert len(warned) == 2 and "damaged entry" in warned[0] and "not written (" in warned[1] and "Permission denied" in warned[1]

@@ -149,6 +149,14 @@ def read_entry(path: Path, fmt: int) -> tuple[dict, dict]:
     return header, arrays
 
 
+def discard(path: Path) -> None:
+    """Delete a damaged entry; where it cannot be (a read-only shared cache), the rewrite replaces it, or it stays ignored."""
+    try:
+        Path(path).unlink(missing_ok=True)
+    except OSError as exc:
+        log.debug("cache: cannot delete %s: %s", path, exc)
+
+
 def _one_line(text: str) -> str:
     return " ".join(str(text).split())
 
@@ -158,16 +166,20 @@ def cached_entry(path: Path, load, compute, save, what: str):
 
     A corrupt entry (:class:`CorruptEntry`) is one warning line naming
     ``what`` and the entry; it is deleted, recomputed and rewritten, never
-    used.
+    used. An entry that cannot be written is one warning too; the value is
+    returned all the same.
     """
     if path.exists():
         try:
             return load(path), True
         except CorruptEntry as exc:
             log.warning("%s cache: damaged entry ignored, recomputing and rewriting it (%s)", what, _one_line(exc))
-            path.unlink(missing_ok=True)
+            discard(path)
     value = compute()
-    save(path, value)
+    try:
+        save(path, value)
+    except OSError as exc:  # a full disk or a read-only shared cache: the run goes on without the entry
+        log.warning("%s cache: entry not written (%s)", what, _one_line(exc))
     return value, False
 
 

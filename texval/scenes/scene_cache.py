@@ -316,7 +316,7 @@ def get(path, options=None):
     ``texval.scenes.gltf.read``)."""
     if not _enabled():
         return None
-    from texval.kit.cache import CorruptEntry, read_entry
+    from texval.kit.cache import CorruptEntry, discard, read_entry
     from texval.scenes.model import Scene
 
     try:
@@ -339,7 +339,7 @@ def get(path, options=None):
     except CorruptEntry as exc:
         logging.getLogger("texval.cache").warning("scene cache: damaged entry ignored, reloading %s and rewriting it (%s)",
                                                   path, " ".join(str(exc).split()))
-        entry.unlink(missing_ok=True)
+        discard(entry)
         return None
     try:
         for f, digest in files.items():
