@@ -552,8 +552,11 @@ def test_to_mitsuba_dict_refuses_area_lights(mi):
     from texval.reference.render import render_direct
 
     sc = _small(load_scene("area_soft"), 16)
-    with pytest.raises(TexvalError, match=r"light 0 \(rect\) of scene 'area_soft': area lights are not supported here"):
+    from texval.errors import Unsupported
+
+    with pytest.raises(Unsupported, match=r"light 0 \(rect\) of scene 'area_soft' is an area light") as info:
         to_mitsuba_dict(mi, sc, sc.camera.position, lights=True)
+    assert "texval." not in str(info.value)  # written for users: no module names
     d = to_mitsuba_dict(mi, sc, sc.camera.position, lights=False)
     assert "light0" not in d
     with pytest.raises(TexvalError, match=r"light 0 \(rect\).*delta lights only"):

@@ -29,7 +29,7 @@ light). No flag of Mitsuba 3 changes that (``hide_emitters`` hides the
 emission seen directly, not the shape, and would hide emissive objects
 too), so texval keeps the emitter shapes out of every scene that camera,
 shadow or BSDF rays test against: :func:`to_mitsuba_dict` refuses area
-lights (a :class:`~texval.errors.TexvalError` naming the light) unless a
+lights (:class:`~texval.errors.Unsupported`, naming the light) unless a
 caller asks for the shapes with ``area_emitters=True``, and texval's own
 estimators (:mod:`texval.reference.area`,
 :mod:`texval.reference.direct_estimator`) hold each light's shape in a
@@ -47,7 +47,7 @@ from __future__ import annotations
 import numpy as np
 
 from texval.conventions import SPOT_BEAM_FRACTION, rebase
-from texval.errors import TexvalError
+from texval.errors import TexvalError, Unsupported
 from texval.scenes.model import Scene, Texture, is_area_light
 
 
@@ -269,9 +269,12 @@ def to_mitsuba_dict(
 
     Raises
     ------
-    TexvalError
+    Unsupported
         An area light among ``lights`` without ``area_emitters``: naming the
-        light, because Mitsuba would draw its shape and let it cast shadows.
+        light, because Mitsuba would draw its shape and let it cast shadows
+        (the technique that asked reports ``unsupported``; texval's own
+        estimators, :mod:`texval.reference.area` and
+        :mod:`texval.reference.radiance`, handle area lights).
     """
     d: dict = {"type": "scene"}
     if integrator is not None:
@@ -296,11 +299,9 @@ def to_mitsuba_dict(
             lt = scene.lights[i]
             if is_area_light(lt):
                 if not area_emitters:
-                    raise TexvalError(
-                        f"light {i} ({lt.type}) of scene {scene.name!r}: area lights are not supported here: a Mitsuba "
-                        "scene would draw the light's shape and let it cast shadows, while area lights light the scene "
-                        "but are not drawn; texval's own estimators handle them (texval.reference.area for visibility, "
-                        "texval.reference.radiance for radiance)"
+                    raise Unsupported(
+                        f"light {i} ({lt.type}) of scene {scene.name!r} is an area light, and this measurement's ground "
+                        "truth is lit by point, spot and directional lights only"
                     )
                 d[f"light{i}"] = area_light_shape(mi, lt, origin, f"light{i}")
             else:

@@ -16,6 +16,16 @@ technique's ``check`` (bad settings refused before anything renders, and
 those that apply (:mod:`texval.techniques.base`); with ``--out``, their
 files, ``result.json`` and ``report.html`` are written to a staging
 directory and moved into place (:func:`texval.kit.outputs.replace_outputs`).
+
+A refusal covers its technique, not the run (:func:`run_techniques`): a
+technique that cannot measure the scene (its
+:meth:`~texval.techniques.base.TechniqueBase.unsupported_reason`, or
+:class:`~texval.errors.Unsupported` raised from its work) contributes its
+``status: "unsupported"`` entries with the reason, a note line says so
+(naming the options given for it that nothing used), and the other
+techniques run; the exit code stays 0. A library's failure inside a
+technique is one line naming the scene, the technique and the step
+(:meth:`texval.techniques.session.Session.guard`).
 """
 
 from __future__ import annotations
@@ -24,7 +34,7 @@ import logging
 from pathlib import Path
 
 from texval import __version__
-from texval.errors import OptionError
+from texval.errors import OptionError, Unsupported
 
 log = logging.getLogger("texval")
 
@@ -80,13 +90,69 @@ def compare(scene, *, backend: str = "moderngl", configs=None, backend_config=No
             from texval.kit.outputs import prepare_out_dir
 
             out = prepare_out_dir(out)
-        for t in active:
-            t.prepare(s)
-        contributions = [(t, t.compare(s)) for t in active]
+        contributions = run_techniques(s, active, "compare")
         result = assemble(s, contributions, [t for t in TECHNIQUES if t.always and t not in active])
         if out is not None:
             write(out, s, result, contributions)
     return result
+
+
+def run_techniques(session, active, what: str, inputs=None) -> list:
+    """Each technique's contribution: ``prepare`` then ``compare`` (``what="compare"``) or ``score`` (``"score"``,
+    with its share of ``inputs``), each guarded (:meth:`~texval.techniques.session.Session.guard`); an unsupported
+    technique's :meth:`~texval.techniques.base.TechniqueBase.unsupported` instead (see the module docstring)."""
+    refused: dict = {}
+    for t in active:
+        reason = t.unsupported_reason(session)
+        if reason:
+            refused[t.name] = reason
+    if what == "compare":
+        for t in active:
+            if t.name not in refused:
+                try:
+                    with session.guard(t.name, "prepare"):
+                        t.prepare(session)
+                except Unsupported as exc:
+                    refused[t.name] = exc.reason
+    out = []
+    for t in active:
+        c = None
+        if t.name not in refused:
+            try:
+                with session.guard(t.name, "evaluation" if what == "compare" else "scoring"):
+                    if what == "compare":
+                        c = t.compare(session)
+                    else:
+                        c = t.score(session, [x for x in inputs if x.option in t.score_options])
+            except Unsupported as exc:
+                refused[t.name] = exc.reason
+        if c is None:
+            c = t.unsupported(session, refused[t.name])
+        out.append((t, c))
+    running = [t for t in active if t.name not in refused]
+    for t in active:
+        if t.name in refused:
+            unused = unused_options(session, t, running)
+            tail = f" ({', '.join(unused)} given, not used)" if unused else ""
+            session.say(f"note: {t.title.lower()}: unsupported: {refused[t.name]}{tail}")
+    return out
+
+
+def unused_options(session, technique, running) -> list[str]:
+    """The options (``--flag value``) set for ``technique``'s own option groups that no technique in ``running`` reads."""
+    from texval.kit.options import options
+
+    used = {c for t in running for c in t.configs}
+    out = []
+    for cls in technique.configs:
+        if cls in used or cls not in session.configs:
+            continue
+        cfg, default = session.configs[cls], cls()
+        for f, o in options(cls):
+            if getattr(cfg, f.name) != getattr(default, f.name):
+                v = getattr(cfg, f.name)
+                out.append(f"{o.flag} {','.join(map(str, v)) if isinstance(v, tuple) else v}")
+    return out
 
 
 def assemble(session, contributions, empty) -> dict:

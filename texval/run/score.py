@@ -10,7 +10,10 @@ values, keys) before the reference renders, then score them
 uses. The result is ``compare``'s (:func:`texval.run.compare.assemble`) with
 ``backend`` :data:`~texval.techniques.base.EXTERNAL` and ``inputs``; with
 ``--out`` the same files, ``result.json`` and ``report.html`` are written
-(:func:`texval.run.compare.write`).
+(:func:`texval.run.compare.write`). As in ``compare``
+(:func:`texval.run.compare.run_techniques`), a technique that cannot grade
+the scene reports ``unsupported`` entries and a note line, and a library's
+failure is one line naming the scene, the technique and the step.
 """
 
 from __future__ import annotations
@@ -57,7 +60,7 @@ def score(scene, inputs: list, *, out: Path | None = None, progress=None) -> dic
     progress : callable(str), optional
     """
     from texval.kit.outputs import check_out_dir, prepare_out_dir
-    from texval.run.compare import assemble, write
+    from texval.run.compare import assemble, run_techniques, write
     from texval.techniques.base import EXTERNAL
     from texval.techniques.registry import TECHNIQUES
     from texval.techniques.session import Session
@@ -77,7 +80,7 @@ def score(scene, inputs: list, *, out: Path | None = None, progress=None) -> dic
             t.check_score(s, [x for x in inputs if x.option in t.score_options])
         if out is not None:
             out = prepare_out_dir(out)
-        contributions = [(t, t.score(s, [x for x in inputs if x.option in t.score_options])) for t in active]
+        contributions = run_techniques(s, active, "score", inputs)
         result = assemble(s, contributions, [t for t in TECHNIQUES if t.always and t not in active])
         result["backend"] = EXTERNAL
         result["inputs"] = records

@@ -15,6 +15,17 @@ benchmark, the command line) loop over the registry and name no technique.
     reference), then :meth:`Technique.compare`, which returns a
     :class:`Contribution`: its result keys, its settings and timings, the
     files it writes into ``--out`` and its section of ``report.html``.
+Refusals
+    A technique that cannot handle part of a scene (an area light in a
+    reflection capture, a backend without the feature) says why in one
+    sentence for users: before anything renders through
+    :meth:`TechniqueBase.unsupported_reason`, or by raising
+    :class:`~texval.errors.Unsupported` from its work. The drivers then
+    put :meth:`TechniqueBase.unsupported`'s entries (``status:
+    "unsupported"``, ``reason``) in the result, print a note line, and go
+    on with the other techniques. A library's failure inside a technique
+    is one :class:`~texval.errors.TechniqueFailure` line
+    (:meth:`texval.techniques.session.Session.guard`).
 ``texval sweep``
     :meth:`Technique.units` (the work units of its axes; each has ``key()``),
     :meth:`Technique.depends` (what a unit's numbers depend on besides the
@@ -174,6 +185,30 @@ class TechniqueBase:
 
     def applies(self, session) -> bool:
         return False
+
+    def unsupported_reason(self, session) -> str | None:
+        """Why the technique cannot measure this scene as a whole (one sentence for users), or None.
+
+        Asked before anything renders, of a technique that applies
+        (``compare``) or has units (``sweep``); per-entry limits (one light
+        a backend cannot do) are the technique's own entries instead.
+        """
+        return None
+
+    def unsupported(self, session, reason: str) -> Contribution:
+        """The contribution of a technique that cannot measure the scene: :meth:`unsupported_entries` under its key."""
+        return Contribution(entries={self.result_key: self.unsupported_entries(session, reason)})
+
+    def unsupported_entries(self, session, reason: str) -> list:
+        """The result entries that say the technique is unsupported here (``status``, ``reason`` and its identifying key).
+
+        The default is one entry keyed by ``entry_id`` ``technique`` (the
+        ``images`` techniques); techniques with other keys override it.
+        """
+        e = {"technique": getattr(self, "entry_technique", self.name)}
+        if callable(getattr(self, "objects", None)):
+            e["objects"] = self.objects(session.scene)
+        return [{**e, "status": "unsupported", "reason": reason}]
 
     def prepare(self, session) -> None:
         """Render what the technique tests (called for every applying technique before any :meth:`compare`)."""

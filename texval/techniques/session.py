@@ -19,6 +19,18 @@ The forward renderer's settings (:meth:`raster_settings`) are the
 backend with its own config (three.js) gets that config instead, built
 from its own options and the shared fields (in a sweep or the bench, where
 no backend config is given: :meth:`Session.backend_settings`).
+
+Failures and refusals, per technique (:meth:`Session.guard`, which the
+drivers wrap around each technique's work): a library that raises inside it
+(Mitsuba, moderngl, flip-evaluator, OpenImageIO: a ``RuntimeError``,
+``ValueError``, ``MemoryError`` or an exception class of the library's own)
+becomes :class:`~texval.errors.TechniqueFailure`, one line naming the scene,
+the technique and the step (the innermost :meth:`Session.step`: the
+reference, a raster frame, opening a renderer, or what the technique names),
+exit 1 on the command line; ``-v`` logs the traceback. texval's own errors
+(:class:`~texval.errors.TexvalError`, bad input, exit 2) and
+:class:`~texval.errors.Unsupported` pass through unchanged, and so does any
+other exception of Python's own (a bug in texval keeps its traceback).
 """
 
 from __future__ import annotations
@@ -26,6 +38,8 @@ from __future__ import annotations
 import contextlib
 import logging
 import time
+
+from texval.errors import TechniqueFailure, TexvalError, Unsupported
 
 log = logging.getLogger("texval")
 
@@ -83,6 +97,9 @@ class Session:
         #: What the reference renders besides V* (``render_reference``'s ``supersample``, ``depth_complexity``):
         #: techniques set it in their ``check``, before anything renders.
         self.reference_options: dict = {}
+        #: The technique :meth:`guard` runs now, and the innermost :meth:`step` a failure left.
+        self.technique: str | None = None
+        self._failed_step: str | None = None
 
     # -- lifetime -----------------------------------------------------------
     def __enter__(self):
@@ -102,6 +119,38 @@ class Session:
                 rel()
         self._memo.clear()
         self._stack.close()
+
+    # -- failures -----------------------------------------------------------
+    @contextlib.contextmanager
+    def guard(self, technique: str, step: str):
+        """Run a technique's ``step``; a library's exception becomes one :class:`~texval.errors.TechniqueFailure` line.
+
+        See the module docstring. The step named is the innermost
+        :meth:`step` the exception passed through, else ``step``.
+        """
+        outer, self.technique, self._failed_step = self.technique, technique, None
+        try:
+            yield
+        except (TexvalError, Unsupported):
+            raise
+        except Exception as exc:
+            if not is_library_error(exc):
+                raise
+            where = self._failed_step or step
+            log.debug("%s: %s: %s failed", self.scene.name, technique, where, exc_info=True)
+            raise TechniqueFailure(self.scene.name, technique, where, describe_error(exc)) from None
+        finally:
+            self.technique, self._failed_step = outer, None
+
+    @contextlib.contextmanager
+    def step(self, name: str):
+        """Name the step that runs inside (the innermost one is named when a library fails in it, :meth:`guard`)."""
+        try:
+            yield
+        except BaseException:
+            if self._failed_step is None:
+                self._failed_step = name
+            raise
 
     # -- settings -----------------------------------------------------------
     def say(self, msg: str) -> None:
@@ -181,9 +230,10 @@ class Session:
         name = backend or self.backend
         if name not in self._renderers:
             entry = self.entry(name)
-            self._renderers[name] = entry.open(ctx=self.gl()) if entry.needs_gl else entry.open()
-            if hasattr(self._renderers[name], "session") and entry.eager:
-                self._renderers[name].session  # noqa: B018 - start it now (a missing browser fails first)
+            with self.step(f"opening {name}"):
+                self._renderers[name] = entry.open(ctx=self.gl()) if entry.needs_gl else entry.open()
+                if hasattr(self._renderers[name], "session") and entry.eager:
+                    self._renderers[name].session  # noqa: B018 - start it now (a missing browser fails first)
         return self._renderers[name]
 
     def resource(self, key, make):
@@ -209,17 +259,18 @@ class Session:
         for sh in ((True, False) if not shaded else (True,)):
             if ("reference", lights, sh, okey, cached) in self._memo:
                 return self._memo[("reference", lights, sh, okey, cached)]
-        if cached or set(opts) <= _CACHEABLE:
-            # through the reference cache whenever the options are part of its key
-            # (``--no-cache`` recomputes); a warm ``texval compare`` loads its reference
-            from texval.reference.cache import cached_reference
+        with self.step("reference"):
+            if cached or set(opts) <= _CACHEABLE:
+                # through the reference cache whenever the options are part of its key
+                # (``--no-cache`` recomputes); a warm ``texval compare`` loads its reference
+                from texval.reference.cache import cached_reference
 
-            frame, _ = cached_reference(self.scene, lights=list(lights), shaded=shaded, spp=1, use_cache=self.use_cache,
-                                        **opts)
-        else:
-            from texval.reference import render_reference
+                frame, _ = cached_reference(self.scene, lights=list(lights), shaded=shaded, spp=1, use_cache=self.use_cache,
+                                            **opts)
+            else:
+                from texval.reference import render_reference
 
-            frame = render_reference(self.scene, lights=list(lights), shaded=shaded, **opts)
+                frame = render_reference(self.scene, lights=list(lights), shaded=shaded, **opts)
         self._memo[("reference", lights, shaded, okey, cached)] = frame
         return frame
 
@@ -235,9 +286,10 @@ class Session:
         key = ("raster", name, lights, _settings_key(settings), warm)
         if key not in self._memo:
             r = self.renderer(name)
-            if warm:
-                r.render(self.scene, settings, lights=list(lights))
-            self._memo[key] = r.render(self.scene, settings, lights=list(lights))
+            with self.step(f"{name} raster frame"):
+                if warm:
+                    r.render(self.scene, settings, lights=list(lights))
+                self._memo[key] = r.render(self.scene, settings, lights=list(lights))
         return self._memo[key]
 
     def timed(self, key: str, fn):
@@ -246,6 +298,27 @@ class Session:
         out = fn()
         self.timing_ms[key] = (time.perf_counter() - t0) * 1e3
         return out
+
+
+#: Exception classes of Python's own that libraries raise for their failures (Mitsuba's and OpenImageIO's
+#: ``RuntimeError``, numpy's ``ValueError``); other built-in exceptions are texval's own bugs and keep their traceback.
+LIBRARY_BUILTINS = (RuntimeError, ValueError, MemoryError)
+
+
+def is_library_error(exc: BaseException) -> bool:
+    """Whether ``exc`` is a library's failure (:data:`LIBRARY_BUILTINS`, or a class a library defines, ``moderngl.Error``)."""
+    if isinstance(exc, LIBRARY_BUILTINS):
+        return True
+    root = type(exc).__module__.split(".")[0]
+    return root not in ("builtins", "texval")
+
+
+def describe_error(exc: BaseException) -> str:
+    """``Library.Error: message`` on one line (``RuntimeError: ...`` for Python's own classes)."""
+    mod = type(exc).__module__.split(".")[0].lstrip("_")
+    name = type(exc).__qualname__ if mod == "builtins" else f"{mod}.{type(exc).__qualname__}"
+    msg = " ".join(str(exc).split())
+    return f"{name}: {msg}" if msg else f"{name} (no message)"
 
 
 #: Reference options that :func:`texval.reference.cache.cached_reference` takes (and keys on).

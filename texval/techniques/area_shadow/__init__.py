@@ -132,6 +132,10 @@ class AreaShadow(TechniqueBase):
     def applies(self, session) -> bool:
         return bool(area_lights(session))
 
+    def unsupported_entries(self, session, reason: str) -> list:
+        sc = session.scene
+        return [{"index": i, "type": sc.lights[i].type, "status": "unsupported", "reason": reason} for i in area_lights(session)]
+
     def compare(self, session) -> Contribution:
         from texval.techniques.area_shadow.evaluate import evaluate, write_outputs
 

@@ -47,6 +47,17 @@ class LightMap(TechniqueBase):
     def applies(self, session) -> bool:
         return session.config(LightmapConfig).resolution is not None
 
+    def unsupported_reason(self, session) -> str | None:
+        """An area light: the bake lights the maps with point, spot and directional lights only."""
+        from texval.scenes.model import is_area_light
+
+        area = [(i, lt.type) for i, lt in enumerate(session.scene.lights) if is_area_light(lt)]
+        if not area:
+            return None
+        which = ", ".join(f"{i} ({t})" for i, t in area)
+        return (f"light maps are baked from point, spot and directional lights only, and light{'s' if len(area) > 1 else ''} "
+                f"{which} of scene {session.scene.name!r} {'are area lights' if len(area) > 1 else 'is an area light'}")
+
     def measure(self, session, cfg=None):
         from texval.techniques.light_map.evaluate import lightmap_test
 

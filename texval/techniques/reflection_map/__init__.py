@@ -11,7 +11,10 @@ lit) and ``reflectors``; ``timing_ms`` adds ``reflection_reference`` and
 ``reflection_raster`` (sums over the mirrors). ``texval sweep`` crosses
 ``--reflection``, ``--cube-resolution`` and ``--probe`` (:mod:`.sweep`,
 ``reflect.csv``). A box-method capture point outside the proxy box is
-refused before anything renders (:meth:`ReflectionMap.check`).
+refused before anything renders (:meth:`ReflectionMap.check`). A scene with
+an area light has its reflectors ``unsupported`` (the mirror reference and
+the capture are lit by point, spot and directional lights only:
+:meth:`ReflectionMap.unsupported_reason`); the other techniques run.
 """
 
 from __future__ import annotations
@@ -54,6 +57,25 @@ class ReflectionMap(TechniqueBase):
 
     def applies(self, session) -> bool:
         return bool(session.scene.mirror_objects())
+
+    def unsupported_reason(self, session) -> str | None:
+        from texval.scenes.model import is_area_light
+
+        area = [(i, lt.type) for i, lt in enumerate(session.scene.lights) if is_area_light(lt)]
+        if not area:
+            return None
+        which = ", ".join(f"{i} ({t})" for i, t in area)
+        return (f"reflection maps are measured with point, spot and directional lights only, and light{'s' if len(area) > 1 else ''} "
+                f"{which} of scene {session.scene.name!r} {'are area lights' if len(area) > 1 else 'is an area light'} "
+                "(the mirror reference and the capture do not light the surroundings with area lights)")
+
+    def unsupported(self, session, reason: str) -> Contribution:
+        rcfg = session.config(ReflectionConfig)
+        return Contribution(entries={"reflection_settings": rcfg.to_dict(), "reflectors": self.unsupported_entries(session, reason)})
+
+    def unsupported_entries(self, session, reason: str) -> list:
+        method = session.config(ReflectionConfig).method
+        return [{"object": k, "method": method, "status": "unsupported", "reason": reason} for k in session.scene.mirror_objects()]
 
     def compare(self, session) -> Contribution:
         from texval.rasterized.reflections import capture_lighting

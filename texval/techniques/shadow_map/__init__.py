@@ -133,6 +133,10 @@ class ShadowMap(TechniqueBase):
     def applies(self, session) -> bool:
         return bool(session.lights)  # every result has "lights" all the same (always), empty without one
 
+    def unsupported_entries(self, session, reason: str) -> list:
+        sc = session.scene
+        return [{"index": i, "type": sc.lights[i].type, "status": "unsupported", "reason": reason} for i in session.lights]
+
     def compare(self, session) -> Contribution:
         from texval.techniques.shadow_map.evaluate import add_shimmer, entries, frames, timing, write_outputs
 
