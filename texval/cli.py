@@ -518,7 +518,7 @@ def main(argv: list[str] | None = None) -> int:
             return rv  # typer.Exit(code) comes back as the return value here
     except TexvalError as exc:
         sys.stderr.write(f"texval: error: {exc}\n")
-        return 2
+        return getattr(exc, "exit_code", 2)  # 2: bad input; a library's failure inside a technique: 1
     except typer.Exit as exc:
         return int(getattr(exc, "exit_code", 0) or 0)
     except typer.Abort:

@@ -62,7 +62,9 @@ def unit_task(scene, technique: str, unit, payload, backends):
     """Dask task: one sweep unit of ``technique`` on this worker's session; returns (technique, key, UnitResult)."""
     from texval.techniques.registry import technique as find
 
-    return technique, unit.key(), find(technique).run_unit(_session(scene, backends), unit, payload)
+    s = _session(scene, backends)
+    with s.guard(technique, f"unit {unit.key()}"):  # a library's failure: one line, back on the client
+        return technique, unit.key(), find(technique).run_unit(s, unit, payload)
 
 
 def worker_info():

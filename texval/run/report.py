@@ -10,7 +10,9 @@ section, in registry order:
 ``build_report``
     the sweep page: what the techniques add to its head (the heading and the
     banners of the first one with results), then each technique's
-    ``sweep_section``, from the files the sweep wrote in the directory. The
+    ``sweep_section``, from the files the sweep wrote in the directory (the
+    techniques ``sweep.json`` lists as ``unsupported`` first, each with its
+    reason). The
     page ends with a small script that, on ``load``, counts the images that
     decoded and sets ``document.body.dataset.imagesOk = "N/M"`` and appends
     ``" [images N/M]"`` to the title, so a headless browser can check it.
@@ -62,6 +64,19 @@ def build_report(out_dir: Path) -> Path:
         raise TexvalError(f"{out_dir}: no sweep.csv (run `texval sweep SCENE --out {out_dir}` first)")
     pg = Page(scene=out_dir.name, files=[t.sweep_csv for t in TECHNIQUES if t.sweep_csv and (out_dir / t.sweep_csv).is_file()])
     sections = [t.sweep_section(out_dir, pg) for t in TECHNIQUES]
-    parts = [*pg.head, *sections,
+    parts = [*pg.head, unsupported_section(out_dir), *sections,
              f'<p class="desc"><small>texval {e(__version__)} · report of {e(out_dir.name)}/sweep.csv</small></p>']
     return write_page(out_dir / "report.html", page(f"texval sweep: {pg.scene}", parts, script=True))
+
+
+def unsupported_section(out_dir: Path) -> str:
+    """The sweep page's list of the techniques that ran no units on this scene, with the reasons (``sweep.json``)."""
+    try:
+        doc = json.loads((Path(out_dir) / "sweep.json").read_text())
+    except (OSError, ValueError):
+        return ""
+    items = doc.get("unsupported") if isinstance(doc, dict) else None
+    if not items:
+        return ""
+    lis = "".join(f"<li><b>{e(x.get('title', x.get('technique')))}</b>: unsupported: {e(x.get('reason', ''))}</li>" for x in items)
+    return f'<h2 id="unsupported">Not measured on this scene</h2><ul class="desc">{lis}</ul>'

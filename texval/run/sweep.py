@@ -23,6 +23,17 @@ Resume, and reruns into a used directory
     end the files texval wrote earlier that this sweep does not produce are
     removed; files texval did not write stay.
 
+Refusals and failures
+    A technique that cannot measure the scene
+    (:meth:`~texval.techniques.base.TechniqueBase.unsupported_reason`, or a
+    unit that raises :class:`~texval.errors.Unsupported`) runs no (further)
+    units; ``sweep.json``, ``summary.json`` and the report list it under
+    ``unsupported`` with the reason, a note line says so, and the other
+    techniques' units run. Only a sweep with nothing left to run is an
+    error (exit 2, the reasons in its line). A library's failure inside a
+    unit is one line naming the scene, the technique and the unit
+    (:meth:`texval.techniques.session.Session.guard`).
+
 Clusters
     With ``scheduler``, units run on a Dask cluster (one GL context per
     worker, :mod:`texval.run.cluster`); what units need of the references
@@ -40,7 +51,7 @@ import time
 from pathlib import Path
 
 from texval import __version__
-from texval.errors import TexvalError
+from texval.errors import TexvalError, Unsupported
 
 log = logging.getLogger("texval.sweep")
 
@@ -201,10 +212,20 @@ def sweep(session, out: Path, *, progress=None) -> dict:
 
     out = prepare_out_dir(out)
     scene = session.scene
-    units = {t.name: t.units(session) for t in TECHNIQUES}
+    units, unsupported = {}, {}
+    for t in TECHNIQUES:
+        units[t.name] = t.units(session)
+        reason = t.unsupported_reason(session) if units[t.name] else None
+        if reason:
+            unsupported[t.name], units[t.name] = reason, []
     if not any(units.values()):
+        if unsupported:
+            raise TexvalError(f"scene {scene.name!r}: nothing to sweep: "
+                              + "; ".join(f"{_title(n)}: {r}" for n, r in unsupported.items()))
         parts = [t.sweep_absent for t in TECHNIQUES if t.sweep_absent]
         raise TexvalError(f"scene {scene.name!r} has {' and '.join(parts)}: nothing to sweep")
+    for name, reason in unsupported.items():
+        log.warning("note: %s: unsupported: %s", _title(name).lower(), reason)
     digest = scene_digest(scene)
     manifest = Manifest(out)
     files = {t.name: t.sweep_files(session, units[t.name]) for t in TECHNIQUES}
@@ -219,7 +240,8 @@ def sweep(session, out: Path, *, progress=None) -> dict:
             for c, a in session.axes_by_group.items()}
     fp = hashlib.sha256(json.dumps({"axes": axes, "backends": list(session.backends), "light": session.light, "scene": digest,
                                     "texval": __version__}, sort_keys=True, default=repr).encode()).hexdigest()[:16]
-    stamp = {"scene": scene.name, "fingerprint": fp, "code": code_fingerprint(), "units": len(every)}
+    stamp = {"scene": scene.name, "fingerprint": fp, "code": code_fingerprint(), "units": len(every),
+             "unsupported": _unsupported_list(unsupported)}
     stamp_path = out / "sweep.json"
     old = {}
     if stamp_path.exists():
@@ -243,7 +265,8 @@ def sweep(session, out: Path, *, progress=None) -> dict:
         for t in TECHNIQUES:
             mine = [u for tt, u in todo if tt is t]
             if mine:
-                payloads.update(t.payloads(session, mine))
+                with session.guard(t.name, "references"):
+                    payloads.update(t.payloads(session, mine))
         tell(done, len(every), f"references ready in {time.perf_counter() - t0:.2f} s")
 
         def finished(t, key, res):
@@ -262,20 +285,49 @@ def sweep(session, out: Path, *, progress=None) -> dict:
                 finished(byname[name], key, res)
         else:
             for t, u in todo:
-                finished(t, u.key(), t.run_unit(session, u, payloads.get(u.key())))
+                if t.name in unsupported:
+                    continue
+                try:
+                    with session.guard(t.name, f"unit {u.key()}"):
+                        res = t.run_unit(session, u, payloads.get(u.key()))
+                except Unsupported as exc:  # the technique's remaining units are skipped, the others run
+                    unsupported[t.name] = exc.reason
+                    log.warning("note: %s: unsupported: %s", _title(t.name).lower(), exc.reason)
+                    stamp["unsupported"] = _unsupported_list(unsupported)
+                    write_json(stamp_path, stamp)
+                    continue
+                finished(t, u.key(), res)
     keys = [u.key() for _, u in every]
     if todo or not same_sweep or not _report_current(out, store, keys, [f for f in fixed if f != SWEEP_FILES[0]]):
         for t in TECHNIQUES:
             if files[t.name]:
                 t.write_outputs(session, store, units[t.name])
         build_report(out)
+    summary = out / "summary.json"
+    if summary.exists():  # the techniques that ran none of their units, beside the summary's entries
+        doc = json.loads(summary.read_text())
+        if isinstance(doc, dict) and doc.get("unsupported", []) != stamp["unsupported"]:
+            doc["unsupported"] = stamp["unsupported"]
+            write_json(summary, doc)
     keep = fixed + store.current_files(keys)
     manifest.record(keep)
     removed = manifest.prune(keep)
     if removed:
         log.info("%s: removed %d file(s) of earlier texval runs that this sweep does not produce", out, len(removed))
-    summary = out / "summary.json"
-    return json.loads(summary.read_text()) if summary.exists() else {"entries": []}
+    return json.loads(summary.read_text()) if summary.exists() else {"entries": [], "unsupported": stamp["unsupported"]}
+
+
+def _title(name: str) -> str:
+    from texval.techniques.registry import technique
+
+    return technique(name).title
+
+
+def _unsupported_list(unsupported: dict) -> list[dict]:
+    """``[{technique, title, reason}]`` in registry order (``sweep.json``, ``summary.json``, the report)."""
+    from texval.techniques.registry import TECHNIQUES
+
+    return [{"technique": t.name, "title": t.title, "reason": unsupported[t.name]} for t in TECHNIQUES if t.name in unsupported]
 
 
 def _report_current(out: Path, store: UnitStore, keys, names) -> bool:

@@ -1,0 +1,369 @@
+"""A refusal covers its technique, not the run; a library's failure inside a technique is one line.
+
+Each scene here is written as TOML text, 64 x 64 pixels. The expectations are
+independent of the code that makes a technique unsupported: the other
+techniques' entries must equal those of a second scene without the part the
+technique cannot handle (a light that does not change them: each light's
+shadow entries read that light alone), run separately; the reasons must read
+as sentences for users (no module names). The library failures are injected
+by making the library call itself raise (moderngl, Mitsuba, flip-evaluator).
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import pickle
+
+import pytest
+
+from texval.cli import main
+
+SPOT = """
+[[lights]]
+type = "spot"
+position = [3.0, 5.5, 1.5]
+look_at = [0.0, 0.0, 0.0]
+cutoff = 45.0
+intensity = [40.0, 40.0, 40.0]
+"""
+RECT = """
+[[lights]]
+type = "rect"
+position = [-2.0, 4.0, 2.0]
+look_at = [0.0, 0.0, 0.0]
+size = [1.0, 0.8]
+radiance = [20.0, 20.0, 20.0]
+"""
+SPHERE = """
+[[lights]]
+type = "sphere"
+position = [-2.0, 4.0, 2.0]
+radius = 0.3
+radiance = [20.0, 20.0, 20.0]
+"""
+POINT = """
+[[lights]]
+type = "point"
+position = [-2.0, 3.0, 2.0]
+intensity = [20.0, 20.0, 20.0]
+"""
+
+
+def scene_text(name: str, lights: str, *, mirror: bool = True) -> str:
+    """spot_cube's floor, box and sphere at 64 x 64 (the sphere a mirror when ``mirror``) under ``lights``."""
+    return f"""format = 1
+name = "{name}"
+
+[camera]
+position = [0.0, 6.7, 7.9]
+look_at = [0.0, 0.3, 0.0]
+fov_y = 45.0
+resolution = [64, 64]
+{lights}
+[materials.grey]
+type = "diffuse"
+albedo = [0.7, 0.7, 0.7]
+
+[materials.chrome]
+type = "mirror"
+
+[[objects]]
+shape = "plane"
+size = [10.0, 10.0]
+material = "grey"
+
+[[objects]]
+shape = "box"
+size = [1.0, 1.0, 1.0]
+translate = [-1.2, 0.5, 0.4]
+rotate = [0.0, 25.0, 0.0]
+material = "grey"
+
+[[objects]]
+shape = "sphere"
+radius = 0.7
+translate = [1.1, 0.7, -0.3]
+material = "{'chrome' if mirror else 'grey'}"
+"""
+
+
+def write(tmp_path, name, lights, **kw):
+    p = tmp_path / f"{name}.toml"
+    p.write_text(scene_text(name, lights, **kw))
+    return str(p)
+
+
+def run(capsys, *argv):
+    rc = main(list(argv))
+    out, err = capsys.readouterr()
+    return rc, out, [ln for ln in err.splitlines() if ln.strip()]
+
+
+def metrics(entry: dict) -> dict:
+    """An entry's numbers without its timings (wall clock)."""
+    return {k: v for k, v in entry.items() if not k.endswith("_ms") and k != "timing_ms"}
+
+
+def readable(reason: str) -> bool:
+    """A sentence for users: words, no module or file names of texval."""
+    return len(reason.split()) >= 6 and "texval." not in reason and ".py" not in reason and "_" not in reason.split("(")[0]
+
+
+def light(result, i):
+    (e,) = [x for x in result["lights"] if x["index"] == i]
+    return e
+
+
+# -- a rect light and a mirror ---------------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def rect_mirror(tmp_path_factory):
+    """``with``: spot (0) + rect (1) + mirror; ``without``: the same without the rect light; compare results of both."""
+    import io
+    from contextlib import redirect_stderr, redirect_stdout
+
+    d = tmp_path_factory.mktemp("rect_mirror")
+    a, b = write(d, "rect_mirror", SPOT + RECT), write(d, "spot_mirror", SPOT)
+    got = {}
+    for key, path, extra in (("with", a, ["--out", str(d / "out_a"), "--cube-resolution", "64"]), ("without", b, [])):
+        out, err = io.StringIO(), io.StringIO()
+        with redirect_stdout(out), redirect_stderr(err):
+            rc = main(["compare", path, "--json", *extra])
+        got[key] = (rc, json.loads(out.getvalue()) if rc == 0 else None, err.getvalue().splitlines())
+    return d, a, b, got
+
+
+def test_rect_light_and_mirror_compare_runs_the_other_techniques(rect_mirror):
+    d, _, _, got = rect_mirror
+    rc, res, err = got["with"]
+    assert rc == 0, err
+    assert not any("Traceback" in ln for ln in err)
+    (r,) = res["reflectors"]
+    assert r["object"] == 2 and r["status"] == "unsupported" and "mae" not in r, r
+    assert "light 1 (rect)" in r["reason"] and "area light" in r["reason"] and readable(r["reason"]), r["reason"]
+    # the spot light's shadows: exactly those of the scene without the rect light
+    rc_b, res_b, err_b = got["without"]
+    assert rc_b == 0, err_b
+    assert light(res, 0)["status"] == "ok"
+    assert metrics(light(res, 0)) == metrics(light(res_b, 0))
+    # without the area light the same mirror is measured: the refusal is the rect light's, not the mirror's
+    (rb,) = res_b["reflectors"]
+    assert rb["status"] == "ok" and rb["pixels"] > 0 and math.isfinite(rb["mae"])
+    # the rect light's own technique ran
+    e1 = light(res, 1)
+    assert e1["status"] == "ok" and e1["type"] == "rect" and 0.0 <= e1["visibility_mae"] < 0.5 and e1["penumbra_pixels"] > 0
+
+
+def test_rect_light_and_mirror_note_line_and_report(rect_mirror):
+    d, _, _, got = rect_mirror
+    rc, res, err = got["with"]
+    notes = [ln for ln in err if ln.startswith("texval: note: reflection maps: unsupported: ")]
+    assert len(notes) == 1, err
+    # the option given for the unsupported technique alone is named as not used (not an error: exit 0)
+    assert notes[0].endswith("(--cube-resolution 64 given, not used)"), notes
+    assert res["reflection_settings"]["cube_resolution"] == 64
+    on_disk = json.loads((d / "out_a" / "result.json").read_text())
+    assert on_disk["reflectors"] == res["reflectors"]
+    html = (d / "out_a" / "report.html").read_text()
+    reason = res["reflectors"][0]["reason"].replace("'", "&#x27;")
+    assert "unsupported: " + reason in html
+    assert "Area-light shadows" in html or "area" in html.lower()
+
+
+def test_rect_light_and_mirror_summary_table(rect_mirror, capsys):
+    _, a, _, _ = rect_mirror
+    rc, out, err = run(capsys, "compare", a)
+    assert rc == 0, err
+    assert "unsupported: reflection maps" in out and "light 1 (rect)" in out, out  # the table wraps long cells
+
+
+def test_rect_light_and_mirror_sweep(rect_mirror, capsys, caplog):
+    d, a, b, _ = rect_mirror
+    args = ["--bias", "0.01,0.1", "--resolution", "256", "--reflection", "cube", "--cube-resolution", "64", "--quiet"]
+    rc, _, err = run(capsys, "sweep", a, "--out", str(d / "sw_a"), *args)
+    assert rc == 0, err
+    notes = [r.getMessage() for r in caplog.records if r.levelname == "WARNING" and "note: reflection maps: unsupported: " in r.getMessage()]
+    assert len(notes) == 1, caplog.records
+    rc, _, err = run(capsys, "sweep", b, "--out", str(d / "sw_b"), *args)
+    assert rc == 0, err
+    for name in ("sweep.json", "summary.json"):
+        (u,) = json.loads((d / "sw_a" / name).read_text())["unsupported"]
+        assert u["technique"] == "reflection_map" and "light 1 (rect)" in u["reason"] and readable(u["reason"]), (name, u)
+        assert json.loads((d / "sw_b" / name).read_text()).get("unsupported", []) == []
+    assert "Not measured on this scene" in (d / "sw_a" / "report.html").read_text()
+    assert "Not measured on this scene" not in (d / "sw_b" / "report.html").read_text()
+    assert not (d / "sw_a" / "reflect.csv").exists() and (d / "sw_b" / "reflect.csv").is_file()
+    assert (d / "sw_a" / "area.csv").is_file()
+
+    def rows(p):
+        with open(p, newline="") as f:
+            return [{k: v for k, v in r.items() if k not in ("scene", "raster_ms") and not k.endswith("_ms")}
+                    for r in csv.DictReader(f) if r["light"] == "0"]
+
+    ra, rb = rows(d / "sw_a" / "sweep.csv"), rows(d / "sw_b" / "sweep.csv")
+    assert len(ra) == 2 and ra == rb
+
+
+def test_rect_light_and_mirror_score(rect_mirror, capsys):
+    d, a, _, got = rect_mirror
+    v = d / "out_a" / "raster_visibility_L0.exr"
+    rc, out, err = run(capsys, "score", a, "--visibility", f"0={v}", "--json")
+    assert rc == 0, err
+    (e,) = json.loads(out)["lights"]
+    ref = light(got["with"][1], 0)
+    for k in ("receiver_pixels", "acne_rate", "leak_rate", "boundary_error_px", "edge_mae"):
+        assert e[k] == ref[k], k
+
+
+def test_nothing_to_sweep_names_the_reasons(tmp_path, capsys):
+    """A sweep whose only technique is unsupported has nothing to run: one line with the reason, exit 2; compare
+    still writes its result (the reflectors unsupported, exit 0)."""
+    p = write(tmp_path, "mirror_rect", RECT.replace("radiance =", "casts_shadows = false\nradiance ="))
+    rc, _, err = run(capsys, "sweep", p, "--out", str(tmp_path / "sw"), "--quiet")
+    assert rc == 2, err
+    assert err[-1].startswith("texval: error: scene 'mirror_rect': nothing to sweep: Reflection maps: reflection maps are "
+                              "measured with point, spot and directional lights only"), err
+    rc, out, err = run(capsys, "compare", p, "--json")
+    assert rc == 0, err
+    (r,) = json.loads(out)["reflectors"]
+    assert r["status"] == "unsupported"
+
+
+# -- a sphere light with a light map ---------------------------------------------------------------
+
+
+def test_sphere_light_with_light_map(tmp_path, capsys):
+    a = write(tmp_path, "sphere_lm", SPOT + SPHERE, mirror=False)
+    b = write(tmp_path, "spot_lm", SPOT, mirror=False)
+    rc, out, err = run(capsys, "compare", a, "--lightmap-resolution", "4", "--reference-spp", "64", "--json")
+    assert rc == 0, err
+    res = json.loads(out)
+    (img,) = res["images"]
+    assert img["technique"] == "lightmap" and img["status"] == "unsupported" and "mae" not in img
+    assert "light 1 (sphere)" in img["reason"] and readable(img["reason"]), img["reason"]
+    assert [ln for ln in err if ln.startswith("texval: note: light maps: unsupported: ")], err
+    # the sphere light's shadows: unsupported by moderngl's area-light maps (the support table's reason)
+    s1 = light(res, 1)
+    assert s1["status"] == "unsupported" and "sphere" in s1["reason"] and readable(s1["reason"])
+    rc, out_b, err_b = run(capsys, "compare", b, "--lightmap-resolution", "4", "--reference-spp", "64", "--json")
+    assert rc == 0, err_b
+    res_b = json.loads(out_b)
+    assert metrics(light(res, 0)) == metrics(light(res_b, 0))
+    (img_b,) = res_b["images"]
+    assert img_b["status"] == "ok" and math.isfinite(img_b["mae"])  # the bake runs without the sphere light
+
+
+# -- a backend without a feature -------------------------------------------------------------------
+
+
+def test_backend_without_point_shadows(tmp_path, capsys):
+    from texval.rasterized.backends import BACKENDS
+
+    a = write(tmp_path, "spot_point", SPOT + POINT, mirror=False)
+    b = write(tmp_path, "spot_only", SPOT, mirror=False)
+    rc, out, err = run(capsys, "compare", a, "--backend", "pyrender", "--json")
+    assert rc == 0, err
+    res = json.loads(out)
+    e1 = light(res, 1)
+    assert e1["status"] == "unsupported" and e1["reason"] == BACKENDS["pyrender"].supports("shadow_map", "point").reason
+    assert readable(e1["reason"]) and "receiver_pixels" not in e1
+    rc, out_b, err_b = run(capsys, "compare", b, "--backend", "pyrender", "--json")
+    assert rc == 0, err_b
+    e0, e0_b = light(res, 0), light(json.loads(out_b), 0)
+    assert e0["status"] == "ok" and e0["receiver_pixels"] > 0
+    assert metrics(e0) == metrics(e0_b)
+
+
+# -- a library's failure inside a technique --------------------------------------------------------
+
+
+def one_error_line(err):
+    assert not any("Traceback" in ln for ln in err), err
+    errors = [ln for ln in err if ln.startswith("texval: error: ")]
+    assert len(errors) == 1 and err[-1] == errors[0], err
+    return errors[0]
+
+
+def test_moderngl_failure_is_one_line(tmp_path, capsys, monkeypatch):
+    import moderngl
+
+    p = write(tmp_path, "gl_fails", SPOT, mirror=False)
+
+    def fail(self, *a, **kw):
+        raise moderngl.Error("cannot create the depth texture\n(out of memory)")
+
+    monkeypatch.setattr(moderngl.Context, "depth_texture", fail)
+    rc, _, err = run(capsys, "compare", p)
+    assert rc == 1, err
+    line = one_error_line(err)
+    assert line == ("texval: error: gl_fails: shadow_map: moderngl raster frame: moderngl.Error: "
+                    "cannot create the depth texture (out of memory)"), line
+
+
+def test_mitsuba_failure_is_one_line(tmp_path, capsys, monkeypatch):
+    from texval.reference.variants import mitsuba
+
+    monkeypatch.setenv("TEXVAL_CACHE_DIR", str(tmp_path / "cache"))  # no cached reference to load instead
+    p = write(tmp_path, "mi_fails", SPOT, mirror=False)
+    mi = mitsuba()
+
+    def fail(*a, **kw):
+        raise RuntimeError("[xml.cpp:123] Could not instantiate shape")
+
+    monkeypatch.setattr(mi, "load_dict", fail)
+    rc, _, err = run(capsys, "compare", p)
+    assert rc == 1, err
+    assert one_error_line(err) == ("texval: error: mi_fails: shadow_map: reference: RuntimeError: "
+                                   "[xml.cpp:123] Could not instantiate shape")
+
+
+def test_flip_failure_is_one_line(tmp_path, capsys, monkeypatch):
+    import flip_evaluator
+
+    p = write(tmp_path, "flip_fails", SPOT, mirror=False)
+
+    def fail(*a, **kw):
+        raise RuntimeError("flip: bad image")
+
+    monkeypatch.setattr(flip_evaluator, "evaluate", fail)
+    rc, _, err = run(capsys, "compare", p)
+    assert rc == 1, err
+    assert one_error_line(err) == "texval: error: flip_fails: shadow_map: evaluation: RuntimeError: flip: bad image"
+
+
+def test_failure_in_a_sweep_unit_is_one_line(tmp_path, capsys, monkeypatch):
+    import moderngl
+
+    p = write(tmp_path, "sweep_fails", SPOT, mirror=False)
+
+    def fail(self, *a, **kw):
+        raise moderngl.Error("context lost")
+
+    monkeypatch.setattr(moderngl.Context, "depth_texture", fail)
+    rc, _, err = run(capsys, "sweep", p, "--out", str(tmp_path / "sw"), "--bias", "0.01", "--resolution", "256", "--quiet")
+    assert rc == 1, err
+    line = one_error_line(err)
+    assert line.startswith("texval: error: sweep_fails: shadow_map: unit ") and line.endswith(": moderngl.Error: context lost"), line
+
+
+def test_guard_leaves_texval_errors_and_bugs_alone():
+    from texval.errors import OptionError, TechniqueFailure, Unsupported
+    from texval.scenes import load_scene
+    from texval.techniques.session import Session
+
+    s = Session(load_scene("spot_cube"))
+    for exc in (OptionError("--x", "bad"), Unsupported("no"), KeyError("k"), TypeError("t"), ZeroDivisionError("z")):
+        with pytest.raises(type(exc)):
+            with s.guard("shadow_map", "evaluation"):
+                raise exc
+    with pytest.raises(TechniqueFailure) as info:
+        with s.guard("shadow_map", "evaluation"):
+            with s.step("depth pass"):
+                raise ValueError("bad  shape\n  (3, 4)")
+    assert str(info.value) == "spot_cube: shadow_map: depth pass: ValueError: bad shape (3, 4)"
+    assert s.technique is None
+    back = pickle.loads(pickle.dumps(info.value))  # a Dask worker's failure comes back whole
+    assert str(back) == str(info.value) and back.exit_code == 1 and back.step == "depth pass"
