@@ -43,6 +43,12 @@ position = [-2.0, 4.0, 2.0]
 radius = 0.3
 radiance = [20.0, 20.0, 20.0]
 """
+DIRECTIONAL = """
+[[lights]]
+type = "directional"
+direction = [0.6, -1.0, -0.3]
+irradiance = [2.0, 2.0, 2.0]
+"""
 POINT = """
 [[lights]]
 type = "point"
@@ -232,6 +238,53 @@ def test_nothing_to_sweep_names_the_reasons(tmp_path, capsys):
     assert r["status"] == "unsupported"
 
 
+def test_cascades_with_a_rect_light_measure_the_directional_light(tmp_path, capsys):
+    """--cascades is for the directional light: the rect light's entry is unsupported, the directional light's equals
+    that of the scene without the rect light; with only the rect light the option is bad input (exit 2)."""
+    a = write(tmp_path, "dir_rect", DIRECTIONAL + RECT, mirror=False)
+    b = write(tmp_path, "dir_only", DIRECTIONAL, mirror=False)
+    rc, out, err = run(capsys, "compare", a, "--cascades", "2", "--json")
+    assert rc == 0, err
+    res = json.loads(out)
+    e1 = light(res, 1)
+    assert e1["status"] == "unsupported" and "visibility_mae" not in e1
+    assert e1["reason"].startswith("cascaded maps are for directional lights, and light 1 (rect) is an area light"), e1
+    assert [ln for ln in err if ln.startswith("texval: note: area-light shadows: unsupported: cascaded maps")], err
+    rc, out_b, err_b = run(capsys, "compare", b, "--cascades", "2", "--json")
+    assert rc == 0, err_b
+    e0 = light(res, 0)
+    assert e0["status"] == "ok" and len(e0["cascades"]) == 2
+    assert metrics(e0) == metrics(light(json.loads(out_b), 0))
+    c = write(tmp_path, "rect_alone", RECT, mirror=False)
+    rc, _, err = run(capsys, "compare", c, "--cascades", "2")
+    assert rc == 2 and err[-1].startswith("texval: error: option --cascades: cascaded maps are for directional lights"), err
+
+
+def test_mirror_in_a_scene_with_opacity_maps(tmp_path, capsys):
+    """The mirror reference cannot see through opacity maps: the reflectors are unsupported (the whole run was
+    refused before), and the shadows and the opacity map are measured."""
+    from pathlib import Path
+
+    lib = Path(__file__).resolve().parents[2] / "texval/scenes/library"
+    base = (lib / "fence.toml").read_text().replace("resolution = [512, 512]", "resolution = [64, 64]")
+    base = base.replace('"textures/', f'"{lib}/textures/').replace('name = "fence"', 'name = "{name}"')
+
+    def mirror_at(z):
+        return (f'\n[materials.chrome]\ntype = "mirror"\n\n[[objects]]\nshape = "sphere"\nradius = 0.3\n'
+                f'translate = [0.0, 0.3, {z}]\nmaterial = "chrome"\n')
+
+    a = tmp_path / "fence_mirror.toml"
+    a.write_text(base.replace("{name}", "fence_mirror") + mirror_at(-1.6))
+    rc, out, err = run(capsys, "compare", str(a), "--json", "--reference-spp", "64")
+    assert rc == 0, err
+    res = json.loads(out)
+    (r,) = res["reflectors"]
+    assert r["status"] == "unsupported" and "opacity maps" in r["reason"] and readable(r["reason"]), r
+    assert light(res, 0)["status"] == "ok" and light(res, 0)["receiver_pixels"] > 0
+    (img,) = res["images"]
+    assert img["technique"] == "opacity_map" and img["status"] == "ok" and math.isfinite(img["mae"])
+
+
 # -- a sphere light with a light map ---------------------------------------------------------------
 
 
@@ -331,7 +384,7 @@ def test_flip_failure_is_one_line(tmp_path, capsys, monkeypatch):
     monkeypatch.setattr(flip_evaluator, "evaluate", fail)
     rc, _, err = run(capsys, "compare", p)
     assert rc == 1, err
-    assert one_error_line(err) == "texval: error: flip_fails: shadow_map: evaluation: RuntimeError: flip: bad image"
+    assert one_error_line(err) == "texval: error: flip_fails: shadow_map: metrics: RuntimeError: flip: bad image"
 
 
 def test_failure_in_a_sweep_unit_is_one_line(tmp_path, capsys, monkeypatch):

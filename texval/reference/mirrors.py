@@ -46,8 +46,10 @@ toward the geometric normal, and the BSDF is one-sided in that frame. So
 r = 2 (v . n_s) n_s - v with v = -d toward the viewer and n_s the shading
 normal, the direction Mitsuba's integrators continue with.
 
-Limits: ``scalar_rgb`` (no vectorised ray queries) and scenes with opacity
-maps (``ray_test`` ignores them) are refused with a one-line error.
+Limits: ``scalar_rgb`` (no vectorised ray queries) is refused with a
+one-line error; scenes with opacity maps (``ray_test`` ignores them) raise
+:class:`~texval.errors.Unsupported` (:data:`OPACITY_REASON`): the reflection
+technique reports its reflectors ``unsupported`` and the run goes on.
 
 Everything is camera-relative in float32 inside Mitsuba and back in world
 float64 in the results.
@@ -60,7 +62,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from texval.errors import TexvalError
+from texval.errors import TexvalError, Unsupported
 from texval.reference.convert import to_mitsuba_dict
 from texval.reference.mitsuba_kit import ObjectIds, pixel_rays, shadow_scene
 from texval.reference.transparency import has_opacity, light_target
@@ -78,6 +80,10 @@ NOTE = (
     "ideal mirrors followed to the first other surface, there emission plus the direct light of every light "
     "with one exact shadow ray each (Mitsuba's BSDF eval and ray_test; deterministic, no sampling)"
 )
+
+#: Why reflections are not measured in a scene with opacity maps (the mirror reference's rays do not pass through them).
+OPACITY_REASON = ("reflection maps are not measured in scenes with opacity maps (scene {scene!r} has one): the mirror "
+                  "reference's rays do not pass through the cut-out parts")
 
 
 @dataclass(frozen=True, eq=False)
@@ -177,7 +183,7 @@ def _check_variant(mi, scene: Scene) -> None:
     if mi.variant() == "scalar_rgb":
         raise TexvalError("the mirror reference needs the vectorised llvm_ad_rgb variant (install libllvm19)")
     if has_opacity(scene):
-        raise TexvalError(f"scene {scene.name}: the mirror reference does not trace through opacity maps (ray_test ignores them)")
+        raise Unsupported(OPACITY_REASON.format(scene=scene.name))
 
 
 def environment_reference(scene: Scene, capture, directions) -> np.ndarray:

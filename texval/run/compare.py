@@ -200,9 +200,10 @@ def write(out: Path, session, result: dict, contributions) -> list[str]:
     from texval.run.report import compare_report
 
     def write_all(d: Path) -> None:
-        for _, c in contributions:
+        for t, c in contributions:
             if c.write is not None:
-                c.write(d, result)
+                with session.guard(t.name, "writing its images"):
+                    c.write(d, result)
         write_json(d / "result.json", result)
         compare_report(d, result)
 

@@ -15,7 +15,9 @@ fields plus what each light's maps used (``settings.area_maps``).
 
 Refused before anything renders (one line, exit 2): ``pcss`` or
 ``accumulate`` with a delta light to measure (they need a light with an
-extent); a moment-map filter or cascades with an area light; the same
+extent); a moment-map filter or cascades when only area lights are measured
+(with delta lights too, those use them and the area lights' entries are
+``unsupported`` with the reason); the same
 filters in ``texval sweep`` (:meth:`AreaShadow.check_sweep`), whose area-light
 units are :mod:`.sweep`'s. pyrender and three.js
 report area lights ``unsupported`` with the reason (their support tables).
@@ -70,14 +72,29 @@ class AreaShadow(TechniqueBase):
                                               f"{sc.name!r} is not one{hint}")
             if not area:
                 raise OptionError("--filter", f"{filt} is for area lights, and scene {sc.name!r} has none that casts shadows")
-        if area and getattr(session.raster_settings(), "cascades", 1) > 1:
-            i = area[0]
-            raise OptionError("--cascades", f"cascaded maps are for directional lights, and light {i} ({sc.lights[i].type}) "
-                                            "is an area light")
-        if area and filt is not None and filt not in HARD_FILTERS + SOFT_FILTERS:
-            i = area[0]
-            raise OptionError("--filter", f"light {i} ({sc.lights[i].type}) is an area light: it takes "
-                                          f"{', '.join(HARD_FILTERS + SOFT_FILTERS)}, not {filt}")
+        refused = self.settings_refusal(session)
+        if refused is not None and not delta:  # no technique in the run takes the option: bad input
+            raise OptionError(*refused)
+
+    def settings_refusal(self, session) -> tuple[str, str] | None:
+        """``(flag, reason)`` when the forward renderer's settings are for delta lights only (cascades, a moment
+        filter) and an area light is measured, else None: an error when no delta light is measured, else the area
+        lights' entries are ``unsupported`` with the reason and the delta lights use the settings."""
+        area = area_lights(session)
+        if not area:
+            return None
+        rs = session.raster_settings()
+        filt = getattr(rs, "filter", None)
+        i, kind = area[0], session.scene.lights[area[0]].type
+        if getattr(rs, "cascades", 1) > 1:
+            return "--cascades", f"cascaded maps are for directional lights, and light {i} ({kind}) is an area light"
+        if filt is not None and filt not in HARD_FILTERS + SOFT_FILTERS:
+            return "--filter", f"light {i} ({kind}) is an area light: it takes {', '.join(HARD_FILTERS + SOFT_FILTERS)}, not {filt}"
+        return None
+
+    def unsupported_reason(self, session) -> str | None:
+        refused = self.settings_refusal(session)
+        return None if refused is None else f"{refused[1]} ({refused[0]} applies to the other lights)"
 
     def check_sweep(self, session) -> None:
         """Refuse the soft filters on the axis when a delta light is swept, and a moment filter with an area light."""

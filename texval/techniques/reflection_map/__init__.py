@@ -14,7 +14,9 @@ lit) and ``reflectors``; ``timing_ms`` adds ``reflection_reference`` and
 refused before anything renders (:meth:`ReflectionMap.check`). A scene with
 an area light has its reflectors ``unsupported`` (the mirror reference and
 the capture are lit by point, spot and directional lights only:
-:meth:`ReflectionMap.unsupported_reason`); the other techniques run.
+:meth:`ReflectionMap.unsupported_reason`), and so does a scene with opacity
+maps (the mirror reference's rays do not pass through them); the other
+techniques run.
 """
 
 from __future__ import annotations
@@ -59,10 +61,15 @@ class ReflectionMap(TechniqueBase):
         return bool(session.scene.mirror_objects())
 
     def unsupported_reason(self, session) -> str | None:
+        from texval.reference.transparency import has_opacity
         from texval.scenes.model import is_area_light
 
         area = [(i, lt.type) for i, lt in enumerate(session.scene.lights) if is_area_light(lt)]
         if not area:
+            if has_opacity(session.scene):
+                from texval.reference.mirrors import OPACITY_REASON
+
+                return OPACITY_REASON.format(scene=session.scene.name)
             return None
         which = ", ".join(f"{i} ({t})" for i, t in area)
         return (f"reflection maps are measured with point, spot and directional lights only, and light{'s' if len(area) > 1 else ''} "

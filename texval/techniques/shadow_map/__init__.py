@@ -143,8 +143,10 @@ class ShadowMap(TechniqueBase):
         if not session.lights:
             return Contribution(entries={"lights": []})
         ref, ras = frames(session)
-        lights = entries(session, ref, ras)
-        shimmer_ms = add_shimmer(session, lights, ref, ras)
+        with session.step("metrics"):  # the step a library's failure names (flip-evaluator, scipy)
+            lights = entries(session, ref, ras)
+        with session.step("shimmer"):
+            shimmer_ms = add_shimmer(session, lights, ref, ras)
 
         def write(d, result):
             write_outputs(d, session.scene, result, ref, ras)
