@@ -285,6 +285,31 @@ def test_mirror_in_a_scene_with_opacity_maps(tmp_path, capsys):
     assert img["technique"] == "opacity_map" and img["status"] == "ok" and math.isfinite(img["mae"])
 
 
+def test_sweep_unit_that_turns_out_unsupported(tmp_path, capsys, monkeypatch):
+    """A unit that raises Unsupported while it runs: the technique's other units are skipped, its reason is in
+    sweep.json and summary.json, and the shadow units run as they do alone."""
+    import texval.techniques.reflection_map.sweep as reflect_sweep
+    from texval.errors import Unsupported
+
+    calls = []
+
+    def refuse(*a, **kw):
+        calls.append(1)
+        raise Unsupported("this capture cannot be measured on this scene for a reason given in one sentence")
+
+    monkeypatch.setattr(reflect_sweep, "run_unit", refuse)
+    p = write(tmp_path, "unit_refused", SPOT)
+    args = ["--bias", "0.01", "--resolution", "256", "--reflection", "cube,sphere", "--cube-resolution", "64", "--quiet"]
+    rc, _, err = run(capsys, "sweep", p, "--out", str(tmp_path / "sw"), *args)
+    assert rc == 0, err
+    assert len(calls) == 1  # the second reflection unit did not run
+    for name in ("sweep.json", "summary.json"):
+        (u,) = json.loads((tmp_path / "sw" / name).read_text())["unsupported"]
+        assert u["technique"] == "reflection_map" and u["reason"].startswith("this capture cannot"), (name, u)
+    with open(tmp_path / "sw" / "sweep.csv", newline="") as f:
+        assert [r["light"] for r in csv.DictReader(f)] == ["0"]
+
+
 # -- a sphere light with a light map ---------------------------------------------------------------
 
 
