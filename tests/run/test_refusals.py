@@ -442,6 +442,17 @@ def test_guard_leaves_texval_errors_and_bugs_alone():
             with s.step("depth pass"):
                 raise ValueError("bad  shape\n  (3, 4)")
     assert str(info.value) == "spot_cube: shadow_map: depth pass: ValueError: bad shape (3, 4)"
+    with pytest.raises(TechniqueFailure) as later:  # a failure handled inside a step names no step afterwards
+        with s.guard("reflection_map", "evaluation"):
+            try:
+                with s.step("capture"):
+                    raise RuntimeError("handled")
+            except RuntimeError:
+                pass
+            with s.step("mirror reference"):
+                with s.step("shadow rays"):
+                    raise RuntimeError("not handled")
+    assert str(later.value) == "spot_cube: reflection_map: shadow rays: RuntimeError: not handled"
     assert s.technique is None
     back = pickle.loads(pickle.dumps(info.value))  # a Dask worker's failure comes back whole
     assert str(back) == str(info.value) and back.exit_code == 1 and back.step == "depth pass"

@@ -99,7 +99,7 @@ class Session:
         self.reference_options: dict = {}
         #: The technique :meth:`guard` runs now, and the innermost :meth:`step` a failure left.
         self.technique: str | None = None
-        self._failed_step: str | None = None
+        self._failed_step: tuple | None = None  # (exception, step name)
 
     # -- lifetime -----------------------------------------------------------
     def __enter__(self):
@@ -136,7 +136,8 @@ class Session:
         except Exception as exc:
             if not is_library_error(exc):
                 raise
-            where = self._failed_step or step
+            failed = self._failed_step
+            where = failed[1] if failed is not None and failed[0] is exc else step
             log.debug("%s: %s: %s failed", self.scene.name, technique, where, exc_info=True)
             raise TechniqueFailure(self.scene.name, technique, where, describe_error(exc)) from None
         finally:
@@ -147,9 +148,9 @@ class Session:
         """Name the step that runs inside (the innermost one is named when a library fails in it, :meth:`guard`)."""
         try:
             yield
-        except BaseException:
-            if self._failed_step is None:
-                self._failed_step = name
+        except BaseException as exc:
+            if self._failed_step is None or self._failed_step[0] is not exc:  # the innermost step sees it first
+                self._failed_step = (exc, name)
             raise
 
     # -- settings -----------------------------------------------------------
