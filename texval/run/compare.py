@@ -149,8 +149,8 @@ def unused_options(session, technique, running) -> list[str]:
             continue
         cfg, default = session.configs[cls], cls()
         for f, o in options(cls):
-            if getattr(cfg, f.name) != getattr(default, f.name):
-                v = getattr(cfg, f.name)
+            v = getattr(cfg, f.name)
+            if repr(v) != repr(getattr(default, f.name)):  # repr: fields may hold tuples or arrays
                 out.append(f"{o.flag} {','.join(map(str, v)) if isinstance(v, tuple) else v}")
     return out
 
