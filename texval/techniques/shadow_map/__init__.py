@@ -133,14 +133,20 @@ class ShadowMap(TechniqueBase):
     def applies(self, session) -> bool:
         return bool(session.lights)  # every result has "lights" all the same (always), empty without one
 
+    def unsupported_entries(self, session, reason: str) -> list:
+        sc = session.scene
+        return [{"index": i, "type": sc.lights[i].type, "status": "unsupported", "reason": reason} for i in session.lights]
+
     def compare(self, session) -> Contribution:
         from texval.techniques.shadow_map.evaluate import add_shimmer, entries, frames, timing, write_outputs
 
         if not session.lights:
             return Contribution(entries={"lights": []})
         ref, ras = frames(session)
-        lights = entries(session, ref, ras)
-        shimmer_ms = add_shimmer(session, lights, ref, ras)
+        with session.step("metrics"):  # the step a library's failure names (flip-evaluator, scipy)
+            lights = entries(session, ref, ras)
+        with session.step("shimmer"):
+            shimmer_ms = add_shimmer(session, lights, ref, ras)
 
         def write(d, result):
             write_outputs(d, session.scene, result, ref, ras)
