@@ -518,7 +518,8 @@ def _print_summary(result: dict) -> None:
 def main(argv: list[str] | None = None) -> int:
     """Entry point: runs the app and turns expected errors into one line and their exit code.
 
-    0: done; 1: ``bench`` found a regression; 2: bad input or options
+    0: done; 1: ``bench`` found a regression, or a library failed inside a technique
+    (:class:`~texval.errors.TechniqueFailure`); 2: bad input or options
     (:class:`~texval.errors.TexvalError`); 3: the environment
     (:class:`~texval.errors.EnvironmentFailure`, or an :class:`OSError`
     with one of :data:`texval.errors.ENVIRONMENT_ERRNOS`); 130: interrupted.
