@@ -54,8 +54,9 @@ DEFAULT_MOMENT_MIN_VARIANCE = 1e-6
 
 # -- bias that follows the receiver (issue 14; texval.rasterized.bias_modes) --
 BIAS_MODES = ("constant", "receiver-plane", "adaptive")
-#: The filters that compare texels, and so can take a per-tap reference depth.
-BIAS_MODE_FILTERS = ("none", "pcf3", "pcf5", "hw")
+#: The filters that compare texels, and so can take a per-tap reference depth (pcss and accumulate: the area
+#: lights' soft filters, texval.techniques.area_shadow).
+BIAS_MODE_FILTERS = ("none", "pcf3", "pcf5", "hw", "pcss", "accumulate")
 #: |n . l| below which a receiver plane counts as edge-on to the light (0.06 degrees from grazing).
 DEFAULT_BIAS_PLANE_MIN_COS = 1e-3
 

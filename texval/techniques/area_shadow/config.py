@@ -28,6 +28,9 @@ HARD_FILTERS = ("none", "pcf3", "pcf5", "hw", "depth-bilinear")
 PCSS_PATTERNS = ("grid", "jittered")
 #: The inner compare of each accumulated map (nearest texel, or k x k PCF).
 ACCUMULATE_FILTERS = ("none", "pcf3", "pcf5")
+#: How ``accumulate`` weighs its maps: ``geometry`` (each map's point by its geometry term toward the receiver,
+#: G = cos(theta_l) cos(theta_r) / d^2, V*'s own weight: sum G V / sum G) or ``equal`` (the plain mean).
+ACCUMULATE_WEIGHTS = ("geometry", "equal")
 #: Largest tap arrays of the PCSS shader (uniform arrays of vec2).
 MAX_PCSS_TAPS = 256
 #: Most light samples of ``accumulate`` (each is a depth pass).
@@ -50,6 +53,23 @@ class AreaShadowConfig:
     accumulate_filter : str
         The compare inside each accumulated map: ``none`` (nearest texel)
         or ``pcf3`` / ``pcf5``.
+    accumulate_weights : str
+        How the maps are averaged (:data:`ACCUMULATE_WEIGHTS`): ``geometry``
+        weighs map j's V_j at each pixel by G_j = cos(theta_l) cos(theta_r)
+        / d^2 of its point toward the receiver, V = sum G_j V_j / sum G_j:
+        V*'s own weights, what a renderer gets when it shades each point as
+        a light and divides by the unshadowed sum, so that V tends to V* as
+        N grows. ``equal``: the plain mean sum V_j / N, which tends to the
+        area-uniform visible share instead (on ``area_soft`` a floor of
+        MAE 0.0020 in the penumbrae that no N removes).
+    accumulate_receiver_plane : bool
+        ``accumulate`` under ``--bias-mode constant``: on (the default)
+        compares each map's taps with the receiver plane's depth at the
+        texel centre (:mod:`texval.rasterized.bias_modes`' receiver-plane
+        mode), plus ``--bias``; off: the receiver's own depth plus
+        ``--bias`` (the constant bias, whose acne on receivers lit at
+        grazing angles no N removes). An explicit ``--bias-mode
+        receiver-plane`` or ``adaptive`` is that mode.
     pcss_blocker_taps : int
         PCSS: taps of the blocker search (the light's shape projected through
         the receiver onto the search plane, the map's near plane).
@@ -88,6 +108,12 @@ class AreaShadowConfig:
     light_sample_seed: int = 0
     accumulate_filter: str = field(default="none", metadata=option(
         "--accumulate-filter", "Area lights, --filter accumulate: the compare inside each map (none, pcf3, pcf5).", kind=str))
+    accumulate_weights: str = field(default="geometry", metadata=option(
+        "--accumulate-weights", "Area lights, --filter accumulate: geometry (each map by its geometry term, as V*) or equal.",
+        kind=str, choices=ACCUMULATE_WEIGHTS))
+    accumulate_receiver_plane: bool = field(default=True, metadata=option(
+        "--accumulate-receiver-plane", "Area lights, --filter accumulate with --bias-mode constant: compare each tap with the "
+        "receiver plane's depth at its texel centre (on/off).", kind="on/off"))
     pcss_blocker_taps: int = field(default=16, metadata=option(
         "--pcss-blocker-taps", "Area lights, --filter pcss: taps of the blocker search.", kind=int,
         sweep="axis", sweep_default="16", sweep_help="Area lights, --filter pcss: blocker-search taps axis."))
@@ -121,6 +147,11 @@ class AreaShadowConfig:
         if self.accumulate_filter not in ACCUMULATE_FILTERS:
             raise OptionError(flag(type(self), "accumulate_filter"),
                               f"must be one of {', '.join(ACCUMULATE_FILTERS)}, got {self.accumulate_filter!r}")
+        if self.accumulate_weights not in ACCUMULATE_WEIGHTS:
+            raise OptionError(flag(type(self), "accumulate_weights"),
+                              f"must be one of {', '.join(ACCUMULATE_WEIGHTS)}, got {self.accumulate_weights!r}")
+        if not isinstance(self.accumulate_receiver_plane, bool):
+            raise OptionError(flag(type(self), "accumulate_receiver_plane"), f"must be on or off, got {self.accumulate_receiver_plane!r}")
         if self.pcss_pattern not in PCSS_PATTERNS:
             raise OptionError(flag(type(self), "pcss_pattern"), f"must be one of {', '.join(PCSS_PATTERNS)}, got {self.pcss_pattern!r}")
         s = self.penumbra_smoothing

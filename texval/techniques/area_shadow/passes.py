@@ -75,6 +75,41 @@ PACKAGE = "texval.techniques.area_shadow"
 HEMISPHERE_CUTOFF = 90.0
 #: MODE define of area.frag.
 MODES = {"pcss": 0, "accumulate": 1, "depth": 2}
+#: WEIGHTS define of area.frag (``AreaShadowConfig.accumulate_weights``).
+WEIGHT_CODES = {"equal": 0, "geometry": 1}
+#: PCSS under ``--bias-mode constant`` with ``pcss_receiver_plane``: a tap's ray closer than this |cos| to the
+#: receiver's tangent plane meets it too far away, and the tap is compared with the receiver's own depth.
+TAP_RAY_MIN_COS = 1e-6
+
+
+def tap_bias_mode(settings, area_cfg) -> str:
+    """The bias mode of the soft filters' taps (:mod:`texval.rasterized.bias_modes`).
+
+    ``--bias-mode`` when it is ``receiver-plane`` or ``adaptive``; under
+    ``constant``, ``accumulate`` takes ``receiver-plane`` when the config's
+    ``accumulate_receiver_plane`` is on (its default), so that acne on
+    receivers lit at grazing angles does not hold its error above the
+    reference's as N grows; PCSS keeps its own ``pcss_receiver_plane``
+    rule (the tap's ray against the tangent plane) under ``constant``.
+    """
+    mode = settings.bias_mode
+    if settings.filter == "accumulate" and mode == "constant" and area_cfg.accumulate_receiver_plane:
+        return "receiver-plane"
+    return mode
+
+
+def _bias_defines(mode: str) -> dict:
+    from texval.rasterized.bias_modes import BIAS_MODE_CODES
+
+    return {} if mode == "constant" else {"BIAS_MODE": BIAS_MODE_CODES[mode]}
+
+
+def _set_bias_uniforms(renderer, prog, lv, settings, mode: str) -> None:
+    from texval.rasterized.bias_modes import bias_uniforms
+
+    if mode != "constant":
+        for k, v in bias_uniforms(lv, settings.with_(bias_mode=mode)).items():
+            renderer.set(prog, k, v)
 
 
 @dataclass(frozen=True, eq=False)
@@ -281,7 +316,9 @@ def render_area(renderer, scene, index: int, settings, area_cfg, *, shading: boo
         k = {"none": 1, "pcf3": 3, "pcf5": 5}[area_cfg.accumulate_filter]
         fbo = renderer.framebuffer(w, h, 1)
         prog_depth = _program(renderer, MODE=MODES["depth"], PCF_K=1)
-        prog = _program(renderer, MODE=MODES["accumulate"], PCF_K=k)
+        mode = tap_bias_mode(settings, area_cfg)
+        prog = _program(renderer, MODE=MODES["accumulate"], PCF_K=k, WEIGHTS=WEIGHT_CODES[area_cfg.accumulate_weights],
+                        **_bias_defines(mode))
         depth_ms = light_ms = 0.0
         U_sum = shading_ms = 0.0
         # the depth pre-pass: the blended passes then add only the visible surface (depth test <=, no writes)
@@ -310,6 +347,7 @@ def render_area(renderer, scene, index: int, settings, area_cfg, *, shading: boo
             ctx.blend_func = moderngl.ONE, moderngl.ONE
             s = _bind(renderer, prog, scene, light, lvj, tex, settings, vp)
             renderer.set(prog, "weight", 1.0 / n)
+            _set_bias_uniforms(renderer, prog, lvj, settings, mode)
             renderer.draw(prog, objs, _per_object(renderer, scene, textures))
             s.release()
             ctx.disable(moderngl.BLEND)
@@ -325,14 +363,18 @@ def render_area(renderer, scene, index: int, settings, area_cfg, *, shading: boo
         t1 = time.perf_counter()
         out = renderer.read(fbo, h, w)
         light_ms += _finish_ms(ctx, t1)
-        V = out[..., 0]
-        used.update(light_samples=n, accumulate_filter=area_cfg.accumulate_filter, light_sample_seed=area_cfg.light_sample_seed)
+        # sum G V / sum G (geometry weights), the equal-weight mean where no point's G reaches the pixel
+        g = out[..., 1]
+        V = np.where(g > 0, out[..., 0] / np.where(g > 0, g, 1.0), out[..., 2])
+        used.update(light_samples=n, accumulate_filter=area_cfg.accumulate_filter, light_sample_seed=area_cfg.light_sample_seed,
+                    accumulate_weights=area_cfg.accumulate_weights, tap_bias_mode=mode, bias=float(settings.bias))
     else:
         tex, depth_ms = renderer.depth_pass(scene, proxy(light, lv), lv, settings)
         t1 = time.perf_counter()
         if filt == "pcss":
             nb, nf = area_cfg.pcss_blocker_taps, area_cfg.pcss_filter_taps
-            prog = _program(renderer, MODE=MODES["pcss"], N_BLOCKER=nb, N_FILTER=nf, PCF_K=1)
+            mode = tap_bias_mode(settings, area_cfg)
+            prog = _program(renderer, MODE=MODES["pcss"], N_BLOCKER=nb, N_FILTER=nf, PCF_K=1, **_bias_defines(mode))
             fbo = renderer.framebuffer(w, h, 1)
             fbo.use()
             fbo.clear(0.0, 0.0, 0.0, 0.0, depth=1.0)
@@ -341,6 +383,8 @@ def render_area(renderer, scene, index: int, settings, area_cfg, *, shading: boo
             s = _bind(renderer, prog, scene, light, lv, tex, settings, vp)
             seed = area_cfg.light_sample_seed
             renderer.set(prog, "receiver_plane", bool(area_cfg.pcss_receiver_plane))
+            renderer.set(prog, "tap_ray_min_cos", TAP_RAY_MIN_COS)
+            _set_bias_uniforms(renderer, prog, lv, settings, mode)
             renderer.set(prog, "blocker_offsets", light_offsets(light, pattern(area_cfg.pcss_pattern, nb, seed)))
             renderer.set(prog, "filter_offsets", light_offsets(light, pattern(area_cfg.pcss_pattern, nf, seed + 1)))
             renderer.draw(prog, objs, _per_object(renderer, scene, textures))
@@ -349,8 +393,8 @@ def render_area(renderer, scene, index: int, settings, area_cfg, *, shading: boo
             V = out[..., 0]
             blocker = np.where(valid & (out[..., 2] > 0), out[..., 2], np.nan).astype(np.float32)
             used.update(pcss_blocker_taps=nb, pcss_filter_taps=nf, pcss_pattern=area_cfg.pcss_pattern,
-                        pcss_receiver_plane=area_cfg.pcss_receiver_plane,
-                        pcss_search_plane="near", light_sample_seed=seed)
+                        pcss_receiver_plane=area_cfg.pcss_receiver_plane, tap_bias_mode=mode, bias=float(settings.bias),
+                        pcss_tap_ray_min_cos=TAP_RAY_MIN_COS, pcss_search_plane="near", light_sample_seed=seed)
         else:
             shadow, _ = renderer.light_pass(scene, proxy(light, lv), lv, tex, settings)
             V = shadow[..., 0]

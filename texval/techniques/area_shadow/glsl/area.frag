@@ -21,7 +21,17 @@
 //   MODE 1: one term of `accumulate`: the map of one point on the light,
 //           nearest compare (PCF_K 1) or PCF_K x PCF_K texels; output
 //           (weight * V, 0, 0, 0) for additive blending.
+//           With WEIGHTS 1 (geometry) each term is weighted by the point's
+//           geometry term G = cos(theta_l) cos(theta_r) / d^2 toward the
+//           receiver, V*'s own weight: output weight * (G V, G, V, 0), and
+//           V = sum G V / sum G (the equal-weight mean where sum G = 0);
+//           WEIGHTS 0: output weight * (V, 0, V, 0), the plain mean.
 //   MODE 2: depth only (the pre-pass of the blended accumulation).
+//   BIAS_MODE (1 receiver-plane, 2 adaptive; texval.rasterized.bias_modes,
+//   glsl/bias_modes.glsl of texval.rasterized): each tap compares the depth
+//   of the receiver's plane at its texel's centre (the map is a spot map,
+//   LIGHT_TYPE 0) instead of w (MODE 0: instead of tap_depth); a reference
+//   behind the apex (the plane turned away along that ray) falls back to w.
 // A tap outside the map sees no caster (lit, no blocker). Materials with an
 // opacity map are alpha-tested as in the other passes.
 in vec3 v_pos;
@@ -42,6 +52,7 @@ uniform float bias;           // metres of light-space depth
 uniform float normal_offset;  // texels
 uniform float weight;         // MODE 1: 1 / N
 uniform bool receiver_plane;  // MODE 0: each tap against the receiver's plane along its ray (else the receiver's depth)
+uniform float tap_ray_min_cos; // MODE 0, tap_depth: |cos| between the tap's ray and the plane below which w is used
 uniform sampler2D depth_nearest;
 uniform bool use_opacity_tex;
 uniform sampler2D opacity_tex;
@@ -52,6 +63,22 @@ uniform vec2 filter_offsets[N_FILTER];
 #endif
 
 layout(location = 0) out vec4 o_out;
+
+#define LIGHT_TYPE 0
+#ifndef BIAS_MODE
+#define BIAS_MODE 0
+#endif
+#ifndef WEIGHTS
+#define WEIGHTS 0
+#endif
+
+float light_depth(vec3 q) {
+    return dot(q - light_pos, light_axis);
+}
+
+#if BIAS_MODE != 0
+//#include "bias_modes.glsl"
+#endif
 
 float to_w(float z) {
     float ndc = 2.0 * z - 1.0;
@@ -69,17 +96,36 @@ float stored_w(vec3 q, ivec2 dt) {
     return to_w(texelFetch(depth_nearest, texel, 0).r);
 }
 
+// The depth the texel of `q` (offset by dt texels) is compared with: w, or
+// with BIAS_MODE the receiver plane's depth at that texel's centre.
+float texel_reference(vec3 q, ivec2 dt, float w) {
+#if BIAS_MODE != 0
+    vec4 clip = light_vp * vec4(q, 1.0);
+    if (clip.w <= 0.0) return w;
+    vec2 uv = clip.xy / clip.w * 0.5 + 0.5;
+    vec2 c = (floor(uv * resolution) + vec2(dt) + 0.5) / resolution;
+    float r = tap_reference(c, w);
+    return (r > 0.0 && !isinf(r) && !isnan(r)) ? r : w;
+#else
+    return w;
+#endif
+}
+
 // MODE 0: the depth a tap is compared with: where the map's ray through the tap
 // point q meets the receiver's tangent plane (p, n) with receiver_plane
 // (Isidoro 2006's receiver-plane depth, so that a receiver tilted to the light
 // does not find itself in the wide blocker search), else the receiver's w.
 float tap_depth(vec3 q, vec3 p, vec3 n, float w) {
+#if BIAS_MODE != 0
+    return texel_reference(q, ivec2(0), w);
+#else
     if (!receiver_plane) return w;
     vec3 r = q - light_pos;
     float den = dot(n, r);
-    if (abs(den) < 1e-6 * length(r)) return w;
+    if (abs(den) < tap_ray_min_cos * length(r)) return w;
     float lam = dot(n, p - light_pos) / den;
     return lam > 0.0 ? lam * dot(r, light_axis) : w;
+#endif
 }
 
 void main() {
@@ -91,6 +137,10 @@ void main() {
     float w0 = dot(v_pos - light_pos, light_axis);
     vec3 p = v_pos + n * (normal_offset * 2.0 * max(w0, 0.0) * tan_half / resolution * sin_theta);
     float w = dot(p - light_pos, light_axis);
+#if BIAS_MODE != 0
+    // the receiver's plane, from derivatives taken here in uniform control flow (before the alpha test's discard)
+    bias_setup(p, n, l, dFdx(p), dFdy(p));
+#endif
     vec2 st = vec2(v_uv.x, 1.0 - v_uv.y);
     if (use_opacity_tex && texture(opacity_tex, st).r < alpha_threshold) discard;
 #if MODE == 2
@@ -99,9 +149,20 @@ void main() {
     float lit = 0.0;
     for (int i = 0; i < PCF_K; ++i)
         for (int j = 0; j < PCF_K; ++j)
-            lit += (w - stored_w(p, ivec2(i - PCF_K / 2, j - PCF_K / 2)) <= bias) ? 1.0 : 0.0;
+        {
+            ivec2 dt = ivec2(i - PCF_K / 2, j - PCF_K / 2);
+            lit += (texel_reference(p, dt, w) - stored_w(p, dt) <= bias) ? 1.0 : 0.0;
+        }
     float V = w > 0.0 ? lit / float(PCF_K * PCF_K) : 0.0;
-    o_out = vec4(weight * V, 0.0, 0.0, 0.0);
+  #if WEIGHTS == 1
+    // the geometry term of this point of the light toward the receiver (V*'s weight)
+    vec3 dl = v_pos - light_pos;
+    float d2 = dot(dl, dl);
+    float G = max(dot(light_axis, dl), 0.0) * max(-dot(n, dl), 0.0) / (d2 * d2);
+    o_out = vec4(weight * G * V, weight * G, weight * V, 0.0);
+  #else
+    o_out = vec4(weight * V, 0.0, weight * V, 0.0);
+  #endif
 #else
     float V = 1.0;
     float w_b = -1.0;
