@@ -650,3 +650,31 @@ RESIDUAL_RMS_FACTOR = 1.5
 #: cell's spread as a normal; measured 1.1e-4 relative (critical bias) and
 #: 1.2e-4 (rate) on random slopes.
 RESIDUAL_CELL_REL = 0.01
+
+# -- accumulate and PCSS converging to V* (tests/techniques/area_shadow/test_area_convergence.py) --------------
+
+#: accumulate on the plate scene (1024-texel maps, 64 jittered points, 128 x 128 view) against the traced sum
+#: over the same points with its own weights: the maps differ from the traced segments only where a point's
+#: ray passes within a texel (about 2 mm) of the plate's edge, a few pixels per point; measured mean 0.00059
+#: (geometry) and 0.00060 (equal) over 6656 penumbra pixels. 2.5 x:
+AREA_WEIGHTS_OWN_MAE_MAX = 0.0015
+#: ... and against the other weighting's sum: the two sums differ by 0.0033 in the mean there (G = 9 / d^4
+#: varies by about 10 % across the 0.8 x 0.6 m light seen from the floor); measured 0.0037 and 0.0038.
+AREA_WEIGHTS_OTHER_MAE_MIN = 0.0025
+#: area_cube at 64 x 64, 64 maps of 1024 texels, bias 0.02, V* at 256 samples: the constant bias alone
+#: (--accumulate-receiver-plane off) leaves a signed error of -0.0043 (acne of single maps on receivers lit
+#: at grazing angles); with the receiver-plane taps (accumulate's default) -0.00013, and adaptive the same
+#: (the cube and floor are flat facets). The bounds sit between, 2 x from each side:
+AREA_CONSTANT_BIAS_SIGNED_MIN = 0.002
+AREA_PLANE_BIAS_SIGNED_MAX = 0.001
+#: PCSS (64 maps' view, 1024 texels) under --bias-mode constant (its tap-ray plane rule): acne rate measured
+#: 0.0040; receiver-plane 0.00036 (the test asks for at most a quarter). Half the measured:
+AREA_PCSS_CONSTANT_ACNE_MIN = 0.002
+#: MAE / reference noise MAE of accumulate at 64 maps (64 x 64 views, 1024-texel maps, V* at 256 samples):
+#: measured 2.0 (area_soft) and 2.4 (area_cube); the raster's own sampling error at 64 jittered points is
+#: still part of it (it is 1.2 and 1.5 at 256 maps). The old accumulation (equal weights, constant bias)
+#: measured 6.7 and 14.2 there. Between, closer to the new:
+AREA_CONVERGENCE_FAST_RATIO_MAX = 3.5
+#: The requirement at 256 maps (128 x 128 views, 2048-texel maps, V* at 256 samples): within 3 x the
+#: reference's noise MAE.
+AREA_CONVERGENCE_RATIO_MAX = 3.0

@@ -138,7 +138,8 @@ def _analytic_width(scene):
 
 
 @pytest.mark.parametrize("filt,cfg_kw,rel", [("pcss", {}, tol.AREA_PCSS_WIDTH_REL_TOL),
-                                             ("accumulate", {"light_samples": 256}, tol.AREA_ACCUMULATE_WIDTH_REL_TOL)])
+                                             ("accumulate", {"light_samples": 256, "accumulate_weights": "equal"},
+                                              tol.AREA_ACCUMULATE_WIDTH_REL_TOL)])
 def test_penumbra_width_of_a_parallel_plate(renderer, plate, filt, cfg_kw, rel):
     from helpers import ShadowMapConfig
 
@@ -160,7 +161,8 @@ def _disk_plate(plate):
     return dataclasses.replace(plate, lights=(DiskLight(lt.position, lt.look_at, 0.35, lt.radiance),))
 
 
-@pytest.mark.parametrize("filt,cfg_kw,mae_max", [("accumulate", {"light_samples": 256}, tol.AREA_DISK_ACCUMULATE_MAE_MAX),
+@pytest.mark.parametrize("filt,cfg_kw,mae_max", [("accumulate", {"light_samples": 256, "accumulate_weights": "equal"},
+                                                  tol.AREA_DISK_ACCUMULATE_MAE_MAX),
                                                  ("pcss", {}, tol.AREA_DISK_PCSS_MAE_MAX)])
 def test_disk_light_over_a_parallel_plate_matches_the_cut_disk(renderer, plate, filt, cfg_kw, mae_max):
     """Behind the plate's straight edge a floor point at x sees the disk cut by the line x_l = -x (d_r - d_b) / d_b:

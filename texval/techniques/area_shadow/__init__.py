@@ -15,7 +15,9 @@ fields plus what each light's maps used (``settings.area_maps``).
 
 Refused before anything renders (one line, exit 2): ``pcss`` or
 ``accumulate`` with a delta light to measure (they need a light with an
-extent); a moment-map filter or cascades with an area light; the same
+extent); ``--bias-mode receiver-plane`` or ``adaptive`` with
+``--pcss-receiver-plane off`` or ``--accumulate-receiver-plane off``
+(the taps cannot be compared with both the plane and the receiver's depth); a moment-map filter or cascades with an area light; the same
 filters in ``texval sweep`` (:meth:`AreaShadow.check_sweep`), whose area-light
 units are :mod:`.sweep`'s. pyrender and three.js
 report area lights ``unsupported`` with the reason (their support tables).
@@ -70,6 +72,14 @@ class AreaShadow(TechniqueBase):
                                               f"{sc.name!r} is not one{hint}")
             if not area:
                 raise OptionError("--filter", f"{filt} is for area lights, and scene {sc.name!r} has none that casts shadows")
+        mode = getattr(session.raster_settings(), "bias_mode", "constant")
+        if filt in SOFT_FILTERS and mode != "constant":
+            cfg = session.config(AreaShadowConfig)
+            own = {"pcss": ("pcss_receiver_plane", "--pcss-receiver-plane"),
+                   "accumulate": ("accumulate_receiver_plane", "--accumulate-receiver-plane")}[filt]
+            if not getattr(cfg, own[0]):
+                raise OptionError("--bias-mode", f"{mode} compares each {filt} tap with the receiver's plane, and {own[1]} off "
+                                                 "compares it with the receiver's own depth: give one of them")
         if area and getattr(session.raster_settings(), "cascades", 1) > 1:
             i = area[0]
             raise OptionError("--cascades", f"cascaded maps are for directional lights, and light {i} ({sc.lights[i].type}) "

@@ -28,9 +28,13 @@ SUPPORT_KEY = "area_shadow"
 
 def describe(settings, cfg) -> str:
     f = settings.filter
+    from texval.techniques.area_shadow.passes import tap_bias_mode
+
     what = {"pcss": f"PCSS ({cfg.pcss_blocker_taps} blocker / {cfg.pcss_filter_taps} filter taps, {cfg.pcss_pattern})",
-            "accumulate": f"the average of {cfg.light_samples} maps ({cfg.accumulate_filter})"}.get(f, f"a hard map from the centre, filter {f}")
-    return f"area lights: {what} at {settings.resolution} texels, bias {settings.bias:g}"
+            "accumulate": f"the {cfg.accumulate_weights}-weighted average of {cfg.light_samples} maps ({cfg.accumulate_filter})"
+            }.get(f, f"a hard map from the centre, filter {f}")
+    mode = tap_bias_mode(settings, cfg) if f in ("pcss", "accumulate") else settings.bias_mode
+    return f"area lights: {what} at {settings.resolution} texels, bias {settings.bias:g} ({mode})"
 
 
 def support(session, light, filt):
