@@ -234,7 +234,7 @@ def basis(cam):
 
 #: Library scenes with area lights: KHR_lights_punctual has no area lights, so
 #: these cannot be written (test_area_light_scene_refused).
-AREA_LIGHT_SCENES = ("area_soft",)
+AREA_LIGHT_SCENES = ("area_soft", "area_cube")
 
 
 @pytest.mark.parametrize("name", [n for n in library_names() if n not in AREA_LIGHT_SCENES])

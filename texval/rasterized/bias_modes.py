@@ -49,7 +49,11 @@ Degenerate cases (fall back to w_ref = w, the constant bias alone)
     Rays through texel centres nearly parallel to the plane are treated the
     same way (adaptive, and cube maps).
 
-Supported filters: ``none``, ``pcf3``, ``pcf5`` and ``hw``. For ``hw`` the
+Supported filters: ``none``, ``pcf3``, ``pcf5`` and ``hw``, and the area
+lights' ``pcss`` and ``accumulate``, whose shader
+(``texval/techniques/area_shadow/glsl/area.frag``, a spot map per light
+point) includes the same snippet and compares each tap with the plane at
+the centre of the texel it reads. For ``hw`` the
 2 x 2 bilinear compare is then done by hand, each texel against the plane
 at its centre, because the sampler's compare takes one reference for all
 four. ``depth-bilinear`` and the moment maps compare no texel, so they have

@@ -4,7 +4,8 @@
 // compares the depth of a plane through the receiver at the tap's texel
 // centre, w_ref_i, against its stored depth w'_i: lit when
 // w_ref_i - w'_i <= bias (constant: w_ref_i = w). Pasted into light.frag
-// after its depth helpers (to_w, light_depth). Every number is a uniform.
+// after its depth helpers (to_w, light_depth), and into the area lights'
+// area.frag (texval.techniques.area_shadow). Every number is a uniform.
 uniform mat4 light_vp_inv;          // spot / directional: clip -> camera-relative world
 uniform float bias_plane_min_cos;   // |n . l| below this: the plane is edge-on to the light
 uniform float derivative_min_sin;   // sin(dpdx, dpdy) below this: screen derivatives degenerate

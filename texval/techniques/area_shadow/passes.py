@@ -34,10 +34,18 @@ hard (``--filter none|pcf3|pcf5|hw|depth-bilinear``)
     N maps from stratified points on the light
     (:func:`texval.scenes.area.jittered_grid` mapped by the light's own
     ``sample_area``), each looked up with the accumulate filter and added
-    with weight 1/N by blending over a depth pre-pass (MODE 1 and 2), read
-    back once. The weights are equal (a renderer's average), where V*
-    weights the light's points by the geometry term: the two agree as N
-    grows up to that weighting, resolution and bias.
+    by blending over a depth pre-pass (MODE 1 and 2), read back once. With
+    the config's ``accumulate_weights`` ``geometry`` (the default) each
+    map's V_j is weighted per pixel by its point's geometry term G_j toward
+    the receiver, V = sum G_j V_j / sum G_j (V*'s own weights); ``equal``
+    is the plain mean. The taps compare with the bias mode of
+    :func:`tap_bias_mode` (receiver-plane by default), so V tends to V* as
+    N grows, up to the maps' texels.
+Bias modes (``pcss`` and ``accumulate``)
+    ``--bias-mode receiver-plane`` or ``adaptive``: each tap is compared
+    with the receiver plane's depth at the centre of the texel it reads
+    (``bias_modes.glsl`` of :mod:`texval.rasterized.bias_modes`, included
+    in ``area.frag`` with the map as a spot map), plus ``--bias``.
 
 Shading (``render_area(..., shading=True)``, untimed)
     U, the technique's unshadowed radiance of the light toward the camera
