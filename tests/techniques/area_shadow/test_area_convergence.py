@@ -159,7 +159,7 @@ def test_accumulate_error_falls_toward_the_reference_noise(name):
     assert old["visibility_mae"] > tol.AREA_CONVERGENCE_FAST_RATIO_MAX * noise, (old["visibility_mae"], noise)
 
 
-@pytest.mark.slow  # about 60 s: two scenes at 256 maps of 2048 texels
+@pytest.mark.slow  # 10 s on a quiet machine, 30-60 s under load: two scenes at 256 maps of 2048 texels
 @pytest.mark.parametrize("name", ["area_soft", "area_cube"])
 def test_accumulate_at_256_maps_is_within_3x_the_reference_noise(name):
     """128 x 128 views, 2048-texel maps (compare's default), V* at its default 256 samples: at 256 maps the MAE is
