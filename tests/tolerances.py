@@ -576,12 +576,15 @@ AREA_PCSS_WIDTH_REL_TOL = 0.06
 #: of a stratum in the mean) and the map's texels; measured -1.6 %.
 AREA_ACCUMULATE_WIDTH_REL_TOL = 0.03
 #: accumulate against the reference V* (area_soft at 96 x 96, 1024-texel map,
-#: 64 reference samples): its visibility MAE falls with N (0.0275, 0.0124,
-#: 0.0080, 0.0063, 0.0059 at N = 1, 4, 16, 64, 256) to a floor of the map's
-#: texels and bias, the equal weights of the maps against V*'s
-#: geometry-term weights, and the reference's own noise (its MAE floor
-#: sqrt(2/pi) stderr is 0.0021). At N = 64 it must be under this, about
-#: 1.6 x the measured floor.
+#: 64 reference samples): its visibility MAE fell with N (0.0275, 0.0124,
+#: 0.0080, 0.0063, 0.0059 at N = 1, 4, 16, 64, 256) to a floor of the equal
+#: weights and the constant bias; with the geometry weights and the
+#: receiver-plane taps (the defaults) it is 0.0228, 0.0090, 0.0042, 0.0027,
+#: 0.0023, down to the reference's own noise (its MAE floor sqrt(2/pi)
+#: stderr is 0.0021; benchmarks/area_convergence.py --scenes area_soft
+#: --view 96 --resolution 1024 --reference-samples 64 --maps 1,4,16,64,256).
+#: At N = 64 it must be under this (the old floor's 1.6 x; the tight bounds are
+#: test_area_convergence.py's).
 AREA_ACCUMULATE_MAE_MAX = 0.01
 #: A disk light over the same plate against the exact share of the disk on
 #: the lit side of the edge's line (equal weights, as accumulate and PCSS
