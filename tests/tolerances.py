@@ -576,12 +576,15 @@ AREA_PCSS_WIDTH_REL_TOL = 0.06
 #: of a stratum in the mean) and the map's texels; measured -1.6 %.
 AREA_ACCUMULATE_WIDTH_REL_TOL = 0.03
 #: accumulate against the reference V* (area_soft at 96 x 96, 1024-texel map,
-#: 64 reference samples): its visibility MAE falls with N (0.0275, 0.0124,
-#: 0.0080, 0.0063, 0.0059 at N = 1, 4, 16, 64, 256) to a floor of the map's
-#: texels and bias, the equal weights of the maps against V*'s
-#: geometry-term weights, and the reference's own noise (its MAE floor
-#: sqrt(2/pi) stderr is 0.0021). At N = 64 it must be under this, about
-#: 1.6 x the measured floor.
+#: 64 reference samples): its visibility MAE fell with N (0.0275, 0.0124,
+#: 0.0080, 0.0063, 0.0059 at N = 1, 4, 16, 64, 256) to a floor of the equal
+#: weights and the constant bias; with the geometry weights and the
+#: receiver-plane taps (the defaults) it is 0.0228, 0.0090, 0.0042, 0.0027,
+#: 0.0023, down to the reference's own noise (its MAE floor sqrt(2/pi)
+#: stderr is 0.0021; benchmarks/area_convergence.py --scenes area_soft
+#: --view 96 --resolution 1024 --reference-samples 64 --maps 1,4,16,64,256).
+#: At N = 64 it must be under this (the old floor's 1.6 x; the tight bounds are
+#: test_area_convergence.py's).
 AREA_ACCUMULATE_MAE_MAX = 0.01
 #: A disk light over the same plate against the exact share of the disk on
 #: the lit side of the edge's line (equal weights, as accumulate and PCSS
@@ -702,3 +705,30 @@ STDERR_SPREAD_RATIO_RANGE = (0.75, 1.33)
 #: pixels; the shapes of the estimators' errors are near-normal (16 batches, stratified samples), not exactly. A
 #: standard error reported x2 or x0.5 gives 0.5 or 2.
 NOISE_MAE_RATIO_RANGE = (0.8, 1.25)
+# -- accumulate and PCSS converging to V* (tests/techniques/area_shadow/test_area_convergence.py) --------------
+
+#: accumulate on the plate scene (1024-texel maps, 64 jittered points, 128 x 128 view) against the traced sum
+#: over the same points with its own weights: the maps differ from the traced segments only where a point's
+#: ray passes within a texel (about 2 mm) of the plate's edge, a few pixels per point; measured mean 0.00059
+#: (geometry) and 0.00060 (equal) over 6656 penumbra pixels. 2.5 x:
+AREA_WEIGHTS_OWN_MAE_MAX = 0.0015
+#: ... and against the other weighting's sum: the two sums differ by 0.0033 in the mean there (G = 9 / d^4
+#: varies by about 10 % across the 0.8 x 0.6 m light seen from the floor); measured 0.0037 and 0.0038.
+AREA_WEIGHTS_OTHER_MAE_MIN = 0.0025
+#: area_cube at 64 x 64, 64 maps of 1024 texels, bias 0.02, V* at 256 samples: the constant bias alone
+#: (--accumulate-receiver-plane off) leaves a signed error of -0.0043 (acne of single maps on receivers lit
+#: at grazing angles); with the receiver-plane taps (accumulate's default) -0.00013, and adaptive the same
+#: (the cube and floor are flat facets). The bounds sit between, 2 x from each side:
+AREA_CONSTANT_BIAS_SIGNED_MIN = 0.002
+AREA_PLANE_BIAS_SIGNED_MAX = 0.001
+#: PCSS (64 maps' view, 1024 texels) under --bias-mode constant (its tap-ray plane rule): acne rate measured
+#: 0.0040; receiver-plane 0.00036 (the test asks for at most a quarter). Half the measured:
+AREA_PCSS_CONSTANT_ACNE_MIN = 0.002
+#: MAE / reference noise MAE of accumulate at 64 maps (64 x 64 views, 1024-texel maps, V* at 256 samples):
+#: measured 2.0 (area_soft) and 2.4 (area_cube); the raster's own sampling error at 64 jittered points is
+#: still part of it (it is 1.2 and 1.5 at 256 maps). The old accumulation (equal weights, constant bias)
+#: measured 6.7 and 14.2 there. Between, closer to the new:
+AREA_CONVERGENCE_FAST_RATIO_MAX = 3.5
+#: The requirement at 256 maps (128 x 128 views, 2048-texel maps, V* at 256 samples): within 3 x the
+#: reference's noise MAE.
+AREA_CONVERGENCE_RATIO_MAX = 3.0

@@ -15,7 +15,9 @@ fields plus what each light's maps used (``settings.area_maps``).
 
 Refused before anything renders (one line, exit 2): ``pcss`` or
 ``accumulate`` with a delta light to measure (they need a light with an
-extent); a moment-map filter or cascades when only area lights are measured
+extent); ``--bias-mode receiver-plane`` or ``adaptive`` with
+``--pcss-receiver-plane off`` or ``--accumulate-receiver-plane off``
+(the taps cannot be compared with both the plane and the receiver's depth); a moment-map filter or cascades when only area lights are measured
 (with delta lights too, those use them and the area lights' entries are
 ``unsupported`` with the reason); the same
 filters in ``texval sweep`` (:meth:`AreaShadow.check_sweep`), whose area-light
@@ -72,6 +74,14 @@ class AreaShadow(TechniqueBase):
                                               f"{sc.name!r} is not one{hint}")
             if not area:
                 raise OptionError("--filter", f"{filt} is for area lights, and scene {sc.name!r} has none that casts shadows")
+        mode = getattr(session.raster_settings(), "bias_mode", "constant")
+        if filt in SOFT_FILTERS and mode != "constant":
+            cfg = session.config(AreaShadowConfig)
+            own = {"pcss": ("pcss_receiver_plane", "--pcss-receiver-plane"),
+                   "accumulate": ("accumulate_receiver_plane", "--accumulate-receiver-plane")}[filt]
+            if not getattr(cfg, own[0]):
+                raise OptionError("--bias-mode", f"{mode} compares each {filt} tap with the receiver's plane, and {own[1]} off "
+                                                 "compares it with the receiver's own depth: give one of them")
         refused = self.settings_refusal(session)
         if refused is not None and not delta:  # no technique in the run takes the option: bad input
             raise OptionError(*refused)
