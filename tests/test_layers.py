@@ -83,7 +83,7 @@ THIRD_PARTY_PRIVATE = {
     ("rasterized/pyrender_backend.py", "_get_light_cam_matrices"): "pyrender's shadow-map matrices, read back for the check of its V",
     ("rasterized/pyrender_backend.py", "_get_shadow_camera"): "pyrender's shadow camera (texel size)",
     ("rasterized/pyrender_backend.py", "_texid"): "the GL name of pyrender's shadow texture",
-    ("scenes/loader.py", "_cache"): "trimesh's geometry cache, cleared after an in-place transform",
+    ("scenes/meshes.py", "_cache"): "trimesh's geometry cache, cleared after an in-place transform",
 }
 
 

@@ -23,8 +23,8 @@ from texval.scenes import (
     library_path,
     load_scene,
 )
+from texval.scenes.images import read_image_pillow
 from texval.scenes.loader import (
-    _read_image_pillow,
     fit_near_far,
     load_scene_file,
     object_to_world,
@@ -930,7 +930,7 @@ def test_unreadable_texture(tmp_path):
 def test_pillow_fallback_matches(tmp_path):
     img = np.arange(2 * 3 * 4, dtype=np.uint8).reshape(2, 3, 4) * 10
     _png(tmp_path / "p.png", img)
-    data, is8 = _read_image_pillow(tmp_path / "p.png")
+    data, is8 = read_image_pillow(tmp_path / "p.png")
     assert is8
     np.testing.assert_allclose(data, img / 255.0, atol=1e-7)
 
