@@ -207,8 +207,7 @@ class GltfDocument(Checker):
             return self._buffers[i]
         key = f"buffers[{i}]"
         b = self.item("buffers", i)
-        if "byteLength" not in b:
-            self.fail(f"{key}.byteLength", "required key is missing")
+        self.require(b, key, "byteLength")
         blen = self.integer(b["byteLength"], f"{key}.byteLength", 1)
         if "uri" in b:
             data, _ = self.uri_bytes(b["uri"], f"{key}.uri", "buffer")
@@ -227,12 +226,10 @@ class GltfDocument(Checker):
         """``(buffer bytes, byteOffset, byteLength, byteStride)`` of a checked buffer view."""
         key = f"bufferViews[{i}]"
         bv = self.item("bufferViews", i)
-        if "buffer" not in bv:
-            self.fail(f"{key}.buffer", "required key is missing")
+        self.require(bv, key, "buffer")
         bi = self.ref(bv["buffer"], f"{key}.buffer", "buffers")
         off = self.integer(bv.get("byteOffset", 0), f"{key}.byteOffset", 0)
-        if "byteLength" not in bv:
-            self.fail(f"{key}.byteLength", "required key is missing")
+        self.require(bv, key, "byteLength")
         length = self.integer(bv["byteLength"], f"{key}.byteLength", 1)
         stride = None
         if "byteStride" in bv:
@@ -257,12 +254,8 @@ class GltfDocument(Checker):
         ai = self.ref(v, key, "accessors")
         akey = f"accessors[{ai}]"
         acc = self.item("accessors", ai)
-        for k in ("componentType", "count", "type"):
-            if k not in acc:
-                self.fail(f"{akey}.{k}", "required key is missing")
-        t = self.string(acc["type"], f"{akey}.type")
-        if t not in NCOMP:
-            self.fail(f"{akey}.type", f"unknown accessor type {t!r} (one of {', '.join(NCOMP)})")
+        self.require(acc, akey, "componentType", "count", "type")
+        t = self.choice(acc["type"], f"{akey}.type", tuple(NCOMP), "accessor type")
         ct = self.integer(acc["componentType"], f"{akey}.componentType", 0)
         if ct not in COMPONENTS:
             self.fail(f"{akey}.componentType", f"unknown component type {ct} (one of {', '.join(str(c) for c in COMPONENTS)})")

@@ -74,11 +74,8 @@ class LightCameraReader(GltfDocument):
     def light(self, li: int, ni: int, world: np.ndarray, verts: np.ndarray):
         lkey = f"extensions.KHR_lights_punctual.lights[{li}]"
         lt = self.table(self.doc["extensions"]["KHR_lights_punctual"]["lights"][li], lkey)
-        if "type" not in lt:
-            self.fail(f"{lkey}.type", "required key is missing")
-        t = self.string(lt["type"], f"{lkey}.type")
-        if t not in ("spot", "point", "directional"):
-            self.fail(f"{lkey}.type", f"unknown light type {t!r} (spot, point or directional)")
+        self.require(lt, lkey, "type")
+        t = self.choice(lt["type"], f"{lkey}.type", ("spot", "point", "directional"), "light type")
         nm = lt.get("name")
         who = f"{t} light {nm!r}" if isinstance(nm, str) and nm else f"{t} light {li}"
         unknown = sorted(k for k in lt if k not in _LIGHT_KEYS)
@@ -101,31 +98,39 @@ class LightCameraReader(GltfDocument):
         if t != "point" and not (alen > 0.0 and math.isfinite(alen)):
             self.fail(nkey, f"its world transform collapses the {t} light's direction (-z) to zero")
         if "range" in lt:
-            rng = self.number(lt["range"], f"{lkey}.range", 0.0, lo_open=True)
-            if t == "directional":
-                self.warn(f"{lkey}.range", f"{who}: range is not defined for directional lights: ignored")
-            else:
-                far = float(np.linalg.norm(verts - pos, axis=1).max())
-                if rng < far:
-                    self.fail(
-                        f"{lkey}.range",
-                        f"is {rng:g} m, but the scene's geometry reaches {far:.6g} m from the light ({nkey}); "
-                        f"format 1 lights have no range (inverse-square falloff everywhere): remove range or "
-                        f"make it at least {far:.6g}",
-                    )
-                window = max(0.0, 1.0 - (far / rng) ** 4)
-                self.warn(
-                    f"{lkey}.range",
-                    f"{who}: range {rng:g} m covers the scene, and is read as no range: texval's lights fall off "
-                    f"as inverse square everywhere, where a renderer may fade toward the range "
-                    f"(KHR_lights_punctual's suggested window 1 - (d/range)^4 is {window:.3g} at the farthest "
-                    f"vertex, {far:.4g} m away)",
-                )
+            self._range(lt, lkey, who, t, pos, verts, nkey)
         if t == "point":
             return PointLight(position=pos, intensity=rgb, casts_shadows=casts)
         axis = axis / alen
         if t == "directional":
             return DirectionalLight(direction=axis, irradiance=rgb, casts_shadows=casts)
+        return self._spot(lt, lkey, who, pos, axis, rgb, casts)
+
+    def _range(self, lt, lkey, who, t, pos, verts, nkey) -> None:
+        """A light's ``range``: an error short of a vertex, else read as no range (with a warning)."""
+        rng = self.number(lt["range"], f"{lkey}.range", 0.0, lo_open=True)
+        if t == "directional":
+            self.warn(f"{lkey}.range", f"{who}: range is not defined for directional lights: ignored")
+        else:
+            far = float(np.linalg.norm(verts - pos, axis=1).max())
+            if rng < far:
+                self.fail(
+                    f"{lkey}.range",
+                    f"is {rng:g} m, but the scene's geometry reaches {far:.6g} m from the light ({nkey}); "
+                    f"format 1 lights have no range (inverse-square falloff everywhere): remove range or "
+                    f"make it at least {far:.6g}",
+                )
+            window = max(0.0, 1.0 - (far / rng) ** 4)
+            self.warn(
+                f"{lkey}.range",
+                f"{who}: range {rng:g} m covers the scene, and is read as no range: texval's lights fall off "
+                f"as inverse square everywhere, where a renderer may fade toward the range "
+                f"(KHR_lights_punctual's suggested window 1 - (d/range)^4 is {window:.3g} at the farthest "
+                f"vertex, {far:.4g} m away)",
+            )
+
+    def _spot(self, lt, lkey, who, pos, axis, rgb, casts) -> SpotLight:
+        """A spot light's cone: a hard cone at ``outerConeAngle``, ``innerConeAngle`` kept as a note."""
         if "spot" not in lt:
             self.fail(f"{lkey}.spot", "required key is missing (a spot light needs its cone angles)")
         sk = f"{lkey}.spot"
@@ -162,6 +167,34 @@ class LightCameraReader(GltfDocument):
         )
 
     def camera(self, cam_nodes, worlds, bounds, skey) -> Camera:
+        ci = self._camera_index(cam_nodes, skey)
+        placed = [ni for c, ni in cam_nodes if c == ci]
+        ckey = f"cameras[{ci}]"
+        if not placed:
+            self.fail(ckey, f"camera {ci} is not placed by any node of {skey}")
+        if len(placed) > 1:
+            self.warn(ckey, f"camera {ci} is placed by {len(placed)} nodes; using the first, nodes[{placed[0]}]")
+        ni = placed[0]
+        cam = self.item("cameras", ci)
+        fov, znear, zfar, aspect = self._perspective(cam, ckey)
+        pk = f"{ckey}.perspective"
+        res = self._resolution(cam, ckey, pk, aspect)
+        world = worlds[ni]
+        pos = world[:3, 3].copy()
+        fwd = world[:3, :3] @ np.array([0.0, 0.0, -1.0])
+        up = world[:3, :3] @ np.array([0.0, 1.0, 0.0])
+        nkey = f"nodes[{ni}]"
+        fl, ul = float(np.linalg.norm(fwd)), float(np.linalg.norm(up))
+        if not (fl > 0 and ul > 0) or np.linalg.norm(np.cross(fwd / fl, up / ul)) < 1e-9:
+            self.fail(nkey, "its world transform leaves the camera no view direction (-z) and up (+y)")
+        fwd, up = fwd / fl, up / ul
+        near, far = fit_near_far(bounds, pos, fwd, znear, zfar)
+        if not near < far:
+            self.fail(f"{pk}.znear", f"must be less than the far distance fitted to the scene ({far:g}), got {near:g}")
+        return Camera(position=pos, look_at=pos + fwd, up=up, fov_y=fov, resolution=res, near=near, far=far)
+
+    def _camera_index(self, cam_nodes, skey) -> int:
+        """The index of the camera: the first placed, or the one ``camera_arg`` names."""
         cameras = self.top("cameras")
         arg = self.camera_arg
         if arg is None:
@@ -183,28 +216,19 @@ class LightCameraReader(GltfDocument):
             if len(hits) > 1:
                 self.fail("cameras", f"{len(hits)} cameras are named {arg!r}: give the index instead")
             ci = hits[0]
-        placed = [ni for c, ni in cam_nodes if c == ci]
-        ckey = f"cameras[{ci}]"
-        if not placed:
-            self.fail(ckey, f"camera {ci} is not placed by any node of {skey}")
-        if len(placed) > 1:
-            self.warn(ckey, f"camera {ci} is placed by {len(placed)} nodes; using the first, nodes[{placed[0]}]")
-        ni = placed[0]
-        cam = self.item("cameras", ci)
-        if "type" not in cam:
-            self.fail(f"{ckey}.type", "required key is missing")
+        return ci
+
+    def _perspective(self, cam: dict, ckey: str) -> tuple[float, float, float | None, float | None]:
+        """``(fov_y degrees, znear, zfar or None, aspectRatio or None)`` of a perspective camera."""
+        self.require(cam, ckey, "type")
         t = self.string(cam["type"], f"{ckey}.type")
         if t == "orthographic":
             self.fail(f"{ckey}.type", "orthographic cameras are not supported: format 1 cameras are perspective")
-        if t != "perspective":
-            self.fail(f"{ckey}.type", f"unknown camera type {t!r} (perspective or orthographic)")
+        self.choice(t, f"{ckey}.type", ("perspective", "orthographic"), "camera type")
         pk = f"{ckey}.perspective"
-        if "perspective" not in cam:
-            self.fail(pk, "required key is missing")
+        self.require(cam, ckey, "perspective")
         p = self.table(cam["perspective"], pk)
-        for k in ("yfov", "znear"):
-            if k not in p:
-                self.fail(f"{pk}.{k}", "required key is missing")
+        self.require(p, pk, "yfov", "znear")
         yfov = self.number(p["yfov"], f"{pk}.yfov", 0.0, lo_open=True)
         fov = math.degrees(yfov)
         if not 1.0 < fov < 179.0:
@@ -214,7 +238,10 @@ class LightCameraReader(GltfDocument):
         if zfar is not None and not znear < zfar:
             self.fail(f"{pk}.zfar", f"must be greater than znear ({znear:g}), got {zfar:g}")
         aspect = self.number(p["aspectRatio"], f"{pk}.aspectRatio", 0.0, lo_open=True) if "aspectRatio" in p else None
+        return fov, znear, zfar, aspect
 
+    def _resolution(self, cam: dict, ckey: str, pk: str, aspect: float | None) -> tuple[int, int]:
+        """The view resolution: the camera's ``extras.resolution``, the given one, or the default."""
         extras = cam.get("extras", {})
         res_key = f"{ckey}.extras.resolution"
         if isinstance(extras, dict) and "resolution" in extras:
@@ -238,20 +265,7 @@ class LightCameraReader(GltfDocument):
                 f"{pk}.aspectRatio",
                 f"is {aspect:g}, but the view resolution {res[0]}x{res[1]} ({origin}) has aspect {res[0] / res[1]:g}",
             )
-
-        world = worlds[ni]
-        pos = world[:3, 3].copy()
-        fwd = world[:3, :3] @ np.array([0.0, 0.0, -1.0])
-        up = world[:3, :3] @ np.array([0.0, 1.0, 0.0])
-        nkey = f"nodes[{ni}]"
-        fl, ul = float(np.linalg.norm(fwd)), float(np.linalg.norm(up))
-        if not (fl > 0 and ul > 0) or np.linalg.norm(np.cross(fwd / fl, up / ul)) < 1e-9:
-            self.fail(nkey, "its world transform leaves the camera no view direction (-z) and up (+y)")
-        fwd, up = fwd / fl, up / ul
-        near, far = fit_near_far(bounds, pos, fwd, znear, zfar)
-        if not near < far:
-            self.fail(f"{pk}.znear", f"must be less than the far distance fitted to the scene ({far:g}), got {near:g}")
-        return Camera(position=pos, look_at=pos + fwd, up=up, fov_y=fov, resolution=res, near=near, far=far)
+        return res
 
     @staticmethod
     def _camera_list(cameras) -> str:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import tempfile
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 
@@ -66,8 +67,7 @@ class MaterialReader(GltfDocument):
     def texture_info(self, info, key: str) -> tuple[int, bool]:
         """``(images index, repeats)`` of a textureInfo; ``repeats``: its sampler does not clamp."""
         info = self.table(info, key)
-        if "index" not in info:
-            self.fail(f"{key}.index", "required key is missing")
+        self.require(info, key, "index")
         ti = self.ref(info["index"], f"{key}.index", "textures")
         tc = self.integer(info.get("texCoord", 0), f"{key}.texCoord", 0)
         if tc != 0:
@@ -156,6 +156,44 @@ class MaterialReader(GltfDocument):
         if mi is None:  # glTF's default material
             self._material_repeat[mi] = False
             return Material(name=name, type="glossy", albedo=np.ones(3), specular=np.array([1.0]), roughness=1.0)
+        f = self._material_keys(mi)
+        common = dict(name=name, **self._alpha(f))
+        self._material_repeat[mi] = f.repeat
+        if np.any(f.emf > 0.0):
+            if np.any(f.bcf[:3] > 0.0):
+                self.fail(
+                    f"{f.key}.emissiveFactor",
+                    f"the material emits light but its baseColorFactor [{', '.join(f'{x:g}' for x in f.bcf[:3])}] is not black: format 1's "
+                    "emissive surfaces are unlit; make the base colour black or drop the emission",
+                )
+            radiance = self._color_value(f.emf * f.strength * GLTF_EMISSION_TO_RADIANCE, f.emt, f"{f.key}.emissiveTexture")
+            return Material(type="emissive", radiance=radiance, **common)
+        metallic, rough, m_map = self._metallic_roughness(f)
+        pk = f.pk
+        albedo = self._color_value(f.bcf[:3], f.bct, f"{pk}.baseColorTexture")
+        if m_map is None and metallic == 0.0:
+            return Material(type="diffuse", albedo=albedo, **common)
+        if m_map is None and metallic == 1.0 and rough == 0.0:
+            tint = np.asarray(albedo.data if isinstance(albedo, Texture) else albedo)
+            if float(np.abs(tint - 1.0).max()) > 1.0 / 255.0:
+                self.warn(
+                    f"{pk}.baseColorFactor",
+                    "a mirror (metallic 1, roughness 0) in format 1 reflects everything (reflectance 1): "
+                    "its base-colour tint is dropped",
+                )
+            return Material(type="mirror", **common)
+        if rough == 0.0:
+            what = "a metallic map" if m_map is not None else f"metallic {metallic:g}"
+            self.fail(
+                f"{pk}.roughnessFactor",
+                f"roughness 0 with {what} is a partial mirror, which format 1 cannot represent "
+                "(glossy needs roughness > 0; mirror needs metallic 1)",
+            )
+        specular = self.make_texture(f.mrt, m_map, "data") if m_map is not None else np.array([metallic])
+        return Material(type="glossy", albedo=albedo, specular=specular, roughness=rough * rough, **common)
+
+    def _material_keys(self, mi: int) -> SimpleNamespace:
+        """The checked keys of ``materials[mi]``: factors, texture images (or None), alpha mode."""
         key = f"materials[{mi}]"
         m = self.item("materials", mi)
         pk = f"{key}.pbrMetallicRoughness"
@@ -183,63 +221,58 @@ class MaterialReader(GltfDocument):
             strength = self.number(e.get("emissiveStrength", 1.0), f"{ek}.emissiveStrength", 0.0)
         if "normalTexture" in m:
             self.warn(f"{key}.normalTexture", "normal maps are not supported and are ignored (shading uses the vertex normals)")
-        mode = self.string(m.get("alphaMode", "OPAQUE"), f"{key}.alphaMode")
-        if mode not in ("OPAQUE", "MASK", "BLEND"):
-            self.fail(f"{key}.alphaMode", f"must be OPAQUE, MASK or BLEND, got {mode!r}")
+        mode = self.choice(m.get("alphaMode", "OPAQUE"), f"{key}.alphaMode", ("OPAQUE", "MASK", "BLEND"), "alphaMode")
         cutoff = self.number(m.get("alphaCutoff", 0.5), f"{key}.alphaCutoff", 0.0)
+        return SimpleNamespace(
+            key=key, pk=pk, repeat=repeat, bcf=bcf, metallic=metallic, rough=rough, bct=bct, mrt=mrt, emt=emt,
+            emf=emf, strength=strength, mode=mode, cutoff=cutoff,
+        )
 
-        # alpha: base colour alpha factor x texture alpha (linear)
+    def _alpha(self, f: SimpleNamespace) -> dict:
+        """``opacity`` and ``alpha_cutoff`` of a material: base colour alpha factor x texture alpha (linear)."""
         alpha_map = None
-        if bct is not None:
-            raw = self.raw_image(bct, f"{pk}.baseColorTexture")
+        if f.bct is not None:
+            raw = self.raw_image(f.bct, f"{f.pk}.baseColorTexture")
             if raw.shape[2] in (2, 4):
-                alpha_map = raw[:, :, -1:] * np.float32(bcf[3])
+                alpha_map = raw[:, :, -1:] * np.float32(f.bcf[3])
         opacity = None
         alpha_cutoff = None
-        if mode == "MASK":
-            alpha_cutoff = cutoff
+        if f.mode == "MASK":
+            alpha_cutoff = f.cutoff
             if alpha_map is not None:
-                opacity = self.make_texture(bct, alpha_map, "data")
-            elif bcf[3] < 1.0:
-                opacity = Texture(path=self.path.resolve(), data=np.full((1, 1, 1), bcf[3], np.float32), kind="data")
-        elif mode == "BLEND":
-            blends = bcf[3] < 1.0 or (alpha_map is not None and float(alpha_map.min()) < 1.0)
+                opacity = self.make_texture(f.bct, alpha_map, "data")
+            elif f.bcf[3] < 1.0:
+                opacity = Texture(path=self.path.resolve(), data=np.full((1, 1, 1), f.bcf[3], np.float32), kind="data")
+        elif f.mode == "BLEND":
+            blends = f.bcf[3] < 1.0 or (alpha_map is not None and float(alpha_map.min()) < 1.0)
             if blends:
                 self.fail(
-                    f"{key}.alphaMode",
+                    f"{f.key}.alphaMode",
                     "BLEND (alpha blending) is not supported: texval renders opaque and alpha-tested surfaces; "
                     "use MASK with an alphaCutoff",
                 )
+        return dict(opacity=opacity, alpha_cutoff=alpha_cutoff)
 
-        def color_value(factor, ti, tkey):
-            if ti is None:
-                return np.asarray(factor, np.float64)
-            tex = self.color_texture(ti, tkey)
-            if np.all(tex == 1.0):  # white: the texture only carries alpha; factor x 1 is the factor
-                return np.asarray(factor, np.float64)
-            return self.make_texture(ti, tex * np.asarray(factor, np.float32), "color")
+    def _color_value(self, factor, ti, tkey):
+        """The factor, or factor x texture as a colour texture (the factor alone for a white texture)."""
+        if ti is None:
+            return np.asarray(factor, np.float64)
+        tex = self.color_texture(ti, tkey)
+        if np.all(tex == 1.0):  # white: the texture only carries alpha; factor x 1 is the factor
+            return np.asarray(factor, np.float64)
+        return self.make_texture(ti, tex * np.asarray(factor, np.float32), "color")
 
-        common = dict(name=name, opacity=opacity, alpha_cutoff=alpha_cutoff)
-        self._material_repeat[mi] = repeat
-        if np.any(emf > 0.0):
-            if np.any(bcf[:3] > 0.0):
-                self.fail(
-                    f"{key}.emissiveFactor",
-                    f"the material emits light but its baseColorFactor [{', '.join(f'{x:g}' for x in bcf[:3])}] is not black: format 1's "
-                    "emissive surfaces are unlit; make the base colour black or drop the emission",
-                )
-            radiance = color_value(emf * strength * GLTF_EMISSION_TO_RADIANCE, emt, f"{key}.emissiveTexture")
-            return Material(type="emissive", radiance=radiance, **common)
-
-        # metallic m and roughness r, from the factors and the texture (B: metallic, G: roughness)
+    def _metallic_roughness(self, f: SimpleNamespace) -> tuple[float, float, np.ndarray | None]:
+        """``(metallic, roughness, metallic map or None)`` from the factors and the texture (B: metallic, G: roughness)."""
+        metallic, rough = f.metallic, f.rough
         m_map = None
-        if mrt is not None:
-            raw = self.raw_image(mrt, f"{pk}.metallicRoughnessTexture")
+        if f.mrt is not None:
+            raw = self.raw_image(f.mrt, f"{f.pk}.metallicRoughnessTexture")
             g = raw[:, :, 1] if raw.shape[2] >= 3 else raw[:, :, 0]
             b = raw[:, :, 2] if raw.shape[2] >= 3 else raw[:, :, 0]
             if float(g.max() - g.min()) > 2.0 / 255.0 + 1e-6:
                 self.fail(
-                    f"{pk}.metallicRoughnessTexture",
+                    f"{f.pk}.metallicRoughnessTexture",
                     f"its roughness (green channel) varies from {float(g.min()):.3g} to {float(g.max()):.3g}: "
                     "format 1's glossy roughness is one number per material",
                 )
@@ -249,24 +282,4 @@ class MaterialReader(GltfDocument):
                 metallic = float(mvals.flat[0])
             else:
                 m_map = mvals[:, :, None]
-        albedo = color_value(bcf[:3], bct, f"{pk}.baseColorTexture")
-        if m_map is None and metallic == 0.0:
-            return Material(type="diffuse", albedo=albedo, **common)
-        if m_map is None and metallic == 1.0 and rough == 0.0:
-            tint = np.asarray(albedo.data if isinstance(albedo, Texture) else albedo)
-            if float(np.abs(tint - 1.0).max()) > 1.0 / 255.0:
-                self.warn(
-                    f"{pk}.baseColorFactor",
-                    "a mirror (metallic 1, roughness 0) in format 1 reflects everything (reflectance 1): "
-                    "its base-colour tint is dropped",
-                )
-            return Material(type="mirror", **common)
-        if rough == 0.0:
-            what = "a metallic map" if m_map is not None else f"metallic {metallic:g}"
-            self.fail(
-                f"{pk}.roughnessFactor",
-                f"roughness 0 with {what} is a partial mirror, which format 1 cannot represent "
-                "(glossy needs roughness > 0; mirror needs metallic 1)",
-            )
-        specular = self.make_texture(mrt, m_map, "data") if m_map is not None else np.array([metallic])
-        return Material(type="glossy", albedo=albedo, specular=specular, roughness=rough * rough, **common)
+        return metallic, rough, m_map

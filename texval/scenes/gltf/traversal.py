@@ -84,12 +84,10 @@ class GltfReader(MaterialReader, LightCameraReader):
             return None
         if mode not in (4, 5, 6):
             self.fail(f"{key}.mode", f"unknown primitive mode {mode} (0-6)")
-        if "attributes" not in prim:
-            self.fail(f"{key}.attributes", "required key is missing")
+        self.require(prim, key, "attributes")
         attrs = self.table(prim["attributes"], f"{key}.attributes")
         ak = f"{key}.attributes"
-        if "POSITION" not in attrs:
-            self.fail(f"{ak}.POSITION", "required attribute is missing")
+        self.require(attrs, ak, "POSITION")
         pos = self.accessor(attrs["POSITION"], f"{ak}.POSITION", "POSITION", ("VEC3",), (FLOAT,))
         nv = len(pos)
         normals = uv = None
@@ -108,6 +106,18 @@ class GltfReader(MaterialReader, LightCameraReader):
             if len(uv) != nv:
                 self.fail(f"{ak}.TEXCOORD_0", f"has {len(uv)} coordinates for {nv} positions")
             uv = np.stack([uv[:, 0], 1.0 - uv[:, 1]], axis=1)  # glTF v = 0 is the image top; format 1 v = 1 is
+        faces = self._faces(prim, key, ak, mode, nv)
+        if len(faces) == 0:
+            self.warn(key, "has no triangles: skipped")
+            return None
+        targets = self.array(prim, "targets", f"{key}.targets")
+        mat_index = None
+        if "material" in prim:
+            mat_index = self.ref(prim["material"], f"{key}.material", "materials")
+        return self._placed(world, pos, faces, normals, uv, key, node_key), mat_index, bool(targets)
+
+    def _faces(self, prim: dict, key: str, ak: str, mode: int, nv: int) -> np.ndarray:
+        """The triangles (F, 3) of a primitive of mode 4, 5 or 6 (strips and fans split, their stitching dropped)."""
         if "indices" in prim:
             idx = self.accessor(
                 prim["indices"], f"{key}.indices", "indices", ("SCALAR",), (UNSIGNED_BYTE, UNSIGNED_SHORT, UNSIGNED_INT),
@@ -132,13 +142,10 @@ class GltfReader(MaterialReader, LightCameraReader):
                 faces = np.stack([idx[i + 1], idx[i + 2], np.full(len(i), idx[0])], axis=1) if n else np.zeros((0, 3), np.int64)
             keep = (faces[:, 0] != faces[:, 1]) & (faces[:, 1] != faces[:, 2]) & (faces[:, 0] != faces[:, 2])
             faces = faces[keep]
-        if len(faces) == 0:
-            self.warn(key, "has no triangles: skipped")
-            return None
-        targets = self.array(prim, "targets", f"{key}.targets")
-        mat_index = None
-        if "material" in prim:
-            mat_index = self.ref(prim["material"], f"{key}.material", "materials")
+        return faces
+
+    def _placed(self, world: np.ndarray, pos, faces, normals, uv, key: str, node_key: str) -> Mesh:
+        """The primitive's triangles in world space: the file's normals, else flat shaded and unwelded."""
         lin = world[:3, :3]
         det = float(np.linalg.det(lin))
         if not math.isfinite(det) or abs(det) < 1e-300:
@@ -159,7 +166,7 @@ class GltfReader(MaterialReader, LightCameraReader):
             uv = None if uv is None else uv[corners]
             nn = np.repeat(fn / length[:, None], 3, axis=0)
             f = np.arange(len(corners), dtype=np.int64).reshape(-1, 3)
-        return Mesh(vertices=v, faces=f, normals=nn, uvs=uv), mat_index, bool(targets)
+        return Mesh(vertices=v, faces=f, normals=nn, uvs=uv)
 
     # -- the whole file ------------------------------------------------------------
 
@@ -172,11 +179,53 @@ class GltfReader(MaterialReader, LightCameraReader):
 
     def _read(self) -> Scene:
         self.doc = doc = self.document()
-        if "asset" not in doc:
-            self.fail("asset", "required key is missing")
+        self._asset(doc)
+        self._extensions(doc)
+        scenes = self.top("scenes")
+        if "scene" in doc:
+            si = self.ref(doc["scene"], "scene", "scenes")
+        elif scenes:
+            si = 0
+        else:
+            self.fail("scenes", "the file has no scene, so nothing is placed")
+        skey = f"scenes[{si}]"
+        sc = self.item("scenes", si)
+        roots = self.array(sc, "nodes", f"{skey}.nodes")
+        self.top("nodes")
+        self.material_names()
+        worlds, order = self._hierarchy(roots, skey)
+        objects, cam_nodes, light_nodes = self._placed_nodes(order, worlds)
+        if not objects:
+            self.fail(skey, "holds no triangles: no node of the scene places a mesh with triangle primitives")
+        verts = np.concatenate([o.mesh.vertices for o in objects])
+        bounds = np.stack([verts.min(axis=0), verts.max(axis=0)])
+
+        lights = tuple(self.light(li, ni, worlds[ni], verts) for li, ni in light_nodes)
+        materials = {self._materials[k].name: self._materials[k] for k in self._materials}
+        if not lights and not any(m.type == "emissive" for m in materials.values()):
+            self.fail(
+                "extensions.KHR_lights_punctual",
+                f"no light: {skey} places no KHR_lights_punctual light and no material is emissive, so nothing is lit",
+            )
+        camera = self.camera(cam_nodes, worlds, bounds, skey)
+
+        name, desc = self._names(sc)
+        return Scene(
+            name=name,
+            description=desc,
+            source=self.path.resolve(),
+            camera=camera,
+            lights=lights,
+            materials=materials,
+            objects=tuple(objects),
+            mesh_files=tuple(dict.fromkeys(self.external_files)),
+        )
+
+    def _asset(self, doc: dict) -> None:
+        """``asset.version`` 2.x (and ``minVersion`` 2.0)."""
+        self.require(doc, "", "asset")
         asset = self.table(doc["asset"], "asset")
-        if "version" not in asset:
-            self.fail("asset.version", "required key is missing")
+        self.require(asset, "asset", "version")
         ver = self.string(asset["version"], "asset.version")
         if not re.fullmatch(r"2\.\d+", ver):
             self.fail("asset.version", f"glTF version {ver!r} is not supported (texval reads glTF 2.x)")
@@ -185,6 +234,8 @@ class GltfReader(MaterialReader, LightCameraReader):
             if mv != "2.0":
                 self.fail("asset.minVersion", f"the file needs glTF {mv}; texval reads glTF 2.0")
 
+    def _extensions(self, doc: dict) -> None:
+        """Required extensions texval reads; used ones it does not, and animations, warned of."""
         required = self.array(doc, "extensionsRequired", "extensionsRequired")
         for i, e in enumerate(required):
             e = self.string(e, f"extensionsRequired[{i}]")
@@ -201,20 +252,8 @@ class GltfReader(MaterialReader, LightCameraReader):
         if self.top("animations"):
             self.warn("animations", "animations are ignored: the scene is read in its rest pose")
 
-        scenes = self.top("scenes")
-        if "scene" in doc:
-            si = self.ref(doc["scene"], "scene", "scenes")
-        elif scenes:
-            si = 0
-        else:
-            self.fail("scenes", "the file has no scene, so nothing is placed")
-        skey = f"scenes[{si}]"
-        sc = self.item("scenes", si)
-        roots = self.array(sc, "nodes", f"{skey}.nodes")
-        nodes = self.top("nodes")
-        self.material_names()
-
-        # depth-first, in order; a node may be reached once
+    def _hierarchy(self, roots: list, skey: str) -> tuple[dict[int, np.ndarray], list[int]]:
+        """``(world matrix of each node, nodes in depth-first order)``; a node may be reached once."""
         parent: dict[int, int | None] = {}
         worlds: dict[int, np.ndarray] = {}
         order: list[int] = []
@@ -238,12 +277,16 @@ class GltfReader(MaterialReader, LightCameraReader):
             children = self.array(node, "children", f"{nkey}.children")
             for c in range(len(children) - 1, -1, -1):
                 stack.append((children[c], ni, f"{nkey}.children[{c}]"))
+        return worlds, order
 
+    def _placed_nodes(self, order: list[int], worlds: dict) -> tuple[list[SceneObject], list, list]:
+        """``(objects, (camera, node) pairs, (light, node) pairs)`` of the nodes, in traversal order."""
         objects: list[SceneObject] = []
         cam_nodes: list[tuple[int, int]] = []
         light_nodes: list[tuple[int, int]] = []
-        lights_ext = self.table(self.table(doc.get("extensions", {}), "extensions").get("KHR_lights_punctual", {}), "extensions.KHR_lights_punctual")
+        lights_ext = self.table(self.table(self.doc.get("extensions", {}), "extensions").get("KHR_lights_punctual", {}), "extensions.KHR_lights_punctual")
         lights_arr = self.array(lights_ext, "lights", "extensions.KHR_lights_punctual.lights")
+        nodes = self.top("nodes")
         for ni in order:
             nkey = f"nodes[{ni}]"
             node = nodes[ni]
@@ -255,70 +298,62 @@ class GltfReader(MaterialReader, LightCameraReader):
             if "KHR_lights_punctual" in nexts:
                 lk = f"{nkey}.extensions.KHR_lights_punctual"
                 le = self.table(nexts["KHR_lights_punctual"], lk)
-                if "light" not in le:
-                    self.fail(f"{lk}.light", "required key is missing")
+                self.require(le, lk, "light")
                 li = self.ref(le["light"], f"{lk}.light", "lights", lights_arr)
                 light_nodes.append((li, ni))
-            if "mesh" not in node:
+            if "mesh" in node:
+                self._node_objects(ni, node, worlds[ni], objects)
+        return objects, cam_nodes, light_nodes
+
+    def _node_objects(self, ni: int, node: dict, world: np.ndarray, objects: list[SceneObject]) -> None:
+        """Append one object per triangle primitive of the mesh node ``ni`` places."""
+        nkey = f"nodes[{ni}]"
+        mi = self.ref(node["mesh"], f"{nkey}.mesh", "meshes")
+        mkey = f"meshes[{mi}]"
+        mesh = self.item("meshes", mi)
+        self.require(mesh, mkey, "primitives")
+        prims = self.array(mesh, "primitives", f"{mkey}.primitives")
+        weights = node.get("weights", mesh.get("weights", []))
+        wkey = f"{nkey}.weights" if "weights" in node else f"{mkey}.weights"
+        if not isinstance(weights, list) or not all(is_number(w) for w in weights):
+            self.fail(wkey, f"must be an array of numbers, got {self.tname(weights)}")
+        casts = self.texval_extras(node, nkey).get("casts_shadows", True)
+        casts = self.boolean(casts, f"{nkey}.extras.texval.casts_shadows")
+        for pi, prim in enumerate(prims):
+            got = self.primitive(mi, pi, prim, world, nkey)
+            if got is None:
                 continue
-            mi = self.ref(node["mesh"], f"{nkey}.mesh", "meshes")
-            mkey = f"meshes[{mi}]"
-            mesh = self.item("meshes", mi)
-            if "primitives" not in mesh:
-                self.fail(f"{mkey}.primitives", "required key is missing")
-            prims = self.array(mesh, "primitives", f"{mkey}.primitives")
-            weights = node.get("weights", mesh.get("weights", []))
-            wkey = f"{nkey}.weights" if "weights" in node else f"{mkey}.weights"
-            if not isinstance(weights, list) or not all(is_number(w) for w in weights):
-                self.fail(wkey, f"must be an array of numbers, got {self.tname(weights)}")
-            casts = self.texval_extras(node, nkey).get("casts_shadows", True)
-            casts = self.boolean(casts, f"{nkey}.extras.texval.casts_shadows")
-            for pi, prim in enumerate(prims):
-                got = self.primitive(mi, pi, prim, worlds[ni], nkey)
-                if got is None:
-                    continue
-                m, mat_index, has_targets = got
-                if has_targets and any(float(w) != 0.0 for w in weights):
-                    self.fail(wkey, "morph targets with non-zero weights are not supported (only the base shape is read)")
-                mat = self.material(mat_index)
-                pkey = f"{mkey}.primitives[{pi}]"
-                if mat.textures and m.uvs is None:
-                    self.fail(
-                        f"{pkey}.attributes",
-                        f"material '{mat.name}' is textured, but the primitive has no TEXCOORD_0",
-                    )
-                if (
-                    mat.textures
-                    and self._material_repeat.get(mat_index)
-                    and mat_index not in self._uv_warned
-                    and (m.uvs.min() < -1e-6 or m.uvs.max() > 1.0 + 1e-6)
-                ):
-                    self._uv_warned.add(mat_index)
-                    self.warn(
-                        f"{pkey}.attributes.TEXCOORD_0",
-                        "texture coordinates leave [0, 1] under a repeating sampler, but texval samples "
-                        "textures with clamp-to-edge (scene format 1)",
-                    )
-                objects.append(
-                    SceneObject(
-                        index=len(objects), shape="mesh", material=mat.name, mesh=m,
-                        transform=worlds[ni], casts_shadows=casts,
-                    )
+            m, mat_index, has_targets = got
+            if has_targets and any(float(w) != 0.0 for w in weights):
+                self.fail(wkey, "morph targets with non-zero weights are not supported (only the base shape is read)")
+            mat = self.material(mat_index)
+            pkey = f"{mkey}.primitives[{pi}]"
+            if mat.textures and m.uvs is None:
+                self.fail(
+                    f"{pkey}.attributes",
+                    f"material '{mat.name}' is textured, but the primitive has no TEXCOORD_0",
                 )
-        if not objects:
-            self.fail(skey, "holds no triangles: no node of the scene places a mesh with triangle primitives")
-        verts = np.concatenate([o.mesh.vertices for o in objects])
-        bounds = np.stack([verts.min(axis=0), verts.max(axis=0)])
-
-        lights = tuple(self.light(li, ni, worlds[ni], verts) for li, ni in light_nodes)
-        materials = {self._materials[k].name: self._materials[k] for k in self._materials}
-        if not lights and not any(m.type == "emissive" for m in materials.values()):
-            self.fail(
-                "extensions.KHR_lights_punctual",
-                f"no light: {skey} places no KHR_lights_punctual light and no material is emissive, so nothing is lit",
+            if (
+                mat.textures
+                and self._material_repeat.get(mat_index)
+                and mat_index not in self._uv_warned
+                and (m.uvs.min() < -1e-6 or m.uvs.max() > 1.0 + 1e-6)
+            ):
+                self._uv_warned.add(mat_index)
+                self.warn(
+                    f"{pkey}.attributes.TEXCOORD_0",
+                    "texture coordinates leave [0, 1] under a repeating sampler, but texval samples "
+                    "textures with clamp-to-edge (scene format 1)",
+                )
+            objects.append(
+                SceneObject(
+                    index=len(objects), shape="mesh", material=mat.name, mesh=m,
+                    transform=world, casts_shadows=casts,
+                )
             )
-        camera = self.camera(cam_nodes, worlds, bounds, skey)
 
+    def _names(self, sc: dict) -> tuple[str, str]:
+        """``(name, description)`` of the scene: its own when valid, else from the file name."""
         nm = sc.get("name")
         if isinstance(nm, str) and _NAME_RE.fullmatch(nm):
             name = nm
@@ -328,13 +363,4 @@ class GltfReader(MaterialReader, LightCameraReader):
         desc = extras.get("description") if isinstance(extras, dict) else None
         if not (isinstance(desc, str) and "\n" not in desc and "\r" not in desc):
             desc = f"glTF scene {self.path.name}"
-        return Scene(
-            name=name,
-            description=desc,
-            source=self.path.resolve(),
-            camera=camera,
-            lights=lights,
-            materials=materials,
-            objects=tuple(objects),
-            mesh_files=tuple(dict.fromkeys(self.external_files)),
-        )
+        return name, desc
