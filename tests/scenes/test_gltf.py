@@ -1084,3 +1084,121 @@ def test_area_light_scene_refused(name, tmp_path):
     with pytest.raises(SceneError, match=r"lights\[0\]: rect lights cannot be written to glTF"):
         write_glb(sc, tmp_path / "x.glb")
     assert not (tmp_path / "x.glb").exists()
+
+
+# ---------------------------------------------------------------------------
+# one vocabulary: the same fault gives the same words from the TOML and the glTF reader
+
+from test_scenes import DEL  # noqa: E402
+from test_scenes import base as toml_base  # noqa: E402
+from test_scenes import mutate as toml_mutate  # noqa: E402
+from test_scenes import write as toml_write  # noqa: E402
+
+
+def _del(path):
+    def mutate(g):
+        t = g.doc
+        for k in path[:-1]:
+            t = t[k]
+        del t[path[-1]]
+    return mutate
+
+
+YFOV = ["cameras", 0, "perspective", "yfov"]
+SAME_FAULT = [
+    # (id, TOML path, TOML value, TOML key, glTF mutation, glTF key, the whole message both readers give)
+    ("string_for_number", ("camera", "fov_y"), "wide", "camera.fov_y",
+     _set(YFOV, "wide"), "cameras[0].perspective.yfov", "must be a number, got a string"),
+    ("missing_key", ("camera", "fov_y"), DEL, "camera.fov_y",
+     _del(YFOV), "cameras[0].perspective.yfov", "required key is missing"),
+    ("negative_distance", ("camera", "near"), -1.5, "camera.near",
+     _set(["cameras", 0, "perspective", "znear"], -1.5), "cameras[0].perspective.znear", "must be in (0, inf), got -1.5"),
+    ("short_array", ("camera", "position"), [0.0, 1.0], "camera.position",
+     _set(["nodes", 0, "translation"], [0.0, 1.0]), "nodes[0].translation", "must be 3 numbers, got an array of 2"),
+    ("string_in_array", ("camera", "position"), [0.0, "up", 1.0], "camera.position",
+     _set(["nodes", 0, "translation"], [0.0, "up", 1.0]), "nodes[0].translation", "must be 3 numbers, got a string at index 1"),
+    ("infinite_in_array", ("camera", "position"), [math.inf, 0.0, 1.0], "camera.position",
+     _set(["nodes", 0, "translation"], [10**400, 0.0, 1.0]), "nodes[0].translation", "must be finite, got inf at index 0"),
+    ("number_for_integer", ("objects", 2, "subdivisions"), 2.5, "objects[2].subdivisions",
+     _set(["accessors", 0, "count"], 2.5), "accessors[0].count", "must be an integer, got a number"),
+    ("integer_for_boolean", ("lights", 0, "casts_shadows"), 1, "lights[0].casts_shadows",
+     _set(["nodes", 0, "extras"], {"texval": {"casts_shadows": 1}}), "nodes[0].extras.texval.casts_shadows",
+     "must be true or false, got an integer"),
+    ("negative_in_array", ("lights", 1, "intensity"), [1.0, -2.0, 1.0], "lights[1].intensity",
+     _set(["extensions", "KHR_lights_punctual", "lights", 0, "color"], [1.0, -2.0, 1.0]), f"{L0}.color",
+     None),  # the bounds differ ([0, inf) against [0, 1]): the words around them do not
+]
+
+
+def _toml_fault(tmp_path, where, value):
+    d = toml_mutate(toml_base(), where, value)
+    f = toml_write(tmp_path, d)
+    with pytest.raises(SceneError) as ei:
+        load_scene_file(f)
+    return ei.value
+
+
+def _gltf_fault(tmp_path, mutation):
+    g = base_doc()
+    mutation(g)
+    with pytest.raises(SceneError) as ei:
+        read_gltf(g.write(tmp_path / "bad.gltf"))
+    return ei.value
+
+
+@pytest.mark.parametrize("case", SAME_FAULT, ids=[c[0] for c in SAME_FAULT])
+def test_same_fault_same_words_in_toml_and_gltf(tmp_path, case):
+    ident, where, value, tkey, mutation, gkey, words = case
+    t = _toml_fault(tmp_path, where, value)
+    g = _gltf_fault(tmp_path, mutation)
+    assert (t.key, g.key) == (tkey, gkey), (str(t), str(g))
+    if words is None:
+        assert t.message == "every value must be in [0, inf), got -2 at index 1", str(t)
+        assert g.message == "every value must be in [0, 1], got -2 at index 1", str(g)
+    else:
+        assert t.message == words, str(t)
+        assert g.message == words, str(g)
+
+
+def test_unknown_name_same_words_in_toml_and_gltf(tmp_path):
+    """An unknown light type: the same sentence, each listing its own types, each with the nearest."""
+    t = _toml_fault(tmp_path, ("lights", 0, "type"), "spto")
+    g = _gltf_fault(tmp_path, _set(["extensions", "KHR_lights_punctual", "lights", 0, "type"], "spto"))
+    assert t.message == (
+        "unknown light type 'spto' (one of 'spot', 'point', 'directional', 'rect', 'disk', 'sphere'); did you mean 'spot'?"
+    )
+    assert g.message == "unknown light type 'spto' (one of 'spot', 'point', 'directional'); did you mean 'spot'?"
+
+
+def test_mapping_fault_names_the_format_word(tmp_path):
+    """A mapping is 'a table' in TOML and 'a JSON object' in glTF, in the same sentence."""
+    t = _toml_fault(tmp_path, ("camera",), 3)
+    g = _gltf_fault(tmp_path, _set(["cameras", 0, "perspective"], 3))
+    assert (t.key, t.message) == ("camera", "must be a table, got an integer")
+    assert (g.key, g.message) == ("cameras[0].perspective", "must be a JSON object, got an integer")
+    t = _toml_fault(tmp_path, ("camera", "fov_y"), {"a": 1.0})
+    g = _gltf_fault(tmp_path, _set(YFOV, {"a": 1.0}))
+    assert t.message == "must be a number, got a table"
+    assert g.message == "must be a number, got a JSON object"
+
+
+def test_one_glb_reader_for_scenes_and_mesh_files(tmp_path):
+    """A truncated GLB is refused with the same container words as a glTF scene and as a TOML mesh file."""
+    g = base_doc()
+    raw = g.write(tmp_path / "whole.glb", "glb").read_bytes()
+    cut = tmp_path / "cut.glb"
+    cut.write_bytes(raw[:-10])
+    expected = f"GLB file truncated: its header says {len(raw)} bytes, the file has {len(raw) - 10}"
+    with pytest.raises(SceneError) as ei:
+        read_gltf(cut)
+    assert (ei.value.key, ei.value.message) == ("", expected)
+    d = toml_base()
+    d["objects"].append({"shape": "mesh", "file": "cut.glb", "material": "grey"})
+    with pytest.raises(SceneError) as ei:
+        load_scene_file(toml_write(tmp_path, d))
+    assert ei.value.key == "objects[3].file"
+    assert ei.value.message == f"cannot read mesh file {cut}: {expected}"
+    # the whole file is read by both (and its normals are found through the same chunks)
+    d["objects"][-1]["file"] = "whole.glb"
+    s = load_scene_file(toml_write(tmp_path, d))
+    np.testing.assert_allclose(s.objects[-1].mesh.normals, np.tile([0.0, 1.0, 0.0], (4, 1)), atol=0)

@@ -227,7 +227,7 @@ class Checker:
             self.fail(key, f"must be {what}, got {self.tname(v)}")
         x = _float(v)
         if not math.isfinite(x):
-            self.fail(key, f"must be finite, got {v!r}")
+            self.fail(key, f"must be finite, got {x:g}")
         if not _in(x, lo, hi, lo_open, hi_open):
             self.fail(key, f"must be in {interval(lo, hi, lo_open, hi_open)}, got {x:g}")
         return x
@@ -244,7 +244,7 @@ class Checker:
         for i, x in enumerate(v):
             xf = _float(x)
             if not math.isfinite(xf):
-                self.fail(key, f"must be finite, got {x!r} at index {i}")
+                self.fail(key, f"must be finite, got {xf:g} at index {i}")
             if not _in(xf, lo, hi, lo_open, hi_open):
                 self.fail(key, f"every value must be in {interval(lo, hi, lo_open, hi_open)}, got {xf:g} at index {i}")
             out.append(xf)

@@ -8,8 +8,18 @@ path (``scene.gltf: meshes[0].primitives[1].attributes.POSITION: accessor 7
 does not exist``), or, where the difference cannot change a rendered pixel of
 what texval measures, passed with a warning (logged, and returned).
 
+Module layout
+    This module holds the entry points; :mod:`~texval.scenes.gltf.container`
+    reads the GLB chunks (the one GLB reader of texval), the JSON, buffers
+    and accessors, :mod:`~texval.scenes.gltf.traversal` the node hierarchy,
+    meshes and primitives, :mod:`~texval.scenes.gltf.materials` images,
+    textures and materials, and :mod:`~texval.scenes.gltf.lights` the lights
+    and the camera. Every value is checked with the validation kit
+    :mod:`texval.scenes.validate`, the TOML reader's own, so one fault reads
+    the same in both formats.
+
 Library choice
-    The JSON is read with the standard library and checked here, key by key;
+    The JSON is read with the standard library and checked key by key;
     pygltflib 1.16.5 writes (:mod:`texval.scenes.gltf.write`). Neither glTF
     library reads strictly enough for texval's rule that bad input gets one
     line naming the key: pygltflib's reader (dataclasses-json) coerces
@@ -125,8 +135,8 @@ What is read
       everywhere (then it is opaque); OPAQUE ignores alpha. Normal maps are
       ignored with a warning, occlusion maps (indirect light only) silently.
       Colour textures (base colour, emission) are decoded from sRGB when
-      stored in 8 bits, by the TOML loader's own
-      :func:`~texval.scenes.loader.read_texture`; data channels (alpha,
+      stored in 8 bits, by the TOML reader's own
+      :func:`~texval.scenes.images.read_texture`; data channels (alpha,
       metallic, roughness) are linear.
     * Textures from external files (URIs relative to the file,
       percent-decoded), data URIs (base64) and buffer views (GLB).
@@ -152,8 +162,23 @@ import os
 from pathlib import Path
 
 from texval.errors import SceneError
-from texval.scenes.gltf.lights import DEFAULT_VIEW_HEIGHT, parse_camera, parse_view_resolution
-from texval.scenes.gltf.traversal import SUPPORTED_EXTENSIONS, GltfReader
+from texval.scenes.gltf.container import (  # noqa: F401 (the constants stay importable from here)
+    BYTE,
+    CLAMP_TO_EDGE,
+    FLOAT,
+    SHORT,
+    UNSIGNED_BYTE,
+    UNSIGNED_INT,
+    UNSIGNED_SHORT,
+)
+from texval.scenes.gltf.lights import (  # noqa: F401
+    DEFAULT_VIEW_HEIGHT,
+    MAX_RESOLUTION,
+    SPOT_EQUAL_CONE_RTOL,
+    parse_camera,
+    parse_view_resolution,
+)
+from texval.scenes.gltf.traversal import SUPPORTED_EXTENSIONS, GltfReader, quaternion_matrix  # noqa: F401
 from texval.scenes.model import Scene
 
 __all__ = [
