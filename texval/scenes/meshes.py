@@ -14,7 +14,6 @@ import numpy as np
 
 from texval.errors import SceneError
 from texval.scenes.geometry import transform_geometry, unweld
-from texval.scenes.gltf.container import glb_chunks
 
 __all__ = ["MESH_SUFFIXES", "file_has_normals", "load_mesh_file"]
 
@@ -47,6 +46,8 @@ def file_has_normals(path: Path) -> bool:
         return False
     if suffix in (".gltf", ".glb"):
         if suffix == ".glb":
+            from texval.scenes.gltf.container import glb_chunks
+
             with open(path, "rb") as fh:
                 text, _ = glb_chunks(fh.read())
             doc = json.loads(text.decode("utf-8"))
