@@ -1,0 +1,69 @@
+"""The documentation site builds cleanly: ``mkdocs build --strict`` (MkDocs Material and
+mkdocstrings with numpydoc docstrings, the ``docs`` dependency group).
+
+A broken link or anchor between pages, a page missing from the navigation, a page the
+navigation names that does not exist, or a docstring that mkdocstrings cannot render is a
+warning, and ``--strict`` makes every warning fail the build.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+MKDOCS = Path(sys.executable).with_name("mkdocs")
+
+
+def _build(config: Path, site: Path) -> subprocess.CompletedProcess:
+    env = dict(os.environ, NO_MKDOCS_2_WARNING="1")
+    return subprocess.run(
+        [str(MKDOCS), "build", "--strict", "--config-file", str(config), "--site-dir", str(site)],
+        cwd=config.parent, env=env, capture_output=True, text=True, timeout=300,
+    )
+
+
+def test_mkdocs_build_strict_passes_and_renders_every_page(tmp_path):
+    assert MKDOCS.exists(), f"{MKDOCS} missing: run `uv sync --frozen` (the docs group)"
+    proc = _build(ROOT / "mkdocs.yml", tmp_path / "site")
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    site = tmp_path / "site"
+    pages = sorted(p.relative_to(ROOT / "docs") for p in (ROOT / "docs").rglob("*.md"))
+    assert len(pages) >= 20
+    for page in pages:
+        out = site / (page.parent if page.stem == "index" else page.with_suffix("")) / "index.html"
+        assert out.is_file(), f"{page} was not rendered"
+    # the API pages hold the rendered docstrings, not an empty shell
+    api = (site / "api" / "shadow-metrics" / "index.html").read_text(encoding="utf-8")
+    assert 'id="texval.compare.shadow.acne_rate"' in api
+    # the layer drawing is a mermaid diagram that Material renders
+    design = (site / "design" / "index.html").read_text(encoding="utf-8")
+    assert 'class="mermaid"' in design
+
+
+def test_mkdocs_strict_build_fails_on_a_broken_link(tmp_path):
+    """The check has teeth: the same site with one link to a missing page fails the strict build."""
+    docs = tmp_path / "docs"
+    docs.mkdir()
+    (docs / "index.md").write_text("# x\n\nSee [the missing page](missing.md).\n", encoding="utf-8")
+    config = tmp_path / "mkdocs.yml"
+    config.write_text("site_name: t\ndocs_dir: docs\n", encoding="utf-8")
+    proc = _build(config, tmp_path / "site")
+    assert proc.returncode != 0
+    assert re.search(r"missing\.md", proc.stdout + proc.stderr)
+
+
+PROCESS_WORDS = re.compile(r"issue ?[0-9]|issue-?[0-9]|this session|this stop|loaded machine|today", re.IGNORECASE)
+
+
+def test_docs_and_readme_speak_of_the_product_not_of_how_it_was_built():
+    files = [ROOT / "README.md", ROOT / "mkdocs.yml", *sorted((ROOT / "docs").rglob("*.md"))]
+    hits = [f"{f.relative_to(ROOT)}:{n}: {line.strip()}"
+            for f in files for n, line in enumerate(f.read_text(encoding="utf-8").splitlines(), 1)
+            if PROCESS_WORDS.search(line)]
+    assert not hits, "\n".join(hits)
