@@ -1,6 +1,5 @@
 site_name: texval
 site_description: Real-time texture-mapping techniques (shadow maps, reflection maps, light, opacity and specular maps) graded against Mitsuba 3 ground truth
-repo_name: texval
 docs_dir: docs
 strict: true
 validation:

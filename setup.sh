@@ -8,7 +8,8 @@
 # 1. Debian packages: libllvm19 (Mitsuba's llvm_ad_rgb variant needs LLVM >= 16),
 #    Mesa EGL for headless OpenGL, python3 + venv.
 # 2. uv (pinned), in .tools/ unless uv is already on PATH.
-# 3. The Python environment in .venv from uv.lock (uv sync --frozen), byte-compiled.
+# 3. The Python environment in .venv from uv.lock (uv sync --frozen: the dev and docs groups,
+#    pyproject.toml's default-groups), byte-compiled.
 # 4. three.js for the threejs backend: npm ci from package-lock.json into
 #    node_modules/ when it is missing or stale (Debian's nodejs and npm).
 # 5. The main job: texval compare on the library scene spot_cube, writing its
