@@ -2,6 +2,8 @@ site_name: texval
 site_description: Real-time texture-mapping techniques (shadow maps, reflection maps, light, opacity and specular maps) graded against Mitsuba 3 ground truth
 docs_dir: docs
 strict: true
+exclude_docs: |
+  layers_svg.py
 validation:
   links:
     anchors: warn
@@ -55,11 +57,7 @@ markdown_extensions:
   - tables
   - toc:
       permalink: true
-  - pymdownx.superfences:
-      custom_fences:
-        - name: mermaid
-          class: mermaid
-          format: !!python/name:pymdownx.superfences.fence_code_format
+  - pymdownx.superfences
   - pymdownx.highlight
   - pymdownx.inlinehilite
   - mdx_truly_sane_lists:

@@ -8,6 +8,7 @@ warning, and ``--strict`` makes every warning fail the build.
 
 from __future__ import annotations
 
+import importlib.util
 import os
 import re
 import subprocess
@@ -41,9 +42,29 @@ def test_mkdocs_build_strict_passes_and_renders_every_page(tmp_path):
     # the API pages hold the rendered docstrings, not an empty shell
     api = (site / "api" / "shadow-metrics" / "index.html").read_text(encoding="utf-8")
     assert 'id="texval.compare.shadow.acne_rate"' in api
-    # the layer drawing is a mermaid diagram that Material renders
+    # the design page shows the layer drawing, copied into the site
     design = (site / "design" / "index.html").read_text(encoding="utf-8")
-    assert 'class="mermaid"' in design
+    assert 'src="../images/layers.svg"' in design
+    assert (site / "images" / "layers.svg").is_file()
+    assert not (site / "layers_svg.py").exists()
+
+
+def test_layer_drawing_matches_the_import_linter_contract(tmp_path):
+    """docs/images/layers.svg is what docs/layers_svg.py draws from pyproject.toml's layers, and a
+    contract with another layer order draws another picture."""
+    spec = importlib.util.spec_from_file_location("layers_svg", ROOT / "docs" / "layers_svg.py")
+    drawing = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(drawing)
+    rows = drawing.layers()
+    assert rows[0] == ["texval.__main__"] and rows[-1] == ["texval.errors", "texval.conventions", "texval.results"]
+    assert ["texval.reference", "texval.rasterized"] in rows
+    expected = drawing.svg(rows)
+    assert (ROOT / "docs" / "images" / "layers.svg").read_text(encoding="utf-8") == expected, (
+        "the layer drawing is stale: run python docs/layers_svg.py")
+    for row in rows:
+        for module in row:
+            assert f">{module}<" in expected
+    assert drawing.svg(rows[::-1]) != expected
 
 
 def test_mkdocs_strict_build_fails_on_a_broken_link(tmp_path):
