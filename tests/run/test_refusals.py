@@ -310,6 +310,36 @@ def test_sweep_unit_that_turns_out_unsupported(tmp_path, capsys, monkeypatch):
         assert [r["light"] for r in csv.DictReader(f)] == ["0"]
 
 
+def test_cluster_unit_that_turns_out_unsupported(tmp_path, capsys, monkeypatch):
+    """The same on the cluster path: the worker's task returns the Unsupported in the result's place (it would
+    otherwise end the sweep as a worker's traceback), and the client marks the technique as the in-process loop does.
+    The cluster is replaced by a loop that runs each job through the worker's own task in this process."""
+    import texval.run.cluster as cluster
+    import texval.techniques.reflection_map.sweep as reflect_sweep
+    from texval.errors import Unsupported
+
+    def refuse(*a, **kw):
+        raise Unsupported("this capture cannot be measured on this scene for a reason given in one sentence")
+
+    def local_cluster(address, scene, jobs, backends):
+        assert address == "tcp://127.0.0.1:1"
+        for name, unit, payload in jobs:
+            yield cluster.unit_task(scene, name, unit, payload, backends)
+
+    monkeypatch.setattr(reflect_sweep, "run_unit", refuse)
+    monkeypatch.setattr(cluster, "run_on_cluster", local_cluster)
+    p = write(tmp_path, "unit_refused_cluster", SPOT)
+    args = ["--bias", "0.01", "--resolution", "256", "--reflection", "cube,sphere", "--cube-resolution", "64", "--quiet",
+            "--scheduler", "tcp://127.0.0.1:1"]
+    rc, _, err = run(capsys, "sweep", p, "--out", str(tmp_path / "sw"), *args)
+    assert rc == 0, err
+    for name in ("sweep.json", "summary.json"):
+        (u,) = json.loads((tmp_path / "sw" / name).read_text())["unsupported"]
+        assert u["technique"] == "reflection_map" and u["reason"].startswith("this capture cannot"), (name, u)
+    with open(tmp_path / "sw" / "sweep.csv", newline="") as f:
+        assert [r["light"] for r in csv.DictReader(f)] == ["0"]
+
+
 # -- a sphere light with a light map ---------------------------------------------------------------
 
 

@@ -59,12 +59,20 @@ def _close():  # pragma: no cover - process exit
 
 
 def unit_task(scene, technique: str, unit, payload, backends):
-    """Dask task: one sweep unit of ``technique`` on this worker's session; returns (technique, key, UnitResult)."""
+    """Dask task: one sweep unit of ``technique`` on this worker's session; returns (technique, key, UnitResult).
+
+    A unit that turns out unsupported returns its :class:`~texval.errors.Unsupported` in the result's place
+    (the client marks the technique unsupported, as for a unit run in-process), so the sweep goes on.
+    """
+    from texval.errors import Unsupported
     from texval.techniques.registry import technique as find
 
     s = _session(scene, backends)
     with s.guard(technique, f"unit {unit.key()}"):  # a library's failure: one line, back on the client
-        return technique, unit.key(), find(technique).run_unit(s, unit, payload)
+        try:
+            return technique, unit.key(), find(technique).run_unit(s, unit, payload)
+        except Unsupported as exc:
+            return technique, unit.key(), exc
 
 
 def worker_info():

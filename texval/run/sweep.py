@@ -271,6 +271,14 @@ def sweep(session, out: Path, *, progress=None) -> dict:
                     payloads.update(t.payloads(session, mine))
         tell(done, len(every), f"references ready in {time.perf_counter() - t0:.2f} s")
 
+        def mark_unsupported(name, exc):
+            if name in unsupported:
+                return
+            unsupported[name] = exc.reason
+            log.warning("note: %s: unsupported: %s", _title(name).lower(), exc.reason)
+            stamp["unsupported"] = _unsupported_list(unsupported)
+            write_json(stamp_path, stamp)
+
         def finished(t, key, res):
             nonlocal done
             store.save(key, res.doc, res.files, res.shared)
@@ -284,7 +292,10 @@ def sweep(session, out: Path, *, progress=None) -> dict:
             byname = {t.name: t for t in TECHNIQUES}
             jobs = [(t.name, u, payloads.get(u.key())) for t, u in todo]
             for name, key, res in run_on_cluster(session.scheduler, scene, jobs, session.backends):
-                finished(byname[name], key, res)
+                if isinstance(res, Unsupported):
+                    mark_unsupported(name, res)
+                elif name not in unsupported:
+                    finished(byname[name], key, res)
         else:
             for t, u in todo:
                 if t.name in unsupported:
@@ -293,10 +304,7 @@ def sweep(session, out: Path, *, progress=None) -> dict:
                     with session.guard(t.name, f"unit {u.key()}"):
                         res = t.run_unit(session, u, payloads.get(u.key()))
                 except Unsupported as exc:  # the technique's remaining units are skipped, the others run
-                    unsupported[t.name] = exc.reason
-                    log.warning("note: %s: unsupported: %s", _title(t.name).lower(), exc.reason)
-                    stamp["unsupported"] = _unsupported_list(unsupported)
-                    write_json(stamp_path, stamp)
+                    mark_unsupported(t.name, exc)
                     continue
                 finished(t, u.key(), res)
     keys = [u.key() for _, u in every]
