@@ -235,3 +235,35 @@ def test_compare_into_used_out_holds_exactly_this_run(tmp_path):
     assert listed == _files(fresh)
     assert [e["index"] for e in json.loads((used / "result.json").read_text())["lights"]] == [0]
     assert not [p for p in used.iterdir() if p.name.startswith(".texval-staging")]
+
+
+def test_sweep_damaged_unit_is_recomputed_and_equals_fresh_run(tmp_path, caplog):
+    """A digit changed in a unit's numbers (the JSON still parses) or a byte of an image it wrote: the unit is
+    one warning and computed again, never reused, and the outputs equal a fresh run's."""
+    import logging
+
+    out, fresh = tmp_path / "s", tmp_path / "fresh"
+    scene = scene_copy(tmp_path, "spot_cube", 96)
+    args = ("--bias", "0.01,0.02", "--resolution", "256")
+    sweep(fresh, scene, *args)
+    for damage in ("number", "image"):
+        sweep(out, scene, *args)
+        unit = sorted((out / "units").glob("*.json"))[0]
+        doc = json.loads(unit.read_text())
+        if damage == "number":
+            row = doc["row"] if "row" in doc else doc["rows"][0]
+            k = next(k for k, v in row.items() if isinstance(v, float) and v not in (0.0, 1.0) and k not in TIMING_KEYS)
+            row[k] = row[k] * 1.5
+            unit.write_text(json.dumps(doc) + "\n")
+        else:
+            img = out / next(f for f in doc["files"] if f.endswith(".png"))
+            b = bytearray(img.read_bytes())
+            b[len(b) // 2] ^= 0xFF
+            img.write_bytes(bytes(b))
+        caplog.clear()
+        with caplog.at_level(logging.WARNING):
+            sweep(out, scene, *args)
+        warned = [r.getMessage() for r in caplog.records if "damaged unit ignored" in r.getMessage()]
+        assert len(warned) == 1 and unit.name in warned[0], (damage, warned)
+        assert sweep_outputs(out) == sweep_outputs(fresh), damage
+        assert json.loads(unit.read_text())["sha256"] != doc.get("sha256") or damage == "image"

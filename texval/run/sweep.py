@@ -128,8 +128,36 @@ class UnitStore:
             return None
         if not isinstance(doc, dict) or doc.get("depends") != self.depends.get(key):
             return None
+        damage = self._damage(doc)
+        if damage:
+            log.warning("%s: damaged unit ignored (%s); the unit is computed again", self.path(key), damage)
+            return None
         self._docs[key] = doc
         return doc
+
+    @staticmethod
+    def _content_sha256(doc: dict) -> str:
+        """SHA-256 of a unit document's canonical JSON without its own ``sha256`` key."""
+        body = {k: v for k, v in doc.items() if k != "sha256"}
+        return hashlib.sha256(json.dumps(body, sort_keys=True, separators=(",", ":")).encode()).hexdigest()
+
+    def _damage(self, doc: dict) -> str | None:
+        """Why a unit document (or a file it wrote) is not what was written, else None.
+
+        Each unit file carries the SHA-256 of its own content (``sha256``) and of
+        every file it wrote (``file_sha256``), so that a flipped digit in a unit's
+        numbers or a damaged image is never reused on resume.
+        """
+        if doc.get("sha256") != self._content_sha256(doc):
+            return "its content does not match its checksum"
+        for rel, want in (doc.get("file_sha256") or {}).items():
+            try:
+                got = hashlib.sha256((self.out / rel).read_bytes()).hexdigest()
+            except OSError as exc:
+                return f"{rel}: {exc.strerror or exc}"
+            if got != want:
+                return f"{rel} does not match its checksum"
+        return None
 
     def done(self, key: str) -> bool:
         return self.load(key) is not None
@@ -152,7 +180,10 @@ class UnitStore:
         self.manifest.intend([f"units/{key}.json", *files])
         for rel, data in files.items():
             self.write(rel, data)
-        doc = {**doc, "depends": self.depends[key], "files": sorted({*files, *shared})}
+        doc = {**doc, "depends": self.depends[key], "files": sorted({*files, *shared}),
+               "file_sha256": {rel: hashlib.sha256(data if isinstance(data, bytes) else data.encode()).hexdigest()
+                               for rel, data in sorted(files.items())}}
+        doc["sha256"] = self._content_sha256(doc)
         from texval.kit.io import json_text
 
         self.write(f"units/{key}.json", json_text(doc, where=f"units/{key}.json") + "\n")
