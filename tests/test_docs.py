@@ -88,3 +88,52 @@ def test_docs_and_readme_speak_of_the_product_not_of_how_it_was_built():
             for f in files for n, line in enumerate(f.read_text(encoding="utf-8").splitlines(), 1)
             if PROCESS_WORDS.search(line)]
     assert not hits, "\n".join(hits)
+
+
+_PATH = re.compile(r"(?<![\w./-])((?:texval|tests|benchmarks|docs)/[\w./-]*\w)")
+_DOTTED = re.compile(r"(?<![\w.])(texval(?:\.\w+)+)")
+
+
+def _module_file(parts: list[str]) -> Path | None:
+    base = ROOT.joinpath(*parts)
+    for candidate in (base.with_suffix(".py"), base / "__init__.py"):
+        if candidate.is_file():
+            return candidate
+    return None
+
+
+def stale_references(files) -> list[str]:
+    """The file paths (``texval/...``, ``tests/...``, ``benchmarks/...``, ``docs/...``) and dotted names
+    (``texval.a.b.name``) that ``files`` mention but the tree does not hold: a module that moved, a
+    function renamed, a benchmark deleted."""
+    bad = []
+    for f in files:
+        text = f.read_text(encoding="utf-8")
+        for m in _PATH.finditer(text):
+            path = m.group(1)
+            if "*" not in path and "{" not in path and not (ROOT / path).exists():
+                bad.append(f"{f.name}: {path}")
+        for m in _DOTTED.finditer(text):
+            parts = m.group(1).split(".")
+            k, module = next(((k, mf) for k in range(len(parts), 0, -1) if (mf := _module_file(parts[:k]))),
+                             (0, None))
+            if module is None:
+                bad.append(f"{f.name}: {m.group(1)}: no such module")
+            elif k < len(parts) and not re.search(rf"\b{re.escape(parts[k])}\b", module.read_text(encoding="utf-8")):
+                bad.append(f"{f.name}: {m.group(1)}: {module.relative_to(ROOT)} has no {parts[k]}")
+    return sorted(set(bad))
+
+
+def test_docs_name_only_files_and_modules_that_exist(tmp_path):
+    files = [ROOT / "README.md", *sorted((ROOT / "docs").rglob("*.md"))]
+    assert stale_references(files) == []
+    # and the check sees a moved module, a renamed function and a deleted file
+    page = tmp_path / "page.md"
+    page.write_text("`texval.compare.nothere`, `texval.compare.shadow.no_such_metric`, "
+                    "`benchmarks/no_such_bench.py`, `texval.compare.shadow.acne_rate`, `texval/kit/io.py`\n",
+                    encoding="utf-8")
+    assert stale_references([page]) == [
+        "page.md: benchmarks/no_such_bench.py",
+        "page.md: texval.compare.nothere: texval/compare/__init__.py has no nothere",
+        "page.md: texval.compare.shadow.no_such_metric: texval/compare/shadow.py has no no_such_metric",
+    ]
