@@ -137,3 +137,15 @@ def test_docs_name_only_files_and_modules_that_exist(tmp_path):
         "page.md: texval.compare.nothere: texval/compare/__init__.py has no nothere",
         "page.md: texval.compare.shadow.no_such_metric: texval/compare/shadow.py has no no_such_metric",
     ]
+
+
+def test_design_page_support_matrix_is_what_texval_techniques_prints():
+    """The support matrix on the design page is `texval techniques`' output, line for line."""
+    proc = subprocess.run([str(Path(sys.executable).with_name("texval")), "techniques"],
+                          capture_output=True, text=True, timeout=120, cwd=ROOT)
+    assert proc.returncode == 0, proc.stderr
+    design = (ROOT / "docs" / "design.md").read_text(encoding="utf-8")
+    start = design.index("```\ntechnique ") + 4
+    block = design[start:design.index("```", start)]
+    assert block == proc.stdout, "docs/design.md's support matrix is stale: paste `texval techniques` there"
+    assert "shadow_map      moderngl  spot           yes" in block
