@@ -182,3 +182,178 @@ def test_scalar_variant_matches_llvm(reference):
     assert both.sum() > 0.99 * ref.light(0).receivers.sum()
     differ = np.count_nonzero((s["v"] > 0.5)[both] != (ref.light(0).visibility > 0.5)[both]) / both.sum()
     assert differ <= tol.VARIANT_MAX_DIFF_SHARE, differ
+
+
+# -- help panels ------------------------------------------------------------------------------------------------------
+
+#: The help's sections of compare, in order: the general options, each technique's panels (registry order, a panel
+#: where its first option is), the backend with options of its own, then the output options.
+COMPARE_PANELS = ["Arguments", "Options", "Shadow maps", "Moment maps", "Cascades", "Reflection maps", "Radiance techniques",
+                  "Opacity maps", "Light maps", "Area-light shadows", "three.js", "Output"]
+#: Options that belong to no technique or backend.
+GENERAL_OPTIONS = {"--backend", "--light", "--camera", "--view-resolution", "--help"}
+#: A sample of each panel's options, written out here (not read from the configs' metadata).
+PANEL_OF = {"--resolution": "Shadow maps", "--bias": "Shadow maps", "--bias-mode": "Shadow maps", "--shimmer": "Shadow maps",
+            "--filter-radius": "Moment maps", "--evsm-exponents": "Moment maps", "--msm-moment-bias": "Moment maps",
+            "--cascades": "Cascades", "--split": "Cascades", "--cascade-bias": "Cascades", "--reflection": "Reflection maps",
+            "--proxy-box": "Reflection maps", "--reference-spp": "Radiance techniques", "--alpha-threshold": "Opacity maps",
+            "--lightmap-filter": "Light maps", "--light-samples": "Area-light shadows", "--pcss-pattern": "Area-light shadows",
+            "--threejs-bias": "three.js", "--threejs-frustum": "three.js", "--out": "Output", "--json": "Output",
+            "--verbose": "Output", "--backend": "Options"}
+
+
+def help_sections(capsys, *argv) -> dict:
+    """{section title: [its flags]} of ``texval ARGV --help``, in order (the first flag of each entry, or --long)."""
+    assert main([*argv, "--help"]) == 0
+    text = capsys.readouterr().out
+    out: dict = {}
+    title = None
+    for line in text.splitlines():
+        if line and not line.startswith(" ") and line.endswith(":"):
+            title = line[:-1]
+            out[title] = []
+        elif title is not None and line.startswith("  -"):
+            flags = [w.rstrip(",") for w in line.split() if w.startswith("-")]
+            out[title].append(next((f for f in flags if f.startswith("--")), flags[0]))
+    return out
+
+
+def generated_flags(mode):
+    from texval.kit.options import options
+    from texval.rasterized.backends import BACKENDS
+    from texval.techniques.registry import option_groups
+
+    classes = [*option_groups(), *(b.config_class() for b in BACKENDS.values() if b.config is not None)]
+    keep = (lambda o: o.compare) if mode == "compare" else (lambda o: o.sweep is not None)
+    return [o.flag for c in classes for _, o in options(c) if not o.shared and keep(o)]
+
+
+def test_compare_help_groups_options_by_technique(capsys):
+    s = help_sections(capsys, "compare")
+    assert list(s) == COMPARE_PANELS
+    where = {f: t for t, fs in s.items() for f in fs}
+    assert sum(len(fs) for fs in s.values()) == len(where)  # each option once
+    for flag, panel in PANEL_OF.items():
+        assert where[flag] == panel, flag
+    assert set(s["Options"]) == GENERAL_OPTIONS  # none left ungrouped but the general ones
+    generated = generated_flags("compare")
+    assert len(generated) > 40 and set(generated) <= set(where) - set(s["Options"]) - set(s["Output"])
+
+
+def test_sweep_and_score_help_group_their_options(capsys):
+    s = help_sections(capsys, "sweep")
+    assert [t for t in COMPARE_PANELS if t in s] == list(s) and {"Shadow maps", "Cascades", "three.js", "Output"} <= set(s)
+    where = {f: t for t, fs in s.items() for f in fs}
+    for flag in generated_flags("sweep"):
+        assert where[flag] not in ("Options", "Output"), flag
+    assert where["--cascades"] == "Cascades" and where["--threejs-shadow-type"] == "three.js" and where["--resolution"] == "Shadow maps"
+    assert set(s["Output"]) == {"--out", "--quiet", "--verbose"}
+    sc = help_sections(capsys, "score")
+    assert list(sc) == ["Arguments", "Options", "Output"] and set(sc["Output"]) == {"--json", "--out", "--verbose"}
+
+
+def test_new_technique_options_get_their_own_panel(monkeypatch):
+    """A technique added to the registry gets a panel named after its title, with no list in the command line."""
+    from dataclasses import dataclass, field
+
+    from texval import cli
+    from texval.kit.options import option
+    from texval.techniques import registry
+
+    @dataclass(frozen=True)
+    class TinyConfig:
+        strength: float = field(default=1.0, metadata=option("--tiny-strength", "How strong."))
+
+    class Tiny:
+        name, title, configs = "tiny", "Tiny maps", (TinyConfig,)
+
+    monkeypatch.setattr(registry, "TECHNIQUES", (*registry.TECHNIQUES, Tiny))
+    params, where = cli._generated("compare")
+    panels = {p.name: p.default.rich_help_panel for p in params}
+    assert panels["tiny_strength"] == "Tiny maps" and where["tiny_strength"][0] is TinyConfig
+    assert panels["bias"] == "Shadow maps" and panels["cascades"] == "Cascades"
+
+
+# -- the settings that differ from their defaults ---------------------------------------------------------------------
+
+def raster_settings_dict(**changed) -> dict:
+    from texval.kit.options import Combined
+    from texval.techniques.opacity_map.config import OpacityMapConfig
+    from texval.techniques.shadow_map.config import ShadowMapConfig
+
+    shadow = {k: v for k, v in changed.items() if k not in ("alpha_threshold", "shadow_alpha")}
+    alpha = {k: v for k, v in changed.items() if k in ("alpha_threshold", "shadow_alpha")}
+    return {**Combined(ShadowMapConfig(**shadow), OpacityMapConfig(**alpha)).to_dict(), "reference_supersample": 4, "shimmer": "auto"}
+
+
+def test_setting_rows_are_the_changed_fields():
+    from texval.run.report import setting_rows
+
+    res = {"backend": "moderngl", "settings": raster_settings_dict(bias=0.05, filter="pcf3")}
+    assert setting_rows(res) == [("bias", 0.02, 0.05), ("filter", "none", "pcf3")]
+    every = setting_rows(res, every=True)
+    assert [k for k, _, _ in every] == list(res["settings"]) and all(v == res["settings"][k] for k, _, v in every)
+    assert setting_rows({"backend": "moderngl", "settings": raster_settings_dict()}) == []
+    # a bool is not the number 1; a tuple default equals the list JSON gives back; a nested config is one row per key
+    res = {"backend": "moderngl", "settings": {**raster_settings_dict(shadow_alpha=False, cascades=3),
+                                               "evsm_exponents": [40.0, 5.0], "lightmap": {"resolution": 32.0, "filter": "bilinear",
+                                                                                                      "alpha_threshold": 0.5},
+                                               "area_maps": {"0": {"bias": 0.02}}},
+           "reflection_settings": {"method": "box", "cube_resolution": 256, "probe": None, "proxy_box": None, "lighting": {}}}
+    assert setting_rows(res) == [("cascades", 1, 3), ("shadow_alpha", True, False), ("lightmap.resolution", None, 32.0),
+                                 ("reflection_settings.method", "cube", "box")]
+    keys = [k for k, _, _ in setting_rows(res, every=True)]
+    assert "area_maps" in keys and "reflection_settings.lighting" in keys and "lightmap.filter" in keys  # derived: -v only
+
+
+def test_setting_rows_use_the_backends_own_defaults():
+    """three.js's bias defaults to 0 (its own config); the forward renderer's to 0.02."""
+    from texval.run.report import setting_rows
+
+    res = {"backend": "threejs", "settings": {"resolution": 2048, "shadow_type": "vsm", "bias": 0.0, "alpha_threshold": 0.5}}
+    assert setting_rows(res) == [("shadow_type", "pcf", "vsm")]
+    assert setting_rows({**res, "backend": "moderngl"}) == [("bias", 0.02, 0.0)]
+
+
+def test_report_header_table_and_details():
+    import re
+
+    from texval.run.report import compare_header
+
+    res = {"backend": "moderngl", "settings": raster_settings_dict(bias=0.05, filter="pcf3"), "versions": {"texval": "9.9", "variant": "v1"},
+           "timing_ms": {"reference": 12.25, "raster": 3.0}}
+    html = compare_header(res)
+    head, details = html.split("<details", 1)
+    cells = re.findall(r"<td[^>]*>([^<]*)</td>", head)
+    assert cells == ["bias", "0.02", "0.05", "filter", "none", "pcf3"]
+    assert len(re.findall(r"<tr><td", details)) == len(res["settings"]) and "msm_moment_bias" in details
+    assert "texval 9.9" in html and "variant v1" in html and "reference 12.2" in html and "raster 3.0" in html
+    assert "every setting at its default" in compare_header({**res, "settings": raster_settings_dict()})
+
+
+def test_compare_terminal_table_and_verbose(capsys):
+    """compare's table lists the changed settings, -v every one; --json is the same with and without -v."""
+    args = ["compare", "spot_cube", "--resolution", "256", "--bias", "0.03"]
+    assert main([*args, "--json"]) == 0
+    plain = json.loads(capsys.readouterr().out)
+    assert main([*args, "--json", "-v"]) == 0
+    verbose = json.loads(capsys.readouterr().out)
+
+    def untimed(x):
+        if isinstance(x, dict):
+            return {k: untimed(v) for k, v in x.items() if not k.endswith("_ms")}  # timings (timing_ms, depth_pass_ms)
+        return [untimed(v) for v in x] if isinstance(x, list) else x
+
+    assert untimed(plain) == untimed(verbose) and len(plain["settings"]) >= 20
+
+    def setting_lines(out):
+        return [ln.split("│")[1:4] for ln in out.splitlines() if ln.startswith("│") and ln.count("│") == 4]
+
+    from texval.cli import _print_summary
+
+    _print_summary({**plain, "timing_ms": {}})
+    rows = [[c.strip() for c in r] for r in setting_lines(capsys.readouterr().out)]
+    assert rows == [["resolution", "2048", "256"], ["bias", "0.02", "0.03"]]
+    assert main([*args, "-v"]) == 0
+    rows = [r[0].strip() for r in setting_lines(capsys.readouterr().out)]
+    assert rows == list(plain["settings"])

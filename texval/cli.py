@@ -65,9 +65,10 @@ def _progress(msg: str) -> None:
     sys.stderr.flush()
 
 
-def _setup_logging(verbose: bool) -> None:
+def _setup_logging(verbose: int) -> None:
+    """Warnings to standard error; debug logging from ``-vv`` (``-v`` shows every setting, :func:`_print_summary`)."""
     logging.basicConfig(
-        level=logging.DEBUG if verbose else logging.WARNING,
+        level=logging.DEBUG if verbose >= 2 else logging.WARNING,
         format="%(levelname)s %(name)s: %(message)s",
         stream=sys.stderr,
     )
@@ -86,33 +87,88 @@ def _groups():
     return option_groups(), [(b.name, b.config_class()) for b in BACKENDS.values() if b.config is not None]
 
 
-def _param(dest: str, default, kind, flag: str, help: str) -> inspect.Parameter:
+def _panel_titles() -> dict:
+    """Config class -> the title of the first technique (registry order) or backend that lists it."""
+    from texval.rasterized.backends import BACKENDS
+    from texval.techniques.registry import TECHNIQUES
+
+    titles: dict = {}
+    for t in TECHNIQUES:
+        for c in t.configs:
+            titles.setdefault(c, t.title)
+    for b in BACKENDS.values():
+        if b.config is not None:
+            titles.setdefault(b.config_class(), b.title)
+    return titles
+
+
+def _param(dest: str, default, kind, flag: str, help: str, panel: str | None = None) -> inspect.Parameter:
     t = _KINDS.get(kind, str)
     annotation = Optional[t] if default is None else t
-    return inspect.Parameter(dest, inspect.Parameter.KEYWORD_ONLY, default=typer.Option(default, flag, help=help),
-                             annotation=annotation)
+    return inspect.Parameter(dest, inspect.Parameter.KEYWORD_ONLY,
+                             default=typer.Option(default, flag, help=help, rich_help_panel=panel), annotation=annotation)
 
 
 def _generated(mode: str):
-    """(parameters, {dest: (class, field, option)}) of the configs' options for ``compare`` or ``sweep``."""
-    from texval.kit.options import cli_default, options
+    """(parameters, {dest: (class, field, option)}) of the configs' options for ``compare`` or ``sweep``, each in
+    its help panel (:func:`texval.kit.options.panel`)."""
+    from texval.kit.options import cli_default, options, panel
 
     groups, backend_groups = _groups()
+    titles = _panel_titles()
     params, where = [], {}
     for cls in [*groups, *(c for _, c in backend_groups)]:
         for f, o in options(cls):
             if o.shared:
                 continue
+            p = panel(cls, o, titles[cls])
             if mode == "compare" and o.compare:
-                params.append(_param(o.dest, cli_default(f, o), o.kind, o.flag, o.help))
+                params.append(_param(o.dest, cli_default(f, o), o.kind, o.flag, o.help, p))
             elif mode == "sweep" and o.sweep == "axis":
-                params.append(_param(o.dest, o.sweep_default, str, o.flag, o.sweep_help or o.help))
+                params.append(_param(o.dest, o.sweep_default, str, o.flag, o.sweep_help or o.help, p))
             elif mode == "sweep" and o.sweep == "single":
-                params.append(_param(o.dest, None, o.kind, o.flag, o.sweep_help or o.help))
+                params.append(_param(o.dest, None, o.kind, o.flag, o.sweep_help or o.help, p))
             else:
                 continue
             where[o.dest] = (cls, f, o)
     return params, where
+
+
+#: The help panel of the options that set where and how results are written.
+OUTPUT = "Output"
+#: typer's panel of the options without one (scene, backend, light, camera).
+GENERAL = "Options"
+
+
+class PanelCommand(typer.core.TyperCommand):
+    """A command whose plain help lists its options in sections, one per ``rich_help_panel``.
+
+    The app renders help without rich (``rich_markup_mode=None``: no markup
+    read in the help texts, nothing more to import), where typer ignores the
+    panels; this lists the general options first, then the panels in the
+    order of their first option (the registry's order for the generated
+    ones), then :data:`OUTPUT`.
+    """
+
+    def format_options(self, ctx, formatter) -> None:
+        args, panels = [], {GENERAL: []}
+        for param in self.get_params(ctx):
+            rv = param.get_help_record(ctx)
+            if rv is None:
+                continue
+            if param.param_type_name == "argument":
+                args.append(rv)
+            else:
+                panels.setdefault(getattr(param, "rich_help_panel", None) or GENERAL, []).append(rv)
+        if OUTPUT in panels:
+            panels[OUTPUT] = panels.pop(OUTPUT)
+        if args:
+            with formatter.section("Arguments"):
+                formatter.write_dl(args)
+        for title, rows in panels.items():
+            if rows:
+                with formatter.section(title):
+                    formatter.write_dl(rows)
 
 
 def _command(name: str, fn, head: list, tail: list, mode: str, doc: str):
@@ -125,7 +181,7 @@ def _command(name: str, fn, head: list, tail: list, mode: str, doc: str):
     command.__signature__ = inspect.Signature([*head, *params, *tail])
     command.__doc__ = doc
     command.__name__ = f"{name}_cmd"
-    app.command(name)(command)
+    app.command(name, cls=PanelCommand)(command)
     return command
 
 
@@ -139,15 +195,16 @@ def _arg(name, default, help):
     return inspect.Parameter(name, inspect.Parameter.KEYWORD_ONLY, default=typer.Argument(default, help=help), annotation=str)
 
 
-def _opt(name, default, flags, help, annotation):
-    return inspect.Parameter(name, inspect.Parameter.KEYWORD_ONLY, default=typer.Option(default, *flags, help=help),
-                             annotation=annotation)
+def _opt(name, default, flags, help, annotation, panel=None, **kw):
+    return inspect.Parameter(name, inspect.Parameter.KEYWORD_ONLY,
+                             default=typer.Option(default, *flags, help=help, rich_help_panel=panel, **kw), annotation=annotation)
 
 
 SCENE_HELP = "Library scene name or path to a scene file (TOML, .gltf or .glb)."
 CAMERA = _opt("camera", None, ["--camera"], "glTF scenes: the camera, NAME or INDEX (default: the first).", Optional[str])
 VIEW = _opt("view_resolution", None, ["--view-resolution"], "glTF scenes without extras.resolution: W,H (default 512 high).", Optional[str])
-VERBOSE = _opt("verbose", False, ["--verbose", "-v"], "Debug logging to standard error.", bool)
+VERBOSE_HELP = "-v: every setting in the settings table, not only those that differ from their defaults; -vv: also debug logging to standard error."
+VERBOSE = _opt("verbose", 0, ["--verbose", "-v"], VERBOSE_HELP, int, OUTPUT, count=True, show_default=False)
 
 
 def _values(cls, kw, where) -> dict:
@@ -162,7 +219,8 @@ def _given(cls, kw, where) -> set:
 
 
 def _compare(kw, where) -> None:
-    _setup_logging(kw.pop("verbose"))
+    verbose = kw.pop("verbose")
+    _setup_logging(verbose)
     from texval.kit.options import check_requires, config_kwargs, options
     from texval.rasterized.backends import BACKENDS, backend
     from texval.run.compare import compare
@@ -214,7 +272,7 @@ def _compare(kw, where) -> None:
     if kw["json"]:
         _print_json(result)
     else:
-        _print_summary(result)
+        _print_summary(result, every_setting=verbose >= 1)
     del BACKENDS
 
 
@@ -223,9 +281,10 @@ _command(
     [_arg("scene", ..., SCENE_HELP),
      _opt("backend", "moderngl", ["--backend"], f"Rasterizer: {', '.join(_backends())}.", str),
      _opt("light", None, ["--light"], "Only light I (0-based, file order).", Optional[int])],
-    [_opt("out", None, ["--out"], "Also write images and result.json to DIR.", Optional[Path]),
-     _opt("json", False, ["--json"], "Print the result JSON on standard output.", bool),
-     CAMERA, VIEW, VERBOSE],
+    [CAMERA, VIEW,
+     _opt("out", None, ["--out"], "Also write images and result.json to DIR.", Optional[Path], OUTPUT),
+     _opt("json", False, ["--json"], "Print the result JSON on standard output (every setting).", bool, OUTPUT),
+     VERBOSE],
     "compare",
     "Render SCENE with the reference and one rasterizer; measure its shadows, reflections and textured techniques.",
 )
@@ -317,14 +376,14 @@ def _check_sweep_backend_options(groups, backend_groups, backends, kw, where) ->
 _command(
     "sweep", _sweep,
     [_arg("scene", ..., SCENE_HELP),
-     _opt("out", ..., ["--out"], "Directory for sweep.csv, summary.json and report.html.", Path)],
+     _opt("out", ..., ["--out"], "Directory for sweep.csv, summary.json and report.html.", Path, OUTPUT)],
     [_opt("backend", "moderngl", ["--backend"], "Backend axis.", str),
      _opt("light", None, ["--light"], "Only light I (0-based).", Optional[int]),
      _opt("scheduler", None, ["--scheduler"], "A running Dask scheduler, e.g. tcp://10.0.0.5:8786.", Optional[str]),
      CAMERA, VIEW,
-     _opt("quiet", False, ["--quiet"], "No progress bar.", bool),
      _opt("no_cache", False, ["--no-cache"], "Recompute the reference instead of using the cache.", bool),
-     VERBOSE],
+     _opt("quiet", False, ["--quiet"], "No progress bar.", bool, OUTPUT),
+     _opt("verbose", 0, ["--verbose", "-v"], "-vv: debug logging to standard error.", int, OUTPUT, count=True, show_default=False)],
     "sweep",
     "Measure SCENE over the cross product of the axes; resumable.",
 )
@@ -379,17 +438,19 @@ def export_cmd(
     _progress(f"wrote {', '.join(str(f) for f in files)}")
 
 
-@app.command("score")
+@app.command("score", cls=PanelCommand)
 def score_cmd(
     scene: str = typer.Argument(..., help=SCENE_HELP),
     visibility: Optional[list[str]] = typer.Option(None, "--visibility", help="I=FILE: light I's shadow factor V (1 = lit) at "
                                                    "the pixel centres, a float EXR or a 16-bit PNG (value/65535); repeatable."),
     shaded: Optional[Path] = typer.Option(None, "--shaded", help="The engine's shaded image (linear RGB, float EXR): shown, not scored."),
-    json_: bool = typer.Option(False, "--json", help="Print the result JSON on standard output."),
-    out: Optional[Path] = typer.Option(None, "--out", help="Also write images, result.json and report.html to DIR."),
     camera: Optional[str] = typer.Option(None, "--camera", help="glTF scenes: the camera, NAME or INDEX (default: the first)."),
     view_resolution: Optional[str] = typer.Option(None, "--view-resolution", help="glTF scenes without extras.resolution: W,H."),
-    verbose: bool = typer.Option(False, "--verbose", "-v", help="Debug logging to standard error."),
+    json_: bool = typer.Option(False, "--json", help="Print the result JSON on standard output (every setting).",
+                               rich_help_panel=OUTPUT),
+    out: Optional[Path] = typer.Option(None, "--out", help="Also write images, result.json and report.html to DIR.",
+                                       rich_help_panel=OUTPUT),
+    verbose: int = typer.Option(0, "--verbose", "-v", count=True, show_default=False, help=VERBOSE_HELP, rich_help_panel=OUTPUT),
 ) -> None:
     """Grade images rendered elsewhere (texval export's view) against the reference, with compare's metrics and outputs."""
     _setup_logging(verbose)
@@ -410,7 +471,7 @@ def score_cmd(
     if json_:
         _print_json(result)
     else:
-        _print_summary(result)
+        _print_summary(result, every_setting=verbose >= 1)
 
 
 @app.command("techniques")
@@ -440,7 +501,7 @@ def bench_cmd(
     out: Path = typer.Option(Path("bench-results.json"), "--out", help="Where to write this run's results (JSON)."),
     repeat: int = typer.Option(3, "--repeat", help="Timed repetitions per case (medians are kept)."),
     case: Optional[str] = typer.Option(None, "--case", help="Only cases whose name contains this text."),
-    verbose: bool = typer.Option(False, "--verbose", "-v", help="Debug logging to standard error."),
+    verbose: int = typer.Option(0, "--verbose", "-v", count=True, show_default=False, help="-vv: debug logging to standard error."),
 ) -> None:
     """Regression benchmark: error metrics and time ratios of every technique against benchmarks/baseline.json."""
     _setup_logging(verbose)
@@ -492,18 +553,34 @@ def _print_json(result: dict) -> None:
     sys.stdout.write(json_text(result, where="standard output (--json)", indent=2) + "\n")
 
 
-def _print_summary(result: dict) -> None:
-    """The techniques' tables of a result (tables of one title merged), then the timings."""
+def _print_summary(result: dict, *, every_setting: bool = False) -> None:
+    """The settings that differ from their defaults (every setting with ``every_setting``, ``-v``), the
+    techniques' tables of a result (tables of one title merged), then the timings."""
     from rich.console import Console
     from rich.table import Table
+    from rich.text import Text
 
+    from texval.run.report import setting_rows, setting_text
     from texval.techniques.registry import TECHNIQUES
 
+    c = Console(width=140)
+    rows = setting_rows(result, every=every_setting)
+    head = f"{result['scene']} - {result['backend']} - "
+    if rows:  # the title on its own line: rich would wrap it to the narrow table's width
+        c.print(head + ("every setting" if every_setting else "settings that differ from their defaults (-v: every setting)"),
+                markup=False)
+        tab = Table()
+        for col in ("setting", "default", "value"):
+            tab.add_column(col)
+        for k, d, v in rows:
+            tab.add_row(Text(k), Text(setting_text(d)), Text(setting_text(v)))  # values are text, not rich markup
+        c.print(tab)
+    else:
+        c.print(head + "every setting at its default (-v: every setting)", markup=False)
     tables: dict = {}
     for t in TECHNIQUES:
         for title, cols, rows in t.summary_tables(result):
             tables.setdefault((title, tuple(cols)), []).extend(rows)
-    c = Console(width=140)
     for (title, cols), rows in tables.items():
         tab = Table(title=title, title_justify="left")
         for col in cols:

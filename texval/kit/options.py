@@ -67,6 +67,10 @@ class Option:
         (Backend configs) the value comes from the technique option of the same field.
     parse : callable, optional
         ``parse(text) -> value`` of a compare option written as text (``c+,c-``).
+    panel : str, optional
+        The help panel of the option (``rich_help_panel``) when it is not its
+        config's (:func:`panel`): a part of a technique with options of its
+        own (``"Cascades"`` among the shadow-map options).
     """
 
     flag: str
@@ -82,6 +86,7 @@ class Option:
     requires: str | None = None
     shared: bool = False
     parse: Callable | None = None
+    panel: str | None = None
 
     @property
     def dest(self) -> str:
@@ -102,6 +107,13 @@ def shared(flag: str) -> dict:
 def options(cls) -> list[tuple[dataclasses.Field, Option]]:
     """The fields of ``cls`` that declare an option, in field order."""
     return [(f, f.metadata[KEY]) for f in dataclasses.fields(cls) if KEY in f.metadata]
+
+
+def panel(cls, o: Option, default: str) -> str:
+    """The help panel of option ``o`` of config ``cls``: the option's own ``panel``, else the config's ``PANEL``
+    class attribute (a config that several techniques share), else ``default`` (the title of the first
+    technique, in registry order, or of the backend, that lists the config)."""
+    return o.panel or getattr(cls, "PANEL", None) or default
 
 
 def flag(cls, name: str) -> str:

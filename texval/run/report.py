@@ -5,7 +5,9 @@ inline, images as data URIs, written atomically) around each technique's
 section, in registry order:
 
 ``compare_report``
-    a heading, the settings, versions and timings, then each technique's
+    a heading, the header (:func:`compare_header`: the settings that differ
+    from their defaults, the versions and the timings, every setting behind a
+    disclosure), then each technique's
     ``compare_section`` (shadows, reflections, the textured techniques).
 ``build_report``
     the sweep page: what the techniques add to its head (the heading and the
@@ -24,7 +26,7 @@ import json
 from pathlib import Path
 
 from texval.errors import TexvalError
-from texval.kit.html import e, page, write_page
+from texval.kit.html import e, page, table, write_page
 
 
 def compare_report(out: Path, result: dict) -> Path:
@@ -36,9 +38,7 @@ def compare_report(out: Path, result: dict) -> Path:
 
     out = Path(out)
     command = "score" if result["backend"] == EXTERNAL else "compare"  # texval score: images rendered elsewhere
-    parts = [f"<h1>texval {command}: {e(result['scene'])} ({e(result['backend'])})</h1>"]
-    parts.append(f'<p class="settings">settings: {e(json.dumps(result["settings"]))} · versions: '
-                 f'{e(json.dumps(result["versions"]))} · timing (ms): {e(json.dumps(result.get("timing_ms", {})))}</p>')
+    parts = [f"<h1>texval {command}: {e(result['scene'])} ({e(result['backend'])})</h1>", compare_header(result)]
     for t in TECHNIQUES:
         parts.append(t.compare_section(out, result))
     parts.append(f'<p class="desc"><small>texval {e(__version__)}</small></p>')
@@ -80,3 +80,117 @@ def unsupported_section(out_dir: Path) -> str:
         return ""
     lis = "".join(f"<li><b>{e(x.get('title', x.get('technique')))}</b>: unsupported: {e(x.get('reason', ''))}</li>" for x in items)
     return f'<h2 id="unsupported">Not measured on this scene</h2><ul class="desc">{lis}</ul>'
+
+
+# -- the settings that differ from their defaults (the terminal's table and the report's header) ----------------------
+
+#: A setting the command line does not set, such as what each area light's maps used: no default to differ from.
+DERIVED = "derived"
+
+
+def setting_defaults(backend: str) -> dict:
+    """The defaults of the settings a result records, by key: every option group's config constructed with no
+    arguments (:func:`texval.techniques.registry.option_groups`), then the own config of ``backend`` (three.js),
+    whose fields that take a technique option's value (``shared``) keep that option's default. A nested dict
+    value (``{"lightmap": {...}}``) is matched to the config whose fields are its keys: :func:`setting_rows`."""
+    from texval.kit.options import fields_dict, options
+    from texval.rasterized.backends import BACKENDS
+    from texval.techniques.registry import option_groups
+
+    out: dict = {}
+    for cls in option_groups():
+        for k, v in fields_dict(cls()).items():
+            out.setdefault(k, v)
+    entry = BACKENDS.get(backend)
+    own = entry.config_class() if entry is not None and entry.config is not None else None
+    if own is not None:
+        shared = {f.name for f, o in options(own) if o.shared}
+        out.update({k: v for k, v in fields_dict(own()).items() if k not in shared or k not in out})
+    return out
+
+
+def _config_defaults() -> list[dict]:
+    """Every option group's and backend config's defaults (``to_dict()`` of the config made with no arguments)."""
+    from texval.kit.options import fields_dict
+    from texval.rasterized.backends import BACKENDS
+    from texval.techniques.registry import option_groups
+
+    classes = [*option_groups(), *(b.config_class() for b in BACKENDS.values() if b.config is not None)]
+    return [fields_dict(c()) for c in classes]
+
+
+def _same(a, b) -> bool:
+    """Equal as the JSON records them: a tuple default equals the list it is written as; a bool is not a number."""
+    if isinstance(a, (list, tuple)) and isinstance(b, (list, tuple)):
+        return len(a) == len(b) and all(_same(x, y) for x, y in zip(a, b))
+    if isinstance(a, bool) or isinstance(b, bool):
+        return a is b
+    return a == b
+
+
+def setting_rows(result: dict, *, every: bool = False) -> list[tuple[str, object, object]]:
+    """``(key, default, value)`` of each setting of ``result`` that differs from its default (every setting with
+    ``every``), in the result's order.
+
+    The settings are ``result["settings"]`` (defaults: :func:`setting_defaults`) and each
+    ``result["NAME_settings"]`` (``reflection_settings``; its keys are written ``NAME_settings.key`` and its
+    defaults are those of the config sharing the most keys with it). A dict value is one row per key
+    (``lightmap.filter``) when a config has exactly those fields, else one row. A setting without a default
+    (:data:`DERIVED`: what the run derived, not an option's value, such as ``area_maps``) is listed only with
+    ``every``.
+    """
+    configs = _config_defaults()
+    rows = []
+
+    def add(key, value, default):
+        if every or (default is not DERIVED and not _same(value, default)):
+            rows.append((key, default, value))
+
+    for name in ("settings", *(k for k in result if k.endswith("_settings"))):
+        values = result.get(name) or {}
+        if name == "settings":
+            prefix, defaults = "", setting_defaults(result.get("backend", ""))
+        else:
+            prefix, defaults = f"{name}.", max(configs, key=lambda d: len(set(d) & set(values)), default={})
+        for k, v in values.items():
+            sub = next((d for d in configs if set(d) == set(v)), None) if isinstance(v, dict) else None
+            if sub is not None:
+                for kk, vv in v.items():
+                    add(f"{prefix}{k}.{kk}", vv, sub[kk])
+            else:
+                add(prefix + k, v, defaults.get(k, DERIVED))
+    return rows
+
+
+def setting_text(x) -> str:
+    """A setting's value as the tables show it: numbers with ``g``, on/off, ``a,b`` lists, compact JSON otherwise."""
+    if x is DERIVED:
+        return "(derived)"
+    if isinstance(x, bool):
+        return "on" if x else "off"
+    if isinstance(x, float):
+        return f"{x:g}"
+    if x is None:
+        return "-"
+    if isinstance(x, (list, tuple)) and all(isinstance(v, (int, float, str)) and not isinstance(v, bool) for v in x):
+        return ",".join(setting_text(v) for v in x)
+    if isinstance(x, (dict, list, tuple)):
+        return json.dumps(x, separators=(",", ":"))
+    return str(x)
+
+
+def compare_header(result: dict) -> str:
+    """The report's first block: the settings that differ from their defaults as a table (or a line saying that
+    all are at their defaults), the versions and the timings, and every setting behind a ``<details>``."""
+    rows = setting_rows(result)
+    if rows:
+        diff = table(["setting", "default", "value"], [[e(k), e(setting_text(d)), e(setting_text(v))] for k, d, v in rows], left=1)
+    else:
+        diff = '<p class="desc">every setting at its default</p>'
+    every = [[e(k), e(setting_text(d)), e(setting_text(v))] for k, d, v in setting_rows(result, every=True)]
+    versions = " · ".join(f"{e(k)} {e(v)}" for k, v in result.get("versions", {}).items())
+    timing = " · ".join(f"{e(k)} {v:.1f}" for k, v in result.get("timing_ms", {}).items())
+    return (f'<h2 id="settings">Settings</h2>{diff}'
+            f'<details class="settings"><summary>every setting ({len(every)})</summary>'
+            f'{table(["setting", "default", "value"], every, left=1)}</details>'
+            f'<p class="settings">versions: {versions}</p><p class="settings">timing (ms): {timing}</p>')

@@ -333,6 +333,9 @@ class RadianceConfig:
         (``texval sweep``). Checked when a technique uses it.
     """
 
+    #: Its help panel: the three techniques' (:func:`texval.kit.options.panel`).
+    PANEL = "Radiance techniques"
+
     reference_spp: int | None = field(default=None, metadata=option(
         "--reference-spp", "Radiance reference samples per pixel (default: chosen so its noise is well below the error).",
         kind=int, sweep="single", sweep_help="Radiance reference samples per pixel for the light-map axis (default 256)."))

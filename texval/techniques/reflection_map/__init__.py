@@ -167,7 +167,7 @@ class ReflectionMap(TechniqueBase):
         rs = dict(result.get("reflection_settings") or {})
         lit = rs.pop("lighting", None) or {}
         sm = lit.get("shadow_map")
-        title = f"reflections - {rs}" + (
+        title = f"reflections ({rs.get('method')})" + (
             f"; capture lit by {len(lit['lights'])} light(s), shadow maps {sm['resolution']} texels, bias {sm['bias']:g}, filter {sm['filter']}"
             if sm else "")
 

@@ -476,7 +476,7 @@ class ShadowMap(TechniqueBase):
         if not rows:
             return []
         cols = ["light", "type", "status", "receivers", "texel_world", "acne_rate", "leak_rate", "boundary_error_px"]
-        return [(f"{result['scene']} - {result['backend']} - {result['settings']}", cols, rows)]
+        return [(f"{result['scene']} - {result['backend']} - shadow maps", cols, rows)]
 
     # -- bench ---------------------------------------------------------------------
     def bench_info(self) -> dict:

@@ -137,14 +137,14 @@ class ShadowMapConfig:
     cull: str = "none"
     filter_radius: float = field(default=DEFAULT_FILTER_RADIUS, metadata=option(
         "--filter-radius", "Moment maps: Gaussian prefilter radius in texels (sigma = R/2; default 2).", cli_default=None,
-        sweep="axis", sweep_default=None, sweep_help="Moment maps: prefilter radius axis, texels (default 2; other filters ignore it)."))
+        sweep="axis", sweep_default=None, sweep_help="Moment maps: prefilter radius axis, texels (default 2; other filters ignore it).", panel="Moment maps"))
     light_bleeding_reduction: float = field(default=0.0, metadata=option(
         "--light-bleeding-reduction", "Moment maps: Lauritzen's clamp A in [0, 1).",
-        sweep="axis", sweep_default=None, sweep_help="Moment maps: Lauritzen's clamp axis (default 0; other filters ignore it)."))
+        sweep="axis", sweep_default=None, sweep_help="Moment maps: Lauritzen's clamp axis (default 0; other filters ignore it).", panel="Moment maps"))
     evsm_exponents: tuple = field(default=DEFAULT_EVSM_EXPONENTS, metadata=option(
-        "--evsm-exponents", "EVSM exponents c+,c- (default 40,5).", kind=str, cli_default=None, parse=lambda t: _two_numbers(t)))
+        "--evsm-exponents", "EVSM exponents c+,c- (default 40,5).", kind=str, cli_default=None, parse=lambda t: _two_numbers(t), panel="Moment maps"))
     msm_moment_bias: float = field(default=DEFAULT_MSM_MOMENT_BIAS, metadata=option(
-        "--msm-moment-bias", "MSM moment bias alpha (default 3e-5).", cli_default=None))
+        "--msm-moment-bias", "MSM moment bias alpha (default 3e-5).", cli_default=None, panel="Moment maps"))
     moment_min_variance: float = DEFAULT_MOMENT_MIN_VARIANCE
     bias_mode: str = field(default="constant", metadata=option(
         "--bias-mode", "constant, receiver-plane or adaptive (each tap against the receiver plane's depth at its texel centre, plus --bias).",
@@ -152,19 +152,19 @@ class ShadowMapConfig:
     bias_plane_min_cos: float = DEFAULT_BIAS_PLANE_MIN_COS
     cascades: int = field(default=1, metadata=option(
         "--cascades", "Directional lights: cascaded shadow maps, N in 1..8 (each --resolution texels).", kind=int,
-        sweep="axis", sweep_default=None, sweep_help="Directional lights: cascade count axis, 1..8 (default 1)."))
+        sweep="axis", sweep_default=None, sweep_help="Directional lights: cascade count axis, 1..8 (default 1).", panel="Cascades"))
     split: str = field(default="practical:0.5", metadata=option(
         "--split", "Cascade split: uniform, log or practical:L (Zhang et al. 2006).", kind=str,
-        sweep="axis", sweep_default=None, sweep_help="Cascade split axis: uniform, log, practical:L (default practical:0.5)."))
+        sweep="axis", sweep_default=None, sweep_help="Cascade split axis: uniform, log, practical:L (default practical:0.5).", panel="Cascades"))
     cascade_fit: str = field(default="tight", metadata=option(
         "--cascade-fit", "Cascade fit: tight or stable (bounding sphere, texel snapping).", kind=str,
-        sweep="axis", sweep_default=None, sweep_help="Cascade fit axis: tight, stable."))
+        sweep="axis", sweep_default=None, sweep_help="Cascade fit axis: tight, stable.", panel="Cascades"))
     cascade_blend: float = field(default=0.0, metadata=option(
         "--cascade-blend", "Share of each cascade cross-faded into the next, in [0, 1).",
-        sweep="axis", sweep_default=None, sweep_help="Cascade blend axis, shares in [0, 1) (default 0)."))
+        sweep="axis", sweep_default=None, sweep_help="Cascade blend axis, shares in [0, 1) (default 0).", panel="Cascades"))
     cascade_bias: str = field(default="scaled", metadata=option(
         "--cascade-bias", "scaled (with each cascade's texel size) or constant.", kind=str, choices=CASCADE_BIAS_MODES,
-        sweep="axis", sweep_default=None, sweep_help="Cascade bias axis: scaled, constant."))
+        sweep="axis", sweep_default=None, sweep_help="Cascade bias axis: scaled, constant.", panel="Cascades"))
 
     def __post_init__(self):
         if not isinstance(self.resolution, int) or not 1 <= self.resolution <= 16384:
