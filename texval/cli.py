@@ -560,7 +560,7 @@ def _print_summary(result: dict, *, every_setting: bool = False) -> None:
     from rich.table import Table
     from rich.text import Text
 
-    from texval.run.report import setting_rows, setting_text
+    from texval.run.report import setting_rows, value_text
     from texval.techniques.registry import TECHNIQUES
 
     c = Console(width=140)
@@ -573,7 +573,7 @@ def _print_summary(result: dict, *, every_setting: bool = False) -> None:
         for col in ("setting", "default", "value"):
             tab.add_column(col)
         for k, d, v in rows:
-            tab.add_row(Text(k), Text(setting_text(d)), Text(setting_text(v)))  # values are text, not rich markup
+            tab.add_row(Text(k), Text(value_text(d)), Text(value_text(v)))  # values are text, not rich markup
         c.print(tab)
     else:
         c.print(head + "every setting at its default (-v: every setting)", markup=False)

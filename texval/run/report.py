@@ -162,7 +162,7 @@ def setting_rows(result: dict, *, every: bool = False) -> list[tuple[str, object
     return rows
 
 
-def setting_text(x) -> str:
+def value_text(x) -> str:
     """A setting's value as the tables show it: numbers with ``g``, on/off, ``a,b`` lists, compact JSON otherwise."""
     if x is DERIVED:
         return "(derived)"
@@ -173,7 +173,7 @@ def setting_text(x) -> str:
     if x is None:
         return "-"
     if isinstance(x, (list, tuple)) and all(isinstance(v, (int, float, str)) and not isinstance(v, bool) for v in x):
-        return ",".join(setting_text(v) for v in x)
+        return ",".join(value_text(v) for v in x)
     if isinstance(x, (dict, list, tuple)):
         return json.dumps(x, separators=(",", ":"))
     return str(x)
@@ -184,10 +184,10 @@ def compare_header(result: dict) -> str:
     all are at their defaults), the versions and the timings, and every setting behind a ``<details>``."""
     rows = setting_rows(result)
     if rows:
-        diff = table(["setting", "default", "value"], [[e(k), e(setting_text(d)), e(setting_text(v))] for k, d, v in rows], left=1)
+        diff = table(["setting", "default", "value"], [[e(k), e(value_text(d)), e(value_text(v))] for k, d, v in rows], left=1)
     else:
         diff = '<p class="desc">every setting at its default</p>'
-    every = [[e(k), e(setting_text(d)), e(setting_text(v))] for k, d, v in setting_rows(result, every=True)]
+    every = [[e(k), e(value_text(d)), e(value_text(v))] for k, d, v in setting_rows(result, every=True)]
     versions = " · ".join(f"{e(k)} {e(v)}" for k, v in result.get("versions", {}).items())
     timing = " · ".join(f"{e(k)} {v:.1f}" for k, v in result.get("timing_ms", {}).items())
     return (f'<h2 id="settings">Settings</h2>{diff}'
