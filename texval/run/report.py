@@ -84,15 +84,15 @@ def unsupported_section(out_dir: Path) -> str:
 
 # -- the settings that differ from their defaults (the terminal's table and the report's header) ----------------------
 
-#: A setting the command line does not set, such as what each area light's maps used: no default to differ from.
+#: A setting the command line does not set (what the run derived for the scene): no default to differ from.
 DERIVED = "derived"
 
 
 def setting_defaults(backend: str) -> dict:
     """The defaults of the settings a result records, by key: every option group's config constructed with no
-    arguments (:func:`texval.techniques.registry.option_groups`), then the own config of ``backend`` (three.js),
-    whose fields that take a technique option's value (``shared``) keep that option's default. A nested dict
-    value (``{"lightmap": {...}}``) is matched to the config whose fields are its keys: :func:`setting_rows`."""
+    arguments (:func:`texval.techniques.registry.option_groups`), then the own config of ``backend`` (if it has
+    one), whose fields that take a technique option's value (``shared``) keep that option's default. A nested
+    dict value is matched to the config whose fields are its keys: :func:`setting_rows`."""
     from texval.kit.options import fields_dict, options
     from texval.rasterized.backends import BACKENDS
     from texval.techniques.registry import option_groups
@@ -133,11 +133,11 @@ def setting_rows(result: dict, *, every: bool = False) -> list[tuple[str, object
     ``every``), in the result's order.
 
     The settings are ``result["settings"]`` (defaults: :func:`setting_defaults`) and each
-    ``result["NAME_settings"]`` (``reflection_settings``; its keys are written ``NAME_settings.key`` and its
-    defaults are those of the config sharing the most keys with it). A dict value is one row per key
-    (``lightmap.filter``) when a config has exactly those fields, else one row. A setting without a default
-    (:data:`DERIVED`: what the run derived, not an option's value, such as ``area_maps``) is listed only with
-    ``every``.
+    ``result["NAME_settings"]`` a technique adds (its keys are written ``NAME_settings.key`` and its defaults
+    are those of the config sharing the most keys with it). A dict value ``KEY: {...}`` is one row per key
+    (``KEY.field``) when a config has exactly those fields, else one row. A setting without a default
+    (:data:`DERIVED`: what the run derived, not an option's value, such as the maps each light used) is listed
+    only with ``every``.
     """
     configs = _config_defaults()
     rows = []
