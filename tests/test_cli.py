@@ -302,6 +302,7 @@ def test_setting_rows_are_the_changed_fields():
            "reflection_settings": {"method": "box", "cube_resolution": 256, "probe": None, "proxy_box": None, "lighting": {}}}
     assert setting_rows(res) == [("cascades", 1, 3), ("shadow_alpha", True, False), ("lightmap.resolution", None, 32.0),
                                  ("reflection_settings.method", "cube", "box")]
+    assert setting_rows({"backend": "moderngl", "settings": {"shadow_alpha": 1, "cascades": 1.0}}) == [("shadow_alpha", True, 1)]
     keys = [k for k, _, _ in setting_rows(res, every=True)]
     assert "area_maps" in keys and "reflection_settings.lighting" in keys and "lightmap.filter" in keys  # derived: -v only
 
@@ -327,6 +328,7 @@ def test_report_header_table_and_details():
     cells = re.findall(r"<td[^>]*>([^<]*)</td>", head)
     assert cells == ["bias", "0.02", "0.05", "filter", "none", "pcf3"]
     assert len(re.findall(r"<tr><td", details)) == len(res["settings"]) and "msm_moment_bias" in details
+    assert "<td>40,5</td><td>40,5</td>" in details and "<td>on</td><td>on</td>" in details and "3e-05" in details
     assert "texval 9.9" in html and "variant v1" in html and "reference 12.2" in html and "raster 3.0" in html
     assert "every setting at its default" in compare_header({**res, "settings": raster_settings_dict()})
 
@@ -357,3 +359,16 @@ def test_compare_terminal_table_and_verbose(capsys):
     assert main([*args, "-v"]) == 0
     rows = [r[0].strip() for r in setting_lines(capsys.readouterr().out)]
     assert rows == list(plain["settings"])
+
+
+@pytest.mark.parametrize("count,level", [(0, "WARNING"), (1, "WARNING"), (2, "DEBUG"), (3, "DEBUG")])
+def test_verbose_count_sets_logging(monkeypatch, count, level):
+    """-v lists every setting and keeps the log quiet; -vv turns on debug logging."""
+    import logging
+
+    from texval import cli
+
+    got = {}
+    monkeypatch.setattr(logging, "basicConfig", lambda **kw: got.update(kw))
+    cli._setup_logging(count)
+    assert got["level"] == getattr(logging, level)
