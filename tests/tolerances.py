@@ -650,3 +650,9 @@ RESIDUAL_RMS_FACTOR = 1.5
 #: cell's spread as a normal; measured 1.1e-4 relative (critical bias) and
 #: 1.2e-4 (rate) on random slopes.
 RESIDUAL_CELL_REL = 0.01
+
+#: Generated scenes, a uniform scale of the whole world by a power of two (bias scaled with it): every shadow
+#: rate within this of the unscaled scene's. A power of two scales float arithmetic exactly, so the rasterizer and
+#: the reference agree up to the few operations that are not scale-free (Mitsuba's ray offset, the fitted clip
+#: planes' rounding); on views of at most 16 x 12 pixels one pixel of a rate's denominator is at least 1/192.
+GENERATED_SCALE_RATE_TOL = 0.0

@@ -1,0 +1,283 @@
+"""Property test: ``texval compare`` on generated format-1 scenes (strategies in ``tests/scenes/strategies.py``).
+
+Every scene is written as a real TOML file (and, for one in eight, also as a
+``.glb`` by ``texval scenes --format gltf``) and compared by one child
+process (``tests/scenes/compare_worker.py``) that serves the whole batch: a
+C extension that aborts or crashes kills the child, which the test reports
+with the scene, instead of taking the test run down. The properties:
+
+* nothing is raised but texval's own errors, and of those only the
+  documented whole-run refusals of :data:`DOCUMENTED_REFUSALS`;
+* the result JSON is strict (no NaN or Infinity);
+* every rate and share is in [0, 1];
+* every metric is a finite number, or null beside its ``*_reason`` (or in an
+  entry whose ``status`` is not ``ok``, beside its ``reason``);
+* a light with ``casts_shadows = false`` has V* = 1 on all its receivers;
+* the rates do not change when the lights or the objects are listed in
+  another order, nor under a uniform scale of the whole scene
+  (:data:`tests.tolerances.GENERATED_SCALE_RATE_TOL`);
+* the child never dies by a signal.
+
+The default run measures :data:`DEFAULT_SCENES` scenes; the slow variant
+measures ``$TEXVAL_GENERATED_SCENES`` (default 1000), with random seeds when
+``$TEXVAL_GENERATED_RANDOM=1`` (else the same derandomised draws each run).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import re
+import select
+import signal
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from tests.scenes.strategies import AREA_TYPES, permuted, scaled, scene_docs, to_toml, write_scene
+from tests.tolerances import GENERATED_SCALE_RATE_TOL
+
+DEFAULT_SCENES = 150
+SLOW_SCENES = int(os.environ.get("TEXVAL_GENERATED_SCENES", "1000"))
+RANDOM = os.environ.get("TEXVAL_GENERATED_RANDOM") == "1"
+#: One compare of a generated scene may take this long before the child is called hung.
+SCENE_TIMEOUT_S = 300.0
+WORKER = Path(__file__).parent / "scenes" / "compare_worker.py"
+REPO = Path(__file__).resolve().parent.parent
+
+#: The whole-run refusals a valid scene may get (texval's error, exit 2 on the command line), each documented:
+#: a scene whose lights all have casts_shadows = false and which has no mirror and no textured technique has
+#: nothing to measure (``texval.run.compare``).
+DOCUMENTED_REFUSALS = (re.compile(r"option SCENE: scene '[^']*' has .*: nothing to measure$"),)
+
+#: Keys of metric entries whose values are rates or shares, by their name.
+RATE_KEY = re.compile(r"(^|_)(rate|share)$")
+#: Entries (result lists) that hold metrics.
+METRIC_LISTS = ("lights", "reflectors", "images", "area_lights")
+#: Keys of a metric entry that are not metrics (identifiers, settings echoed per entry).
+NOT_METRICS = {"index", "object", "type", "method", "status", "reason", "technique", "flip_mode", "entry_id", "light",
+               "filter", "probe", "name", "material", "unit"}
+
+
+class WorkerDied(AssertionError):
+    pass
+
+
+class Worker:
+    """The child process of ``compare_worker.py`` (started again after it died)."""
+
+    def __init__(self):
+        self.proc = None
+        self.log = None
+
+    def start(self):
+        fd, name = tempfile.mkstemp(prefix="compare-worker-", suffix=".log")
+        os.close(fd)
+        self.log = Path(name)
+        env = {**os.environ, "PYTHONPATH": str(REPO)}
+        self.proc = subprocess.Popen([sys.executable, str(WORKER)], stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+                                     stderr=open(self.log, "wb"), env=env, cwd=REPO, text=True, bufsize=1)
+
+    def stderr_tail(self) -> str:
+        return self.log.read_text(errors="replace")[-3000:]
+
+    def ask(self, req: dict) -> dict:
+        if self.proc is None or self.proc.poll() is not None:
+            self.start()
+        self.proc.stdin.write(json.dumps(req) + "\n")
+        self.proc.stdin.flush()
+        ready, _, _ = select.select([self.proc.stdout], [], [], SCENE_TIMEOUT_S)
+        line = self.proc.stdout.readline() if ready else ""
+        if not line:
+            if not ready:
+                self.proc.kill()
+            rc = self.proc.wait()
+            self.proc = None
+            how = f"by signal {signal.Signals(-rc).name}" if rc < 0 else f"with exit code {rc}"
+            raise WorkerDied(f"the compare process died {how} (hung: {not ready}) on {req['scene']}:\n{self.stderr_tail()}")
+        return json.loads(line)
+
+    def close(self):
+        if self.proc is not None and self.proc.poll() is None:
+            self.proc.stdin.close()
+            self.proc.wait(timeout=30)
+
+
+@pytest.fixture(scope="module")
+def worker():
+    w = Worker()
+    yield w
+    w.close()
+
+
+_DIR = Path(tempfile.mkdtemp(prefix="texval-generated-"))
+_COUNT = [0]
+
+
+def _scene_file(doc: dict) -> Path:
+    _COUNT[0] += 1
+    return write_scene(doc, _DIR / f"s{_COUNT[0]:05d}")
+
+
+def _reject_constant(name):
+    raise ValueError(f"not strict JSON: {name}")
+
+
+def strict_loads(text: str):
+    """``json.loads`` that rejects NaN, Infinity and -Infinity, as JavaScript's JSON.parse and jq do."""
+    return json.loads(text, parse_constant=_reject_constant)
+
+
+def _non_finite(v, where):
+    if isinstance(v, dict):
+        return [w for k, x in v.items() for w in _non_finite(x, f"{where}.{k}")]
+    if isinstance(v, list):
+        return [w for i, x in enumerate(v) for w in _non_finite(x, f"{where}[{i}]")]
+    return [where] if isinstance(v, float) and not math.isfinite(v) else []
+
+
+def _metric_entries(result: dict):
+    for k in METRIC_LISTS:
+        for i, e in enumerate(result.get(k) or []):
+            if isinstance(e, dict):
+                yield f"{k}[{i}]", e
+
+
+def problems(doc: dict, ans: dict) -> list[str]:
+    """What is wrong with one answer of the worker (empty: every property holds)."""
+    out = []
+    if ans["status"] == "raised":
+        return [f"raised {ans['error']}: {ans['message']}\n{ans['traceback']}"]
+    if ans["status"] == "refused":
+        msg = ans["message"]
+        if "\n" in msg.strip():
+            out.append(f"refusal is not one line: {msg!r}")
+        if not any(r.search(msg) for r in DOCUMENTED_REFUSALS):
+            out.append(f"refused whole ({ans['error']}): {msg}")
+        return out
+    try:
+        result = strict_loads(ans["result"])
+    except ValueError as e:
+        loose = json.loads(ans["result"])
+        return [f"result JSON: {e} at {', '.join(_non_finite(loose, 'result'))}"]
+
+    def walk(v, where, siblings):
+        if isinstance(v, dict):
+            for k, x in v.items():
+                walk(x, f"{where}.{k}", v)
+        elif isinstance(v, list):
+            for i, x in enumerate(v):
+                walk(x, f"{where}[{i}]", siblings)
+        elif isinstance(v, float) and not math.isfinite(v):
+            out.append(f"{where} = {v}")
+
+    walk(result, "result", None)
+    for where, e in _metric_entries(result):
+        ok = e.get("status", "ok") == "ok"
+        if not ok and not e.get("reason"):
+            out.append(f"{where}: status {e.get('status')!r} without a reason")
+        stack = [(where, e)]
+        while stack:
+            w, d = stack.pop()
+            for k, v in d.items():
+                if k in NOT_METRICS or k.endswith("_reason"):
+                    continue
+                if isinstance(v, dict):
+                    stack.append((f"{w}.{k}", v))
+                    continue
+                if v is None and ok and not d.get(f"{k}_reason"):
+                    out.append(f"{w}.{k} is null without {k}_reason")
+                if RATE_KEY.search(k) and isinstance(v, (int, float)) and not isinstance(v, bool) and not 0.0 <= v <= 1.0:
+                    out.append(f"{w}.{k} = {v} is not in [0, 1]")
+    for i, vmin in (ans.get("vstar_min") or {}).items():
+        if vmin is not None and vmin != 1.0:
+            out.append(f"light {i} has casts_shadows = false but V* = {vmin} on some receiver")
+    return out
+
+
+def run(worker, doc: dict, *, gltf=False, options=None, out=None) -> dict:
+    gltf = gltf and not any(lt["type"] in AREA_TYPES for lt in doc["lights"])  # glTF has no area lights (refused, documented)
+    vstar = [i for i, lt in enumerate(doc["lights"]) if lt.get("casts_shadows") is False]
+    path = _scene_file(doc)
+    return worker.ask({"scene": str(path), "gltf": gltf, "options": options or {}, "vstar": vstar, "out": out})
+
+
+def check(worker, doc: dict, gltf: bool):
+    ans = run(worker, doc, gltf=gltf)
+    bad = problems(doc, ans)
+    assert not bad, "\n".join(bad) + f"\n--- scene{' (as .glb)' if gltf else ''} ---\n{to_toml(doc)}"
+
+
+COMMON = dict(deadline=None, database=None, derandomize=not RANDOM,
+              suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large, HealthCheck.function_scoped_fixture])
+
+
+@settings(max_examples=DEFAULT_SCENES, **COMMON)
+@given(doc=scene_docs(), gltf=st.integers(0, 7).map(lambda k: k == 0))
+def test_generated_scenes_compare(worker, doc, gltf):
+    check(worker, doc, gltf)
+
+
+@pytest.mark.slow
+@settings(max_examples=SLOW_SCENES, **COMMON)
+@given(doc=scene_docs(), gltf=st.integers(0, 7).map(lambda k: k == 0))
+def test_generated_scenes_compare_many(worker, doc, gltf):
+    check(worker, doc, gltf)
+
+
+def rates(result: dict, light_order=None) -> dict:
+    """(light's original index, key) -> value of every rate of the shadow entries."""
+    out = {}
+    for e in result.get("lights") or []:
+        i = e.get("index")
+        orig = light_order[i] if light_order is not None and isinstance(i, int) else i
+        for k, v in e.items():
+            if RATE_KEY.search(k) and isinstance(v, (int, float)):
+                out[(orig, k)] = v
+        out[(orig, "receiver_pixels")] = e.get("receiver_pixels")
+    return out
+
+
+#: Scenes of each invariance test in the default run (each costs two compares).
+INVARIANCE_SCENES = int(os.environ.get("TEXVAL_GENERATED_INVARIANCE_SCENES", "20"))
+
+
+def _both_ok(a: dict, b: dict, doc: dict) -> bool:
+    assert a["status"] == b["status"], f"{a['status']} vs {b['status']}: {a.get('message')} / {b.get('message')}\n{to_toml(doc)}"
+    return a["status"] == "ok"
+
+
+@settings(max_examples=INVARIANCE_SCENES, **COMMON)
+@given(doc=scene_docs(), data=st.data())
+def test_generated_rates_do_not_depend_on_the_order_of_lights_and_objects(worker, doc, data):
+    lo = data.draw(st.permutations(range(len(doc["lights"]))), label="light order")
+    oo = data.draw(st.permutations(range(len(doc["objects"]))), label="object order")
+    a, b = run(worker, doc), run(worker, permuted(doc, lo, oo))
+    if not _both_ok(a, b, doc):
+        return
+    ra, rb = rates(json.loads(a["result"])), rates(json.loads(b["result"]), light_order=lo)
+    assert ra == rb, f"rates changed with the order {lo} / {oo}:\n" + "\n".join(
+        f"  light {k[0]} {k[1]}: {ra.get(k)} vs {rb.get(k)}" for k in sorted(set(ra) | set(rb), key=str) if ra.get(k) != rb.get(k)
+    ) + f"\n--- scene ---\n{to_toml(doc)}"
+
+
+@settings(max_examples=INVARIANCE_SCENES, **COMMON)
+@given(doc=scene_docs(), k=st.sampled_from([-3, 3]))
+def test_generated_rates_do_not_change_under_a_uniform_scale(worker, doc, k):
+    s = 2.0 ** k
+    a, b = run(worker, doc), run(worker, scaled(doc, s), options={"bias": 0.02 * s})
+    if not _both_ok(a, b, doc):
+        return
+    ra, rb = rates(json.loads(a["result"])), rates(json.loads(b["result"]))
+    assert ra.keys() == rb.keys()
+    bad = [f"  light {key[0]} {key[1]}: {ra[key]} vs {rb[key]}" for key in sorted(ra, key=str)
+           if key[1] != "receiver_pixels" and ra[key] is not None and rb[key] is not None
+           and abs(ra[key] - rb[key]) > GENERATED_SCALE_RATE_TOL]
+    assert not bad, f"rates changed under a scale of {s:g}:\n" + "\n".join(bad) + f"\n--- scene ---\n{to_toml(doc)}"
+
