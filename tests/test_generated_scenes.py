@@ -281,3 +281,71 @@ def test_generated_rates_do_not_change_under_a_uniform_scale(worker, doc, k):
            and abs(ra[key] - rb[key]) > GENERATED_SCALE_RATE_TOL]
     assert not bad, f"rates changed under a scale of {s:g}:\n" + "\n".join(bad) + f"\n--- scene ---\n{to_toml(doc)}"
 
+
+
+# -- regressions: the minimal scenes of failures the generator found -------------------------------------------------
+
+NON_CASTING_LIGHT = """\
+format = 1
+name = "non_casting_light"
+
+[camera]
+position = [0.0, 5.0, 5.0]
+look_at = [0.0, 0.0, 0.0]
+fov_y = 45.0
+resolution = [8, 8]
+
+[[lights]]
+type = "{type}"
+{light}
+casts_shadows = {casts}
+
+[materials.grey]
+type = "diffuse"
+albedo = [0.5, 0.5, 0.5]
+{opacity}
+
+[[objects]]
+shape = "plane"
+size = [6.0, 6.0]
+material = "grey"
+
+[[objects]]
+shape = "box"
+size = [2.0, 0.2, 2.0]
+translate = [0.0, 1.0, 0.0]
+material = "{box_material}"
+"""
+
+LIGHTS = {"directional": 'direction = [0.0, -1.0, 0.0]\nirradiance = [1.0, 1.0, 1.0]',
+          "point": 'position = [0.0, 4.0, 0.0]\nintensity = [10.0, 10.0, 10.0]',
+          "spot": 'position = [0.0, 4.0, 0.0]\nlook_at = [0.0, 0.0, 0.0]\ncutoff = 60.0\nintensity = [10.0, 10.0, 10.0]'}
+
+
+@pytest.mark.parametrize("opacity", [False, True], ids=["ray-test", "opacity-maps"])
+@pytest.mark.parametrize("kind", sorted(LIGHTS))
+def test_reference_vstar_of_a_light_that_casts_no_shadows_is_one(tmp_path, kind, opacity):
+    """The reference traced shadow rays toward a light with casts_shadows = false when asked for its V*
+    (render_reference(lights=[i])), and found the box above the floor: V* = 0 under it. With the light casting
+    shadows (the control) the same rays are blocked. The opacity-map path (a cut-out material in the scene, not on
+    the box) takes the transmittance code, which had the same fault."""
+    from texval.reference import render_reference
+    from texval.scenes import load_scene
+
+    from tests.scenes.strategies import write_textures
+
+    write_textures(tmp_path)
+    vmin = {}
+    for casts in ("true", "false"):
+        text = NON_CASTING_LIGHT.format(type=kind, light=LIGHTS[kind], casts=casts, box_material="grey",
+                                        opacity='[materials.cut]\ntype = "diffuse"\nalbedo = [0.5, 0.5, 0.5]\nopacity = "one.png"'
+                                        if opacity else "")
+        if opacity:
+            text += '\n[[objects]]\nshape = "plane"\nsize = [0.5, 0.5]\ntranslate = [5.0, 0.0, 5.0]\nmaterial = "cut"\n'
+        (tmp_path / f"{casts}.toml").write_text(text)
+        sc = load_scene(tmp_path / f"{casts}.toml")
+        (lf,) = render_reference(sc, lights=[0], shaded=False).lights
+        assert lf.receivers.sum() >= 40  # the floor around and under the box
+        vmin[casts] = float(lf.visibility[lf.receivers].min())
+    assert vmin["true"] == 0.0  # the box shadows the floor's centre
+    assert vmin["false"] == 1.0

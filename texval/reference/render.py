@@ -518,7 +518,7 @@ def _llvm_visibility(mi, scene: Scene, lights, origin):
     vis = {}
     for i in lights:
         lt = scene.lights[i]
-        if shadow_scene is None:
+        if shadow_scene is None or not lt.casts_shadows:  # a light with casts_shadows = false is never occluded: V* = 1
             vis[i] = valid_np.reshape(h, w).copy()
             continue
         occ = shadow_scene.ray_test(_shadow_ray(mi, si, lt, origin), valid)
@@ -558,6 +558,9 @@ def _scalar_visibility(mi, scene: Scene, lights, origin):
     white = {"type": "diffuse", "reflectance": {"type": "rgb", "value": [1.0, 1.0, 1.0]}}
     for i in lights:
         lt = scene.lights[i]
+        if not lt.casts_shadows:  # never occluded: V* = 1
+            vis[i] = valid.copy()
+            continue
         dd = {"type": "scene", "sensor": sensor_dict(mi, scene, origin, spp=1)}
         dd["integrator"] = {"type": "direct", "emitter_samples": 1, "bsdf_samples": 0}
         for o in scene.objects:

@@ -323,7 +323,7 @@ def llvm_visibility_transparent(mi, scene: Scene, lights, origin, pixel_rays):
         lt = scene.lights[i]
         T = np.zeros(w * h, dtype=np.float32)
         cut = np.zeros(w * h, dtype=bool)
-        if shadow_scene is None:
+        if shadow_scene is None or not lt.casts_shadows:  # no shadow rays toward a light that casts none: V* = 1
             T[valid] = 1.0
         else:
             so, sd, sm = shadow_rays(mi, si, lt, origin)
