@@ -349,3 +349,61 @@ def test_reference_vstar_of_a_light_that_casts_no_shadows_is_one(tmp_path, kind,
         vmin[casts] = float(lf.visibility[lf.receivers].min())
     assert vmin["true"] == 0.0  # the box shadows the floor's centre
     assert vmin["false"] == 1.0
+
+
+CUTOUT_UNDER_DIRECTIONAL = """\
+format = 1
+name = "cutout_directional"
+
+[camera]
+position = [0.0, 5.0, 5.0]
+look_at = [0.0, 0.0, 0.0]
+fov_y = 45.0
+resolution = [8, 8]
+
+[[lights]]
+type = "directional"
+direction = [0.0, -1.0, 0.0]
+irradiance = [1.0, 1.0, 1.0]
+
+[materials.grey]
+type = "diffuse"
+albedo = [0.5, 0.5, 0.5]
+
+[materials.cut]
+type = "diffuse"
+albedo = [0.5, 0.5, 0.5]
+opacity = "{opacity}"
+
+[[objects]]
+shape = "plane"
+size = [6.0, 6.0]
+material = "grey"
+
+[[objects]]
+shape = "plane"
+size = [2.0, 2.0]
+translate = [0.0, 1.0, 0.0]
+material = "cut"
+"""
+
+
+def test_reference_directional_light_through_opacity_maps(tmp_path):
+    """A directional light in a scene with opacity maps raised IndexError in the reference: the shadow rays'
+    constant direction came back from Mitsuba unbroadcast (width 1) and was indexed per receiver. An all-1 opacity
+    map is an opaque plane (V* = 0 under it), an all-0 map lets all light through (V* = 1 on every receiver)."""
+    from texval.reference import render_reference
+    from texval.scenes import load_scene
+
+    from tests.scenes.strategies import write_textures
+
+    write_textures(tmp_path)
+    vmin = {}
+    for name in ("one.png", "zero.png"):
+        p = tmp_path / f"{name}.toml"
+        p.write_text(CUTOUT_UNDER_DIRECTIONAL.format(opacity=name))
+        (lf,) = render_reference(load_scene(p), shaded=False).lights
+        floor = lf.receivers & (render_reference(load_scene(p), shaded=False).object_id == 0)
+        assert floor.sum() >= 10
+        vmin[name] = float(lf.visibility[floor].min())
+    assert vmin == {"one.png": 0.0, "zero.png": 1.0}

@@ -91,8 +91,13 @@ def make_ray(mi, o: np.ndarray, d: np.ndarray, maxt: np.ndarray):
 
 
 def rays_numpy(ray):
-    """``(o, d, maxt)`` of a ``mi.Ray3f`` as numpy: (N, 3), (N, 3), (N,) float32."""
-    o, d = _np3(ray.o), _np3(ray.d)
+    """``(o, d, maxt)`` of a ``mi.Ray3f`` as numpy: (N, 3), (N, 3), (N,) float32.
+
+    A direction or ``maxt`` of width 1 (a directional light's ``spawn_ray`` keeps its constant direction
+    unbroadcast) is repeated to the origins' N.
+    """
+    o = _np3(ray.o)
+    d = np.ascontiguousarray(np.broadcast_to(_np3(ray.d), o.shape))
     maxt = np.broadcast_to(np.array(ray.maxt, dtype=np.float32), (len(o),)).copy()
     return o, d, maxt
 
