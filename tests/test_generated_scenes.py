@@ -37,7 +37,7 @@ import tempfile
 from pathlib import Path
 
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, Phase, given, settings
 from hypothesis import strategies as st
 
 from tests.scenes.strategies import AREA_TYPES, permuted, scaled, scene_docs, to_toml, write_scene
@@ -218,7 +218,12 @@ COMMON = dict(deadline=None, database=None, derandomize=not RANDOM,
               suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large, HealthCheck.function_scoped_fixture])
 
 
-@settings(max_examples=DEFAULT_SCENES, **COMMON)
+#: The default run reports the first failing scene as drawn (shrinking it costs minutes of compares); the slow
+#: variant shrinks it to a minimal scene.
+NO_SHRINK = (Phase.explicit, Phase.reuse, Phase.generate)
+
+
+@settings(max_examples=DEFAULT_SCENES, phases=NO_SHRINK, **COMMON)
 @given(doc=scene_docs(), gltf=st.integers(0, 7).map(lambda k: k == 0))
 def test_generated_scenes_compare(worker, doc, gltf):
     check(worker, doc, gltf)
@@ -407,3 +412,20 @@ def test_reference_directional_light_through_opacity_maps(tmp_path):
         assert floor.sum() >= 10
         vmin[name] = float(lf.visibility[floor].min())
     assert vmin == {"one.png": 0.0, "zero.png": 1.0}
+
+
+CASES = Path(__file__).parent / "scenes" / "generated_cases"
+
+
+@pytest.mark.parametrize("case", sorted(p.name for p in CASES.glob("*.toml")))
+def test_generated_case(worker, case):
+    """The saved scenes of failures the generator found (each file's comment says what failed): every property
+    holds on them."""
+    import tomllib
+
+    doc = tomllib.loads((CASES / case).read_text())
+    path = CASES / case
+    vstar = [i for i, lt in enumerate(doc.get("lights", [])) if lt.get("casts_shadows") is False]
+    ans = worker.ask({"scene": str(path), "gltf": False, "options": {}, "vstar": vstar, "out": None})
+    bad = problems(doc, ans)
+    assert not bad, "\n".join(bad)
