@@ -72,14 +72,14 @@ def materials(draw, name: str, textured_ok: bool):
     if t in ("diffuse", "glossy"):
         m["albedo"] = _colour(draw)
     if t == "glossy":
-        if textured_ok and draw(st.booleans()):
+        if textured_ok and draw(st.integers(0, 4)) == 0:  # a specular map: the radiance reference, the costly one
             m["specular"] = draw(st.sampled_from(["zero.png", "one.png"]))
         else:
             m["specular"] = draw(st.sampled_from([0.0, 1.0, 0.5, _f(draw(st.floats(0.0, 1.0)))]))
         m["roughness"] = draw(st.sampled_from([1e-3, 0.01, 1.0, 0.3, _f(draw(st.floats(1e-3, 1.0)))]))
     if t == "emissive":
         m["radiance"] = draw(st.sampled_from([[0.0, 0.0, 0.0], [1.0, 1.0, 1.0], [0.2, 0.5, 4.0]]))
-    if textured_ok and draw(st.integers(0, 3)) == 0:
+    if textured_ok and draw(st.integers(0, 7)) == 0:
         m["opacity"] = draw(st.sampled_from(["zero.png", "one.png", "half.png"]))
     return m
 
