@@ -36,6 +36,7 @@ import sys
 import tempfile
 from pathlib import Path
 
+import numpy as np
 import pytest
 from hypothesis import HealthCheck, Phase, given, settings
 from hypothesis import strategies as st
@@ -429,3 +430,49 @@ def test_generated_case(worker, case):
     ans = worker.ask({"scene": str(path), "gltf": False, "options": {}, "vstar": vstar, "out": None})
     bad = problems(doc, ans)
     assert not bad, "\n".join(bad)
+
+
+TINY_SPHERE = """\
+format = 1
+name = "tiny_sphere"
+
+[camera]
+position = [0.0, 3.0, 4.0]
+look_at = [0.0, 0.5, 0.0]
+fov_y = 45.0
+resolution = [4, 3]
+
+[materials.grey]
+type = "diffuse"
+albedo = [0.5, 0.5, 0.5]
+
+[[objects]]
+shape = "plane"
+size = [10.0, 10.0]
+material = "grey"
+
+[[objects]]
+shape = "sphere"
+radius = {radius}
+subdivisions = 2
+material = "grey"
+"""
+
+
+@pytest.mark.parametrize("radius", [1e-30, 1e-3, 1e4, 1e30])
+def test_sphere_of_any_radius_loads(tmp_path, radius):
+    """A sphere of radius 1e-30 m loaded as NaN vertices (trimesh re-normalises the vertices it scaled), and the
+    scene was refused with "camera.far: must be greater than the fitted near distance (nan)". Every radius is the
+    unit icosphere scaled: vertices within 1 ulp of radius times those of radius 1, normals the unit vectors."""
+    from texval.scenes import load_scene
+
+    meshes = {}
+    for r in (1.0, radius):
+        p = tmp_path / f"r{r:g}.toml"
+        p.write_text(TINY_SPHERE.format(radius=repr(r)))
+        meshes[r] = load_scene(p).objects[1].mesh
+    v, unit = meshes[radius].vertices, meshes[1.0].vertices
+    assert np.isfinite(v).all() and np.isfinite(meshes[radius].normals).all()
+    np.testing.assert_allclose(v, unit * radius, rtol=4e-16, atol=0)
+    np.testing.assert_allclose(np.linalg.norm(v, axis=1), radius, rtol=1e-15)
+    np.testing.assert_allclose(meshes[radius].normals, unit, rtol=0, atol=1e-15)

@@ -912,10 +912,13 @@ class _Reader:
             box = trimesh.creation.box(extents=o["size"])
             v, f, n, _, _ = _unweld(np.asarray(box.vertices, np.float64), np.asarray(box.faces, np.int64), None)
         elif o["shape"] == "sphere":
-            ico = trimesh.creation.icosphere(subdivisions=o["subdivisions"], radius=o["radius"])
-            v = np.asarray(ico.vertices, dtype=np.float64)
+            # the unit icosphere, scaled here: trimesh's own radius scaling re-normalises the scaled vertices,
+            # which is 0/0 = NaN for radii below about 1e-20 (a 1e-30 m sphere became NaN vertices)
+            ico = trimesh.creation.icosphere(subdivisions=o["subdivisions"], radius=1.0)
+            unit = np.asarray(ico.vertices, dtype=np.float64)
+            n = unit / np.linalg.norm(unit, axis=1, keepdims=True)
+            v = n * o["radius"]
             f = np.asarray(ico.faces, dtype=np.int64)
-            n = v / np.linalg.norm(v, axis=1, keepdims=True)
         else:
 
             def fail(message):
