@@ -55,7 +55,12 @@ REPO = Path(__file__).resolve().parent.parent
 #: The whole-run refusals a valid scene may get (texval's error, exit 2 on the command line), each documented:
 #: a scene whose lights all have casts_shadows = false and which has no mirror and no textured technique has
 #: nothing to measure (``texval.run.compare``).
-DOCUMENTED_REFUSALS = (re.compile(r"option SCENE: scene '[^']*' has .*: nothing to measure$"),)
+#: A light-map resolution (texels per metre) that makes some object's map larger than the GL limit is a bad option
+#: for that scene (the 10 km objects at the test's 8 texels/m).
+DOCUMENTED_REFUSALS = (re.compile(r"option SCENE: scene '[^']*' has .*: nothing to measure$"),
+                       re.compile(r"option --lightmap-resolution: .* light map for object \d+; at most \d+ a side$"))
+#: Texels per metre of the light maps, in the scenes that measure them.
+LIGHTMAP_RESOLUTION = 8.0
 
 #: Keys of metric entries whose values are rates or shares, by their name.
 RATE_KEY = re.compile(r"(^|_)(rate|share)$")
@@ -209,10 +214,20 @@ def run(worker, doc: dict, *, gltf=False, options=None, out=None) -> dict:
     return worker.ask({"scene": str(path), "gltf": gltf, "options": options or {}, "vstar": vstar, "out": out})
 
 
-def check(worker, doc: dict, gltf: bool):
-    ans = run(worker, doc, gltf=gltf)
+def light_mappable(doc: dict) -> bool:
+    """Whether the scene has an object light maps apply to (a plane of a diffuse material without an opacity map);
+    ``--lightmap-resolution`` on a scene without one is refused as an option that does not apply."""
+    mats = doc["materials"]
+    return any(o["shape"] == "plane" and mats[o["material"]]["type"] == "diffuse" and "opacity" not in mats[o["material"]]
+               for o in doc["objects"])
+
+
+def check(worker, doc: dict, gltf: bool, lightmap: bool):
+    lightmap = lightmap and light_mappable(doc)
+    ans = run(worker, doc, gltf=gltf, options={"lightmap_resolution": LIGHTMAP_RESOLUTION} if lightmap else None)
     bad = problems(doc, ans)
-    assert not bad, "\n".join(bad) + f"\n--- scene{' (as .glb)' if gltf else ''} ---\n{to_toml(doc)}"
+    lm = f", --lightmap-resolution {LIGHTMAP_RESOLUTION:g}" if lightmap else ""
+    assert not bad, "\n".join(bad) + f"\n--- scene{' (as .glb)' if gltf else ''}{lm} ---\n{to_toml(doc)}"
 
 
 COMMON = dict(deadline=None, database=None, derandomize=not RANDOM,
@@ -225,16 +240,16 @@ NO_SHRINK = (Phase.explicit, Phase.reuse, Phase.generate)
 
 
 @settings(max_examples=DEFAULT_SCENES, phases=NO_SHRINK, **COMMON)
-@given(doc=scene_docs(), gltf=st.integers(0, 7).map(lambda k: k == 0))
-def test_generated_scenes_compare(worker, doc, gltf):
-    check(worker, doc, gltf)
+@given(doc=scene_docs(), gltf=st.integers(0, 7).map(lambda k: k == 0), lightmap=st.integers(0, 3).map(lambda k: k == 0))
+def test_generated_scenes_compare(worker, doc, gltf, lightmap):
+    check(worker, doc, gltf, lightmap)
 
 
 @pytest.mark.slow
 @settings(max_examples=SLOW_SCENES, **COMMON)
-@given(doc=scene_docs(), gltf=st.integers(0, 7).map(lambda k: k == 0))
-def test_generated_scenes_compare_many(worker, doc, gltf):
-    check(worker, doc, gltf)
+@given(doc=scene_docs(), gltf=st.integers(0, 7).map(lambda k: k == 0), lightmap=st.integers(0, 3).map(lambda k: k == 0))
+def test_generated_scenes_compare_many(worker, doc, gltf, lightmap):
+    check(worker, doc, gltf, lightmap)
 
 
 def rates(result: dict, light_order=None) -> dict:
@@ -424,10 +439,13 @@ def test_generated_case(worker, case):
     holds on them."""
     import tomllib
 
-    doc = tomllib.loads((CASES / case).read_text())
     path = CASES / case
+    text = path.read_text()
+    doc = tomllib.loads(text)
+    opts = re.search(r"^# texval compare options: (\{.*\})$", text, re.M)  # the options the failure needs, if any
     vstar = [i for i, lt in enumerate(doc.get("lights", [])) if lt.get("casts_shadows") is False]
-    ans = worker.ask({"scene": str(path), "gltf": False, "options": {}, "vstar": vstar, "out": None})
+    ans = worker.ask({"scene": str(path), "gltf": False, "options": json.loads(opts.group(1)) if opts else {},
+                      "vstar": vstar, "out": None})
     bad = problems(doc, ans)
     assert not bad, "\n".join(bad)
 
