@@ -34,6 +34,7 @@ import signal
 import subprocess
 import sys
 import tempfile
+import tomllib
 from pathlib import Path
 
 import numpy as np
@@ -167,6 +168,11 @@ def problems(doc: dict, ans: dict) -> list[str]:
         if not any(r.search(msg) for r in DOCUMENTED_REFUSALS):
             out.append(f"refused whole ({ans['error']}): {msg}")
         return out
+    if "result_file" in ans:
+        try:
+            strict_loads(ans["result_file"])
+        except ValueError as e:
+            out.append(f"result.json written by --out: {e}")
     try:
         result = strict_loads(ans["result"])
     except ValueError as e:
@@ -207,11 +213,18 @@ def problems(doc: dict, ans: dict) -> list[str]:
     return out
 
 
-def run(worker, doc: dict, *, gltf=False, options=None, out=None) -> dict:
+def run(worker, doc: dict, *, gltf=False, options=None, out=False) -> dict:
+    """The worker's answer for ``doc``; with ``out``, compare also writes its files (images through OpenImageIO,
+    result.json, report.html), and the answer's ``result_file`` is the text of the result.json it wrote."""
     gltf = gltf and not any(lt["type"] in AREA_TYPES for lt in doc["lights"])  # glTF has no area lights (refused, documented)
     vstar = [i for i, lt in enumerate(doc["lights"]) if lt.get("casts_shadows") is False]
     path = _scene_file(doc)
-    return worker.ask({"scene": str(path), "gltf": gltf, "options": options or {}, "vstar": vstar, "out": out})
+    out_dir = path.parent / "out" if out else None
+    ans = worker.ask({"scene": str(path), "gltf": gltf, "options": options or {}, "vstar": vstar,
+                      "out": str(out_dir) if out else None})
+    if out and ans["status"] == "ok":
+        ans["result_file"] = (out_dir / "result.json").read_text()
+    return ans
 
 
 def light_mappable(doc: dict) -> bool:
@@ -222,9 +235,9 @@ def light_mappable(doc: dict) -> bool:
                for o in doc["objects"])
 
 
-def check(worker, doc: dict, gltf: bool, lightmap: bool):
+def check(worker, doc: dict, gltf: bool, lightmap: bool, out: bool):
     lightmap = lightmap and light_mappable(doc)
-    ans = run(worker, doc, gltf=gltf, options={"lightmap_resolution": LIGHTMAP_RESOLUTION} if lightmap else None)
+    ans = run(worker, doc, gltf=gltf, options={"lightmap_resolution": LIGHTMAP_RESOLUTION} if lightmap else None, out=out)
     bad = problems(doc, ans)
     lm = f", --lightmap-resolution {LIGHTMAP_RESOLUTION:g}" if lightmap else ""
     assert not bad, "\n".join(bad) + f"\n--- scene{' (as .glb)' if gltf else ''}{lm} ---\n{to_toml(doc)}"
@@ -240,16 +253,18 @@ NO_SHRINK = (Phase.explicit, Phase.reuse, Phase.generate)
 
 
 @settings(max_examples=DEFAULT_SCENES, phases=NO_SHRINK, **COMMON)
-@given(doc=scene_docs(), gltf=st.integers(0, 7).map(lambda k: k == 0), lightmap=st.integers(0, 3).map(lambda k: k == 0))
-def test_generated_scenes_compare(worker, doc, gltf, lightmap):
-    check(worker, doc, gltf, lightmap)
+@given(doc=scene_docs(), gltf=st.integers(0, 7).map(lambda k: k == 0), lightmap=st.integers(0, 3).map(lambda k: k == 0),
+       out=st.integers(0, 9).map(lambda k: k == 0))
+def test_generated_scenes_compare(worker, doc, gltf, lightmap, out):
+    check(worker, doc, gltf, lightmap, out)
 
 
 @pytest.mark.slow
 @settings(max_examples=SLOW_SCENES, **COMMON)
-@given(doc=scene_docs(), gltf=st.integers(0, 7).map(lambda k: k == 0), lightmap=st.integers(0, 3).map(lambda k: k == 0))
-def test_generated_scenes_compare_many(worker, doc, gltf, lightmap):
-    check(worker, doc, gltf, lightmap)
+@given(doc=scene_docs(), gltf=st.integers(0, 7).map(lambda k: k == 0), lightmap=st.integers(0, 3).map(lambda k: k == 0),
+       out=st.integers(0, 9).map(lambda k: k == 0))
+def test_generated_scenes_compare_many(worker, doc, gltf, lightmap, out):
+    check(worker, doc, gltf, lightmap, out)
 
 
 def rates(result: dict, light_order=None) -> dict:
@@ -274,10 +289,17 @@ def _both_ok(a: dict, b: dict, doc: dict) -> bool:
     return a["status"] == "ok"
 
 
-@settings(max_examples=INVARIANCE_SCENES, **COMMON)
+@settings(max_examples=INVARIANCE_SCENES, phases=NO_SHRINK, **COMMON)
 @given(doc=scene_docs(), data=st.data())
 def test_generated_rates_do_not_depend_on_the_order_of_lights_and_objects(worker, doc, data):
-    lo = data.draw(st.permutations(range(len(doc["lights"]))), label="light order")
+    # Area lights keep their place: their reference V* is a Monte Carlo estimate whose random stream is keyed by
+    # the light's index (independent streams per light), so moving one changes its rates within the reference's
+    # noise, by design. The delta lights (exact V*) are permuted among themselves, and all objects.
+    delta = [i for i, lt in enumerate(doc["lights"]) if lt["type"] not in AREA_TYPES]
+    moved = data.draw(st.permutations(delta), label="delta-light order")
+    lo = list(range(len(doc["lights"])))
+    for slot, i in zip(delta, moved):
+        lo[slot] = i
     oo = data.draw(st.permutations(range(len(doc["objects"]))), label="object order")
     a, b = run(worker, doc), run(worker, permuted(doc, lo, oo))
     if not _both_ok(a, b, doc):
@@ -288,7 +310,7 @@ def test_generated_rates_do_not_depend_on_the_order_of_lights_and_objects(worker
     ) + f"\n--- scene ---\n{to_toml(doc)}"
 
 
-@settings(max_examples=INVARIANCE_SCENES, **COMMON)
+@settings(max_examples=INVARIANCE_SCENES, phases=NO_SHRINK, **COMMON)
 @given(doc=scene_docs(), k=st.sampled_from([-3, 3]))
 def test_generated_rates_do_not_change_under_a_uniform_scale(worker, doc, k):
     s = 2.0 ** k
@@ -494,3 +516,17 @@ def test_sphere_of_any_radius_loads(tmp_path, radius):
     np.testing.assert_allclose(v, unit * radius, rtol=4e-16, atol=0)
     np.testing.assert_allclose(np.linalg.norm(v, axis=1), radius, rtol=1e-15)
     np.testing.assert_allclose(meshes[radius].normals, unit, rtol=0, atol=1e-15)
+
+
+def test_scale_property_sees_a_constant_in_world_units(worker):
+    """Control of the scale property: the same world scaled by 1/8 with the bias left at 0.02 m (8 times larger
+    relative to the scene) changes the acne rate, while scaling the bias with it changes no rate at all."""
+    doc = tomllib.loads((Path(__file__).parent.parent / "texval" / "scenes" / "library" / "spot_cube.toml").read_text())
+    doc["camera"]["resolution"] = [16, 12]
+    s = 0.125
+    base = rates(json.loads(run(worker, doc)["result"]))
+    same = rates(json.loads(run(worker, scaled(doc, s), options={"bias": 0.02 * s})["result"]))
+    fixed = rates(json.loads(run(worker, scaled(doc, s), options={"bias": 0.02})["result"]))
+    assert base[(0, "acne_rate")] > 0.05  # 64-texel maps at 0.02 m: acne on the floor
+    assert same == base
+    assert fixed[(0, "acne_rate")] < base[(0, "acne_rate")] - 0.05

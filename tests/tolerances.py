@@ -651,8 +651,10 @@ RESIDUAL_RMS_FACTOR = 1.5
 #: 1.2e-4 (rate) on random slopes.
 RESIDUAL_CELL_REL = 0.01
 
-#: Generated scenes, a uniform scale of the whole world by a power of two (bias scaled with it): every shadow
-#: rate within this of the unscaled scene's. A power of two scales float arithmetic exactly, so the rasterizer and
-#: the reference agree up to the few operations that are not scale-free (Mitsuba's ray offset, the fitted clip
-#: planes' rounding); on views of at most 16 x 12 pixels one pixel of a rate's denominator is at least 1/192.
+#: Generated scenes, a uniform scale of the whole world by 2^-3 or 2^3 (bias scaled with it, point and spot
+#: intensities by s^2): every shadow rate within this of the unscaled scene's. A power of two scales every float
+#: exactly (positions, depths, the fitted clip planes, the area lights' sample points), and each pipeline divides
+#: lengths by lengths, so nothing but a constant hidden in world units can move a pixel: measured difference 0 on
+#: 52 drawn scenes (12 of the default run's derandomised draws, 40 random ones). Any pixel that flips moves a
+#: rate by at least 1/192 on these views of at most 16 x 12 pixels, so there is no noise floor to allow for.
 GENERATED_SCALE_RATE_TOL = 0.0
