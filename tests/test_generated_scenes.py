@@ -60,7 +60,7 @@ REPO = Path(__file__).resolve().parent.parent
 #: for that scene (the 10 km objects at the test's 8 texels/m).
 DOCUMENTED_REFUSALS = (re.compile(r"option SCENE: scene '[^']*' has .*: nothing to measure$"),
                        re.compile(r"option --lightmap-resolution: .* light map for object \d+; at most \d+ a side$"))
-#: Texels per metre of the light maps, in the scenes that measure them.
+#: Texels per metre of the light maps, in the scenes that measure them (one in eight, where a plane is light-mappable).
 LIGHTMAP_RESOLUTION = 8.0
 
 #: Keys of metric entries whose values are rates or shares, by their name.
@@ -253,7 +253,7 @@ NO_SHRINK = (Phase.explicit, Phase.reuse, Phase.generate)
 
 
 @settings(max_examples=DEFAULT_SCENES, phases=NO_SHRINK, **COMMON)
-@given(doc=scene_docs(), gltf=st.integers(0, 7).map(lambda k: k == 0), lightmap=st.integers(0, 3).map(lambda k: k == 0),
+@given(doc=scene_docs(), gltf=st.integers(0, 7).map(lambda k: k == 0), lightmap=st.integers(0, 7).map(lambda k: k == 0),
        out=st.integers(0, 9).map(lambda k: k == 0))
 def test_generated_scenes_compare(worker, doc, gltf, lightmap, out):
     check(worker, doc, gltf, lightmap, out)
@@ -261,7 +261,7 @@ def test_generated_scenes_compare(worker, doc, gltf, lightmap, out):
 
 @pytest.mark.slow
 @settings(max_examples=SLOW_SCENES, **COMMON)
-@given(doc=scene_docs(), gltf=st.integers(0, 7).map(lambda k: k == 0), lightmap=st.integers(0, 3).map(lambda k: k == 0),
+@given(doc=scene_docs(), gltf=st.integers(0, 7).map(lambda k: k == 0), lightmap=st.integers(0, 7).map(lambda k: k == 0),
        out=st.integers(0, 9).map(lambda k: k == 0))
 def test_generated_scenes_compare_many(worker, doc, gltf, lightmap, out):
     check(worker, doc, gltf, lightmap, out)

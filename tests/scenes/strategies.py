@@ -37,6 +37,11 @@ RESOLUTIONS = [(1, 1), (1, 2), (3, 1), (2, 2), (5, 3), (7, 7), (8, 6), (12, 9), 
 
 LIGHT_TYPES = ("spot", "point", "directional", "rect", "disk", "sphere")
 AREA_TYPES = ("rect", "disk", "sphere")
+#: The draw of a light's type: every type, the delta lights twice as often (an area light's reference is a Monte
+#: Carlo estimate, several times the cost of an exact one).
+LIGHT_DRAW = ("spot", "spot", "point", "point", "directional", "directional", *AREA_TYPES)
+#: The draw of the number of lights (1 to 4, fewer more often).
+LIGHT_COUNTS = (1, 1, 1, 2, 2, 3, 4)
 
 #: Texture files a document may name (written by :func:`write_scene`): constant grey images.
 TEXTURES = {"zero.png": 0, "one.png": 255, "half.png": 128}
@@ -72,14 +77,14 @@ def materials(draw, name: str, textured_ok: bool):
     if t in ("diffuse", "glossy"):
         m["albedo"] = _colour(draw)
     if t == "glossy":
-        if textured_ok and draw(st.integers(0, 4)) == 0:  # a specular map: the radiance reference, the costly one
+        if textured_ok and draw(st.integers(0, 5)) == 0:  # a specular map: the radiance reference, the costly one
             m["specular"] = draw(st.sampled_from(["zero.png", "one.png"]))
         else:
             m["specular"] = draw(st.sampled_from([0.0, 1.0, 0.5, _f(draw(st.floats(0.0, 1.0)))]))
         m["roughness"] = draw(st.sampled_from([1e-3, 0.01, 1.0, 0.3, _f(draw(st.floats(1e-3, 1.0)))]))
     if t == "emissive":
         m["radiance"] = draw(st.sampled_from([[0.0, 0.0, 0.0], [1.0, 1.0, 1.0], [0.2, 0.5, 4.0]]))
-    if textured_ok and draw(st.integers(0, 7)) == 0:
+    if textured_ok and draw(st.integers(0, 9)) == 0:
         m["opacity"] = draw(st.sampled_from(["zero.png", "one.png", "half.png"]))
     return m
 
@@ -92,7 +97,7 @@ def _size(draw, lo=0.05, hi=4.0):
 @st.composite
 def lights(draw, i: int):
     """One light table (positions within a few metres of the origin, or far)."""
-    t = draw(st.sampled_from(LIGHT_TYPES))
+    t = draw(st.sampled_from(LIGHT_DRAW))
     away = draw(st.integers(0, 5)) == 0  # facing away from everything (up into the sky)
     pos = _vec(draw, -6.0, 6.0)
     pos[1] = _f(abs(pos[1]) + 1.0)
@@ -184,7 +189,7 @@ def scene_docs(draw):
         objs.append({"shape": "plane", "size": [_size(draw, 4.0, 20.0)] * 2, "material": draw(st.sampled_from(names))})
     objs += draw(st.lists(objects(names, textured, camera), min_size=0 if objs else 1, max_size=4))
     special = draw(st.sampled_from(["none", "none", "coplanar", "intersecting", "light_in_box"]))
-    light_list = [draw(lights(i)) for i in range(draw(st.integers(1, 4)))]
+    light_list = [draw(lights(i)) for i in range(draw(st.sampled_from(LIGHT_COUNTS)))]
     if special == "coplanar":
         y = _f(draw(st.floats(0.0, 1.0)))
         mat = draw(st.sampled_from(names))  # one material: which of two coplanar surfaces is seen is not defined
