@@ -1,7 +1,8 @@
 """Property test: ``texval compare`` on generated format-1 scenes (strategies in ``tests/scenes/strategies.py``).
 
 Every scene is written as a real TOML file (and, for one in eight, also as a
-``.glb`` by ``texval scenes --format gltf``) and compared by one child
+``.glb`` by ``texval scenes --format gltf``; one in eight also measures
+light maps, one in ten writes ``--out``) and compared by one child
 process (``tests/scenes/compare_worker.py``) that serves the whole batch: a
 C extension that aborts or crashes kills the child, which the test reports
 with the scene, instead of taking the test run down. The properties:
@@ -18,9 +19,13 @@ with the scene, instead of taking the test run down. The properties:
   (:data:`tests.tolerances.GENERATED_SCALE_RATE_TOL`);
 * the child never dies by a signal.
 
-The default run measures :data:`DEFAULT_SCENES` scenes; the slow variant
+The default run measures :data:`DEFAULT_SCENES` scenes (and
+:data:`INVARIANCE_SCENES` pairs for each invariance), reporting the first
+failing scene as drawn; the slow variant
 measures ``$TEXVAL_GENERATED_SCENES`` (default 1000), with random seeds when
-``$TEXVAL_GENERATED_RANDOM=1`` (else the same derandomised draws each run).
+``$TEXVAL_GENERATED_RANDOM=1`` (else the same derandomised draws each run),
+and shrinks a failing scene to a minimal one. The scenes of failures found
+so far are kept in ``tests/scenes/generated_cases/`` (:func:`test_generated_case`).
 """
 
 from __future__ import annotations
