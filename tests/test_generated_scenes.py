@@ -97,7 +97,7 @@ class Worker:
                                      stderr=open(self.log, "wb"), env=env, cwd=REPO, text=True, bufsize=1)
 
     def stderr_tail(self) -> str:
-        return self.log.read_text(errors="replace")[-3000:]
+        return self.log.read_text(errors="replace")[-12000:]
 
     def ask(self, req: dict) -> dict:
         if self.proc is None or self.proc.poll() is not None:
