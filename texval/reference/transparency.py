@@ -91,8 +91,13 @@ def make_ray(mi, o: np.ndarray, d: np.ndarray, maxt: np.ndarray):
 
 
 def rays_numpy(ray):
-    """``(o, d, maxt)`` of a ``mi.Ray3f`` as numpy: (N, 3), (N, 3), (N,) float32."""
-    o, d = _np3(ray.o), _np3(ray.d)
+    """``(o, d, maxt)`` of a ``mi.Ray3f`` as numpy: (N, 3), (N, 3), (N,) float32.
+
+    A direction or ``maxt`` of width 1 (a directional light's ``spawn_ray`` keeps its constant direction
+    unbroadcast) is repeated to the origins' N.
+    """
+    o = _np3(ray.o)
+    d = np.ascontiguousarray(np.broadcast_to(_np3(ray.d), o.shape))
     maxt = np.broadcast_to(np.array(ray.maxt, dtype=np.float32), (len(o),)).copy()
     return o, d, maxt
 
@@ -323,7 +328,7 @@ def llvm_visibility_transparent(mi, scene: Scene, lights, origin, pixel_rays):
         lt = scene.lights[i]
         T = np.zeros(w * h, dtype=np.float32)
         cut = np.zeros(w * h, dtype=bool)
-        if shadow_scene is None:
+        if shadow_scene is None or not lt.casts_shadows:  # no shadow rays toward a light that casts none: V* = 1
             T[valid] = 1.0
         else:
             so, sd, sm = shadow_rays(mi, si, lt, origin)
