@@ -732,3 +732,10 @@ AREA_CONVERGENCE_FAST_RATIO_MAX = 3.5
 #: The requirement at 256 maps (128 x 128 views, 2048-texel maps, V* at 256 samples): within 3 x the
 #: reference's noise MAE.
 AREA_CONVERGENCE_RATIO_MAX = 3.0
+#: Generated scenes, a uniform scale of the whole world by 2^-3 or 2^3 (bias scaled with it, point and spot
+#: intensities by s^2): every shadow rate within this of the unscaled scene's. A power of two scales every float
+#: exactly (positions, depths, the fitted clip planes, the area lights' sample points), and each pipeline divides
+#: lengths by lengths, so nothing but a constant hidden in world units can move a pixel: measured difference 0 on
+#: 52 drawn scenes (12 of the default run's derandomised draws, 40 random ones). Any pixel that flips moves a
+#: rate by at least 1/192 on these views of at most 16 x 12 pixels, so there is no noise floor to allow for.
+GENERATED_SCALE_RATE_TOL = 0.0
