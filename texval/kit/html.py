@@ -1,9 +1,10 @@
-"""The HTML kit of texval's reports: escaping, numbers, tables, images, notes, CSS and the page.
+"""The HTML kit of texval's reports: escaping, numbers, tables, images, notes and the CSS.
 
 Pages are self-contained: the CSS is inline and every image is a base64
 ``data:`` URI, so a report opens from ``file://`` without a server and can be
 mailed or archived as one file. Pages are written atomically
-(:func:`write_page`).
+(:func:`write_page`). The page around the sections is the template of
+:func:`texval.reports.render.page`.
 """
 
 from __future__ import annotations
@@ -131,19 +132,6 @@ def figure_file(path: Path, caption: str, cls: str = "view") -> str:
     if not path.is_file():
         return note(f"missing image {path.name}")
     return f"<figure>{img_tag(path.read_bytes(), caption, cls)}<figcaption>{e(caption)}</figcaption></figure>"
-
-
-def page(title: str, parts: list[str], *, script: bool = False) -> str:
-    """A whole self-contained page: the head with :data:`CSS`, ``parts`` (empty ones skipped), optionally :data:`SCRIPT`."""
-    tail = f"\n<script>{SCRIPT}</script>\n" if script else "\n"
-    return (
-        "<!DOCTYPE html>\n"
-        f'<html lang="en"><head><meta charset="utf-8"><meta name="viewport" content="width=device-width,initial-scale=1">'
-        f"<title>{e(title)}</title><style>{CSS}</style></head>\n<body>\n"
-        + "\n".join(p for p in parts if p)
-        + tail
-        + "</body></html>\n"
-    )
 
 
 def write_page(target: Path, doc: str) -> Path:

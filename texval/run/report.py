@@ -1,7 +1,7 @@
 """The report pages: ``report.html`` of a ``texval compare --out`` directory and of a sweep (``texval report DIR``).
 
-Both are the page skeleton of :mod:`texval.kit.html` (self-contained: CSS
-inline, images as data URIs, written atomically) around each technique's
+Both are the page template of :mod:`texval.reports.render` (self-contained:
+CSS inline, images as data URIs, written atomically) around each technique's
 section, in registry order:
 
 ``compare_report``
@@ -24,7 +24,7 @@ import json
 from pathlib import Path
 
 from texval.errors import TexvalError
-from texval.kit.html import e, page, write_page
+from texval.kit.html import write_page
 
 
 def compare_report(out: Path, result: dict) -> Path:
@@ -34,14 +34,16 @@ def compare_report(out: Path, result: dict) -> Path:
 
     from texval.techniques.base import EXTERNAL
 
+    from texval.reports.render import page, render
+
     out = Path(out)
     command = "score" if result["backend"] == EXTERNAL else "compare"  # texval score: images rendered elsewhere
-    parts = [f"<h1>texval {command}: {e(result['scene'])} ({e(result['backend'])})</h1>"]
-    parts.append(f'<p class="settings">settings: {e(json.dumps(result["settings"]))} · versions: '
-                 f'{e(json.dumps(result["versions"]))} · timing (ms): {e(json.dumps(result.get("timing_ms", {})))}</p>')
+    parts = [render("run_compare_head.html.j2", command=command, scene=result["scene"], backend=result["backend"]),
+             render("run_compare_settings.html.j2", settings=json.dumps(result["settings"]),
+                    versions=json.dumps(result["versions"]), timing=json.dumps(result.get("timing_ms", {})))]
     for t in TECHNIQUES:
         parts.append(t.compare_section(out, result))
-    parts.append(f'<p class="desc"><small>texval {e(__version__)}</small></p>')
+    parts.append(render("run_footer.html.j2", version=__version__, csv=""))
     return write_page(out / "report.html", page(f"texval {command}: {result['scene']}", parts))
 
 
@@ -56,6 +58,7 @@ def build_report(out_dir: Path) -> Path:
         the report instead.
     """
     from texval import __version__
+    from texval.reports.render import page, render
     from texval.techniques.base import Page
     from texval.techniques.registry import TECHNIQUES
 
@@ -64,8 +67,7 @@ def build_report(out_dir: Path) -> Path:
         raise TexvalError(f"{out_dir}: no sweep.csv (run `texval sweep SCENE --out {out_dir}` first)")
     pg = Page(scene=out_dir.name, files=[t.sweep_csv for t in TECHNIQUES if t.sweep_csv and (out_dir / t.sweep_csv).is_file()])
     sections = [t.sweep_section(out_dir, pg) for t in TECHNIQUES]
-    parts = [*pg.head, unsupported_section(out_dir), *sections,
-             f'<p class="desc"><small>texval {e(__version__)} · report of {e(out_dir.name)}/sweep.csv</small></p>']
+    parts = [*pg.head, unsupported_section(out_dir), *sections, render("run_footer.html.j2", version=__version__, csv=out_dir.name)]
     return write_page(out_dir / "report.html", page(f"texval sweep: {pg.scene}", parts, script=True))
 
 
@@ -78,5 +80,7 @@ def unsupported_section(out_dir: Path) -> str:
     items = doc.get("unsupported") if isinstance(doc, dict) else None
     if not items:
         return ""
-    lis = "".join(f"<li><b>{e(x.get('title', x.get('technique')))}</b>: unsupported: {e(x.get('reason', ''))}</li>" for x in items)
-    return f'<h2 id="unsupported">Not measured on this scene</h2><ul class="desc">{lis}</ul>'
+    from texval.reports.render import render
+
+    return render("run_unsupported.html.j2", items=[{"title": x.get("title", x.get("technique")), "reason": x.get("reason", "")}
+                                                     for x in items])

@@ -1,48 +1,48 @@
-"""The area-light section of ``texval compare``'s report.html: the metrics, V*, V, V - V* and the penumbra-width maps."""
+"""The area-light section of ``texval compare``'s report.html: the metrics, V*, V, V - V* and the penumbra-width maps.
+
+The HTML is the template ``area_compare.html.j2`` (:mod:`texval.reports.render`).
+"""
 
 from __future__ import annotations
 
 from pathlib import Path
 
-from texval.kit.html import e, figure_file, g, table
+from texval.kit.html import g
+
+
+def _fig(path: Path, caption: str, cls: str = "view") -> dict:
+    """A figure for the kit's ``figure`` macro: the PNG's bytes, None when it is missing."""
+    return {"data": path.read_bytes() if path.is_file() else None, "caption": caption, "cls": cls, "name": path.name}
+
+
+def _figures(out: Path, x: dict) -> list[dict]:
+    i = x["index"]
+    figs = [_fig(out / f"area_reference_L{i}.png", f"light {i}: reference V*"),
+            _fig(out / f"area_raster_L{i}.png", f"light {i}: raster V ({x['filter']})"),
+            _fig(out / f"area_difference_L{i}.png", f"light {i}: V - V*, MAE {g(x['visibility_mae'])}"),
+            _fig(out / f"area_width_reference_L{i}.png", f"light {i}: penumbra width of V* (px)"),
+            _fig(out / f"area_width_raster_L{i}.png",
+                 f"light {i}: penumbra width of V (px), error {g(x['penumbra_width_error_px'])} px")]
+    if (out / f"area_contact_L{i}.png").is_file():
+        figs.append(_fig(out / f"area_contact_L{i}.png", f"light {i}: contact hardening, V* and V", cls="wide"))
+    return figs
 
 
 def compare_section(out: Path, result: dict) -> str:
     area = [x for x in result.get("lights", []) if "visibility_mae" in x]
     if not area:
         return ""
-    s = result["settings"]
-    parts = ['<h2 id="area-shadows">Area-light shadows</h2>']
-    parts.append(f'<p class="desc">Filter {e(s.get("filter"))} at {e(s.get("resolution"))} texels, bias {e(g(s.get("bias"), "m"))}; '
-                 f"reference V* at {e(s.get('reference_samples'))} light samples per pixel (16 stratified batches, its standard "
-                 "error from their spread). Penumbra: 0.02 &lt; V* &lt; 0.98; widths are the local 10-90 % transition width "
-                 f"0.8 / |grad V| after a Gaussian of {e(g(s.get('penumbra_smoothing')))} px over the receivers; "
-                 f"significant: Šidák-corrected t-test at alpha {e(g(s.get('significance')))}.</p>")
-    rows = [[e(x["index"]), e(x["type"]), e(x["filter"]), e(g(x["visibility_mae"])), e(x["penumbra_pixels"]),
-             e(g(x["penumbra_width_error_px"])), e(g(x["penumbra_width_signed_error_px"])), e(g(x["significant_share"])),
-             e(g(x["acne_rate"])), e(g(x["leak_rate"])), e(g(x["reference_noise"])), e(g(x["timing_ms"]["technique"]))]
+    from texval.reports.render import render
+
+    rows = [[x["index"], x["type"], x["filter"], g(x["visibility_mae"]), x["penumbra_pixels"],
+             g(x["penumbra_width_error_px"]), g(x["penumbra_width_signed_error_px"]), g(x["significant_share"]),
+             g(x["acne_rate"]), g(x["leak_rate"]), g(x["reference_noise"]), g(x["timing_ms"]["technique"])]
             for x in area]
-    parts.append(table(["light", "type", "filter", "visibility MAE", "penumbra px", "width error (px)", "signed (px)",
-                        "significant share", "acne", "leak", "reference noise", "technique ms"], rows, left=3))
+    shading = []
     if any(x.get("radiance_mae") is not None for x in area):
-        parts.append('<p class="desc">Shaded image: L* = V* U* and L = V U, U* the reference\'s unshadowed radiance of the '
-                     "light (the V* samples without visibility), U the raster's own shading; L - L* = (V - V*) U* + V (U - U*) "
-                     "exactly, and the means of |L - L*|, of the visibility part and of the shading part (W/(m<sup>2</sup> sr)) "
-                     "are:</p>")
-        parts.append(table(["light", "filter", "radiance MAE", "visibility part", "shading part", "shading part of an exact U",
-                            "mean L*"],
-                           [[e(x["index"]), e(x["filter"]), e(g(x["radiance_mae"])), e(g(x["radiance_error_visibility"])),
-                             e(g(x["radiance_error_shading"])), e(g(x["radiance_shading_noise"])),
-                             e(g(x["radiance_reference_mean"]))] for x in area], left=2))
-    for x in area:
-        i = x["index"]
-        figs = [figure_file(out / f"area_reference_L{i}.png", f"light {i}: reference V*"),
-                figure_file(out / f"area_raster_L{i}.png", f"light {i}: raster V ({x['filter']})"),
-                figure_file(out / f"area_difference_L{i}.png", f"light {i}: V - V*, MAE {g(x['visibility_mae'])}"),
-                figure_file(out / f"area_width_reference_L{i}.png", f"light {i}: penumbra width of V* (px)"),
-                figure_file(out / f"area_width_raster_L{i}.png",
-                            f"light {i}: penumbra width of V (px), error {g(x['penumbra_width_error_px'])} px")]
-        if (out / f"area_contact_L{i}.png").is_file():
-            figs.append(figure_file(out / f"area_contact_L{i}.png", f"light {i}: contact hardening, V* and V", cls="wide"))
-        parts.append('<div class="thumbs">' + "".join(figs) + "</div>")
-    return "\n".join(parts)
+        shading = [[x["index"], x["filter"], g(x["radiance_mae"]), g(x["radiance_error_visibility"]),
+                    g(x["radiance_error_shading"]), g(x["radiance_shading_noise"]), g(x["radiance_reference_mean"])]
+                   for x in area]
+    s = result["settings"]
+    settings = {k: s.get(k) for k in ("filter", "resolution", "bias", "reference_samples", "penumbra_smoothing", "significance")}
+    return render("area_compare.html.j2", s=settings, rows=rows, shading=shading, lights=[_figures(out, x) for x in area])
