@@ -401,10 +401,10 @@ class ShadowMap(TechniqueBase):
     def write_outputs(self, session, store, units) -> None:
         """Rebuild sweep.csv, summary.json and images/index.json from the matching unit files."""
         from texval.compare.predict import ACNE_TARGET, PREDICTION_FORMULA, RESIDUAL_FORMULA
-        from texval.kit.io import write_csv, write_json
+        from texval.kit.io import write_json
+        from texval.techniques.shadow_map.rows import SWEEP
         from texval.techniques.shadow_map.sweep import (
             AGREEMENT_FACTOR,
-            COLUMNS,
             TOO_MUCH_LEAK_FACTOR,
             TOO_MUCH_LEAK_GROWTH,
             backend_columns,
@@ -424,7 +424,7 @@ class ShadowMap(TechniqueBase):
                 entries.append(d["summary"])
             index += d["images"]
         entries += own_config_entries(own)
-        write_csv(out / "sweep.csv", COLUMNS + backend_columns(), rows)
+        SWEEP.write(out / "sweep.csv", rows, extra=backend_columns())
         scene = session.scene
         _, record = self.bias_axis(session, units)
         summary = {

@@ -44,7 +44,6 @@ to the title, so a headless browser can check the artifact.
 
 from __future__ import annotations
 
-import csv
 import json
 import math
 import re
@@ -52,7 +51,6 @@ from collections import defaultdict
 from pathlib import Path
 
 from texval.compare.predict import ACNE_TARGET as ACNE_THRESHOLD
-from texval.errors import TexvalError
 from texval.kit.html import e as _e
 from texval.kit.html import figure_file
 from texval.kit.html import g as _g
@@ -60,36 +58,10 @@ from texval.kit.html import img_tag as _img_tag
 from texval.kit.html import is_num as _is_num
 from texval.kit.html import note as _note
 from texval.kit.html import table as _table
+from texval.kit.rows import to_float as _float
+from texval.kit.rows import to_int as _int
 from texval.techniques.base import EXTERNAL
-
-#: Columns ``sweep.csv`` must have.
-REQUIRED_COLUMNS = ("backend", "light", "resolution", "bias", "acne_rate", "leak_rate")
-
-#: Numeric columns (parsed as float; empty or non-numeric becomes None).
-FLOAT_COLUMNS = (
-    "slope_bias",
-    "normal_offset",
-    "acne_rate",
-    "leak_rate",
-    "boundary_error_px",
-    "texel_world",
-    "raster_ms",
-    "aliasing_m_p95",
-    "receiver_pixels",
-    # issue 14
-    "cascades",
-    "cascade_blend",
-    "filter_radius",
-    "light_bleeding_reduction",
-    "acne_mean",
-    "light_bleeding_mean",
-    "light_bleeding_rate",
-    "edge_mae",
-    "light_bleeding_mean_casters_1",
-    "light_bleeding_rate_casters_1",
-    "light_bleeding_mean_casters_2plus",
-    "light_bleeding_rate_casters_2plus",
-)
+from texval.techniques.shadow_map.rows import SWEEP
 
 #: Colours per resolution (matplotlib's tab10), in order of increasing resolution.
 PALETTE = (
@@ -121,35 +93,13 @@ _VARIANT_KEYS = ("slope_bias", "normal_offset", "filter", "depth_format", "bias_
 # --------------------------------------------------------------------------- reading
 
 
-def _float(s):
-    if s is None:
-        return None
-    if isinstance(s, (int, float)) and not isinstance(s, bool):
-        return float(s) if math.isfinite(float(s)) else None
-    s = str(s).strip()
-    if not s:
-        return None
-    try:
-        v = float(s)
-    except ValueError:
-        return None
-    return v if math.isfinite(v) else None
-
-
-def _int(s):
-    v = _float(s)
-    if v is None or v != int(v):
-        return None
-    return int(v)
-
-
 def read_sweep_csv(path: Path) -> list[dict]:
-    """Rows of a ``sweep.csv`` as dicts with typed values.
+    """Rows of a ``sweep.csv`` as dicts typed by its schema (:data:`texval.techniques.shadow_map.rows.SWEEP`).
 
-    ``light`` and ``resolution`` become int, the columns of
-    :data:`FLOAT_COLUMNS` float or None, ``bias`` a float or, when it is not
-    a number (pyrender's ``fixed``), the stripped string. Other columns stay
-    strings (``""`` becomes None).
+    ``light`` and ``resolution`` become int, the numeric columns float or
+    None, ``bias`` a float or, when it is not a number (pyrender's
+    ``fixed``), the stripped string. Other columns stay strings (``""``
+    becomes None).
 
     Raises
     ------
@@ -157,37 +107,7 @@ def read_sweep_csv(path: Path) -> list[dict]:
         When the file cannot be read, lacks a required column or a row's
         ``light`` or ``resolution`` is not an integer.
     """
-    path = Path(path)
-    try:
-        with open(path, newline="", encoding="utf-8") as f:
-            reader = csv.DictReader(f)
-            header = [h.strip() for h in (reader.fieldnames or [])]
-            missing = [c for c in REQUIRED_COLUMNS if c not in header]
-            if missing:
-                raise TexvalError(f"{path}: missing column(s) {', '.join(missing)} (header: {', '.join(header)})")
-            reader.fieldnames = header
-            rows = []
-            for n, raw in enumerate(reader, start=2):
-                if not any((v or "").strip() for v in raw.values() if isinstance(v, str)):
-                    continue
-                row = {k: (v.strip() if isinstance(v, str) else v) or None for k, v in raw.items() if k is not None}
-                light, res = _int(row.get("light")), _int(row.get("resolution"))
-                if light is None or res is None:
-                    raise TexvalError(
-                        f"{path}: line {n}: light {row.get('light')!r} and resolution "
-                        f"{row.get('resolution')!r} must be integers"
-                    )
-                row["light"], row["resolution"] = light, res
-                for c in FLOAT_COLUMNS:
-                    row[c] = _float(row.get(c))
-                b = _float(row.get("bias"))
-                row["bias"] = b if b is not None else (row.get("bias") or "missing")
-                rows.append(row)
-    except OSError as e:
-        raise TexvalError(f"{path}: cannot read: {e.strerror or e}") from e
-    except csv.Error as e:
-        raise TexvalError(f"{path}: malformed CSV: {e}") from e
-    return rows
+    return SWEEP.read(path)
 
 
 def _variant(d: dict) -> tuple:

@@ -70,25 +70,19 @@ from texval.compare.shadow import BOUNDARY_MARGIN_PX, boundary_distance, boundar
 from texval.conventions import rebase
 from texval.kit.images import exposure, overlay, png_bytes
 from texval.rasterized.config import MOMENT_FILTERS
+from texval.techniques.shadow_map.rows import CONTRACT, EXTRA, SWEEP, TECHNIQUE
 from texval.techniques.shadow_map.config import ShadowMapConfig
 
 log = logging.getLogger("texval.sweep")
 
-CONTRACT_COLUMNS = [
-    "scene", "backend", "light", "light_type", "resolution", "bias", "slope_bias", "normal_offset", "filter",
-    "acne_rate", "leak_rate", "boundary_error_px", "texel_world", "raster_ms",
-]
-#: Columns added to the contract's (the contract lets options and columns be added).
-EXTRA_COLUMNS = ["depth_format", "aliasing_m_p95", "receiver_pixels", "predicted_acne_rate", "technique_ms"]
-#: Issue 14's settings (sweep axes, named as their ``settings`` keys) and fractional grades (the light entry's keys,
-#: results contract, Additions), after the columns above so that a reader of the old columns sees them unchanged.
-TECHNIQUE_COLUMNS = ["bias_mode", "cascades", "split", "cascade_fit", "cascade_blend", "cascade_bias", "filter_radius",
-                     "light_bleeding_reduction", "acne_mean", "light_bleeding_mean", "light_bleeding_rate", "edge_mae",
-                     "light_bleeding_mean_casters_1", "light_bleeding_rate_casters_1", "light_bleeding_mean_casters_2plus",
-                     "light_bleeding_rate_casters_2plus"]
+#: The column names of ``sweep.csv`` (:data:`texval.techniques.shadow_map.rows.SWEEP`): the contract's, the added
+#: ones, the technique's axes and grades.
+CONTRACT_COLUMNS = [c.name for c in CONTRACT]
+EXTRA_COLUMNS = [c.name for c in EXTRA]
+TECHNIQUE_COLUMNS = [c.name for c in TECHNIQUE]
 #: The depth-complexity classes of the light-bleeding columns: the light entry's ``light_bleeding_by_casters`` keys.
 CASTER_COLUMNS = {"1": "casters_1", "2+": "casters_2plus"}
-COLUMNS = CONTRACT_COLUMNS + EXTRA_COLUMNS + TECHNIQUE_COLUMNS
+COLUMNS = SWEEP.names
 #: A prediction "agrees" when measured / predicted lies within this factor.
 AGREEMENT_FACTOR = 2.0
 #: The default ``--bias`` axis is ``log:DEFAULT_BIAS_START:TOP:DEFAULT_BIAS_COUNT``
