@@ -816,6 +816,24 @@ def _same_bias(a, b) -> bool:
     return str(a) == str(b)
 
 
+def _fig(path: Path, caption: str, cls: str = "view") -> dict:
+    """A figure for the kit's ``figure`` macro: the PNG's bytes, None when it is missing."""
+    return {"data": path.read_bytes() if path.is_file() else None, "caption": caption, "cls": cls, "name": path.name}
+
+
+def _compare_figures(out: Path, result: dict, lights: list[dict], area: list[dict]) -> list[dict]:
+    """The shaded images (when written) and each light's overlay."""
+    only = "" if not area else f" (lights {', '.join(str(e['index']) for e in lights)} only; area lights: their own section)"
+    figs = [_fig(out / "reference_shaded.png", f"reference (Mitsuba), shaded{only}"),
+            _fig(out / "raster_shaded.png", f"raster ({result['backend']}), shaded{only}")] \
+        if (out / "reference_shaded.png").is_file() else []
+    if result["backend"] == EXTERNAL and not (out / "raster_shaded.png").is_file():  # no --shaded image
+        figs = figs[:1]
+    return figs + [_fig(out / f"overlay_L{e['index']}.png",
+                        f"light {e['index']} ({e['type']}): acne {_g(e['acne_rate'])}, leak {_g(e['leak_rate'])}")
+                   for e in lights]
+
+
 def compare_section(out: Path, result: dict) -> str:
     """The shadow maps' section of the ``texval compare`` report: the metrics table, the shaded images and the overlays."""
     # area lights' entries (V* graded, "visibility_mae") have their own section (area_shadow)
@@ -825,37 +843,15 @@ def compare_section(out: Path, result: dict) -> str:
     others = [e for e in mine if e.get("status") != "ok"]
     if not lights and not others:
         return ""
-    parts = ['<h2 id="shadows">Shadows</h2>']
-    s = result["settings"]
-    external = result["backend"] == EXTERNAL
-    if external:  # texval score: images rendered elsewhere
-        files = ", ".join(f"{x['file']} ({x['option']} {x['key']})" if x.get("key") is not None else f"{x['file']} ({x['option']})"
-                          for x in result.get("inputs", []))
-        parts.append(f'<p class="desc">Images rendered elsewhere ({_e(files)}), scored on the receivers the reference '
-                     "decides, with the metrics of texval compare (results contract).</p>")
-    else:
-        parts.append(f'<p class="desc">Shadow maps of {_e(s.get("resolution"))} texels, filter {_e(s.get("filter"))}, bias '
-                     f'{_e(_g(s.get("bias"), "m"))}, slope bias {_e(_g(s.get("slope_bias")))}, normal offset '
-                     f'{_e(_g(s.get("normal_offset")))} texels, depth {_e(s.get("depth_format"))}; scored on the receivers '
-                     "the reference decides (results contract).</p>")
-    rows = [[_e(e["index"]), _e(e["type"]), _e(e["receiver_pixels"]), _e(_g(e["texel_world"], "m")), _e(_g(e["acne_rate"])),
-             _e(_g(e["leak_rate"])), _e(_g(e["boundary_error_px"]))] for e in lights]
-    rows += [[_e(e["index"]), _e(e["type"]), f"unsupported: {_e(e.get('reason', ''))}", "", "", "", ""] for e in others]
-    parts.append(_table(["light", "type", "receivers", "texel", "acne rate", "leak rate", "boundary error (px)"], rows, left=2))
-    parts.append('<p><span class="sw" style="background:#ff0000"></span>acne (lit in the reference, shadowed here) '
-                 '<span class="sw" style="background:#0040ff"></span>leaks (shadowed in the reference, lit here), '
-                 "over the reference in grey</p>")
-    only = "" if not area else f" (lights {', '.join(str(e['index']) for e in lights)} only; area lights: their own section)"
-    figs = [figure_file(out / "reference_shaded.png", f"reference (Mitsuba), shaded{only}"),
-            figure_file(out / "raster_shaded.png", f"raster ({result['backend']}), shaded{only}")] \
-        if (out / "reference_shaded.png").is_file() else []
-    if external and not (out / "raster_shaded.png").is_file():  # no --shaded image
-        figs = figs[:1]
-    figs += [figure_file(out / f"overlay_L{e['index']}.png",
-                         f"light {e['index']} ({e['type']}): acne {_g(e['acne_rate'])}, leak {_g(e['leak_rate'])}")
-             for e in lights]
-    parts.append('<div class="thumbs">' + "".join(figs) + "</div>")
+    from texval.reports.render import render, safe
     from texval.techniques.shadow_map.report_engines import compare_engine_section
 
-    parts.append(compare_engine_section(out, lights))
-    return "\n".join(parts)
+    files = ", ".join(f"{x['file']} ({x['option']} {x['key']})" if x.get("key") is not None else f"{x['file']} ({x['option']})"
+                      for x in result.get("inputs", []))
+    rows = [[e["index"], e["type"], e["receiver_pixels"], _g(e["texel_world"], "m"), _g(e["acne_rate"]),
+             _g(e["leak_rate"]), _g(e["boundary_error_px"])] for e in lights]
+    rows += [[e["index"], e["type"], f"unsupported: {e.get('reason', '')}", "", "", "", ""] for e in others]
+    s = result["settings"]
+    settings = {k: s.get(k) for k in ("resolution", "filter", "bias", "slope_bias", "normal_offset", "depth_format")}
+    return render("shadow_compare.html.j2", external=result["backend"] == EXTERNAL, files=files, s=settings, rows=rows,
+                  figures=_compare_figures(out, result, lights, area), engines=safe(compare_engine_section(out, lights)))
