@@ -383,3 +383,57 @@ def test_error_map_colour_bar_keeps_the_map_and_shows_the_scale():
     idx = np.abs(px[:, None, :] - lut[None]).sum(-1).argmin(1)
     assert idx[0] < 15 and idx[-1] > 240, (idx[0], idx[-1])
     assert np.all(np.diff(idx) >= -2)  # non-decreasing, up to rounding
+
+
+HOSTILE = "<b>&\"'"
+#: HOSTILE as markupsafe and html.escape write it: the text must appear in one of these forms, never raw.
+HOSTILE_ESCAPED = ("&lt;b&gt;&amp;&#34;&#39;", "&lt;b&gt;&amp;&quot;&#x27;")
+
+
+def _hostile_result() -> dict:
+    light = {"index": 0, "type": "spot", "status": "ok", "receiver_pixels": 100, "texel_world": 0.01, "acne_rate": 0.0,
+             "leak_rate": 0.01, "boundary_error_px": 0.5}
+    area = {"index": 1, "type": "rect", "status": "ok", "filter": HOSTILE, "visibility_mae": 0.01, "penumbra_pixels": 3,
+            "penumbra_width_error_px": 0.2, "penumbra_width_signed_error_px": 0.1, "significant_share": 0.0,
+            "acne_rate": 0.0, "leak_rate": 0.0, "reference_noise": 0.001, "timing_ms": {"technique": 1.0}}
+    unsupported = {"index": 2, "type": "point", "status": "unsupported", "reason": HOSTILE}
+    return {"format": 1, "scene": HOSTILE, "backend": HOSTILE, "settings": {"filter": HOSTILE, "resolution": 256},
+            "lights": [light, area, unsupported], "timing_ms": {}, "versions": {"texval": HOSTILE}}
+
+
+def _assert_escaped(text: str, at_least: int) -> None:
+    body = text.split("<body>", 1)[1]
+    assert HOSTILE not in text
+    assert "&\"'" not in body and "<b>&lt;" not in body.replace("<li><b>&lt;", "")
+    assert sum(body.count(x) for x in HOSTILE_ESCAPED) >= at_least
+
+
+def test_html_metacharacters_are_escaped_in_every_report(tmp_path):
+    """A scene, backend, filter and reason spelled with HTML metacharacters reach both pages as text."""
+    from texval.run.report import compare_report
+
+    c = tmp_path / "compare"
+    c.mkdir()
+    text = compare_report(c, _hostile_result()).read_text()
+    # the heading, the title, the settings line's JSON (quotes escaped), the area filter (table, caption), the reason
+    _assert_escaped(text, at_least=5)
+    assert f"<title>texval compare: {HOSTILE_ESCAPED[0]}</title>" in text
+    assert f"unsupported: {HOSTILE_ESCAPED[0]}" in text
+
+    s = tmp_path / "sweep"
+    made = make_sweep(s, images=False)
+    rows = [{**r, "backend": HOSTILE if r["backend"] == "pyrender" else r["backend"], "scene": HOSTILE}
+            for r in made["rows"]]
+    with open(s / "sweep.csv", "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=COLUMNS)
+        w.writeheader()
+        w.writerows(rows)
+    doc = json.loads((s / "summary.json").read_text())
+    doc["scene"] = HOSTILE
+    (s / "summary.json").write_text(json.dumps(doc))
+    (s / "sweep.json").write_text(json.dumps({"unsupported": [{"technique": "x", "title": HOSTILE, "reason": HOSTILE}]}))
+    text = build_report(s).read_text()
+    _assert_escaped(text, at_least=4)
+    assert f"<h1>Shadow-map bias sweep: {HOSTILE_ESCAPED[1]}</h1>" in text or \
+        f"<h1>Shadow-map bias sweep: {HOSTILE_ESCAPED[0]}</h1>" in text
+    assert f"<li><b>{HOSTILE_ESCAPED[0]}</b>: unsupported: {HOSTILE_ESCAPED[0]}</li>" in text
