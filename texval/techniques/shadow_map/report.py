@@ -48,6 +48,7 @@ import json
 import math
 import re
 from collections import defaultdict
+from dataclasses import dataclass, field
 from pathlib import Path
 
 from texval.compare.predict import ACNE_TARGET as ACNE_THRESHOLD
@@ -306,24 +307,23 @@ class _Images:
                 out.append((i, e))
         return out
 
-    def figure(self, i: int, caption: str, cls: str = "thumb") -> str:
+    def figure(self, i: int, caption: str, cls: str = "thumb"):
         """``<figure>`` with the image of index entry ``i``, or a note when it cannot be read."""
+        from texval.reports.render import render
+
         self.used.add(i)
-        e = self.index[i]
-        name = e["file"]
+        name = self.index[i]["file"]
+        data, why = None, ""
         if Path(name).name != name or name in ("", ".", ".."):
-            return _note(f"images/index.json names {name!r}, which is not a file name in images/; not shown.")
-        path = self.dir / name
-        try:
-            data = path.read_bytes()
-        except OSError:
-            return _note(f"image images/{name} listed in index.json is missing ({caption}).")
-        if not data:
-            return _note(f"image images/{name} is empty ({caption}).")
-        return (
-            f'<figure class="{cls}">{_img_tag(data, caption or name)}'
-            f"<figcaption>{_e(caption)}<br><small>{_e(name)}</small></figcaption></figure>"
-        )
+            why = f"images/index.json names {name!r}, which is not a file name in images/; not shown."
+        else:
+            try:
+                data = (self.dir / name).read_bytes()
+            except OSError:
+                why = f"image images/{name} listed in index.json is missing ({caption})."
+            if data is not None and not data:
+                why = f"image images/{name} is empty ({caption})."
+        return render("shadow_thumb.html.j2", why=why, cls=cls, data=data, caption=caption, name=name)
 
 
 def _axis_summary(name: str, values: list, unit: str = "") -> str:
@@ -487,275 +487,255 @@ def sweep_section(out_dir: Path, page) -> str:
     return "\n".join(body)
 
 
-def _section(key, anchor, groups, entries, images: _Images, colour, bias_range, formula, plots, factor=2.0) -> str:
+@dataclass
+class _Group:
+    """One backend and light of the sweep page: its rows and summary entries, and what its seven parts share."""
+
+    backend: object
+    light: int
+    anchor: str
+    rows: list
+    ents: list
+    images: _Images
+    colour: dict
+    variants: list = field(default_factory=list)
+    resolutions: list = field(default_factory=list)
+    ltype: str = "?"
+
+    @property
+    def multi(self) -> bool:
+        return len(self.variants) > 1
+
+    @property
+    def title(self) -> str:
+        return f"light {self.light} ({self.ltype}), {self.backend}"
+
+    def short(self, v) -> str:
+        return _short_variant(v, self.variants)
+
+    def label(self, res, v) -> str:
+        return f"R={res}" + (f" {self.short(v)}" if self.multi else "")
+
+    def entry_for(self, res, v):
+        for e in self.ents:
+            if e["resolution"] == res and _variant_match(_variant(e), v):
+                return e
+        return None
+
+
+def _group(key, anchor, groups, entries, images, colour) -> _Group:
     backend, light = key
     rows = groups[key]
     ents = [e for e in entries if e.get("backend") == backend and e.get("light") == light]
     ltype = next((r.get("light_type") for r in rows if r.get("light_type")), None) or next(
         (e.get("light_type") for e in ents if e.get("light_type")), "?"
     )
-    title = f"light {light} ({ltype}), {backend}"
-    out = [f'<section id="{anchor}"><h2>Light {_e(light)} ({_e(ltype)}) — {_e(backend)}</h2>']
-    if not rows:
-        out.append(_note("sweep.csv has no rows for this backend and light (summary.json lists it)."))
-
     variants: list[tuple] = []
     for r in rows:
         v = _variant(r)
         if v not in variants:
             variants.append(v)
-    multi = len(variants) > 1
-    vmark = {v: VARIANT_MARKERS[i % len(VARIANT_MARKERS)] for i, v in enumerate(variants)}
     resolutions = sorted({r["resolution"] for r in rows} | {e["resolution"] for e in ents if e["resolution"]})
+    return _Group(backend, light, anchor, rows, ents, images, colour, variants, resolutions, ltype)
 
-    def label(res, v):
-        return f"R={res}" + (f" {_short_variant(v, variants)}" if multi else "")
 
-    def entry_for(res, v):
-        for e in ents:
-            if e["resolution"] == res and _variant_match(_variant(e), v):
-                return e
-        return None
+def _section(key, anchor, groups, entries, images: _Images, colour, bias_range, formula, plots, factor=2.0) -> str:
+    """One backend and light of the sweep page: its seven parts, each a template."""
+    from texval.reports.render import render
 
+    gr = _group(key, anchor, groups, entries, images, colour)
+    parts = [_rates_part(gr, groups, bias_range, plots), _overlays_part(gr), _boundary_part(gr, plots),
+             _speed_part(gr, plots), _aliasing_part(gr), _best_part(gr), _prediction_part(gr, formula, factor)]
+    return render("shadow_sweep_section.html.j2", anchor=anchor, light=gr.light, ltype=gr.ltype, backend=gr.backend,
+                  has_rows=bool(gr.rows), parts=parts)
+
+
+def _rates_part(gr: _Group, groups, bias_range, plots):
+    """1. The acne and leak rates against bias, per map, with the measured and predicted critical biases."""
+    from texval.reports.render import render
+
+    rows, multi = gr.rows, gr.multi
     # fixed-bias rows of this group and of other backends for the same light
     fixed_here = [r for r in rows if not _is_num(r["bias"])]
-    fixed_other = [
-        r for (b, l), rs in groups.items() if l == light and b != backend for r in rs if not _is_num(r["bias"])
-    ]
+    fixed_other = [r for (b, l), rs in groups.items() if l == gr.light and b != gr.backend for r in rs if not _is_num(r["bias"])]
     has_numeric = any(_is_num(r["bias"]) for r in rows)
-
-    # ---- 1. rates against bias
-    out.append("<h3>1. Acne and leak rates against bias</h3>")
+    vmark = {v: VARIANT_MARKERS[i % len(VARIANT_MARKERS)] for i, v in enumerate(gr.variants)}
     markers = []
-    for res in resolutions:
-        for v in variants or [(None,) * 4]:
-            e = entry_for(res, v)
+    for res in gr.resolutions:
+        for v in gr.variants or [(None,) * 4]:
+            e = gr.entry_for(res, v)
             if e is not None:
-                markers.append(
-                    {"color": colour[res], "critical": e.get("critical_bias"), "predicted": e.get("predicted_critical_bias")}
-                )
+                markers.append({"color": gr.colour[res], "critical": e.get("critical_bias"),
+                                "predicted": e.get("predicted_critical_bias")})
     pngs = []
     for metric, name, thr in (("acne_rate", "acne rate", ACNE_THRESHOLD), ("leak_rate", "leak rate", None)):
         curves = []
-        for res in resolutions:
-            for v in variants:
+        for res in gr.resolutions:
+            for v in gr.variants:
                 rs = [r for r in rows if r["resolution"] == res and _variant(r) == v and _is_num(r["bias"])]
                 if rs:
-                    curves.append(
-                        {
-                            "label": label(res, v),
-                            "color": colour[res],
-                            "marker": vmark[v] if multi else ".",
-                            "bias": [r["bias"] for r in rs],
-                            "rate": [r[metric] for r in rs],
-                        }
-                    )
-        fixed = [
-            {
-                "label": f"{r['backend']} R={r['resolution']}",
-                "color": colour.get(r["resolution"], "k"),
-                "rate": r[metric],
-            }
-            for r in fixed_here + (fixed_other if has_numeric else [])
-        ]
-        png = plots.rate_vs_bias_png(
-            f"{name.capitalize()} vs bias — {title}",
-            f"{name} (share of pixels, symlog)",
-            curves,
-            fixed=fixed,
-            markers=markers,
-            threshold=thr,
-            xrange=bias_range,
-        )
-        pngs.append(_img_tag(png, f"{name} against bias, {title}"))
-    out.append(f'<div class="plots">{"".join(pngs)}</div>')
-    if fixed_here:
-        out.append(
-            _note(
-                f"{backend} cannot vary its bias ({', '.join(sorted({str(r['bias']) for r in fixed_here}))}): "
-                "its rows are drawn as dotted horizontal lines with a diamond, one per resolution."
-            )
-        )
-    out.append(
-        "<p><small>Vertical lines: measured critical bias (solid; smallest swept bias with acne rate &le; "
-        f"{ACNE_THRESHOLD:g}) and predicted critical bias (dashed), in the colour of their resolution.</small></p>"
-    )
+                    curves.append({"label": gr.label(res, v), "color": gr.colour[res], "marker": vmark[v] if multi else ".",
+                                   "bias": [r["bias"] for r in rs], "rate": [r[metric] for r in rs]})
+        fixed = [{"label": f"{r['backend']} R={r['resolution']}", "color": gr.colour.get(r["resolution"], "k"),
+                  "rate": r[metric]} for r in fixed_here + (fixed_other if has_numeric else [])]
+        png = plots.rate_vs_bias_png(f"{name.capitalize()} vs bias — {gr.title}", f"{name} (share of pixels, symlog)", curves,
+                                     fixed=fixed, markers=markers, threshold=thr, xrange=bias_range)
+        pngs.append({"data": png, "alt": f"{name} against bias, {gr.title}"})
+    words = ", ".join(sorted({str(r["bias"]) for r in fixed_here}))
+    return render("shadow_sweep_rates.html.j2", plots=pngs, backend=str(gr.backend), fixed_words=words,
+                  threshold=f"{ACNE_THRESHOLD:g}")
 
-    # ---- 2. overlays
-    out.append("<h3>2. Error overlays at too little, just right and too much bias</h3>")
-    out.append(
-        '<p><span class="sw" style="background:#ff0000"></span>acne (lit in the reference, shadowed here) '
-        '<span class="sw" style="background:#0040ff"></span>leaks (shadowed in the reference, lit here)'
-        "<small> — click an image to enlarge it</small></p>"
-    )
-    ov = images.select(kind="overlay", backend=str(backend), light=light)
-    if not ov:
-        out.append(_note("No overlay images for this backend and light."))
-    else:
-        # one row per map: resolution and setting of the further axes (index entries of old sweeps have no setting)
-        maps = sorted({(e["resolution"] if e["resolution"] is not None else -1, _variant(e)) for _, e in ov},
-                      key=lambda k: (k[0], str(k[1])))
-        order = {w: n for n, (w, _) in enumerate(OVERLAY_WHICH)}
-        for res, var in maps:
-            figs = []
-            here = [(i, e) for i, e in ov if (e["resolution"] if e["resolution"] is not None else -1) == res and _variant(e) == var]
-            here.sort(key=lambda ie: (order.get(ie[1].get("which"), 9), str(ie[1].get("bias"))))
-            seen = {e.get("which") for _, e in here}
-            where = _setting_text({"resolution": res if res >= 0 else "?", **dict(zip(_VARIANT_KEYS, var))}) \
-                if any(x is not None for x in var) else f"R={res if res >= 0 else '?'}"
-            for i, e in here:
-                which = e.get("which")
-                what = dict(OVERLAY_WHICH).get(which, which or "overlay")
-                bias = _float(e.get("bias"))
-                cap = f"{where}, {what}: bias = {_g(bias, 'm') if bias is not None else _g(e.get('bias'))}"
-                if e.get("caption"):
-                    cap += f" — {e['caption']}"
-                figs.append(images.figure(i, cap))
-            for w, what in OVERLAY_WHICH:
-                if w not in seen:
-                    figs.append(_note(f"{where}: no '{w}' ({what}) overlay."))
-            out.append(f'<div class="thumbs">{"".join(figs)}</div>')
-        out.append(
-            "<p><small>Too much bias: the smallest swept bias above the best one where the leak rate is at least "
-            "twice the best bias's and two percentage points above it (peter-panning); the largest swept bias when "
-            "the leak never grows that much (its caption says so).</small></p>"
-        )
 
-    # ---- 3. boundary error against resolution
-    out.append("<h3>3. Boundary error against resolution</h3>")
+def _overlays_part(gr: _Group):
+    """2. The error overlays at too little, just right and too much bias, one row per map."""
+    from texval.reports.render import render
+
+    ov = gr.images.select(kind="overlay", backend=str(gr.backend), light=gr.light)
+    # one row per map: resolution and setting of the further axes (index entries of old sweeps have no setting)
+    maps = sorted({(e["resolution"] if e["resolution"] is not None else -1, _variant(e)) for _, e in ov},
+                  key=lambda k: (k[0], str(k[1])))
+    order = {w: n for n, (w, _) in enumerate(OVERLAY_WHICH)}
+    rows = []
+    for res, var in maps:
+        here = [(i, e) for i, e in ov if (e["resolution"] if e["resolution"] is not None else -1) == res and _variant(e) == var]
+        here.sort(key=lambda ie: (order.get(ie[1].get("which"), 9), str(ie[1].get("bias"))))
+        seen = {e.get("which") for _, e in here}
+        where = _setting_text({"resolution": res if res >= 0 else "?", **dict(zip(_VARIANT_KEYS, var))}) \
+            if any(x is not None for x in var) else f"R={res if res >= 0 else '?'}"
+        figs = []
+        for i, e in here:
+            which = e.get("which")
+            what = dict(OVERLAY_WHICH).get(which, which or "overlay")
+            bias = _float(e.get("bias"))
+            cap = f"{where}, {what}: bias = {_g(bias, 'm') if bias is not None else _g(e.get('bias'))}"
+            if e.get("caption"):
+                cap += f" — {e['caption']}"
+            figs.append(gr.images.figure(i, cap))
+        rows.append({"where": where, "figs": figs, "missing": [(w, what) for w, what in OVERLAY_WHICH if w not in seen]})
+    return render("shadow_sweep_overlays.html.j2", maps=rows)
+
+
+def _boundary_part(gr: _Group, plots):
+    """3. The boundary error against resolution: at the best bias and the least over the swept biases."""
+    from texval.reports.render import render
+
+    rows, multi = gr.rows, gr.multi
     series = []
-    for n, v in enumerate(variants or [(None,) * 4]):
+    for n, v in enumerate(gr.variants or [(None,) * 4]):
         best_res, best_err, min_res, min_err = [], [], [], []
-        for res in resolutions:
-            e = entry_for(res, v)
-            b = (e or {}).get("best") or {}
+        for res in gr.resolutions:
+            b = (gr.entry_for(res, v) or {}).get("best") or {}
             err = b.get("boundary_error_px")
             if err is None and b.get("bias") is not None:
-                for r in rows:
-                    if r["resolution"] == res and _variant(r) == v and _same_bias(r["bias"], b["bias"]):
-                        err = r["boundary_error_px"]
-                        break
+                err = next((r["boundary_error_px"] for r in rows
+                            if r["resolution"] == res and _variant(r) == v and _same_bias(r["bias"], b["bias"])), None)
             if _is_num(err):
                 best_res.append(res)
                 best_err.append(err)
-            errs = [
-                r["boundary_error_px"]
-                for r in rows
-                if r["resolution"] == res and _variant(r) == v and _is_num(r["boundary_error_px"])
-            ]
+            errs = [r["boundary_error_px"] for r in rows
+                    if r["resolution"] == res and _variant(r) == v and _is_num(r["boundary_error_px"])]
             if errs:
                 min_res.append(res)
                 min_err.append(min(errs))
-        suffix = f" {_short_variant(v, variants)}" if multi else ""
+        suffix = f" {gr.short(v)}" if multi else ""
         mk = VARIANT_MARKERS[(n + 1) % len(VARIANT_MARKERS)] if multi else "o"
-        series.append(
-            {"label": "best bias" + suffix, "color": "#1f4e9c", "marker": mk,
-             "linestyle": "-", "markersize": 8, "resolution": best_res, "error": best_err}
-        )
-        series.append(
-            {"label": "least edge error" + suffix, "color": "#c05800", "marker": mk,
-             "linestyle": "--", "markersize": 4, "resolution": min_res, "error": min_err}
-        )
-    png = plots.boundary_vs_resolution_png(f"Boundary error vs resolution — {title}", series)
-    out.append(f'<div class="plots">{_img_tag(png, f"boundary error against resolution, {title}")}</div>')
+        series.append({"label": "best bias" + suffix, "color": "#1f4e9c", "marker": mk, "linestyle": "-", "markersize": 8,
+                       "resolution": best_res, "error": best_err})
+        series.append({"label": "least edge error" + suffix, "color": "#c05800", "marker": mk, "linestyle": "--",
+                       "markersize": 4, "resolution": min_res, "error": min_err})
+    png = plots.boundary_vs_resolution_png(f"Boundary error vs resolution — {gr.title}", series)
+    return render("shadow_sweep_boundary.html.j2", png=png, title=gr.title)
 
-    # ---- 4. speed against error
-    out.append("<h3>4. Speed against error</h3>")
-    pts = [r for r in rows if _is_num(r["raster_ms"])]
-    if not pts:
-        out.append(_note("sweep.csv has no raster_ms for this backend and light."))
-    else:
-        pngs, tables = [], []
-        for ename, xlabel, errf, lt in (
-            ("acne + leak rate", "acne rate + leak rate (share of pixels)",
-             lambda r: r["acne_rate"] + r["leak_rate"] if _is_num(r["acne_rate"]) and _is_num(r["leak_rate"]) else None,
-             plots.RATE_LINTHRESH),
-            ("boundary error", "boundary error (px)", lambda r: r["boundary_error_px"], 1e-2),
-        ):
-            errs = [errf(r) for r in pts]
-            times = [r["raster_ms"] for r in pts]
-            front = plots.pareto_front(times, errs)
-            grp = []
-            for res in resolutions:
-                sel = [k for k, r in enumerate(pts) if r["resolution"] == res]
-                if sel:
-                    grp.append(
-                        {"label": f"R={res}", "color": colour[res], "error": [errs[k] for k in sel],
-                         "ms": [times[k] for k in sel]}
-                    )
-            png = plots.speed_vs_error_png(
-                f"Raster time vs {ename} — {title}", xlabel, grp, [(errs[k], times[k]) for k in front], linthresh=lt
-            )
-            pngs.append(_img_tag(png, f"raster time against {ename}, {title}"))
-            trows = [
-                [_e(pts[k]["resolution"]), _e(_g(pts[k]["bias"], "m" if _is_num(pts[k]["bias"]) else "")),
-                 *([_e(_short_variant(_variant(pts[k]), variants))] if multi else []), _e(_g(errs[k])), _e(_g(times[k]))]
-                for k in front
-            ]
-            head = ["resolution", "bias", *(["setting"] if multi else []), ename, "raster ms"]
-            tables.append(f"<div><p><small>Pareto front, {_e(ename)}:</small></p>{_table(head, trows)}</div>")
-        out.append(f'<div class="plots">{"".join(pngs)}</div>')
-        out.append(f'<div class="plots">{"".join(tables)}</div>')
 
-    # ---- 5. aliasing
-    out.append("<h3>5. Perspective aliasing m(x)</h3>")
-    al = images.select(kind="aliasing", backend=str(backend), light=light)
-    if al:
-        al.sort(key=lambda ie: (ie[1]["resolution"] is None, ie[1]["resolution"] or 0))
-        figs = "".join(
-            images.figure(i, f"{_setting_text(e) if e.get('filter') else 'R=' + str(e['resolution'])}: m(x)"
-                          + (f" — {e['caption']}" if e.get("caption") else ""))
-            for i, e in al
-        )
-        out.append(f'<div class="thumbs">{figs}</div>')
-    else:
-        out.append(_note("No m(x) heatmap images for this backend and light."))
+def _speed_part(gr: _Group, plots):
+    """4. The raster time against the errors, with the Pareto fronts."""
+    from texval.reports.render import render
+
+    pts = [r for r in gr.rows if _is_num(r["raster_ms"])]
+    fronts = []
+    for ename, xlabel, errf, lt in (
+        ("acne + leak rate", "acne rate + leak rate (share of pixels)",
+         lambda r: r["acne_rate"] + r["leak_rate"] if _is_num(r["acne_rate"]) and _is_num(r["leak_rate"]) else None,
+         plots.RATE_LINTHRESH),
+        ("boundary error", "boundary error (px)", lambda r: r["boundary_error_px"], 1e-2),
+    ) if pts else ():
+        errs = [errf(r) for r in pts]
+        times = [r["raster_ms"] for r in pts]
+        front = plots.pareto_front(times, errs)
+        grp = []
+        for res in gr.resolutions:
+            sel = [k for k, r in enumerate(pts) if r["resolution"] == res]
+            if sel:
+                grp.append({"label": f"R={res}", "color": gr.colour[res], "error": [errs[k] for k in sel],
+                            "ms": [times[k] for k in sel]})
+        png = plots.speed_vs_error_png(f"Raster time vs {ename} — {gr.title}", xlabel, grp,
+                                       [(errs[k], times[k]) for k in front], linthresh=lt)
+        trows = [[pts[k]["resolution"], _g(pts[k]["bias"], "m" if _is_num(pts[k]["bias"]) else ""),
+                  *([gr.short(_variant(pts[k]))] if gr.multi else []), _g(errs[k]), _g(times[k])] for k in front]
+        head = ["resolution", "bias", *(["setting"] if gr.multi else []), ename, "raster ms"]
+        fronts.append({"name": ename, "png": png, "head": head, "rows": trows})
+    return render("shadow_sweep_speed.html.j2", fronts=fronts, title=gr.title)
+
+
+def _aliasing_part(gr: _Group):
+    """5. Lloyd's perspective aliasing m(x): the heatmaps and the p95 per resolution."""
+    from texval.reports.render import render
+
+    al = gr.images.select(kind="aliasing", backend=str(gr.backend), light=gr.light)
+    al.sort(key=lambda ie: (ie[1]["resolution"] is None, ie[1]["resolution"] or 0))
+    figs = [gr.images.figure(i, f"{_setting_text(e) if e.get('filter') else 'R=' + str(e['resolution'])}: m(x)"
+                             + (f" — {e['caption']}" if e.get("caption") else "")) for i, e in al]
     arows = []
-    for res in resolutions:
-        vals = sorted(r["aliasing_m_p95"] for r in rows if r["resolution"] == res and _is_num(r.get("aliasing_m_p95")))
+    for res in gr.resolutions:
+        here = [r for r in gr.rows if r["resolution"] == res]
+        vals = sorted(r["aliasing_m_p95"] for r in here if _is_num(r.get("aliasing_m_p95")))
         if vals:
             med = vals[len(vals) // 2] if len(vals) % 2 else 0.5 * (vals[len(vals) // 2 - 1] + vals[len(vals) // 2])
             spread = "" if math.isclose(vals[0], vals[-1], rel_tol=1e-6) else f"{_g(vals[0])} .. {_g(vals[-1])}"
-            tw = sorted(r["texel_world"] for r in rows if r["resolution"] == res and _is_num(r.get("texel_world")))
-            arows.append([_e(res), _e(_g(med)), _e(spread), _e(_g(tw[len(tw) // 2], "m") if tw else "—")])
-    if arows:
-        out.append(_table(["resolution", "m(x) p95 (median over rows)", "range over rows", "texel_world"], arows))
-    else:
-        out.append(_note("sweep.csv has no aliasing_m_p95 values for this backend and light."))
+            tw = sorted(r["texel_world"] for r in here if _is_num(r.get("texel_world")))
+            arows.append([res, _g(med), spread, _g(tw[len(tw) // 2], "m") if tw else "—"])
+    return render("shadow_sweep_aliasing.html.j2", figs=figs, rows=arows)
 
-    # ---- 6. best settings
-    out.append("<h3>6. Best settings</h3>")
-    if ents:
-        trows = []
-        for e in sorted(ents, key=lambda e: (e["resolution"] or 0, str(_variant(e)))):
-            b = e.get("best") or {}
-            bb = b.get("bias")
-            agrees = e.get("prediction_agrees")
-            ratio = _e(_g(e.get("prediction_ratio")))
-            if agrees is False:
-                ratio = f'<strong style="color:#b71c1c">{ratio} &#9888;</strong>'
-            trows.append(
-                [_e(e["resolution"]), *([_e(_short_variant(_variant(e), variants))] if multi else []),
-                 _e(_g(bb, "m") if _is_num(bb) else _g(bb)), _e(_g(b.get("acne_rate"))), _e(_g(b.get("leak_rate"))),
-                 _e(_g(b.get("boundary_error_px"))), _e(_g(b.get("raster_ms"))),
-                 _e(_g(e.get("critical_bias"), "m")), _e(_g(e.get("predicted_critical_bias"), "m")), ratio]
-            )
-        head = ["resolution", *(["setting"] if multi else []), "best bias", "acne", "leak", "boundary err (px)",
-                "raster ms", "critical bias", "predicted", "ratio"]
-        out.append(_table(head, trows))
-        if any(e.get("critical_bias") is None for e in ents if e.get("best") is not None):
-            out.append(
-                "<p><small>critical bias —: no swept bias brought the acne rate to "
-                f"{ACNE_THRESHOLD:g} or below (or the backend's bias is fixed).</small></p>"
-            )
-    else:
-        out.append(_note("summary.json has no entries for this backend and light."))
 
-    # ---- 7. prediction check
-    out.append(f'<h3 id="{anchor}-pred">7. Prediction check</h3>')
-    if formula:
-        out.append(f'<p>Predicted critical bias: <span class="formula">{_e(formula)}</span></p>')
-    pred_imgs = images.select(kind="prediction", backend=str(backend), light=light)
+def _best_part(gr: _Group):
+    """6. The best setting of each map, its critical bias and the predicted one."""
+    from markupsafe import Markup
+
+    from texval.reports.render import render
+
+    ents, multi = gr.ents, gr.multi
+    trows = []
+    for e in sorted(ents, key=lambda e: (e["resolution"] or 0, str(_variant(e)))):
+        b = e.get("best") or {}
+        bb = b.get("bias")
+        ratio = _g(e.get("prediction_ratio"))
+        if e.get("prediction_agrees") is False:
+            ratio = Markup('<strong style="color:#b71c1c">{} &#9888;</strong>').format(ratio)
+        trows.append([e["resolution"], *([gr.short(_variant(e))] if multi else []), _g(bb, "m") if _is_num(bb) else _g(bb),
+                      _g(b.get("acne_rate")), _g(b.get("leak_rate")), _g(b.get("boundary_error_px")), _g(b.get("raster_ms")),
+                      _g(e.get("critical_bias"), "m"), _g(e.get("predicted_critical_bias"), "m"), ratio])
+    head = ["resolution", *(["setting"] if multi else []), "best bias", "acne", "leak", "boundary err (px)",
+            "raster ms", "critical bias", "predicted", "ratio"]
+    no_critical = any(e.get("critical_bias") is None for e in ents if e.get("best") is not None)
+    return render("shadow_sweep_best.html.j2", head=head, rows=trows, no_critical=no_critical,
+                  threshold=f"{ACNE_THRESHOLD:g}")
+
+
+def _unchecked_why(e: dict) -> str:
+    if e.get("predicted_critical_bias") is None and str(e.get("prediction", "")).startswith("not predicted: "):
+        return "no prediction: " + e["prediction"][len("not predicted: "):]
+    if e.get("predicted_critical_bias") is None:
+        return ("no prediction: it covers the plain map (filter none, no slope bias or normal offset) of a backend "
+                "whose bias texval sets")
+    return f"no swept bias brought the acne rate to {ACNE_THRESHOLD:g} or below"
+
+
+def _prediction_part(gr: _Group, formula, factor):
+    """7. The prediction check: each map's measured critical bias against the predicted one, and the prediction maps."""
+    from texval.reports.render import render
+
+    images = gr.images
+    pred_imgs = images.select(kind="prediction", backend=str(gr.backend), light=gr.light)
 
     def same_map(pe, e):
         return pe["resolution"] == e["resolution"] and (pe.get("filter") is None or _variant_match(_variant(pe), _variant(e)))
@@ -763,51 +743,24 @@ def _section(key, anchor, groups, entries, images: _Images, colour, bias_range, 
     def by_map(e):
         return (e["resolution"] or 0, str(_variant(e)))
 
-    bad = [e for e in ents if e.get("prediction_agrees") is False]
-    for e in sorted(bad, key=by_map):
-        figs = "".join(
-            images.figure(i, f"{_setting_text(e)}: where they disagree (per-pixel |w - w'| over the predicted bound)"
-                          + (f" — {pe['caption']}" if pe.get("caption") else ""))
-            for i, pe in pred_imgs
-            if same_map(pe, e) and i not in images.used
-        )
-        if not figs:
-            figs = _note(f"No prediction image for {_setting_text(e)}.")
-        out.append(
-            f'<div class="warn"><strong>&#9888; Prediction disagrees</strong> for {_e(backend)} light {_e(light)}, '
-            f"{_e(_setting_text(e))}: measured critical bias {_e(_g(e.get('critical_bias'), 'm'))}, "
-            f"predicted {_e(_g(e.get('predicted_critical_bias'), 'm'))}, ratio "
-            f"<strong>{_e(_g(e.get('prediction_ratio')))}</strong> (outside a factor {_e(_g(factor))})."
-            f'<div class="thumbs">{figs}</div></div>'
-        )
-    for e in sorted((e for e in ents if e.get("prediction_agrees") is True), key=by_map):
-        out.append(
-            f'<div class="ok">{_e(_setting_text(e))}: the prediction agrees within a factor {_e(_g(factor))} '
-            f"(measured {_e(_g(e.get('critical_bias'), 'm'))}, predicted {_e(_g(e.get('predicted_critical_bias'), 'm'))}, "
-            f"ratio {_e(_g(e.get('prediction_ratio')))}).</div>"
-        )
-    for e in sorted((e for e in ents if e.get("prediction_agrees") is None), key=by_map):
-        if e.get("predicted_critical_bias") is None and str(e.get("prediction", "")).startswith("not predicted: "):
-            why = "no prediction: " + e["prediction"][len("not predicted: "):]
-        elif e.get("predicted_critical_bias") is None:
-            why = ("no prediction: it covers the plain map (filter none, no slope bias or normal offset) of a backend "
-                   "whose bias texval sets")
-        else:
-            why = f"no swept bias brought the acne rate to {ACNE_THRESHOLD:g} or below"
-        out.append(_note(f"{_setting_text(e)}: prediction not checked ({why})."))
-    rest = [(i, pe) for i, pe in pred_imgs if i not in images.used]
-    if rest:
-        rest.sort(key=lambda ie: ie[1]["resolution"] or 0)
-        out.append("<p><small>Prediction maps: per pixel, the measured |w - w'| over the predicted worst case (A + C) / 2 "
-                   "(log2; red: above the prediction, where the planar-receiver model misses).</small></p>")
-        figs = "".join(
-            images.figure(i, f"{_setting_text(pe) if pe.get('filter') else 'R=' + str(pe['resolution'])}: prediction map"
-                          + (f" — {pe['caption']}" if pe.get("caption") else ""))
-            for i, pe in rest
-        )
-        out.append(f'<div class="thumbs">{figs}</div>')
-    out.append("</section>")
-    return "\n".join(out)
+    def numbers(e):
+        return {"setting": _setting_text(e), "critical": e.get("critical_bias"),
+                "predicted": e.get("predicted_critical_bias"), "ratio": e.get("prediction_ratio")}
+
+    bad = []
+    for e in sorted((e for e in gr.ents if e.get("prediction_agrees") is False), key=by_map):
+        figs = [images.figure(i, f"{_setting_text(e)}: where they disagree (per-pixel |w - w'| over the predicted bound)"
+                              + (f" — {pe['caption']}" if pe.get("caption") else ""))
+                for i, pe in pred_imgs if same_map(pe, e) and i not in images.used]
+        bad.append({**numbers(e), "figs": figs})
+    agree = [numbers(e) for e in sorted((e for e in gr.ents if e.get("prediction_agrees") is True), key=by_map)]
+    unchecked = [{"setting": _setting_text(e), "why": _unchecked_why(e)}
+                 for e in sorted((e for e in gr.ents if e.get("prediction_agrees") is None), key=by_map)]
+    rest = sorted([(i, pe) for i, pe in pred_imgs if i not in images.used], key=lambda ie: ie[1]["resolution"] or 0)
+    rest_figs = [images.figure(i, f"{_setting_text(pe) if pe.get('filter') else 'R=' + str(pe['resolution'])}: prediction map"
+                               + (f" — {pe['caption']}" if pe.get("caption") else "")) for i, pe in rest]
+    return render("shadow_sweep_prediction.html.j2", anchor=gr.anchor, formula=formula, backend=gr.backend, light=gr.light,
+                  factor=factor, bad=bad, agree=agree, unchecked=unchecked, rest=rest_figs)
 
 
 def _same_bias(a, b) -> bool:
