@@ -365,18 +365,15 @@ def sweep_section(out_dir: Path, page) -> str:
         index lists) give a visible note in the report instead.
     """
     from texval.reports import plots
+    from texval.reports.render import render, safe
+    from texval.techniques.shadow_map.report_engines import engine_sections
 
     out_dir = Path(out_dir)
-    csv_path = out_dir / "sweep.csv"
     notes: list[str] = []
-    rows = read_sweep_csv(csv_path)
+    rows = read_sweep_csv(out_dir / "sweep.csv")
     summary = _load_summary(out_dir / "summary.json", notes)
-    if summary is not None:
-        entries = summary["entries"]
-        formula = summary.get("prediction_formula")
-    else:
-        entries = _derive_entries(rows)
-        formula = None
+    entries = summary["entries"] if summary is not None else _derive_entries(rows)
+    formula = summary.get("prediction_formula") if summary is not None else None
     images = _Images(out_dir / "images", _load_index(out_dir / "images", notes))
 
     # a sweep of a scene without shadow-casting lights (mirrors, light maps only) has an empty sweep.csv
@@ -384,8 +381,9 @@ def sweep_section(out_dir: Path, page) -> str:
     shadows = bool(rows) or bool(entries) or not other_axes
     if not rows and shadows:
         notes.append("sweep.csv has no rows yet.")
-    scene = (summary or {}).get("scene") or next((r["scene"] for r in rows if r.get("scene")), None) or out_dir.name
-    page.scene = scene
+    if not shadows:
+        formula = None
+    page.scene = (summary or {}).get("scene") or next((r["scene"] for r in rows if r.get("scene")), None) or out_dir.name
     resolutions = sorted({r["resolution"] for r in rows} | {e["resolution"] for e in entries if e["resolution"]})
     colour = {res: PALETTE[i % len(PALETTE)] for i, res in enumerate(resolutions)}
     numeric_biases = [r["bias"] for r in rows if _is_num(r["bias"]) and r["bias"] > 0]
@@ -398,93 +396,58 @@ def sweep_section(out_dir: Path, page) -> str:
         if e.get("backend") is not None and e.get("light") is not None:
             groups.setdefault((e["backend"], e["light"]), [])
     order = sorted(groups, key=lambda k: (k[1], str(k[0])))
+    factor = _float((summary or {}).get("agreement_factor")) or 2.0
 
-    def sid(key):
-        return f"L{key[1]}-{re.sub(r'[^A-Za-z0-9_-]', '_', str(key[0]))}"
+    page.head.append(render("shadow_sweep_head.html.j2", shadows=shadows, scene=page.scene, other_axes=other_axes,
+                            n_rows=len(rows), axes=_axes(rows), notes=notes, formula=formula,
+                            **_banners(entries, factor, summary), toc=_toc(order, groups)))
+    sections = [_section(key, _sid(key), groups, entries, images, colour, bias_range, formula, plots, factor)
+                for key in order]
+    engines = safe(engine_sections(rows, entries, images, plots))
+    leftover = [images.figure(i, images.index[i].get("caption") or images.index[i]["file"])
+                for i in range(len(images.index)) if i not in images.used]
+    return render("shadow_sweep_tail.html.j2", sections=sections, engines=engines, leftover=leftover)
 
-    # ---- page head
-    parts = page.head
-    if not shadows:
-        parts.append(f"<h1>texval sweep: {_e(scene)}</h1>")
-        parts.append('<p class="desc">The scene has no shadow-casting light, so the sweep has no shadow-map '
-                     f"axes; its {_e(' and '.join(other_axes))} follow.</p>")
-        formula = None
-    else:
-        parts.append(f"<h1>Shadow-map bias sweep: {_e(scene)}</h1>")
-        parts.append(
-            '<p class="desc">Rasterized shadow maps measured against the ray-traced reference over the swept '
-            "settings: acne (false self-shadowing) and leak (light in shadow) rates, shadow-edge displacement, "
-            "speed, Lloyd's perspective aliasing m(x), and the analytic prediction of the critical bias.</p>"
-        )
-    axes = [
-        _axis_summary("backend", [r["backend"] for r in rows]),
-        _axis_summary("light", [r["light"] for r in rows]),
-        _axis_summary("bias", [r["bias"] for r in rows], " m"),
-        _axis_summary("resolution", [r["resolution"] for r in rows], " texels"),
-    ]
+
+def _sid(key) -> str:
+    """The anchor of one backend and light's section."""
+    return f"L{key[1]}-{re.sub(r'[^A-Za-z0-9_-]', '_', str(key[0]))}"
+
+
+def _axes(rows: list[dict]) -> list[str]:
+    """The page head's summary of each swept axis."""
+    axes = [_axis_summary("backend", [r["backend"] for r in rows]), _axis_summary("light", [r["light"] for r in rows]),
+            _axis_summary("bias", [r["bias"] for r in rows], " m"),
+            _axis_summary("resolution", [r["resolution"] for r in rows], " texels")]
     for k in _VARIANT_KEYS:
         vals = [r.get(k) for r in rows]
         if any(v is not None for v in vals):
             axes.append(_axis_summary(k, vals))
-    if shadows:
-        parts.append(f'<p class="settings">{_e(len(rows))} rows · ' + " · ".join(_e(a) for a in axes) + "</p>")
-    for n in notes:
-        parts.append(_note(n))
+    return axes
 
-    factor = _float((summary or {}).get("agreement_factor")) or 2.0
+
+def _banners(entries: list[dict], factor: float, summary) -> dict:
+    """The page head's prediction banner (the maps that disagree, or those that agree) and the derived bias axis."""
     disagree = [e for e in entries if e.get("prediction_agrees") is False]
     checked = [e for e in entries if e.get("prediction_agrees") is not None]
-    if disagree:
-        items = "".join(
-            f'<li><a href="#{sid((e["backend"], e["light"]))}-pred">{_e(e["backend"])} light {_e(e["light"])}, '
-            f"{_e(_setting_text(e))}</a>: measured critical bias {_e(_g(e['critical_bias'], 'm'))}, "
-            f"predicted {_e(_g(e['predicted_critical_bias'], 'm'))}, ratio {_e(_g(e['prediction_ratio']))}</li>"
-            for e in disagree
-        )
-        parts.append(
-            f'<div class="warn" id="prediction-warning"><strong>&#9888; Prediction check failed for '
-            f"{len(disagree)} of the {len(checked)} checked maps</strong> (measured critical bias not within a factor "
-            f"{_g(factor)} of the prediction):<ul>{items}</ul></div>"
-        )
-    elif checked:
+    agreed = ""
+    if checked and not disagree:
         order_ = sorted(checked, key=lambda e: (str(e["backend"]), e["light"] or 0, e["resolution"] or 0, str(_variant(e))))
-        which = "; ".join(dict.fromkeys(f"{e['backend']} light {e['light']} {_setting_text(e)}" for e in order_))
-        parts.append(f'<div class="ok">The predicted critical bias agrees with the measured one within a factor '
-                     f"{_e(_g(factor))} for every checked map ({_e(which)}).</div>")
+        agreed = "; ".join(dict.fromkeys(f"{e['backend']} light {e['light']} {_setting_text(e)}" for e in order_))
     axis = (summary or {}).get("bias_axis")
+    shown = None
     if isinstance(axis, dict) and axis.get("derived"):
         preds = ", ".join(f"light {k}: {_g(_float(v), 'm')}" for k, v in (axis.get("predicted_critical_bias") or {}).items())
-        parts.append(f'<p class="desc">Bias axis <span class="formula">{_e(axis.get("spec"))}</span>, the default: '
-                     f"{_e(axis.get('rule'))} (predicted critical bias at R={_e(axis.get('resolution'))}: {_e(preds)}).</p>")
-    if formula:
-        parts.append(f'<p>Prediction formula: <span class="formula">{_e(formula)}</span></p>')
+        shown = {"spec": axis.get("spec"), "rule": axis.get("rule"), "resolution": axis.get("resolution"), "preds": preds}
+    return {"factor": factor, "n_checked": len(checked), "agreed": agreed, "axis": shown,
+            "disagree": [{"anchor": _sid((e["backend"], e["light"])), "backend": e["backend"], "light": e["light"],
+                          "setting": _setting_text(e), "critical": e["critical_bias"],
+                          "predicted": e["predicted_critical_bias"], "ratio": e["prediction_ratio"]} for e in disagree]}
 
-    if order:
-        toc = "".join(
-            f'<li><a href="#{sid(k)}">light {_e(k[1])} ({_e(next((r.get("light_type") for r in groups[k] if r.get("light_type")), "?"))})'
-            f" — {_e(k[0])}</a></li>"
-            for k in order
-        )
-        parts.append(f"<nav><ul>{toc}</ul></nav>")
 
-    # ---- one section per backend and light
-    body: list[str] = []
-    for key in order:
-        body.append(
-            _section(key, sid(key), groups, entries, images, colour, bias_range, formula, plots, factor)
-        )
-
-    from texval.techniques.shadow_map.report_engines import engine_sections
-
-    body.append(engine_sections(rows, entries, images, plots))
-
-    leftover = [i for i in range(len(images.index)) if i not in images.used]
-    if leftover:
-        body.append("<h2>Other images</h2>")
-        body.append(_note("These images of images/index.json match no backend and light of sweep.csv."))
-        figs = "".join(images.figure(i, images.index[i].get("caption") or images.index[i]["file"]) for i in leftover)
-        body.append(f'<div class="thumbs">{figs}</div>')
-    return "\n".join(body)
+def _toc(order, groups) -> list[dict]:
+    return [{"anchor": _sid(k), "light": k[1], "backend": k[0],
+             "ltype": next((r.get("light_type") for r in groups[k] if r.get("light_type")), "?")} for k in order]
 
 
 @dataclass
