@@ -21,11 +21,10 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass, replace
 
 from texval.techniques.area_shadow.config import SOFT_FILTERS, AreaShadowConfig
+from texval.techniques.area_shadow.rows import AREA
 
-COLUMNS = ["scene", "backend", "light", "light_type", "resolution", "bias", "filter", "light_samples", "pcss_blocker_taps",
-           "pcss_filter_taps", "visibility_mae", "visibility_bias", "penumbra_pixels", "penumbra_mae", "penumbra_width_error_px",
-           "penumbra_width_signed_error_px", "significant_share", "acne_rate", "leak_rate", "reference_samples",
-           "reference_noise", "technique_ms", "raster_ms"]
+#: ``area.csv``'s columns, in order (:data:`texval.techniques.area_shadow.rows.AREA`).
+COLUMNS = AREA.names
 
 
 @dataclass(frozen=True)
@@ -133,56 +132,45 @@ def run_unit(session, unit: AreaUnit, payload):
 
 
 def write_outputs(store, units) -> None:
-    store.write_unit_csv(units, "area.csv", COLUMNS, "area_index.json", ("unit",))
+    store.write_unit_csv(units, AREA.file, AREA.names, "area_index.json", ("unit",))
 
 
 def soft_filters(session) -> list[str]:
     return [f for f in (axis_values(session, "filter") or ()) if f in SOFT_FILTERS]
 
 
-def sweep_section(out_dir) -> str:
-    """The sweep report's area-light section from ``area.csv`` ("" when the sweep has none)."""
-    import csv
+def _label(r: dict) -> str:
+    """A method's name in the sweep report: its filter, sample counts and resolution."""
+    extra = {"accumulate": f" N={r['light_samples']}", "pcss": f" {r['pcss_blocker_taps']}/{r['pcss_filter_taps']} taps"}
+    return f"{r['filter']}{extra.get(r['filter'], '')} R{r['resolution']}"
 
-    from texval.kit.html import e, g, img_tag, note, table
+
+def _light_part(light: int, lr: list[dict]) -> dict:
+    """One area light of the sweep report: the speed-against-error plot and the table of methods."""
+    from texval.kit.html import g
     from texval.reports.plots import pareto_front, speed_vs_error_png
 
-    path = out_dir / "area.csv"
+    ms, err = [r["technique_ms"] for r in lr], [r["visibility_mae"] for r in lr]
+    front = pareto_front(ms, err)
+    filters = sorted({r["filter"] for r in lr})
+    palette = ["#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b", "#e377c2"]
+    groups = [{"label": f, "color": palette[k % len(palette)],
+               "error": [r["visibility_mae"] for r in lr if r["filter"] == f],
+               "ms": [r["technique_ms"] for r in lr if r["filter"] == f]} for k, f in enumerate(filters)]
+    png = speed_vs_error_png(f"light {light}: technique time against visibility MAE", "visibility MAE", groups,
+                             [(err[k], ms[k]) for k in front])
+    rows = [[_label(r), g(r["visibility_mae"]), g(r["penumbra_width_error_px"]), g(r["significant_share"]),
+             g(r["technique_ms"]), "yes" if k in front else ""] for k, r in enumerate(lr)]
+    return {"light": light, "light_type": lr[0]["light_type"], "png": png, "rows": rows}
+
+
+def sweep_section(out_dir) -> str:
+    """The sweep report's area-light section from ``area.csv`` ("" when the sweep has none)."""
+    from texval.reports.render import render
+
+    path = out_dir / AREA.file
     if not path.is_file():
         return ""
-    with open(path, newline="") as fh:
-        rows = list(csv.DictReader(fh))
-    parts = ['<h2 id="area-shadows">Area-light shadows</h2>']
-    if not rows:
-        return "".join(parts) + note("area.csv has no rows yet.")
-
-    def num(x):
-        try:
-            return float(x)
-        except (TypeError, ValueError):
-            return None
-
-    def label(r):
-        extra = {"accumulate": f" N={r['light_samples']}", "pcss": f" {r['pcss_blocker_taps']}/{r['pcss_filter_taps']} taps"}
-        return f"{r['filter']}{extra.get(r['filter'], '')} R{r['resolution']}"
-
-    parts.append('<p class="desc">Each method against the reference V* (visibility MAE over the receivers) and what a '
-                 "renderer pays for it (technique ms); the black line is the Pareto front.</p>")
-    for light in sorted({r["light"] for r in rows}):
-        lr = [r for r in rows if r["light"] == light]
-        ms, err = [num(r["technique_ms"]) for r in lr], [num(r["visibility_mae"]) for r in lr]
-        front = pareto_front(ms, err)
-        filters = sorted({r["filter"] for r in lr})
-        palette = ["#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b", "#e377c2"]
-        groups = [{"label": f, "color": palette[k % len(palette)],
-                   "error": [num(r["visibility_mae"]) for r in lr if r["filter"] == f],
-                   "ms": [num(r["technique_ms"]) for r in lr if r["filter"] == f]} for k, f in enumerate(filters)]
-        png = speed_vs_error_png(f"light {light}: technique time against visibility MAE", "visibility MAE", groups,
-                                 [(err[k], ms[k]) for k in front])
-        parts.append(f"<h3>light {e(light)} ({e(lr[0]['light_type'])})</h3>" + img_tag(png, "speed against error", "plot"))
-        body = [[e(label(r)), e(g(num(r["visibility_mae"]))), e(g(num(r["penumbra_width_error_px"]))),
-                 e(g(num(r["significant_share"]))), e(g(num(r["technique_ms"]))), "yes" if k in front else ""]
-                for k, r in enumerate(lr)]
-        parts.append(table(["method", "visibility MAE", "width error (px)", "significant share", "technique ms", "Pareto"], body,
-                           left=1))
-    return "\n".join(parts)
+    rows = AREA.read(path)
+    lights = [_light_part(light, [r for r in rows if r["light"] == light]) for light in sorted({r["light"] for r in rows})]
+    return render("area_sweep.html.j2", lights=lights)
