@@ -21,6 +21,7 @@ PRESENTATION_ONLY = (
     "__main__.py",
     "kit/html.py",
     "reports/plots.py",
+    "reports/render.py",
     "run/report.py",
     "run/listing.py",
     "techniques/shadow_map/report.py",

@@ -141,7 +141,7 @@ class LightMap(TechniqueBase):
         write_lightmap_csv(store, units)
 
     def sweep_section(self, out_dir, page) -> str:
-        from texval.techniques.radiance_report import lightmap_section
+        from texval.techniques.light_map.report import lightmap_section
 
         return lightmap_section(out_dir)
 

@@ -25,13 +25,11 @@ from dataclasses import asdict, dataclass
 
 from texval.errors import OptionError
 from texval.techniques.light_map.config import LightmapConfig
+from texval.techniques.light_map.rows import LIGHTMAP
 from texval.techniques.radiance import PASSES, SWEEP_REFERENCE_SPP
 
-LIGHTMAP_COLUMNS = [
-    "scene", "objects", "lightmap_resolution", "lightmap_filter", "texel_world", "texels", "pixels", "mae", "edge_mae",
-    "edge_pixels", "flip_mean", "delta_e2000_mean", "ssim", "significant_share", "reference_spp", "reference_noise",
-    "integrator", "bake_ms", "raster_ms", "frame_ms", "bake_frame_ratio", "flip_mode", "ssim_data_range", "technique_ms",
-]
+#: ``lightmap.csv``'s columns, in order (:data:`texval.techniques.light_map.rows.LIGHTMAP`).
+LIGHTMAP_COLUMNS = LIGHTMAP.names
 
 
 @dataclass(frozen=True)
@@ -131,4 +129,4 @@ def _row(scene, unit: LightmapUnit, e: dict) -> dict:
 
 
 def write_lightmap_csv(store, units) -> list[dict]:
-    return store.write_unit_csv(units, "lightmap.csv", LIGHTMAP_COLUMNS, "lightmap_index.json", ("unit", "image"))
+    return store.write_unit_csv(units, LIGHTMAP.file, LIGHTMAP.names, "lightmap_index.json", ("unit", "image"))
