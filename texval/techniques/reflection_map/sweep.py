@@ -25,14 +25,10 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 
 from texval.techniques.reflection_map.config import ReflectionConfig, parse_probes  # noqa: F401 (parse_probes: the --probe axis)
+from texval.techniques.reflection_map.rows import REFLECT
 
-REFLECT_COLUMNS = [
-    "scene", "object", "method", "cube_resolution", "probe_x", "probe_y", "probe_z", "probe_offset", "pixels",
-    "parallax_error_deg_mean", "parallax_error_deg_p95", "mae", "flip_mean", "delta_e2000_mean", "ssim",
-    "self_reflection_pixels", "self_reflection_mae", "other_mae", "reference_ms", "raster_ms", "capture_ms",
-    "shadow_resolution", "shadow_bias", "shadow_filter",
-    "flip_mode", "ssim_data_range", "technique_ms",
-]
+#: ``reflect.csv``'s columns, in order (:data:`texval.techniques.reflection_map.rows.REFLECT`).
+REFLECT_COLUMNS = REFLECT.names
 
 
 @dataclass(frozen=True)
@@ -196,4 +192,4 @@ def reflection_renderer(session):
 
 
 def write_reflect_csv(store, units) -> list[dict]:
-    return store.write_unit_csv(units, "reflect.csv", REFLECT_COLUMNS, "reflect_index.json", ("unit", "image", "self_image"))
+    return store.write_unit_csv(units, REFLECT.file, REFLECT.names, "reflect_index.json", ("unit", "image", "self_image"))
