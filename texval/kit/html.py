@@ -1,16 +1,15 @@
-"""The HTML kit of texval's reports: escaping, numbers, tables, images, notes and the CSS.
+"""The HTML kit of texval's reports: numbers for a reader, embedded images, the CSS and the page writer.
 
 Pages are self-contained: the CSS is inline and every image is a base64
 ``data:`` URI, so a report opens from ``file://`` without a server and can be
 mailed or archived as one file. Pages are written atomically
-(:func:`write_page`). The page around the sections is the template of
-:func:`texval.reports.render.page`.
+(:func:`write_page`). The HTML itself, escaping included, is the templates'
+(:mod:`texval.reports.render`): tables, notes, figures and the page.
 """
 
 from __future__ import annotations
 
 import base64
-import html
 import math
 from pathlib import Path
 
@@ -63,19 +62,6 @@ def is_num(x) -> bool:
     return isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
 
 
-def num(x):
-    """``x`` as a float, None when it is not a number (CSV cells)."""
-    try:
-        return float(x)
-    except (TypeError, ValueError):
-        return None
-
-
-def e(x) -> str:
-    """HTML-escaped text of ``x``."""
-    return html.escape(str(x), quote=True)
-
-
 def g(x, unit: str = "", digits: int = 3) -> str:
     """A number for a reader: 3 significant digits, ``—`` for None, yes/no for a bool, with ``unit``."""
     if x is None:
@@ -104,34 +90,6 @@ def data_uri(data: bytes) -> str:
     else:
         mime = "image/png"
     return f"data:{mime};base64,{base64.b64encode(data).decode('ascii')}"
-
-
-def img_tag(data: bytes, alt: str, cls: str = "") -> str:
-    """An ``<img>`` with the image embedded."""
-    c = f' class="{cls}"' if cls else ""
-    return f'<img{c} src="{data_uri(data)}" alt="{e(alt)}">'
-
-
-def note(text: str) -> str:
-    """A visible note (missing input, a hint)."""
-    return f'<div class="note">{e(text)}</div>'
-
-
-def table(head: list[str], rows: list[list[str]], left: int = 0) -> str:
-    """An HTML table; ``left`` leading columns are left-aligned. Cells are already escaped."""
-    th = "".join(f'<th{" class=l" if i < left else ""}>{e(h)}</th>' for i, h in enumerate(head))
-    body = "".join(
-        "<tr>" + "".join(f'<td{" class=l" if i < left else ""}>{c}</td>' for i, c in enumerate(r)) + "</tr>"
-        for r in rows
-    )
-    return f"<table><thead><tr>{th}</tr></thead><tbody>{body}</tbody></table>"
-
-
-def figure_file(path: Path, caption: str, cls: str = "view") -> str:
-    """``<figure>`` with the PNG at ``path`` embedded, or a note when it is missing."""
-    if not path.is_file():
-        return note(f"missing image {path.name}")
-    return f"<figure>{img_tag(path.read_bytes(), caption, cls)}<figcaption>{e(caption)}</figcaption></figure>"
 
 
 def write_page(target: Path, doc: str) -> Path:

@@ -52,13 +52,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from texval.compare.predict import ACNE_TARGET as ACNE_THRESHOLD
-from texval.kit.html import e as _e
-from texval.kit.html import figure_file
 from texval.kit.html import g as _g
-from texval.kit.html import img_tag as _img_tag
 from texval.kit.html import is_num as _is_num
-from texval.kit.html import note as _note
-from texval.kit.html import table as _table
 from texval.kit.rows import to_float as _float
 from texval.kit.rows import to_int as _int
 from texval.techniques.base import EXTERNAL
