@@ -154,8 +154,6 @@ def rate_vs_bias_figure(
     xrange : (float, float), optional
         Bias range to show when there are no curves (fixed-bias rows only).
     """
-    from matplotlib.lines import Line2D
-
     fig, ax = _new_figure(title, "constant bias (m, light-space depth)", ylabel)
     has_zero = any(_finite(b) and b == 0 for c in curves for b in c["bias"])
     positive = [b for c in curves for b in c["bias"] if _finite(b) and b > 0]
@@ -166,21 +164,38 @@ def rate_vs_bias_figure(
     else:
         ax.set_xscale("log")
     ax.set_yscale("symlog", linthresh=RATE_LINTHRESH)
+    handles = _rate_curves(ax, curves, has_zero)
+    lo, hi = _bias_xlim(ax, curves, markers, xrange, has_zero, zero_thresh)
+    for f in fixed:
+        if not _finite(f["rate"]):
+            continue
+        h = ax.axhline(f["rate"], color=f["color"], linestyle=":", linewidth=1.5, label=f["label"])
+        ax.plot([math.sqrt(lo * hi)], [f["rate"]], color=f["color"], marker="D", markersize=5)
+        handles.append(h)
+    handles += _critical_lines(ax, markers, threshold)
+    ax.set_ylim(0, 1.0)
+    if handles:
+        legend_outside(ax, handles)
+    else:
+        ax.text(0.5, 0.5, "no data", transform=ax.transAxes, ha="center", va="center")
+    return fig
+
+
+def _rate_curves(ax, curves, has_zero: bool) -> list:
+    """The rate curves (bias 0 kept only on a symlog axis); their legend handles."""
     handles = []
     for c in curves:
         pts = sorted((b, r) for b, r in zip(c["bias"], c["rate"]) if _finite(b) and (b > 0 or has_zero) and b >= 0 and _finite(r))
         if not pts:
             continue
-        (h,) = ax.plot(
-            [p[0] for p in pts],
-            [p[1] for p in pts],
-            color=c["color"],
-            marker=c.get("marker", "."),
-            markersize=3,
-            linewidth=1.3,
-            label=c["label"],
-        )
+        (h,) = ax.plot([p[0] for p in pts], [p[1] for p in pts], color=c["color"], marker=c.get("marker", "."),
+                       markersize=3, linewidth=1.3, label=c["label"])
         handles.append(h)
+    return handles
+
+
+def _bias_xlim(ax, curves, markers, xrange, has_zero: bool, zero_thresh: float) -> tuple[float, float]:
+    """Set the bias axis's limits over the curves and the marker lines; the positive range (lo, hi) drawn."""
     xs = [b for c in curves for b in c["bias"] if _finite(b) and b > 0]
     if not xs:
         xs = list(xrange or (1e-5, 1e-1))
@@ -193,12 +208,14 @@ def rate_vs_bias_figure(
         lo = zero_thresh
     else:
         ax.set_xlim(lo / 1.3, hi * 1.3)
-    for f in fixed:
-        if not _finite(f["rate"]):
-            continue
-        h = ax.axhline(f["rate"], color=f["color"], linestyle=":", linewidth=1.5, label=f["label"])
-        ax.plot([math.sqrt(lo * hi)], [f["rate"]], color=f["color"], marker="D", markersize=5)
-        handles.append(h)
+    return lo, hi
+
+
+def _critical_lines(ax, markers, threshold) -> list:
+    """Vertical lines at the measured (solid) and predicted (dashed) critical biases, the threshold line; legend handles."""
+    from matplotlib.lines import Line2D
+
+    handles = []
     any_crit = any_pred = False
     for m in markers:
         if _finite(m.get("critical")) and m["critical"] > 0:
@@ -208,18 +225,12 @@ def rate_vs_bias_figure(
             ax.axvline(m["predicted"], color=m["color"], linestyle="--", linewidth=1.0, alpha=0.8)
             any_pred = True
     if threshold is not None:
-        h = ax.axhline(threshold, color="0.5", linestyle="-.", linewidth=0.8, label=f"acne {threshold:g}")
-        handles.append(h)
+        handles.append(ax.axhline(threshold, color="0.5", linestyle="-.", linewidth=0.8, label=f"acne {threshold:g}"))
     if any_crit:
         handles.append(Line2D([], [], color="k", linestyle="-", linewidth=1.0, label="critical, measured"))
     if any_pred:
         handles.append(Line2D([], [], color="k", linestyle="--", linewidth=1.0, label="critical, predicted"))
-    ax.set_ylim(0, 1.0)
-    if handles:
-        legend_outside(ax, handles)
-    else:
-        ax.text(0.5, 0.5, "no data", transform=ax.transAxes, ha="center", va="center")
-    return fig
+    return handles
 
 
 def boundary_vs_resolution_png(title: str, series: Sequence[dict]) -> bytes:
