@@ -437,3 +437,21 @@ def test_html_metacharacters_are_escaped_in_every_report(tmp_path):
     assert f"<h1>Shadow-map bias sweep: {HOSTILE_ESCAPED[1]}</h1>" in text or \
         f"<h1>Shadow-map bias sweep: {HOSTILE_ESCAPED[0]}</h1>" in text
     assert f"<li><b>{HOSTILE_ESCAPED[0]}</b>: unsupported: {HOSTILE_ESCAPED[0]}</li>" in text
+
+
+def test_every_template_compiles_and_an_undefined_name_is_an_error():
+    """The templates ship as package data, all compile, escape by default and refuse a name they were not given."""
+    import jinja2
+
+    from texval.reports.render import environment, render
+
+    env = environment()
+    names = env.list_templates()
+    assert "page.html.j2" in names and "shadow_sweep_section.html.j2" in names and len(names) >= 20
+    for n in names:
+        env.get_template(n)
+    assert env.autoescape is True
+    with pytest.raises(jinja2.UndefinedError):
+        render("run_compare_head.html.j2", command="compare", scene="s")  # no backend
+    assert str(render("run_compare_head.html.j2", command="compare", scene="<i>", backend="b")) == \
+        "<h1>texval compare: &lt;i&gt; (b)</h1>"
