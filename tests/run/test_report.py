@@ -386,8 +386,8 @@ def test_error_map_colour_bar_keeps_the_map_and_shows_the_scale():
 
 
 HOSTILE = "<b>&\"'"
-#: HOSTILE as markupsafe and html.escape write it: the text must appear in one of these forms, never raw.
-HOSTILE_ESCAPED = ("&lt;b&gt;&amp;&#34;&#39;", "&lt;b&gt;&amp;&quot;&#x27;")
+#: HOSTILE as the templates' autoescape writes it: the text must appear so, never raw.
+HOSTILE_ESCAPED = "&lt;b&gt;&amp;&#34;&#39;"
 
 
 def _hostile_result() -> dict:
@@ -405,7 +405,7 @@ def _assert_escaped(text: str, at_least: int) -> None:
     body = text.split("<body>", 1)[1]
     assert HOSTILE not in text
     assert "&\"'" not in body and "<b>&lt;" not in body.replace("<li><b>&lt;", "")
-    assert sum(body.count(x) for x in HOSTILE_ESCAPED) >= at_least
+    assert body.count(HOSTILE_ESCAPED) >= at_least
 
 
 def test_html_metacharacters_are_escaped_in_every_report(tmp_path):
@@ -417,8 +417,8 @@ def test_html_metacharacters_are_escaped_in_every_report(tmp_path):
     text = compare_report(c, _hostile_result()).read_text()
     # the heading, the title, the settings line's JSON (quotes escaped), the area filter (table, caption), the reason
     _assert_escaped(text, at_least=5)
-    assert f"<title>texval compare: {HOSTILE_ESCAPED[0]}</title>" in text
-    assert f"unsupported: {HOSTILE_ESCAPED[0]}" in text
+    assert f"<title>texval compare: {HOSTILE_ESCAPED}</title>" in text
+    assert f"unsupported: {HOSTILE_ESCAPED}" in text
 
     s = tmp_path / "sweep"
     made = make_sweep(s, images=False)
@@ -432,11 +432,16 @@ def test_html_metacharacters_are_escaped_in_every_report(tmp_path):
     doc["scene"] = HOSTILE
     (s / "summary.json").write_text(json.dumps(doc))
     (s / "sweep.json").write_text(json.dumps({"unsupported": [{"technique": "x", "title": HOSTILE, "reason": HOSTILE}]}))
+    from texval.techniques.area_shadow.rows import AREA
+
+    AREA.write(s / "area.csv", [{"scene": HOSTILE, "backend": "moderngl", "light": 1, "light_type": HOSTILE, "resolution": 256,
+                                 "filter": HOSTILE, "visibility_mae": 0.01, "technique_ms": 2.0}])
     text = build_report(s).read_text()
     _assert_escaped(text, at_least=4)
-    assert f"<h1>Shadow-map bias sweep: {HOSTILE_ESCAPED[1]}</h1>" in text or \
-        f"<h1>Shadow-map bias sweep: {HOSTILE_ESCAPED[0]}</h1>" in text
-    assert f"<li><b>{HOSTILE_ESCAPED[0]}</b>: unsupported: {HOSTILE_ESCAPED[0]}</li>" in text
+    assert f"<h1>Shadow-map bias sweep: {HOSTILE_ESCAPED}</h1>" in text
+    assert f"<li><b>{HOSTILE_ESCAPED}</b>: unsupported: {HOSTILE_ESCAPED}</li>" in text
+    assert f"Light 0 (spot) — {HOSTILE_ESCAPED}</h2>" in text  # the pyrender section's heading
+    assert f"<h3>light 1 ({HOSTILE_ESCAPED})</h3>" in text and f"<td class=l>{HOSTILE_ESCAPED} R256</td>" in text  # area.csv
 
 
 def test_every_template_compiles_and_an_undefined_name_is_an_error():
