@@ -192,9 +192,8 @@ class AreaEstimator:
     def __init__(self, mi, scene: Scene, origin=None):
         import drjit as dr
 
-        from texval.reference.convert import to_mitsuba_dict
         from texval.reference.dr_rays import first_surface
-        from texval.reference.mitsuba_kit import pixel_rays
+        from texval.reference.mitsuba_kit import built_scene, camera_sensor, pixel_rays
         from texval.reference.transparency import ObjectIds, has_opacity
 
         t0 = time.perf_counter()
@@ -203,20 +202,17 @@ class AreaEstimator:
         self.opacity = has_opacity(scene)
         # the scene construction of render_reference's visibility passes: real
         # BSDFs (masks) only where opacity maps need them
-        override = None if self.opacity else {"type": "diffuse"}
-        ms = mi.load_dict(to_mitsuba_dict(mi, scene, self.origin, lights=False, sensor=True, material_override=override))
+        ms = built_scene(mi, scene, self.origin)  # shared with the other passes (real BSDFs: ray queries ignore them)
         casters = [o.index for o in scene.objects if o.casts_shadows]
         if len(casters) == len(scene.objects):
             self.casters = ms
         elif casters:
-            self.casters = mi.load_dict(
-                to_mitsuba_dict(mi, scene, self.origin, objects=casters, lights=False, sensor=False, material_override=override)
-            )
+            self.casters = built_scene(mi, scene, self.origin, objects=casters)
         else:
             self.casters = None
         w, h = scene.camera.width, scene.camera.height
         self.w, self.h = w, h
-        si, t_null = first_surface(mi, ms, pixel_rays(mi, ms.sensors()[0], w, h), opacity=self.opacity)
+        si, t_null = first_surface(mi, ms, pixel_rays(mi, camera_sensor(mi, scene, self.origin), w, h), opacity=self.opacity)
         # a mask BSDF's eval carries the opacity factor 1 - t; the visible surface is drawn opaque (U* divides it out)
         self._unmask = dr.rcp(dr.maximum(1.0 - t_null, 1e-12))
         ids = ObjectIds(mi, ms)
@@ -236,22 +232,10 @@ class AreaEstimator:
         self.normal = n.reshape(h, w, 3)
         self.object_id = np.array(oid, dtype=np.int32).reshape(h, w)
         self.primary_ms = (time.perf_counter() - t0) * 1e3
-        self._rays = None if self.opacity else pixel_rays(mi, ms.sensors()[0], w, h)
-        self._shading_si = si if self.opacity else None  # with opacity maps ms has the real BSDFs already
+        self._shading_si = si  # the shared scene has the real BSDFs
 
     def shading_si(self):
-        """The pixels' surface interactions in a scene with the real BSDFs (U*'s ``bsdf.eval``), built once."""
-        if self._shading_si is None:
-            import drjit as dr
-
-            from texval.reference.convert import to_mitsuba_dict
-
-            mi = self.mi
-            real = mi.load_dict(to_mitsuba_dict(mi, self.scene, self.origin, lights=False, sensor=True))
-            si = real.ray_intersect(self._rays)
-            dr.eval(si)
-            self._shading_scene = real  # the BSDF pointers of si live as long as their scene
-            self._shading_si = si
+        """The pixels' surface interactions with the real BSDFs (U*'s ``bsdf.eval``): those of the shared scene."""
         return self._shading_si
 
     def estimate(self, index: int, *, samples: int = DEFAULT_SAMPLES, seed: int = 0, unshadowed: bool = False) -> AreaVisibility:

@@ -70,7 +70,8 @@ class DirectEstimator:
     """
 
     def __init__(self, mi, scene: Scene):
-        from texval.reference.convert import area_light_scene, to_mitsuba_dict
+        from texval.reference.convert import area_light_scene
+        from texval.reference.mitsuba_kit import built_scene
         from texval.reference.transparency import has_opacity
 
         self.mi, self.scene = mi, scene
@@ -78,12 +79,12 @@ class DirectEstimator:
         self.opacity = has_opacity(scene)
         self.emission = any(scene.material_of(o).type == "emissive" for o in scene.objects)
         delta = [i for i, lt in enumerate(scene.lights) if not is_area_light(lt)]
-        self.ms = mi.load_dict(to_mitsuba_dict(mi, scene, self.origin, lights=delta, sensor=True))
+        self.ms = built_scene(mi, scene, self.origin)  # shared: real BSDFs, the delta lights' emitters light{i}
         casters = [o.index for o in scene.objects if o.casts_shadows]
         if len(casters) == len(scene.objects):
             self.casters = self.ms
         elif casters:
-            self.casters = mi.load_dict(to_mitsuba_dict(mi, scene, self.origin, objects=casters, lights=False, sensor=False))
+            self.casters = built_scene(mi, scene, self.origin, objects=casters)
         else:
             self.casters = None
         byid = {e.id(): e for e in self.ms.emitters()}
@@ -148,13 +149,14 @@ class DirectEstimator:
         import drjit as dr
 
         from texval.reference.dr_rays import rng, walk_surface
+        from texval.reference.mitsuba_kit import camera_sensor
 
         mi, scene = self.mi, self.scene
         w, h = scene.camera.width, scene.camera.height
         npix = w * h
         spp = int(spp)
         per_chunk = max(1, MAX_LANES // spp)
-        sensor = self.ms.sensors()[0]
+        sensor = camera_sensor(mi, self.scene, self.origin)
         out = np.zeros((npix, 3))
         for start in range(0, npix, per_chunk):
             m = min(per_chunk, npix - start)

@@ -12,18 +12,96 @@
     The Mitsuba scene that shadow rays test: the scene itself when every
     object casts shadows, else one of the shadow casters only (None when
     nothing casts).
+``built_scene`` / ``camera_sensor``
+    Each Mitsuba scene is built once a process: the geometry of a scene
+    (every object with its real BSDF, the emissive objects' area emitters,
+    the delta lights' emitters ``light{i}``, no sensor) is loaded on first
+    use and then shared by the visibility pass, V*_ss, the caster counts and
+    the shaded and radiance passes; the casters-only scene likewise. The
+    sensor is loaded on its own (:func:`camera_sensor`, cheap), so that the
+    K x K sub-pixel camera of V*_ss reuses the same geometry. Ray queries do
+    not depend on BSDFs or emitters (``ray_intersect`` and ``ray_test`` see
+    triangles only; opacity maps are walked by
+    :mod:`texval.reference.transparency` through the real ``mask`` BSDFs
+    that the shared scene holds), so every pass gets the hits it got from
+    its own build. The table holds the :data:`MAX_BUILT` scenes used last
+    (keyed by the identity of the scene model's objects, materials and
+    lights, and the camera-relative origin; the key objects are held, so
+    an identity is never reused); :func:`release_scenes` empties it.
 """
 
 from __future__ import annotations
 
+from collections import OrderedDict
+
 import numpy as np
 
+#: Mitsuba scenes kept by :func:`built_scene` (the most recently used).
+MAX_BUILT = 4
+_BUILT: OrderedDict = OrderedDict()
+#: Scene builds done by :func:`built_scene` in this process (benchmarks and tests read it).
+BUILD_COUNT = {"n": 0}
 
-def pixel_rays(mi, sensor, w: int, h: int):
-    """``mi.Ray3f`` through the centres of the ``w`` x ``h`` pixels, row-major from the top-left."""
+
+def release_scenes() -> None:
+    """Forget every Mitsuba scene that :func:`built_scene` holds."""
+    _BUILT.clear()
+
+
+def built_scene(mi, scene, origin, *, objects=None):
+    """The shared Mitsuba scene of ``scene``'s objects (all, or the indices ``objects``), built once a process.
+
+    Real BSDFs (opacity maps as ``mask`` BSDFs), the emissive objects' area
+    emitters and, for the whole scene, the delta lights' emitters
+    ``light{i}`` (``i`` the light's index in ``scene``); no sensor (see
+    :func:`camera_sensor`). Area lights are never part of it (they are not
+    drawn and block nothing).
+    """
+    from texval.reference.convert import to_mitsuba_dict
+    from texval.scenes.model import is_area_light
+
+    origin = np.asarray(origin, np.float64)
+    subset = None if objects is None else tuple(sorted(set(int(i) for i in objects)))
+    if subset is not None and subset == tuple(range(len(scene.objects))):
+        subset = None
+    key = (id(scene.objects), id(scene.materials), id(scene.lights), origin.tobytes(), subset)
+    hit = _BUILT.get(key)
+    if hit is not None:
+        _BUILT.move_to_end(key)
+        return hit[1]
+    if subset is None:
+        delta = [i for i, lt in enumerate(scene.lights) if not is_area_light(lt)]
+        d = to_mitsuba_dict(mi, scene, origin, lights=delta, sensor=False, area_lights=True)
+    else:
+        d = to_mitsuba_dict(mi, scene, origin, objects=subset, lights=False, sensor=False, area_lights=True)
+    ms = mi.load_dict(d)
+    BUILD_COUNT["n"] += 1
+    _BUILT[key] = ((scene.objects, scene.materials, scene.lights), ms)
+    while len(_BUILT) > MAX_BUILT:
+        _BUILT.popitem(last=False)
+    return ms
+
+
+def camera_sensor(mi, scene, origin):
+    """``scene``'s camera as a Mitsuba sensor of its own (pixel-centre samples, :func:`texval.reference.convert.sensor_dict`)."""
+    from texval.reference.convert import sensor_dict
+
+    return mi.load_dict(sensor_dict(mi, scene, np.asarray(origin, np.float64), spp=1))
+
+
+def pixel_rays(mi, sensor, w: int, h: int, index=None):
+    """``mi.Ray3f`` through the centres of the ``w`` x ``h`` pixels, row-major from the top-left.
+
+    ``index`` (integer array of flat pixel indices ``j * w + i``) traces
+    those pixels only, in that order, with the same arithmetic: the ray of
+    a pixel is the same whichever others are traced with it.
+    """
     import drjit as dr
 
-    idx = dr.arange(mi.UInt32, w * h)
+    if index is None:
+        idx = dr.arange(mi.UInt32, w * h)
+    else:
+        idx = mi.UInt32(np.ascontiguousarray(index, dtype=np.uint32))
     i = idx % w
     j = idx // w
     film = mi.Point2f((mi.Float(i) + 0.5) / w, (mi.Float(j) + 0.5) / h)
@@ -91,5 +169,8 @@ def shadow_scene(mi, scene, origin, ms=None, *, seen=None, material_override=Non
         return ms
     if not casters:
         return None
-    kw = {} if material_override is None else {"material_override": material_override}
-    return mi.load_dict(to_mitsuba_dict(mi, scene, origin, objects=casters, lights=False, sensor=False, **kw))
+    if material_override is None or material_override == {"type": "diffuse"}:
+        # ray queries ignore BSDFs: the shared casters' scene (real BSDFs) serves both
+        return built_scene(mi, scene, origin, objects=casters)
+    return mi.load_dict(to_mitsuba_dict(mi, scene, origin, objects=casters, lights=False, sensor=False,
+                                        material_override=material_override))

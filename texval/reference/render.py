@@ -81,7 +81,7 @@ import numpy as np
 from texval.conventions import light_space_depth, light_vectors
 from texval.errors import TexvalError
 from texval.reference.convert import make_mesh, sensor_dict, to_mitsuba_dict
-from texval.reference.mitsuba_kit import ObjectIds, pixel_rays
+from texval.reference.mitsuba_kit import ObjectIds, built_scene, camera_sensor, pixel_rays
 from texval.reference.mitsuba_kit import shadow_scene as caster_scene
 from texval.reference.supersample import block_visibility, caster_counts, check_supersample, supersampled_scene
 from texval.reference.transparency import has_opacity, llvm_visibility_transparent
@@ -365,9 +365,9 @@ def _llvm_direct(mi, scene: Scene) -> np.ndarray:
 
     origin = scene.camera.position
     w, h = scene.camera.width, scene.camera.height
-    ms = mi.load_dict(to_mitsuba_dict(mi, scene, origin, lights=True, sensor=True))
+    ms = built_scene(mi, scene, origin)
     shadow_scene = shadow_casters(mi, scene, ms)
-    ray = pixel_rays(mi, ms.sensors()[0], w, h)
+    ray = pixel_rays(mi, camera_sensor(mi, scene, origin), w, h)
     trans = None
     if has_opacity(scene):
         fo, fd, fm, trans = primary_surface(mi, ms, *rays_numpy(ray))
@@ -491,24 +491,28 @@ def _scalar_direct(mi, scene: Scene) -> np.ndarray:
     return out.astype(np.float32)
 
 
-def _llvm_visibility(mi, scene: Scene, lights, origin):
+def _llvm_visibility(mi, scene: Scene, lights, origin, index=None):
     """Coverage and V* (llvm): ``(geo, vis, t_ms, extra)``.
 
     Scenes with opacity maps go through
     :func:`texval.reference.transparency.llvm_visibility_transparent`
     (real BSDFs, rays continued through the mask's null transmission,
     V* = T in [0, 1], ``extra[i]["cutout_shadowed"]``); other scenes take
-    the ``ray_test`` path below unchanged, with ``extra`` empty.
+    the ``ray_test`` path below unchanged, with ``extra`` empty. Both trace
+    the shared Mitsuba scene (:func:`texval.reference.mitsuba_kit.built_scene`).
+    ``index`` (flat pixel indices) traces those pixels only: the arrays
+    then have shape (N, ...) instead of (H, W, ...).
     """
 
     if has_opacity(scene):
-        return llvm_visibility_transparent(mi, scene, lights, origin, pixel_rays)
+        return llvm_visibility_transparent(mi, scene, lights, origin, pixel_rays, index=index)
     t0 = time.perf_counter()
     cam = scene.camera
     w, h = cam.width, cam.height
-    ms = mi.load_dict(to_mitsuba_dict(mi, scene, origin, lights=False, sensor=True, material_override={"type": "diffuse"}))
-    shadow_scene = caster_scene(mi, scene, origin, ms, material_override={"type": "diffuse"})
-    ray = pixel_rays(mi, ms.sensors()[0], w, h)
+    shape = (h, w) if index is None else (len(index),)
+    ms = built_scene(mi, scene, origin)
+    shadow_scene = caster_scene(mi, scene, origin, ms)
+    ray = pixel_rays(mi, camera_sensor(mi, scene, origin), w, h, index)
     si = ms.ray_intersect(ray)
     valid = si.is_valid()
     valid_np = np.array(valid, dtype=bool)
@@ -519,15 +523,15 @@ def _llvm_visibility(mi, scene: Scene, lights, origin):
     for i in lights:
         lt = scene.lights[i]
         if shadow_scene is None:
-            vis[i] = valid_np.reshape(h, w).copy()
+            vis[i] = valid_np.reshape(shape).copy()
             continue
         occ = shadow_scene.ray_test(_shadow_ray(mi, si, lt, origin), valid)
-        vis[i] = (valid_np & ~np.array(occ, dtype=bool)).reshape(h, w)
+        vis[i] = (valid_np & ~np.array(occ, dtype=bool)).reshape(shape)
     position = p + origin
     position[~valid_np] = np.nan
     n[~valid_np] = 0.0
     t = (time.perf_counter() - t0) * 1e3
-    return (position.reshape(h, w, 3), n.reshape(h, w, 3), object_id.reshape(h, w)), vis, t, {}
+    return (position.reshape(*shape, 3), n.reshape(*shape, 3), object_id.reshape(shape)), vis, t, {}
 
 
 def _scalar_visibility(mi, scene: Scene, lights, origin):

@@ -131,7 +131,7 @@ def caster_counts(mi, scene, lights, origin, pixel_rays) -> dict:
     """
     import drjit as dr
 
-    from texval.reference.convert import to_mitsuba_dict
+    from texval.reference.mitsuba_kit import built_scene, camera_sensor
     from texval.reference.transparency import ObjectIds, light_target, make_ray, primary_surface, rays_numpy, shadow_rays
 
     cam = scene.camera
@@ -141,16 +141,10 @@ def caster_counts(mi, scene, lights, origin, pixel_rays) -> dict:
     if not casters or not lights:
         return out
     opacity = any(scene.material_of(o).opacity is not None for o in scene.objects)
-    override = None if opacity else {"type": "diffuse"}
-    ms = mi.load_dict(to_mitsuba_dict(mi, scene, origin, lights=False, sensor=True, material_override=override))
-    if len(casters) == len(scene.objects):
-        shadow_scene = ms
-    else:
-        shadow_scene = mi.load_dict(
-            to_mitsuba_dict(mi, scene, origin, objects=casters, lights=False, sensor=False, material_override={"type": "diffuse"})
-        )
+    ms = built_scene(mi, scene, origin)
+    shadow_scene = ms if len(casters) == len(scene.objects) else built_scene(mi, scene, origin, objects=casters)
     ids = ObjectIds(mi, shadow_scene)
-    ray = pixel_rays(mi, ms.sensors()[0], w, h)
+    ray = pixel_rays(mi, camera_sensor(mi, scene, origin), w, h)
     if opacity:
         # the same visible surface as the reference's V* (first hit with opacity >= 0.5)
         fo, fd, fm, _ = primary_surface(mi, ms, *rays_numpy(ray))

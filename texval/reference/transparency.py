@@ -272,7 +272,7 @@ def opacity_objects(scene: Scene) -> set:
     return {o.index for o in scene.objects if scene.material_of(o).opacity is not None}
 
 
-def llvm_visibility_transparent(mi, scene: Scene, lights, origin, pixel_rays):
+def llvm_visibility_transparent(mi, scene: Scene, lights, origin, pixel_rays, *, index=None):
     """Primary coverage and V* through opacity maps (the ``_llvm_visibility`` contract).
 
     Parameters
@@ -284,7 +284,10 @@ def llvm_visibility_transparent(mi, scene: Scene, lights, origin, pixel_rays):
     origin : ndarray, shape (3,)
         Camera-relative origin (camera position), float64.
     pixel_rays : callable
-        ``pixel_rays(mi, sensor, w, h) -> mi.Ray3f`` through the pixel centres.
+        ``pixel_rays(mi, sensor, w, h, index) -> mi.Ray3f`` through the pixel centres.
+    index : ndarray of int, optional
+        Flat pixel indices to trace (default all); the arrays returned then
+        have shape (N, ...) instead of (H, W, ...).
 
     Returns
     -------
@@ -298,16 +301,17 @@ def llvm_visibility_transparent(mi, scene: Scene, lights, origin, pixel_rays):
     extra : dict of int -> dict
         Per light ``{"cutout_shadowed": ndarray (H, W) bool}``.
     """
-    from texval.reference.convert import to_mitsuba_dict
+    from texval.reference.mitsuba_kit import built_scene, camera_sensor
+    from texval.reference.mitsuba_kit import shadow_scene as caster_scene
 
     t0 = time.perf_counter()
     cam = scene.camera
     w, h = cam.width, cam.height
-    ms = mi.load_dict(to_mitsuba_dict(mi, scene, origin, lights=False, sensor=True))
-    from texval.reference.mitsuba_kit import shadow_scene as caster_scene
-
+    n_px = w * h if index is None else len(index)
+    shape = (h, w) if index is None else (n_px,)
+    ms = built_scene(mi, scene, origin)
     shadow_scene = caster_scene(mi, scene, origin, ms)
-    o, d, maxt = rays_numpy(pixel_rays(mi, ms.sensors()[0], w, h))
+    o, d, maxt = rays_numpy(pixel_rays(mi, camera_sensor(mi, scene, origin), w, h, index))
     fo, fd, fm, _ = primary_surface(mi, ms, o, d, maxt)
     si = ms.ray_intersect(_ray(mi, fo, fd, fm))
     valid_dr = si.is_valid()
@@ -321,8 +325,8 @@ def llvm_visibility_transparent(mi, scene: Scene, lights, origin, pixel_rays):
     sel = np.flatnonzero(valid)
     for i in lights:
         lt = scene.lights[i]
-        T = np.zeros(w * h, dtype=np.float32)
-        cut = np.zeros(w * h, dtype=bool)
+        T = np.zeros(n_px, dtype=np.float32)
+        cut = np.zeros(n_px, dtype=bool)
         if shadow_scene is None:
             T[valid] = 1.0
         else:
@@ -331,10 +335,10 @@ def llvm_visibility_transparent(mi, scene: Scene, lights, origin, pixel_rays):
                 mi, shadow_scene, so[sel], sd[sel], sm[sel], light_target(lt, origin), opacity_objects=opq, ids=sids
             )
             T[sel], cut[sel] = tv, cv
-        vis[i] = T.reshape(h, w)
-        extra[i] = {"cutout_shadowed": cut.reshape(h, w)}
+        vis[i] = T.reshape(shape)
+        extra[i] = {"cutout_shadowed": cut.reshape(shape)}
     position = p + origin
     position[~valid] = np.nan
     nrm[~valid] = 0.0
     t = (time.perf_counter() - t0) * 1e3
-    return (position.reshape(h, w, 3), nrm.reshape(h, w, 3), object_id.reshape(h, w)), vis, t, extra
+    return (position.reshape(*shape, 3), nrm.reshape(*shape, 3), object_id.reshape(shape)), vis, t, extra
