@@ -83,7 +83,15 @@ from texval.errors import TexvalError
 from texval.reference.convert import make_mesh, sensor_dict, to_mitsuba_dict
 from texval.reference.mitsuba_kit import ObjectIds, built_scene, camera_sensor, pixel_rays
 from texval.reference.mitsuba_kit import shadow_scene as caster_scene
-from texval.reference.supersample import block_visibility, caster_counts, check_supersample, supersampled_scene
+from texval.reference.supersample import (
+    adaptive_pixels,
+    block_visibility,
+    block_visibility_at,
+    caster_counts,
+    check_supersample,
+    subsample_index,
+    supersampled_scene,
+)
 from texval.reference.transparency import has_opacity, llvm_visibility_transparent
 from texval.reference.variants import mitsuba, versions
 from texval.results import Frame, LightFrame
@@ -131,7 +139,7 @@ def receiver_mask(scene: Scene, light, position: np.ndarray, normal: np.ndarray,
 
 def render_reference(scene: Scene, *, lights=None, shaded: bool = True, spp: int = 1, origin=None,
                      reference_samples: int | None = None, seed: int = 0,
-                     supersample: int = 0, depth_complexity: bool = False) -> Frame:
+                     supersample: int = 0, depth_complexity: bool = False, adaptive: bool = True) -> Frame:
     """Render the reference for ``scene``.
 
     Parameters
@@ -164,6 +172,11 @@ def render_reference(scene: Scene, *, lights=None, shaded: bool = True, spp: int
         K of the K x K sub-pixel grid of V*_ss (each light's
         ``extra["visibility_ss"]`` and ``extra["visibility_ss_weight"]``,
         :mod:`texval.reference.supersample`); 0 leaves them out.
+    adaptive : bool
+        Trace the K x K grid only for the pixels that
+        :func:`texval.reference.supersample.adaptive_pixels` flags (the
+        others get V*_ss = V*, as the full grid gives them); False traces
+        the whole grid (``scalar_rgb`` always does).
     depth_complexity : bool
         Count the casters along each pixel-centre shadow ray
         (``extra["caster_count"]``, ``llvm_ad_rgb`` only).
@@ -234,15 +247,19 @@ def render_reference(scene: Scene, *, lights=None, shaded: bool = True, spp: int
     if k >= 1 and delta:  # V*_ss of the delta lights (an area light's V* is already fractional)
         t0 = time.perf_counter()
         hi = supersampled_scene(scene, k)
-        if var == "scalar_rgb":
-            geo_hi, vis_hi, _ = _scalar_visibility(mi, hi, delta, origin)
+        if var == "scalar_rgb" or not adaptive:
+            if var == "scalar_rgb":
+                geo_hi, vis_hi, _ = _scalar_visibility(mi, hi, delta, origin)
+            else:
+                geo_hi, vis_hi, _, _ = _llvm_visibility(mi, hi, delta, origin)
+            for i in delta:
+                rec_hi = receiver_mask(hi, scene.lights[i], *geo_hi)
+                v_ss, wt = block_visibility(np.asarray(vis_hi[i]), rec_hi, geo_hi[2], object_id, k)
+                extra[i].update(visibility_ss=v_ss, visibility_ss_weight=wt)
+            del geo_hi, vis_hi
+            SUPERSAMPLE_STATS.update(pixels=int(object_id.size), traced=int(object_id.size))
         else:
-            geo_hi, vis_hi, _, _ = _llvm_visibility(mi, hi, delta, origin)
-        for i in delta:
-            rec_hi = receiver_mask(hi, scene.lights[i], *geo_hi)
-            v_ss, wt = block_visibility(np.asarray(vis_hi[i]), rec_hi, geo_hi[2], object_id, k)
-            extra[i].update(visibility_ss=v_ss, visibility_ss_weight=wt)
-        del geo_hi, vis_hi
+            _adaptive_supersample(mi, scene, hi, delta, origin, k, position, normal, object_id, vis, extra)
         timing["supersample"] = (time.perf_counter() - t0) * 1e3
     if depth_complexity and var != "scalar_rgb" and delta:
         t0 = time.perf_counter()
@@ -281,6 +298,32 @@ def render_reference(scene: Scene, *, lights=None, shaded: bool = True, spp: int
         meta={**versions(), "spp": spp, "integrator": SHADED_INTEGRATOR, "supersample": k, "shaded_lights": shaded_lights,
               **({"reference_samples": int(extra[area[0]]["samples"]), "seed": int(seed)} if area else {})},
     )
+
+
+#: Pixels of the last V*_ss (``pixels``) and those whose K x K grid was traced (``traced``).
+SUPERSAMPLE_STATS: dict = {}
+
+
+def _adaptive_supersample(mi, scene, hi, delta, origin, k, position, normal, object_id, vis, extra):
+    """V*_ss of the delta lights with the K x K grid traced only where :func:`adaptive_pixels` asks for it."""
+    recs = {i: receiver_mask(scene, scene.lights[i], position, normal, object_id) for i in delta}
+    need = adaptive_pixels(scene, delta, position, normal, object_id, vis, recs)
+    n = int(need.sum())
+    SUPERSAMPLE_STATS.update(pixels=int(object_id.size), traced=n)
+    geo_s = vis_s = None
+    if n:
+        geo_s, vis_s, _, _ = _llvm_visibility(mi, hi, delta, origin, index=subsample_index(need, k))
+    kk = k * k
+    for i in delta:
+        rec = recs[i]
+        v_ss = np.where(rec, np.asarray(vis[i]).astype(np.float64), np.nan).astype(np.float32)
+        wt = rec.astype(np.float32)
+        if n:
+            pos_s, nrm_s, oid_s = geo_s
+            rec_s = receiver_mask(hi, scene.lights[i], pos_s.reshape(n, kk, 3), nrm_s.reshape(n, kk, 3), oid_s.reshape(n, kk))
+            v_n, w_n = block_visibility_at(vis_s[i], rec_s, oid_s, object_id[need], k)
+            v_ss[need], wt[need] = v_n, w_n
+        extra[i].update(visibility_ss=v_ss, visibility_ss_weight=wt)
 
 
 #: Name of the shaded image's integrator in the reference frame's metadata.

@@ -187,3 +187,196 @@ def caster_counts(mi, scene, lights, origin, pixel_rays) -> dict:
         flat[idx] = distinct
         out[i] = np.clip(flat, 0, 127).astype(np.int8).reshape(h, w)
     return out
+
+
+#: Pixels of margin added around every pixel that :func:`adaptive_pixels` flags.
+ADAPTIVE_MARGIN = 1
+
+
+def _neighbour_stack(a: np.ndarray) -> np.ndarray:
+    """The 3 x 3 neighbourhood of every pixel, edge-replicated: shape (9, H, W, ...)."""
+    h, w = a.shape[:2]
+    pad = np.pad(a, [(1, 1), (1, 1)] + [(0, 0)] * (a.ndim - 2), mode="edge")
+    return np.stack([pad[dy:dy + h, dx:dx + w] for dy in range(3) for dx in range(3)])
+
+
+def _not_uniform(a: np.ndarray) -> np.ndarray:
+    """(H, W) bool: some pixel of the 3 x 3 neighbourhood differs from the centre (NaN equals NaN)."""
+    nb = _neighbour_stack(a)
+    c = a[None]
+    if np.issubdtype(a.dtype, np.floating):
+        same = (nb == c) | (np.isnan(nb) & np.isnan(c))
+    else:
+        same = nb == c
+    if same.ndim > 3:
+        same = same.all(axis=tuple(range(3, same.ndim)))
+    return ~same.all(axis=0)
+
+
+def _dilate(m: np.ndarray, n: int) -> np.ndarray:
+    for _ in range(int(n)):
+        m = _neighbour_stack(m).any(axis=0)
+    return m
+
+
+def _planar(mesh) -> bool:
+    """Whether every vertex of ``mesh`` lies on one plane (such an object cannot shadow or hide itself)."""
+    v = np.asarray(mesh.vertices, np.float64)
+    f = np.asarray(mesh.faces)
+    if len(f) == 0:
+        return True
+    a, b, c = v[f[:, 0]], v[f[:, 1]], v[f[:, 2]]
+    cr = np.cross(b - a, c - a)
+    k = int(np.argmax(np.einsum("ij,ij->i", cr, cr)))
+    n = cr[k] / max(np.linalg.norm(cr[k]), 1e-300)
+    ext = float(np.ptp(v, axis=0).max()) if len(v) else 0.0
+    return bool(np.abs((v - a[k]) @ n).max() <= 1e-9 * max(ext, 1.0))
+
+
+def _ray_hits_box(o, d, tmax, lo, hi) -> np.ndarray:
+    """Slab test: does the ray ``o + t d``, 0 <= t <= tmax, meet the box [lo, hi] (per ray, boxes per ray or shared)?"""
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        dd = np.where(np.abs(d) < 1e-300, 1e-300, d)
+        t1 = (lo - o) / dd
+        t2 = (hi - o) / dd
+    tn = np.nanmax(np.minimum(t1, t2), axis=-1)
+    tf = np.nanmin(np.maximum(t1, t2), axis=-1)
+    return (tn <= tf) & (tf >= 0.0) & (tn <= tmax)
+
+
+def adaptive_pixels(scene, lights, position, normal, object_id, vis, receivers, *, margin: int = ADAPTIVE_MARGIN):
+    """The pixels whose V*_ss needs the K x K grid (the rest have V*_ss = V*), shape (H, W) bool.
+
+    A pixel is flagged (then dilated by ``margin`` pixels) when any of:
+
+    1. its 3 x 3 neighbourhood of pixel-centre values is not uniform: hit
+       or miss, object id, geometric normal, and per light V* and the
+       receiver mask;
+    2. *thin casters*: for some light, the shadow ray of the pixel centre,
+       from the surface point to the light (along the light's direction for
+       a directional light), meets the bounding box of a shadow caster
+       grown by the pixel's footprint radius r (the largest distance from
+       the centre's surface point to those of its 8 neighbours). Every
+       sub-sample's surface point lies within r of the centre's, and its
+       shadow ray within r of the centre's (a point light's rays converge),
+       so a caster of any size, even one that no centre ray hits, that
+       could shadow a sub-sample is found. The pixel's own object is left
+       out only when it is planar (a plane cannot shadow itself);
+    3. *thin visible objects*: the camera ray through the pixel centre
+       meets the bounding box of an object grown by the pixel's cone
+       radius at the box's far corner (twice the half-diagonal of a pixel
+       there), the pixel's own object left out when planar; an object
+       seen by sub-samples but by no centre is found so.
+
+    Where none holds, every sub-sample sees the centre's object, is a
+    receiver exactly when the centre is, and no caster can reach its shadow
+    ray except those that reach the centre's: V*_ss = V* and the weight is
+    1 (0 with V*_ss NaN off receivers), as the full grid gives. The case
+    this could still miss is a receiver or cone boundary (1) that enters a
+    pixel between uniform centres without reaching them; the margin
+    covers it on every library scene (tested against the full grid).
+
+    Parameters
+    ----------
+    scene : Scene
+    lights : list of int
+        Delta lights.
+    position : ndarray (H, W, 3) float64, world; NaN where nothing is seen
+    normal : ndarray (H, W, 3)
+    object_id : ndarray (H, W) int
+    vis : dict of int -> ndarray (H, W)
+        V* per light.
+    receivers : dict of int -> ndarray (H, W) bool
+    margin : int
+
+    Returns
+    -------
+    ndarray (H, W) bool
+    """
+    h, w = object_id.shape
+    valid = object_id >= 0
+    need = _not_uniform(object_id) | _not_uniform(normal)
+    for i in lights:
+        need |= _not_uniform(np.asarray(vis[i])) | _not_uniform(np.asarray(receivers[i]))
+    objs = scene.objects
+    boxes = [(np.asarray(o.mesh.vertices, np.float64).min(axis=0), np.asarray(o.mesh.vertices, np.float64).max(axis=0))
+             for o in objs]
+    planar = [_planar(o.mesh) for o in objs]
+    # footprint radius: the largest distance to the neighbours' surface points
+    p0 = np.where(valid[..., None], position, np.nan)
+    nb = _neighbour_stack(p0)
+    with np.errstate(invalid="ignore"):
+        dist = np.linalg.norm(nb - p0[None], axis=-1)
+    dist = np.where(np.isnan(dist), 0.0, dist)
+    scale = max(float(np.ptp(np.concatenate([b for bb in boxes for b in bb]).reshape(-1, 3), axis=0).max()), 1.0) if boxes else 1.0
+    r_fp = dist.max(axis=0) + 1e-5 * scale
+    sel = np.flatnonzero(valid.ravel() & ~need.ravel())
+    if len(sel):
+        p = position.reshape(-1, 3)[sel]
+        oid = object_id.ravel()[sel]
+        r = r_fp.ravel()[sel][:, None]
+        for i in lights:
+            lt = scene.lights[i]
+            if not lt.casts_shadows:
+                continue
+            if lt.type == "directional":
+                d = np.broadcast_to(-np.asarray(lt.direction, np.float64), p.shape)
+                tmax = np.inf
+            else:
+                d = np.asarray(lt.position, np.float64) - p
+                tmax = 1.0
+            hit = np.zeros(len(sel), bool)
+            for o, (lo, hi), pl in zip(objs, boxes, planar):
+                if not o.casts_shadows:
+                    continue
+                cand = ~hit & ~((oid == o.index) & pl)
+                if cand.any():
+                    hit[cand] = _ray_hits_box(p[cand], d[cand], tmax, lo - r[cand], hi + r[cand])
+            need.ravel()[sel[hit]] = True
+    # camera rays through the pixel centres, against every object's box grown by the pixel cone
+    cam = scene.camera
+    rgt, up, fwd = cam.basis()
+    ty = np.tan(np.radians(cam.fov_y) / 2.0)
+    tx = ty * w / h
+    x = (2.0 * (np.arange(w) + 0.5) / w - 1.0) * tx
+    y = (1.0 - 2.0 * (np.arange(h) + 0.5) / h) * ty
+    dirs = fwd[None, None] + rgt[None, None] * x[None, :, None] + up[None, None] * y[:, None, None]
+    cone = 2.0 * np.hypot(2.0 * tx / w, 2.0 * ty / h) * np.sqrt(1.0 + tx * tx + ty * ty)  # per unit distance, generous
+    sel = np.flatnonzero(~need.ravel())
+    if len(sel):
+        d = dirs.reshape(-1, 3)[sel]
+        d = d / np.linalg.norm(d, axis=-1, keepdims=True)
+        oid = object_id.ravel()[sel]
+        o0 = np.broadcast_to(np.asarray(cam.position, np.float64), d.shape)
+        hit = np.zeros(len(sel), bool)
+        for o, (lo, hi), pl in zip(objs, boxes, planar):
+            far = float(np.linalg.norm(np.maximum(np.abs(lo - cam.position), np.abs(hi - cam.position))))
+            g = cone * far + 1e-5 * scale
+            cand = ~hit & ~((oid == o.index) & pl)
+            if cand.any():
+                hit[cand] = _ray_hits_box(o0[cand], d[cand], np.inf, lo - g, hi + g)
+        need.ravel()[sel[hit]] = True
+    return _dilate(need, margin)
+
+
+def subsample_index(need: np.ndarray, k: int) -> np.ndarray:
+    """Flat indices in the K W x K H camera of the sub-samples of the pixels ``need``: shape (n K K,), pixel-major, then row b, column a."""
+    h, w = need.shape
+    j, i = np.nonzero(need)
+    b = np.arange(k)
+    rows = (j[:, None] * k + b[None, :])[:, :, None]  # (n, k, 1)
+    cols = (i[:, None] * k + b[None, :])[:, None, :]  # (n, 1, k)
+    return (rows * (w * k) + cols).reshape(-1).astype(np.int64)
+
+
+def block_visibility_at(vis_s, receivers_s, object_s, object_centre, k: int):
+    """:func:`block_visibility` for the sub-samples of some pixels only: arrays (n, K*K) and (n,); returns (n,) each."""
+    kk = k * k
+    vis_s, receivers_s, object_s = (np.asarray(a).reshape(-1, kk) for a in (vis_s, receivers_s, object_s))
+    oc = np.asarray(object_centre)[:, None]
+    use = receivers_s.astype(bool) & (object_s == oc) & (oc >= 0)
+    n = use.sum(axis=1)
+    s = np.where(use, vis_s.astype(np.float64), 0.0).sum(axis=1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        v = np.where(n > 0, s / np.maximum(n, 1), np.nan)
+    return v.astype(np.float32), (n / float(kk)).astype(np.float32)

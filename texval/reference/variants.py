@@ -13,11 +13,20 @@ texval. :func:`mitsuba` returns the module with a variant set:
 
 ``TEXVAL_VARIANT=scalar_rgb`` (or ``llvm_ad_rgb``) forces a variant; the
 chosen variant is recorded in every result.
+
+Compiled kernels are kept between processes in Dr.Jit's kernel cache,
+whose folder :func:`mitsuba` sets (``DRJIT_CACHE_DIR``, read by Dr.Jit when
+it starts) to :func:`kernel_cache_dir`: ``$DRJIT_CACHE_DIR`` if set, else
+``drjit/`` under texval's default cache root (``$XDG_CACHE_HOME/texval`` or
+``~/.cache/texval``). ``$TEXVAL_CACHE_DIR`` does not move it: a fresh
+reference cache is a cold reference, not a cold compiler (a kernel is no
+result; Dr.Jit keys each file by the kernel's code and its own version).
 """
 
 from __future__ import annotations
 
 import glob
+import logging
 import os
 import re
 import warnings
@@ -46,10 +55,24 @@ def find_llvm() -> str | None:
     return best[1] if best else None
 
 
+def kernel_cache_dir() -> str:
+    """Folder of Dr.Jit's kernel cache (see the module docstring)."""
+    if os.environ.get("DRJIT_CACHE_DIR"):
+        return os.environ["DRJIT_CACHE_DIR"]
+    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+    return os.path.join(base, "texval", "drjit")
+
+
 def mitsuba():
     """Import Mitsuba, set the variant once per process, and return the module."""
     if "mi" in _state:
         return _state["mi"]
+    kdir = kernel_cache_dir()
+    try:
+        os.makedirs(kdir, exist_ok=True)
+    except OSError as exc:  # Dr.Jit then warns once and compiles without a disk cache
+        logging.getLogger(__name__).debug("kernel cache %s: %s", kdir, exc)
+    os.environ["DRJIT_CACHE_DIR"] = kdir
     forced = os.environ.get("TEXVAL_VARIANT", "").strip()
     if forced and forced not in ("llvm_ad_rgb", "scalar_rgb"):
         from texval.errors import OptionError
