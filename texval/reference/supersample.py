@@ -251,7 +251,9 @@ def adaptive_pixels(scene, lights, position, normal, object_id, vis, receivers, 
 
     1. its 3 x 3 neighbourhood of pixel-centre values is not uniform: hit
        or miss, object id, geometric normal, and per light V* and the
-       receiver mask;
+       receiver mask; or it lies on the image's border (a plane's edge
+       can cross a border pixel between its centre and the unseen
+       neighbour);
     2. *thin casters*: for some light, the shadow ray of the pixel centre,
        from the surface point to the light (along the light's direction for
        a directional light), meets the bounding box of a shadow caster
@@ -296,6 +298,8 @@ def adaptive_pixels(scene, lights, position, normal, object_id, vis, receivers, 
     h, w = object_id.shape
     valid = object_id >= 0
     need = _not_uniform(object_id) | _not_uniform(normal)
+    # the image's border pixels: their neighbourhood beyond the border is unknown
+    need[0, :] = need[-1, :] = need[:, 0] = need[:, -1] = True
     for i in lights:
         need |= _not_uniform(np.asarray(vis[i])) | _not_uniform(np.asarray(receivers[i]))
     objs = scene.objects

@@ -1,0 +1,251 @@
+"""Where the reference's time goes: texval's reference beside bare Mitsuba ray queries for the same rays.
+
+For each scene, in one run, side by side:
+
+bare Mitsuba (``llvm_ad_rgb``)
+    One ``mi.load_dict`` of the scene (scene build), the pixel-centre rays
+    (ray generation), ``ray_intersect`` plus one ``ray_test`` per light
+    (traversal) and the hits' arrays to numpy (readback), for 1 ray a
+    pixel and for the K x K sub-pixel grid of V*_ss.
+texval
+    ``render_reference`` of the same scene: ``visibility`` (1 a pixel),
+    ``supersample`` (V*_ss: adaptive and full grid) and ``caster_count``,
+    each as the ratio to the bare queries of the same rays; the Mitsuba
+    scene builds it made (one a process: :func:`texval.reference.mitsuba_kit.built_scene`).
+
+Kernel compilation is measured as the difference between a fresh process
+whose Dr.Jit kernel cache (``DRJIT_CACHE_DIR``) is an empty folder (cache
+off: every kernel compiled) and a fresh process whose kernel cache holds
+the kernels (cache on); each process measures its first call (cold) and
+then the median of ``--repeat`` calls (warm, kernels in memory).
+
+``--compare`` also times ``texval compare SCENE --json`` as whole processes:
+with an empty reference cache (cold) and again on that cache (warm).
+
+Only ratios measured in one run mean anything on a shared machine; the load
+average is printed with them. ``--tiny`` runs a 32 x 32 view of spot_cube
+with K = 2 and one repeat (the test suite runs it so the benchmark stays
+runnable).
+
+Usage::
+
+    python benchmarks/bench_reference_limit.py [SCENE ...] [--size 512] [--k 4] [--repeat 3] [--compare] [--json OUT]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+
+
+def _ms(t0):
+    return (time.perf_counter() - t0) * 1e3
+
+
+def _scene(name, size):
+    from dataclasses import replace
+
+    from texval.scenes import load_scene
+
+    sc = load_scene(name)
+    cam = sc.camera
+    h = int(size)
+    w = max(1, round(cam.width * h / cam.height))
+    return replace(sc, camera=replace(cam, resolution=(w, h)))
+
+
+def _bare(mi, sc, k):
+    """Bare Mitsuba: build, ray generation, traversal, readback (ms) for 1 and K x K rays a pixel."""
+    import drjit as dr
+    import numpy as np
+
+    from texval.reference.convert import sensor_dict, to_mitsuba_dict
+    from texval.scenes.model import is_area_light
+
+    origin = sc.camera.position
+    out = {}
+    t0 = time.perf_counter()
+    ms = mi.load_dict(to_mitsuba_dict(mi, sc, origin, lights=False, sensor=False))
+    out["build"] = _ms(t0)
+    lights = [lt for lt in sc.lights if not is_area_light(lt) and lt.casts_shadows]
+    for tag, kk in (("1", 1), ("grid", k)):
+        cam = sc.camera
+        w, h = cam.width * kk, cam.height * kk
+        t0 = time.perf_counter()
+        d = sensor_dict(mi, sc, origin)
+        d["film"]["width"], d["film"]["height"] = w, h
+        sensor = mi.load_dict(d)
+        idx = dr.arange(mi.UInt32, w * h)
+        film = mi.Point2f((mi.Float(idx % w) + 0.5) / w, (mi.Float(idx // w) + 0.5) / h)
+        ray, _ = sensor.sample_ray(0.0, 0.5, film, mi.Point2f(0.5, 0.5))
+        dr.eval(ray)
+        out[f"raygen_{tag}"] = _ms(t0)
+        t0 = time.perf_counter()
+        si = ms.ray_intersect(ray)
+        valid = si.is_valid()
+        occ = []
+        for lt in lights:
+            if lt.type == "directional":
+                sr = si.spawn_ray(mi.Vector3f(*[float(x) for x in -lt.direction]))
+            else:
+                sr = si.spawn_ray_to(mi.Point3f(*[float(x) for x in lt.position - origin]))
+            occ.append(ms.ray_test(sr, valid))
+        dr.eval(si.p, si.n, valid, *occ)
+        out[f"traverse_{tag}"] = _ms(t0)
+        t0 = time.perf_counter()
+        np.array(valid, dtype=bool), np.array(si.p, dtype=np.float64), np.array(si.n, dtype=np.float32)
+        for o in occ:
+            np.array(o, dtype=bool)
+        out[f"readback_{tag}"] = _ms(t0)
+        out[f"total_{tag}"] = out[f"raygen_{tag}"] + out[f"traverse_{tag}"] + out[f"readback_{tag}"]
+    return out
+
+
+def _texval(sc, k):
+    from texval.reference import mitsuba_kit
+    from texval.reference.render import SUPERSAMPLE_STATS, render_reference
+
+    mitsuba_kit.release_scenes()
+    n0 = mitsuba_kit.BUILD_COUNT["n"]
+    t0 = time.perf_counter()
+    fr = render_reference(sc, shaded=False, supersample=k, depth_complexity=True, adaptive=True)
+    out = {"total_adaptive": _ms(t0), "visibility": fr.timing_ms["visibility"],
+           "supersample_adaptive": fr.timing_ms.get("supersample", 0.0), "caster_count": fr.timing_ms.get("caster_count", 0.0),
+           "builds": mitsuba_kit.BUILD_COUNT["n"] - n0, "traced": SUPERSAMPLE_STATS.get("traced"),
+           "pixels": SUPERSAMPLE_STATS.get("pixels")}
+    fr = render_reference(sc, shaded=False, supersample=k, depth_complexity=False, adaptive=False)
+    out["supersample_full"] = fr.timing_ms.get("supersample", 0.0)
+    t0 = time.perf_counter()
+    mitsuba_kit.release_scenes()
+    from texval.reference.variants import mitsuba
+
+    mitsuba_kit.built_scene(mitsuba(), sc, sc.camera.position)
+    out["build"] = _ms(t0)
+    return out
+
+
+def child(name, size, k, repeat):
+    """One process: the first (cold) call, then the median of ``repeat`` warm calls, bare and texval."""
+    from texval.reference.variants import mitsuba
+
+    t0 = time.perf_counter()
+    mi = mitsuba()
+    res = {"import_ms": _ms(t0)}
+    sc = _scene(name, size)
+    res["first"] = {"bare": _bare(mi, sc, k), "texval": _texval(sc, k)}
+    runs = [{"bare": _bare(mi, sc, k), "texval": _texval(sc, k)} for _ in range(max(1, repeat))]
+    res["warm"] = {side: {key: statistics.median(r[side][key] for r in runs) for key in runs[0][side]
+                          if isinstance(runs[0][side][key], (int, float))} for side in ("bare", "texval")}
+    return res
+
+
+def _run_child(name, size, k, repeat, kernel_dir):
+    env = {**os.environ, "DRJIT_CACHE_DIR": kernel_dir}
+    cmd = [sys.executable, __file__, "--child", name, "--size", str(size), "--k", str(k), "--repeat", str(repeat)]
+    r = subprocess.run(cmd, capture_output=True, text=True, env=env, check=True)
+    return json.loads(r.stdout.strip().splitlines()[-1])
+
+
+def _compare(name, size_note):
+    env = {**os.environ}
+    with tempfile.TemporaryDirectory() as tmp:
+        env["TEXVAL_CACHE_DIR"] = tmp
+        cmd = [sys.executable, "-m", "texval", "compare", name, "--json"]
+        t = []
+        for _ in range(2):
+            t0 = time.perf_counter()
+            subprocess.run(cmd, capture_output=True, text=True, env=env, check=True)
+            t.append(_ms(t0))
+    return {"cold_ms": t[0], "warm_ms": t[1], "cold_over_warm": t[0] / t[1]}
+
+
+def _table(name, size, k, off, on):
+    b_off, t_off = off["first"]["bare"], off["first"]["texval"]
+    b_on, t_on = on["first"]["bare"], on["first"]["texval"]
+    bw, tw = on["warm"]["bare"], on["warm"]["texval"]
+    rows = [
+        ("scene build (one load_dict)", b_on["build"], t_on["build"], bw["build"], tw["build"]),
+        ("ray generation, 1 a pixel", b_on["raygen_1"], None, bw["raygen_1"], None),
+        (f"ray generation, {k}x{k}", b_on["raygen_grid"], None, bw["raygen_grid"], None),
+        ("kernel compilation (cache off - on), 1 a pixel", b_off["traverse_1"] - b_on["traverse_1"],
+         t_off["visibility"] - t_on["visibility"], None, None),
+        (f"kernel compilation (cache off - on), {k}x{k}", b_off["traverse_grid"] - b_on["traverse_grid"],
+         t_off["supersample_adaptive"] - t_on["supersample_adaptive"], None, None),
+        ("traversal, 1 a pixel", b_on["traverse_1"], None, bw["traverse_1"], None),
+        (f"traversal, {k}x{k}", b_on["traverse_grid"], None, bw["traverse_grid"], None),
+        ("readback to numpy, 1 a pixel", b_on["readback_1"], None, bw["readback_1"], None),
+        (f"readback to numpy, {k}x{k}", b_on["readback_grid"], None, bw["readback_grid"], None),
+        ("primary + shadow, 1 a pixel (texval: visibility)", b_on["build"] + b_on["total_1"], t_on["visibility"],
+         bw["build"] + bw["total_1"], tw["visibility"]),
+        (f"{k}x{k} grid, full (texval: supersample)", b_on["total_grid"], t_on["supersample_full"], bw["total_grid"],
+         tw["supersample_full"]),
+        (f"{k}x{k} grid, adaptive (texval: supersample)", b_on["total_grid"], t_on["supersample_adaptive"], bw["total_grid"],
+         tw["supersample_adaptive"]),
+        ("caster counting (bare: 1 a pixel)", b_on["total_1"], t_on["caster_count"], bw["total_1"], tw["caster_count"]),
+    ]
+    print(f"\n{name} {size} px high, K={k}: texval built {t_on['builds']} Mitsuba scene(s); adaptive V*_ss traced "
+          f"{t_on['traced']} of {t_on['pixels']} pixels")
+    print(f"{'stage':52s} {'bare cold':>10s} {'texval cold':>12s} {'ratio':>6s} {'bare warm':>10s} {'texval warm':>12s} {'ratio':>6s}")
+
+    def f(x):
+        return f"{x:10.1f}" if x is not None else " " * 10
+
+    def r(a, b):
+        return f"{b / a:6.2f}" if (a and b is not None and a > 0) else " " * 6
+
+    for lab, bc, tc, bwv, twv in rows:
+        print(f"{lab:52s} {f(bc)} {f(tc):>12s} {r(bc, tc)} {f(bwv)} {f(twv):>12s} {r(bwv, twv)}")
+    bare_full = b_on["build"] + b_on["total_1"] + b_on["total_grid"]
+    ref_full = t_on["visibility"] + t_on["supersample_full"] + t_on["caster_count"]
+    ref_adapt = t_on["visibility"] + t_on["supersample_adaptive"] + t_on["caster_count"]
+    targets = {"reference_full_over_bare": ref_full / bare_full, "reference_adaptive_over_bare": ref_adapt / bare_full}
+    print(f"targets (cold process, kernel cache on): reference* with the full grid / bare = {targets['reference_full_over_bare']:.2f} "
+          f"(target <= 2); adaptive / bare = {targets['reference_adaptive_over_bare']:.2f} (target <= 1.5)")
+    return targets
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("scenes", nargs="*", default=["spot_cube", "grazing", "fence"])
+    ap.add_argument("--size", type=int, default=512, help="view height in pixels (width keeps the aspect)")
+    ap.add_argument("--k", type=int, default=4, help="K of the K x K grid")
+    ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--compare", action="store_true", help="also time whole texval compare processes, cold and warm")
+    ap.add_argument("--tiny", action="store_true", help="32 px spot_cube, K=2, one repeat (smoke test)")
+    ap.add_argument("--json", help="write the measurements to this file")
+    ap.add_argument("--child", help=argparse.SUPPRESS)
+    a = ap.parse_args(argv)
+    if a.child:
+        print(json.dumps(child(a.child, a.size, a.k, a.repeat)))
+        return 0
+    if a.tiny:
+        a.scenes, a.size, a.k, a.repeat = ["spot_cube"], 32, 2, 1
+    print(f"load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} CPUs (only ratios within this run mean anything)")
+    result = {}
+    with tempfile.TemporaryDirectory() as warm_dir:
+        for name in a.scenes:
+            with tempfile.TemporaryDirectory() as cold_dir:
+                off = _run_child(name, a.size, a.k, a.repeat, cold_dir)
+            _run_child(name, a.size, a.k, 1, warm_dir)  # fills the kernel cache
+            on = _run_child(name, a.size, a.k, a.repeat, warm_dir)
+            result[name] = {"kernel_cache_off": off, "kernel_cache_on": on, "targets": _table(name, a.size, a.k, off, on)}
+            if a.compare:
+                c = _compare(name, a.size)
+                result[name]["compare"] = c
+                print(f"texval compare {name} --json as a process: cold {c['cold_ms']:.0f} ms, warm {c['warm_ms']:.0f} ms, "
+                      f"cold / warm = {c['cold_over_warm']:.2f} (target <= 2)")
+    print(f"load average {os.getloadavg()[0]:.2f}")
+    if a.json:
+        with open(a.json, "w") as fh:
+            json.dump(result, fh, indent=1)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
