@@ -99,9 +99,9 @@ def _bare(mi, sc, k):
         dr.eval(si.p, si.n, valid, *occ)
         out[f"traverse_{tag}"] = _ms(t0)
         t0 = time.perf_counter()
-        np.array(valid, dtype=bool), np.array(si.p, dtype=np.float64), np.array(si.n, dtype=np.float32)
+        valid.numpy(), si.p.numpy().astype(np.float64).T, si.n.numpy().T  # numpy(): one buffer copy each
         for o in occ:
-            np.array(o, dtype=bool)
+            o.numpy()
         out[f"readback_{tag}"] = _ms(t0)
         out[f"total_{tag}"] = out[f"raygen_{tag}"] + out[f"traverse_{tag}"] + out[f"readback_{tag}"]
     return out

@@ -109,7 +109,9 @@ def diff(a: Path, b: Path) -> int:
             if not pb.exists():
                 continue
             n += 1
-            if rel.suffix == ".json":
+            if rel.name == ".texval-manifest.json":
+                same = True  # the files' SHA-256, result.json's (with its timings) among them
+            elif rel.suffix == ".json":
                 ja, jb = _strip(json.loads(pa.read_text())), _strip(json.loads(pb.read_text()))
                 same = ja == jb
             elif rel.suffix == ".csv":
@@ -120,7 +122,7 @@ def diff(a: Path, b: Path) -> int:
                 if not same and xa.shape == xb.shape:
                     m = ~((xa == xb) | (np.isnan(xa) & np.isnan(xb)))
                     print(f"{da.name}/{rel}: {int(m.any(axis=-1).sum())} pixels differ")
-            elif rel.suffix in (".html", ".log") or rel.name in ("rc.txt", ".texval-manifest.json"):
+            elif rel.suffix in (".html", ".log") or rel.name == "rc.txt":
                 same = rel.name != "rc.txt" or pa.read_text() == pb.read_text()
             else:
                 same = pa.read_bytes() == pb.read_bytes()

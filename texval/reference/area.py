@@ -101,6 +101,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from texval.reference.mitsuba_kit import to_np
 from texval.errors import OptionError, TexvalError
 from texval.scenes.model import Scene, is_area_light
 
@@ -223,14 +224,14 @@ class AreaEstimator:
         self.receiving = valid & dr.gather(mi.Bool, receiving, mi.UInt32(dr.maximum(oid, 0)))
         dr.eval(si, oid, self.receiving, self._unmask)
         self.si = si
-        valid_np = np.array(valid, dtype=bool)
-        p = np.array(si.p, dtype=np.float64).T + self.origin
+        valid_np = to_np(valid, bool)
+        p = to_np(si.p, np.float64).T + self.origin
         p[~valid_np] = np.nan
-        n = np.array(si.n, dtype=np.float32).T.copy()
+        n = to_np(si.n, np.float32).T.copy()
         n[~valid_np] = 0.0
         self.position = p.reshape(h, w, 3)
         self.normal = n.reshape(h, w, 3)
-        self.object_id = np.array(oid, dtype=np.int32).reshape(h, w)
+        self.object_id = to_np(oid, np.int32).reshape(h, w)
         self.primary_ms = (time.perf_counter() - t0) * 1e3
         self._shading_si = si  # the shared scene has the real BSDFs
 
@@ -313,9 +314,9 @@ class AreaEstimator:
             e2 = dr.block_sum(dr.square(X - dr.gather(mi.Float, R, local) * Y), K)
             var = dr.select(lit, e2 * (K / (K - 1.0)) / dr.square(SY), 0.0)
             dr.eval(R, var, lit)
-            vis[start : start + m] = np.array(R, dtype=np.float32)
-            err[start : start + m] = np.sqrt(np.maximum(np.array(var, dtype=np.float64), 0.0))
-            rec[start : start + m] = np.array(lit, dtype=bool)
+            vis[start : start + m] = to_np(R, np.float32)
+            err[start : start + m] = np.sqrt(np.maximum(to_np(var, np.float64), 0.0))
+            rec[start : start + m] = to_np(lit, bool)
             if unshadowed:
                 # batch means U_k = U / n_b; U* their mean, its variance sum (U_k - U*)^2 / (K (K - 1))
                 Uk = U / float(nb)
@@ -324,8 +325,8 @@ class AreaEstimator:
                 Uv = mi.Color3f(*[dr.block_sum(dr.square(dev[c]), K) / (K * (K - 1.0)) for c in range(3)])
                 Um, Uv = dr.select(lit, Um, 0.0), dr.select(lit, Uv, 0.0)
                 dr.eval(Um, Uv)
-                U_out[start : start + m] = np.array(Um, dtype=np.float32).T
-                U_err[start : start + m] = np.sqrt(np.maximum(np.array(Uv, dtype=np.float64).T, 0.0))
+                U_out[start : start + m] = to_np(Um, np.float32).T
+                U_err[start : start + m] = np.sqrt(np.maximum(to_np(Uv, np.float64).T, 0.0))
         t = (time.perf_counter() - t0) * 1e3
         hw = (self.h, self.w)
         return AreaVisibility(

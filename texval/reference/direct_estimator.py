@@ -46,6 +46,7 @@ import time
 
 import numpy as np
 
+from texval.reference.mitsuba_kit import to_np
 from texval.scenes.model import Scene, is_area_light
 
 #: Most lanes (pixels x samples) traced in one kernel.
@@ -174,7 +175,7 @@ class DirectEstimator:
             dr.eval(L)  # one kernel for the three channels (each block sum would otherwise trace its own)
             acc = mi.Color3f(dr.block_sum(L.x, spp), dr.block_sum(L.y, spp), dr.block_sum(L.z, spp)) / spp
             dr.eval(acc)
-            out[start : start + m] = np.array(acc, dtype=np.float64).T
+            out[start : start + m] = to_np(acc, np.float64).T
         return out
 
 

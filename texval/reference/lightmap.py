@@ -44,6 +44,7 @@ from pathlib import Path
 
 import numpy as np
 
+from texval.reference.mitsuba_kit import to_np
 from texval.errors import OptionError
 from texval.reference.cache import read_entry, write_entry
 from texval.scenes.model import Scene, SceneObject
@@ -299,7 +300,7 @@ def bake_lightmap(scene: Scene, obj_index: int, texels_per_metre: float) -> Ligh
         cos = dr.maximum(dr.dot(it.n, ds.d), 0.0)
         e = wt * cos
         dr.eval(e)
-        e = np.nan_to_num(np.array(e, dtype=np.float64).T)
+        e = np.nan_to_num(to_np(e, np.float64).T)
         if lt.casts_shadows and casters:
             live = np.flatnonzero(np.any(e > 0, axis=1))
             T = np.zeros(npts)

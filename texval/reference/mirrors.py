@@ -60,6 +60,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from texval.reference.mitsuba_kit import to_np
 from texval.errors import TexvalError
 from texval.reference.convert import to_mitsuba_dict
 from texval.reference.mitsuba_kit import ObjectIds, pixel_rays, shadow_scene
@@ -218,7 +219,7 @@ def environment_reference(scene: Scene, capture, directions) -> np.ndarray:
     si = shader.ms.ray_intersect(ray)
     le = shader.radiance(si, si.is_valid())
     dr.eval(le)
-    return np.ascontiguousarray(np.array(le, dtype=np.float32).T)
+    return np.ascontiguousarray(to_np(le, np.float32).T)
 
 
 def render_mirror_reference(scene: Scene, mirror: int, *, max_depth: int = MAX_DEPTH) -> MirrorReference:
@@ -279,14 +280,14 @@ def render_mirror_reference(scene: Scene, mirror: int, *, max_depth: int = MAX_D
         si = ms.ray_intersect(ray, active)
         active &= si.is_valid()
     dr.eval(image)
-    image_np = np.array(image, dtype=np.float32).T.reshape(h, w, 3)
+    image_np = to_np(image, np.float32).T.reshape(h, w, 3)
     t_render = (time.perf_counter() - t0) * 1e3
 
     # the mirror pixels' first reflection, for the parallax and self-reflection analysis
     t0 = time.perf_counter()
     si = first
     valid = si.is_valid()
-    valid_np = np.array(valid, dtype=bool)
+    valid_np = to_np(valid, bool)
     oid = ids(si, valid_np)
     on_mirror = valid_np & (oid == mirror)
     wi_world = -first_ray.d
@@ -295,19 +296,19 @@ def render_mirror_reference(scene: Scene, mirror: int, *, max_depth: int = MAX_D
     ray2 = si.spawn_ray(r)
     si2 = ms.ray_intersect(ray2, mi.Bool(on_mirror))
     dr.eval(r, si2)
-    valid2 = np.array(si2.is_valid(), dtype=bool) & on_mirror
+    valid2 = to_np(si2.is_valid(), bool) & on_mirror
     oid2 = np.where(valid2, ids(si2, valid2), -1).astype(np.int32)
     hit_surface = valid2 & (_material_types(scene)[np.maximum(oid2, 0)] != "mirror")
     le = shader.radiance(si2, mi.Bool(hit_surface))
     dr.eval(le)
-    le_np = np.array(le, dtype=np.float32).T
+    le_np = to_np(le, np.float32).T
     le_np[~hit_surface] = 0.0
 
-    p = np.array(si.p, dtype=np.float64).T + origin
-    n = np.array(si.n, dtype=np.float32).T
-    nsh = np.array(ns, dtype=np.float32).T
-    rr = np.array(r, dtype=np.float64).T
-    hp = np.array(si2.p, dtype=np.float64).T + origin
+    p = to_np(si.p, np.float64).T + origin
+    n = to_np(si.n, np.float32).T
+    nsh = to_np(ns, np.float32).T
+    rr = to_np(r, np.float64).T
+    hp = to_np(si2.p, np.float64).T + origin
     p[~on_mirror] = np.nan
     n[~on_mirror] = 0.0
     nsh[~on_mirror] = 0.0

@@ -43,6 +43,18 @@ _BUILT: OrderedDict = OrderedDict()
 BUILD_COUNT = {"n": 0}
 
 
+def to_np(x, dtype=None) -> np.ndarray:
+    """A Dr.Jit array (or anything numpy takes) as a new numpy array of ``dtype``.
+
+    Through the array's own ``numpy()`` (one buffer copy), never numpy's
+    element-wise protocol: ``np.array(Point3f of 4 M points, dtype=float64)``
+    takes 1.2 s, this 30 ms. Values are the same; an ``Array3f`` comes back
+    with shape (3, N).
+    """
+    f = None if isinstance(x, np.ndarray) else getattr(x, "numpy", None)
+    return np.array(f() if f is not None else x, dtype=dtype)
+
+
 def release_scenes() -> None:
     """Forget every Mitsuba scene that :func:`built_scene` holds."""
     _BUILT.clear()
@@ -120,7 +132,7 @@ class ObjectIds:
         import drjit as dr
 
         self.mi = mi
-        reg = np.array(dr.reinterpret_array(mi.UInt32, ms.shapes_dr()), dtype=np.int64)
+        reg = to_np(dr.reinterpret_array(mi.UInt32, ms.shapes_dr()), np.int64)
         self.lut = np.full(int(reg.max()) + 2, -1, dtype=np.int32)
         for r, s in zip(reg, ms.shapes()):
             self.lut[r] = int(s.id()[3:])
@@ -138,7 +150,7 @@ class ObjectIds:
 
     def __call__(self, si, valid: np.ndarray) -> np.ndarray:
         """Object indices (N,) int32 of the hits of ``si``."""
-        return self.lookup(np.array(self.raw(si)), valid)
+        return self.lookup(to_np(self.raw(si)), valid)
 
 
 def shadow_scene(mi, scene, origin, ms=None, *, seen=None, material_override=None):

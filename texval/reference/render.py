@@ -81,7 +81,7 @@ import numpy as np
 from texval.conventions import light_space_depth, light_vectors
 from texval.errors import TexvalError
 from texval.reference.convert import make_mesh, sensor_dict, to_mitsuba_dict
-from texval.reference.mitsuba_kit import ObjectIds, built_scene, camera_sensor, pixel_rays
+from texval.reference.mitsuba_kit import ObjectIds, built_scene, camera_sensor, pixel_rays, to_np
 from texval.reference.mitsuba_kit import shadow_scene as caster_scene
 from texval.reference.supersample import (
     adaptive_pixels,
@@ -419,8 +419,8 @@ def _llvm_direct(mi, scene: Scene) -> np.ndarray:
     valid_dr = si.is_valid()
     emitted = si.emitter(ms).eval(si, valid_dr)
     dr.eval(valid_dr, emitted)
-    valid = np.array(valid_dr, dtype=bool)
-    out = np.nan_to_num(np.array(emitted, dtype=np.float64).T)
+    valid = to_np(valid_dr, bool)
+    out = np.nan_to_num(to_np(emitted, np.float64).T)
     out[~valid] = 0.0
     if valid.any():
         # a mask BSDF's eval carries the opacity factor (1 - t); the rasterizer
@@ -480,7 +480,7 @@ def direct_light_at(mi, scene: Scene, ms, shadow_scene, si, valid) -> np.ndarray
 
     origin = scene.camera.position
     opacity = has_opacity(scene)
-    vmask = np.array(valid, dtype=bool)
+    vmask = to_np(valid, bool)
     out = np.zeros((len(vmask), 3))
     bsdf = si.bsdf()
     ctx = mi.BSDFContext()
@@ -490,7 +490,7 @@ def direct_light_at(mi, scene: Scene, ms, shadow_scene, si, valid) -> np.ndarray
         ds, wt = emitters[f"light{i}"].sample_direction(si, mi.Point2f(0.5, 0.5), valid)
         f = bsdf.eval(ctx, si, si.to_local(ds.d), valid) * wt
         dr.eval(f)
-        c = np.nan_to_num(np.array(f, dtype=np.float64).T)
+        c = np.nan_to_num(to_np(f, np.float64).T)
         c[~vmask] = 0.0
         if lt.casts_shadows and shadow_scene is not None:
             if opacity:
@@ -500,7 +500,7 @@ def direct_light_at(mi, scene: Scene, ms, shadow_scene, si, valid) -> np.ndarray
                     so, sd, sm = shadow_rays(mi, si, lt, origin)
                     V[live], _ = transmittance(mi, shadow_scene, so[live], sd[live], sm[live], light_target(lt, origin), ids=sids)
             else:
-                V = ~np.array(shadow_scene.ray_test(_shadow_ray(mi, si, lt, origin), valid), dtype=bool)
+                V = ~to_np(shadow_scene.ray_test(_shadow_ray(mi, si, lt, origin), valid), bool)
             c *= V[:, None]
         out += c
     return out
@@ -558,10 +558,10 @@ def _llvm_visibility(mi, scene: Scene, lights, origin, index=None):
     ray = pixel_rays(mi, camera_sensor(mi, scene, origin), w, h, index)
     si = ms.ray_intersect(ray)
     valid = si.is_valid()
-    valid_np = np.array(valid, dtype=bool)
+    valid_np = to_np(valid, bool)
     object_id = ObjectIds(mi, ms)(si, valid_np)  # object ids from the registry ids of the shape pointers
-    p = np.array(si.p, dtype=np.float64).T  # (N, 3) camera-relative
-    n = np.array(si.n, dtype=np.float32).T
+    p = to_np(si.p, np.float64).T  # (N, 3) camera-relative
+    n = to_np(si.n, np.float32).T
     vis = {}
     for i in lights:
         lt = scene.lights[i]
@@ -569,7 +569,7 @@ def _llvm_visibility(mi, scene: Scene, lights, origin, index=None):
             vis[i] = valid_np.reshape(shape).copy()
             continue
         occ = shadow_scene.ray_test(_shadow_ray(mi, si, lt, origin), valid)
-        vis[i] = (valid_np & ~np.array(occ, dtype=bool)).reshape(shape)
+        vis[i] = (valid_np & ~to_np(occ, bool)).reshape(shape)
     position = p + origin
     position[~valid_np] = np.nan
     n[~valid_np] = 0.0

@@ -45,6 +45,8 @@ import dataclasses
 
 import numpy as np
 
+from texval.reference.mitsuba_kit import to_np
+
 #: Default K of the K x K sub-pixel grid (``--reference-supersample``).
 DEFAULT_SUPERSAMPLE = 4
 #: Largest K accepted (memory grows with K^2: the reference holds
@@ -150,7 +152,7 @@ def caster_counts(mi, scene, lights, origin, pixel_rays) -> dict:
         fo, fd, fm, _ = primary_surface(mi, ms, *rays_numpy(ray))
         ray = make_ray(mi, fo, fd, fm)
     si = ms.ray_intersect(ray)
-    valid = np.array(si.is_valid(), dtype=bool)
+    valid = to_np(si.is_valid(), bool)
     sel = np.flatnonzero(valid)
     for i in lights:
         lt = scene.lights[i]
@@ -174,8 +176,8 @@ def caster_counts(mi, scene, lights, origin, pixel_rays) -> dict:
             nray = s2.spawn_ray(r.d) if tgt_mi is None else s2.spawn_ray_to(tgt_mi)
             sid = ids.raw(s2)
             dr.eval(v_dr, nray.o, nray.d, nray.maxt, sid)
-            v = np.array(v_dr, dtype=bool)
-            hits[pos[v], layer] = ids.lookup(np.array(sid), v)[v]
+            v = to_np(v_dr, bool)
+            hits[pos[v], layer] = ids.lookup(to_np(sid), v)[v]
             if not v.any():
                 break
             no, nd, nm = rays_numpy(nray)
@@ -193,29 +195,40 @@ def caster_counts(mi, scene, lights, origin, pixel_rays) -> dict:
 ADAPTIVE_MARGIN = 1
 
 
-def _neighbour_stack(a: np.ndarray) -> np.ndarray:
-    """The 3 x 3 neighbourhood of every pixel, edge-replicated: shape (9, H, W, ...)."""
-    h, w = a.shape[:2]
-    pad = np.pad(a, [(1, 1), (1, 1)] + [(0, 0)] * (a.ndim - 2), mode="edge")
-    return np.stack([pad[dy:dy + h, dx:dx + w] for dy in range(3) for dx in range(3)])
+_OFFSETS = [(dy, dx) for dy in (-1, 0, 1) for dx in (-1, 0, 1) if (dy, dx) != (0, 0)]
+
+
+def _shifted(pad: np.ndarray, dy: int, dx: int, h: int, w: int) -> np.ndarray:
+    return pad[1 + dy:1 + dy + h, 1 + dx:1 + dx + w]
+
+
+def _edge_pad(a: np.ndarray) -> np.ndarray:
+    return np.pad(a, [(1, 1), (1, 1)] + [(0, 0)] * (a.ndim - 2), mode="edge")
 
 
 def _not_uniform(a: np.ndarray) -> np.ndarray:
-    """(H, W) bool: some pixel of the 3 x 3 neighbourhood differs from the centre (NaN equals NaN)."""
-    nb = _neighbour_stack(a)
-    c = a[None]
+    """(H, W) bool: some pixel of the 3 x 3 neighbourhood (edge-replicated) differs from the centre (NaN equals NaN)."""
+    a = np.asarray(a)
     if np.issubdtype(a.dtype, np.floating):
-        same = (nb == c) | (np.isnan(nb) & np.isnan(c))
-    else:
-        same = nb == c
-    if same.ndim > 3:
-        same = same.all(axis=tuple(range(3, same.ndim)))
-    return ~same.all(axis=0)
+        a = np.where(np.isnan(a), np.inf, a)  # NaN (nothing seen) equals NaN; inf is never a V* or a normal
+    h, w = a.shape[:2]
+    out = np.zeros((h, w), bool)
+    for c in range(a.shape[2]) if a.ndim == 3 else [None]:
+        ac = a if c is None else np.ascontiguousarray(a[..., c])
+        pad = _edge_pad(ac)
+        for dy, dx in _OFFSETS:
+            out |= _shifted(pad, dy, dx, h, w) != ac
+    return out
 
 
 def _dilate(m: np.ndarray, n: int) -> np.ndarray:
+    h, w = m.shape
     for _ in range(int(n)):
-        m = _neighbour_stack(m).any(axis=0)
+        pad = _edge_pad(m)
+        out = m.copy()
+        for dy, dx in _OFFSETS:
+            out |= _shifted(pad, dy, dx, h, w)
+        m = out
     return m
 
 
@@ -233,15 +246,33 @@ def _planar(mesh) -> bool:
     return bool(np.abs((v - a[k]) @ n).max() <= 1e-9 * max(ext, 1.0))
 
 
-def _ray_hits_box(o, d, tmax, lo, hi) -> np.ndarray:
-    """Slab test: does the ray ``o + t d``, 0 <= t <= tmax, meet the box [lo, hi] (per ray, boxes per ray or shared)?"""
-    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-        dd = np.where(np.abs(d) < 1e-300, 1e-300, d)
-        t1 = (lo - o) / dd
-        t2 = (hi - o) / dd
-    tn = np.nanmax(np.minimum(t1, t2), axis=-1)
-    tf = np.nanmin(np.maximum(t1, t2), axis=-1)
-    return (tn <= tf) & (tf >= 0.0) & (tn <= tmax)
+def _rays_meet_boxes(o, d, tmax, grow, boxes) -> np.ndarray:
+    """Whether each ray ``o + t d``, 0 <= t <= tmax, meets one of the boxes grown by ``grow``, (N,) bool.
+
+    ``boxes`` holds ``(lo, hi, skip)``: the box's corners and the rays
+    (N,) bool that leave it out. Dr.Jit's slab test
+    (``mi.BoundingBox3f.ray_intersect``) in float32: the caller passes
+    camera-relative coordinates and a ``grow`` that covers float32's
+    rounding.
+    """
+    import drjit as dr
+
+    from texval.reference.variants import mitsuba
+
+    mi = mitsuba()
+    n = len(o)
+    O = mi.Point3f(*(np.ascontiguousarray(o[:, c], np.float32) for c in range(3)))
+    D = mi.Vector3f(*(np.ascontiguousarray(d[:, c], np.float32) for c in range(3)))
+    G = mi.Float(np.broadcast_to(np.asarray(grow, np.float32), (n,)).copy())
+    ray = mi.Ray3f(O, D)
+    tm = float(tmax)
+    met = mi.Bool(np.zeros(n, bool))
+    for lo, hi, skip in boxes:
+        box = mi.BoundingBox3f(mi.Point3f(*[float(v) for v in lo]) - G, mi.Point3f(*[float(v) for v in hi]) + G)
+        hit, mint, maxt = box.ray_intersect(ray)
+        met |= hit & (maxt >= 0.0) & (mint <= tm) & ~mi.Bool(np.ascontiguousarray(skip, bool))
+    dr.eval(met)
+    return met.numpy().astype(bool)
 
 
 def adaptive_pixels(scene, lights, position, normal, object_id, vis, receivers, *, margin: int = ADAPTIVE_MARGIN):
@@ -307,18 +338,26 @@ def adaptive_pixels(scene, lights, position, normal, object_id, vis, receivers, 
              for o in objs]
     planar = [_planar(o.mesh) for o in objs]
     # footprint radius: the largest distance to the neighbours' surface points
-    p0 = np.where(valid[..., None], position, np.nan)
-    nb = _neighbour_stack(p0)
-    with np.errstate(invalid="ignore"):
-        dist = np.linalg.norm(nb - p0[None], axis=-1)
-    dist = np.where(np.isnan(dist), 0.0, dist)
-    scale = max(float(np.ptp(np.concatenate([b for bb in boxes for b in bb]).reshape(-1, 3), axis=0).max()), 1.0) if boxes else 1.0
-    r_fp = dist.max(axis=0) + 1e-5 * scale
+    p0 = [np.where(valid, position[..., c], 0.0) for c in range(3)]
+    pads = [_edge_pad(c) for c in p0]
+    vpad = _edge_pad(valid)
+    r2 = np.zeros((h, w))
+    for dy, dx in _OFFSETS:
+        d2 = sum((_shifted(pc, dy, dx, h, w) - c) ** 2 for pc, c in zip(pads, p0))
+        np.maximum(r2, np.where(_shifted(vpad, dy, dx, h, w) & valid, d2, 0.0), out=r2)
+    lo_all = np.min([b[0] for b in boxes], axis=0) if boxes else np.zeros(3)
+    hi_all = np.max([b[1] for b in boxes], axis=0) if boxes else np.ones(3)
+    scale = max(float((hi_all - lo_all).max()), 1.0)
+    r_fp = np.sqrt(r2) + 1e-5 * scale
+    cam = scene.camera
+    origin = np.asarray(cam.position, np.float64)
+    slack = 1e-6 * scale + 1e-6 * float(np.abs(np.concatenate([lo_all, hi_all]) - np.concatenate([origin, origin])).max())
     sel = np.flatnonzero(valid.ravel() & ~need.ravel())
-    if len(sel):
-        p = position.reshape(-1, 3)[sel]
+    casters = [(k, o) for k, o in enumerate(objs) if o.casts_shadows]
+    if len(sel) and casters:
+        p = position.reshape(-1, 3)[sel] - origin
         oid = object_id.ravel()[sel]
-        r = r_fp.ravel()[sel][:, None]
+        r = r_fp.ravel()[sel] + slack
         for i in lights:
             lt = scene.lights[i]
             if not lt.casts_shadows:
@@ -327,18 +366,11 @@ def adaptive_pixels(scene, lights, position, normal, object_id, vis, receivers, 
                 d = np.broadcast_to(-np.asarray(lt.direction, np.float64), p.shape)
                 tmax = np.inf
             else:
-                d = np.asarray(lt.position, np.float64) - p
+                d = (np.asarray(lt.position, np.float64) - origin) - p
                 tmax = 1.0
-            hit = np.zeros(len(sel), bool)
-            for o, (lo, hi), pl in zip(objs, boxes, planar):
-                if not o.casts_shadows:
-                    continue
-                cand = ~hit & ~((oid == o.index) & pl)
-                if cand.any():
-                    hit[cand] = _ray_hits_box(p[cand], d[cand], tmax, lo - r[cand], hi + r[cand])
-            need.ravel()[sel[hit]] = True
+            boxes_c = [(boxes[k][0] - origin, boxes[k][1] - origin, (oid == o.index) & planar[k]) for k, o in casters]
+            need.ravel()[sel[_rays_meet_boxes(p, d, tmax, r, boxes_c)]] = True
     # camera rays through the pixel centres, against every object's box grown by the pixel cone
-    cam = scene.camera
     rgt, up, fwd = cam.basis()
     ty = np.tan(np.radians(cam.fov_y) / 2.0)
     tx = ty * w / h
@@ -347,19 +379,16 @@ def adaptive_pixels(scene, lights, position, normal, object_id, vis, receivers, 
     dirs = fwd[None, None] + rgt[None, None] * x[None, :, None] + up[None, None] * y[:, None, None]
     cone = 2.0 * np.hypot(2.0 * tx / w, 2.0 * ty / h) * np.sqrt(1.0 + tx * tx + ty * ty)  # per unit distance, generous
     sel = np.flatnonzero(~need.ravel())
-    if len(sel):
+    if len(sel) and objs:
         d = dirs.reshape(-1, 3)[sel]
-        d = d / np.linalg.norm(d, axis=-1, keepdims=True)
         oid = object_id.ravel()[sel]
-        o0 = np.broadcast_to(np.asarray(cam.position, np.float64), d.shape)
-        hit = np.zeros(len(sel), bool)
-        for o, (lo, hi), pl in zip(objs, boxes, planar):
-            far = float(np.linalg.norm(np.maximum(np.abs(lo - cam.position), np.abs(hi - cam.position))))
-            g = cone * far + 1e-5 * scale
-            cand = ~hit & ~((oid == o.index) & pl)
-            if cand.any():
-                hit[cand] = _ray_hits_box(o0[cand], d[cand], np.inf, lo - g, hi + g)
-        need.ravel()[sel[hit]] = True
+        boxes_c = []
+        for k, o in enumerate(objs):
+            lo, hi = boxes[k][0] - origin, boxes[k][1] - origin
+            far = float(np.linalg.norm(np.maximum(np.abs(lo), np.abs(hi))))
+            g = cone * far + slack
+            boxes_c.append((lo - g, hi + g, (oid == o.index) & planar[k]))
+        need.ravel()[sel[_rays_meet_boxes(np.zeros_like(d), d, np.inf, 0.0, boxes_c)]] = True
     return _dilate(need, margin)
 
 

@@ -43,6 +43,7 @@ import time
 
 import numpy as np
 
+from texval.reference.mitsuba_kit import to_np
 from texval.reference.mitsuba_kit import ObjectIds  # noqa: F401 (re-exported: the one shape-id table)
 from texval.scenes.model import Scene
 
@@ -70,7 +71,7 @@ def has_opacity(scene: Scene) -> bool:
 # -- helpers ------------------------------------------------------------------
 def _np3(v) -> np.ndarray:
     """A Mitsuba 3-vector array as numpy (N, 3) float32."""
-    return np.ascontiguousarray(np.array(v, dtype=np.float32).T)
+    return np.ascontiguousarray(to_np(v, np.float32).T)
 
 
 def _ray(mi, o: np.ndarray, d: np.ndarray, maxt: np.ndarray):
@@ -93,7 +94,7 @@ def make_ray(mi, o: np.ndarray, d: np.ndarray, maxt: np.ndarray):
 def rays_numpy(ray):
     """``(o, d, maxt)`` of a ``mi.Ray3f`` as numpy: (N, 3), (N, 3), (N,) float32."""
     o, d = _np3(ray.o), _np3(ray.d)
-    maxt = np.broadcast_to(np.array(ray.maxt, dtype=np.float32), (len(o),)).copy()
+    maxt = np.broadcast_to(to_np(ray.maxt, np.float32), (len(o),)).copy()
     return o, d, maxt
 
 
@@ -164,9 +165,9 @@ def primary_surface(mi, ms, o, d, maxt, *, rng=None, emission=None, max_layers: 
     """
     import drjit as dr
 
-    o = np.array(o, dtype=np.float32)
-    d = np.array(d, dtype=np.float32)
-    maxt = np.array(maxt, dtype=np.float32)
+    o = to_np(o, np.float32)
+    d = to_np(d, np.float32)
+    maxt = to_np(maxt, np.float32)
     n = len(o)
     fo, fd, fmaxt = o.copy(), d.copy(), maxt.copy()
     trans = np.zeros(n, dtype=np.float32)
@@ -183,10 +184,10 @@ def primary_surface(mi, ms, o, d, maxt, *, rng=None, emission=None, max_layers: 
         if emission is not None:
             outs.append(si.emitter(ms).eval(si, valid_dr))
         dr.eval(*outs)
-        valid = np.array(valid_dr, dtype=bool)
-        t = np.nan_to_num(np.array(t_dr, dtype=np.float32))
+        valid = to_np(valid_dr, bool)
+        t = np.nan_to_num(to_np(t_dr, np.float32))
         if emission is not None:
-            emission[idx] += np.nan_to_num(np.array(outs[-1], dtype=np.float64).T)
+            emission[idx] += np.nan_to_num(to_np(outs[-1], np.float64).T)
         fo[idx], fd[idx], fmaxt[idx], trans[idx] = co, cd, cm, t
         if rng is None:
             cont = valid & (t > VISIBLE_TRANSMISSION)
@@ -195,7 +196,7 @@ def primary_surface(mi, ms, o, d, maxt, *, rng=None, emission=None, max_layers: 
         if layer == max_layers - 1 or not cont.any():
             break
         no = _np3(nray.o)[cont]
-        tt = np.array(si.t, dtype=np.float32)[cont]
+        tt = to_np(si.t, np.float32)[cont]
         idx, co, cd = idx[cont], no, cd[cont]
         cm = np.maximum(cm[cont] - tt, 0.0).astype(np.float32)
     return fo, fd, fmaxt, trans
@@ -252,12 +253,12 @@ def transmittance(mi, shadow_scene, o, d, maxt, target, *, opacity_objects=None,
             sid = ids.raw(si)
             outs.append(sid)
         dr.eval(*outs)
-        valid = np.array(valid_dr, dtype=bool)
-        t = np.nan_to_num(np.array(t_dr, dtype=np.float32))
+        valid = to_np(valid_dr, bool)
+        t = np.nan_to_num(to_np(t_dr, np.float32))
         hit = idx[valid]
         T[hit] *= t[valid]
         if opq:
-            oid = ids.lookup(np.array(sid), valid)
+            oid = ids.lookup(to_np(sid), valid)
             cut[idx[np.isin(oid, opq)]] = True
         cont = valid & (t > 0.0)
         if layer == max_layers - 1 or not cont.any():
@@ -315,10 +316,10 @@ def llvm_visibility_transparent(mi, scene: Scene, lights, origin, pixel_rays, *,
     fo, fd, fm, _ = primary_surface(mi, ms, o, d, maxt)
     si = ms.ray_intersect(_ray(mi, fo, fd, fm))
     valid_dr = si.is_valid()
-    valid = np.array(valid_dr, dtype=bool)
+    valid = to_np(valid_dr, bool)
     object_id = ObjectIds(mi, ms)(si, valid)
-    p = np.array(si.p, dtype=np.float64).T
-    nrm = np.array(si.n, dtype=np.float32).T.copy()
+    p = to_np(si.p, np.float64).T
+    nrm = to_np(si.n, np.float32).T.copy()
     opq = opacity_objects(scene)
     sids = ObjectIds(mi, shadow_scene) if shadow_scene is not None else None
     vis, extra = {}, {}
