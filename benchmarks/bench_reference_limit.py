@@ -108,24 +108,49 @@ def _bare(mi, sc, k):
 
 
 def _texval(sc, k):
-    from texval.reference import mitsuba_kit
-    from texval.reference.render import SUPERSAMPLE_STATS, render_reference
+    """texval's reference of ``sc``: its timings, its Mitsuba scene builds, the pixels adaptive V*_ss traced.
 
-    mitsuba_kit.release_scenes()
-    n0 = mitsuba_kit.BUILD_COUNT["n"]
-    t0 = time.perf_counter()
-    fr = render_reference(sc, shaded=False, supersample=k, depth_complexity=True, adaptive=True)
-    out = {"total_adaptive": _ms(t0), "visibility": fr.timing_ms["visibility"],
-           "supersample_adaptive": fr.timing_ms.get("supersample", 0.0), "caster_count": fr.timing_ms.get("caster_count", 0.0),
-           "builds": mitsuba_kit.BUILD_COUNT["n"] - n0, "traced": SUPERSAMPLE_STATS.get("traced"),
-           "pixels": SUPERSAMPLE_STATS.get("pixels")}
-    fr = render_reference(sc, shaded=False, supersample=k, depth_complexity=False, adaptive=False)
-    out["supersample_full"] = fr.timing_ms.get("supersample", 0.0)
-    t0 = time.perf_counter()
-    mitsuba_kit.release_scenes()
+    Works on older versions of texval too (no ``adaptive`` argument: the
+    full grid only), so that the same benchmark gives the table before a change.
+    """
+    import inspect
+
+    from texval.reference import mitsuba_kit
+    from texval.reference import render as rr
     from texval.reference.variants import mitsuba
 
-    mitsuba_kit.built_scene(mitsuba(), sc, sc.camera.position)
+    mi = mitsuba()
+    builds = {"n": 0}
+    load = mi.load_dict
+
+    def counting(d, *a, **kw):
+        if isinstance(d, dict) and d.get("type") == "scene":
+            builds["n"] += 1
+        return load(d, *a, **kw)
+
+    has_adaptive = "adaptive" in inspect.signature(rr.render_reference).parameters
+    release = getattr(mitsuba_kit, "release_scenes", lambda: None)
+    release()
+    mi.load_dict = counting
+    try:
+        kw = {"adaptive": True} if has_adaptive else {}
+        t0 = time.perf_counter()
+        fr = rr.render_reference(sc, shaded=False, supersample=k, depth_complexity=True, **kw)
+        out = {"total_adaptive": _ms(t0), "visibility": fr.timing_ms["visibility"],
+               "supersample_adaptive": fr.timing_ms.get("supersample", 0.0) if has_adaptive else None,
+               "caster_count": fr.timing_ms.get("caster_count", 0.0), "builds": builds["n"]}
+        stats = getattr(rr, "SUPERSAMPLE_STATS", {})
+        out["traced"], out["pixels"] = stats.get("traced"), stats.get("pixels")
+        fr = rr.render_reference(sc, shaded=False, supersample=k, depth_complexity=False,
+                                 **({"adaptive": False} if has_adaptive else {}))
+        out["supersample_full"] = fr.timing_ms.get("supersample", 0.0)
+    finally:
+        mi.load_dict = load
+    release()
+    from texval.reference.convert import to_mitsuba_dict
+
+    t0 = time.perf_counter()
+    mi.load_dict(to_mitsuba_dict(mi, sc, sc.camera.position, lights=False, sensor=False))
     out["build"] = _ms(t0)
     return out
 
@@ -140,8 +165,9 @@ def child(name, size, k, repeat):
     sc = _scene(name, size)
     res["first"] = {"bare": _bare(mi, sc, k), "texval": _texval(sc, k)}
     runs = [{"bare": _bare(mi, sc, k), "texval": _texval(sc, k)} for _ in range(max(1, repeat))]
-    res["warm"] = {side: {key: statistics.median(r[side][key] for r in runs) for key in runs[0][side]
-                          if isinstance(runs[0][side][key], (int, float))} for side in ("bare", "texval")}
+    res["warm"] = {side: {key: (statistics.median(r[side][key] for r in runs)
+                                if isinstance(runs[0][side][key], (int, float)) else None) for key in runs[0][side]}
+                   for side in ("bare", "texval")}
     return res
 
 
@@ -165,6 +191,10 @@ def _compare(name, size_note):
     return {"cold_ms": t[0], "warm_ms": t[1], "cold_over_warm": t[0] / t[1]}
 
 
+def _sub(a, b):
+    return None if a is None or b is None else a - b
+
+
 def _table(name, size, k, off, on):
     b_off, t_off = off["first"]["bare"], off["first"]["texval"]
     b_on, t_on = on["first"]["bare"], on["first"]["texval"]
@@ -176,7 +206,7 @@ def _table(name, size, k, off, on):
         ("kernel compilation (cache off - on), 1 a pixel", b_off["traverse_1"] - b_on["traverse_1"],
          t_off["visibility"] - t_on["visibility"], None, None),
         (f"kernel compilation (cache off - on), {k}x{k}", b_off["traverse_grid"] - b_on["traverse_grid"],
-         t_off["supersample_adaptive"] - t_on["supersample_adaptive"], None, None),
+         _sub(t_off["supersample_adaptive"], t_on["supersample_adaptive"]), None, None),
         ("traversal, 1 a pixel", b_on["traverse_1"], None, bw["traverse_1"], None),
         (f"traversal, {k}x{k}", b_on["traverse_grid"], None, bw["traverse_grid"], None),
         ("readback to numpy, 1 a pixel", b_on["readback_1"], None, bw["readback_1"], None),
@@ -189,8 +219,8 @@ def _table(name, size, k, off, on):
          tw["supersample_adaptive"]),
         ("caster counting (bare: 1 a pixel)", b_on["total_1"], t_on["caster_count"], bw["total_1"], tw["caster_count"]),
     ]
-    print(f"\n{name} {size} px high, K={k}: texval built {t_on['builds']} Mitsuba scene(s); adaptive V*_ss traced "
-          f"{t_on['traced']} of {t_on['pixels']} pixels")
+    print(f"\n{name} {size} px high, K={k}: texval built {t_on['builds']} Mitsuba scene(s) for visibility, V*_ss and "
+          f"caster counts; adaptive V*_ss traced {t_on['traced']} of {t_on['pixels']} pixels")
     print(f"{'stage':52s} {'bare cold':>10s} {'texval cold':>12s} {'ratio':>6s} {'bare warm':>10s} {'texval warm':>12s} {'ratio':>6s}")
 
     def f(x):
@@ -203,10 +233,13 @@ def _table(name, size, k, off, on):
         print(f"{lab:52s} {f(bc)} {f(tc):>12s} {r(bc, tc)} {f(bwv)} {f(twv):>12s} {r(bwv, twv)}")
     bare_full = b_on["build"] + b_on["total_1"] + b_on["total_grid"]
     ref_full = t_on["visibility"] + t_on["supersample_full"] + t_on["caster_count"]
-    ref_adapt = t_on["visibility"] + t_on["supersample_adaptive"] + t_on["caster_count"]
-    targets = {"reference_full_over_bare": ref_full / bare_full, "reference_adaptive_over_bare": ref_adapt / bare_full}
-    print(f"targets (cold process, kernel cache on): reference* with the full grid / bare = {targets['reference_full_over_bare']:.2f} "
-          f"(target <= 2); adaptive / bare = {targets['reference_adaptive_over_bare']:.2f} (target <= 1.5)")
+    targets = {"reference_full_over_bare": ref_full / bare_full}
+    msg = f"targets (cold process, kernel cache on): reference* with the full grid / bare = {ref_full / bare_full:.2f} (target <= 2)"
+    if t_on["supersample_adaptive"] is not None:
+        ref_adapt = t_on["visibility"] + t_on["supersample_adaptive"] + t_on["caster_count"]
+        targets["reference_adaptive_over_bare"] = ref_adapt / bare_full
+        msg += f"; adaptive / bare = {ref_adapt / bare_full:.2f} (target <= 1.5)"
+    print(msg)
     return targets
 
 

@@ -194,7 +194,7 @@ class AreaEstimator:
         import drjit as dr
 
         from texval.reference.dr_rays import first_surface
-        from texval.reference.mitsuba_kit import built_scene, camera_sensor, pixel_rays
+        from texval.reference.mitsuba_kit import built_scene, camera_sensor, from_np, pixel_rays
         from texval.reference.transparency import ObjectIds, has_opacity
 
         t0 = time.perf_counter()
@@ -217,10 +217,10 @@ class AreaEstimator:
         # a mask BSDF's eval carries the opacity factor 1 - t; the visible surface is drawn opaque (U* divides it out)
         self._unmask = dr.rcp(dr.maximum(1.0 - t_null, 1e-12))
         ids = ObjectIds(mi, ms)
-        lut = mi.Int32(ids.lut)
+        lut = from_np(mi.Int32, ids.lut, np.int32)
         valid = si.is_valid()
         oid = dr.select(valid, dr.gather(mi.Int32, lut, dr.minimum(ids.raw(si), len(ids.lut) - 1)), -1)
-        receiving = mi.Bool(np.asarray(scene.receiver_objects(), dtype=bool))
+        receiving = from_np(mi.Bool, scene.receiver_objects(), bool)
         self.receiving = valid & dr.gather(mi.Bool, receiving, mi.UInt32(dr.maximum(oid, 0)))
         dr.eval(si, oid, self.receiving, self._unmask)
         self.si = si

@@ -55,6 +55,22 @@ def to_np(x, dtype=None) -> np.ndarray:
     return np.array(f() if f is not None else x, dtype=dtype)
 
 
+def from_np(cls, a, dtype):
+    """A Dr.Jit array of type ``cls`` (``mi.Float``, ``mi.UInt32``, ``mi.Bool``...) from a 1-D numpy array.
+
+    Through a 64-byte-aligned copy: Dr.Jit uses a numpy buffer in place and
+    writes its alignment into the kernel's code, so kernels fed from numpy
+    buffers of varying alignment are compiled again on every call (no hit
+    in the kernel cache, in memory or on disk); aligned, they are found.
+    """
+    a = np.ascontiguousarray(a, dtype=dtype).reshape(-1)
+    buf = np.empty(a.nbytes + 64, np.uint8)
+    off = (-buf.ctypes.data) % 64
+    out = buf[off:off + a.nbytes].view(a.dtype)
+    out[...] = a
+    return cls(out)
+
+
 def release_scenes() -> None:
     """Forget every Mitsuba scene that :func:`built_scene` holds."""
     _BUILT.clear()
@@ -113,7 +129,7 @@ def pixel_rays(mi, sensor, w: int, h: int, index=None):
     if index is None:
         idx = dr.arange(mi.UInt32, w * h)
     else:
-        idx = mi.UInt32(np.ascontiguousarray(index, dtype=np.uint32))
+        idx = from_np(mi.UInt32, index, np.uint32)
     i = idx % w
     j = idx // w
     film = mi.Point2f((mi.Float(i) + 0.5) / w, (mi.Float(j) + 0.5) / h)

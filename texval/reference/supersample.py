@@ -250,27 +250,31 @@ def _rays_meet_boxes(o, d, tmax, grow, boxes) -> np.ndarray:
     """Whether each ray ``o + t d``, 0 <= t <= tmax, meets one of the boxes grown by ``grow``, (N,) bool.
 
     ``boxes`` holds ``(lo, hi, skip)``: the box's corners and the rays
-    (N,) bool that leave it out. Dr.Jit's slab test
-    (``mi.BoundingBox3f.ray_intersect``) in float32: the caller passes
+    (N,) bool that leave it out. The slab test in Dr.Jit, float32: the caller passes
     camera-relative coordinates and a ``grow`` that covers float32's
     rounding.
     """
     import drjit as dr
 
+    from texval.reference.mitsuba_kit import from_np
     from texval.reference.variants import mitsuba
 
     mi = mitsuba()
     n = len(o)
-    O = mi.Point3f(*(np.ascontiguousarray(o[:, c], np.float32) for c in range(3)))
-    D = mi.Vector3f(*(np.ascontiguousarray(d[:, c], np.float32) for c in range(3)))
-    G = mi.Float(np.broadcast_to(np.asarray(grow, np.float32), (n,)).copy())
-    ray = mi.Ray3f(O, D)
-    tm = float(tmax)
-    met = mi.Bool(np.zeros(n, bool))
+    O = [from_np(mi.Float, o[:, c], np.float32) for c in range(3)]
+    R = [dr.rcp(from_np(mi.Float, d[:, c], np.float32)) for c in range(3)]
+    G = from_np(mi.Float, np.broadcast_to(np.asarray(grow, np.float32), (n,)), np.float32)
+    tm = mi.Float(float(tmax))
+    met = dr.zeros(mi.Bool, n)
     for lo, hi, skip in boxes:
-        box = mi.BoundingBox3f(mi.Point3f(*[float(v) for v in lo]) - G, mi.Point3f(*[float(v) for v in hi]) + G)
-        hit, mint, maxt = box.ray_intersect(ray)
-        met |= hit & (maxt >= 0.0) & (mint <= tm) & ~mi.Bool(np.ascontiguousarray(skip, bool))
+        tn, tf = mi.Float(0.0), mi.Float(tm)
+        for c in range(3):
+            # the slab test; a zero direction gives +-inf (or NaN at the slab's face: then dr.minimum/maximum keep the other)
+            t1 = (mi.Float(float(lo[c])) - G - O[c]) * R[c]
+            t2 = (mi.Float(float(hi[c])) + G - O[c]) * R[c]
+            tn = dr.maximum(tn, dr.minimum(t1, t2))
+            tf = dr.minimum(tf, dr.maximum(t1, t2))
+        met |= (tn <= tf) & ~from_np(mi.Bool, skip, bool)
     dr.eval(met)
     return met.numpy().astype(bool)
 

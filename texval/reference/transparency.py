@@ -77,10 +77,13 @@ def _np3(v) -> np.ndarray:
 def _ray(mi, o: np.ndarray, d: np.ndarray, maxt: np.ndarray):
     import drjit as dr
 
+    from texval.reference.mitsuba_kit import from_np
+
+    o, d = np.asarray(o), np.asarray(d)
     return mi.Ray3f(
-        mi.Point3f(np.ascontiguousarray(o.T)),
-        mi.Vector3f(np.ascontiguousarray(d.T)),
-        mi.Float(np.ascontiguousarray(maxt, dtype=np.float32)),
+        mi.Point3f(*(from_np(mi.Float, o[:, c], np.float32) for c in range(3))),
+        mi.Vector3f(*(from_np(mi.Float, d[:, c], np.float32) for c in range(3))),
+        from_np(mi.Float, maxt, np.float32),
         mi.Float(0.0),
         dr.zeros(mi.Color0f),
     )
