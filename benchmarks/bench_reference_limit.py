@@ -191,6 +191,26 @@ def _compare(name, size_note):
     return {"cold_ms": t[0], "warm_ms": t[1], "cold_over_warm": t[0] / t[1]}
 
 
+def big_scene(folder, n=32, subdivisions=7, size=512):
+    """A TOML scene of a spot light over a floor and ``n`` icospheres of ``subdivisions`` (32 of 7: 10.5 M triangles)."""
+    from pathlib import Path
+
+    lines = ['format = 1', f'name = "big_{n}_{subdivisions}"', 'description = "floor and icospheres under a spot light"', '',
+             '[camera]', 'position = [0.0, 7.0, 9.0]', 'look_at = [0.0, 0.0, 0.0]', 'fov_y = 45.0',
+             f'resolution = [{size}, {size}]', '', '[[lights]]', 'type = "spot"', 'position = [2.0, 8.0, 3.0]',
+             'look_at = [0.0, 0.0, 0.0]', 'cutoff = 50.0', 'intensity = [60.0, 60.0, 60.0]', '',
+             '[materials.grey]', 'type = "diffuse"', 'albedo = [0.7, 0.7, 0.7]', '',
+             '[[objects]]', 'shape = "plane"', 'size = [14.0, 14.0]', 'material = "grey"']
+    cols = 8
+    for i in range(n):
+        x, z = (i % cols - (cols - 1) / 2) * 1.3, (i // cols - (n // cols - 1) / 2) * 1.3
+        lines += ['', '[[objects]]', 'shape = "sphere"', 'radius = 0.5', f'subdivisions = {subdivisions}',
+                  f'translate = [{x:.3f}, 0.6, {z:.3f}]', 'material = "grey"']
+    p = Path(folder) / f"big_{n}_{subdivisions}.toml"
+    p.write_text("\n".join(lines) + "\n")
+    return str(p)
+
+
 def _sub(a, b):
     return None if a is None or b is None else a - b
 
@@ -252,6 +272,7 @@ def main(argv=None) -> int:
     ap.add_argument("--compare", action="store_true", help="also time whole texval compare processes, cold and warm")
     ap.add_argument("--tiny", action="store_true", help="32 px spot_cube, K=2, one repeat (smoke test)")
     ap.add_argument("--json", help="write the measurements to this file")
+    ap.add_argument("--big", metavar="N,S", help="also a generated scene of N icospheres of subdivision S (32,7: 10.5 M triangles)")
     ap.add_argument("--child", help=argparse.SUPPRESS)
     a = ap.parse_args(argv)
     if a.child:
@@ -261,7 +282,10 @@ def main(argv=None) -> int:
         a.scenes, a.size, a.k, a.repeat = ["spot_cube"], 32, 2, 1
     print(f"load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} CPUs (only ratios within this run mean anything)")
     result = {}
-    with tempfile.TemporaryDirectory() as warm_dir:
+    with tempfile.TemporaryDirectory() as warm_dir, tempfile.TemporaryDirectory() as scene_dir:
+        if a.big:
+            n, sub = (int(v) for v in a.big.split(","))
+            a.scenes = list(a.scenes) + [big_scene(scene_dir, n, sub, a.size)]
         for name in a.scenes:
             with tempfile.TemporaryDirectory() as cold_dir:
                 off = _run_child(name, a.size, a.k, a.repeat, cold_dir)
@@ -273,6 +297,10 @@ def main(argv=None) -> int:
                 result[name]["compare"] = c
                 print(f"texval compare {name} --json as a process: cold {c['cold_ms']:.0f} ms, warm {c['warm_ms']:.0f} ms, "
                       f"cold / warm = {c['cold_over_warm']:.2f} (target <= 2)")
+                b = on["first"]["bare"]
+                bare = b["build"] + b["total_1"] + b["total_grid"] + on["import_ms"]
+                print(f"  cold compare / (Mitsuba import + one scene build + bare 1 and {a.k}x{a.k} ray queries) = "
+                      f"{c['cold_ms'] / bare:.2f} (target <= 2 on the 10.5 M-triangle scene)")
     print(f"load average {os.getloadavg()[0]:.2f}")
     if a.json:
         with open(a.json, "w") as fh:
