@@ -27,6 +27,16 @@ V*_ss (``extra["visibility_ss"]``, float32 (H, W))
     sub-sample counts, V*_ss is NaN. ``extra["visibility_ss_weight"]`` is
     the share of the K*K sub-samples that counted (0 to 1).
 
+Adaptive V*_ss (:func:`adaptive_pixels`, the default of ``render_reference``)
+    The K x K grid is traced only for the pixels whose V*_ss can differ
+    from V*: a non-uniform 3 x 3 neighbourhood, a caster's grown bounding
+    box met by the centre's shadow ray (casters thinner than a pixel), an
+    object's grown box met by the camera ray (objects thinner than a
+    pixel), the image border, and a margin of :data:`ADAPTIVE_MARGIN`
+    pixels. The sub-samples of those pixels are the same rays as in the
+    full grid (:func:`subsample_index`, ``pixel_rays(..., index)``), so
+    their V*_ss is the full grid's; the others get V*_ss = V*.
+
 Caster count (``extra["caster_count"]``, int8 (H, W))
     The number of distinct shadow-casting objects that the pixel-centre
     shadow ray passes between the receiver and the light (for spot and point
