@@ -272,6 +272,7 @@ def main(argv=None) -> int:
     ap.add_argument("--compare", action="store_true", help="also time whole texval compare processes, cold and warm")
     ap.add_argument("--tiny", action="store_true", help="32 px spot_cube, K=2, one repeat (smoke test)")
     ap.add_argument("--json", help="write the measurements to this file")
+    ap.add_argument("--big-only", action="store_true", help="with --big: leave the library scenes out")
     ap.add_argument("--big", metavar="N,S", help="also a generated scene of N icospheres of subdivision S (32,7: 10.5 M triangles)")
     ap.add_argument("--child", help=argparse.SUPPRESS)
     a = ap.parse_args(argv)
@@ -285,7 +286,7 @@ def main(argv=None) -> int:
     with tempfile.TemporaryDirectory() as warm_dir, tempfile.TemporaryDirectory() as scene_dir:
         if a.big:
             n, sub = (int(v) for v in a.big.split(","))
-            a.scenes = list(a.scenes) + [big_scene(scene_dir, n, sub, a.size)]
+            a.scenes = ([] if a.big_only else list(a.scenes)) + [big_scene(scene_dir, n, sub, a.size)]
         for name in a.scenes:
             with tempfile.TemporaryDirectory() as cold_dir:
                 off = _run_child(name, a.size, a.k, a.repeat, cold_dir)
