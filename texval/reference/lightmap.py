@@ -44,7 +44,7 @@ from pathlib import Path
 
 import numpy as np
 
-from texval.reference.mitsuba_kit import to_np
+from texval.reference.mitsuba_kit import from_np, to_np
 from texval.errors import OptionError
 from texval.reference.cache import read_entry, write_entry
 from texval.scenes.model import Scene, SceneObject
@@ -290,8 +290,8 @@ def bake_lightmap(scene: Scene, obj_index: int, texels_per_metre: float) -> Ligh
     n = layout.normal[cov].astype(np.float32)
     npts = len(p)
     it = dr.zeros(mi.SurfaceInteraction3f, npts)
-    it.p = mi.Point3f(np.ascontiguousarray(p.T))
-    it.n = mi.Normal3f(np.ascontiguousarray(n.T))
+    it.p = mi.Point3f(*(from_np(mi.Float, p[:, c], np.float32) for c in range(3)))
+    it.n = mi.Normal3f(*(from_np(mi.Float, n[:, c], np.float32) for c in range(3)))
     it.sh_frame = mi.Frame3f(it.n)
     e_tot = np.zeros((npts, 3))
     for i, lt in enumerate(scene.lights):

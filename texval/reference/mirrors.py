@@ -60,7 +60,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from texval.reference.mitsuba_kit import to_np
+from texval.reference.mitsuba_kit import from_np, to_np
 from texval.errors import TexvalError
 from texval.reference.convert import to_mitsuba_dict
 from texval.reference.mitsuba_kit import ObjectIds, pixel_rays, shadow_scene
@@ -215,7 +215,8 @@ def environment_reference(scene: Scene, capture, directions) -> np.ndarray:
     d = np.asarray(directions, np.float64).reshape(-1, 3)
     d = d / np.linalg.norm(d, axis=1, keepdims=True)
     o = np.broadcast_to(np.asarray(capture, np.float64) - origin, d.shape)
-    ray = mi.Ray3f(mi.Point3f(np.ascontiguousarray(o.T, dtype=np.float32)), mi.Vector3f(np.ascontiguousarray(d.T, dtype=np.float32)))
+    ray = mi.Ray3f(mi.Point3f(*(from_np(mi.Float, o[:, c], np.float32) for c in range(3))),
+                   mi.Vector3f(*(from_np(mi.Float, d[:, c], np.float32) for c in range(3))))
     si = shader.ms.ray_intersect(ray)
     le = shader.radiance(si, si.is_valid())
     dr.eval(le)
