@@ -101,6 +101,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from texval.reference.mitsuba_kit import to_np
 from texval.errors import OptionError, TexvalError
 from texval.scenes.model import Scene, is_area_light
 
@@ -192,9 +193,8 @@ class AreaEstimator:
     def __init__(self, mi, scene: Scene, origin=None):
         import drjit as dr
 
-        from texval.reference.convert import to_mitsuba_dict
         from texval.reference.dr_rays import first_surface
-        from texval.reference.mitsuba_kit import pixel_rays
+        from texval.reference.mitsuba_kit import built_scene, camera_sensor, from_np, pixel_rays
         from texval.reference.transparency import ObjectIds, has_opacity
 
         t0 = time.perf_counter()
@@ -203,55 +203,40 @@ class AreaEstimator:
         self.opacity = has_opacity(scene)
         # the scene construction of render_reference's visibility passes: real
         # BSDFs (masks) only where opacity maps need them
-        override = None if self.opacity else {"type": "diffuse"}
-        ms = mi.load_dict(to_mitsuba_dict(mi, scene, self.origin, lights=False, sensor=True, material_override=override))
+        ms = built_scene(mi, scene, self.origin)  # shared with the other passes (real BSDFs: ray queries ignore them)
         casters = [o.index for o in scene.objects if o.casts_shadows]
         if len(casters) == len(scene.objects):
             self.casters = ms
         elif casters:
-            self.casters = mi.load_dict(
-                to_mitsuba_dict(mi, scene, self.origin, objects=casters, lights=False, sensor=False, material_override=override)
-            )
+            self.casters = built_scene(mi, scene, self.origin, objects=casters)
         else:
             self.casters = None
         w, h = scene.camera.width, scene.camera.height
         self.w, self.h = w, h
-        si, t_null = first_surface(mi, ms, pixel_rays(mi, ms.sensors()[0], w, h), opacity=self.opacity)
+        si, t_null = first_surface(mi, ms, pixel_rays(mi, camera_sensor(mi, scene, self.origin), w, h), opacity=self.opacity)
         # a mask BSDF's eval carries the opacity factor 1 - t; the visible surface is drawn opaque (U* divides it out)
         self._unmask = dr.rcp(dr.maximum(1.0 - t_null, 1e-12))
         ids = ObjectIds(mi, ms)
-        lut = mi.Int32(ids.lut)
+        lut = from_np(mi.Int32, ids.lut, np.int32)
         valid = si.is_valid()
         oid = dr.select(valid, dr.gather(mi.Int32, lut, dr.minimum(ids.raw(si), len(ids.lut) - 1)), -1)
-        receiving = mi.Bool(np.asarray(scene.receiver_objects(), dtype=bool))
+        receiving = from_np(mi.Bool, scene.receiver_objects(), bool)
         self.receiving = valid & dr.gather(mi.Bool, receiving, mi.UInt32(dr.maximum(oid, 0)))
         dr.eval(si, oid, self.receiving, self._unmask)
         self.si = si
-        valid_np = np.array(valid, dtype=bool)
-        p = np.array(si.p, dtype=np.float64).T + self.origin
+        valid_np = to_np(valid, bool)
+        p = to_np(si.p, np.float64).T + self.origin
         p[~valid_np] = np.nan
-        n = np.array(si.n, dtype=np.float32).T.copy()
+        n = to_np(si.n, np.float32).T.copy()
         n[~valid_np] = 0.0
         self.position = p.reshape(h, w, 3)
         self.normal = n.reshape(h, w, 3)
-        self.object_id = np.array(oid, dtype=np.int32).reshape(h, w)
+        self.object_id = to_np(oid, np.int32).reshape(h, w)
         self.primary_ms = (time.perf_counter() - t0) * 1e3
-        self._rays = None if self.opacity else pixel_rays(mi, ms.sensors()[0], w, h)
-        self._shading_si = si if self.opacity else None  # with opacity maps ms has the real BSDFs already
+        self._shading_si = si  # the shared scene has the real BSDFs
 
     def shading_si(self):
-        """The pixels' surface interactions in a scene with the real BSDFs (U*'s ``bsdf.eval``), built once."""
-        if self._shading_si is None:
-            import drjit as dr
-
-            from texval.reference.convert import to_mitsuba_dict
-
-            mi = self.mi
-            real = mi.load_dict(to_mitsuba_dict(mi, self.scene, self.origin, lights=False, sensor=True))
-            si = real.ray_intersect(self._rays)
-            dr.eval(si)
-            self._shading_scene = real  # the BSDF pointers of si live as long as their scene
-            self._shading_si = si
+        """The pixels' surface interactions with the real BSDFs (U*'s ``bsdf.eval``): those of the shared scene."""
         return self._shading_si
 
     def estimate(self, index: int, *, samples: int = DEFAULT_SAMPLES, seed: int = 0, unshadowed: bool = False) -> AreaVisibility:
@@ -329,9 +314,9 @@ class AreaEstimator:
             e2 = dr.block_sum(dr.square(X - dr.gather(mi.Float, R, local) * Y), K)
             var = dr.select(lit, e2 * (K / (K - 1.0)) / dr.square(SY), 0.0)
             dr.eval(R, var, lit)
-            vis[start : start + m] = np.array(R, dtype=np.float32)
-            err[start : start + m] = np.sqrt(np.maximum(np.array(var, dtype=np.float64), 0.0))
-            rec[start : start + m] = np.array(lit, dtype=bool)
+            vis[start : start + m] = to_np(R, np.float32)
+            err[start : start + m] = np.sqrt(np.maximum(to_np(var, np.float64), 0.0))
+            rec[start : start + m] = to_np(lit, bool)
             if unshadowed:
                 # batch means U_k = U / n_b; U* their mean, its variance sum (U_k - U*)^2 / (K (K - 1))
                 Uk = U / float(nb)
@@ -340,8 +325,8 @@ class AreaEstimator:
                 Uv = mi.Color3f(*[dr.block_sum(dr.square(dev[c]), K) / (K * (K - 1.0)) for c in range(3)])
                 Um, Uv = dr.select(lit, Um, 0.0), dr.select(lit, Uv, 0.0)
                 dr.eval(Um, Uv)
-                U_out[start : start + m] = np.array(Um, dtype=np.float32).T
-                U_err[start : start + m] = np.sqrt(np.maximum(np.array(Uv, dtype=np.float64).T, 0.0))
+                U_out[start : start + m] = to_np(Um, np.float32).T
+                U_err[start : start + m] = np.sqrt(np.maximum(to_np(Uv, np.float64).T, 0.0))
         t = (time.perf_counter() - t0) * 1e3
         hw = (self.h, self.w)
         return AreaVisibility(

@@ -44,6 +44,7 @@ from pathlib import Path
 
 import numpy as np
 
+from texval.reference.mitsuba_kit import from_np, to_np
 from texval.errors import OptionError
 from texval.reference.cache import read_entry, write_entry
 from texval.scenes.model import Scene, SceneObject
@@ -289,8 +290,8 @@ def bake_lightmap(scene: Scene, obj_index: int, texels_per_metre: float) -> Ligh
     n = layout.normal[cov].astype(np.float32)
     npts = len(p)
     it = dr.zeros(mi.SurfaceInteraction3f, npts)
-    it.p = mi.Point3f(np.ascontiguousarray(p.T))
-    it.n = mi.Normal3f(np.ascontiguousarray(n.T))
+    it.p = mi.Point3f(*(from_np(mi.Float, p[:, c], np.float32) for c in range(3)))
+    it.n = mi.Normal3f(*(from_np(mi.Float, n[:, c], np.float32) for c in range(3)))
     it.sh_frame = mi.Frame3f(it.n)
     e_tot = np.zeros((npts, 3))
     for i, lt in enumerate(scene.lights):
@@ -299,7 +300,7 @@ def bake_lightmap(scene: Scene, obj_index: int, texels_per_metre: float) -> Ligh
         cos = dr.maximum(dr.dot(it.n, ds.d), 0.0)
         e = wt * cos
         dr.eval(e)
-        e = np.nan_to_num(np.array(e, dtype=np.float64).T)
+        e = np.nan_to_num(to_np(e, np.float64).T)
         if lt.casts_shadows and casters:
             live = np.flatnonzero(np.any(e > 0, axis=1))
             T = np.zeros(npts)
