@@ -46,6 +46,7 @@ import time
 
 import numpy as np
 
+from texval.reference.mitsuba_kit import to_np
 from texval.scenes.model import Scene, is_area_light
 
 #: Most lanes (pixels x samples) traced in one kernel.
@@ -70,7 +71,8 @@ class DirectEstimator:
     """
 
     def __init__(self, mi, scene: Scene):
-        from texval.reference.convert import area_light_scene, to_mitsuba_dict
+        from texval.reference.convert import area_light_scene
+        from texval.reference.mitsuba_kit import built_scene
         from texval.reference.transparency import has_opacity
 
         self.mi, self.scene = mi, scene
@@ -78,12 +80,12 @@ class DirectEstimator:
         self.opacity = has_opacity(scene)
         self.emission = any(scene.material_of(o).type == "emissive" for o in scene.objects)
         delta = [i for i, lt in enumerate(scene.lights) if not is_area_light(lt)]
-        self.ms = mi.load_dict(to_mitsuba_dict(mi, scene, self.origin, lights=delta, sensor=True))
+        self.ms = built_scene(mi, scene, self.origin)  # shared: real BSDFs, the delta lights' emitters light{i}
         casters = [o.index for o in scene.objects if o.casts_shadows]
         if len(casters) == len(scene.objects):
             self.casters = self.ms
         elif casters:
-            self.casters = mi.load_dict(to_mitsuba_dict(mi, scene, self.origin, objects=casters, lights=False, sensor=False))
+            self.casters = built_scene(mi, scene, self.origin, objects=casters)
         else:
             self.casters = None
         byid = {e.id(): e for e in self.ms.emitters()}
@@ -148,13 +150,14 @@ class DirectEstimator:
         import drjit as dr
 
         from texval.reference.dr_rays import rng, walk_surface
+        from texval.reference.mitsuba_kit import camera_sensor
 
         mi, scene = self.mi, self.scene
         w, h = scene.camera.width, scene.camera.height
         npix = w * h
         spp = int(spp)
         per_chunk = max(1, MAX_LANES // spp)
-        sensor = self.ms.sensors()[0]
+        sensor = camera_sensor(mi, self.scene, self.origin)
         out = np.zeros((npix, 3))
         for start in range(0, npix, per_chunk):
             m = min(per_chunk, npix - start)
@@ -172,7 +175,7 @@ class DirectEstimator:
             dr.eval(L)  # one kernel for the three channels (each block sum would otherwise trace its own)
             acc = mi.Color3f(dr.block_sum(L.x, spp), dr.block_sum(L.y, spp), dr.block_sum(L.z, spp)) / spp
             dr.eval(acc)
-            out[start : start + m] = np.array(acc, dtype=np.float64).T
+            out[start : start + m] = to_np(acc, np.float64).T
         return out
 
 

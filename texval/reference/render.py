@@ -81,9 +81,17 @@ import numpy as np
 from texval.conventions import light_space_depth, light_vectors
 from texval.errors import TexvalError
 from texval.reference.convert import make_mesh, sensor_dict, to_mitsuba_dict
-from texval.reference.mitsuba_kit import ObjectIds, pixel_rays
+from texval.reference.mitsuba_kit import ObjectIds, built_scene, camera_sensor, pixel_rays, to_np
 from texval.reference.mitsuba_kit import shadow_scene as caster_scene
-from texval.reference.supersample import block_visibility, caster_counts, check_supersample, supersampled_scene
+from texval.reference.supersample import (
+    adaptive_pixels,
+    block_visibility,
+    block_visibility_at,
+    caster_counts,
+    check_supersample,
+    subsample_index,
+    supersampled_scene,
+)
 from texval.reference.transparency import has_opacity, llvm_visibility_transparent
 from texval.reference.variants import mitsuba, versions
 from texval.results import Frame, LightFrame
@@ -131,7 +139,7 @@ def receiver_mask(scene: Scene, light, position: np.ndarray, normal: np.ndarray,
 
 def render_reference(scene: Scene, *, lights=None, shaded: bool = True, spp: int = 1, origin=None,
                      reference_samples: int | None = None, seed: int = 0,
-                     supersample: int = 0, depth_complexity: bool = False) -> Frame:
+                     supersample: int = 0, depth_complexity: bool = False, adaptive: bool = True) -> Frame:
     """Render the reference for ``scene``.
 
     Parameters
@@ -164,6 +172,11 @@ def render_reference(scene: Scene, *, lights=None, shaded: bool = True, spp: int
         K of the K x K sub-pixel grid of V*_ss (each light's
         ``extra["visibility_ss"]`` and ``extra["visibility_ss_weight"]``,
         :mod:`texval.reference.supersample`); 0 leaves them out.
+    adaptive : bool
+        Trace the K x K grid only for the pixels that
+        :func:`texval.reference.supersample.adaptive_pixels` flags (the
+        others get V*_ss = V*, as the full grid gives them); False traces
+        the whole grid (``scalar_rgb`` always does).
     depth_complexity : bool
         Count the casters along each pixel-centre shadow ray
         (``extra["caster_count"]``, ``llvm_ad_rgb`` only).
@@ -234,15 +247,19 @@ def render_reference(scene: Scene, *, lights=None, shaded: bool = True, spp: int
     if k >= 1 and delta:  # V*_ss of the delta lights (an area light's V* is already fractional)
         t0 = time.perf_counter()
         hi = supersampled_scene(scene, k)
-        if var == "scalar_rgb":
-            geo_hi, vis_hi, _ = _scalar_visibility(mi, hi, delta, origin)
+        if var == "scalar_rgb" or not adaptive:
+            if var == "scalar_rgb":
+                geo_hi, vis_hi, _ = _scalar_visibility(mi, hi, delta, origin)
+            else:
+                geo_hi, vis_hi, _, _ = _llvm_visibility(mi, hi, delta, origin)
+            for i in delta:
+                rec_hi = receiver_mask(hi, scene.lights[i], *geo_hi)
+                v_ss, wt = block_visibility(np.asarray(vis_hi[i]), rec_hi, geo_hi[2], object_id, k)
+                extra[i].update(visibility_ss=v_ss, visibility_ss_weight=wt)
+            del geo_hi, vis_hi
+            SUPERSAMPLE_STATS.update(pixels=int(object_id.size), traced=int(object_id.size))
         else:
-            geo_hi, vis_hi, _, _ = _llvm_visibility(mi, hi, delta, origin)
-        for i in delta:
-            rec_hi = receiver_mask(hi, scene.lights[i], *geo_hi)
-            v_ss, wt = block_visibility(np.asarray(vis_hi[i]), rec_hi, geo_hi[2], object_id, k)
-            extra[i].update(visibility_ss=v_ss, visibility_ss_weight=wt)
-        del geo_hi, vis_hi
+            _adaptive_supersample(mi, scene, hi, delta, origin, k, position, normal, object_id, vis, extra)
         timing["supersample"] = (time.perf_counter() - t0) * 1e3
     if depth_complexity and var != "scalar_rgb" and delta:
         t0 = time.perf_counter()
@@ -281,6 +298,32 @@ def render_reference(scene: Scene, *, lights=None, shaded: bool = True, spp: int
         meta={**versions(), "spp": spp, "integrator": SHADED_INTEGRATOR, "supersample": k, "shaded_lights": shaded_lights,
               **({"reference_samples": int(extra[area[0]]["samples"]), "seed": int(seed)} if area else {})},
     )
+
+
+#: Pixels of the last V*_ss (``pixels``) and those whose K x K grid was traced (``traced``).
+SUPERSAMPLE_STATS: dict = {}
+
+
+def _adaptive_supersample(mi, scene, hi, delta, origin, k, position, normal, object_id, vis, extra):
+    """V*_ss of the delta lights with the K x K grid traced only where :func:`adaptive_pixels` asks for it."""
+    recs = {i: receiver_mask(scene, scene.lights[i], position, normal, object_id) for i in delta}
+    need = adaptive_pixels(scene, delta, position, normal, object_id, vis, recs)
+    n = int(need.sum())
+    SUPERSAMPLE_STATS.update(pixels=int(object_id.size), traced=n)
+    geo_s = vis_s = None
+    if n:
+        geo_s, vis_s, _, _ = _llvm_visibility(mi, hi, delta, origin, index=subsample_index(need, k))
+    kk = k * k
+    for i in delta:
+        rec = recs[i]
+        v_ss = np.where(rec, np.asarray(vis[i]).astype(np.float64), np.nan).astype(np.float32)
+        wt = rec.astype(np.float32)
+        if n:
+            pos_s, nrm_s, oid_s = geo_s
+            rec_s = receiver_mask(hi, scene.lights[i], pos_s.reshape(n, kk, 3), nrm_s.reshape(n, kk, 3), oid_s.reshape(n, kk))
+            v_n, w_n = block_visibility_at(vis_s[i], rec_s, oid_s, object_id[need], k)
+            v_ss[need], wt[need] = v_n, w_n
+        extra[i].update(visibility_ss=v_ss, visibility_ss_weight=wt)
 
 
 #: Name of the shaded image's integrator in the reference frame's metadata.
@@ -365,9 +408,9 @@ def _llvm_direct(mi, scene: Scene) -> np.ndarray:
 
     origin = scene.camera.position
     w, h = scene.camera.width, scene.camera.height
-    ms = mi.load_dict(to_mitsuba_dict(mi, scene, origin, lights=True, sensor=True))
+    ms = built_scene(mi, scene, origin)
     shadow_scene = shadow_casters(mi, scene, ms)
-    ray = pixel_rays(mi, ms.sensors()[0], w, h)
+    ray = pixel_rays(mi, camera_sensor(mi, scene, origin), w, h)
     trans = None
     if has_opacity(scene):
         fo, fd, fm, trans = primary_surface(mi, ms, *rays_numpy(ray))
@@ -376,8 +419,8 @@ def _llvm_direct(mi, scene: Scene) -> np.ndarray:
     valid_dr = si.is_valid()
     emitted = si.emitter(ms).eval(si, valid_dr)
     dr.eval(valid_dr, emitted)
-    valid = np.array(valid_dr, dtype=bool)
-    out = np.nan_to_num(np.array(emitted, dtype=np.float64).T)
+    valid = to_np(valid_dr, bool)
+    out = np.nan_to_num(to_np(emitted, np.float64).T)
     out[~valid] = 0.0
     if valid.any():
         # a mask BSDF's eval carries the opacity factor (1 - t); the rasterizer
@@ -437,7 +480,7 @@ def direct_light_at(mi, scene: Scene, ms, shadow_scene, si, valid) -> np.ndarray
 
     origin = scene.camera.position
     opacity = has_opacity(scene)
-    vmask = np.array(valid, dtype=bool)
+    vmask = to_np(valid, bool)
     out = np.zeros((len(vmask), 3))
     bsdf = si.bsdf()
     ctx = mi.BSDFContext()
@@ -447,7 +490,7 @@ def direct_light_at(mi, scene: Scene, ms, shadow_scene, si, valid) -> np.ndarray
         ds, wt = emitters[f"light{i}"].sample_direction(si, mi.Point2f(0.5, 0.5), valid)
         f = bsdf.eval(ctx, si, si.to_local(ds.d), valid) * wt
         dr.eval(f)
-        c = np.nan_to_num(np.array(f, dtype=np.float64).T)
+        c = np.nan_to_num(to_np(f, np.float64).T)
         c[~vmask] = 0.0
         if lt.casts_shadows and shadow_scene is not None:
             if opacity:
@@ -457,7 +500,7 @@ def direct_light_at(mi, scene: Scene, ms, shadow_scene, si, valid) -> np.ndarray
                     so, sd, sm = shadow_rays(mi, si, lt, origin)
                     V[live], _ = transmittance(mi, shadow_scene, so[live], sd[live], sm[live], light_target(lt, origin), ids=sids)
             else:
-                V = ~np.array(shadow_scene.ray_test(_shadow_ray(mi, si, lt, origin), valid), dtype=bool)
+                V = ~to_np(shadow_scene.ray_test(_shadow_ray(mi, si, lt, origin), valid), bool)
             c *= V[:, None]
         out += c
     return out
@@ -491,43 +534,47 @@ def _scalar_direct(mi, scene: Scene) -> np.ndarray:
     return out.astype(np.float32)
 
 
-def _llvm_visibility(mi, scene: Scene, lights, origin):
+def _llvm_visibility(mi, scene: Scene, lights, origin, index=None):
     """Coverage and V* (llvm): ``(geo, vis, t_ms, extra)``.
 
     Scenes with opacity maps go through
     :func:`texval.reference.transparency.llvm_visibility_transparent`
     (real BSDFs, rays continued through the mask's null transmission,
     V* = T in [0, 1], ``extra[i]["cutout_shadowed"]``); other scenes take
-    the ``ray_test`` path below unchanged, with ``extra`` empty.
+    the ``ray_test`` path below unchanged, with ``extra`` empty. Both trace
+    the shared Mitsuba scene (:func:`texval.reference.mitsuba_kit.built_scene`).
+    ``index`` (flat pixel indices) traces those pixels only: the arrays
+    then have shape (N, ...) instead of (H, W, ...).
     """
 
     if has_opacity(scene):
-        return llvm_visibility_transparent(mi, scene, lights, origin, pixel_rays)
+        return llvm_visibility_transparent(mi, scene, lights, origin, pixel_rays, index=index)
     t0 = time.perf_counter()
     cam = scene.camera
     w, h = cam.width, cam.height
-    ms = mi.load_dict(to_mitsuba_dict(mi, scene, origin, lights=False, sensor=True, material_override={"type": "diffuse"}))
-    shadow_scene = caster_scene(mi, scene, origin, ms, material_override={"type": "diffuse"})
-    ray = pixel_rays(mi, ms.sensors()[0], w, h)
+    shape = (h, w) if index is None else (len(index),)
+    ms = built_scene(mi, scene, origin)
+    shadow_scene = caster_scene(mi, scene, origin, ms)
+    ray = pixel_rays(mi, camera_sensor(mi, scene, origin), w, h, index)
     si = ms.ray_intersect(ray)
     valid = si.is_valid()
-    valid_np = np.array(valid, dtype=bool)
+    valid_np = to_np(valid, bool)
     object_id = ObjectIds(mi, ms)(si, valid_np)  # object ids from the registry ids of the shape pointers
-    p = np.array(si.p, dtype=np.float64).T  # (N, 3) camera-relative
-    n = np.array(si.n, dtype=np.float32).T
+    p = to_np(si.p, np.float64).T  # (N, 3) camera-relative
+    n = to_np(si.n, np.float32).T
     vis = {}
     for i in lights:
         lt = scene.lights[i]
         if shadow_scene is None or not lt.casts_shadows:  # a light with casts_shadows = false is never occluded: V* = 1
-            vis[i] = valid_np.reshape(h, w).copy()
+            vis[i] = valid_np.reshape(shape).copy()
             continue
         occ = shadow_scene.ray_test(_shadow_ray(mi, si, lt, origin), valid)
-        vis[i] = (valid_np & ~np.array(occ, dtype=bool)).reshape(h, w)
+        vis[i] = (valid_np & ~to_np(occ, bool)).reshape(shape)
     position = p + origin
     position[~valid_np] = np.nan
     n[~valid_np] = 0.0
     t = (time.perf_counter() - t0) * 1e3
-    return (position.reshape(h, w, 3), n.reshape(h, w, 3), object_id.reshape(h, w)), vis, t, {}
+    return (position.reshape(*shape, 3), n.reshape(*shape, 3), object_id.reshape(shape)), vis, t, {}
 
 
 def _scalar_visibility(mi, scene: Scene, lights, origin):

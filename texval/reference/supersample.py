@@ -27,6 +27,16 @@ V*_ss (``extra["visibility_ss"]``, float32 (H, W))
     sub-sample counts, V*_ss is NaN. ``extra["visibility_ss_weight"]`` is
     the share of the K*K sub-samples that counted (0 to 1).
 
+Adaptive V*_ss (:func:`adaptive_pixels`, the default of ``render_reference``)
+    The K x K grid is traced only for the pixels whose V*_ss can differ
+    from V*: a non-uniform 3 x 3 neighbourhood, a caster's grown bounding
+    box met by the centre's shadow ray (casters thinner than a pixel), an
+    object's grown box met by the camera ray (objects thinner than a
+    pixel), the image border, and a margin of :data:`ADAPTIVE_MARGIN`
+    pixels. The sub-samples of those pixels are the same rays as in the
+    full grid (:func:`subsample_index`, ``pixel_rays(..., index)``), so
+    their V*_ss is the full grid's; the others get V*_ss = V*.
+
 Caster count (``extra["caster_count"]``, int8 (H, W))
     The number of distinct shadow-casting objects that the pixel-centre
     shadow ray passes between the receiver and the light (for spot and point
@@ -44,6 +54,8 @@ from __future__ import annotations
 import dataclasses
 
 import numpy as np
+
+from texval.reference.mitsuba_kit import to_np
 
 #: Default K of the K x K sub-pixel grid (``--reference-supersample``).
 DEFAULT_SUPERSAMPLE = 4
@@ -131,7 +143,7 @@ def caster_counts(mi, scene, lights, origin, pixel_rays) -> dict:
     """
     import drjit as dr
 
-    from texval.reference.convert import to_mitsuba_dict
+    from texval.reference.mitsuba_kit import built_scene, camera_sensor
     from texval.reference.transparency import ObjectIds, light_target, make_ray, primary_surface, rays_numpy, shadow_rays
 
     cam = scene.camera
@@ -141,22 +153,16 @@ def caster_counts(mi, scene, lights, origin, pixel_rays) -> dict:
     if not casters or not lights:
         return out
     opacity = any(scene.material_of(o).opacity is not None for o in scene.objects)
-    override = None if opacity else {"type": "diffuse"}
-    ms = mi.load_dict(to_mitsuba_dict(mi, scene, origin, lights=False, sensor=True, material_override=override))
-    if len(casters) == len(scene.objects):
-        shadow_scene = ms
-    else:
-        shadow_scene = mi.load_dict(
-            to_mitsuba_dict(mi, scene, origin, objects=casters, lights=False, sensor=False, material_override={"type": "diffuse"})
-        )
+    ms = built_scene(mi, scene, origin)
+    shadow_scene = ms if len(casters) == len(scene.objects) else built_scene(mi, scene, origin, objects=casters)
     ids = ObjectIds(mi, shadow_scene)
-    ray = pixel_rays(mi, ms.sensors()[0], w, h)
+    ray = pixel_rays(mi, camera_sensor(mi, scene, origin), w, h)
     if opacity:
         # the same visible surface as the reference's V* (first hit with opacity >= 0.5)
         fo, fd, fm, _ = primary_surface(mi, ms, *rays_numpy(ray))
         ray = make_ray(mi, fo, fd, fm)
     si = ms.ray_intersect(ray)
-    valid = np.array(si.is_valid(), dtype=bool)
+    valid = to_np(si.is_valid(), bool)
     sel = np.flatnonzero(valid)
     for i in lights:
         lt = scene.lights[i]
@@ -180,8 +186,8 @@ def caster_counts(mi, scene, lights, origin, pixel_rays) -> dict:
             nray = s2.spawn_ray(r.d) if tgt_mi is None else s2.spawn_ray_to(tgt_mi)
             sid = ids.raw(s2)
             dr.eval(v_dr, nray.o, nray.d, nray.maxt, sid)
-            v = np.array(v_dr, dtype=bool)
-            hits[pos[v], layer] = ids.lookup(np.array(sid), v)[v]
+            v = to_np(v_dr, bool)
+            hits[pos[v], layer] = ids.lookup(to_np(sid), v)[v]
             if not v.any():
                 break
             no, nd, nm = rays_numpy(nray)
@@ -193,3 +199,231 @@ def caster_counts(mi, scene, lights, origin, pixel_rays) -> dict:
         flat[idx] = distinct
         out[i] = np.clip(flat, 0, 127).astype(np.int8).reshape(h, w)
     return out
+
+
+#: Pixels of margin added around every pixel that :func:`adaptive_pixels` flags.
+ADAPTIVE_MARGIN = 1
+
+
+_OFFSETS = [(dy, dx) for dy in (-1, 0, 1) for dx in (-1, 0, 1) if (dy, dx) != (0, 0)]
+
+
+def _shifted(pad: np.ndarray, dy: int, dx: int, h: int, w: int) -> np.ndarray:
+    return pad[1 + dy:1 + dy + h, 1 + dx:1 + dx + w]
+
+
+def _edge_pad(a: np.ndarray) -> np.ndarray:
+    return np.pad(a, [(1, 1), (1, 1)] + [(0, 0)] * (a.ndim - 2), mode="edge")
+
+
+def _not_uniform(a: np.ndarray) -> np.ndarray:
+    """(H, W) bool: some pixel of the 3 x 3 neighbourhood (edge-replicated) differs from the centre (NaN equals NaN)."""
+    a = np.asarray(a)
+    if np.issubdtype(a.dtype, np.floating):
+        a = np.where(np.isnan(a), np.inf, a)  # NaN (nothing seen) equals NaN; inf is never a V* or a normal
+    h, w = a.shape[:2]
+    out = np.zeros((h, w), bool)
+    for c in range(a.shape[2]) if a.ndim == 3 else [None]:
+        ac = a if c is None else np.ascontiguousarray(a[..., c])
+        pad = _edge_pad(ac)
+        for dy, dx in _OFFSETS:
+            out |= _shifted(pad, dy, dx, h, w) != ac
+    return out
+
+
+def _dilate(m: np.ndarray, n: int) -> np.ndarray:
+    h, w = m.shape
+    for _ in range(int(n)):
+        pad = _edge_pad(m)
+        out = m.copy()
+        for dy, dx in _OFFSETS:
+            out |= _shifted(pad, dy, dx, h, w)
+        m = out
+    return m
+
+
+def _planar(mesh) -> bool:
+    """Whether every vertex of ``mesh`` lies on one plane (such an object cannot shadow or hide itself)."""
+    v = np.asarray(mesh.vertices, np.float64)
+    f = np.asarray(mesh.faces)
+    if len(f) == 0:
+        return True
+    a, b, c = v[f[:, 0]], v[f[:, 1]], v[f[:, 2]]
+    cr = np.cross(b - a, c - a)
+    k = int(np.argmax(np.einsum("ij,ij->i", cr, cr)))
+    n = cr[k] / max(np.linalg.norm(cr[k]), 1e-300)
+    ext = float(np.ptp(v, axis=0).max()) if len(v) else 0.0
+    return bool(np.abs((v - a[k]) @ n).max() <= 1e-9 * max(ext, 1.0))
+
+
+def _rays_meet_boxes(o, d, tmax, grow, boxes) -> np.ndarray:
+    """Whether each ray ``o + t d``, 0 <= t <= tmax, meets one of the boxes grown by ``grow``, (N,) bool.
+
+    ``boxes`` holds ``(lo, hi, skip)``: the box's corners and the rays
+    (N,) bool that leave it out. The slab test in Dr.Jit, float32: the caller passes
+    camera-relative coordinates and a ``grow`` that covers float32's
+    rounding.
+    """
+    import drjit as dr
+
+    from texval.reference.mitsuba_kit import from_np
+    from texval.reference.variants import mitsuba
+
+    mi = mitsuba()
+    n = len(o)
+    O = [from_np(mi.Float, o[:, c], np.float32) for c in range(3)]
+    R = [dr.rcp(from_np(mi.Float, d[:, c], np.float32)) for c in range(3)]
+    G = from_np(mi.Float, np.broadcast_to(np.asarray(grow, np.float32), (n,)), np.float32)
+    tm = mi.Float(float(tmax))
+    met = dr.zeros(mi.Bool, n)
+    for lo, hi, skip in boxes:
+        tn, tf = mi.Float(0.0), mi.Float(tm)
+        for c in range(3):
+            # the slab test; a zero direction gives +-inf (or NaN at the slab's face: then dr.minimum/maximum keep the other)
+            t1 = (mi.Float(float(lo[c])) - G - O[c]) * R[c]
+            t2 = (mi.Float(float(hi[c])) + G - O[c]) * R[c]
+            tn = dr.maximum(tn, dr.minimum(t1, t2))
+            tf = dr.minimum(tf, dr.maximum(t1, t2))
+        met |= (tn <= tf) & ~from_np(mi.Bool, skip, bool)
+    dr.eval(met)
+    return met.numpy().astype(bool)
+
+
+def adaptive_pixels(scene, lights, position, normal, object_id, vis, receivers, *, margin: int = ADAPTIVE_MARGIN):
+    """The pixels whose V*_ss needs the K x K grid (the rest have V*_ss = V*), shape (H, W) bool.
+
+    A pixel is flagged (then dilated by ``margin`` pixels) when any of:
+
+    1. its 3 x 3 neighbourhood of pixel-centre values is not uniform: hit
+       or miss, object id, geometric normal, and per light V* and the
+       receiver mask; or it lies on the image's border (a plane's edge
+       can cross a border pixel between its centre and the unseen
+       neighbour);
+    2. *thin casters*: for some light, the shadow ray of the pixel centre,
+       from the surface point to the light (along the light's direction for
+       a directional light), meets the bounding box of a shadow caster
+       grown by the pixel's footprint radius r (the largest distance from
+       the centre's surface point to those of its 8 neighbours). Every
+       sub-sample's surface point lies within r of the centre's, and its
+       shadow ray within r of the centre's (a point light's rays converge),
+       so a caster of any size, even one that no centre ray hits, that
+       could shadow a sub-sample is found. The pixel's own object is left
+       out only when it is planar (a plane cannot shadow itself);
+    3. *thin visible objects*: the camera ray through the pixel centre
+       meets the bounding box of an object grown by the pixel's cone
+       radius at the box's far corner (twice the half-diagonal of a pixel
+       there), the pixel's own object left out when planar; an object
+       seen by sub-samples but by no centre is found so.
+
+    Where none holds, every sub-sample sees the centre's object, is a
+    receiver exactly when the centre is, and no caster can reach its shadow
+    ray except those that reach the centre's: V*_ss = V* and the weight is
+    1 (0 with V*_ss NaN off receivers), as the full grid gives. The case
+    this could still miss is a receiver or cone boundary (1) that enters a
+    pixel between uniform centres without reaching them; the margin
+    covers it on every library scene (tested against the full grid).
+
+    Parameters
+    ----------
+    scene : Scene
+    lights : list of int
+        Delta lights.
+    position : ndarray (H, W, 3) float64, world; NaN where nothing is seen
+    normal : ndarray (H, W, 3)
+    object_id : ndarray (H, W) int
+    vis : dict of int -> ndarray (H, W)
+        V* per light.
+    receivers : dict of int -> ndarray (H, W) bool
+    margin : int
+
+    Returns
+    -------
+    ndarray (H, W) bool
+    """
+    h, w = object_id.shape
+    valid = object_id >= 0
+    need = _not_uniform(object_id) | _not_uniform(normal)
+    # the image's border pixels: their neighbourhood beyond the border is unknown
+    need[0, :] = need[-1, :] = need[:, 0] = need[:, -1] = True
+    for i in lights:
+        need |= _not_uniform(np.asarray(vis[i])) | _not_uniform(np.asarray(receivers[i]))
+    objs = scene.objects
+    boxes = [(np.asarray(o.mesh.vertices, np.float64).min(axis=0), np.asarray(o.mesh.vertices, np.float64).max(axis=0))
+             for o in objs]
+    planar = [_planar(o.mesh) for o in objs]
+    # footprint radius: the largest distance to the neighbours' surface points
+    p0 = [np.where(valid, position[..., c], 0.0) for c in range(3)]
+    pads = [_edge_pad(c) for c in p0]
+    vpad = _edge_pad(valid)
+    r2 = np.zeros((h, w))
+    for dy, dx in _OFFSETS:
+        d2 = sum((_shifted(pc, dy, dx, h, w) - c) ** 2 for pc, c in zip(pads, p0))
+        np.maximum(r2, np.where(_shifted(vpad, dy, dx, h, w) & valid, d2, 0.0), out=r2)
+    lo_all = np.min([b[0] for b in boxes], axis=0) if boxes else np.zeros(3)
+    hi_all = np.max([b[1] for b in boxes], axis=0) if boxes else np.ones(3)
+    scale = max(float((hi_all - lo_all).max()), 1.0)
+    r_fp = np.sqrt(r2) + 1e-5 * scale
+    cam = scene.camera
+    origin = np.asarray(cam.position, np.float64)
+    slack = 1e-6 * scale + 1e-6 * float(np.abs(np.concatenate([lo_all, hi_all]) - np.concatenate([origin, origin])).max())
+    sel = np.flatnonzero(valid.ravel() & ~need.ravel())
+    casters = [(k, o) for k, o in enumerate(objs) if o.casts_shadows]
+    if len(sel) and casters:
+        p = position.reshape(-1, 3)[sel] - origin
+        oid = object_id.ravel()[sel]
+        r = r_fp.ravel()[sel] + slack
+        for i in lights:
+            lt = scene.lights[i]
+            if not lt.casts_shadows:
+                continue
+            if lt.type == "directional":
+                d = np.broadcast_to(-np.asarray(lt.direction, np.float64), p.shape)
+                tmax = np.inf
+            else:
+                d = (np.asarray(lt.position, np.float64) - origin) - p
+                tmax = 1.0
+            boxes_c = [(boxes[k][0] - origin, boxes[k][1] - origin, (oid == o.index) & planar[k]) for k, o in casters]
+            need.ravel()[sel[_rays_meet_boxes(p, d, tmax, r, boxes_c)]] = True
+    # camera rays through the pixel centres, against every object's box grown by the pixel cone
+    rgt, up, fwd = cam.basis()
+    ty = np.tan(np.radians(cam.fov_y) / 2.0)
+    tx = ty * w / h
+    x = (2.0 * (np.arange(w) + 0.5) / w - 1.0) * tx
+    y = (1.0 - 2.0 * (np.arange(h) + 0.5) / h) * ty
+    dirs = fwd[None, None] + rgt[None, None] * x[None, :, None] + up[None, None] * y[:, None, None]
+    cone = 2.0 * np.hypot(2.0 * tx / w, 2.0 * ty / h) * np.sqrt(1.0 + tx * tx + ty * ty)  # per unit distance, generous
+    sel = np.flatnonzero(~need.ravel())
+    if len(sel) and objs:
+        d = dirs.reshape(-1, 3)[sel]
+        oid = object_id.ravel()[sel]
+        boxes_c = []
+        for k, o in enumerate(objs):
+            lo, hi = boxes[k][0] - origin, boxes[k][1] - origin
+            far = float(np.linalg.norm(np.maximum(np.abs(lo), np.abs(hi))))
+            g = cone * far + slack
+            boxes_c.append((lo - g, hi + g, (oid == o.index) & planar[k]))
+        need.ravel()[sel[_rays_meet_boxes(np.zeros_like(d), d, np.inf, 0.0, boxes_c)]] = True
+    return _dilate(need, margin)
+
+
+def subsample_index(need: np.ndarray, k: int) -> np.ndarray:
+    """Flat indices in the K W x K H camera of the sub-samples of the pixels ``need``: shape (n K K,), pixel-major, then row b, column a."""
+    h, w = need.shape
+    j, i = np.nonzero(need)
+    b = np.arange(k)
+    rows = (j[:, None] * k + b[None, :])[:, :, None]  # (n, k, 1)
+    cols = (i[:, None] * k + b[None, :])[:, None, :]  # (n, 1, k)
+    return (rows * (w * k) + cols).reshape(-1).astype(np.int64)
+
+
+def block_visibility_at(vis_s, receivers_s, object_s, object_centre, k: int):
+    """:func:`block_visibility` for the sub-samples of some pixels only: arrays (n, K*K) and (n,); returns (n,) each."""
+    kk = k * k
+    vis_s, receivers_s, object_s = (np.asarray(a).reshape(-1, kk) for a in (vis_s, receivers_s, object_s))
+    oc = np.asarray(object_centre)[:, None]
+    use = receivers_s.astype(bool) & (object_s == oc) & (oc >= 0)
+    n = use.sum(axis=1)
+    s = np.where(use, vis_s.astype(np.float64), 0.0).sum(axis=1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        v = np.where(n > 0, s / np.maximum(n, 1), np.nan)
+    return v.astype(np.float32), (n / float(kk)).astype(np.float32)

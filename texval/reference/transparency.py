@@ -43,6 +43,7 @@ import time
 
 import numpy as np
 
+from texval.reference.mitsuba_kit import to_np
 from texval.reference.mitsuba_kit import ObjectIds  # noqa: F401 (re-exported: the one shape-id table)
 from texval.scenes.model import Scene
 
@@ -70,16 +71,19 @@ def has_opacity(scene: Scene) -> bool:
 # -- helpers ------------------------------------------------------------------
 def _np3(v) -> np.ndarray:
     """A Mitsuba 3-vector array as numpy (N, 3) float32."""
-    return np.ascontiguousarray(np.array(v, dtype=np.float32).T)
+    return np.ascontiguousarray(to_np(v, np.float32).T)
 
 
 def _ray(mi, o: np.ndarray, d: np.ndarray, maxt: np.ndarray):
     import drjit as dr
 
+    from texval.reference.mitsuba_kit import from_np
+
+    o, d = np.asarray(o), np.asarray(d)
     return mi.Ray3f(
-        mi.Point3f(np.ascontiguousarray(o.T)),
-        mi.Vector3f(np.ascontiguousarray(d.T)),
-        mi.Float(np.ascontiguousarray(maxt, dtype=np.float32)),
+        mi.Point3f(*(from_np(mi.Float, o[:, c], np.float32) for c in range(3))),
+        mi.Vector3f(*(from_np(mi.Float, d[:, c], np.float32) for c in range(3))),
+        from_np(mi.Float, maxt, np.float32),
         mi.Float(0.0),
         dr.zeros(mi.Color0f),
     )
@@ -98,7 +102,7 @@ def rays_numpy(ray):
     """
     o = _np3(ray.o)
     d = np.ascontiguousarray(np.broadcast_to(_np3(ray.d), o.shape))
-    maxt = np.broadcast_to(np.array(ray.maxt, dtype=np.float32), (len(o),)).copy()
+    maxt = np.broadcast_to(to_np(ray.maxt, np.float32), (len(o),)).copy()
     return o, d, maxt
 
 
@@ -169,9 +173,9 @@ def primary_surface(mi, ms, o, d, maxt, *, rng=None, emission=None, max_layers: 
     """
     import drjit as dr
 
-    o = np.array(o, dtype=np.float32)
-    d = np.array(d, dtype=np.float32)
-    maxt = np.array(maxt, dtype=np.float32)
+    o = to_np(o, np.float32)
+    d = to_np(d, np.float32)
+    maxt = to_np(maxt, np.float32)
     n = len(o)
     fo, fd, fmaxt = o.copy(), d.copy(), maxt.copy()
     trans = np.zeros(n, dtype=np.float32)
@@ -188,10 +192,10 @@ def primary_surface(mi, ms, o, d, maxt, *, rng=None, emission=None, max_layers: 
         if emission is not None:
             outs.append(si.emitter(ms).eval(si, valid_dr))
         dr.eval(*outs)
-        valid = np.array(valid_dr, dtype=bool)
-        t = np.nan_to_num(np.array(t_dr, dtype=np.float32))
+        valid = to_np(valid_dr, bool)
+        t = np.nan_to_num(to_np(t_dr, np.float32))
         if emission is not None:
-            emission[idx] += np.nan_to_num(np.array(outs[-1], dtype=np.float64).T)
+            emission[idx] += np.nan_to_num(to_np(outs[-1], np.float64).T)
         fo[idx], fd[idx], fmaxt[idx], trans[idx] = co, cd, cm, t
         if rng is None:
             cont = valid & (t > VISIBLE_TRANSMISSION)
@@ -200,7 +204,7 @@ def primary_surface(mi, ms, o, d, maxt, *, rng=None, emission=None, max_layers: 
         if layer == max_layers - 1 or not cont.any():
             break
         no = _np3(nray.o)[cont]
-        tt = np.array(si.t, dtype=np.float32)[cont]
+        tt = to_np(si.t, np.float32)[cont]
         idx, co, cd = idx[cont], no, cd[cont]
         cm = np.maximum(cm[cont] - tt, 0.0).astype(np.float32)
     return fo, fd, fmaxt, trans
@@ -257,12 +261,12 @@ def transmittance(mi, shadow_scene, o, d, maxt, target, *, opacity_objects=None,
             sid = ids.raw(si)
             outs.append(sid)
         dr.eval(*outs)
-        valid = np.array(valid_dr, dtype=bool)
-        t = np.nan_to_num(np.array(t_dr, dtype=np.float32))
+        valid = to_np(valid_dr, bool)
+        t = np.nan_to_num(to_np(t_dr, np.float32))
         hit = idx[valid]
         T[hit] *= t[valid]
         if opq:
-            oid = ids.lookup(np.array(sid), valid)
+            oid = ids.lookup(to_np(sid), valid)
             cut[idx[np.isin(oid, opq)]] = True
         cont = valid & (t > 0.0)
         if layer == max_layers - 1 or not cont.any():
@@ -277,7 +281,7 @@ def opacity_objects(scene: Scene) -> set:
     return {o.index for o in scene.objects if scene.material_of(o).opacity is not None}
 
 
-def llvm_visibility_transparent(mi, scene: Scene, lights, origin, pixel_rays):
+def llvm_visibility_transparent(mi, scene: Scene, lights, origin, pixel_rays, *, index=None):
     """Primary coverage and V* through opacity maps (the ``_llvm_visibility`` contract).
 
     Parameters
@@ -289,7 +293,10 @@ def llvm_visibility_transparent(mi, scene: Scene, lights, origin, pixel_rays):
     origin : ndarray, shape (3,)
         Camera-relative origin (camera position), float64.
     pixel_rays : callable
-        ``pixel_rays(mi, sensor, w, h) -> mi.Ray3f`` through the pixel centres.
+        ``pixel_rays(mi, sensor, w, h, index) -> mi.Ray3f`` through the pixel centres.
+    index : ndarray of int, optional
+        Flat pixel indices to trace (default all); the arrays returned then
+        have shape (N, ...) instead of (H, W, ...).
 
     Returns
     -------
@@ -303,31 +310,32 @@ def llvm_visibility_transparent(mi, scene: Scene, lights, origin, pixel_rays):
     extra : dict of int -> dict
         Per light ``{"cutout_shadowed": ndarray (H, W) bool}``.
     """
-    from texval.reference.convert import to_mitsuba_dict
+    from texval.reference.mitsuba_kit import built_scene, camera_sensor
+    from texval.reference.mitsuba_kit import shadow_scene as caster_scene
 
     t0 = time.perf_counter()
     cam = scene.camera
     w, h = cam.width, cam.height
-    ms = mi.load_dict(to_mitsuba_dict(mi, scene, origin, lights=False, sensor=True))
-    from texval.reference.mitsuba_kit import shadow_scene as caster_scene
-
+    n_px = w * h if index is None else len(index)
+    shape = (h, w) if index is None else (n_px,)
+    ms = built_scene(mi, scene, origin)
     shadow_scene = caster_scene(mi, scene, origin, ms)
-    o, d, maxt = rays_numpy(pixel_rays(mi, ms.sensors()[0], w, h))
+    o, d, maxt = rays_numpy(pixel_rays(mi, camera_sensor(mi, scene, origin), w, h, index))
     fo, fd, fm, _ = primary_surface(mi, ms, o, d, maxt)
     si = ms.ray_intersect(_ray(mi, fo, fd, fm))
     valid_dr = si.is_valid()
-    valid = np.array(valid_dr, dtype=bool)
+    valid = to_np(valid_dr, bool)
     object_id = ObjectIds(mi, ms)(si, valid)
-    p = np.array(si.p, dtype=np.float64).T
-    nrm = np.array(si.n, dtype=np.float32).T.copy()
+    p = to_np(si.p, np.float64).T
+    nrm = to_np(si.n, np.float32).T.copy()
     opq = opacity_objects(scene)
     sids = ObjectIds(mi, shadow_scene) if shadow_scene is not None else None
     vis, extra = {}, {}
     sel = np.flatnonzero(valid)
     for i in lights:
         lt = scene.lights[i]
-        T = np.zeros(w * h, dtype=np.float32)
-        cut = np.zeros(w * h, dtype=bool)
+        T = np.zeros(n_px, dtype=np.float32)
+        cut = np.zeros(n_px, dtype=bool)
         if shadow_scene is None or not lt.casts_shadows:  # no shadow rays toward a light that casts none: V* = 1
             T[valid] = 1.0
         else:
@@ -336,10 +344,10 @@ def llvm_visibility_transparent(mi, scene: Scene, lights, origin, pixel_rays):
                 mi, shadow_scene, so[sel], sd[sel], sm[sel], light_target(lt, origin), opacity_objects=opq, ids=sids
             )
             T[sel], cut[sel] = tv, cv
-        vis[i] = T.reshape(h, w)
-        extra[i] = {"cutout_shadowed": cut.reshape(h, w)}
+        vis[i] = T.reshape(shape)
+        extra[i] = {"cutout_shadowed": cut.reshape(shape)}
     position = p + origin
     position[~valid] = np.nan
     nrm[~valid] = 0.0
     t = (time.perf_counter() - t0) * 1e3
-    return (position.reshape(h, w, 3), nrm.reshape(h, w, 3), object_id.reshape(h, w)), vis, t, extra
+    return (position.reshape(*shape, 3), nrm.reshape(*shape, 3), object_id.reshape(shape)), vis, t, extra
