@@ -203,7 +203,7 @@ def problems(doc: dict, ans: dict) -> list[str]:
         while stack:
             w, d = stack.pop()
             for k, v in d.items():
-                if k in NOT_METRICS or k.endswith("_reason"):
+                if k in NOT_METRICS or k.endswith("_reason") or k == "settings":  # settings are inputs, not metrics
                     continue
                 if isinstance(v, dict):
                     stack.append((f"{w}.{k}", v))

@@ -459,16 +459,16 @@ def _cli(capsys, *args):
     return rc, capsys.readouterr()
 
 
-def test_missing_chromium_is_one_line_exit_2(monkeypatch, capsys, tmp_path):
+def test_missing_chromium_is_one_line_exit_3(monkeypatch, capsys, tmp_path):
     monkeypatch.setenv("TEXVAL_CHROMIUM", str(tmp_path / "no-such-chromium"))
     rc, cap = _cli(capsys, "compare", "spot_cube", "--backend", "threejs")
-    assert rc == 2
+    assert rc == 3  # the environment, not the input (exit 2 is for bad input and options)
     lines = cap.err.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("texval: error:") and "Debian package chromium" in lines[0]
 
 
 @pytest.mark.parametrize("stale", [False, True])
-def test_missing_or_stale_node_modules_is_one_line_exit_2(monkeypatch, capsys, tmp_path, stale):
+def test_missing_or_stale_node_modules_is_one_line_exit_3(monkeypatch, capsys, tmp_path, stale):
     nm = tmp_path / "node_modules"
     if stale:
         (nm / "three" / "build").mkdir(parents=True)
@@ -477,7 +477,7 @@ def test_missing_or_stale_node_modules_is_one_line_exit_2(monkeypatch, capsys, t
         (nm / "three" / "package.json").write_text(json.dumps({"version": "0.160.0"}))
     monkeypatch.setenv("TEXVAL_NODE_MODULES", str(nm))
     rc, cap = _cli(capsys, "compare", "spot_cube", "--backend", "threejs")
-    assert rc == 2
+    assert rc == 3  # the environment, not the input
     lines = cap.err.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("texval: error:") and "npm ci" in lines[0]
     assert ("node_modules is stale" in lines[0]) == stale

@@ -173,9 +173,12 @@ def test_rect_light_and_mirror_note_line_and_report(rect_mirror):
     assert res["reflection_settings"]["cube_resolution"] == 64
     on_disk = json.loads((d / "out_a" / "result.json").read_text())
     assert on_disk["reflectors"] == res["reflectors"]
+    import html as html_lib
+
     html = (d / "out_a" / "report.html").read_text()
-    reason = res["reflectors"][0]["reason"].replace("'", "&#x27;")
-    assert "unsupported: " + reason in html
+    reason = res["reflectors"][0]["reason"]
+    assert "'" in reason and "'" not in html.split("unsupported: ", 1)[1].split("<", 1)[0]  # escaped in the page
+    assert "unsupported: " + reason in html_lib.unescape(html)
     assert "Area-light shadows" in html or "area" in html.lower()
 
 

@@ -46,6 +46,11 @@ from texval.compare.images import flip_exposure
 from texval.compare.shadow import BOUNDARY_MARGIN_PX, acne_mean, boundary_distance, edge_band, edge_flip, edge_mae, light_bleeding
 
 
+#: Why a light entry has no map-derived value (texel size, m(x)): its visibility was not rendered from a
+#: shadow map of texval's (an image scored with ``texval score``, or a backend that reports no light view).
+NO_MAP_REASON = "the visibility was not rendered from a shadow map of texval's, so it has no texel footprint"
+
+
 def _p95(values: np.ndarray):
     values = values[np.isfinite(values)]
     return float(np.percentile(values, 95)) if values.size else None
@@ -88,6 +93,9 @@ def graded_keys(scene, ref, ras, i: int, v: np.ndarray) -> dict:
     lv = tl.extra.get("light_view")
     res = ras.meta.get("settings", {}).get("resolution")
     out["aliasing_m_p95"] = aliasing_p95(scene, ref, lv, int(res), rec) if (lv is not None and res) else None
+    if out["aliasing_m_p95"] is None:
+        out["aliasing_m_p95_reason"] = (NO_MAP_REASON if lv is None or not res else
+                                        "no receiver pixel has a finite texel footprint in the map")
     ss = rl.extra.get("visibility_ss")
     if ss is not None:
         band = edge_band(vref, mask=rec, boundary_distance=dist) & np.isfinite(ss)
@@ -101,9 +109,11 @@ def graded_keys(scene, ref, ras, i: int, v: np.ndarray) -> dict:
             e = flip_exposure(rad * v_target[..., None])  # the range edge_flip's HDR-FLIP used, and the rule that set it
             out["edge_flip_exposure"] = {k: e[k] for k in ("start", "stop", "count", "rule")}
         else:
-            out["edge_flip"] = None
+            out.update(edge_flip=None, edge_flip_reason="the backend returned no unshadowed radiance to weigh the edge band with")
     else:
-        out.update(edge_pixels=None, edge_mae=None, edge_flip=None)
+        why = "the reference has no sub-pixel visibility (V*_ss) for this light: --reference-supersample 0"
+        out.update(edge_pixels=None, edge_mae=None, edge_flip=None, edge_pixels_reason=why, edge_mae_reason=why,
+                   edge_flip_reason=why)
     out["acne_mean"] = acne_mean(vref, v, mask=rec, boundary_distance=dist)
     cc = rl.extra.get("caster_count")
     lb = light_bleeding(vref, v, mask=rec, caster_count=cc, boundary_distance=dist)
@@ -111,6 +121,8 @@ def graded_keys(scene, ref, ras, i: int, v: np.ndarray) -> dict:
     out["light_bleeding_rate"] = lb["rate"]
     out["light_bleeding_pixels"] = lb["pixels"]
     out["light_bleeding_by_casters"] = lb.get("by_casters")
+    if out["light_bleeding_by_casters"] is None:
+        out["light_bleeding_by_casters_reason"] = "the reference counted no casters for this light"
     if "cascade_views" in tl.extra:
         from texval.compare.cascade_metrics import cascade_keys
 

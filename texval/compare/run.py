@@ -69,10 +69,18 @@ def light_entry(scene: Scene, ref: Frame, ras: Frame, i: int) -> dict:
         boundary_pixels=m["boundary_pixels"],
         depth_pass_ms=round(float(tl.pass_ms), 3) if tl.pass_ms is not None else None,
     )
+    from texval.compare.grading import NO_MAP_REASON
+
+    if entry["texel_world"] is None:
+        entry["texel_world_reason"] = NO_MAP_REASON if tl.texel_world is None else "no receiver pixel has a finite texel size"
+    if entry["depth_pass_ms"] is None:
+        entry["depth_pass_ms_reason"] = "no depth pass of texval's was timed for this light"
     if "bias_m" in tl.extra:  # threejs: its shadow.bias in metres of light-space depth at the receivers
         b = tl.extra["bias_m"][rec]
         b = b[np.isfinite(b)]
         entry["bias_m_median"] = float(np.median(b)) if b.size else None
+        if entry["bias_m_median"] is None:
+            entry["bias_m_median_reason"] = "no receiver pixel has a finite bias"
     # issue 14: the fractional keys (edge_mae, edge_flip, acne_mean, light
     # bleeding) and aliasing_m_p95, see texval.compare.grading
     from texval.compare.grading import graded_keys

@@ -204,7 +204,8 @@ def image_entry(technique: str, objects, reference, test: np.ndarray, mask: np.n
         keys = ("mae", "flip_mean", "delta_e2000_mean", "ssim", "significant_share", "reference_noise", "noise_to_error",
                 "error_resolved")
         why = "no pixel to score: the objects are not seen as the same object by both renderers (inside a 1 px border)"
-        entry.update({k: None for k in (*keys, "flip_mode", "ssim_data_range")}, **{f"{k}_reason": why for k in keys})
+        keys += ("flip_mode", "ssim_data_range")  # how the metrics were taken: none were
+        entry.update({k: None for k in keys}, **{f"{k}_reason": why for k in keys})
     else:
         m = image_metrics(reference.mean, test, mask=mask)
         noise = noise_level(reference.var_of_mean, mask=mask)
@@ -278,6 +279,8 @@ def finish_entry(tech: str, objects, reference, img, mask, extra: dict) -> dict:
         em = x.pop("edge_mask")
         x["edge_pixels"] = int(em.sum())
         x["edge_mae"] = mae(reference.mean, np.nan_to_num(img), mask=em) if em.any() else None
+        if x["edge_mae"] is None:
+            x["edge_mae_reason"] = "no scored pixel is within reach of a reference shadow edge"
     e.update(x)
     e["status"] = "ok"
     return e

@@ -64,6 +64,8 @@ def lightmap_test(r, scene, ref, ras, objects, lightmap, frame_ms: float, *, say
         "frame_ms": round(float(frame_ms), 3),
         "bake_frame_ratio": bake_ms / frame_ms if frame_ms > 0 else None,
     }
+    if extra["bake_frame_ratio"] is None:
+        extra["bake_frame_ratio_reason"] = "the frame took no measurable time"
     return shaded, reg, extra, {"raster": shaded, "irradiance": maps}
 
 

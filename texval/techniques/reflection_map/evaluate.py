@@ -40,7 +40,7 @@ def reflector_entry(scene, mirror: int, ref, ras) -> dict:
     par = parallax_stats(angles)  # None beside its reason where no angle is defined (strict JSON)
     img = image_metrics(ref.image, ras.image, mask=mask) if mask.any() else {
         "mae": None, "flip_mean": None, "delta_e2000_mean": None, "ssim": None, "flip_mode": None, "ssim_data_range": None,
-        **{f"{k}_reason": no_mirror for k in ("mae", "flip_mean", "delta_e2000_mean", "ssim")}}
+        **{f"{k}_reason": no_mirror for k in ("mae", "flip_mean", "delta_e2000_mean", "ssim", "flip_mode", "ssim_data_range")}}
     self_px = mask & ref.self_hit
     other = mask & ~ref.self_hit
     return {
