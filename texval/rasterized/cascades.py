@@ -11,7 +11,8 @@ Depth pass
     The N maps are tiles of one depth atlas of min(N, 4) x ceil(N / 4)
     tiles (cascade k at tile (k mod 4, k div 4)): each cascade is drawn into
     its tile's viewport with its own view-projection, with
-    ``config.slope_bias`` as polygon offset, like the single map.
+    ``config.slope_bias`` as polygon offset, by the single map's
+    :class:`texval.rasterized.depth_pass.CasterPass`.
 Lookup (``cascades.glsl``)
     The receiver's cascade is the slice holding its view depth (distance
     along the camera's forward axis). Its map is looked up like the single
@@ -41,6 +42,7 @@ import time
 import numpy as np
 
 from texval.rasterized.lightspace import MAX_CASCADES, camera_basis, fit_cascades
+from texval.rasterized.depth_pass import CasterPass, depth_texture
 from texval.rasterized.gl import release_framebuffer
 
 
@@ -69,44 +71,25 @@ class CascadedMaps:
         return fit_cascades(light, scene.camera, config.cascades, config.split, config.cascade_fit, cv, allv, config.resolution)
 
     def cascade_pass(self, scene, light, views, config):
-        """Render every cascade into its tile of one depth atlas; returns (atlas depth texture, milliseconds)."""
-        import moderngl
+        """Render every cascade into its tile of one depth atlas; returns (atlas depth texture, milliseconds).
 
-        from texval.rasterized.config import LIGHT_TYPES
-
+        The casters are drawn by :class:`texval.rasterized.depth_pass.CasterPass`, as for the single map.
+        """
         ctx = self.ctx
-        objs, textures = self._upload(scene)
-        casters = [t for t in objs if t[0].casts_shadows]
         R = config.resolution
         (aw, ah), tiles = atlas_layout(len(views), R)
-        tex = ctx.depth_texture((aw, ah))
-        if config.depth_format != "d24":
-            ctx.extra.set_depth_storage_2d(tex.glo, aw, ah, config.depth_format)
+        tex = depth_texture(ctx, (aw, ah), config.depth_format)
         ctx.finish()
         t0 = time.perf_counter()
-        prog = self.program("depth", LIGHT_TYPE=LIGHT_TYPES[light.type])
-        self._set(prog, "alpha_threshold", float(config.alpha_threshold))
-
-        def alpha(p, o):
-            self._set_opacity(p, scene.material_of(o), textures, enabled=config.shadow_alpha)
-
-        ctx.enable(moderngl.DEPTH_TEST)
-        if config.cull == "none":
-            ctx.disable(moderngl.CULL_FACE)
-        else:
-            ctx.enable(moderngl.CULL_FACE)
-            ctx.cull_face = config.cull
+        casters = CasterPass(self, scene, light, config)
         fbo = ctx.framebuffer(depth_attachment=tex)
         fbo.use()
         fbo.clear(depth=1.0)
-        ctx.polygon_offset = (float(config.slope_bias), 0.0)
-        for lv, (x, y) in zip(views, tiles):
-            fbo.viewport = (x, y, R, R)
-            ctx.viewport = (x, y, R, R)
-            self._set(prog, "view_proj", lv.view_proj[0].T)
-            self._draw(prog, casters, alpha)
-        ctx.polygon_offset = (0.0, 0.0)
-        ctx.disable(moderngl.CULL_FACE)
+        with casters.state():
+            for lv, (x, y) in zip(views, tiles):
+                fbo.viewport = (x, y, R, R)
+                ctx.viewport = (x, y, R, R)
+                casters.draw(lv.view_proj[0])
         release_framebuffer(self.ctx, fbo)
         ctx.finish()
         return tex, (time.perf_counter() - t0) * 1e3

@@ -72,6 +72,7 @@ import time
 import numpy as np
 
 from texval.rasterized.config import MAX_FILTER_RADIUS, MOMENT_FILTERS, ShadowSettings
+from texval.rasterized.depth_pass import CasterPass, depth_texture
 from texval.rasterized.gl import release_framebuffer
 
 #: MOMENT_KIND define of each moment filter (moments.glsl).
@@ -175,18 +176,12 @@ class MomentMaps:
         """
         import moderngl
 
-        from texval.rasterized.config import LIGHT_TYPES
-
         if config.filter not in MOMENT_FILTERS:
             raise ValueError(f"filter {config.filter!r} is not a moment shadow map")
         ctx = self.ctx
-        objs, textures = self._upload(scene)
-        casters = [t for t in objs if t[0].casts_shadows]
         R = config.resolution
         cube = light.type == "point"
-        depth = ctx.depth_texture_cube((R, R)) if cube else ctx.depth_texture((R, R))
-        if config.depth_format != "d24" or cube:
-            ctx.extra.set_depth_storage(depth.glo, R, config.depth_format, cube=cube)
+        depth = depth_texture(ctx, (R, R), config.depth_format, cube=cube)
         moments = ctx.texture_cube((R, R), 4, dtype="f4") if cube else ctx.texture((R, R), 4, dtype="f4")
         moments.filter = (moderngl.LINEAR, moderngl.LINEAR)
         if not cube:
@@ -198,62 +193,33 @@ class MomentMaps:
         clear = far_moments(config)
         ctx.finish()
         t0 = time.perf_counter()
-        prog = self.program("depth", LIGHT_TYPE=LIGHT_TYPES[light.type], MOMENTS=1, MOMENT_KIND=MOMENT_KINDS[config.filter])
-        self._set(prog, "alpha_threshold", float(config.alpha_threshold))
+        casters = CasterPass(self, scene, light, config, lv, MOMENTS=1, MOMENT_KIND=MOMENT_KINDS[config.filter])
         for k, v in moment_uniforms(config).items():
-            self._set(prog, k, v)
-        self._set(prog, "light_pos", lv.position.astype(np.float32))
-        self._set(prog, "light_axis", (lv.axis if light.type != "point" else np.zeros(3)).astype(np.float32))
-        self._set(prog, "near", float(lv.near))
-        self._set(prog, "far", float(lv.far))
-        self._set(prog, "slope_bias", float(config.slope_bias))
+            self._set(casters.program, k, v)
 
-        def alpha(p, o):
-            self._set_opacity(p, scene.material_of(o), textures, enabled=config.shadow_alpha)
-
-        def cull():
-            if config.cull == "none":
-                ctx.disable(moderngl.CULL_FACE)
-            else:
-                ctx.enable(moderngl.CULL_FACE)
-                ctx.cull_face = config.cull
-
-        fb_a = ctx.framebuffer(color_attachments=[scratch[0]], depth_attachment=None if cube else depth)
+        # a cube map's faces are drawn into a stand-in depth buffer with the cube's face attached over it
+        dummy = ctx.depth_texture((R, R)) if cube else None
+        fb_a = ctx.framebuffer(color_attachments=[scratch[0]], depth_attachment=dummy if cube else depth)
         fb_b = ctx.framebuffer(color_attachments=[scratch[1]])
         blurred = len(weights) > 1
         try:
             if cube:
-                dummy = ctx.depth_texture((R, R))
-                release_framebuffer(self.ctx, fb_a)
-                fb_a = ctx.framebuffer(color_attachments=[scratch[0]], depth_attachment=dummy)
                 fb_face = ctx.framebuffer(color_attachments=[scratch[1]])
-                for face in range(6):
-                    fb_a.use()
-                    ctx.extra.attach_cube_face(fb_a.glo, depth.glo, face)
-                    fb_a.clear(*clear, depth=1.0)
-                    ctx.enable(moderngl.DEPTH_TEST)
-                    cull()
-                    ctx.polygon_offset = (0.0, 0.0)
-                    self._set(prog, "view_proj", lv.view_proj[face].T)
-                    self._draw(prog, casters, alpha)
-                    ctx.disable(moderngl.CULL_FACE)
+
+                def blur_face(face):
                     # blur rows into scratch 1, then columns into the cube face
                     # (a weight of 1 copies when there is no prefilter)
                     self._blur(scratch[0], fb_b, (1, 0), weights)
                     ctx.extra.attach_cube_face_color(fb_face.glo, moments.glo, face)
                     self._blur(scratch[1], fb_face, (0, 1), weights)
+
+                casters.draw_cube(fb_a, depth, lv.view_proj, clear=clear, after_face=blur_face)
                 release_framebuffer(self.ctx, fb_face)
-                dummy.release()
             else:
                 fb_a.use()
                 fb_a.clear(*clear, depth=1.0)
-                ctx.enable(moderngl.DEPTH_TEST)
-                cull()
-                self._set(prog, "view_proj", lv.view_proj[0].T)
-                ctx.polygon_offset = (float(config.slope_bias), 0.0)
-                self._draw(prog, casters, alpha)
-                ctx.polygon_offset = (0.0, 0.0)
-                ctx.disable(moderngl.CULL_FACE)
+                with casters.state():
+                    casters.draw(lv.view_proj[0])
                 fb_m = ctx.framebuffer(color_attachments=[moments])
                 if blurred:
                     self._blur(scratch[0], fb_b, (1, 0), weights)
@@ -266,6 +232,8 @@ class MomentMaps:
         finally:
             release_framebuffer(self.ctx, fb_a)
             release_framebuffer(self.ctx, fb_b)
+            if dummy is not None:
+                dummy.release()
             for t in scratch:
                 t.release()
             ctx.enable(moderngl.DEPTH_TEST)

@@ -7,7 +7,8 @@ One frame is:
 2. for each light, its own depth pass into a square map (a cube map of six
    faces for a point light) of ``config.depth_format``, fitted as
    :mod:`texval.rasterized.lightspace` describes, drawing only the objects
-   that cast shadows, with ``config.slope_bias`` as polygon offset;
+   that cast shadows, with ``config.slope_bias`` as polygon offset (the
+   one depth pass of every map kind, :mod:`texval.rasterized.depth_pass`);
 3. for each light, a lighting pass from the camera that looks the fragment
    up in the map (``config.filter``, ``config.bias``,
    ``config.normal_offset``) and writes the shadow factor V, the fragment's
@@ -41,6 +42,7 @@ from texval.rasterized.programs import glsl, make_program, set_uniform, with_def
 from texval.rasterized.lightspace import LightView, fit_directional, fit_point, fit_spot
 from texval.rasterized.bias_modes import BIAS_MODE_CODES, bias_uniforms
 from texval.rasterized.cascades import CascadedMaps
+from texval.rasterized.depth_pass import CasterPass, depth_texture
 from texval.rasterized.moments import MOMENT_KINDS, MomentMaps
 from texval.results import Frame, LightFrame
 from texval.scenes.model import Scene, Texture
@@ -282,56 +284,27 @@ class ShadowRenderer(MomentMaps, CascadedMaps):
         return allv, cv
 
     def depth_pass(self, scene: Scene, light, lv: LightView, config: ShadowSettings):
-        """Render the light's map; returns (depth texture, milliseconds)."""
-        import moderngl
-
+        """Render the light's map (:class:`texval.rasterized.depth_pass.CasterPass`); returns (depth texture, milliseconds)."""
         ctx = self.ctx
-        objs, textures = self._upload(scene)
-        casters = [t for t in objs if t[0].casts_shadows]
         R = config.resolution
         cube = light.type == "point"
-        tex = ctx.depth_texture_cube((R, R)) if cube else ctx.depth_texture((R, R))
-        if config.depth_format != "d24" or cube:
-            ctx.extra.set_depth_storage(tex.glo, R, config.depth_format, cube=cube)
+        tex = depth_texture(ctx, (R, R), config.depth_format, cube=cube)
         ctx.finish()
         t0 = time.perf_counter()
-        prog = self.program("depth", LIGHT_TYPE=LIGHT_TYPES[light.type])
-        self._set(prog, "alpha_threshold", float(config.alpha_threshold))
-
-        def alpha(p, o):
-            self._set_opacity(p, scene.material_of(o), textures, enabled=config.shadow_alpha)
-
-        ctx.enable(moderngl.DEPTH_TEST)
-        if config.cull == "none":
-            ctx.disable(moderngl.CULL_FACE)
-        else:
-            ctx.enable(moderngl.CULL_FACE)
-            ctx.cull_face = config.cull
+        casters = CasterPass(self, scene, light, config, lv)
         if cube:
             dummy = ctx.depth_texture((R, R))
             fbo = ctx.framebuffer(depth_attachment=dummy)
-            self._set(prog, "light_pos", lv.position.astype(np.float32))
-            self._set(prog, "far", float(lv.far))
-            self._set(prog, "slope_bias", float(config.slope_bias))
-            ctx.polygon_offset = (0.0, 0.0)
-            for face in range(6):
-                fbo.use()
-                ctx.extra.attach_cube_face(fbo.glo, tex.glo, face)
-                fbo.clear(depth=1.0)
-                self._set(prog, "view_proj", lv.view_proj[face].T)
-                self._draw(prog, casters, alpha)
+            casters.draw_cube(fbo, tex, lv.view_proj)
             release_framebuffer(ctx, fbo)
             dummy.release()
         else:
             fbo = ctx.framebuffer(depth_attachment=tex)
             fbo.use()
             fbo.clear(depth=1.0)
-            self._set(prog, "view_proj", lv.view_proj[0].T)
-            ctx.polygon_offset = (float(config.slope_bias), 0.0)
-            self._draw(prog, casters, alpha)
-            ctx.polygon_offset = (0.0, 0.0)
+            with casters.state():
+                casters.draw(lv.view_proj[0])
             release_framebuffer(ctx, fbo)
-        ctx.disable(moderngl.CULL_FACE)
         ctx.finish()
         return tex, (time.perf_counter() - t0) * 1e3
 
