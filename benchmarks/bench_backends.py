@@ -1,6 +1,6 @@
 """moderngl against pyrender, side by side in one run.
 
-    .venv/bin/python benchmarks/bench_backends.py [--resolution 2048] [--repeat 5] [--json]
+    .venv/bin/python benchmarks/bench_backends.py [--resolution 2048] [--repeat 5] [--scenes A,B] [--json]
 
 For each library scene with spot or directional lights: both backends'
 frame times at the same view and shadow-map resolution, alternated and
@@ -21,6 +21,7 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--resolution", type=int, default=2048)
     ap.add_argument("--repeat", type=int, default=5)
+    ap.add_argument("--scenes", default=None, help="comma list of library scenes (default: every one with spot or directional lights)")
     ap.add_argument("--json", action="store_true")
     a = ap.parse_args(argv)
 
@@ -40,7 +41,7 @@ def main(argv=None):
     with gl_context() as ctx:
         mgl = ShadowRenderer(ctx)
         pyr = PyrenderRenderer()
-        for name in library_names():
+        for name in (a.scenes.split(",") if a.scenes else library_names()):
             sc = load_scene(name)
             lights = [i for i, lt in enumerate(sc.lights) if lt.casts_shadows and lt.type in ("spot", "directional")]
             if not lights:

@@ -1,6 +1,7 @@
 """The bias axis costs almost nothing: a 64-value sweep against one compare.
 
     .venv/bin/python benchmarks/bench_bias_axis.py [--scene spot_cube] [--resolution 2048] [--repeat 3]
+                                                   [--rss-resolutions 256,512,1024,2048] [--skip-processes]
 
 1. In one warm process: one ``texval compare`` (reference visibility, one
    frame, metrics) against one sweep of a 64-value bias axis at the same
@@ -91,7 +92,7 @@ def rss_of(cmd, env):
     return int(p.stderr.strip().splitlines()[-1]) / 1024
 
 
-def processes(scene_name, resolution):
+def processes(scene_name, resolution, res="256,512,1024,2048"):
     tv = [sys.executable, "-m", "texval"]
     with tempfile.TemporaryDirectory() as tmp:
         env = {**os.environ, "TEXVAL_CACHE_DIR": os.path.join(tmp, "cache")}
@@ -99,22 +100,22 @@ def processes(scene_name, resolution):
         env["TEXVAL_CACHE_DIR"] = os.path.join(tmp, "cache2")
         w_sw, _ = child([*tv, "sweep", scene_name, "--resolution", str(resolution), "--bias", "log:1e-5:1e-1:64", "--out", os.path.join(tmp, "s"), "--quiet"], env)
         print(f"whole processes, empty cache: compare {w_cmp:.2f} s, sweep of 64 biases {w_sw:.2f} s (ratio {w_sw / w_cmp:.2f}; the sweep also writes its report)")
-        res = "256,512,1024,2048"
         for n in (64, 1024):
             mb = rss_of([*tv, "sweep", scene_name, "--resolution", res, "--bias", f"log:1e-5:1e-1:{n}", "--out", os.path.join(tmp, f"m{n}"), "--quiet"], env)
             print(f"peak RSS, sweep of {n:4d} bias values at {res} texels: {mb:.0f} MB")
 
 
-def main():
+def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--scene", default="spot_cube")
     ap.add_argument("--resolution", type=int, default=2048)
     ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--rss-resolutions", default="256,512,1024,2048", help="map resolutions of the peak-RSS sweeps")
     ap.add_argument("--skip-processes", action="store_true")
-    a = ap.parse_args()
+    a = ap.parse_args(argv)
     in_process(a.scene, a.resolution, a.repeat)
     if not a.skip_processes:
-        processes(a.scene, a.resolution)
+        processes(a.scene, a.resolution, a.rss_resolutions)
 
 
 if __name__ == "__main__":

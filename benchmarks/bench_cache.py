@@ -1,6 +1,6 @@
 """What the caches save: the same sweep run twice, as whole processes, with an empty cache first.
 
-    .venv/bin/python benchmarks/bench_cache.py [--scene spot_cube]
+    .venv/bin/python benchmarks/bench_cache.py [--scene spot_cube] [--resolution R,...] [--bias B,...]
 
 Prints the wall time of (1) a first default sweep with empty reference and
 scene caches, (2) the identical sweep again in the same directory (resume:
@@ -36,11 +36,14 @@ def wall(cmd, env):
     return time.perf_counter() - t0, p.stdout
 
 
-def main():
+def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--scene", default="spot_cube")
-    a = ap.parse_args()
-    tv = [sys.executable, "-m", "texval", "sweep", a.scene, "--quiet"]
+    ap.add_argument("--resolution", default=None, help="the sweep's --resolution (default: its own axis)")
+    ap.add_argument("--bias", default=None, help="the sweep's --bias (default: its own axis)")
+    a = ap.parse_args(argv)
+    axes = [*(["--resolution", a.resolution] if a.resolution else []), *(["--bias", a.bias] if a.bias else [])]
+    tv = [sys.executable, "-m", "texval", "sweep", a.scene, "--quiet", *axes]
     with tempfile.TemporaryDirectory() as tmp:
         env = {**os.environ, "TEXVAL_CACHE_DIR": os.path.join(tmp, "cache")}
         t1, _ = wall([*tv, "--out", os.path.join(tmp, "a")], env)
@@ -49,7 +52,7 @@ def main():
         env2 = {**os.environ, "TEXVAL_CACHE_DIR": os.path.join(tmp, "cache2")}
         _, miss = wall([sys.executable, "-c", REF, a.scene], env2)
         _, hit = wall([sys.executable, "-c", REF, a.scene], env2)
-    print(f"{a.scene}, default axes (64 biases x 256..2048):")
+    print(f"{a.scene}, {' '.join(axes) or 'default axes (64 biases x 256..2048)'}:")
     print(f"  first sweep, empty caches           {t1:6.2f} s")
     print(f"  identical sweep again, same DIR     {t2:6.2f} s   ({t1 / t2:.1f}x faster)")
     print(f"  same sweep, new DIR (cached ref)    {t3:6.2f} s   ({t1 / t3:.1f}x faster)")

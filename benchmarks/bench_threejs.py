@@ -1,6 +1,7 @@
 """three.js's shadows on the library scenes: its defaults, a few settings, and its critical shadow.bias.
 
     python benchmarks/bench_threejs.py [--scenes spot_cube,point_ring,directional_cube,grazing] [--out FILE.json]
+                                       [--critical SCENES] [--resolutions 512,2048] [--max-resolution TEXELS]
 
 Per scene and setting: acne, leak, boundary error (texval's shadow metrics
 against the reference at 512 x 512), ``timing_ms.technique`` (median of
@@ -30,10 +31,11 @@ SETTINGS = {
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser()
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--scenes", default="spot_cube,point_ring,directional_cube,grazing")
     ap.add_argument("--critical", default="spot_cube,grazing", help="scenes for the critical-bias scan ('' for none)")
     ap.add_argument("--resolutions", default="512,2048")
+    ap.add_argument("--max-resolution", type=int, default=None, help="cap of the settings' map resolutions (a quick run)")
     ap.add_argument("--out", default=None)
     a = ap.parse_args(argv)
 
@@ -51,6 +53,8 @@ def main(argv=None) -> int:
             lights = [i for i, lt in enumerate(sc.lights) if lt.casts_shadows]
             ref = render_reference(sc, lights=lights, shaded=False)
             for label, kw in SETTINGS.items():
+                if a.max_resolution is not None:
+                    kw = {**kw, "resolution": min(kw["resolution"], a.max_resolution)}
                 cfg = ThreejsShadowConfig(**kw)
                 ras = r.render(sc, cfg, lights=lights)
                 res = build_result(sc, "threejs", cfg, ref, ras, lights)

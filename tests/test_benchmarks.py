@@ -1,0 +1,130 @@
+"""Every script in benchmarks/ runs.
+
+The default run asks each script for ``--help`` and checks that every
+``texval`` name it imports (at the top or inside a function) exists, so a
+script whose imports went stale fails here rather than in a reader's hands.
+The slow tests run each script end to end on a tiny case (its numbers are
+measured, not tested: only that it finishes and prints its tables).
+"""
+
+from __future__ import annotations
+
+import ast
+import importlib
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+BENCH = ROOT / "benchmarks"
+SCRIPTS = sorted(p.name for p in BENCH.glob("*.py"))
+
+#: The tiny case of each script: its arguments and what its output must hold.
+TINY = {
+    "bench_area_estimator.py": (["--resolution", "24", "--samples", "16", "--spp", "4", "--passes", "2", "--repeat", "1",
+                                 "--json"], None),
+    "bench_backends.py": (["--scenes", "spot_cube", "--resolution", "64", "--repeat", "1", "--json"], None),
+    "bench_bias_axis.py": (["--resolution", "64", "--repeat", "1", "--rss-resolutions", "64"],
+                           ["sweep of 64 bias values", "whole processes, empty cache", "peak RSS, sweep of 1024"]),
+    "bench_cache.py": (["--resolution", "64", "--bias", "0.02"],
+                       ["first sweep, empty caches", "identical sweep again", "reference stage: computed"]),
+    "bench_compare_cost.py": (["spot_cube", "--repeat", "1", "--resolution", "64", "--json"], None),
+    "bench_shadow_techniques.py": (["--view", "24", "--max-resolution", "64"],
+                                   ["## edge_mae", "| spot_cube | 64 |", "## grazing: acne and leak against bias per mode",
+                                    "## stacked: light bleeding", "| msm | 8 |", "| 4 x 64 | practical:0.75 | stable |",
+                                    "### shimmer", "| stable | 0.5 |"]),
+    "bench_startup.py": (["--pairs", "1"], ["bare import", "compare --json", "compare --out"]),
+    "bench_threejs.py": (["--scenes", "spot_cube", "--critical", "", "--max-resolution", "64"],
+                         ["| spot_cube | three defaults | spot |", "| spot_cube | double 2048 bias 0 | spot |"]),
+}
+
+
+def run(script: str, *args: str, timeout: float = 600) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, str(BENCH / script), *args], capture_output=True, text=True, timeout=timeout,
+                          cwd=ROOT)
+
+
+def test_every_benchmark_has_a_tiny_case():
+    assert SCRIPTS and sorted(TINY) == SCRIPTS
+
+
+@pytest.mark.parametrize("script", SCRIPTS)
+def test_benchmark_answers_help(script):
+    p = run(script, "--help", timeout=120)
+    assert p.returncode == 0, p.stderr
+    assert p.stdout.startswith("usage: " + script)
+    assert p.stderr == ""
+
+
+def texval_imports(path: Path) -> list[tuple[str, str]]:
+    """(module, name) of every ``from texval... import name`` in a script, nested ones included."""
+    out = []
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.ImportFrom) and node.module and node.module.split(".")[0] == "texval":
+            out += [(node.module, a.name) for a in node.names]
+        elif isinstance(node, ast.Import):
+            out += [(a.name, "") for a in node.names if a.name.split(".")[0] == "texval"]
+    return out
+
+
+@pytest.mark.parametrize("script", SCRIPTS)
+def test_benchmark_imports_exist(script):
+    """Each texval name a script imports exists (a stale import fails here, not only in the slow run)."""
+    missing = []
+    for module, name in texval_imports(BENCH / script):
+        try:
+            mod = importlib.import_module(module)
+        except ImportError as exc:
+            missing.append(f"{module}: {exc}")
+            continue
+        if name and not hasattr(mod, name):
+            try:
+                importlib.import_module(f"{module}.{name}")
+            except ImportError:
+                missing.append(f"{module}.{name}")
+    assert missing == []
+
+
+def test_the_import_check_sees_a_stale_import(tmp_path):
+    """Negative control of the import check: a script importing a name that is gone is caught, nested or not."""
+    f = tmp_path / "bench_x.py"
+    f.write_text("from texval.scenes import load_scene\n\ndef main():\n    from texval.compare.run import no_such_name\n")
+    found = texval_imports(f)
+    assert found == [("texval.scenes", "load_scene"), ("texval.compare.run", "no_such_name")]
+    assert not hasattr(importlib.import_module("texval.scenes"), "no_such_name")
+
+
+def _threejs_missing() -> str | None:
+    from texval.errors import EnvironmentMissing
+    from texval.rasterized.threejs.session import find_chromium, find_three
+
+    try:
+        find_chromium()
+        find_three()
+    except EnvironmentMissing as exc:
+        return str(exc)
+    return None
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("script", SCRIPTS)
+def test_benchmark_runs_a_tiny_case(script, tmp_path, monkeypatch):
+    if script == "bench_threejs.py" and (why := _threejs_missing()) is not None:
+        pytest.skip(f"three.js backend unavailable: {why}")
+    args, markers = TINY[script]
+    p = run(script, *args)
+    assert p.returncode == 0, p.stderr[-3000:]
+    if markers is not None:
+        for m in markers:
+            assert m in p.stdout, (m, p.stdout[-3000:])
+        return
+    doc = json.loads(p.stdout)
+    rows = doc["rows"] if isinstance(doc, dict) else doc
+    assert rows
+    times = {"bench_area_estimator.py": ("ours_ms", "mitsuba_ms"), "bench_backends.py": ("moderngl_ms", "pyrender_ms"),
+             "bench_compare_cost.py": ("reference_ms", "raster_ms")}[script]
+    for r in rows:
+        assert all(r[k] > 0 for k in times), r
