@@ -39,7 +39,7 @@ def in_process(scene_name, resolution, repeat):
     sc = load_scene(scene_name)
     biases = [float(b) for b in np.geomspace(1e-5, 1e-1, 64)]
     unit = Unit("moderngl", 0, resolution, 0.0, 0.0, "none", "d24")
-    cfg = unit.config(0.02)
+    cfg = unit.settings(ShadowMapConfig(), 0.02)  # the renderer's settings: the unit's map and the alpha test
     t_cmp, t_sw, t_unit1, t_unit64, t_bare = [], [], [], [], []
     with gl_context() as ctx:
         r = ShadowRenderer(ctx)
