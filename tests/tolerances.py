@@ -702,3 +702,85 @@ STDERR_SPREAD_RATIO_RANGE = (0.75, 1.33)
 #: pixels; the shapes of the estimators' errors are near-normal (16 batches, stratified samples), not exactly. A
 #: standard error reported x2 or x0.5 gives 0.5 or 2.
 NOISE_MAE_RATIO_RANGE = (0.8, 1.25)
+
+# -- statistical and measured tolerances of tests outside the renderer comparisons (each test names its constant)
+
+#: Area-light sampling (tests/scenes/test_area_lights.py), 4096 samples of a 64 x 64 jittered grid: the sample
+#: mean lies within this of the light's centre (metres). iid samples would put it within about 1/sqrt(N) = 1.6 %
+#: of the light's extent (1 m at most here); a stratified mean is closer (N^-3/4): measured 3e-5..8e-5 m. A
+#: sampler that favours one side of the light misses by a share of its size.
+AREA_SAMPLE_MEAN_ATOL_M = 0.01
+#: The same samples' second moments against the uniform shape's (rect: Var s = w^2 / 12; disk: E[rho^2] =
+#: r^2 / 2; sphere: E[x_i^2] = r^2 / 3), relative. Measured 1.6e-5 (rect), 2.2e-4 (disk), 5.8e-4 (sphere); a
+#: disk sampled uniformly in the radius (not in its square) is 33 % off, a rect sampled on its half 75 %.
+AREA_SAMPLE_MOMENT_REL = 0.02
+#: Shirley-Chiu's concentric map (tests/scenes/test_area_lights.py): the share of 200,000 independent uniform
+#: points mapped inside radius 1/2 against its area share 1/4. Binomial sd sqrt(0.25 * 0.75 / 200000) =
+#: 0.00097, so this is 5 sd; measured 0.00046. The radial map r = u (not area-preserving) gives 0.5.
+CONCENTRIC_AREA_SHARE_ABS = 0.005
+
+#: The hand-built glTF spot_cube against the TOML one through texval compare (tests/scenes/test_gltf.py): the
+#: glTF file stores float32 vertices where the TOML scene keeps float64, which can move a surface across a
+#: handful of pixel centres. Measured identical (186,938 receivers, acne 0.000366, leak 0.00236, boundary
+#: 0.109 px); these admit 20 receiver pixels, 1e-4 of the rates and 0.01 px of boundary error.
+GLTF_TWIN_RECEIVER_PIXELS = 20
+GLTF_TWIN_RATE_ABS = 1e-4
+GLTF_TWIN_BOUNDARY_PX = 0.01
+
+#: The variance estimate of a K = 32-pass reference (tests/compare/test_noise.py): unbiased, so its mean over
+#: 10^4 pixels per channel is within about 1 % of the truth (relative sd per pixel sqrt(2 / (K - 1)) = 0.25,
+#: over 10^4 pixels 0.25 %); the same bound holds the mean standard error (noise_level), half a variance's
+#: relative error. 10 % is many sd for this one seeded draw; a variance of the passes not divided by K is 32x.
+NOISE_VARIANCE_MEAN_REL = 0.1
+#: The median per-pixel |var / true var - 1|: for a chi-square with K - 1 = 31 dof, near-normal with sd 0.25,
+#: the median absolute deviation is 0.67 sd = 0.17.
+NOISE_VARIANCE_MEDIAN_ABS = 0.25
+#: The family-wise rate at which the true image is flagged over 400 independent draws: alpha = 0.05 plus 3
+#: binomial sd (sqrt(0.05 * 0.95 / 400) = 0.011).
+NOISE_FAMILY_RATE_MAX = 0.05 + 3 * 0.011
+
+#: The Dr.Jit transparent-direct estimator against the numpy one it replaced, 64 spp each on fence 80 pixels wide
+#: (tests/reference/test_direct_estimator.py): the two means of the lit pixels, and the per-channel means of the
+#: veil scene, agree within this relative share (each a mean of thousands of independent 64-spp pixels, whose
+#: standard error is well under 1 %); an estimator that loses the opacity's weight is off by the veil's opacity.
+DIRECT_ESTIMATOR_MEAN_REL = 0.01
+#: ... and the same pixels are dark (V = 0) in both on at least this share: the slats' edges fall on pixel
+#: centres where a 64-sample estimate can be 0 in one and not in the other.
+DIRECT_ESTIMATOR_SAME_DARK_MIN = 0.97
+#: texval's area-light radiance against Mitsuba's direct integrator, 16 spp x 8 passes each
+#: (tests/reference/test_area_reference.py): the whole-image means agree within this relative share (each
+#: image's mean has a standard error far below it; the per-pixel agreement is the significance test's).
+AREA_RADIANCE_MITSUBA_MEAN_REL = 0.01
+
+#: Monte Carlo estimate of the GGX lobe's directional albedo from 2304 cosine-weighted samples
+#: (tests/rasterized/test_brdf.py): standard error about 0.0012, so this is 5 standard errors.
+GGX_ALBEDO_MC_ABS = 0.006
+
+#: PCSS's blocker search on the parallel plate (tests/techniques/area_shadow/test_area_shadow.py): the median
+#: mean blocker depth is the plate's top face, 1.49 m from the light, within half the plate's 0.02 m thickness
+#: (a search that averaged in the bottom face or the floor would leave it).
+AREA_PCSS_BLOCKER_DEPTH_ABS_M = 0.01
+
+#: grazing's constant-bias prediction against t tan(theta) / 2 with t the median texel width
+#: (tests/techniques/shadow_map/test_bias_modes.py): the texel width varies across the floor, so the prediction
+#: (of each pixel's own texel) and the median's formula differ by up to this relative share.
+GRAZING_CONSTANT_PREDICTION_REL = 0.15
+
+#: VSM's umbra against the Chebyshev bound of one caster depth (tests/techniques/shadow_map/test_moment_maps.py):
+#: measured 1.1e-5 (spot), 2e-7 (directional) and 1.0e-3 (point: the cube map's moments are blurred per face and
+#: looked up bilinearly across faces). The bound without the variance floor is 0 in the umbra.
+VSM_UMBRA_BOUND_ATOL = 2e-3
+
+#: The one depth pass (tests/rasterized/test_depth_pass.py), maps of 64 texels on spot_cube, point_ring, outdoor
+#: (3 cascades) and fence: share of the map that casters cover, a precondition (measured 0.44..0.88).
+DEPTH_PASS_COVERED_MIN = 0.3
+#: Share of the covered texels that front-face culling moves back (the lit floor and the boxes' lit sides go),
+#: that back-face culling leaves as they are, and that a slope bias of 4 moves back: measured 1.0 for every map
+#: kind; the margin allows for texels where two faces meet. A pass that ignores the cull mode or the slope bias
+#: moves none.
+DEPTH_PASS_MOVED_SHARE_MIN = 0.99
+#: A moved first moment (z in [0, 1], float32: rounding 6e-8) moves by a caster's depth range, far above this.
+DEPTH_PASS_MOMENT_EPS = 1e-6
+#: Share of fence's 64-texel spot map that the alpha test of the casters opens (the fence's gaps): measured
+#: 0.0176 with the plain and the moment maps; 0 without the test.
+DEPTH_PASS_ALPHA_MOVED_MIN = 0.01

@@ -20,6 +20,7 @@ from texval.compare.noise import (
     z_scores,
 )
 from texval.reference.passes import reference_with_variance
+import tolerances as tol
 
 H, W, K = 100, 100, 32
 ALPHA = 0.01
@@ -62,12 +63,12 @@ def test_reference_mean_and_variance(synthetic):
     # truth (each pixel's estimate has relative sd sqrt(2 / (K - 1)) = 0.25;
     # averaged over 10^4 pixels per channel it is within 1%)
     ratio = var / true_var
-    assert abs(ratio.mean() - 1.0) < 0.1
+    assert abs(ratio.mean() - 1.0) < tol.NOISE_VARIANCE_MEAN_REL
     for c in range(3):
-        assert abs(ratio[..., c].mean() - 1.0) < 0.1
-    assert np.median(np.abs(ratio - 1.0)) < 0.25
+        assert abs(ratio[..., c].mean() - 1.0) < tol.NOISE_VARIANCE_MEAN_REL
+    assert np.median(np.abs(ratio - 1.0)) < tol.NOISE_VARIANCE_MEDIAN_ABS
     # mean standard error
-    assert noise_level(var) == pytest.approx(np.sqrt(true_var).mean(), rel=0.1)
+    assert noise_level(var) == pytest.approx(np.sqrt(true_var).mean(), rel=tol.NOISE_VARIANCE_MEAN_REL)
 
 
 def test_reference_matches_numpy_var():
@@ -101,7 +102,7 @@ def test_true_image_many_draws_family_rate():
         mean, var = imgs.mean(0), imgs.var(0, ddof=1) / 8
         flagged += significant_share(mean, var, truth, alpha=0.05, dof=7) > 0
     # family-wise rate <= 0.05; binomial sd at 400 draws is 0.011
-    assert flagged / draws <= 0.05 + 3 * 0.011
+    assert flagged / draws <= tol.NOISE_FAMILY_RATE_MAX
 
 
 def test_patch_off_by_5_sigma(synthetic):

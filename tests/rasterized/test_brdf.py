@@ -245,7 +245,7 @@ def test_brdf_white_furnace(gl_ctx, brdf_program):
     f = _gl_eval(gl_ctx, brdf_program, n, wi, wo, (1.0, 1.0, 1.0), 1.0, 1.0)
     est = np.pi * f[:, 0].mean()  # cosine-weighted estimate of int f cos
     # 2304 samples: standard error about 0.0012
-    assert abs(est - GGX_ALBEDO_A1_C08) < 0.006
+    assert abs(est - GGX_ALBEDO_A1_C08) < tol.GGX_ALBEDO_MC_ABS
 
 
 if __name__ == "__main__":  # pragma: no cover - prints the measured errors

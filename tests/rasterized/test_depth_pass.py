@@ -18,6 +18,7 @@ import numpy as np
 import pytest
 
 from conftest import library_scene
+import tolerances as tol
 from helpers import ShadowMapConfig
 
 import texval
@@ -140,11 +141,12 @@ def test_culling_front_faces_stores_the_farther_back_faces_in_every_map_kind(ren
     front, m_front = stored(renderer, kind, cull="front")
     assert np.all(front >= none) and np.all(back >= none)
     covered = none < 1.0
-    assert covered.mean() > 0.3
-    assert np.mean(front[covered] > none[covered]) > 0.5
-    assert np.mean(back[covered] == none[covered]) > 0.9
+    assert covered.mean() > tol.DEPTH_PASS_COVERED_MIN
+    assert np.mean(front[covered] > none[covered]) > tol.DEPTH_PASS_MOVED_SHARE_MIN
+    assert np.mean(back[covered] == none[covered]) > tol.DEPTH_PASS_MOVED_SHARE_MIN
     if m_none is not None:  # the moments are of the same nearest caster
-        assert np.mean(m_front > m_none + 1e-6) > 0.5 * np.mean(covered)
+        moved = np.mean(m_front > m_none + tol.DEPTH_PASS_MOMENT_EPS)
+        assert moved > tol.DEPTH_PASS_MOVED_SHARE_MIN * np.mean(covered)
 
 
 @pytest.mark.parametrize("kind", KINDS)
@@ -156,7 +158,7 @@ def test_slope_bias_pushes_sloped_casters_back_in_every_map_kind(renderer, kind)
     np.testing.assert_array_equal(flat, again)
     covered = flat < 1.0
     assert np.all(biased[covered] >= flat[covered])
-    assert np.mean(biased[covered] > flat[covered]) > 0.5
+    assert np.mean(biased[covered] > flat[covered]) > tol.DEPTH_PASS_MOVED_SHARE_MIN
 
 
 def stored_fence(renderer, kind: str, shadow_alpha: bool) -> np.ndarray:
@@ -180,13 +182,12 @@ def stored_fence(renderer, kind: str, shadow_alpha: bool) -> np.ndarray:
 def test_the_alpha_test_of_casters_follows_shadow_alpha(renderer, kind):
     """fence: with shadow_alpha the fence's cut-outs store the floor behind them (farther); without, the fence is solid.
 
-    The fence covers about a tenth of the map and its gaps a part of that,
-    so at least 1 % of the texels move back (none may move nearer).
+    None may move nearer; the gaps' share of the map is small (tolerances).
     """
     cut = stored_fence(renderer, kind, True)
     solid = stored_fence(renderer, kind, False)
     assert np.all(cut >= solid)
-    assert np.mean(cut > solid) > 0.01
+    assert np.mean(cut > solid) > tol.DEPTH_PASS_ALPHA_MOVED_MIN
 
 
 @pytest.mark.parametrize("cube,size", [(False, (32, 32)), (True, (32, 32)), (False, (64, 32))])

@@ -16,6 +16,7 @@ from scipy import integrate
 from texval.errors import TexvalError
 from texval.scenes import RectLight, load_scene
 from texval.scenes.loader import load_scene_file
+import tolerances as tol
 from tolerances import (
     AREA_EXACT_TOL,
     AREA_MSE_RATIO_RANGE,
@@ -541,7 +542,7 @@ material = "grey"
     mean, var, _ = mitsuba_passes(scene_dict, 16, 8, 0)
     share = significant_share(mean, var + ours.var_of_mean, ours.mean, dof=7)
     assert share <= AREA_SIGNIFICANT_MAX, share
-    assert abs(ours.mean.mean() - mean.mean()) / mean.mean() < 0.01
+    assert abs(ours.mean.mean() - mean.mean()) / mean.mean() < tol.AREA_RADIANCE_MITSUBA_MEAN_REL
 
 
 # -- code paths without area lights fail clearly ---------------------------------------------------

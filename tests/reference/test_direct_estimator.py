@@ -14,6 +14,7 @@ import pytest
 
 from texval.scenes import load_scene
 from tolerances import AREA_SIGNIFICANT_MAX
+import tolerances as tol
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -47,9 +48,9 @@ def test_transparent_estimator_agrees_with_the_old_one(mi):
     share = significant_share(old_mean, old_var + new.var_of_mean, new.mean, dof=7)
     assert share <= AREA_SIGNIFICANT_MAX, share
     lit = old_mean[..., 0] > 0
-    assert abs(new.mean[lit].mean() - old_mean[lit].mean()) / old_mean[lit].mean() < 0.01
+    assert abs(new.mean[lit].mean() - old_mean[lit].mean()) / old_mean[lit].mean() < tol.DIRECT_ESTIMATOR_MEAN_REL
     # the slatted shadow is there in both: same pixels dark
-    assert np.mean((new.mean[..., 0] == 0) == (old_mean[..., 0] == 0)) > 0.97
+    assert np.mean((new.mean[..., 0] == 0) == (old_mean[..., 0] == 0)) > tol.DIRECT_ESTIMATOR_SAME_DARK_MIN
 
 
 VEIL = """format = 1
@@ -101,7 +102,7 @@ def test_half_opaque_veil_agrees_with_the_old_estimator(mi, tmp_path):
     share = significant_share(old_mean, old_var + new.var_of_mean, new.mean, dof=7)
     assert share <= AREA_SIGNIFICANT_MAX, share
     # the veil's blue is mixed with the floor's grey: the mean colour of the two agrees per channel
-    np.testing.assert_allclose(new.mean.mean(axis=(0, 1)), old_mean.mean(axis=(0, 1)), rtol=0.01)
+    np.testing.assert_allclose(new.mean.mean(axis=(0, 1)), old_mean.mean(axis=(0, 1)), rtol=tol.DIRECT_ESTIMATOR_MEAN_REL)
 
 
 def test_passes_are_independent_and_reproducible(mi):

@@ -16,6 +16,7 @@ from texval.scenes import AreaLight, DiskLight, RectLight, SphereLight, is_area_
 from texval.scenes.area import concentric_disk, grid_shape, jittered_grid, local_frame
 from texval.scenes.loader import load_scene_file
 from tolerances import AREA_DISK_AREA_RATIO_MIN, AREA_SPHERE_AREA_RATIO_MIN
+import tolerances as tol
 
 
 def _toml(v) -> str:
@@ -261,12 +262,12 @@ def test_sample_area_on_the_shape_and_uniform(tmp_path):
         p, n, pdf = lt.sample_area(u)
         assert pdf == pytest.approx(1.0 / lt.area)
         # uniform by area: the mean is the centre (stratified: far tighter than 1/sqrt(N))
-        np.testing.assert_allclose(p.mean(axis=0), lt.position, atol=0.01)
+        np.testing.assert_allclose(p.mean(axis=0), lt.position, atol=tol.AREA_SAMPLE_MEAN_ATOL_M)
         if lt.type == "sphere":
             np.testing.assert_allclose(np.linalg.norm(p - lt.position, axis=1), lt.radius, rtol=1e-12)
             np.testing.assert_allclose(n, (p - lt.position) / lt.radius, atol=1e-12)
             # uniform on the sphere: each coordinate's second moment is r^2 / 3
-            np.testing.assert_allclose(((p - lt.position) ** 2).mean(axis=0), lt.radius**2 / 3, rtol=0.02)
+            np.testing.assert_allclose(((p - lt.position) ** 2).mean(axis=0), lt.radius**2 / 3, rtol=tol.AREA_SAMPLE_MOMENT_REL)
             continue
         x, y, z = lt.frame()
         d = p - lt.position
@@ -275,12 +276,12 @@ def test_sample_area_on_the_shape_and_uniform(tmp_path):
         if lt.type == "rect":
             assert np.all(np.abs(d @ x) <= 0.5 * lt.size[0] + 1e-12) and np.all(np.abs(d @ y) <= 0.5 * lt.size[1] + 1e-12)
             # uniform in s: E[s^2] = w^2 / 12
-            assert (d @ x).var() == pytest.approx(lt.size[0] ** 2 / 12, rel=0.02)
+            assert (d @ x).var() == pytest.approx(lt.size[0] ** 2 / 12, rel=tol.AREA_SAMPLE_MOMENT_REL)
         else:
             rho2 = (d @ x) ** 2 + (d @ y) ** 2
             assert rho2.max() <= lt.radius**2 * (1 + 1e-12)
             # uniform on the disk: E[rho^2] = r^2 / 2
-            assert rho2.mean() == pytest.approx(lt.radius**2 / 2, rel=0.02)
+            assert rho2.mean() == pytest.approx(lt.radius**2 / 2, rel=tol.AREA_SAMPLE_MOMENT_REL)
 
 
 def test_concentric_map_preserves_strata():
@@ -291,7 +292,7 @@ def test_concentric_map_preserves_strata():
     assert np.all(np.sum(q**2, axis=1) <= 1 + 1e-12)
     # the image of the square's quarter u0 < 0.5 is half the disk, and area-uniform:
     # the fraction inside radius 1/2 is 1/4
-    assert np.mean(np.sum(q**2, axis=1) < 0.25) == pytest.approx(0.25, abs=0.005)
+    assert np.mean(np.sum(q**2, axis=1) < 0.25) == pytest.approx(0.25, abs=tol.CONCENTRIC_AREA_SHARE_ABS)
     np.testing.assert_allclose(concentric_disk(np.array([[0.5, 0.5]])), [[0.0, 0.0]])
 
 

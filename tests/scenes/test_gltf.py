@@ -30,6 +30,7 @@ from texval.errors import SceneError
 from texval.scenes import library_names, load_scene, load_scene_file
 from texval.scenes.gltf import read_gltf, scene_alpha_cutoff, write_glb
 from tolerances import GLTF_FACE_NORMAL_TOL, GLTF_FLOAT32_TOL, GLTF_FLOAT64_TOL, GLTF_POSITION_TOL_M
+import tolerances as tol
 
 FLOAT, UINT, USHORT, UBYTE = 5126, 5125, 5123, 5121
 
@@ -518,10 +519,10 @@ def test_hand_built_spot_cube_same_shadow_metrics(tmp_path):
     rb = compare(load_scene(spot_cube_gltf(tmp_path)), config=cfg)
     (la,), (lb,) = ra["lights"], rb["lights"]
     print({k: (la[k], lb[k]) for k in ("acne_rate", "leak_rate", "boundary_error_px", "receiver_pixels") if k in la})
-    assert lb["receiver_pixels"] == pytest.approx(la["receiver_pixels"], abs=20)
+    assert lb["receiver_pixels"] == pytest.approx(la["receiver_pixels"], abs=tol.GLTF_TWIN_RECEIVER_PIXELS)
     for k in ("acne_rate", "leak_rate"):
-        assert lb[k] == pytest.approx(la[k], abs=1e-4)
-    assert lb["boundary_error_px"] == pytest.approx(la["boundary_error_px"], abs=0.01)
+        assert lb[k] == pytest.approx(la[k], abs=tol.GLTF_TWIN_RATE_ABS)
+    assert lb["boundary_error_px"] == pytest.approx(la["boundary_error_px"], abs=tol.GLTF_TWIN_BOUNDARY_PX)
 
 
 # ---------------------------------------------------------------------------

@@ -149,7 +149,7 @@ def test_penumbra_width_of_a_parallel_plate(renderer, plate, filt, cfg_kw, rel):
     assert abs(width / expect - 1) <= rel, (width, expect)
     if filt == "pcss":  # the blockers' mean depth is the plate's top face, 1.49 m below the light
         b = out["blocker_depth"]
-        assert np.nanmedian(b) == pytest.approx(1.49, abs=0.01)
+        assert np.nanmedian(b) == pytest.approx(1.49, abs=tol.AREA_PCSS_BLOCKER_DEPTH_ABS_M)
 
 
 def _disk_plate(plate):

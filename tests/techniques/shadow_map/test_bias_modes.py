@@ -113,7 +113,7 @@ def test_prediction_per_mode(renderer, scene, reference):
     crit = {m: predicted_critical_bias_mode(m, lv, sc.lights[0], pos, ref.normal, ras.normal, texel, elig,
                                             object_id=ref.object_id, resolution=1024)
             for m in ("constant",) + MODES}
-    assert crit["constant"] == pytest.approx(t * np.tan(GRAZING_THETA) / 2, rel=0.15)
+    assert crit["constant"] == pytest.approx(t * np.tan(GRAZING_THETA) / 2, rel=tol.GRAZING_CONSTANT_PREDICTION_REL)
     q = depth_quantum(lv, pos[elig])
     for m in MODES:
         assert q.max() < crit[m] < crit["constant"] / 100, (m, crit[m])

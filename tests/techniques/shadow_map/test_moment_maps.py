@@ -16,6 +16,7 @@ import pytest
 from texval.compare.predict import map_coordinates
 from texval.errors import OptionError
 from helpers import ShadowMapConfig
+import tolerances as tol
 from texval.rasterized.moments import gaussian_weights
 
 PLATE_Y = 1.0
@@ -115,7 +116,7 @@ def test_vsm_umbra_is_the_chebyshev_bound_of_one_depth(renderer, tmp_path, light
     dz = (light_depth(sc, lv, pos) - light_depth(sc, lv, hit)) / span
     expected = s2 / (s2 + dz**2)
     assert 0.05 < np.median(expected[sel]) < 0.95, "the test must sit on the bound's slope"
-    np.testing.assert_allclose(V[sel], expected[sel], atol=2e-3)
+    np.testing.assert_allclose(V[sel], expected[sel], atol=tol.VSM_UMBRA_BOUND_ATOL)
 
 
 def bilinear(m, uv):
