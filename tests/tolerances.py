@@ -784,3 +784,22 @@ DEPTH_PASS_MOMENT_EPS = 1e-6
 #: Share of fence's 64-texel spot map that the alpha test of the casters opens (the fence's gaps): measured
 #: 0.0176 with the plain and the moment maps; 0 without the test.
 DEPTH_PASS_ALPHA_MOVED_MIN = 0.01
+
+#: outdoor under one 2048-texel map at bias 0.05 (tests/techniques/shadow_map/test_cascades.py), the premise
+#: that one map fails there: texels of about a quarter metre at the receivers, acne above 25 % and leaks above
+#: 40 % (the README's table: acne 0.327, leak 0.488); four cascades of 1024 then resolve the near field.
+OUTDOOR_ONE_MAP_TEXEL_RANGE_M = (0.2, 0.35)
+OUTDOOR_ONE_MAP_ACNE_MIN = 0.25
+OUTDOOR_ONE_MAP_LEAK_MIN = 0.40
+#: grazing at a twentieth of constant's critical bias t tan(theta) / 2 (tests/techniques/shadow_map/test_bias_modes.py):
+#: the stored depth of a texel lies above the receiver on about half of it, so a constant bias that small
+#: self-shadows a large share of the lit receivers (pcf3: acne_rate and acne_mean); the receiver modes clear it.
+GRAZING_UNDERBIASED_ACNE_MIN = 0.3
+#: spot_cube at 2048 texels and bias 0.0112, where none and pcf3 tie on every thresholded metric
+#: (tests/compare/test_shadow_grading.py): pcf3's edge_mae and edge_flip are below this share of none's
+#: (the README's table: 0.025 / 0.054 = 0.46 and 0.07 / 0.19 = 0.37).
+PCF_EDGE_GRADE_RATIO_MAX = 0.75
+#: A plate over a floor that casts nothing, moment filters at 512 texels and bias 0.02
+#: (tests/rasterized/test_moments.py): the floor is acne-free (measured 0.0 for vsm, evsm and msm with spot,
+#: directional and point lights); a clear value that is not the far plane's shadows the uncovered floor.
+MOMENT_UNCOVERED_ACNE_MAX = 0.02

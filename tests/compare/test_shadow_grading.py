@@ -10,6 +10,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+import tolerances as tol
+
 from texval.compare.shadow import (
     acne_mean,
     acne_rate,
@@ -279,7 +281,7 @@ def test_fractional_grades_separate_filters_that_thresholds_tie(renderer, scene,
     pcf3 = light(renderer, scene, reference, "spot_cube", resolution=2048, bias=0.0112, filter="pcf3")
     for k in ("acne_rate", "leak_rate", "boundary_error_px"):
         assert none[k] == pcf3[k], k
-    assert pcf3["edge_mae"] < 0.75 * none["edge_mae"] and pcf3["edge_flip"] < 0.75 * none["edge_flip"]
+    assert pcf3["edge_mae"] < tol.PCF_EDGE_GRADE_RATIO_MAX * none["edge_mae"] and pcf3["edge_flip"] < tol.PCF_EDGE_GRADE_RATIO_MAX * none["edge_flip"]
     assert none["acne_mean"] == none["acne_rate"]  # a binary V: the mean is the rate
     assert pcf3["acne_mean"] > 2 * pcf3["acne_rate"]
     assert none["edge_pixels"] == pcf3["edge_pixels"] > 1000

@@ -22,6 +22,7 @@ from scipy.ndimage import binary_dilation
 
 from helpers import ShadowMapConfig
 from tolerances import MOMENT_CLEAR_REL_TOL, MOMENT_UNCOVERED_V_SHARE_TOL
+import tolerances as tol
 
 PLATE_Y = 1.0
 PLATE_HALF = 0.8
@@ -195,4 +196,4 @@ def test_floor_that_casts_nothing_is_lit_outside_the_plates_shadow(tmp_path, cap
     print(f"{light_type} {filt}: V < 0.5 on {share:.4f} of the pixels, reference {ref_share:.4f}; acne {e['acne_rate']}")
     assert 0.01 < ref_share < 0.3, "the plate's shadow must be a small part of the floor"
     assert abs(share - ref_share) < MOMENT_UNCOVERED_V_SHARE_TOL
-    assert e["acne_rate"] < 0.02
+    assert e["acne_rate"] < tol.MOMENT_UNCOVERED_ACNE_MAX

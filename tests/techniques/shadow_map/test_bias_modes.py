@@ -66,7 +66,7 @@ def test_grazing_acne_goes_far_below_the_constant_critical_bias(renderer, scene,
         cfg = base.with_(bias=float(b), bias_mode=mode)
         e = build_result(sc, "moderngl", cfg, ref, renderer.render(sc, cfg, lights=[0]), [0])["lights"][0]
         if mode == "constant":
-            assert e["acne_rate"] > 0.3 and e["acne_mean"] > 0.3, e
+            assert e["acne_rate"] > tol.GRAZING_UNDERBIASED_ACNE_MIN and e["acne_mean"] > tol.GRAZING_UNDERBIASED_ACNE_MIN, e
             const = e
         else:
             assert e["acne_rate"] <= tol.ACNE_MAX, (mode, e)

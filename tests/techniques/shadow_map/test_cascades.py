@@ -21,6 +21,7 @@ from helpers import build_result
 from texval.compare.shadow import shadow_metrics
 from texval.techniques.shadow_map.sweep import ThresholdCounter, critical_values
 from texval.errors import OptionError
+import tolerances as tol
 from helpers import ShadowMapConfig
 from texval.rasterized.lightspace import (
     camera_basis,
@@ -257,8 +258,8 @@ def test_outdoor_single_map_fails_and_cascades_help(renderer, scene, reference):
     ref = reference("outdoor")
     one_cfg = ShadowMapConfig(resolution=2048, bias=0.05)
     one = build_result(sc, "moderngl", one_cfg, ref, renderer.render(sc, one_cfg, lights=[0]), [0])["lights"][0]
-    assert 0.2 < one["texel_world"] < 0.35, one["texel_world"]
-    assert one["acne_rate"] > 0.25 and one["leak_rate"] > 0.40, one
+    assert tol.OUTDOOR_ONE_MAP_TEXEL_RANGE_M[0] < one["texel_world"] < tol.OUTDOOR_ONE_MAP_TEXEL_RANGE_M[1], one["texel_world"]
+    assert one["acne_rate"] > tol.OUTDOOR_ONE_MAP_ACNE_MIN and one["leak_rate"] > tol.OUTDOOR_ONE_MAP_LEAK_MIN, one
     four_cfg = ShadowMapConfig(resolution=1024, bias=0.05, cascades=4, split="practical:0.8")
     four = build_result(sc, "moderngl", four_cfg, ref, renderer.render(sc, four_cfg, lights=[0]), [0])["lights"][0]
     assert four["cascades"][0]["texel_world"] < one["texel_world"] / 2
