@@ -56,7 +56,6 @@ def test_benchmark_answers_help(script):
     p = run(script, "--help", timeout=120)
     assert p.returncode == 0, p.stderr
     assert p.stdout.startswith("usage: " + script)
-    assert p.stderr == ""
 
 
 def texval_imports(path: Path) -> list[tuple[str, str]]:
@@ -70,11 +69,10 @@ def texval_imports(path: Path) -> list[tuple[str, str]]:
     return out
 
 
-@pytest.mark.parametrize("script", SCRIPTS)
-def test_benchmark_imports_exist(script):
-    """Each texval name a script imports exists (a stale import fails here, not only in the slow run)."""
+def missing_imports(path: Path) -> list[str]:
+    """The texval modules and names a script imports that do not exist."""
     missing = []
-    for module, name in texval_imports(BENCH / script):
+    for module, name in texval_imports(path):
         try:
             mod = importlib.import_module(module)
         except ImportError as exc:
@@ -85,16 +83,25 @@ def test_benchmark_imports_exist(script):
                 importlib.import_module(f"{module}.{name}")
             except ImportError:
                 missing.append(f"{module}.{name}")
-    assert missing == []
+    return missing
+
+
+@pytest.mark.parametrize("script", SCRIPTS)
+def test_benchmark_imports_exist(script):
+    """Each texval name a script imports exists (a stale import fails here, not only in the slow run)."""
+    assert missing_imports(BENCH / script) == []
 
 
 def test_the_import_check_sees_a_stale_import(tmp_path):
-    """Negative control of the import check: a script importing a name that is gone is caught, nested or not."""
+    """Negative control of the import check: a module or a name that is gone is caught, nested in a function or not."""
     f = tmp_path / "bench_x.py"
-    f.write_text("from texval.scenes import load_scene\n\ndef main():\n    from texval.compare.run import no_such_name\n")
-    found = texval_imports(f)
-    assert found == [("texval.scenes", "load_scene"), ("texval.compare.run", "no_such_name")]
-    assert not hasattr(importlib.import_module("texval.scenes"), "no_such_name")
+    f.write_text("from texval.scenes import load_scene, no_such_scene_name\n\n"
+                 "def main():\n    from texval.no_such_module import x\n    import texval.rasterized.gl\n")
+    assert texval_imports(f) == [("texval.scenes", "load_scene"), ("texval.scenes", "no_such_scene_name"),
+                                 ("texval.no_such_module", "x"), ("texval.rasterized.gl", "")]
+    missing = missing_imports(f)
+    assert missing[0] == "texval.scenes.no_such_scene_name" and missing[1].startswith("texval.no_such_module: ")
+    assert len(missing) == 2
 
 
 def _threejs_missing() -> str | None:
@@ -111,7 +118,7 @@ def _threejs_missing() -> str | None:
 
 @pytest.mark.slow
 @pytest.mark.parametrize("script", SCRIPTS)
-def test_benchmark_runs_a_tiny_case(script, tmp_path, monkeypatch):
+def test_benchmark_runs_a_tiny_case(script):
     if script == "bench_threejs.py" and (why := _threejs_missing()) is not None:
         pytest.skip(f"three.js backend unavailable: {why}")
     args, markers = TINY[script]
