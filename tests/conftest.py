@@ -75,7 +75,7 @@ def reference_frame(name: str):
 
 @functools.lru_cache(maxsize=None)
 def graded_reference_frame(name: str):
-    """The reference as ``texval compare`` makes it: with V*_ss (4 x 4) and the caster counts (issue 14)."""
+    """The reference as ``texval compare`` makes it: with V*_ss (4 x 4) and the caster counts."""
     from texval.reference import render_reference
     from texval.reference.supersample import DEFAULT_SUPERSAMPLE
 

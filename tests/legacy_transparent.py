@@ -1,4 +1,4 @@
-"""The opacity scenes' direct estimator as it was before issue 15, kept as a second method for tests.
+"""The opacity scenes' direct estimator as it was before the Dr.Jit one, kept as a second method for tests.
 
 It drives Mitsuba's ray queries from numpy: each layer of every primary and
 shadow ray is a separate Dr.Jit launch, with numpy compaction in between

@@ -5,11 +5,11 @@ Kept in one module so that a change of tolerance is one visible diff.
 
 #: Camera agreement: both renderers put the surface at a pixel centre on the
 #: same ray; GL interpolates camera-relative float32 positions, Mitsuba
-#: intersects float32 triangles. Measured 6e-6 m on spot_cube; the issue's
+#: intersects float32 triangles. Measured 6e-6 m on spot_cube; the required
 #: bound is 1e-4 m.
 POSITION_TOL_M = 1e-4
 
-#: Shadow quality at 2048 texels with a working bias (issue 2).
+#: Shadow quality at 2048 texels with a working bias.
 ACNE_MAX = 0.001
 LEAK_MAX = 0.01
 BOUNDARY_MAX_PX = 0.5
@@ -57,11 +57,11 @@ GRAZING_ACNE_PRESENT = 0.01
 #: grazes an edge (float rounding of different code paths).
 VARIANT_MAX_DIFF_SHARE = 0.001
 
-#: Specular maps (issue 6): share of the specular plane's pixels whose
+#: Specular maps: share of the specular plane's pixels whose
 #: difference from the noisy reference is significant (z-test, Sidak level
 #: 0.01). The BRDFs agree to 1e-6, so only what the reference integrates and
 #: the rasterizer does not (the texture and the lobe varying across a pixel)
-#: can remain; the issue's bound is 1 %.
+#: can remain; the required bound is 1 %.
 SPECULAR_SIGNIFICANT_MAX = 0.01
 
 #: Opacity maps, receivers behind the fence with shadow_alpha on: within the
@@ -81,10 +81,10 @@ CUTOUT_OFF_RATIO = 10.0
 #: point; only pixels whose opacity is within float rounding of 0.5 differ.
 COVERAGE_MAX = 0.002
 
-# -- the reference's shaded image and receivers (issue 10) --------------------
+# -- the reference's shaded image and receivers ------------------------------
 
 #: Reference against moderngl shaded images of the 3-light scene, away from
-#: shadow edges: the issue's bound on the median per-channel ratio. Both
+#: shadow edges: the required bound on the median per-channel ratio. Both
 #: sides evaluate the same closed forms in float32 (diffuse and the glossy
 #: blend of brdf.glsl, intensity / d^2 or irradiance, times V); measured
 #: |median - 1| below 1e-7 per channel.
@@ -120,10 +120,10 @@ SHADED_SUM_MAX_SHARE = 1e-3
 SHADED_ANALYTIC_REL_TOL = 1e-4
 SHADED_ANALYTIC_MAX_SHARE = 1e-3
 
-#: glTF round trip (issue 12): positions are float32 in glTF (POSITION), and
+#: glTF round trip: positions are float32 in glTF (POSITION), and
 #: the writer stores them in object space, where the library's coordinates
 #: are at most a few metres: one float32 step is 4.8e-7 m at 4-8 m, so a
-#: rounding is under 1e-6 m (the issue's bound). Measured: 3.0e-8 m at most.
+#: rounding is under 1e-6 m (the required bound). Measured: 3.0e-8 m at most.
 GLTF_POSITION_TOL_M = 1e-6
 #: Unit normals and texture coordinates also pass through float32
 #: (2^-24 relative rounding, well under this).
@@ -137,7 +137,7 @@ GLTF_FLOAT64_TOL = 1e-12
 #: a 0.7 m icosphere at 4 subdivisions) = 1e-6; measured 1.1e-6.
 GLTF_FACE_NORMAL_TOL = 1e-5
 
-#: three.js (issue 13). V = shadowed / unshadowed of the same three.js
+#: three.js. V = shadowed / unshadowed of the same three.js
 #: program with the shadow factor 1 or not: on fully lit pixels the two
 #: renders are bit-identical but for that factor, so V is 1 to float32
 #: rounding.
@@ -177,7 +177,7 @@ THREE_MIRROR_VS_MODERNGL_MAE = 0.01
 #: (measured 0.011 median, 0.037 max over spot_cube's pixels at 256 x 256).
 THREE_INTERPOLATION_PX = 2.0**0.5 / 32
 
-# -- reflections of lit surroundings (issue 10) --------------------------------
+# -- reflections of lit surroundings ------------------------------------------
 
 #: The mirror reference against Mitsuba's own ``path`` integrator (one
 #: pixel-centre sample, no Russian roulette) where that is exact: emissive
@@ -209,7 +209,7 @@ CAPTURE_MAE_MAX = 2e-4
 CAPTURE_OUTLIER_DIFF = 0.01
 CAPTURE_OUTLIER_SHARE = 0.002
 #: Lit room: box projection must score at most 1/5 of the plain cube map's
-#: MAE (issue 10; measured 0.0023 against 0.066, 29x).
+#: MAE (measured 0.0023 against 0.066, 29x).
 LIT_BOX_GAIN_MIN = 5.0
 #: The view's own lit surfaces (not the mirror) against the reference: the
 #: shadow module's lighting shader, shadow-map edges aside (measured 9e-6).
@@ -296,7 +296,7 @@ TEXEL_WORLD_RTOL = 1e-4
 HELP_MAX_S = 1.5
 
 # -- pyrender (tests/test_pyrender.py) -------------------------------------
-#: The issue's bounds for pyrender on the cube scenes at its defaults.
+#: The required bounds for pyrender on the cube scenes at its defaults.
 PYRENDER_ACNE_MAX = 0.05
 PYRENDER_LEAK_MAX = 0.05
 #: Share of receiver pixels where pyrender's V and moderngl's V (default settings) agree at 0.5.
@@ -330,7 +330,7 @@ DIFFUSE_P99_REL_TOL = 1e-4
 LIGHTMAP_REL_TOL = 1e-4
 
 # -- GLSL BRDF against Mitsuba's (tests/test_brdf.py) ----------------------
-#: The issue's bound: 1e-4 relative where the value is above 1e-6 absolute.
+#: The required bound: 1e-4 relative where the value is above 1e-6 absolute.
 #: Both sides are float32; measured max relative error is about 1e-6 on
 #: llvmpipe (see the report of this test).
 BRDF_REL_TOL = 1e-4
@@ -478,7 +478,7 @@ REFLECT_FAR_ABS = 1e-4
 #: to float32 (texel_world within 1.3e-7), the rest is the same code.
 PREDICTION_FIT_RTOL = 1e-3
 
-# -- texval export (issue 12) -------------------------------------------------
+# -- texval export -----------------------------------------------------------
 
 #: view.json's matrices applied to the reference's primary hits (Mitsuba's
 #: float32 camera-relative intersections: a float32 ulp of a 10 m distance is
@@ -487,7 +487,7 @@ PREDICTION_FIT_RTOL = 1e-3
 #: centres; measured 1.5e-4 to 2.2e-4 px on three library cameras.
 EXPORT_PIXEL_CENTRE_TOL_PX = 2e-3
 
-# -- area lights (issue 15) ----------------------------------------------------
+# -- area lights --------------------------------------------------------------
 
 #: Tessellated emitters against the exact shape (texval.scenes.area): a disk's
 #: 256-gon has 0.99990 of the disk's area and its rim at most 7.5e-5 r inside
@@ -524,7 +524,7 @@ AREA_RADIANCE_MEAN_REL_TOL = 5e-3
 #: (Sidak z-test at 0.01: essentially none when the two agree).
 AREA_SIGNIFICANT_MAX = 0.01
 
-# -- issue 14: receiver-plane and adaptive bias ---------------------------------
+# -- receiver-plane and adaptive bias -------------------------------------------
 
 #: On a planar receiver the plane's depth at a texel centre is what the depth
 #: pass stored there; what remains of w_ref - w' is float32 arithmetic. The
@@ -545,7 +545,7 @@ FP32_POSITION_M = 2e-6
 #: at 2048 on grazing).
 RECEIVER_PLANE_ACNE_MEAN_RATIO = 0.01
 
-# -- area lights, the raster side (issue 15: texval.techniques.area_shadow) -----
+# -- area lights, the raster side (texval.techniques.area_shadow) ---------------
 
 #: The local 10-90 % width 0.8 / |grad V| of a linear ramp 20 px wide is 16 px
 #: exactly in its interior; a Gaussian of 1.5 px changes the slope only
@@ -596,7 +596,7 @@ AREA_DISK_PCSS_MAE_MAX = 0.035
 
 #: The sweep's fractional keys (acne_mean, light_bleeding_mean, edge_mae) from one sort of the tap differences
 #: against the same keys of a render at that bias: the same counts summed in another order, the row rounded to
-#: 12 significant digits (issue 14 sweep axes). 1e-9 relative is far below one pixel's share (about 4e-6 at 512 x 512).
+#: 12 significant digits (the bias-mode, cascade and moment-map sweep axes). 1e-9 relative is far below one pixel's share (about 4e-6 at 512 x 512).
 GRADED_SWEEP_REL = 1e-9
 
 #: FLIP on crops with context (``flip_at``) against the whole image's map at the
@@ -607,7 +607,7 @@ GRADED_SWEEP_REL = 1e-9
 #: off by 2e-3 (8 px) to 5e-2 (4 px).
 FLIP_CROP_ABS = 1e-5
 
-# -- issue 15 follow-up: the radiance split of an area light ----------------------
+# -- the radiance split of an area light --------------------------------
 
 #: U* (the V* estimator's samples as unshadowed radiance) against Lambert's
 #: polygon formula on an unoccluded diffuse floor: mean relative error over

@@ -1,4 +1,4 @@
-"""Issue 14, section 0: grading filtered shadows as they look.
+"""Grading filtered shadows as they look.
 
 The metrics on analytic images with known answers; the reference's sub-pixel
 visibility V*_ss and caster counts on a scene whose shadow is known in closed
@@ -273,7 +273,7 @@ def light(renderer, scene, reference, name, **cfg):
 
 
 def test_fractional_grades_separate_filters_that_thresholds_tie(renderer, scene, graded_reference):
-    """The issue's example: spot_cube at 2048 texels and bias 0.0112, none and pcf3 tie on every thresholded
+    """The motivating case: spot_cube at 2048 texels and bias 0.0112, none and pcf3 tie on every thresholded
     metric (the majority of a symmetric 3 x 3 kernel on a plane is its centre tap); edge_mae and edge_flip tell
     them apart, and acne_mean sees PCF's partial darkening."""
     reference = graded_reference

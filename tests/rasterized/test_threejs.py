@@ -1,4 +1,4 @@
-"""The three.js backend (issue 13): three r187 in headless Chromium against the reference and analytic cases.
+"""The three.js backend: three r187 in headless Chromium against the reference and analytic cases.
 
 These tests need Debian's ``chromium`` and ``node_modules`` (``npm ci``); CI
 has both after ``setup.sh``. Only when one of them is missing are they
@@ -519,7 +519,7 @@ def test_cutout_shadows_through_alpha_map(three):
     assert res["lights"][0]["leak_rate"] >= 0.9  # three's default side: the fence casts nothing
 
 
-# -- texval sweep --backend threejs (issue 13) -------------------------------------------------
+# -- texval sweep --backend threejs -----------------------------------------------------------
 def _small_spot(tmp_path):
     from texval.scenes import library_path
 

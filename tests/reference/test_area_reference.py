@@ -1,4 +1,4 @@
-"""The area-light reference (issue 15): V* against closed forms, its standard
+"""The area-light reference: V* against closed forms, its standard
 error against repeated runs, transmittance through opacity maps, receivers,
 the fold into render_reference and its cache, radiance against the
 closed-form irradiance and against Mitsuba's direct integrator where that is

@@ -1,4 +1,4 @@
-"""Cache keys: the scene digest covers every field of the scene model, and the key covers the reference code (issue 10)."""
+"""Cache keys: the scene digest covers every field of the scene model, and the key covers the reference code."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""The Dr.Jit direct estimator (texval.reference.direct_estimator, issue 15) against
+"""The Dr.Jit direct estimator (texval.reference.direct_estimator) against
 the numpy-driven estimator it replaced, and the cost benchmark's smoke run."""
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""The reference's shaded image (every light exactly, emission seen) and the receiver set (issue 10).
+"""The reference's shaded image (every light exactly, emission seen) and the receiver set.
 
 Expectations are independent of :func:`texval.reference.render.render_direct`:
 the moderngl rasterizer's own shading, Mitsuba's C++ ``direct`` integrator

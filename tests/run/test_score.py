@@ -1,4 +1,4 @@
-"""``texval score`` and ``texval export`` through the command line (issue 12, parts 2 and 3).
+"""``texval score`` and ``texval export`` through the command line.
 
 The expectations are independent of the code under test: the reference's own
 V* scores exactly nothing; injected errors are counted against sets computed

@@ -1,4 +1,4 @@
-"""Area lights in scene format 1 (issue 15): the loader's rules and errors, the
+"""Area lights in scene format 1: the loader's rules and errors, the
 local frame, the tessellated emitters and area sampling (texval.scenes.area).
 No Mitsuba here; the reference's estimator is tests/test_area_reference.py."""
 

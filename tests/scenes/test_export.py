@@ -1,4 +1,4 @@
-"""``texval export``: the view another engine must render (issue 12, part 2).
+"""``texval export``: the view another engine must render.
 
 The matrices of ``view.json`` are checked against an independent expectation:
 the reference's primary hits (Mitsuba's own rays through the pixel centres)

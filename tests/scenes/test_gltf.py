@@ -1,4 +1,4 @@
-"""glTF 2.0 scenes (issue 12): reading, writing, the round trip, bad files, the scene cache.
+"""glTF 2.0 scenes: reading, writing, the round trip, bad files, the scene cache.
 
 The glTF files here are built by hand (:class:`GltfDoc`), not by texval's
 writer, and the expectations come from the glTF specification and from

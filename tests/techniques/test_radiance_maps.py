@@ -1,6 +1,6 @@
 """Radiance-judged techniques end to end: specular maps, opacity maps, light maps.
 
-What the issue asks these to show (numbers in tests/tolerances.py):
+What these must show (numbers in tests/tolerances.py):
 
 - specular maps: at most SPECULAR_SIGNIFICANT_MAX of the specular plane's
   pixels differ significantly from the noisy reference;

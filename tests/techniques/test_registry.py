@@ -9,7 +9,7 @@ import sys
 from texval.techniques.base import Technique
 from texval.techniques.registry import TECHNIQUES, option_groups
 
-#: Options of the results contract (../shared/results-contract.md), which must keep their names.
+#: Options of the results contract (README.md, "Commands"), which must keep their names.
 CONTRACT_COMPARE = ["--backend", "--light", "--resolution", "--bias", "--slope-bias", "--normal-offset", "--filter",
                     "--depth-format", "--out", "--json", "--reflection", "--cube-resolution", "--probe", "--proxy-box",
                     "--threejs-shadow-type", "--threejs-bias", "--threejs-normal-bias", "--threejs-radius",

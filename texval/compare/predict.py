@@ -351,7 +351,7 @@ def predicted_critical_bias_for(scene, ref_frame, light_index: int, resolution: 
     return AcnePrediction(A, C, eligible).critical(ACNE_TARGET)
 
 
-# -- the acne prediction per bias mode (issue 14) --------------------------------
+# -- the acne prediction per bias mode ------------------------------------------
 
 #: Steps of the depth formats' window depth: d24 fixed point, d32f float32
 #: (relative: one unit in the last place at 1, the coarsest step in [0, 1]).
@@ -507,7 +507,7 @@ def predicted_critical_bias_mode(mode: str, lv: LightView, light, points_rel, ge
     return ResidualPrediction(A, C, sigma, eligible).critical(target)
 
 
-# -- the float32 residual of receiver-plane and adaptive (issue 14) -------------
+# -- the float32 residual of receiver-plane and adaptive -----------------------
 
 #: Unit roundoff of float32 (round to nearest): a rounded result is within half
 #: a unit in the last place, np.spacing(x) / 2, of the exact one.

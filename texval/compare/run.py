@@ -73,7 +73,7 @@ def light_entry(scene: Scene, ref: Frame, ras: Frame, i: int) -> dict:
         b = tl.extra["bias_m"][rec]
         b = b[np.isfinite(b)]
         entry["bias_m_median"] = float(np.median(b)) if b.size else None
-    # issue 14: the fractional keys (edge_mae, edge_flip, acne_mean, light
+    # the fractional keys (edge_mae, edge_flip, acne_mean, light
     # bleeding) and aliasing_m_p95, see texval.compare.grading
     from texval.compare.grading import graded_keys
 

@@ -1,7 +1,7 @@
 """Shadow metrics: how a rasterizer's shadow factor departs from the reference.
 
 Every function here implements a definition of the results contract,
-section "Shadow metrics" (``../shared/results-contract.md``), exactly.
+section "Shadow metrics" (the README's "Commands"), exactly.
 They all take images of shape ``(H, W)`` indexed ``[row, column]``:
 
 ``v_ref``
@@ -236,7 +236,7 @@ def boundary_pixels(v_ref, *, mask) -> np.ndarray:
     References
     ----------
     .. [1] texval results contract, version 1, section "Shadow metrics"
-           (``../shared/results-contract.md``): "Reference boundary pixels".
+           (README.md, "Commands"): "Reference boundary pixels".
     """
     ref, rec = _ref_and_mask(v_ref, mask)
     return _boundary(ref, rec)
@@ -276,7 +276,7 @@ def boundary_distance(v_ref, *, mask, reach: float | None = None) -> np.ndarray:
     References
     ----------
     .. [1] texval results contract, version 1, section "Shadow metrics"
-           (``../shared/results-contract.md``): "within 2 px" is the
+           (README.md, "Commands"): "within 2 px" is the
            Euclidean distance to the nearest boundary pixel.
     .. [2] :func:`scipy.ndimage.distance_transform_edt`, the exact Euclidean
            distance transform used here.
@@ -328,7 +328,7 @@ def acne_rate(
     References
     ----------
     .. [1] texval results contract, version 1, section "Shadow metrics"
-           (``../shared/results-contract.md``): ``acne_rate``.
+           (README.md, "Commands"): ``acne_rate``.
     """
     ref, rec = _ref_and_mask(v_ref, mask)
     test = _as_factor("v", v)
@@ -368,7 +368,7 @@ def leak_rate(v_ref, v, *, mask) -> float:
     References
     ----------
     .. [1] texval results contract, version 1, section "Shadow metrics"
-           (``../shared/results-contract.md``): ``leak_rate``.
+           (README.md, "Commands"): ``leak_rate``.
     """
     ref, rec = _ref_and_mask(v_ref, mask)
     test = _as_factor("v", v)
@@ -425,7 +425,7 @@ def boundary_error_px(
     References
     ----------
     .. [1] texval results contract, version 1, section "Shadow metrics"
-           (``../shared/results-contract.md``): ``boundary_error_px``.
+           (README.md, "Commands"): ``boundary_error_px``.
     """
     ref, rec = _ref_and_mask(v_ref, mask)
     test = _as_factor("v", v)
@@ -471,7 +471,7 @@ def shadow_metrics(v_ref, v, *, mask) -> dict:
     References
     ----------
     .. [1] texval results contract, version 1, section "Shadow metrics"
-           (``../shared/results-contract.md``).
+           (README.md, "Commands").
     """
     ref, rec = _ref_and_mask(v_ref, mask)
     test = _as_factor("v", v)
@@ -522,7 +522,7 @@ def error_masks(v_ref, v, *, mask) -> dict:
     References
     ----------
     .. [1] texval results contract, version 1, section "Shadow metrics"
-           (``../shared/results-contract.md``).
+           (README.md, "Commands").
     """
     ref, rec = _ref_and_mask(v_ref, mask)
     test = _as_factor("v", v)

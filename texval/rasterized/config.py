@@ -31,7 +31,7 @@ DEFAULT_BIAS = 0.02
 #: Default depth format: 24-bit fixed point, what ``ctx.depth_texture`` gives.
 DEFAULT_DEPTH_FORMAT = "d24"
 
-# -- moment shadow maps (issue 14; texval.rasterized.moments documents each) --
+# -- moment shadow maps (texval.rasterized.moments documents each) --
 #: Prefilter radius R of the moment maps in texels: a separable Gaussian of
 #: standard deviation R / 2 over the taps -ceil(R)..ceil(R). 2 texels (5 taps,
 #: sigma 1 texel) smooths the staircase of one texel; 0 turns the blur off.
@@ -52,14 +52,14 @@ DEFAULT_MSM_MOMENT_BIAS = 3e-5
 #: E[z^2] - E[z]^2 (about 1e-7 near z = 1).
 DEFAULT_MOMENT_MIN_VARIANCE = 1e-6
 
-# -- bias that follows the receiver (issue 14; texval.rasterized.bias_modes) --
+# -- bias that follows the receiver (texval.rasterized.bias_modes) --
 BIAS_MODES = ("constant", "receiver-plane", "adaptive")
 #: The filters that compare texels, and so can take a per-tap reference depth.
 BIAS_MODE_FILTERS = ("none", "pcf3", "pcf5", "hw")
 #: |n . l| below which a receiver plane counts as edge-on to the light (0.06 degrees from grazing).
 DEFAULT_BIAS_PLANE_MIN_COS = 1e-3
 
-# -- cascaded shadow maps (issue 14; texval.rasterized.cascades) --
+# -- cascaded shadow maps (texval.rasterized.cascades) --
 CASCADE_BIAS_MODES = ("scaled", "constant")
 #: The filters the cascaded lookup implements (it compares texels by hand).
 CASCADE_FILTERS = ("none", "pcf3", "pcf5", "hw")

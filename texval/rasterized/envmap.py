@@ -15,7 +15,7 @@ Cube maps
 Ties
     On an edge or a corner several components share the largest magnitude,
     and the specification leaves the choice to the implementation. Mesa
-    llvmpipe (measured on this machine, ``tests/test_envmap.py``) gives
+    llvmpipe (measured by ``tests/test_envmap.py``) gives
     precedence Z over Y over X: the face is Z when ``|z| >= |x|`` and
     ``|z| >= |y|``, else Y when ``|y| >= |x|``, else X. That rule is the
     default ``ties="zyx"`` here; ``ties="xyz"`` (X over Y over Z, the order

@@ -161,7 +161,7 @@ def cube_edge_distance(directions: np.ndarray) -> np.ndarray:
     return 1.0 - st.max(axis=-1)
 
 
-# -- cascaded shadow maps (issue 14) ------------------------------------------------
+# -- cascaded shadow maps ----------------------------------------------------------
 #
 # A directional light's view range [camera.near, camera.far] (the scene's
 # camera clip distances: the shadow distance) is split at view depths

@@ -1,4 +1,4 @@
-"""A scene with an area light and a delta light (issue 15, follow-up): ``--out`` works, the shaded images show the delta
+"""A scene with an area light and a delta light: ``--out`` works, the shaded images show the delta
 lights only (and say so), and the result's ``lights`` come in light-index order."""
 
 from __future__ import annotations

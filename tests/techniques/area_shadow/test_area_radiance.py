@@ -1,4 +1,4 @@
-"""The shaded image's error split into its visibility and shading parts (issue 15): U* against Lambert's polygon
+"""The shaded image's error split into its visibility and shading parts: U* against Lambert's polygon
 formula, the identity L - L* = (V - V*) U* + V (U - U*) on the written images, the shading part of a light small enough
 for the raster's point stand-in to be exact, and the visibility part against the closed-form U*."""
 

@@ -1,4 +1,4 @@
-"""Area-light shadows (issue 15, the raster side): the metrics on analytic images, PCSS and accumulate on a plate of
+"""Area-light shadows (the raster side): the metrics on analytic images, PCSS and accumulate on a plate of
 known penumbra, accumulate converging to the reference V*, and the clear refusals."""
 
 from __future__ import annotations

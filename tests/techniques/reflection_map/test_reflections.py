@@ -546,8 +546,8 @@ def test_far_from_origin_same_error(refl):
 
 
 @pytest.mark.parametrize("settings", [{"filter": "vsm"}, {"cascades": 3}])
-def test_capture_with_issue14_shadow_settings(refl, settings):
-    """Moment maps and cascades light the capture too (moment maps raised ValueError before): the capture
+def test_capture_with_moment_maps_and_cascades_equals_the_exact_map(refl, settings):
+    """Moment maps and cascades light the capture too: the capture
     still equals the exact environment map. The capture (seen from the probe) takes a directional light's single
     map of the whole scene; the view's cascades are the camera's."""
     from texval.rasterized.envmap import cube_direction

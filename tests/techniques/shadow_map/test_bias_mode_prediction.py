@@ -1,4 +1,4 @@
-"""Issue 14, section 2: the acne prediction of receiver-plane and adaptive (the float32 residual).
+"""The acne prediction of receiver-plane and adaptive (the float32 residual).
 
 On a flat receiver both modes leave no sub-texel slope, and what remains of
 w_ref - w' is float32 rounding (texval.compare.predict.residual_sigma). The

@@ -1,4 +1,4 @@
-"""Issue 14, section 2: bias that follows the receiver (receiver-plane, adaptive).
+"""Bias that follows the receiver (receiver-plane, adaptive).
 
 On a planar receiver the plane's depth at a texel centre is exactly what the
 depth pass stored there, so the per-tap difference w_ref - w' must vanish up

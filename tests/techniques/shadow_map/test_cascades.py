@@ -1,4 +1,4 @@
-"""Issue 14, section 1: cascaded shadow maps for directional lights.
+"""Cascaded shadow maps for directional lights.
 
 The fits are pure numpy and checked against closed forms (split schemes,
 the slice's bounding sphere, texel snapping under camera translation); the
@@ -253,7 +253,7 @@ def test_cascade_keys_count_the_seam_and_each_cascade(renderer, scene, reference
 # -- the outdoor scene -------------------------------------------------------------
 def test_outdoor_single_map_fails_and_cascades_help(renderer, scene, reference):
     """One 2048 map: texels of about a quarter metre, and at bias 0.05 acne above 25 % and leaks above 40 %
-    (the issue's premise); four cascades of 1024 (the same texel budget) resolve the near field."""
+    (the premise of cascades); four cascades of 1024 (the same texel budget) resolve the near field."""
     sc = scene("outdoor")
     ref = reference("outdoor")
     one_cfg = ShadowMapConfig(resolution=2048, bias=0.05)

@@ -1,4 +1,4 @@
-"""Issue 14, section 3: moment shadow maps (VSM, EVSM, MSM) against analytic expectations.
+"""Moment shadow maps (VSM, EVSM, MSM) against analytic expectations.
 
 A square plate 1 m above a floor. Inside its umbra every moment-map texel
 holds the plate's single depth, so the Chebyshev bound is known in closed

@@ -1,4 +1,4 @@
-"""The issue-14 report sections on hand-made rows: the numbers they show are the rows' (critical bias, best row, L)."""
+"""The bias-mode, cascade and moment-map report sections on hand-made rows: the numbers they show are the rows' (critical bias, best row, L)."""
 
 from __future__ import annotations
 

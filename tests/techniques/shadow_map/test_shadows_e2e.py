@@ -1,4 +1,4 @@
-"""Renderer against reference on the library scenes (issue 2's 'must show')."""
+"""Renderer against reference on the library scenes."""
 
 from __future__ import annotations
 

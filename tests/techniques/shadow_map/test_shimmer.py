@@ -1,4 +1,4 @@
-"""shimmer_rate in ``texval compare`` (issue 14, temporal stability of cascades).
+"""shimmer_rate in ``texval compare`` (temporal stability of cascades).
 
 Independent expectations: a camera moved by 0 m changes no pixel (exactly
 0 for the raster and the reference); on ``outdoor``, at a setting where both
@@ -7,7 +7,7 @@ fits are free of acne (4 x 1024, practical:0.75, bias 0.05: acne 0.0002 and
 use it) shimmers less than the tight fit, and the reference itself changes
 (edges cross pixel centres). Where acne remains, the stable fit's acne
 stripes, fixed in the world, move across the pixels and it shimmers more
-(README, issue 14): the expectation holds only without acne.
+(README, "Shadow techniques engines ship"): the expectation holds only without acne.
 """
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""Issue 14's settings as sweep axes: rows equal renders, unit keys hold every setting, reruns recompute.
+"""The bias-mode, cascade and moment-map settings as sweep axes: rows equal renders, unit keys hold every setting, reruns recompute.
 
 The second method each time is ``texval compare``'s own path: a full render
 at the row's bias scored by :func:`texval.compare.run.light_entry` (with the

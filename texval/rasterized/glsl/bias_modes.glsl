@@ -1,4 +1,4 @@
-// Bias that follows the receiver (issue 14; texval.rasterized.bias_modes
+// Bias that follows the receiver (texval.rasterized.bias_modes
 // documents the choices). BIAS_MODE (a define): 0 constant, 1 receiver-plane
 // (Isidoro 2006; Schuler 2006), 2 adaptive (Dou et al. 2014). Each tap i
 // compares the depth of a plane through the receiver at the tap's texel

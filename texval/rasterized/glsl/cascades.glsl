@@ -1,4 +1,4 @@
-// Cascaded shadow maps for a directional light (issue 14;
+// Cascaded shadow maps for a directional light (
 // texval.rasterized.cascades documents the choices). CASCADES (a define) is
 // the number N of cascades; all N depth maps are tiles of one atlas texture
 // (depth_nearest), cascade k at texel offset cascade_tile[k], each R x R.

@@ -6,7 +6,7 @@
 // Casters with an opacity map are alpha-tested when `use_opacity_tex` is set
 // (the renderer sets it only with ShadowMapConfig.shadow_alpha): discarded
 // where the opacity at (u, 1 - v) is below `alpha_threshold`.
-// With MOMENTS defined (moment shadow maps, issue 14) the pass also writes the
+// With MOMENTS defined (moment shadow maps) the pass also writes the
 // moments of the normalized linear depth z = (w - near) / (far - near) of the
 // nearest caster to colour target 0 (moments.glsl, MOMENT_KIND).
 in vec3 v_pos;

@@ -57,7 +57,7 @@ uniform sampler2DShadow depth_compare;
 #endif
 
 #if FILTER == 4
-// moment shadow maps (issue 14): the prefiltered moments, sampled bilinearly
+// moment shadow maps: the prefiltered moments, sampled bilinearly
 //#include "moments.glsl"
 #if LIGHT_TYPE == 2
 uniform samplerCube moment_cube;

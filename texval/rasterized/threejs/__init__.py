@@ -45,7 +45,7 @@ SUPPORT = {
                     "MeshPhysicalMaterial's dielectric F0): neither is the format's (1 - s) albedo / pi + s GGX mix, so the "
                     "comparison would measure the BRDF, not the map",
     "light_map": "not implemented for threejs: three's MeshLambertMaterial.lightMap could take texval's Mitsuba bake, "
-                 "but the bake feeds only the moderngl pass today",
+                 "but only the moderngl pass reads the bake",
 }
 
 

@@ -68,7 +68,7 @@ PAGE_DIR = Path(__file__).with_name("page")
 #: The repository root (package.json, package-lock.json, node_modules/).
 REPO_ROOT = Path(__file__).resolve().parents[3]
 #: Chromium arguments. WebGL 2 on SwiftShader (no GPU); no background
-#: networking, component updates, sync or first-run work (this machine has
+#: networking, component updates, sync or first-run work (on a machine with
 #: no network but the package registries: those connections are refused).
 #: Playwright adds ``--headless``, ``--no-sandbox`` (it runs as root here)
 #: and a new empty ``--user-data-dir`` of its own.

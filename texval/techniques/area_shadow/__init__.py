@@ -1,4 +1,4 @@
-"""Area-light shadows (issue 15): hard maps from the light's centre, PCSS and accumulated maps, graded against V*.
+"""Area-light shadows: hard maps from the light's centre, PCSS and accumulated maps, graded against V*.
 
 ``texval compare`` scores each area light (``rect``, ``disk``) that casts
 shadows, or the one ``--light`` names, against the reference's V* (the

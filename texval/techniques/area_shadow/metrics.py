@@ -60,7 +60,7 @@ from __future__ import annotations
 
 import numpy as np
 
-#: The penumbra: receivers with PENUMBRA_LO < V* < PENUMBRA_HI (issue 15).
+#: The penumbra: receivers with PENUMBRA_LO < V* < PENUMBRA_HI.
 PENUMBRA_LO, PENUMBRA_HI = 0.02, 0.98
 #: The 10-90 % part of a linear ramp is 0.8 of its width.
 RAMP_10_90 = 0.8

@@ -7,7 +7,7 @@ the reference's receiver pixels against one warm raster frame
 resolution x slope bias x normal offset x filter x depth format x bias mode x
 cascade settings x moment prefilter, each unit evaluating the whole bias
 axis from one map (:mod:`.sweep`), and writes ``sweep.csv``,
-``summary.json`` and the images of :mod:`.report` (issue 14's sections:
+``summary.json`` and the images of :mod:`.report` (the engine techniques' sections:
 :mod:`.report_engines`); ``texval bench`` runs :data:`SUITE` and
 :data:`SUITE_ENGINES`; ``texval score`` grades an engine's ``--visibility I=FILE``
 images (and shows its ``--shaded FILE``) with the same entry code
@@ -41,7 +41,7 @@ SUITE = [
     ("thin_caster", "moderngl", 2048, "default", "none", False),
     ("thin_caster", "pyrender", 2048, "fixed", "pyrender", False),
 ]
-#: Issue 14's techniques: (scene, backend, resolution, bias, filter, quick, further settings of ShadowMapConfig).
+#: The techniques engines ship (bias modes, cascades, moment maps): (scene, backend, resolution, bias, filter, quick, further settings of ShadowMapConfig).
 SUITE_ENGINES = [
     ("outdoor", "moderngl", 1024, 0.05, "none", False, {"cascades": 4, "split": "practical:0.75"}),
     ("grazing", "moderngl", 1024, 1e-4, "none", False, {"bias_mode": "receiver-plane"}),
@@ -86,7 +86,7 @@ def case_name(scene, backend, resolution, bias, filt, more=None) -> str:
 
 
 def setting_text(e: dict) -> str:
-    """The issue-14 settings of a summary entry that differ from their defaults, as a short text (" receiver-plane")."""
+    """The bias-mode, cascade and moment-map settings of a summary entry that differ from their defaults, as a short text (" receiver-plane")."""
     d = ShadowMapConfig()
     parts = []
     if e.get("bias_mode", d.bias_mode) != d.bias_mode:

@@ -1,4 +1,4 @@
-"""Report sections of the shadow techniques engines ship (issue 14): filters graded as they look, bias modes, cascades, moment maps.
+"""Report sections of the shadow techniques engines ship: filters graded as they look, bias modes, cascades, moment maps.
 
 :func:`engine_sections` adds to the sweep's ``report.html`` (after the
 per-light sections of :mod:`.report`), from the rows of ``sweep.csv``, the
@@ -52,7 +52,7 @@ def _map(r: dict) -> tuple:
 
 
 def label(r: dict, *, bias_mode: bool = True) -> str:
-    """A short name of a row's map without its resolution: filter, and the issue-14 settings that are not defaults."""
+    """A short name of a row's map without its resolution: filter, and the bias-mode, cascade and moment-map settings that are not defaults."""
     parts = [str(r.get("filter"))]
     if r.get("filter") in MOMENT_FILTERS and is_num(r.get("filter_radius")):
         parts.append(f"R{g(r['filter_radius'])}")
@@ -97,7 +97,7 @@ def critical(rs: list[dict]) -> dict | None:
 
 
 def engine_sections(rows: list[dict], entries: list[dict], images, plots) -> str:
-    """The issue-14 sections of the sweep report (module docstring); empty when the sweep varies none of it."""
+    """The bias-mode, cascade and moment-map sections of the sweep report (module docstring); empty when the sweep varies none of it."""
     gs = groups(rows)
     if not gs:
         return ""

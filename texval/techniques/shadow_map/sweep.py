@@ -3,7 +3,7 @@
 Work units
     One unit per backend x light x shadow map, a map being one combination
     of resolution, slope bias, normal offset, filter, depth format and
-    issue 14's settings (bias mode, cascades with their split, fit, blend
+    the engine techniques' settings (bias mode, cascades with their split, fit, blend
     and bias, the moment maps' prefilter radius and light-bleeding
     reduction; :data:`TECHNIQUE_AXES`). A setting that does not apply to a
     map (cascades of a spot light, a radius of pcf3) is held at its default
@@ -80,7 +80,7 @@ CONTRACT_COLUMNS = [
 ]
 #: Columns added to the contract's (the contract lets options and columns be added).
 EXTRA_COLUMNS = ["depth_format", "aliasing_m_p95", "receiver_pixels", "predicted_acne_rate", "technique_ms"]
-#: Issue 14's settings (sweep axes, named as their ``settings`` keys) and fractional grades (the light entry's keys,
+#: The engine techniques' settings (sweep axes, named as their ``settings`` keys) and fractional grades (the light entry's keys,
 #: results contract, Additions), after the columns above so that a reader of the old columns sees them unchanged.
 TECHNIQUE_COLUMNS = ["bias_mode", "cascades", "split", "cascade_fit", "cascade_blend", "cascade_bias", "filter_radius",
                      "light_bleeding_reduction", "acne_mean", "light_bleeding_mean", "light_bleeding_rate", "edge_mae",
@@ -538,7 +538,7 @@ def mode_prediction_scope(unit: Unit, smooth_share: float | None = None) -> str 
     normal tilts from the facet (``smooth_share``, the share of eligible
     pixels tilted by more than :data:`FLAT_NORMAL_SIN`, above the acne
     target), its shading-normal slope term over-predicts 4 to 14 times
-    (spot_cube, directional_cube: their spheres; README, issue 14), so no
+    (spot_cube, directional_cube: their spheres; README, "Shadow techniques engines ship"), so no
     prediction is claimed there. Off the spheres the model holds there
     too: the 99.9th percentile of adaptive's measured w_ref - w' over the
     eligible pixels off the sphere against the model's critical bias over
@@ -757,7 +757,7 @@ def run_unit(scene, unit: Unit, biases, ref: dict, renderer, *, base=None, image
     mode_model = None
     if analyses and unit.bias_mode != "constant" and not cascaded and texel_world is not None \
             and mode_prediction_scope(unit) is None:
-        # receiver-plane and adaptive: the slopes the mode leaves plus the float32 residual (issue 14)
+        # receiver-plane and adaptive: the slopes the mode leaves plus the float32 residual
         eligible = rec & vref & (dist > BOUNDARY_MARGIN_PX)
         A, C = bias_mode_slopes(unit.bias_mode, lv, light, pos_rel, ref["normal"], gnrm, texel_img)
         ns = gnrm.astype(np.float64)
