@@ -5,11 +5,11 @@ Kept in one module so that a change of tolerance is one visible diff.
 
 #: Camera agreement: both renderers put the surface at a pixel centre on the
 #: same ray; GL interpolates camera-relative float32 positions, Mitsuba
-#: intersects float32 triangles. Measured 6e-6 m on spot_cube; the issue's
+#: intersects float32 triangles. Measured 6e-6 m on spot_cube; the required
 #: bound is 1e-4 m.
 POSITION_TOL_M = 1e-4
 
-#: Shadow quality at 2048 texels with a working bias (issue 2).
+#: Shadow quality at 2048 texels with a working bias.
 ACNE_MAX = 0.001
 LEAK_MAX = 0.01
 BOUNDARY_MAX_PX = 0.5
@@ -57,11 +57,11 @@ GRAZING_ACNE_PRESENT = 0.01
 #: grazes an edge (float rounding of different code paths).
 VARIANT_MAX_DIFF_SHARE = 0.001
 
-#: Specular maps (issue 6): share of the specular plane's pixels whose
+#: Specular maps: share of the specular plane's pixels whose
 #: difference from the noisy reference is significant (z-test, Sidak level
 #: 0.01). The BRDFs agree to 1e-6, so only what the reference integrates and
 #: the rasterizer does not (the texture and the lobe varying across a pixel)
-#: can remain; the issue's bound is 1 %.
+#: can remain; the required bound is 1 %.
 SPECULAR_SIGNIFICANT_MAX = 0.01
 
 #: Opacity maps, receivers behind the fence with shadow_alpha on: within the
@@ -81,10 +81,10 @@ CUTOUT_OFF_RATIO = 10.0
 #: point; only pixels whose opacity is within float rounding of 0.5 differ.
 COVERAGE_MAX = 0.002
 
-# -- the reference's shaded image and receivers (issue 10) --------------------
+# -- the reference's shaded image and receivers ------------------------------
 
 #: Reference against moderngl shaded images of the 3-light scene, away from
-#: shadow edges: the issue's bound on the median per-channel ratio. Both
+#: shadow edges: the required bound on the median per-channel ratio. Both
 #: sides evaluate the same closed forms in float32 (diffuse and the glossy
 #: blend of brdf.glsl, intensity / d^2 or irradiance, times V); measured
 #: |median - 1| below 1e-7 per channel.
@@ -120,10 +120,10 @@ SHADED_SUM_MAX_SHARE = 1e-3
 SHADED_ANALYTIC_REL_TOL = 1e-4
 SHADED_ANALYTIC_MAX_SHARE = 1e-3
 
-#: glTF round trip (issue 12): positions are float32 in glTF (POSITION), and
+#: glTF round trip: positions are float32 in glTF (POSITION), and
 #: the writer stores them in object space, where the library's coordinates
 #: are at most a few metres: one float32 step is 4.8e-7 m at 4-8 m, so a
-#: rounding is under 1e-6 m (the issue's bound). Measured: 3.0e-8 m at most.
+#: rounding is under 1e-6 m (the required bound). Measured: 3.0e-8 m at most.
 GLTF_POSITION_TOL_M = 1e-6
 #: Unit normals and texture coordinates also pass through float32
 #: (2^-24 relative rounding, well under this).
@@ -137,7 +137,7 @@ GLTF_FLOAT64_TOL = 1e-12
 #: a 0.7 m icosphere at 4 subdivisions) = 1e-6; measured 1.1e-6.
 GLTF_FACE_NORMAL_TOL = 1e-5
 
-#: three.js (issue 13). V = shadowed / unshadowed of the same three.js
+#: three.js. V = shadowed / unshadowed of the same three.js
 #: program with the shadow factor 1 or not: on fully lit pixels the two
 #: renders are bit-identical but for that factor, so V is 1 to float32
 #: rounding.
@@ -177,7 +177,7 @@ THREE_MIRROR_VS_MODERNGL_MAE = 0.01
 #: (measured 0.011 median, 0.037 max over spot_cube's pixels at 256 x 256).
 THREE_INTERPOLATION_PX = 2.0**0.5 / 32
 
-# -- reflections of lit surroundings (issue 10) --------------------------------
+# -- reflections of lit surroundings ------------------------------------------
 
 #: The mirror reference against Mitsuba's own ``path`` integrator (one
 #: pixel-centre sample, no Russian roulette) where that is exact: emissive
@@ -209,7 +209,7 @@ CAPTURE_MAE_MAX = 2e-4
 CAPTURE_OUTLIER_DIFF = 0.01
 CAPTURE_OUTLIER_SHARE = 0.002
 #: Lit room: box projection must score at most 1/5 of the plain cube map's
-#: MAE (issue 10; measured 0.0023 against 0.066, 29x).
+#: MAE (measured 0.0023 against 0.066, 29x).
 LIT_BOX_GAIN_MIN = 5.0
 #: The view's own lit surfaces (not the mirror) against the reference: the
 #: shadow module's lighting shader, shadow-map edges aside (measured 9e-6).
@@ -296,7 +296,7 @@ TEXEL_WORLD_RTOL = 1e-4
 HELP_MAX_S = 1.5
 
 # -- pyrender (tests/test_pyrender.py) -------------------------------------
-#: The issue's bounds for pyrender on the cube scenes at its defaults.
+#: The required bounds for pyrender on the cube scenes at its defaults.
 PYRENDER_ACNE_MAX = 0.05
 PYRENDER_LEAK_MAX = 0.05
 #: Share of receiver pixels where pyrender's V and moderngl's V (default settings) agree at 0.5.
@@ -330,7 +330,7 @@ DIFFUSE_P99_REL_TOL = 1e-4
 LIGHTMAP_REL_TOL = 1e-4
 
 # -- GLSL BRDF against Mitsuba's (tests/test_brdf.py) ----------------------
-#: The issue's bound: 1e-4 relative where the value is above 1e-6 absolute.
+#: The required bound: 1e-4 relative where the value is above 1e-6 absolute.
 #: Both sides are float32; measured max relative error is about 1e-6 on
 #: llvmpipe (see the report of this test).
 BRDF_REL_TOL = 1e-4
@@ -478,7 +478,7 @@ REFLECT_FAR_ABS = 1e-4
 #: to float32 (texel_world within 1.3e-7), the rest is the same code.
 PREDICTION_FIT_RTOL = 1e-3
 
-# -- texval export (issue 12) -------------------------------------------------
+# -- texval export -----------------------------------------------------------
 
 #: view.json's matrices applied to the reference's primary hits (Mitsuba's
 #: float32 camera-relative intersections: a float32 ulp of a 10 m distance is
@@ -487,7 +487,7 @@ PREDICTION_FIT_RTOL = 1e-3
 #: centres; measured 1.5e-4 to 2.2e-4 px on three library cameras.
 EXPORT_PIXEL_CENTRE_TOL_PX = 2e-3
 
-# -- area lights (issue 15) ----------------------------------------------------
+# -- area lights --------------------------------------------------------------
 
 #: Tessellated emitters against the exact shape (texval.scenes.area): a disk's
 #: 256-gon has 0.99990 of the disk's area and its rim at most 7.5e-5 r inside
@@ -524,7 +524,7 @@ AREA_RADIANCE_MEAN_REL_TOL = 5e-3
 #: (Sidak z-test at 0.01: essentially none when the two agree).
 AREA_SIGNIFICANT_MAX = 0.01
 
-# -- issue 14: receiver-plane and adaptive bias ---------------------------------
+# -- receiver-plane and adaptive bias -------------------------------------------
 
 #: On a planar receiver the plane's depth at a texel centre is what the depth
 #: pass stored there; what remains of w_ref - w' is float32 arithmetic. The
@@ -545,7 +545,7 @@ FP32_POSITION_M = 2e-6
 #: at 2048 on grazing).
 RECEIVER_PLANE_ACNE_MEAN_RATIO = 0.01
 
-# -- area lights, the raster side (issue 15: texval.techniques.area_shadow) -----
+# -- area lights, the raster side (texval.techniques.area_shadow) ---------------
 
 #: The local 10-90 % width 0.8 / |grad V| of a linear ramp 20 px wide is 16 px
 #: exactly in its interior; a Gaussian of 1.5 px changes the slope only
@@ -599,7 +599,7 @@ AREA_DISK_PCSS_MAE_MAX = 0.035
 
 #: The sweep's fractional keys (acne_mean, light_bleeding_mean, edge_mae) from one sort of the tap differences
 #: against the same keys of a render at that bias: the same counts summed in another order, the row rounded to
-#: 12 significant digits (issue 14 sweep axes). 1e-9 relative is far below one pixel's share (about 4e-6 at 512 x 512).
+#: 12 significant digits (the bias-mode, cascade and moment-map sweep axes). 1e-9 relative is far below one pixel's share (about 4e-6 at 512 x 512).
 GRADED_SWEEP_REL = 1e-9
 
 #: FLIP on crops with context (``flip_at``) against the whole image's map at the
@@ -610,7 +610,7 @@ GRADED_SWEEP_REL = 1e-9
 #: off by 2e-3 (8 px) to 5e-2 (4 px).
 FLIP_CROP_ABS = 1e-5
 
-# -- issue 15 follow-up: the radiance split of an area light ----------------------
+# -- the radiance split of an area light --------------------------------
 
 #: U* (the V* estimator's samples as unshadowed radiance) against Lambert's
 #: polygon formula on an unoccluded diffuse floor: mean relative error over
@@ -739,3 +739,104 @@ AREA_CONVERGENCE_RATIO_MAX = 3.0
 #: 52 drawn scenes (12 of the default run's derandomised draws, 40 random ones). Any pixel that flips moves a
 #: rate by at least 1/192 on these views of at most 16 x 12 pixels, so there is no noise floor to allow for.
 GENERATED_SCALE_RATE_TOL = 0.0
+
+# -- statistical and measured tolerances of tests outside the renderer comparisons (each test names its constant)
+
+#: Area-light sampling (tests/scenes/test_area_lights.py), 4096 samples of a 64 x 64 jittered grid: the sample
+#: mean lies within this of the light's centre (metres). iid samples would put it within about 1/sqrt(N) = 1.6 %
+#: of the light's extent (1 m at most here); a stratified mean is closer (N^-3/4): measured 3e-5..8e-5 m. A
+#: sampler that favours one side of the light misses by a share of its size.
+AREA_SAMPLE_MEAN_ATOL_M = 0.01
+#: The same samples' second moments against the uniform shape's (rect: Var s = w^2 / 12; disk: E[rho^2] =
+#: r^2 / 2; sphere: E[x_i^2] = r^2 / 3), relative. Measured 1.6e-5 (rect), 2.2e-4 (disk), 5.8e-4 (sphere); a
+#: disk sampled uniformly in the radius (not in its square) is 33 % off, a rect sampled on its half 75 %.
+AREA_SAMPLE_MOMENT_REL = 0.02
+#: Shirley-Chiu's concentric map (tests/scenes/test_area_lights.py): the share of 200,000 independent uniform
+#: points mapped inside radius 1/2 against its area share 1/4. Binomial sd sqrt(0.25 * 0.75 / 200000) =
+#: 0.00097, so this is 5 sd; measured 0.00046. The radial map r = u (not area-preserving) gives 0.5.
+CONCENTRIC_AREA_SHARE_ABS = 0.005
+
+#: The hand-built glTF spot_cube against the TOML one through texval compare (tests/scenes/test_gltf.py): the
+#: glTF file stores float32 vertices where the TOML scene keeps float64, which can move a surface across a
+#: handful of pixel centres. Measured identical (186,938 receivers, acne 0.000366, leak 0.00236, boundary
+#: 0.109 px); these admit 20 receiver pixels, 1e-4 of the rates and 0.01 px of boundary error.
+GLTF_TWIN_RECEIVER_PIXELS = 20
+GLTF_TWIN_RATE_ABS = 1e-4
+GLTF_TWIN_BOUNDARY_PX = 0.01
+
+#: The variance estimate of a K = 32-pass reference (tests/compare/test_noise.py): unbiased, so its mean over
+#: 10^4 pixels per channel is within about 1 % of the truth (relative sd per pixel sqrt(2 / (K - 1)) = 0.25,
+#: over 10^4 pixels 0.25 %); the same bound holds the mean standard error (noise_level), half a variance's
+#: relative error. 10 % is many sd for this one seeded draw; a variance of the passes not divided by K is 32x.
+NOISE_VARIANCE_MEAN_REL = 0.1
+#: The median per-pixel |var / true var - 1|: for a chi-square with K - 1 = 31 dof, near-normal with sd 0.25,
+#: the median absolute deviation is 0.67 sd = 0.17.
+NOISE_VARIANCE_MEDIAN_ABS = 0.25
+#: The family-wise rate at which the true image is flagged over 400 independent draws: alpha = 0.05 plus 3
+#: binomial sd (sqrt(0.05 * 0.95 / 400) = 0.011).
+NOISE_FAMILY_RATE_MAX = 0.05 + 3 * 0.011
+
+#: The Dr.Jit transparent-direct estimator against the numpy one it replaced, 64 spp each on fence 80 pixels wide
+#: (tests/reference/test_direct_estimator.py): the two means of the lit pixels, and the per-channel means of the
+#: veil scene, agree within this relative share (each a mean of thousands of independent 64-spp pixels, whose
+#: standard error is well under 1 %); an estimator that loses the opacity's weight is off by the veil's opacity.
+DIRECT_ESTIMATOR_MEAN_REL = 0.01
+#: ... and the same pixels are dark (V = 0) in both on at least this share: the slats' edges fall on pixel
+#: centres where a 64-sample estimate can be 0 in one and not in the other.
+DIRECT_ESTIMATOR_SAME_DARK_MIN = 0.97
+#: texval's area-light radiance against Mitsuba's direct integrator, 16 spp x 8 passes each
+#: (tests/reference/test_area_reference.py): the whole-image means agree within this relative share (each
+#: image's mean has a standard error far below it; the per-pixel agreement is the significance test's).
+AREA_RADIANCE_MITSUBA_MEAN_REL = 0.01
+
+#: Monte Carlo estimate of the GGX lobe's directional albedo from 2304 cosine-weighted samples
+#: (tests/rasterized/test_brdf.py): standard error about 0.0012, so this is 5 standard errors.
+GGX_ALBEDO_MC_ABS = 0.006
+
+#: PCSS's blocker search on the parallel plate (tests/techniques/area_shadow/test_area_shadow.py): the median
+#: mean blocker depth is the plate's top face, 1.49 m from the light, within half the plate's 0.02 m thickness
+#: (a search that averaged in the bottom face or the floor would leave it).
+AREA_PCSS_BLOCKER_DEPTH_ABS_M = 0.01
+
+#: grazing's constant-bias prediction against t tan(theta) / 2 with t the median texel width
+#: (tests/techniques/shadow_map/test_bias_modes.py): the texel width varies across the floor, so the prediction
+#: (of each pixel's own texel) and the median's formula differ by up to this relative share.
+GRAZING_CONSTANT_PREDICTION_REL = 0.15
+
+#: VSM's umbra against the Chebyshev bound of one caster depth (tests/techniques/shadow_map/test_moment_maps.py):
+#: measured 1.1e-5 (spot), 2e-7 (directional) and 1.0e-3 (point: the cube map's moments are blurred per face and
+#: looked up bilinearly across faces). The bound without the variance floor is 0 in the umbra.
+VSM_UMBRA_BOUND_ATOL = 2e-3
+
+#: The one depth pass (tests/rasterized/test_depth_pass.py), maps of 64 texels on spot_cube, point_ring, outdoor
+#: (3 cascades) and fence: share of the map that casters cover, a precondition (measured 0.44..0.88).
+DEPTH_PASS_COVERED_MIN = 0.3
+#: Share of the covered texels that front-face culling moves back (the lit floor and the boxes' lit sides go),
+#: that back-face culling leaves as they are, and that a slope bias of 4 moves back: measured 1.0 for every map
+#: kind; the margin allows for texels where two faces meet. A pass that ignores the cull mode or the slope bias
+#: moves none.
+DEPTH_PASS_MOVED_SHARE_MIN = 0.99
+#: A moved first moment (z in [0, 1], float32: rounding 6e-8) moves by a caster's depth range, far above this.
+DEPTH_PASS_MOMENT_EPS = 1e-6
+#: Share of fence's 64-texel spot map that the alpha test of the casters opens (the fence's gaps): measured
+#: 0.0176 with the plain and the moment maps; 0 without the test.
+DEPTH_PASS_ALPHA_MOVED_MIN = 0.01
+
+#: outdoor under one 2048-texel map at bias 0.05 (tests/techniques/shadow_map/test_cascades.py), the premise
+#: that one map fails there: texels of about a quarter metre at the receivers, acne above 25 % and leaks above
+#: 40 % (the README's table: acne 0.327, leak 0.488); four cascades of 1024 then resolve the near field.
+OUTDOOR_ONE_MAP_TEXEL_RANGE_M = (0.2, 0.35)
+OUTDOOR_ONE_MAP_ACNE_MIN = 0.25
+OUTDOOR_ONE_MAP_LEAK_MIN = 0.40
+#: grazing at a twentieth of constant's critical bias t tan(theta) / 2 (tests/techniques/shadow_map/test_bias_modes.py):
+#: the stored depth of a texel lies above the receiver on about half of it, so a constant bias that small
+#: self-shadows a large share of the lit receivers (pcf3: acne_rate and acne_mean); the receiver modes clear it.
+GRAZING_UNDERBIASED_ACNE_MIN = 0.3
+#: spot_cube at 2048 texels and bias 0.0112, where none and pcf3 tie on every thresholded metric
+#: (tests/compare/test_shadow_grading.py): pcf3's edge_mae and edge_flip are below this share of none's
+#: (the README's table: 0.025 / 0.054 = 0.46 and 0.07 / 0.19 = 0.37).
+PCF_EDGE_GRADE_RATIO_MAX = 0.75
+#: A plate over a floor that casts nothing, moment filters at 512 texels and bias 0.02
+#: (tests/rasterized/test_moments.py): the floor is acne-free (measured 0.0 for vsm, evsm and msm with spot,
+#: directional and point lights); a clear value that is not the far plane's shadows the uncovered floor.
+MOMENT_UNCOVERED_ACNE_MAX = 0.02

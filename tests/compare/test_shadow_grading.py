@@ -1,4 +1,4 @@
-"""Issue 14, section 0: grading filtered shadows as they look.
+"""Grading filtered shadows as they look.
 
 The metrics on analytic images with known answers; the reference's sub-pixel
 visibility V*_ss and caster counts on a scene whose shadow is known in closed
@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+
+import tolerances as tol
 
 from texval.compare.shadow import (
     acne_mean,
@@ -271,7 +273,7 @@ def light(renderer, scene, reference, name, **cfg):
 
 
 def test_fractional_grades_separate_filters_that_thresholds_tie(renderer, scene, graded_reference):
-    """The issue's example: spot_cube at 2048 texels and bias 0.0112, none and pcf3 tie on every thresholded
+    """The motivating case: spot_cube at 2048 texels and bias 0.0112, none and pcf3 tie on every thresholded
     metric (the majority of a symmetric 3 x 3 kernel on a plane is its centre tap); edge_mae and edge_flip tell
     them apart, and acne_mean sees PCF's partial darkening."""
     reference = graded_reference
@@ -279,7 +281,7 @@ def test_fractional_grades_separate_filters_that_thresholds_tie(renderer, scene,
     pcf3 = light(renderer, scene, reference, "spot_cube", resolution=2048, bias=0.0112, filter="pcf3")
     for k in ("acne_rate", "leak_rate", "boundary_error_px"):
         assert none[k] == pcf3[k], k
-    assert pcf3["edge_mae"] < 0.75 * none["edge_mae"] and pcf3["edge_flip"] < 0.75 * none["edge_flip"]
+    assert pcf3["edge_mae"] < tol.PCF_EDGE_GRADE_RATIO_MAX * none["edge_mae"] and pcf3["edge_flip"] < tol.PCF_EDGE_GRADE_RATIO_MAX * none["edge_flip"]
     assert none["acne_mean"] == none["acne_rate"]  # a binary V: the mean is the rate
     assert pcf3["acne_mean"] > 2 * pcf3["acne_rate"]
     assert none["edge_pixels"] == pcf3["edge_pixels"] > 1000

@@ -81,7 +81,7 @@ def light_entry(scene: Scene, ref: Frame, ras: Frame, i: int) -> dict:
         entry["bias_m_median"] = float(np.median(b)) if b.size else None
         if entry["bias_m_median"] is None:
             entry["bias_m_median_reason"] = "no receiver pixel has a finite bias"
-    # issue 14: the fractional keys (edge_mae, edge_flip, acne_mean, light
+    # the fractional keys (edge_mae, edge_flip, acne_mean, light
     # bleeding) and aliasing_m_p95, see texval.compare.grading
     from texval.compare.grading import graded_keys
 

@@ -1,4 +1,4 @@
-"""Issue 14, section 2: bias that follows the receiver (receiver-plane, adaptive).
+"""Bias that follows the receiver (receiver-plane, adaptive).
 
 On a planar receiver the plane's depth at a texel centre is exactly what the
 depth pass stored there, so the per-tap difference w_ref - w' must vanish up
@@ -66,7 +66,7 @@ def test_grazing_acne_goes_far_below_the_constant_critical_bias(renderer, scene,
         cfg = base.with_(bias=float(b), bias_mode=mode)
         e = build_result(sc, "moderngl", cfg, ref, renderer.render(sc, cfg, lights=[0]), [0])["lights"][0]
         if mode == "constant":
-            assert e["acne_rate"] > 0.3 and e["acne_mean"] > 0.3, e
+            assert e["acne_rate"] > tol.GRAZING_UNDERBIASED_ACNE_MIN and e["acne_mean"] > tol.GRAZING_UNDERBIASED_ACNE_MIN, e
             const = e
         else:
             assert e["acne_rate"] <= tol.ACNE_MAX, (mode, e)
@@ -113,7 +113,7 @@ def test_prediction_per_mode(renderer, scene, reference):
     crit = {m: predicted_critical_bias_mode(m, lv, sc.lights[0], pos, ref.normal, ras.normal, texel, elig,
                                             object_id=ref.object_id, resolution=1024)
             for m in ("constant",) + MODES}
-    assert crit["constant"] == pytest.approx(t * np.tan(GRAZING_THETA) / 2, rel=0.15)
+    assert crit["constant"] == pytest.approx(t * np.tan(GRAZING_THETA) / 2, rel=tol.GRAZING_CONSTANT_PREDICTION_REL)
     q = depth_quantum(lv, pos[elig])
     for m in MODES:
         assert q.max() < crit[m] < crit["constant"] / 100, (m, crit[m])
