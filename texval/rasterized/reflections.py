@@ -283,12 +283,15 @@ class ReflectionRenderer:
             fbo.depth_mask = True
 
     # -- passes -------------------------------------------------------------
-    def capture_cube(self, scene: Scene, capture, resolution: int, maps=(), shadow: ShadowSettings | None = None):
+    def capture_cube(self, scene: Scene, capture, resolution: int, maps=(), shadow: ShadowSettings | None = None,
+                     *, exclude=()):
         """Render the cube map seen from world point ``capture``.
 
         Each face: the non-mirror objects' emission (front side), then each
         light of ``maps`` added with its shadow map (glossy surfaces seen
-        from ``capture``).
+        from ``capture``). Objects whose index is in ``exclude`` are not
+        drawn (a glossy receiver's own probe leaves the receiver out, as a
+        mirror's leaves every mirror out).
 
         Returns
         -------
@@ -316,7 +319,7 @@ class ReflectionRenderer:
         depth = ctx.depth_renderbuffer((R, R))
         fbo = ctx.framebuffer(color_attachments=[dummy], depth_attachment=depth)
         prog = self.program("capture")
-        drawn = [t for t in objs if scene.material_of(t[0]).type != "mirror"]
+        drawn = [t for t in objs if scene.material_of(t[0]).type != "mirror" and t[0].index not in set(exclude)]
         ctx.finish()
         t0 = time.perf_counter()
         for face, (fwd, up) in enumerate(cube_face_views()):

@@ -8,6 +8,7 @@ groups.
 from __future__ import annotations
 
 from texval.techniques.area_shadow import TECHNIQUE as AREA_SHADOW
+from texval.techniques.ibl import TECHNIQUE as IBL
 from texval.techniques.light_map import TECHNIQUE as LIGHT_MAP
 from texval.techniques.opacity_map import TECHNIQUE as OPACITY_MAP
 from texval.techniques.reflection_map import TECHNIQUE as REFLECTION_MAP
@@ -21,6 +22,7 @@ TECHNIQUES = (
     OPACITY_MAP,
     LIGHT_MAP,
     AREA_SHADOW,
+    IBL,
 )
 
 

@@ -1,0 +1,189 @@
+"""Image-based lighting: one ``ibl`` entry per glossy or diffuse receiver lit by its emissive surroundings.
+
+Each receiver gets the probe capture of the reflection maps (``--probe``,
+``--cube-resolution``, ``--reflection cube|box``; the receiver itself is left
+out of its own capture), the split sum (prefiltered mip chain by GGX
+importance sampling of format 1's lobe, ``--ibl-samples``, ``--ibl-lod``,
+times the DFG table, which with format 1's Fresnel of 1 is the lobe's
+directional albedo), the exact lobe integral over the capture
+(``--ibl lobe``) and the diffuse irradiance (``--irradiance sh9|convolve``):
+:mod:`.evaluate`. They are graded against the session's shared radiance
+reference (Mitsuba's ``direct`` integrator: with emissive surfaces as the
+only light, exactly the receivers' radiance from their surroundings, noise
+aware, its spp chosen as for the radiance techniques, :mod:`texval.techniques.radiance`),
+and the error is split into parts: :mod:`.metrics`.
+
+Where the line is drawn: scenes with point, spot, directional or area
+lights have their receivers ``unsupported`` (the direct light of those
+lights is the shading techniques'; lit surroundings are not measured yet),
+and so do ``--reflection sphere`` (a sphere map is made for mirrors, not
+prefiltered), texture-mapped receivers, scenes with opacity maps and
+backends other than moderngl.
+"""
+
+from __future__ import annotations
+
+from texval.techniques.base import Contribution, TechniqueBase
+from texval.techniques.ibl.config import IblConfig
+from texval.techniques.reflection_map.config import ReflectionConfig
+
+
+class ImageBasedLighting(TechniqueBase):
+    name = "ibl"
+    title = "Image-based lighting"
+    result_key = "ibl"
+    configs = (IblConfig, ReflectionConfig)
+    entry_id = "object"
+    entry_label = "object"
+    absent = "no glossy or diffuse receiver with emissive surroundings"
+
+    def applies(self, session) -> bool:
+        from texval.techniques.ibl.evaluate import receivers
+
+        scene = session.scene
+        if session.config(IblConfig).mode == "off":
+            return False
+        emissive = any(scene.material_of(o).type == "emissive" for o in scene.objects)
+        return emissive and bool(receivers(scene))
+
+    def check(self, session) -> None:
+        rcfg = session.config(ReflectionConfig)
+        if rcfg.method == "box" and self.applies(session):
+            from texval.rasterized.reflections import check_capture_in_box, default_capture, proxy_box
+            from texval.techniques.ibl.evaluate import receivers
+
+            box = proxy_box(session.scene, rcfg)
+            for k in receivers(session.scene):
+                c = rcfg.probe if rcfg.probe is not None else default_capture(session.scene, k)
+                check_capture_in_box(c, box, probe_given=rcfg.probe is not None, mirror=k)
+
+    def unsupported_reason(self, session) -> str | None:
+        from texval.reference.transparency import has_opacity
+
+        scene = session.scene
+        if session.backend != "moderngl":
+            return f"image-based lighting is measured with the moderngl backend only, not {session.backend}"
+        if scene.lights:
+            return (f"scene {scene.name!r} has {len(scene.lights)} light(s): image-based lighting is measured on receivers "
+                    "lit by emissive surroundings only (the lights' direct light belongs to the shading techniques, and lit "
+                    "surroundings are not measured yet)")
+        if has_opacity(scene):
+            return f"scene {scene.name!r} has opacity maps, which the probe capture does not apply"
+        if session.config(ReflectionConfig).method == "sphere":
+            return "--reflection sphere makes a sphere map for mirrors; image-based lighting prefilters cube maps (cube or box)"
+        return None
+
+    def unsupported_entries(self, session, reason: str) -> list:
+        from texval.techniques.ibl.evaluate import receivers
+
+        scene = session.scene
+        return [{"object": k, "material": scene.material_of(scene.objects[k]).name, "status": "unsupported", "reason": reason}
+                for k in receivers(scene)]
+
+    def prepare(self, session) -> None:
+        if self.unsupported_reason(session) is not None:
+            return
+        from texval.techniques.radiance import region, shared
+
+        items = self._images(session)
+        ref = session.reference(shaded=False)
+        sh = shared(session)
+        for k, imgs in items.items():
+            if imgs is None:
+                continue
+            test = imgs.lobe if session.config(IblConfig).mode == "lobe" else imgs.split
+            sh.register(f"{self.name}/{k}", test, region(ref.object_id, self._ids(session), [k]))
+
+    def _ids(self, session):
+        return session.resource(("ibl", "gbuffer"), lambda: None)[2]
+
+    def _images(self, session) -> dict:
+        """Per receiver: its :class:`~texval.techniques.ibl.evaluate.ReceiverImages` (None: unsupported material)."""
+        def make():
+            from texval.rasterized.reflections import ReflectionRenderer, proxy_box
+            from texval.techniques.ibl.evaluate import capture_faces, material_reason, receiver_images, receivers
+
+            scene = session.scene
+            icfg, rcfg = session.config(IblConfig), session.config(ReflectionConfig)
+            r = ReflectionRenderer(session.gl())
+            try:
+                gpos, gnrm, gid, _ = r.shadows.gbuffer(scene)
+                session.resource(("ibl", "gbuffer"), lambda: (gpos, gnrm, gid))
+                box = proxy_box(scene, rcfg) if rcfg.method == "box" else None
+                out = {}
+                for k in receivers(scene):
+                    if material_reason(scene.material_of(scene.objects[k])) is not None:
+                        out[k] = None
+                        continue
+                    faces, capture, ms = capture_faces(r, scene, k, rcfg)
+                    imgs = receiver_images(scene, k, faces, (gpos, gnrm, gid), icfg, rcfg, capture, box)
+                    imgs.timing_ms["capture"] = ms
+                    out[k] = imgs
+            finally:
+                r.release()
+            return out
+
+        return session.resource(("ibl", "images"), make)
+
+    def compare(self, session) -> Contribution:
+        reason = self.unsupported_reason(session)
+        if reason is not None:
+            return self.unsupported(session, reason)
+        from texval.techniques.ibl.evaluate import material_reason
+        from texval.techniques.ibl.metrics import ibl_entry
+        from texval.techniques.radiance import region, shared
+
+        scene = session.scene
+        icfg, rcfg = session.config(IblConfig), session.config(ReflectionConfig)
+        items = self._images(session)
+        sh = shared(session)
+        rad = sh.reference()
+        ref = session.reference(shaded=False)
+        entries = []
+        for k, imgs in items.items():
+            mat = scene.material_of(scene.objects[k])
+            if imgs is None:
+                entries.append({"object": k, "material": mat.name, "status": "unsupported", "reason": material_reason(mat)})
+                continue
+            mask = region(ref.object_id, self._ids(session), [k])
+            entries.append(ibl_entry(scene, k, imgs, rad, mask, icfg, rcfg))
+        session.say(f"ibl: {len(entries)} receiver(s), {icfg.mode}, cube maps of {rcfg.cube_resolution} texels, "
+                    f"{icfg.samples} samples, lod {icfg.lod}, irradiance {icfg.irradiance}")
+
+        def write(d, result):
+            from texval.kit.images import exposure, preview, write_exr, write_png
+
+            sh.write_reference(d, scene, result)
+            ex = exposure(rad.mean, float64=True)
+            attrs = {"scene": scene.name, "versions": result["versions"], "settings": result["settings"]}
+            for k, imgs in items.items():
+                if imgs is None:
+                    continue
+                for tag in ("split", "lobe"):
+                    img = getattr(imgs, tag)
+                    write_exr(d / f"ibl_{tag}_O{k}.exr", img, {**attrs, "image": f"ibl {tag} radiance of object {k}"})
+                    write_png(d / f"ibl_{tag}_O{k}.png", preview(img, exposure=ex))
+
+        return Contribution(entries={"ibl": entries}, settings={"ibl": {**icfg.to_dict(), **rcfg.to_dict()}},
+                            timing_ms=sh.timing(), write=write)
+
+    def summary_tables(self, result: dict) -> list:
+        es = result.get("ibl") or []
+        if not es:
+            return []
+
+        def f(x):
+            return "-" if x is None else format(x, ".4g")
+
+        rows = []
+        for e in es:
+            if e["status"] != "ok":
+                rows.append([str(e["object"]), e.get("material", ""), f"unsupported: {e['reason']}", *[""] * 7])
+                continue
+            rows.append([str(e["object"]), e["material"], "ok", f(e["roughness"]), str(e["receiver_pixels"]),
+                         *(f(e[p]) for p in ("radiance_mae", "split_sum_error", "capture_error", "lod_error", "irradiance_error"))])
+        return [("image-based lighting", ["object", "material", "status", "alpha", "pixels", "radiance mae", "split sum",
+                                          "capture", "lod", "irradiance"], rows)]
+
+
+TECHNIQUE = ImageBasedLighting()

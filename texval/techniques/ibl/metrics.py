@@ -1,0 +1,104 @@
+"""The ``ibl`` result entry of one receiver: its error parts, overall and by roughness and N.V bin.
+
+Every part is a mean absolute linear-RGB difference (W/(m^2 sr)) over the
+same pixels (the receiver's, seen by both renderers, eroded by one pixel as
+for the radiance techniques):
+
+``radiance_mae``       the ``--ibl`` image against the Mitsuba reference;
+``split_sum_error``    split sum against the lobe integral (v = n and the separated integral);
+``capture_error``      the lobe integral against the reference (parallax, resolution, the probe's view);
+``lod_error``          split sum against the split sum prefiltered exactly at the pixel's alpha;
+``irradiance_error``   the diffuse part with sh9 against it with convolve.
+
+A part that does not apply is null with ``<part>_reason``; so is every
+part of a bin without pixels.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+#: Bin edges of ``by_roughness`` (GGX alpha) and ``by_nv`` (N.V).
+ROUGHNESS_EDGES = (0.0, 0.05, 0.15, 0.4, 0.8, 1.0)
+NV_EDGES = (0.0, 0.2, 0.4, 0.6, 0.8, 1.0)
+PARTS = ("radiance_mae", "split_sum_error", "capture_error", "lod_error", "irradiance_error")
+
+
+def _mae(a, b, mask) -> float:
+    return float(np.mean(np.abs(a[mask] - b[mask]))) if mask.any() else float("nan")
+
+
+def parts(imgs, ref_mean, mask, mode: str, alpha) -> dict:
+    """The five error parts on ``mask`` (see the module docstring), with reasons where null."""
+    out = {}
+    if not mask.any():
+        why = "no pixel of this receiver is seen by both the reference and the raster view"
+        return {**{p: None for p in PARTS}, **{f"{p}_reason": why for p in PARTS}}
+    test = imgs.lobe if mode == "lobe" else imgs.split
+    out["radiance_mae"] = _mae(test, ref_mean, mask)
+    if imgs.exact_prefilter is None:
+        why = ("the receiver is diffuse (no specular lobe)" if alpha is None else "the receiver's specular weight is 0")
+        out.update({"split_sum_error": None, "split_sum_error_reason": why, "lod_error": None, "lod_error_reason": why})
+    else:
+        out["split_sum_error"] = _mae(imgs.split, imgs.lobe, mask)
+        out["lod_error"] = _mae(imgs.split, imgs.exact_prefilter, mask)
+    out["capture_error"] = _mae(imgs.lobe, ref_mean, mask)
+    out["irradiance_error"] = _mae(imgs.sh9, imgs.convolve, mask)
+    return out
+
+
+def binned(imgs, ref_mean, mask, mode, alpha, values, edges, key) -> list:
+    """One row per bin of ``values`` (H, W): its edges, pixel count and the parts on the bin's pixels."""
+    rows = []
+    for i, (lo, hi) in enumerate(zip(edges[:-1], edges[1:])):
+        last = i == len(edges) - 2
+        b = mask & (values >= lo) & ((values <= hi) if last else (values < hi))
+        rows.append({f"{key}_min": lo, f"{key}_max": hi, "pixels": int(b.sum()), **parts(imgs, ref_mean, b, mode, alpha)})
+    return rows
+
+
+def ibl_entry(scene, k: int, imgs, ref, mask, icfg, rcfg) -> dict:
+    """The ``ibl`` entry of receiver ``k`` (results contract) against the radiance reference ``ref``."""
+    from texval.compare.noise import noise_level, significant_share
+    from texval.techniques.ibl.evaluate import material_params
+    from texval.techniques.radiance import ALPHA
+
+    mat = scene.material_of(scene.objects[k])
+    _, s, alpha = material_params(mat)
+    ref_mean = np.asarray(ref.mean, np.float64)
+    test = imgs.lobe if icfg.mode == "lobe" else imgs.split
+    e = {"object": k, "material": mat.name, "roughness": alpha, "status": "ok", "receiver_pixels": int(mask.sum())}
+    if alpha is None:
+        e["roughness_reason"] = "the receiver is diffuse"
+    if mask.any():
+        e["reference_noise"] = noise_level(ref.var_of_mean, mask=mask)
+        e["significant_share"] = significant_share(ref.mean, ref.var_of_mean, test, mask=mask, alpha=ALPHA, dof=ref.passes - 1)
+    else:
+        why = "no pixel of this receiver is seen by both the reference and the raster view"
+        e.update({"reference_noise": None, "reference_noise_reason": why, "significant_share": None, "significant_share_reason": why})
+    e["reference_spp"] = int(ref.spp)
+    e.update(parts(imgs, ref_mean, mask, icfg.mode, alpha))
+    rough = np.full(mask.shape, np.nan if alpha is None else alpha)
+    e["by_roughness"] = binned(imgs, ref_mean, mask & np.isfinite(rough), icfg.mode, alpha, np.nan_to_num(rough, nan=-1.0),
+                               ROUGHNESS_EDGES, "roughness")
+    e["by_nv"] = binned(imgs, ref_mean, mask, icfg.mode, alpha, np.nan_to_num(imgs.nv, nan=-1.0), NV_EDGES, "nv")
+    e["capture"] = [float(x) for x in imgs.capture]
+    e["settings"] = {**icfg.to_dict(), **rcfg.to_dict()}
+    e["timing_ms"] = {kk: round(float(vv), 3) for kk, vv in imgs.timing_ms.items()}
+    return _finite(e)
+
+
+def _finite(obj):
+    """NaN parts (none in the current rules; a guard for strict JSON) as null with a reason."""
+    if isinstance(obj, dict):
+        out = {}
+        for kk, vv in obj.items():
+            if isinstance(vv, float) and not np.isfinite(vv):
+                out[kk] = None
+                out.setdefault(f"{kk}_reason", "not finite on these pixels")
+            else:
+                out[kk] = _finite(vv)
+        return out
+    if isinstance(obj, list):
+        return [_finite(x) for x in obj]
+    return obj
