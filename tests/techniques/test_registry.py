@@ -24,7 +24,7 @@ CONTRACT_SWEEP = ["--bias", "--resolution", "--slope-bias", "--normal-offset", "
 
 def test_every_technique_follows_the_protocol():
     names = [t.name for t in TECHNIQUES]
-    assert names == ["shadow_map", "reflection_map", "specular_map", "opacity_map", "light_map", "area_shadow"]
+    assert names == ["shadow_map", "reflection_map", "specular_map", "opacity_map", "light_map", "area_shadow", "ibl"]
     for t in TECHNIQUES:
         assert isinstance(t, Technique), t.name
         assert t.result_key in ("lights", "reflectors", "images") and t.title

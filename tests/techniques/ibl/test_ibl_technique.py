@@ -123,9 +123,37 @@ def test_no_emitter_no_receiver_and_lights(tmp_path):
         def config(self, cls):
             return cls()
 
-    mirror_only = room(tmp_path, name="m", kind="mirror")
-    assert not TECHNIQUE.applies(S(mirror_only)) or all(
-        mirror_only.material_of(o).type != "glossy" for o in mirror_only.objects[2:])
+    def tiny(name, wall, ball):
+        p = tmp_path / f"{name}.toml"
+        p.write_text(f'''format = 1
+name = "{name}"
+[camera]
+position = [0.0, 0.0, 1.9]
+look_at = [0.0, 0.0, 0.0]
+fov_y = 40.0
+resolution = [4, 4]
+[materials.wall]
+{wall}
+[materials.ball]
+{ball}
+[[objects]]
+shape = "plane"
+size = [4.0, 4.0]
+translate = [0.0, 0.0, -2.0]
+rotate = [90.0, 0.0, 0.0]
+material = "wall"
+[[objects]]
+shape = "sphere"
+radius = 0.5
+material = "ball"
+''')
+        return load_scene_file(p)
+
+    emissive = 'type = "emissive"\nradiance = [1.0, 1.0, 1.0]'
+    glossy = 'type = "glossy"\nalbedo = [0.5, 0.5, 0.5]\nspecular = 1.0\nroughness = 0.3'
+    assert TECHNIQUE.applies(S(tiny("yes", emissive, glossy)))
+    assert not TECHNIQUE.applies(S(tiny("mirror", emissive, 'type = "mirror"')))  # no receiver
+    assert not TECHNIQUE.applies(S(tiny("dark", 'type = "diffuse"\nalbedo = [0.5, 0.5, 0.5]', glossy)))  # no emitter
     lit = room(tmp_path, name="l", extra='[[lights]]\ntype = "point"\nposition = [0.0, 1.0, 1.0]\nintensity = [1.0, 1.0, 1.0]\n')
     assert "light" in TECHNIQUE.unsupported_reason(S(lit))
     res = strict(run(lit))
