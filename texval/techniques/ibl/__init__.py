@@ -23,7 +23,7 @@ backends other than moderngl.
 
 from __future__ import annotations
 
-from texval.techniques.base import Contribution, TechniqueBase
+from texval.techniques.base import BenchCase, Contribution, TechniqueBase
 from texval.techniques.ibl.config import IblConfig
 from texval.techniques.reflection_map.config import ReflectionConfig
 
@@ -36,6 +36,7 @@ class ImageBasedLighting(TechniqueBase):
     entry_id = "object"
     entry_label = "object"
     absent = "no glossy or diffuse receiver with emissive surroundings"
+    bench_tolerances = {"radiance_mae": {"abs": 1e-3, "rel": 0.25}, "split_sum_error": {"abs": 1e-3, "rel": 0.25}}
 
     def applies(self, session) -> bool:
         from texval.techniques.ibl.evaluate import receivers
@@ -94,8 +95,12 @@ class ImageBasedLighting(TechniqueBase):
             test = imgs.lobe if session.config(IblConfig).mode == "lobe" else imgs.split
             sh.register(f"{self.name}/{k}", test, region(ref.object_id, self._ids(session), [k]))
 
+    @staticmethod
+    def _key(session) -> tuple:
+        return (session.config(IblConfig), session.config(ReflectionConfig))
+
     def _ids(self, session):
-        return session.resource(("ibl", "gbuffer"), lambda: None)[2]
+        return session.resource(("ibl", "gbuffer", self._key(session)), lambda: None)[2]
 
     def _images(self, session) -> dict:
         """Per receiver: its :class:`~texval.techniques.ibl.evaluate.ReceiverImages` (None: unsupported material)."""
@@ -108,7 +113,7 @@ class ImageBasedLighting(TechniqueBase):
             r = ReflectionRenderer(session.gl())
             try:
                 gpos, gnrm, gid, _ = r.shadows.gbuffer(scene)
-                session.resource(("ibl", "gbuffer"), lambda: (gpos, gnrm, gid))
+                session.resource(("ibl", "gbuffer", self._key(session)), lambda: (gpos, gnrm, gid))
                 box = proxy_box(scene, rcfg) if rcfg.method == "box" else None
                 out = {}
                 for k in receivers(scene):
@@ -123,7 +128,7 @@ class ImageBasedLighting(TechniqueBase):
                 r.release()
             return out
 
-        return session.resource(("ibl", "images"), make)
+        return session.resource(("ibl", "images", self._key(session)), make)
 
     def compare(self, session) -> Contribution:
         reason = self.unsupported_reason(session)
@@ -166,6 +171,38 @@ class ImageBasedLighting(TechniqueBase):
 
         return Contribution(entries={"ibl": entries}, settings={"ibl": {**icfg.to_dict(), **rcfg.to_dict()}},
                             timing_ms=sh.timing(), write=write)
+
+    # -- bench ---------------------------------------------------------------------
+    def bench_cases(self) -> list:
+        """The split sum on ``glossy_room`` (quick) and on ``glossy_furnace`` (where it is exact), reference 128 spp."""
+        cfg = {"mode": "split-sum", "samples": 32, "cube_resolution": 64}
+        return [BenchCase(self.name, "glossy_room/ibl/split-sum/cube=64", "glossy_room", {"config": cfg, "reference_spp": 128},
+                          quick=True),
+                BenchCase(self.name, "glossy_furnace/ibl/split-sum/cube=64", "glossy_furnace",
+                          {"config": cfg, "reference_spp": 128})]
+
+    def bench_run(self, session, case, repeat: int) -> dict:
+        """One case: the receivers' entries against the cached reference; the time is the split sum's (capture, prefilter, lookup)."""
+        from texval.reference.radiance_cache import cached_radiance
+        from texval.techniques.ibl.metrics import ibl_entry
+        from texval.techniques.radiance import PASSES, check_spp, region
+
+        scene = session.scene
+        icfg, rcfg = session.config(IblConfig), session.config(ReflectionConfig)
+        items = self._images(session)
+        spp = check_spp(int(case.settings["reference_spp"]))
+        rad, _ = cached_radiance(scene, spp_per_pass=spp // PASSES, passes=PASSES, use_cache=session.use_cache)
+        ref = session.reference(shaded=False)
+        keep = ("object", "status", "receiver_pixels", "radiance_mae", "split_sum_error", "capture_error", "significant_share",
+                "reference_noise")
+        entries, ms = [], 0.0
+        for k, imgs in items.items():
+            if imgs is None:
+                continue
+            e = ibl_entry(scene, k, imgs, rad, region(ref.object_id, self._ids(session), [k]), icfg, rcfg)
+            entries.append({kk: e[kk] for kk in keep if kk in e})
+            ms += sum(imgs.timing_ms.get(x, 0.0) for x in ("capture", "prefilter", "lookup", "sh9"))
+        return {"entries": entries, "raster_ms": ms, "technique_ms": ms}
 
     def summary_tables(self, result: dict) -> list:
         es = result.get("ibl") or []
