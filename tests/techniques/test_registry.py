@@ -27,7 +27,7 @@ def test_every_technique_follows_the_protocol():
     assert names == ["shadow_map", "reflection_map", "specular_map", "opacity_map", "light_map", "area_shadow", "ibl"]
     for t in TECHNIQUES:
         assert isinstance(t, Technique), t.name
-        assert t.result_key in ("lights", "reflectors", "images") and t.title
+        assert t.result_key in ("lights", "reflectors", "images", "ibl") and t.title
         assert t.bench_cases() and all(c.technique == t.name for c in t.bench_cases())
         for k, tol in t.bench_tolerances.items():
             assert set(tol) == {"abs", "rel"}, (t.name, k)

@@ -96,6 +96,8 @@ MODERNGL_SUPPORT = {
     "light_map": True,
     "area_shadow": {"rect": True, "disk": True,
                     "sphere": "texval's area-light maps are perspective maps from the light's plane (rect, disk); sphere lights are not implemented"},
+    "ibl": {"cube": True, "box": True,
+            "sphere": "--reflection sphere makes a sphere map for mirrors; image-based lighting prefilters cube maps (cube or box)"},
 }
 #: The registry, in the order of ``--backend``'s choices.
 BACKENDS = {

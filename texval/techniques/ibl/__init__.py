@@ -62,16 +62,15 @@ class ImageBasedLighting(TechniqueBase):
         from texval.reference.transparency import has_opacity
 
         scene = session.scene
-        if session.backend != "moderngl":
-            return f"image-based lighting is measured with the moderngl backend only, not {session.backend}"
+        sup = session.entry().supports(self.name, session.config(ReflectionConfig).method)
+        if not sup:
+            return sup.reason
         if scene.lights:
             return (f"scene {scene.name!r} has {len(scene.lights)} light(s): image-based lighting is measured on receivers "
                     "lit by emissive surroundings only (the lights' direct light belongs to the shading techniques, and lit "
                     "surroundings are not measured yet)")
         if has_opacity(scene):
             return f"scene {scene.name!r} has opacity maps, which the probe capture does not apply"
-        if session.config(ReflectionConfig).method == "sphere":
-            return "--reflection sphere makes a sphere map for mirrors; image-based lighting prefilters cube maps (cube or box)"
         return None
 
     def unsupported_entries(self, session, reason: str) -> list:
