@@ -52,12 +52,13 @@ def room(tmp_path, *, name="r", res=24, L=1.0, kind="glossy", radius=0.6, extra=
     return load_scene_file(p)
 
 
-def run(scene, **kw):
+def run(scene, method="cube", **kw):
     from texval.run.compare import compare
     from texval.techniques.radiance import RadianceConfig
     from texval.techniques.reflection_map.config import ReflectionConfig
 
-    return compare(scene, configs={IblConfig: IblConfig(samples=8, **kw), ReflectionConfig: ReflectionConfig(cube_resolution=16),
+    return compare(scene, configs={IblConfig: IblConfig(samples=8, **kw),
+                                   ReflectionConfig: ReflectionConfig(cube_resolution=16, method=method),
                                    RadianceConfig: RadianceConfig(reference_spp=64)})
 
 
@@ -123,6 +124,11 @@ def test_no_emitter_no_receiver_and_lights(tmp_path):
         def config(self, cls):
             return cls()
 
+        def entry(self):
+            from texval.rasterized.backends import backend
+
+            return backend(self.backend)
+
     def tiny(name, wall, ball):
         p = tmp_path / f"{name}.toml"
         p.write_text(f'''format = 1
@@ -168,3 +174,17 @@ def test_lobe_mode_grades_the_lobe(tmp_path):
     eb = next(e for e in b["ibl"] if e["object"] == 2)
     assert eb["radiance_mae"] == pytest.approx(eb["capture_error"])
     assert ea["capture_error"] == pytest.approx(eb["capture_error"])
+
+
+def test_box_projection_runs_and_sphere_maps_are_refused(tmp_path):
+    scene = room(tmp_path)
+    box = strict(run(scene, method="box"))
+    cube = strict(run(scene))
+    eb = next(e for e in box["ibl"] if e["object"] == 2)
+    ec = next(e for e in cube["ibl"] if e["object"] == 2)
+    assert eb["status"] == "ok" and eb["settings"]["method"] == "box"
+    # the diffuse parts do not use the projection, the lobe does
+    assert eb["irradiance_error"] == pytest.approx(ec["irradiance_error"])
+    assert eb["capture_error"] != pytest.approx(ec["capture_error"], rel=1e-6)
+    sph = strict(run(scene, method="sphere"))
+    assert all(e["status"] == "unsupported" and "sphere" in e["reason"] for e in sph["ibl"])
