@@ -73,6 +73,7 @@ class ReceiverImages:
     sh9: np.ndarray
     convolve: np.ndarray
     capture: np.ndarray
+    diffuse_weight: float = 1.0
     timing_ms: dict = field(default_factory=dict)
 
 
@@ -152,7 +153,7 @@ def receiver_images(scene, k: int, faces: np.ndarray, gbuf, icfg, rcfg, capture,
     return ReceiverImages(object=k, pixels=sel, nv=nv, split=full(split_px),
                           exact_prefilter=full(exact_px) if exact_px is not None else None,
                           lobe=full(lobe_px), sh9=full(diffuse * sh), convolve=full(diffuse * cv),
-                          capture=np.asarray(capture, np.float64), timing_ms=timing)
+                          capture=np.asarray(capture, np.float64), diffuse_weight=float(np.max(diffuse)), timing_ms=timing)
 
 
 def C_box(points, r, capture, box):  # noqa: N802 - mirrors the module alias above

@@ -8,7 +8,7 @@ for the radiance techniques):
 ``split_sum_error``    split sum against the lobe integral (v = n and the separated integral);
 ``capture_error``      the lobe integral against the reference (parallax, resolution, the probe's view);
 ``lod_error``          split sum against the split sum prefiltered exactly at the pixel's alpha;
-``irradiance_error``   the diffuse part with sh9 against it with convolve.
+``irradiance_error``   the diffuse part with sh9 against it with convolve (null without a diffuse part).
 
 A part that does not apply is null with ``<part>_reason``; so is every
 part of a bin without pixels.
@@ -43,7 +43,11 @@ def parts(imgs, ref_mean, mask, mode: str, alpha) -> dict:
         out["split_sum_error"] = _mae(imgs.split, imgs.lobe, mask)
         out["lod_error"] = _mae(imgs.split, imgs.exact_prefilter, mask)
     out["capture_error"] = _mae(imgs.lobe, ref_mean, mask)
-    out["irradiance_error"] = _mae(imgs.sh9, imgs.convolve, mask)
+    if imgs.diffuse_weight > 0:
+        out["irradiance_error"] = _mae(imgs.sh9, imgs.convolve, mask)
+    else:
+        out.update({"irradiance_error": None,
+                    "irradiance_error_reason": "the receiver has no diffuse part (specular weight 1 or albedo 0)"})
     return out
 
 
