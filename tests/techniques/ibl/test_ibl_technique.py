@@ -188,3 +188,19 @@ def test_box_projection_runs_and_sphere_maps_are_refused(tmp_path):
     assert eb["capture_error"] != pytest.approx(ec["capture_error"], rel=1e-6)
     sph = strict(run(scene, method="sphere"))
     assert all(e["status"] == "unsupported" and "sphere" in e["reason"] for e in sph["ibl"])
+
+
+def test_compare_writes_the_images_and_the_report_section(tmp_path):
+    from texval.run.compare import compare
+    from texval.techniques.radiance import RadianceConfig
+    from texval.techniques.reflection_map.config import ReflectionConfig
+
+    out = tmp_path / "out"
+    compare(room(tmp_path), out=out, configs={IblConfig: IblConfig(samples=8), ReflectionConfig: ReflectionConfig(cube_resolution=16),
+                                              RadianceConfig: RadianceConfig(reference_spp=64)})
+    for name in ("ibl_split_O2.png", "ibl_lobe_O2.png", "ibl_error_O2.png", "ibl_split_O2.exr"):
+        assert (out / name).is_file(), name
+    html = (out / "report.html").read_text()
+    assert 'id="ibl"' in html and "split sum" in html
+    res = json.loads((out / "result.json").read_text())
+    assert res["settings"]["ibl"]["ibl_samples"] == 8

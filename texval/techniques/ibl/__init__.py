@@ -155,7 +155,7 @@ class ImageBasedLighting(TechniqueBase):
                     f"{icfg.samples} samples, lod {icfg.lod}, irradiance {icfg.irradiance}")
 
         def write(d, result):
-            from texval.kit.images import exposure, preview, write_exr, write_png
+            from texval.kit.images import RADIANCE_ERROR_LABEL, error_heat, exposure, preview, with_colorbar, write_exr, write_png
 
             sh.write_reference(d, scene, result)
             ex = exposure(rad.mean, float64=True)
@@ -167,6 +167,9 @@ class ImageBasedLighting(TechniqueBase):
                     img = getattr(imgs, tag)
                     write_exr(d / f"ibl_{tag}_O{k}.exr", img, {**attrs, "image": f"ibl {tag} radiance of object {k}"})
                     write_png(d / f"ibl_{tag}_O{k}.png", preview(img, exposure=ex))
+                mask = region(ref.object_id, self._ids(session), [k])
+                heat, vmax = error_heat(rad.mean, imgs.split, mask)
+                write_png(d / f"ibl_error_O{k}.png", with_colorbar(heat, vmax, RADIANCE_ERROR_LABEL))
 
         return Contribution(entries={"ibl": entries}, settings={"ibl": {**icfg.to_dict(), **rcfg.to_dict()}},
                             timing_ms=sh.timing(), write=write)
@@ -202,6 +205,11 @@ class ImageBasedLighting(TechniqueBase):
             entries.append({kk: e[kk] for kk in keep if kk in e})
             ms += sum(imgs.timing_ms.get(x, 0.0) for x in ("capture", "prefilter", "lookup", "sh9"))
         return {"entries": entries, "raster_ms": ms, "technique_ms": ms}
+
+    def compare_section(self, out, result) -> str:
+        from texval.techniques.ibl.report import compare_section
+
+        return compare_section(out, result)
 
     def summary_tables(self, result: dict) -> list:
         es = result.get("ibl") or []
