@@ -105,3 +105,11 @@ def test_cube_sampling_matches_gpu_layout():
     faces = np.random.default_rng(0).random((6, R, R, 3))
     d = C.texel_directions(R)
     assert np.allclose(C.sample(faces, d), faces)
+
+
+def test_convolve_on_a_side_that_is_not_a_multiple():
+    # L = 1 + z on a 40-texel cube (sampled down to 32): still pi + 2 pi / 3 n_z
+    faces = C.texel_directions(40)[..., 2:3].repeat(3, axis=-1) + 1.0
+    n = np.array([[0.0, 0.0, 1.0], [0.6, 0.0, 0.8]])
+    cv = C.convolved_irradiance(faces, n)[:, 0]
+    assert np.allclose(cv, np.pi + 2 * np.pi / 3 * n[:, 2], rtol=3e-3)

@@ -195,8 +195,17 @@ def sh9_irradiance(coeffs: np.ndarray, normals) -> np.ndarray:
 
 
 def convolved_irradiance(faces: np.ndarray, normals, size: int = CONVOLVE_SIZE) -> np.ndarray:
-    """Irradiance sum of L max(0, n.w) dOmega over the texels of ``faces`` averaged to ``size``, shape (..., C)."""
-    f = downsample(faces, size) if faces.shape[1] % size == 0 else faces
+    """Irradiance sum of L max(0, n.w) dOmega over the texels of ``faces`` brought to ``size``, shape (..., C).
+
+    A side that is a multiple of ``size`` is box-averaged down to it; another
+    side above ``size`` is sampled bilinearly at the texel centres of a cube
+    of side ``size``; a smaller one is used as it is.
+    """
+    R0 = faces.shape[1]
+    if R0 <= size or R0 % size == 0:
+        f = downsample(faces, size)
+    else:
+        f = sample(faces, texel_directions(size))
     R = f.shape[1]
     w = texel_directions(R).reshape(-1, 3)
     L = (f.reshape(-1, f.shape[-1]) * texel_solid_angles(R).reshape(-1, 1))

@@ -126,7 +126,7 @@ def receiver_images(scene, k: int, faces: np.ndarray, gbuf, icfg, rcfg, capture,
     if alpha is not None and s > 0:
         look = _lookup_fn(faces, pw, rcfg, capture, box)
         r = 2.0 * mu[:, None] * n - v
-        rl = r if rcfg.method != "box" else C_box(pw, r, capture, box)
+        rl = r if rcfg.method != "box" else box_direction(pw, r, capture, box)
         t0 = time.perf_counter()
         chain = C.prefiltered_chain(faces, icfg.samples, icfg.lod)
         timing["prefilter"] = (time.perf_counter() - t0) * 1e3
@@ -156,7 +156,7 @@ def receiver_images(scene, k: int, faces: np.ndarray, gbuf, icfg, rcfg, capture,
                           capture=np.asarray(capture, np.float64), diffuse_weight=float(np.max(diffuse)), timing_ms=timing)
 
 
-def C_box(points, r, capture, box):  # noqa: N802 - mirrors the module alias above
+def box_direction(points, r, capture, box):
     """Box-projected lookup directions of reflected directions ``r`` from ``points``."""
     from texval.rasterized.envmap import box_projected_direction
 
