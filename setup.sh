@@ -9,8 +9,9 @@
 #    Mesa EGL for headless OpenGL, python3 + venv.
 # 2. uv (pinned), in .tools/ unless uv is already on PATH.
 # 3. The Python environment in .venv from uv.lock (uv sync --frozen), byte-compiled.
-# 4. three.js for the threejs backend: npm ci from package-lock.json into
-#    node_modules/ when it is missing or stale (Debian's nodejs and npm).
+# 4. three.js and Babylon.js for the threejs and babylon backends: npm ci from
+#    package-lock.json into node_modules/ when it is missing or the lock's
+#    checksum differs from the installed one's (Debian's nodejs and npm).
 # 5. The main job: texval compare on the library scene spot_cube, writing its
 #    images and result.json to out/spot_cube.
 set -euo pipefail
@@ -51,13 +52,16 @@ export UV_PYTHON_DOWNLOADS=never
 .venv/bin/python -m compileall -q texval >/dev/null
 
 # node_modules is stale when npm ci has not run since package-lock.json
-# changed: npm ci writes node_modules/.package-lock.json, a copy of the lock's
-# package entries, so compare the pinned three version in both.
-three_pin=$(sed -n '/"node_modules\/three"/,/}/s/.*"version": "\([^"]*\)".*/\1/p' package-lock.json | head -n 1)
-three_have=$(sed -n 's/.*"version": "\([^"]*\)".*/\1/p' node_modules/three/package.json 2>/dev/null | head -n 1 || true)
-if [ ! -f node_modules/.package-lock.json ] || [ package-lock.json -nt node_modules/.package-lock.json ] || [ "$three_pin" != "$three_have" ]; then
-  echo "setup: npm ci (three $three_pin)" >&2
-  npm ci --no-audit --no-fund --loglevel=error >&2
+# changed: after npm ci, texval stores the lock's SHA-256 in
+# node_modules/.texval-lock.sha256, so any change to the lock (a package added,
+# bumped or removed: three, babylonjs, ...) reinstalls. --ignore-scripts: the
+# pinned packages' only install script is babylonjs's advertising message.
+lock_sum=$(sha256sum package-lock.json | cut -d' ' -f1)
+have_sum=$(cat node_modules/.texval-lock.sha256 2>/dev/null || true)
+if [ ! -f node_modules/.package-lock.json ] || [ "$lock_sum" != "$have_sum" ]; then
+  echo "setup: npm ci (package-lock.json sha256 $lock_sum)" >&2
+  npm ci --no-audit --no-fund --ignore-scripts --loglevel=error >&2
+  echo "$lock_sum" > node_modules/.texval-lock.sha256
 fi
 
 if [ "${1:-}" != "--no-run" ]; then

@@ -119,23 +119,47 @@ def find_three(node_modules: str | os.PathLike | None = None) -> Path:
     return build
 
 
+#: The most float32 arrays of one view's size (RGBA) that one read-back posts: the G-buffer's position, normal and
+#: triangle passes.
+MAX_READBACK_ARRAYS = 3
+#: The POST cap before a scene is loaded (the page posts nothing then), bytes.
+DEFAULT_MAX_BODY = 1 << 20
+
+
+def readback_cap(width: int, height: int) -> int:
+    """Bytes of the largest read-back of a ``width`` x ``height`` view (:data:`MAX_READBACK_ARRAYS` RGBA float32 images)."""
+    return MAX_READBACK_ARRAYS * 4 * 4 * int(width) * int(height)
+
+
 class _Store:
-    """In-memory blobs for the page (inputs) and from it (results), guarded by a lock."""
+    """In-memory blobs for the page (inputs) and from it (results), guarded by a lock.
+
+    ``max_body`` caps a POST body (bytes): the server refuses a larger
+    ``Content-Length`` without reading it. :meth:`ThreejsSession.call` sets
+    it to :func:`readback_cap` of the view a ``loadScene`` loads.
+    """
 
     def __init__(self):
         self.lock = threading.Lock()
         self.blobs: dict[str, bytes] = {}
         self.results: dict[str, bytes] = {}
+        self.max_body = DEFAULT_MAX_BODY
 
 
-def _handler(store: _Store, token: str, page_dir: Path, three_dir: Path):
+def _handler(store: _Store, token: str, page_dir: Path, lib_dir: Path, lib_prefix: str = "three"):
+    """The request handler: the page's folder, ``lib_dir``'s ``.js`` files under ``/<lib_prefix>/``, the token's blobs.
+
+    POST: the path and token are checked, then ``Content-Length`` against
+    ``store.max_body``, before one byte of the body is read; a refused
+    request closes the connection (its unread body is never consumed).
+    """
     files = {"/": page_dir / "index.html", "/index.html": page_dir / "index.html"}
     for p in page_dir.iterdir():
         if p.is_file():
             files[f"/{p.name}"] = p
-    for p in three_dir.iterdir():
+    for p in lib_dir.iterdir():
         if p.is_file() and p.suffix == ".js":
-            files[f"/three/{p.name}"] = p
+            files[f"/{lib_prefix}/{p.name}"] = p
     types = {".html": "text/html; charset=utf-8", ".js": "text/javascript; charset=utf-8"}
 
     class Handler(BaseHTTPRequestHandler):
@@ -144,11 +168,14 @@ def _handler(store: _Store, token: str, page_dir: Path, three_dir: Path):
         def log_message(self, fmt, *args):  # quiet: the page's requests are not progress
             log.debug("three.js server: " + fmt, *args)
 
-        def _send(self, code, body=b"", ctype="application/octet-stream"):
+        def _send(self, code, body=b"", ctype="application/octet-stream", close=False):
             self.send_response(code)
             self.send_header("Content-Type", ctype)
             self.send_header("Content-Length", str(len(body)))
             self.send_header("Cache-Control", "no-store")
+            if close:
+                self.send_header("Connection", "close")
+                self.close_connection = True
             self.end_headers()
             if body and self.command != "HEAD":
                 self.wfile.write(body)
@@ -168,12 +195,25 @@ def _handler(store: _Store, token: str, page_dir: Path, three_dir: Path):
 
         def do_POST(self):
             path = self.path.split("?", 1)[0]
-            n = int(self.headers.get("Content-Length", "0"))
-            body = self.rfile.read(n)
-            if not path.startswith(f"/result/{token}/"):
-                return self._send(HTTPStatus.NOT_FOUND)
+            prefix = f"/result/{token}/"
+            name = path[len(prefix):]
+            if not path.startswith(prefix) or not name or "/" in name:  # before the body: a stranger's upload is never read
+                return self._send(HTTPStatus.NOT_FOUND, close=True)
+            try:
+                n = int(self.headers.get("Content-Length", ""))
+            except ValueError:
+                return self._send(HTTPStatus.LENGTH_REQUIRED, close=True)
             with store.lock:
-                store.results[path[len(f"/result/{token}/"):]] = body
+                cap = store.max_body
+            if n < 0:
+                return self._send(HTTPStatus.BAD_REQUEST, close=True)
+            if n > cap:
+                return self._send(HTTPStatus.REQUEST_ENTITY_TOO_LARGE, close=True)
+            body = self.rfile.read(n)
+            if len(body) != n:
+                return self._send(HTTPStatus.BAD_REQUEST, close=True)
+            with store.lock:
+                store.results[name] = body
             return self._send(HTTPStatus.OK)
 
     return Handler
@@ -319,6 +359,9 @@ class ThreejsSession:
         """
         if self._page is None:
             raise TexvalError("the three.js session is closed")
+        if fn == "loadScene" and isinstance(arg, dict) and "width" in arg:
+            with self.store.lock:  # the largest read-back of this view is the most a POST may carry
+                self.store.max_body = readback_cap(arg["width"], arg["height"])
         try:
             reply = self._page.evaluate(f"(a) => window.texval.{fn}(a)", arg)
         except self._PlaywrightError as exc:
