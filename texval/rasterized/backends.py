@@ -106,6 +106,8 @@ BACKENDS = {
                         fixed=("bias", "slope_bias", "normal_offset", "filter", "depth_format"), self_warming=True),
     "threejs": Backend("threejs", "three.js", "texval.rasterized.threejs:ThreejsRenderer", "texval.rasterized.threejs:SUPPORT",
                        config="texval.rasterized.threejs.config:ThreejsShadowConfig", eager=True, self_warming=True),
+    "babylon": Backend("babylon", "Babylon.js", "texval.rasterized.babylon.renderer:BabylonRenderer", "texval.rasterized.babylon:SUPPORT",
+                       config="texval.rasterized.babylon.config:BabylonShadowConfig", eager=True, self_warming=True),
 }
 
 

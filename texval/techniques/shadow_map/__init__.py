@@ -151,7 +151,7 @@ class ShadowMap(TechniqueBase):
         def write(d, result):
             write_outputs(d, session.scene, result, ref, ras)
 
-        versions = {k: v for k, v in ras.meta.get("versions", {}).items() if k == "three"}
+        versions = {k: v for k, v in ras.meta.get("versions", {}).items() if k in ("three", "babylon")}
         tm = timing(ref, ras)
         for k in ("supersample", "caster_count"):  # the reference's extra passes for the fractional keys
             if k in ref.timing_ms:

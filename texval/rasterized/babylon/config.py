@@ -1,0 +1,129 @@
+"""Babylon.js's shadow settings, as Babylon exposes them, in one frozen config."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, field, replace
+
+import numpy as np
+
+from texval.errors import OptionError
+from texval.kit.options import option, options, shared
+
+FILTERS = ("none", "pcf", "pcss", "esm", "blur-esm", "close-esm")
+QUALITIES = ("low", "medium", "high")
+FRUSTA = ("fitted", "default")
+#: Babylon.js 9 ShadowGenerator defaults (the filter is none unless set; bias 0.00005 of normalised depth; HIGH quality;
+#: depthScale 50; contactHardeningLightSizeUVRatio 0.1) and its own light frusta (the camera's minZ / maxZ, the
+#: directional light's auto-extended box): what an untuned app gets. Babylon takes the map size as a required argument.
+BABYLON_DEFAULTS = {"filter": "none", "quality": "high", "bias": 0.00005, "normal_bias": 0.0, "depth_scale": 50.0,
+                    "light_size_uv": 0.1, "frustum": "default"}
+
+
+def _finite(name, v):
+    if isinstance(v, bool) or not isinstance(v, (int, float, np.floating, np.integer)) or not math.isfinite(float(v)):
+        raise OptionError(FLAGS[name], f"must be a finite number, got {v!r}")
+    return float(v)
+
+
+@dataclass(frozen=True)
+class BabylonShadowConfig:
+    """Settings of Babylon.js's ``ShadowGenerator``, echoed in every result.
+
+    Attributes
+    ----------
+    resolution : int
+        The generator's map size (square; each cube face for a point light).
+    filter : {"none", "pcf", "pcss", "esm", "blur-esm", "close-esm"}
+        ``usePercentageCloserFiltering``, ``useContactHardeningShadow``,
+        ``useExponentialShadowMap``, ``useBlurExponentialShadowMap``,
+        ``useCloseExponentialShadowMap``, or none of them (Babylon 9's
+        default). On point lights Babylon itself turns PCF / PCSS into Poisson
+        sampling and blurred ESM into ESM.
+    quality : {"low", "medium", "high"}
+        ``filteringQuality`` (PCF / PCSS tap counts; HIGH, PCF 5 x 5, is the default).
+    bias : float
+        ``bias``, in Babylon's normalised 0-1 depth, added to the caster's
+        stored depth (positive moves the compare away from the light's
+        surfaces and removes acne); in metres: :func:`bias_metres`.
+    normal_bias : float
+        ``normalBias``, metres, scaled by sin(N, L) in the depth pass.
+    depth_scale : float
+        ``depthScale`` (ESM's exponent scale; default 50).
+    light_size_uv : float
+        ``contactHardeningLightSizeUVRatio`` (PCSS light size in map UV units).
+    frustum : {"fitted", "default"}
+        ``fitted``: ``shadowMinZ`` / ``shadowMaxZ`` (and the directional
+        box, ``autoUpdateExtends`` off, ``shadowOrthoScale`` 0) as texval fits
+        its own maps; ``default``: Babylon's (the camera's minZ / maxZ, the
+        auto-extended directional box).
+    """
+
+    resolution: int = field(default=512, metadata=shared("--resolution"))
+    filter: str = field(default="none", metadata=option(
+        "--babylon-filter", "babylon: none (Babylon's default), pcf, pcss, esm, blur-esm or close-esm.", kind=str, cli_default=None,
+        choices=FILTERS, sweep="axis", sweep_help="babylon: shadow filter axis (none, pcf, pcss, esm, blur-esm, close-esm)."))
+    quality: str = field(default="high", metadata=option(
+        "--babylon-quality", "babylon: filteringQuality low, medium or high (default).", kind=str, cli_default=None,
+        choices=QUALITIES, sweep="axis", sweep_help="babylon: filteringQuality axis (low, medium, high)."))
+    bias: float = field(default=0.00005, metadata=option(
+        "--babylon-bias", "babylon: ShadowGenerator.bias in normalised depth (default 0.00005).", cli_default=None,
+        sweep="axis", sweep_help="babylon: bias axis, normalised depth (default 0.00005)."))
+    normal_bias: float = field(default=0.0, metadata=option(
+        "--babylon-normal-bias", "babylon: ShadowGenerator.normalBias, metres (default 0).", cli_default=None,
+        sweep="axis", sweep_help="babylon: normalBias axis, metres (default 0)."))
+    depth_scale: float = field(default=50.0, metadata=option(
+        "--babylon-depth-scale", "babylon: ShadowGenerator.depthScale, ESM (default 50).", cli_default=None,
+        sweep="axis", sweep_help="babylon: depthScale axis, ESM (default 50)."))
+    light_size_uv: float = field(default=0.1, metadata=option(
+        "--babylon-light-size", "babylon: contactHardeningLightSizeUVRatio, PCSS (default 0.1).", cli_default=None,
+        sweep="axis", sweep_help="babylon: contactHardeningLightSizeUVRatio axis, PCSS (default 0.1)."))
+    frustum: str = field(default="fitted", metadata=option(
+        "--babylon-frustum", "babylon: light frusta fitted like texval's (default) or Babylon's defaults.", kind=str, cli_default=None,
+        choices=FRUSTA, sweep="axis", sweep_help="babylon: light frustum axis (fitted, default)."))
+
+    def __post_init__(self):
+        r = self.resolution
+        if isinstance(r, bool) or not isinstance(r, (int, np.integer)) or not 1 <= int(r) <= 16384:
+            raise OptionError(FLAGS["resolution"], f"must be an integer in 1..16384, got {r!r}")
+        object.__setattr__(self, "resolution", int(r))
+        for name in ("bias", "normal_bias", "depth_scale", "light_size_uv"):
+            object.__setattr__(self, name, _finite(name, getattr(self, name)))
+        if self.depth_scale <= 0:
+            raise OptionError(FLAGS["depth_scale"], f"must be > 0, got {self.depth_scale}")
+        if self.light_size_uv < 0:
+            raise OptionError(FLAGS["light_size_uv"], f"must be >= 0, got {self.light_size_uv}")
+        for name, allowed in (("filter", FILTERS), ("quality", QUALITIES), ("frustum", FRUSTA)):
+            if getattr(self, name) not in allowed:
+                raise OptionError(FLAGS[name], f"must be one of {', '.join(allowed)}, got {getattr(self, name)!r}")
+
+    @classmethod
+    def babylon_defaults(cls, **kw) -> "BabylonShadowConfig":
+        """Babylon.js's out-of-the-box settings (:data:`BABYLON_DEFAULTS`)."""
+        return cls(**{**BABYLON_DEFAULTS, **kw})
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+    def with_(self, **kw) -> "BabylonShadowConfig":
+        return replace(self, **kw)
+
+
+#: The flag of each field (OptionError names it).
+FLAGS = {f.name: o.flag for f, o in options(BabylonShadowConfig)}
+
+
+def bias_metres(bias: float, light_type: str, near: float, far: float, shape=()) -> np.ndarray:
+    """Metres of the contract's light-space depth that Babylon's ``bias`` amounts to.
+
+    Babylon 9's depth pass (``shadowMapVertexMetric``, no reversed depth
+    buffer, WebGL's -1..1 clip z) stores ``(z_clip + depthValues.x) /
+    depthValues.y + bias``, with ``depthValues = (minZ, minZ + maxZ)`` for
+    spot lights and ``(1, 2)`` for directional ones: both come to the linear
+    ``(w - near) / (far - near) + bias``, so ``b = bias (far - near)``. A
+    point light stores ``(|d| + minZ) / (minZ + maxZ) + bias`` (radial), so
+    ``b = bias (near + far)``. The receiver's metric carries no bias, so a
+    positive Babylon bias is a positive texval bias.
+    """
+    scale = (near + far) if light_type == "point" else (far - near)
+    return np.full(shape, float(bias) * float(scale), np.float64)
