@@ -191,6 +191,9 @@ class BabylonRenderer:
         if config.frustum == "default":
             c = scene.camera
             cam = dataclasses.replace(cam, frustum="default", near=float(c.near), far=float(c.far))
+            if lt.type == "directional":  # Babylon's DirectionalLight sits at -direction in world space (rebased here)
+                d = np.asarray(lt.direction, np.float64)
+                cam = dataclasses.replace(cam, position=-d / np.linalg.norm(d) - c.position, target=-d / np.linalg.norm(d) - c.position + d)
         return cam
 
     def _light_spec(self, scene, lt, cam, config, cast=True) -> dict:
