@@ -416,3 +416,19 @@ def test_setup_reinstalls_when_any_locked_package_changes(tmp_path):
     assert run() == 1
     (work / "package-lock.json").write_text(lock.replace('"version": "9.31.0"', '"version": "9.31.1"'))
     assert run() == 2
+
+
+@needs_browser
+def test_three_and_babylon_sessions_share_one_thread(babylon):
+    """A three.js and a Babylon.js session in one thread (a mixed sweep): Playwright's one sync instance per thread is
+    shared, and both render; the last session to close stops it."""
+    from texval.rasterized.threejs import ThreejsRenderer, ThreejsShadowConfig
+    from texval.rasterized.threejs import session as three_session
+
+    sc = small_library("spot_cube", 32)
+    with ThreejsRenderer() as t:
+        a = t.render(sc, ThreejsShadowConfig(), lights=[0])
+    b = babylon.render(sc, BabylonShadowConfig(), lights=[0])
+    assert np.array_equal(a.object_id >= 0, b.object_id >= 0)
+    entry = three_session._PLAYWRIGHT[threading.get_ident()]
+    assert entry[1] >= 2

@@ -80,7 +80,6 @@ class BabylonSession(_three.ThreejsSession):
         t0 = time.perf_counter()
         try:
             from playwright.sync_api import Error as PlaywrightError
-            from playwright.sync_api import sync_playwright
         except ImportError as exc:  # pragma: no cover - pinned in uv.lock
             raise EnvironmentMissing(f"the babylon backend needs Playwright's Python package ({exc}); run `uv sync --frozen`") from exc
         self._PlaywrightError = PlaywrightError
@@ -91,7 +90,7 @@ class BabylonSession(_three.ThreejsSession):
         self._thread.start()
         self.url = f"http://127.0.0.1:{self._server.server_address[1]}/"
         try:
-            self._pw = sync_playwright().start()
+            self._pw = _three.acquire_playwright()  # one Playwright per thread, shared with a three.js session
             self._profile = tempfile.mkdtemp(prefix="texval-chromium-")
             self._browser = self._pw.chromium.launch(executable_path=self.chromium, headless=True, args=list(_three.CHROMIUM_ARGS),
                                                      env={**os.environ, "HOME": self._profile})

@@ -219,6 +219,35 @@ def _handler(store: _Store, token: str, page_dir: Path, lib_dir: Path, lib_prefi
     return Handler
 
 
+#: Playwright's sync API allows one running instance per thread: sessions of several page backends (three.js,
+#: Babylon.js) in one thread share it, counted; the last to close stops it.
+_PLAYWRIGHT: dict[int, list] = {}
+
+
+def acquire_playwright():
+    """This thread's running sync Playwright (started on first use), counted until :func:`release_playwright`."""
+    from playwright.sync_api import sync_playwright
+
+    key = threading.get_ident()
+    entry = _PLAYWRIGHT.get(key)
+    if entry is None:
+        entry = _PLAYWRIGHT[key] = [sync_playwright().start(), 0]
+    entry[1] += 1
+    return entry[0]
+
+
+def release_playwright(pw) -> None:
+    """One user of ``pw`` is done; stop it when it was the last."""
+    for key, entry in list(_PLAYWRIGHT.items()):
+        if entry[0] is pw:
+            entry[1] -= 1
+            if entry[1] > 0:
+                return
+            del _PLAYWRIGHT[key]
+            break
+    pw.stop()
+
+
 class ThreejsSession:
     """One headless Chromium page running three.js, served from 127.0.0.1 (see module docstring).
 
@@ -272,7 +301,7 @@ class ThreejsSession:
         self._thread.start()
         self.url = f"http://127.0.0.1:{self._server.server_address[1]}/"
         try:
-            self._pw = sync_playwright().start()
+            self._pw = acquire_playwright()
             self._profile = tempfile.mkdtemp(prefix="texval-chromium-")
             self._browser = self._pw.chromium.launch(executable_path=self.chromium, headless=True, args=list(CHROMIUM_ARGS), env={**os.environ, "HOME": self._profile})
             self._page = self._browser.new_page()
@@ -311,7 +340,7 @@ class ThreejsSession:
         """Close the page, the browser, Playwright and the server (idempotent)."""
         for step in (
             lambda: self._browser.close() if self._browser is not None else None,
-            lambda: self._pw.stop() if self._pw is not None else None,
+            lambda: release_playwright(self._pw) if self._pw is not None else None,
         ):
             try:
                 step()

@@ -57,6 +57,8 @@ OWN_SUITE = [
     ("point_ring", "threejs", 1024, {}, False),
     ("directional_cube", "threejs", 2048, {}, False),
     ("grazing", "threejs", 2048, {"shadow_side": "double", "bias": -0.0046}, False),
+    # Babylon.js's out-of-the-box ShadowGenerator (no filter, bias 0.00005, its own light frusta) at 512 texels
+    ("spot_cube", "babylon", 512, {"frustum": "default"}, True),
 ]
 
 
