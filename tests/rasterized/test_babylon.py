@@ -432,3 +432,23 @@ def test_three_and_babylon_sessions_share_one_thread(babylon):
     assert np.array_equal(a.object_id >= 0, b.object_id >= 0)
     entry = three_session._PLAYWRIGHT[threading.get_ident()]
     assert entry[1] >= 2
+
+
+@needs_browser
+def test_cutout_casters_are_unsupported(capsys, tmp_path):
+    """A scene with opacity maps (fence): every light is unsupported with the reason, not measured as solid casters."""
+    import shutil
+
+    from texval.scenes import library_path
+
+    lib = library_path("fence").parent
+    shutil.copytree(lib / "textures", tmp_path / "textures")
+    p = tmp_path / "fence.toml"
+    text = library_path("fence").read_text()
+    import re
+
+    p.write_text(re.sub(r"resolution = \[\d+, \d+\]", "resolution = [48, 48]", text))
+    rc, cap = _cli(capsys, "compare", str(p), "--backend", "babylon", "--json")
+    assert rc == 0, cap.err
+    lights = json.loads(cap.out)["lights"]
+    assert lights and all(e["status"] == "unsupported" and "opacity" in e["reason"] for e in lights)

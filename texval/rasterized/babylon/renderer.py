@@ -70,7 +70,7 @@ from texval.rasterized.babylon.config import BabylonShadowConfig, bias_metres
 from texval.rasterized.threejs.fit import fit_shadow_camera
 from texval.rasterized.threejs.renderer import _pixel_hits, _sample_offset_px
 from texval.results import Frame, LightFrame
-from texval.scenes.model import Scene
+from texval.scenes.model import Scene, Texture
 
 log = logging.getLogger(__name__)
 
@@ -236,8 +236,13 @@ class BabylonRenderer:
         valid = object_id >= 0
         settings = config.to_dict()
         frames, views, specs = [], {}, []
+        cutouts = [o.index for o in scene.objects if isinstance(scene.material_of(o).opacity, Texture)]
         for i in lights:
             lt = scene.lights[i]
+            if cutouts:  # solid casters would be measured as Babylon's cut-out shadows: refuse rather than mislead
+                frames.append(LightFrame(index=i, type=lt.type, visibility=None, status="unsupported", reason=(
+                    f"objects {cutouts} have opacity maps: Babylon's alpha-tested shadows (opacityTexture) are not wired for babylon")))
+                continue
             if lt.type not in ("spot", "point", "directional"):
                 frames.append(LightFrame(index=i, type=lt.type, visibility=None, status="unsupported",
                                          reason="Babylon.js's ShadowGenerator has no area-light shadows"))
