@@ -452,3 +452,36 @@ def test_cutout_casters_are_unsupported(capsys, tmp_path):
     assert rc == 0, cap.err
     lights = json.loads(cap.out)["lights"]
     assert lights and all(e["status"] == "unsupported" and "opacity" in e["reason"] for e in lights)
+
+
+@needs_browser
+def test_cli_sweep_row_equals_compare_and_rerun_computes_nothing(capsys, tmp_path):
+    """`texval sweep --backend babylon` over two Babylon biases on a 96 x 96 spot_cube: Babylon's columns, the row at
+    0.005 equal to `texval compare` at that bias (a second path), the row's metre bias equal to compare's
+    bias_m_median; acne at Babylon's default bias 5e-5 far above acne at 0.005; a rerun writes no new unit."""
+    import csv
+
+    from texval.scenes import library_path
+
+    p = tmp_path / "small.toml"
+    p.write_text(library_path("spot_cube").read_text().replace("resolution = [512, 512]", "resolution = [96, 96]"))
+    out = tmp_path / "sw"
+    args = ["sweep", str(p), "--out", str(out), "--backend", "babylon", "--resolution", "1024", "--babylon-bias", "5e-5,0.005", "--quiet"]
+    rc, cap = _cli(capsys, *args)
+    assert rc == 0, cap.err
+    with open(out / "sweep.csv", newline="") as f:
+        rows = list(csv.DictReader(f))
+    assert {"babylon_filter", "babylon_bias", "babylon_quality"} <= set(rows[0])
+    assert [float(r["babylon_bias"]) for r in rows] == [5e-5, 0.005]
+    rc, cap = _cli(capsys, "compare", str(p), "--backend", "babylon", "--resolution", "1024", "--babylon-bias", "0.005", "--json")
+    assert rc == 0, cap.err
+    e = json.loads(cap.out)["lights"][0]
+    for k in ("acne_rate", "leak_rate", "boundary_error_px"):
+        assert float(rows[1][k]) == pytest.approx(e[k], abs=1e-12), k
+    assert float(rows[1]["bias"]) == pytest.approx(e["bias_m_median"], rel=1e-6)
+    assert float(rows[0]["acne_rate"]) > 0.1 > 0.01 > float(rows[1]["acne_rate"])
+    units = {u.name: u.stat().st_mtime_ns for u in (out / "units").glob("*.json")}
+    assert len(units) == 2
+    rc, cap = _cli(capsys, *args)
+    assert rc == 0, cap.err
+    assert {u.name: u.stat().st_mtime_ns for u in (out / "units").glob("*.json")} == units
