@@ -26,7 +26,11 @@ Serving
     ``GET /blob/<token>/<name>`` hands inputs (geometry, textures, as raw
     little-endian float32 / uint32 bytes) to the page, and ``POST
     /result/<token>/<name>`` takes its read-backs (raw float32). The token
-    is random per session; anything else is a 404. No file outside those two
+    is random per session; anything else is a 404. A POST's path and token
+    are checked, and its ``Content-Length`` against the cap (the loaded
+    view's largest read-back, :func:`readback_cap`; 1 MiB before a scene is
+    loaded), before any of its body is read: a refusal (404, 411, 413)
+    closes the connection with the body unread. No file outside those two
     folders can be read, nothing can be written to disk.
 
 Lifetime
