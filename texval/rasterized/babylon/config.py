@@ -14,8 +14,8 @@ FILTERS = ("none", "pcf", "pcss", "esm", "blur-esm", "close-esm")
 QUALITIES = ("low", "medium", "high")
 FRUSTA = ("fitted", "default")
 #: Babylon.js 9 ShadowGenerator defaults (the filter is none unless set; bias 0.00005 of normalised depth; HIGH quality;
-#: depthScale 50; contactHardeningLightSizeUVRatio 0.1) and its own light frusta (the camera's minZ / maxZ, the
-#: directional light's auto-extended box): what an untuned app gets. Babylon takes the map size as a required argument.
+#: depthScale 50; contactHardeningLightSizeUVRatio 0.1) and its own light frusta (a default camera's minZ 1 / maxZ
+#: 10000, the directional light's auto-extended box): what an untuned app gets. Babylon takes the map size as a required argument.
 BABYLON_DEFAULTS = {"filter": "none", "quality": "high", "bias": 0.00005, "normal_bias": 0.0, "depth_scale": 50.0,
                     "light_size_uv": 0.1, "frustum": "default"}
 
@@ -55,8 +55,8 @@ class BabylonShadowConfig:
     frustum : {"fitted", "default"}
         ``fitted``: ``shadowMinZ`` / ``shadowMaxZ`` (and the directional
         box, ``autoUpdateExtends`` off, ``shadowOrthoScale`` 0) as texval fits
-        its own maps; ``default``: Babylon's (the camera's minZ / maxZ, the
-        auto-extended directional box).
+        its own maps; ``default``: Babylon's (a default camera's minZ 1 /
+        maxZ 10000, the auto-extended directional box).
     """
 
     resolution: int = field(default=512, metadata=shared("--resolution"))

@@ -48,8 +48,10 @@ Lights and frusta
     ``shadowMaxZ`` from :func:`texval.rasterized.threejs.fit.fit_shadow_camera`
     and, for a directional light, its window's bounding box in Babylon's
     light basis with ``autoUpdateExtends`` off and ``shadowOrthoScale`` 0;
-    ``default``: Babylon's own (the camera's near / far, the auto-extended
-    box, read back for the texel size).
+    ``default``: Babylon's own, as an untuned app gets them: the depth range
+    of Babylon's default camera (minZ 1, maxZ 10000, which lights inherit),
+    the directional light at ``-direction`` in world space with its
+    auto-extended box (read back for the texel size).
 
 Bias
     ``extra["bias_m"]``: :func:`texval.rasterized.babylon.config.bias_metres`.
@@ -75,6 +77,11 @@ from texval.scenes.model import Scene, Texture
 log = logging.getLogger(__name__)
 
 TIMED_REPEATS = 3
+#: Babylon's Camera defaults (minZ 1, maxZ 10000): the depth range an untuned app's lights inherit
+#: (``getDepthMinZ`` / ``getDepthMaxZ`` fall back to the active camera's). texval's own camera has the scene's tight
+#: near / far, so the ``default`` frustum sets these on the light explicitly.
+BABYLON_CAMERA_MINZ = 1.0
+BABYLON_CAMERA_MAXZ = 10000.0
 BIAS_CONVENTION = ("Babylon's ShadowGenerator.bias is added to the caster's normalised depth (w - near) / (far - near) "
                    "(point: (|d| + near) / (near + far)); in metres see texval.rasterized.babylon.config.bias_metres")
 
@@ -190,7 +197,7 @@ class BabylonRenderer:
             cam = _directional_window(cam)
         if config.frustum == "default":
             c = scene.camera
-            cam = dataclasses.replace(cam, frustum="default", near=float(c.near), far=float(c.far))
+            cam = dataclasses.replace(cam, frustum="default", near=BABYLON_CAMERA_MINZ, far=BABYLON_CAMERA_MAXZ)
             if lt.type == "directional":  # Babylon's DirectionalLight sits at -direction in world space (rebased here)
                 d = np.asarray(lt.direction, np.float64)
                 cam = dataclasses.replace(cam, position=-d / np.linalg.norm(d) - c.position, target=-d / np.linalg.norm(d) - c.position + d)
@@ -203,8 +210,7 @@ class BabylonRenderer:
         spec = {"type": lt.type, "color": (rgb / peak).tolist() if peak > 0 else [1.0, 1.0, 1.0], "intensity": max(peak, 0.0),
                 "cast_shadow": bool(cast and lt.casts_shadows), "near": None, "far": None, "ortho": None}
         fitted = config.frustum == "fitted"
-        if fitted:
-            spec["near"], spec["far"] = float(cam.near), float(cam.far)
+        spec["near"], spec["far"] = float(cam.near), float(cam.far)
         if lt.type == "spot":
             spec.update(position=(lt.position - origin).tolist(), direction=np.asarray(lt.axis, np.float64).tolist(),
                         angle=float(2.0 * np.radians(lt.cutoff)))
