@@ -26,7 +26,11 @@ Serving
     ``GET /blob/<token>/<name>`` hands inputs (geometry, textures, as raw
     little-endian float32 / uint32 bytes) to the page, and ``POST
     /result/<token>/<name>`` takes its read-backs (raw float32). The token
-    is random per session; anything else is a 404. No file outside those two
+    is random per session; anything else is a 404. A POST's path and token
+    are checked, and its ``Content-Length`` against the cap (the loaded
+    view's largest read-back, :func:`readback_cap`; 1 MiB before a scene is
+    loaded), before any of its body is read: a refusal (404, 411, 413)
+    closes the connection with the body unread. No file outside those two
     folders can be read, nothing can be written to disk.
 
 Lifetime
@@ -119,23 +123,47 @@ def find_three(node_modules: str | os.PathLike | None = None) -> Path:
     return build
 
 
+#: The most float32 arrays of one view's size (RGBA) that one read-back posts: the G-buffer's position, normal and
+#: triangle passes.
+MAX_READBACK_ARRAYS = 3
+#: The POST cap before a scene is loaded (the page posts nothing then), bytes.
+DEFAULT_MAX_BODY = 1 << 20
+
+
+def readback_cap(width: int, height: int) -> int:
+    """Bytes of the largest read-back of a ``width`` x ``height`` view (:data:`MAX_READBACK_ARRAYS` RGBA float32 images)."""
+    return MAX_READBACK_ARRAYS * 4 * 4 * int(width) * int(height)
+
+
 class _Store:
-    """In-memory blobs for the page (inputs) and from it (results), guarded by a lock."""
+    """In-memory blobs for the page (inputs) and from it (results), guarded by a lock.
+
+    ``max_body`` caps a POST body (bytes): the server refuses a larger
+    ``Content-Length`` without reading it. :meth:`ThreejsSession.call` sets
+    it to :func:`readback_cap` of the view a ``loadScene`` loads.
+    """
 
     def __init__(self):
         self.lock = threading.Lock()
         self.blobs: dict[str, bytes] = {}
         self.results: dict[str, bytes] = {}
+        self.max_body = DEFAULT_MAX_BODY
 
 
-def _handler(store: _Store, token: str, page_dir: Path, three_dir: Path):
+def _handler(store: _Store, token: str, page_dir: Path, lib_dir: Path, lib_prefix: str = "three"):
+    """The request handler: the page's folder, ``lib_dir``'s ``.js`` files under ``/<lib_prefix>/``, the token's blobs.
+
+    POST: the path and token are checked, then ``Content-Length`` against
+    ``store.max_body``, before one byte of the body is read; a refused
+    request closes the connection (its unread body is never consumed).
+    """
     files = {"/": page_dir / "index.html", "/index.html": page_dir / "index.html"}
     for p in page_dir.iterdir():
         if p.is_file():
             files[f"/{p.name}"] = p
-    for p in three_dir.iterdir():
+    for p in lib_dir.iterdir():
         if p.is_file() and p.suffix == ".js":
-            files[f"/three/{p.name}"] = p
+            files[f"/{lib_prefix}/{p.name}"] = p
     types = {".html": "text/html; charset=utf-8", ".js": "text/javascript; charset=utf-8"}
 
     class Handler(BaseHTTPRequestHandler):
@@ -144,11 +172,14 @@ def _handler(store: _Store, token: str, page_dir: Path, three_dir: Path):
         def log_message(self, fmt, *args):  # quiet: the page's requests are not progress
             log.debug("three.js server: " + fmt, *args)
 
-        def _send(self, code, body=b"", ctype="application/octet-stream"):
+        def _send(self, code, body=b"", ctype="application/octet-stream", close=False):
             self.send_response(code)
             self.send_header("Content-Type", ctype)
             self.send_header("Content-Length", str(len(body)))
             self.send_header("Cache-Control", "no-store")
+            if close:
+                self.send_header("Connection", "close")
+                self.close_connection = True
             self.end_headers()
             if body and self.command != "HEAD":
                 self.wfile.write(body)
@@ -168,15 +199,57 @@ def _handler(store: _Store, token: str, page_dir: Path, three_dir: Path):
 
         def do_POST(self):
             path = self.path.split("?", 1)[0]
-            n = int(self.headers.get("Content-Length", "0"))
-            body = self.rfile.read(n)
-            if not path.startswith(f"/result/{token}/"):
-                return self._send(HTTPStatus.NOT_FOUND)
+            prefix = f"/result/{token}/"
+            name = path[len(prefix):]
+            if not path.startswith(prefix) or not name or "/" in name:  # before the body: a stranger's upload is never read
+                return self._send(HTTPStatus.NOT_FOUND, close=True)
+            try:
+                n = int(self.headers.get("Content-Length", ""))
+            except ValueError:
+                return self._send(HTTPStatus.LENGTH_REQUIRED, close=True)
             with store.lock:
-                store.results[path[len(f"/result/{token}/"):]] = body
+                cap = store.max_body
+            if n < 0:
+                return self._send(HTTPStatus.BAD_REQUEST, close=True)
+            if n > cap:
+                return self._send(HTTPStatus.REQUEST_ENTITY_TOO_LARGE, close=True)
+            body = self.rfile.read(n)
+            if len(body) != n:
+                return self._send(HTTPStatus.BAD_REQUEST, close=True)
+            with store.lock:
+                store.results[name] = body
             return self._send(HTTPStatus.OK)
 
     return Handler
+
+
+#: Playwright's sync API allows one running instance per thread: sessions of several page backends (three.js,
+#: Babylon.js) in one thread share it, counted; the last to close stops it.
+_PLAYWRIGHT: dict[int, list] = {}
+
+
+def acquire_playwright():
+    """This thread's running sync Playwright (started on first use), counted until :func:`release_playwright`."""
+    from playwright.sync_api import sync_playwright
+
+    key = threading.get_ident()
+    entry = _PLAYWRIGHT.get(key)
+    if entry is None:
+        entry = _PLAYWRIGHT[key] = [sync_playwright().start(), 0]
+    entry[1] += 1
+    return entry[0]
+
+
+def release_playwright(pw) -> None:
+    """One user of ``pw`` is done; stop it when it was the last."""
+    for key, entry in list(_PLAYWRIGHT.items()):
+        if entry[0] is pw:
+            entry[1] -= 1
+            if entry[1] > 0:
+                return
+            del _PLAYWRIGHT[key]
+            break
+    pw.stop()
 
 
 class ThreejsSession:
@@ -232,7 +305,7 @@ class ThreejsSession:
         self._thread.start()
         self.url = f"http://127.0.0.1:{self._server.server_address[1]}/"
         try:
-            self._pw = sync_playwright().start()
+            self._pw = acquire_playwright()
             self._profile = tempfile.mkdtemp(prefix="texval-chromium-")
             self._browser = self._pw.chromium.launch(executable_path=self.chromium, headless=True, args=list(CHROMIUM_ARGS), env={**os.environ, "HOME": self._profile})
             self._page = self._browser.new_page()
@@ -271,7 +344,7 @@ class ThreejsSession:
         """Close the page, the browser, Playwright and the server (idempotent)."""
         for step in (
             lambda: self._browser.close() if self._browser is not None else None,
-            lambda: self._pw.stop() if self._pw is not None else None,
+            lambda: release_playwright(self._pw) if self._pw is not None else None,
         ):
             try:
                 step()
@@ -319,6 +392,9 @@ class ThreejsSession:
         """
         if self._page is None:
             raise TexvalError("the three.js session is closed")
+        if fn == "loadScene" and isinstance(arg, dict) and "width" in arg:
+            with self.store.lock:  # the largest read-back of this view is the most a POST may carry
+                self.store.max_body = readback_cap(arg["width"], arg["height"])
         try:
             reply = self._page.evaluate(f"(a) => window.texval.{fn}(a)", arg)
         except self._PlaywrightError as exc:

@@ -57,6 +57,8 @@ OWN_SUITE = [
     ("point_ring", "threejs", 1024, {}, False),
     ("directional_cube", "threejs", 2048, {}, False),
     ("grazing", "threejs", 2048, {"shadow_side": "double", "bias": -0.0046}, False),
+    # Babylon.js's out-of-the-box ShadowGenerator (no filter, bias 0.00005, its own light frusta) at 512 texels
+    ("spot_cube", "babylon", 512, {"frustum": "default"}, True),
 ]
 
 
@@ -151,7 +153,7 @@ class ShadowMap(TechniqueBase):
         def write(d, result):
             write_outputs(d, session.scene, result, ref, ras)
 
-        versions = {k: v for k, v in ras.meta.get("versions", {}).items() if k == "three"}
+        versions = {k: v for k, v in ras.meta.get("versions", {}).items() if k in ("three", "babylon")}
         tm = timing(ref, ras)
         for k in ("supersample", "caster_count"):  # the reference's extra passes for the fractional keys
             if k in ref.timing_ms:
