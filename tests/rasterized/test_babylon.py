@@ -278,6 +278,24 @@ def test_cli_compare_end_to_end(capsys, tmp_path):
     assert {"technique", "startup", "raster"} <= set(res["timing_ms"])
 
 
+def test_pcss_on_a_spot_light_is_unsupported_with_its_reason(capsys, tmp_path):
+    """Babylon's PCSS on a spot light measured V = 1 everywhere: the light's entry is unsupported with the reason
+    (never a full leak reported as a measurement), and PCF on the same light is measured."""
+    from texval.scenes import library_path
+
+    p = tmp_path / "small.toml"
+    p.write_text(library_path("spot_cube").read_text().replace("resolution = [512, 512]", "resolution = [48, 48]"))
+    rc, cap = _cli(capsys, "compare", str(p), "--backend", "babylon", "--resolution", "512", "--babylon-filter", "pcss",
+                   "--json")
+    assert rc == 0, cap.err
+    e = json.loads(cap.out)["lights"][0]
+    assert e["status"] == "unsupported" and "PCSS" in e["reason"] and "spot" in e["reason"], e
+    assert "acne_rate" not in e
+    rc, cap = _cli(capsys, "compare", str(p), "--backend", "babylon", "--resolution", "512", "--babylon-filter", "pcf",
+                   "--json")
+    assert rc == 0 and json.loads(cap.out)["lights"][0]["status"] == "ok", cap.err
+
+
 def test_cli_options_belong_to_their_backend(capsys):
     rc, cap = _cli(capsys, "compare", "spot_cube", "--babylon-bias", "1e-4")
     assert rc == 2 and "option --babylon-bias" in cap.err

@@ -112,6 +112,17 @@ def _directional_window(cam):
     return dataclasses.replace(cam, left=min(ub), right=max(ub), bottom=min(vb), top=max(vb))
 
 
+#: Light types whose Babylon.js PCSS (contact-hardening) shadows are not graded, with the reason: reported
+#: ``unsupported`` rather than measured as a full leak. On spot lights this build's blocker search found no
+#: blocker on any library scene at any bias or light size tried (V = 1 on every receiver), while the same
+#: filter on directional lights works; Babylon.js documents contact hardening for directional and spot lights only.
+PCSS_UNMEASURED = {
+    "spot": "Babylon.js's PCSS (contact hardening) on spot lights finds no blocker in this build (V = 1 on every "
+            "receiver), so its shadows are not graded; use --babylon-filter pcf or a directional light",
+    "point": "Babylon.js has no PCSS (contact hardening) for point lights' cube shadows",
+}
+
+
 class BabylonRenderer:
     """Renders ``scene`` with Babylon.js in one browser session (``render`` -> Frame; see the module docstring)."""
 
@@ -252,6 +263,10 @@ class BabylonRenderer:
             if lt.type not in ("spot", "point", "directional"):
                 frames.append(LightFrame(index=i, type=lt.type, visibility=None, status="unsupported",
                                          reason="Babylon.js's ShadowGenerator has no area-light shadows"))
+                continue
+            if config.filter == "pcss" and lt.type in PCSS_UNMEASURED:
+                frames.append(LightFrame(index=i, type=lt.type, visibility=None, status="unsupported",
+                                         reason=PCSS_UNMEASURED[lt.type]))
                 continue
             receivers = None
             if lt.type == "directional":

@@ -47,6 +47,13 @@ def area_lights(session) -> list[int]:
     return [i for i, lt in enumerate(lights) if lt.casts_shadows and is_area_light(lt)]
 
 
+
+def forward_settings(session):
+    """The forward renderer's settings (moderngl's and pyrender's: the filter and bias mode these checks read), or
+    None for a backend with its own config (three.js, Babylon.js), whose ``filter`` names that engine's own filters
+    (Babylon's ``pcss`` is not the area lights' ``pcss``); such a backend reports area lights through its support table."""
+    return None if session.entry().config is not None else session.raster_settings()
+
 class AreaShadow(TechniqueBase):
     name = "area_shadow"
     title = "Area-light shadows"
@@ -64,7 +71,7 @@ class AreaShadow(TechniqueBase):
     def check(self, session) -> None:
         delta = session.lights  # validates --light
         area = area_lights(session)
-        filt = getattr(session.raster_settings(), "filter", None)
+        filt = getattr(forward_settings(session), "filter", None)
         sc = session.scene
         if filt in SOFT_FILTERS:
             if delta:
@@ -74,7 +81,7 @@ class AreaShadow(TechniqueBase):
                                               f"{sc.name!r} is not one{hint}")
             if not area:
                 raise OptionError("--filter", f"{filt} is for area lights, and scene {sc.name!r} has none that casts shadows")
-        mode = getattr(session.raster_settings(), "bias_mode", "constant")
+        mode = getattr(forward_settings(session), "bias_mode", "constant")
         if filt in SOFT_FILTERS and mode != "constant":
             cfg = session.config(AreaShadowConfig)
             own = {"pcss": ("pcss_receiver_plane", "--pcss-receiver-plane"),
@@ -93,7 +100,7 @@ class AreaShadow(TechniqueBase):
         area = area_lights(session)
         if not area:
             return None
-        rs = session.raster_settings()
+        rs = forward_settings(session)
         filt = getattr(rs, "filter", None)
         i, kind = area[0], session.scene.lights[area[0]].type
         if getattr(rs, "cascades", 1) > 1:

@@ -4,13 +4,15 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from texval.kit.html import e as _e
-from texval.kit.html import figure_file
 from texval.kit.html import g as _g
-from texval.kit.html import table as _table
 
 PART_TITLES = (("radiance_mae", "radiance MAE"), ("split_sum_error", "split sum"), ("capture_error", "capture"),
                ("lod_error", "lod"), ("irradiance_error", "irradiance"))
+
+
+def _fig(path: Path, caption: str, cls: str = "view") -> dict:
+    """A figure for the kit's ``figure`` macro: the PNG's bytes, None when it is missing."""
+    return {"data": path.read_bytes() if path.is_file() else None, "caption": caption, "cls": cls, "name": path.name}
 
 
 def compare_section(out: Path, result: dict) -> str:
@@ -18,33 +20,25 @@ def compare_section(out: Path, result: dict) -> str:
     es = result.get("ibl") or []
     if not es:
         return ""
-    s = (result.get("settings") or {}).get("ibl") or {}
-    parts = ['<h2 id="ibl">Image-based lighting</h2>',
-             f'<p class="desc">--ibl {_e(s.get("ibl"))}, {_e(s.get("ibl_samples"))} samples, lod {_e(s.get("ibl_lod"))}, '
-             f'irradiance {_e(s.get("irradiance"))}, {_e(s.get("method"))} capture of {_e(s.get("cube_resolution"))} texels, '
-             "against Mitsuba's radiance of the receivers from their emissive surroundings on the same pixels. Parts: "
-             "split sum against the exact lobe over the capture (v = n, separated integral), lobe against the reference "
-             "(the capture's parallax, resolution and view), mips against exact prefiltering, SH9 against convolution.</p>"]
-    head = ["object", "material", "alpha", "pixels", "noise", "significant", *(t for _, t in PART_TITLES)]
-    rows = []
+    from texval.reports.render import render
+
+    rows, objects = [], []
     for x in es:
         if x.get("status") != "ok":
-            rows.append([_e(x["object"]), _e(x.get("material")), f"unsupported: {_e(x.get('reason', ''))}"] + [""] * 8)
+            rows.append([x["object"], x.get("material"), f"unsupported: {x.get('reason', '')}"] + [""] * 8)
             continue
-        rows.append([_e(x["object"]), _e(x["material"]), _e(_g(x["roughness"])), _e(x["receiver_pixels"]),
-                     _e(_g(x["reference_noise"])), _e(_g(x["significant_share"])), *(_e(_g(x[k])) for k, _ in PART_TITLES)])
-    parts.append(_table(head, rows, left=2))
-    for x in es:
-        if x.get("status") != "ok":
-            continue
+        rows.append([x["object"], x["material"], _g(x["roughness"]), x["receiver_pixels"], _g(x["reference_noise"]),
+                     _g(x["significant_share"]), *(_g(x[k]) for k, _ in PART_TITLES)])
         k = x["object"]
-        parts.append(f"<h3>Object {k} by N.V</h3>")
-        parts.append(_table(["N.V", "pixels", *(t for _, t in PART_TITLES)],
-                            [[f"{b['nv_min']:g}-{b['nv_max']:g}", _e(b["pixels"]), *(_e(_g(b[kk])) for kk, _ in PART_TITLES)]
-                             for b in x["by_nv"]], left=1))
-        figs = [figure_file(out / "radiance_reference.png", "reference (Mitsuba)"),
-                figure_file(out / f"ibl_split_O{k}.png", f"object {k}: split sum"),
-                figure_file(out / f"ibl_lobe_O{k}.png", f"object {k}: lobe over the capture"),
-                figure_file(out / f"ibl_error_O{k}.png", f"object {k}: |split sum - reference|")]
-        parts.append('<div class="thumbs">' + "".join(figs) + "</div>")
-    return "\n".join(parts)
+        objects.append({
+            "object": k,
+            "nv_rows": [[f"{b['nv_min']:g}-{b['nv_max']:g}", b["pixels"], *(_g(b[kk]) for kk, _ in PART_TITLES)]
+                        for b in x["by_nv"]],
+            "figs": [_fig(out / "radiance_reference.png", "reference (Mitsuba)"),
+                     _fig(out / f"ibl_split_O{k}.png", f"object {k}: split sum"),
+                     _fig(out / f"ibl_lobe_O{k}.png", f"object {k}: lobe over the capture"),
+                     _fig(out / f"ibl_error_O{k}.png", f"object {k}: |split sum - reference|")],
+        })
+    head = ["object", "material", "alpha", "pixels", "noise", "significant", *(t for _, t in PART_TITLES)]
+    return render("ibl_compare.html.j2", s=(result.get("settings") or {}).get("ibl") or {}, head=head, rows=rows,
+                  nv_head=["N.V", "pixels", *(t for _, t in PART_TITLES)], objects=objects)
