@@ -9,7 +9,7 @@ import sys
 from texval.techniques.base import Technique
 from texval.techniques.registry import TECHNIQUES, option_groups
 
-#: Options of the results contract (../shared/results-contract.md), which must keep their names.
+#: Options of the results contract (README.md, "Commands"), which must keep their names.
 CONTRACT_COMPARE = ["--backend", "--light", "--resolution", "--bias", "--slope-bias", "--normal-offset", "--filter",
                     "--depth-format", "--out", "--json", "--reflection", "--cube-resolution", "--probe", "--proxy-box",
                     "--threejs-shadow-type", "--threejs-bias", "--threejs-normal-bias", "--threejs-radius",
@@ -24,10 +24,10 @@ CONTRACT_SWEEP = ["--bias", "--resolution", "--slope-bias", "--normal-offset", "
 
 def test_every_technique_follows_the_protocol():
     names = [t.name for t in TECHNIQUES]
-    assert names == ["shadow_map", "reflection_map", "specular_map", "opacity_map", "light_map", "area_shadow"]
+    assert names == ["shadow_map", "reflection_map", "specular_map", "opacity_map", "light_map", "area_shadow", "ibl"]
     for t in TECHNIQUES:
         assert isinstance(t, Technique), t.name
-        assert t.result_key in ("lights", "reflectors", "images") and t.title
+        assert t.result_key in ("lights", "reflectors", "images", "ibl") and t.title
         assert t.bench_cases() and all(c.technique == t.name for c in t.bench_cases())
         for k, tol in t.bench_tolerances.items():
             assert set(tol) == {"abs", "rel"}, (t.name, k)

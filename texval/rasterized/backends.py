@@ -96,6 +96,8 @@ MODERNGL_SUPPORT = {
     "light_map": True,
     "area_shadow": {"rect": True, "disk": True,
                     "sphere": "texval's area-light maps are perspective maps from the light's plane (rect, disk); sphere lights are not implemented"},
+    "ibl": {"cube": True, "box": True,
+            "sphere": "--reflection sphere makes a sphere map for mirrors; image-based lighting prefilters cube maps (cube or box)"},
 }
 #: The registry, in the order of ``--backend``'s choices.
 BACKENDS = {
@@ -106,6 +108,8 @@ BACKENDS = {
                         fixed=("bias", "slope_bias", "normal_offset", "filter", "depth_format"), self_warming=True),
     "threejs": Backend("threejs", "three.js", "texval.rasterized.threejs:ThreejsRenderer", "texval.rasterized.threejs:SUPPORT",
                        config="texval.rasterized.threejs.config:ThreejsShadowConfig", eager=True, self_warming=True),
+    "babylon": Backend("babylon", "Babylon.js", "texval.rasterized.babylon.renderer:BabylonRenderer", "texval.rasterized.babylon:SUPPORT",
+                       config="texval.rasterized.babylon.config:BabylonShadowConfig", eager=True, self_warming=True),
 }
 
 

@@ -7,7 +7,7 @@ the reference's receiver pixels against one warm raster frame
 resolution x slope bias x normal offset x filter x depth format x bias mode x
 cascade settings x moment prefilter, each unit evaluating the whole bias
 axis from one map (:mod:`.sweep`), and writes ``sweep.csv``,
-``summary.json`` and the images of :mod:`.report` (issue 14's sections:
+``summary.json`` and the images of :mod:`.report` (the engine techniques' sections:
 :mod:`.report_engines`); ``texval bench`` runs :data:`SUITE` and
 :data:`SUITE_ENGINES`; ``texval score`` grades an engine's ``--visibility I=FILE``
 images (and shows its ``--shaded FILE``) with the same entry code
@@ -41,7 +41,7 @@ SUITE = [
     ("thin_caster", "moderngl", 2048, "default", "none", False),
     ("thin_caster", "pyrender", 2048, "fixed", "pyrender", False),
 ]
-#: Issue 14's techniques: (scene, backend, resolution, bias, filter, quick, further settings of ShadowMapConfig).
+#: The techniques engines ship (bias modes, cascades, moment maps): (scene, backend, resolution, bias, filter, quick, further settings of ShadowMapConfig).
 SUITE_ENGINES = [
     ("outdoor", "moderngl", 1024, 0.05, "none", False, {"cascades": 4, "split": "practical:0.75"}),
     ("grazing", "moderngl", 1024, 1e-4, "none", False, {"bias_mode": "receiver-plane"}),
@@ -57,6 +57,8 @@ OWN_SUITE = [
     ("point_ring", "threejs", 1024, {}, False),
     ("directional_cube", "threejs", 2048, {}, False),
     ("grazing", "threejs", 2048, {"shadow_side": "double", "bias": -0.0046}, False),
+    # Babylon.js's out-of-the-box ShadowGenerator (no filter, bias 0.00005, its own light frusta) at 512 texels
+    ("spot_cube", "babylon", 512, {"frustum": "default"}, True),
 ]
 
 
@@ -86,7 +88,7 @@ def case_name(scene, backend, resolution, bias, filt, more=None) -> str:
 
 
 def setting_text(e: dict) -> str:
-    """The issue-14 settings of a summary entry that differ from their defaults, as a short text (" receiver-plane")."""
+    """The bias-mode, cascade and moment-map settings of a summary entry that differ from their defaults, as a short text (" receiver-plane")."""
     d = ShadowMapConfig()
     parts = []
     if e.get("bias_mode", d.bias_mode) != d.bias_mode:
@@ -151,7 +153,7 @@ class ShadowMap(TechniqueBase):
         def write(d, result):
             write_outputs(d, session.scene, result, ref, ras)
 
-        versions = {k: v for k, v in ras.meta.get("versions", {}).items() if k == "three"}
+        versions = {k: v for k, v in ras.meta.get("versions", {}).items() if k in ("three", "babylon")}
         tm = timing(ref, ras)
         for k in ("supersample", "caster_count"):  # the reference's extra passes for the fractional keys
             if k in ref.timing_ms:
