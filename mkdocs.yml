@@ -34,9 +34,11 @@ nav:
       - Specular maps: techniques/specular-maps.md
       - Opacity maps: techniques/opacity-maps.md
       - Light maps: techniques/light-maps.md
+      - Image-based lighting: techniques/ibl.md
   - Backends:
       - pyrender: backends/pyrender.md
       - three.js: backends/threejs.md
+      - Babylon.js: backends/babylon.md
   - Your own renderer: own-renderer.md
   - Sweeps and caches: sweeps.md
   - Degenerate inputs: degenerate-inputs.md

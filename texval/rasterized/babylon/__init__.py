@@ -23,7 +23,7 @@ SUPPORT = {
     "opacity_map": "not implemented for babylon: its StandardMaterial opacityTexture / alpha test is not wired",
     "specular_map": "Babylon's StandardMaterial specularTexture scales a Blinn-Phong highlight, not the format's "
                     "(1 - s) albedo / pi + s GGX mix, so the comparison would measure the BRDF, not the map",
-    "light_map": "not implemented for babylon: StandardMaterial.lightmapTexture could take texval's bake, which feeds only moderngl today",
+    "light_map": "not implemented for babylon: StandardMaterial.lightmapTexture could take texval's bake, which only moderngl reads",
 }
 
 
