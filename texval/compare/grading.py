@@ -18,7 +18,7 @@ aliasing factor. Each comes from a metric of :mod:`texval.compare.shadow`
     raster's ``extra["radiance"]``) times V*_ss and the same radiance times
     V. Both images carry the same shading, so only the shadow differs:
     the raster's unshadowed radiance agrees with the reference's to about
-    1e-7 (README, "Design"), and using one radiance for both keeps shading
+    1e-7 (docs/design.md), and using one radiance for both keeps shading
     differences out of a shadow metric. Where V*_ss is undefined the
     pixel-centre V* is used. None without radiance or V*_ss. Beside it
     ``edge_flip_exposure``: the exposure range (``start``, ``stop``,

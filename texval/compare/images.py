@@ -15,7 +15,7 @@ and returns a float (the mean over the mask), or None where it is not
 defined. The per-pixel maps are available from the ``*_map`` functions.
 Shapes are checked and a mismatch raises ValueError. The value of every
 metric on degenerate inputs (empty mask, black or constant images, one
-pixel) is tabled in the README, "Degenerate inputs".
+pixel) is tabled in ``docs/degenerate-inputs.md``.
 
 Parallax (results contract, "Reflection and image results"):
 :func:`parallax_error_deg` is, per pixel, the angle between the direction a

@@ -1,7 +1,7 @@
 """Shadow metrics: how a rasterizer's shadow factor departs from the reference.
 
 Every function here implements a definition of the results contract,
-section "Shadow metrics" (the README's "Commands"), exactly.
+section "Shadow metrics" (``docs/results-contract.md``), exactly.
 They all take images of shape ``(H, W)`` indexed ``[row, column]``:
 
 ``v_ref``
@@ -28,8 +28,8 @@ edge): nothing there was measured wrong, and the pixel counts beside them
 (``receiver_pixels``, ``boundary_pixels``, ``edge_pixels``,
 ``light_bleeding_pixels``) say that the set was empty. No edge means no
 boundary pixel: every lit receiver is then eligible for acne (its distance
-to a boundary is +inf) and ``boundary_error_px`` is 0.0. The README's
-"Degenerate inputs" tables every case.
+to a boundary is +inf) and ``boundary_error_px`` is 0.0. The docs'
+"Degenerate inputs" page (``docs/degenerate-inputs.md``) tables every case.
 """
 
 from __future__ import annotations
@@ -236,7 +236,7 @@ def boundary_pixels(v_ref, *, mask) -> np.ndarray:
     References
     ----------
     .. [1] texval results contract, version 1, section "Shadow metrics"
-           (README.md, "Commands"): "Reference boundary pixels".
+           (``docs/results-contract.md``): "Reference boundary pixels".
     """
     ref, rec = _ref_and_mask(v_ref, mask)
     return _boundary(ref, rec)
@@ -276,7 +276,7 @@ def boundary_distance(v_ref, *, mask, reach: float | None = None) -> np.ndarray:
     References
     ----------
     .. [1] texval results contract, version 1, section "Shadow metrics"
-           (README.md, "Commands"): "within 2 px" is the
+           (``docs/results-contract.md``): "within 2 px" is the
            Euclidean distance to the nearest boundary pixel.
     .. [2] :func:`scipy.ndimage.distance_transform_edt`, the exact Euclidean
            distance transform used here.
@@ -328,7 +328,7 @@ def acne_rate(
     References
     ----------
     .. [1] texval results contract, version 1, section "Shadow metrics"
-           (README.md, "Commands"): ``acne_rate``.
+           (``docs/results-contract.md``): ``acne_rate``.
     """
     ref, rec = _ref_and_mask(v_ref, mask)
     test = _as_factor("v", v)
@@ -368,7 +368,7 @@ def leak_rate(v_ref, v, *, mask) -> float:
     References
     ----------
     .. [1] texval results contract, version 1, section "Shadow metrics"
-           (README.md, "Commands"): ``leak_rate``.
+           (``docs/results-contract.md``): ``leak_rate``.
     """
     ref, rec = _ref_and_mask(v_ref, mask)
     test = _as_factor("v", v)
@@ -425,7 +425,7 @@ def boundary_error_px(
     References
     ----------
     .. [1] texval results contract, version 1, section "Shadow metrics"
-           (README.md, "Commands"): ``boundary_error_px``.
+           (``docs/results-contract.md``): ``boundary_error_px``.
     """
     ref, rec = _ref_and_mask(v_ref, mask)
     test = _as_factor("v", v)
@@ -471,7 +471,7 @@ def shadow_metrics(v_ref, v, *, mask) -> dict:
     References
     ----------
     .. [1] texval results contract, version 1, section "Shadow metrics"
-           (README.md, "Commands").
+           (``docs/results-contract.md``).
     """
     ref, rec = _ref_and_mask(v_ref, mask)
     test = _as_factor("v", v)
@@ -522,7 +522,7 @@ def error_masks(v_ref, v, *, mask) -> dict:
     References
     ----------
     .. [1] texval results contract, version 1, section "Shadow metrics"
-           (README.md, "Commands").
+           (``docs/results-contract.md``).
     """
     ref, rec = _ref_and_mask(v_ref, mask)
     test = _as_factor("v", v)

@@ -26,7 +26,7 @@ CULL_MODES = ("none", "front", "back")
 #: Default constant bias in world units of light-space depth (metres). At the
 #: default 2048-texel map on the library scenes a texel is 3-7 mm wide at the
 #: receivers, and acne vanishes at 1-4 texel widths; 0.02 m clears it there
-#: with leaks under 1 % (see the README's measurements).
+#: with leaks under 1 % (see docs/techniques/shadow-maps.md).
 DEFAULT_BIAS = 0.02
 #: Default depth format: 24-bit fixed point, what ``ctx.depth_texture`` gives.
 DEFAULT_DEPTH_FORMAT = "d24"

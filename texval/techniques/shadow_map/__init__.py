@@ -50,7 +50,7 @@ SUITE_ENGINES = [
 
 #: Cases of backends with their own settings: (scene, backend, resolution, that backend's settings, quick). three.js:
 #: its out-of-the-box settings (frustum "default": three's shadow cameras; 512 texels, PCF, bias 0) in the quick set, its
-#: fitted maps, and both faces in the map at about its critical shadow.bias (README, "three.js").
+#: fitted maps, and both faces in the map at about its critical shadow.bias (docs/backends/threejs.md).
 OWN_SUITE = [
     ("spot_cube", "threejs", 512, {"frustum": "default"}, True),
     ("spot_cube", "threejs", 2048, {"shadow_side": "double", "bias": -0.0015}, False),

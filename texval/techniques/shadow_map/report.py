@@ -6,7 +6,7 @@ external resource: CSS is inline, every plot and image is a base64 ``data:``
 URI, so it opens from ``file://`` without a server and can be mailed or
 archived as one file.
 
-Inputs, in ``out_dir`` (see the README's "Sweeps", ``texval sweep``):
+Inputs, in ``out_dir`` (see ``docs/sweeps.md``, ``texval sweep``):
 
 ``sweep.csv`` (required)
     Header row, then one row per light and setting. Columns read:

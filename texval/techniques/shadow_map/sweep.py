@@ -532,7 +532,7 @@ def mode_prediction_scope(unit: Unit, smooth_share: float | None = None) -> str 
     normal tilts from the facet (``smooth_share``, the share of eligible
     pixels tilted by more than :data:`FLAT_NORMAL_SIN`, above the acne
     target), its shading-normal slope term over-predicts 4 to 14 times
-    (spot_cube, directional_cube: their spheres; README, "Shadow techniques engines ship"), so no
+    (spot_cube, directional_cube: their spheres; docs/techniques/engine-shadows.md), so no
     prediction is claimed there. Off the spheres the model holds there
     too: the 99.9th percentile of adaptive's measured w_ref - w' over the
     eligible pixels off the sphere against the model's critical bias over
