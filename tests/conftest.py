@@ -28,12 +28,21 @@ GL_NO_ERROR = "GL_NO_ERROR"
 
 @pytest.fixture(autouse=True)
 def _gl_clean_before(request):
-    """A test that uses the session's GL context starts with no pending GL error."""
-    if "gl_ctx" in request.fixturenames:
-        err = request.getfixturevalue("gl_ctx").error
+    """A test that uses the session's GL context runs with that context current and starts with no pending GL error.
+
+    The context is made current for each such test (moderngl's ``with ctx:``, which puts back what was current
+    after it): the command-line tests in between make and release contexts of their own on this thread, and
+    moderngl draws into whatever context is current.
+    """
+    if "gl_ctx" not in request.fixturenames:
+        yield
+        return
+    ctx = request.getfixturevalue("gl_ctx")
+    with ctx:
+        err = ctx.error
         if err != GL_NO_ERROR:
             pytest.fail(f"GL error {err} pending before this test (left by a fixture or an earlier test)")
-    yield
+        yield
 
 
 @pytest.hookimpl(wrapper=True)
