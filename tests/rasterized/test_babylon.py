@@ -355,9 +355,9 @@ def page_server(tmp_path):
     (tmp_path / "page").mkdir()
     (tmp_path / "page" / "index.html").write_text("<html></html>")
     (tmp_path / "lib").mkdir()
-    store = srv._Store()
+    store = srv.ResultStore()
     store.max_body = 1000
-    server = ThreadingHTTPServer(("127.0.0.1", 0), srv._handler(store, "tok", tmp_path / "page", tmp_path / "lib", lib_prefix="babylon"))
+    server = ThreadingHTTPServer(("127.0.0.1", 0), srv.request_handler(store, "tok", tmp_path / "page", tmp_path / "lib", lib_prefix="babylon"))
     server.daemon_threads = True
     t = threading.Thread(target=server.serve_forever, daemon=True)
     t.start()

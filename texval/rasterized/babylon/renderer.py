@@ -70,7 +70,7 @@ from texval.conventions import flip_gl_rows, look_at_matrix, perspective_matrix,
 from texval.errors import OptionError
 from texval.rasterized.babylon.config import BabylonShadowConfig, bias_metres
 from texval.rasterized.threejs.fit import fit_shadow_camera
-from texval.rasterized.threejs.renderer import _pixel_hits, _sample_offset_px
+from texval.rasterized.threejs.renderer import pixel_hits, sample_offset_px
 from texval.results import Frame, LightFrame
 from texval.scenes.model import Scene, Texture
 
@@ -200,7 +200,7 @@ class BabylonRenderer:
         face = np.rint(tri[..., 0]).astype(np.int64)
         if np.any((np.rint(tri[..., 1]).astype(np.int32) - 1) != object_id):
             log.warning("babylon G-buffer: the triangle and position passes disagree")
-        return _pixel_hits(scene, object_id, face), nrm[..., :3], object_id, float(rep["ms"]), pos[..., :3]
+        return pixel_hits(scene, object_id, face), nrm[..., :3], object_id, float(rep["ms"]), pos[..., :3]
 
     def _camera(self, scene, lt, config, receivers):
         cam = fit_shadow_camera(scene, lt, "fitted", config.resolution, receivers)
@@ -311,7 +311,7 @@ class BabylonRenderer:
         timing["technique"] = float(rep["timing"]["technique_ms"])
         timing["compile_frame"] = float(rep["timing"]["first_ms"])
         timing["frame"] = (time.perf_counter() - t_frame) * 1e3
-        off = _sample_offset_px(scene, interp)[valid]
+        off = sample_offset_px(scene, interp)[valid]
         off = off[np.isfinite(off)]
         info = s.info
         return Frame(

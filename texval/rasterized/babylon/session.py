@@ -67,7 +67,7 @@ class BabylonSession(_three.ThreejsSession):
         self.babylon_dir = find_babylon(node_modules)
         self.three_dir = self.babylon_dir  # the key shared_session compares
         self.token = secrets.token_hex(16)
-        self.store = _three._Store()
+        self.store = _three.ResultStore()
         self.console: list[str] = []
         self.startup_ms = 0.0
         self.info: dict = {}
@@ -83,7 +83,7 @@ class BabylonSession(_three.ThreejsSession):
         except ImportError as exc:  # pragma: no cover - pinned in uv.lock
             raise EnvironmentMissing(f"the babylon backend needs Playwright's Python package ({exc}); run `uv sync --frozen`") from exc
         self._PlaywrightError = PlaywrightError
-        handler = _three._handler(self.store, self.token, PAGE_DIR, self.babylon_dir, lib_prefix="babylon")
+        handler = _three.request_handler(self.store, self.token, PAGE_DIR, self.babylon_dir, lib_prefix="babylon")
         self._server = _three.ThreadingHTTPServer(("127.0.0.1", 0), handler)
         self._server.daemon_threads = True
         self._thread = threading.Thread(target=self._server.serve_forever, name="texval-babylon-http", daemon=True)

@@ -30,7 +30,7 @@ G-buffer
     id, the interpolated normal, and (on an unindexed copy of the same
     triangles, ``BufferGeometry.toNonIndexed``) each pixel's triangle index.
     ``Frame.position`` is the float64 hit of the pixel-centre ray with that
-    triangle (:func:`_pixel_hits`) plus the camera position: SwiftShader
+    triangle (:func:`pixel_hits`) plus the camera position: SwiftShader
     interpolates from vertices snapped to its sub-pixel grid, so three's own
     interpolated positions sit about 0.01-0.02 px off the pixel centres
     (``meta["interpolated_position"]``, world, and its offset
@@ -157,7 +157,7 @@ def pixel_rays(scene: Scene) -> np.ndarray:
     return d_cam @ view[:3, :3]  # eye to world: the rotation's transpose, applied on the right
 
 
-def _sample_offset_px(scene: Scene, rel: np.ndarray) -> np.ndarray:
+def sample_offset_px(scene: Scene, rel: np.ndarray) -> np.ndarray:
     """Screen distance (pixels) of camera-relative points from their pixel's centre, (H, W)."""
     cam = scene.camera
     w, h = cam.width, cam.height
@@ -171,7 +171,7 @@ def _sample_offset_px(scene: Scene, rel: np.ndarray) -> np.ndarray:
     return np.hypot(x - (ii + 0.5), y - (jj + 0.5))
 
 
-def _pixel_hits(scene: Scene, object_id: np.ndarray, face: np.ndarray) -> np.ndarray:
+def pixel_hits(scene: Scene, object_id: np.ndarray, face: np.ndarray) -> np.ndarray:
     """Camera-relative float64 hit of each pixel-centre ray with the triangle (object, face) three drew there.
 
     SwiftShader interpolates attributes from vertices snapped to its
@@ -333,7 +333,7 @@ class ThreejsRenderer:
         face = np.rint(tri[..., 0]).astype(np.int64)
         if np.any(tri_obj != object_id):  # the two passes rasterize the same triangles: they must agree
             log.warning("three.js G-buffer: the triangle pass and the position pass disagree on %d pixels", int(np.count_nonzero(tri_obj != object_id)))
-        exact = _pixel_hits(scene, object_id, face)
+        exact = pixel_hits(scene, object_id, face)
         return exact, nrm[..., :3], object_id, float(rep["ms"]), pos[..., :3]
 
     # -- shadows ------------------------------------------------------------------
@@ -384,7 +384,7 @@ class ThreejsRenderer:
         rel64, nrm, object_id, gb_ms, interp = self.gbuffer(scene, config.alpha_threshold)
         timing["gbuffer"] = gb_ms
         valid = object_id >= 0
-        interp_px = _sample_offset_px(scene, interp)[valid]
+        interp_px = sample_offset_px(scene, interp)[valid]
         interp_px = interp_px[np.isfinite(interp_px)]
         settings = self._settings(config)
         frames, views, cams = [], {}, {}

@@ -135,7 +135,7 @@ def readback_cap(width: int, height: int) -> int:
     return MAX_READBACK_ARRAYS * 4 * 4 * int(width) * int(height)
 
 
-class _Store:
+class ResultStore:
     """In-memory blobs for the page (inputs) and from it (results), guarded by a lock.
 
     ``max_body`` caps a POST body (bytes): the server refuses a larger
@@ -150,7 +150,7 @@ class _Store:
         self.max_body = DEFAULT_MAX_BODY
 
 
-def _handler(store: _Store, token: str, page_dir: Path, lib_dir: Path, lib_prefix: str = "three"):
+def request_handler(store: ResultStore, token: str, page_dir: Path, lib_dir: Path, lib_prefix: str = "three"):
     """The request handler: the page's folder, ``lib_dir``'s ``.js`` files under ``/<lib_prefix>/``, the token's blobs.
 
     POST: the path and token are checked, then ``Content-Length`` against
@@ -280,7 +280,7 @@ class ThreejsSession:
         self.chromium = find_chromium(chromium)
         self.three_dir = find_three(node_modules)
         self.token = secrets.token_hex(16)
-        self.store = _Store()
+        self.store = ResultStore()
         self.console: list[str] = []
         self.startup_ms = 0.0
         self.info: dict = {}
@@ -299,7 +299,7 @@ class ThreejsSession:
         except ImportError as exc:  # pragma: no cover - pinned in uv.lock
             raise EnvironmentMissing(f"the three.js backend needs Playwright's Python package ({exc}); run `uv sync --frozen` (setup.sh does)") from exc
         self._PlaywrightError = PlaywrightError
-        self._server = ThreadingHTTPServer(("127.0.0.1", 0), _handler(self.store, self.token, PAGE_DIR, self.three_dir))
+        self._server = ThreadingHTTPServer(("127.0.0.1", 0), request_handler(self.store, self.token, PAGE_DIR, self.three_dir))
         self._server.daemon_threads = True
         self._thread = threading.Thread(target=self._server.serve_forever, name="texval-threejs-http", daemon=True)
         self._thread.start()
