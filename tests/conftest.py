@@ -15,34 +15,45 @@ def pytest_configure(config):
     os.environ.setdefault("TEXVAL_CACHE_DIR", tempfile.mkdtemp(prefix="texval-test-cache-"))
 
 
+#: The session's GL context once the ``gl_ctx`` fixture has made it (see :func:`_gl_session_context_current_again`).
+_SESSION_GL = []
+
+
 @pytest.fixture(scope="session")
 def gl_ctx():
     from texval.rasterized.gl import gl_context
 
     with gl_context() as ctx:
+        _SESSION_GL.append(ctx)
         yield ctx
+        _SESSION_GL.clear()
 
 
 GL_NO_ERROR = "GL_NO_ERROR"
 
 
 @pytest.fixture(autouse=True)
-def _gl_clean_before(request):
-    """A test that uses the session's GL context runs with that context current and starts with no pending GL error.
+def _gl_session_context_current_again():
+    """After every test, the session's GL context (if made) is the thread's current one again.
 
-    The context is made current for each such test (moderngl's ``with ctx:``, which puts back what was current
-    after it): the command-line tests in between make and release contexts of their own on this thread, and
-    moderngl draws into whatever context is current.
+    Command-line tests make and release GL contexts of their own on this thread and may leave another context
+    current; moderngl draws into whatever context is current, so the next test (or module fixture) that uses the
+    session's context would draw elsewhere. ``Context.__enter__`` makes it current (it is never exited: nothing
+    is put back).
     """
-    if "gl_ctx" not in request.fixturenames:
-        yield
-        return
-    ctx = request.getfixturevalue("gl_ctx")
-    with ctx:
-        err = ctx.error
+    yield
+    if _SESSION_GL:
+        _SESSION_GL[0].__enter__()
+
+
+@pytest.fixture(autouse=True)
+def _gl_clean_before(request):
+    """A test that uses the session's GL context starts with no pending GL error."""
+    if "gl_ctx" in request.fixturenames:
+        err = request.getfixturevalue("gl_ctx").error
         if err != GL_NO_ERROR:
             pytest.fail(f"GL error {err} pending before this test (left by a fixture or an earlier test)")
-        yield
+    yield
 
 
 @pytest.hookimpl(wrapper=True)

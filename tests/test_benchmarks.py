@@ -24,6 +24,10 @@ SCRIPTS = sorted(p.name for p in BENCH.glob("*.py"))
 
 #: The tiny case of each script: its arguments and what its output must hold.
 TINY = {
+    "area_convergence.py": (["--scenes", "area_soft", "--maps", "1,4", "--view", "24", "--resolution", "64",
+                             "--reference-samples", "16", "--json"], None),
+    "bench_reference_limit.py": (["--tiny"], None),
+    "compare_equality.py": (["dump", "out/bench-tiny/compare_equality", "--shrink", "16", "--only", "spot_cube"], None),
     "bench_area_estimator.py": (["--resolution", "24", "--samples", "16", "--spp", "4", "--passes", "2", "--repeat", "1",
                                  "--json"], None),
     "bench_backends.py": (["--scenes", "spot_cube", "--resolution", "64", "--repeat", "1", "--json"], None),

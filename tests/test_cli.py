@@ -189,7 +189,8 @@ def test_scalar_variant_matches_llvm(reference):
 #: The help's sections of compare, in order: the general options, each technique's panels (registry order, a panel
 #: where its first option is), the backend with options of its own, then the output options.
 COMPARE_PANELS = ["Arguments", "Options", "Shadow maps", "Moment maps", "Cascades", "Reflection maps", "Radiance techniques",
-                  "Opacity maps", "Light maps", "Area-light shadows", "three.js", "Output"]
+                  "Opacity maps", "Light maps", "Area-light shadows", "Image-based lighting", "three.js", "Babylon.js",
+                  "Output"]
 #: Options that belong to no technique or backend.
 GENERAL_OPTIONS = {"--backend", "--light", "--camera", "--view-resolution", "--help"}
 #: A sample of each panel's options, written out here (not read from the configs' metadata).
@@ -198,7 +199,9 @@ PANEL_OF = {"--resolution": "Shadow maps", "--bias": "Shadow maps", "--bias-mode
             "--cascades": "Cascades", "--split": "Cascades", "--cascade-bias": "Cascades", "--reflection": "Reflection maps",
             "--proxy-box": "Reflection maps", "--reference-spp": "Radiance techniques", "--alpha-threshold": "Opacity maps",
             "--lightmap-filter": "Light maps", "--light-samples": "Area-light shadows", "--pcss-pattern": "Area-light shadows",
-            "--threejs-bias": "three.js", "--threejs-frustum": "three.js", "--out": "Output", "--json": "Output",
+            "--threejs-bias": "three.js", "--threejs-frustum": "three.js", "--ibl-samples": "Image-based lighting",
+            "--irradiance": "Image-based lighting", "--babylon-filter": "Babylon.js", "--babylon-bias": "Babylon.js",
+            "--out": "Output", "--json": "Output",
             "--verbose": "Output", "--backend": "Options"}
 
 

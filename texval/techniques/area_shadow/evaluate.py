@@ -102,6 +102,8 @@ def evaluate(session, lights: list[int], settings=None) -> dict:
                      "reference_samples": int(rl.extra["samples"]), "reference_batches": int(rl.extra["batches"]),
                      "depth_pass_ms": round(float(ras["timing_ms"]["depth"]), 3),
                      "timing_ms": {k: round(float(v_), 3) for k, v_ in ras["timing_ms"].items()}}
+            if entry["texel_world"] is None:
+                entry["texel_world_reason"] = "no receiver pixel has a finite texel size in the centre's map"
             entry.update(radiance_split(rl.visibility, rl.extra["unshadowed"], rl.extra["unshadowed_stderr"],
                                         ras["visibility"], ras["unshadowed"], rec))
             entry["contact_hardening"] = contact_hardening(renderer, scene, i, settings, cfg, ref, rl, ras)
