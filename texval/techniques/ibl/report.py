@@ -40,5 +40,7 @@ def compare_section(out: Path, result: dict) -> str:
                      _fig(out / f"ibl_error_O{k}.png", f"object {k}: |split sum - reference|")],
         })
     head = ["object", "material", "alpha", "pixels", "noise", "significant", *(t for _, t in PART_TITLES)]
-    return render("ibl_compare.html.j2", s=(result.get("settings") or {}).get("ibl") or {}, head=head, rows=rows,
+    given = (result.get("settings") or {}).get("ibl") or {}  # absent when every receiver is unsupported
+    settings = {k: given.get(k, "-") for k in ("ibl", "ibl_samples", "ibl_lod", "irradiance", "method", "cube_resolution")}
+    return render("ibl_compare.html.j2", s=settings, head=head, rows=rows,
                   nv_head=["N.V", "pixels", *(t for _, t in PART_TITLES)], objects=objects)
