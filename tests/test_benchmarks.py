@@ -25,9 +25,12 @@ SCRIPTS = sorted(p.name for p in BENCH.glob("*.py"))
 #: The tiny case of each script: its arguments and what its output must hold.
 TINY = {
     "area_convergence.py": (["--scenes", "area_soft", "--maps", "1,4", "--view", "24", "--resolution", "64",
-                             "--reference-samples", "16", "--json"], None),
-    "bench_reference_limit.py": (["--tiny"], None),
-    "compare_equality.py": (["dump", "out/bench-tiny/compare_equality", "--shrink", "16", "--only", "spot_cube"], None),
+                             "--reference-samples", "16"],
+                            ["area_soft (24 x 24, 64-texel maps", "| accumulate (geometry, receiver-plane, bias 0.02) | 4 |"]),
+    "bench_reference_limit.py": (["--tiny"], ["scene build (one load_dict)", "2x2 grid, adaptive (texval: supersample)",
+                                              "targets (cold process, kernel cache on)"]),
+    "compare_equality.py": (["dump", "out/bench-tiny/compare_equality", "--shrink", "16", "--only", "spot_cube"],
+                            ["spot_cube 0"]),
     "bench_area_estimator.py": (["--resolution", "24", "--samples", "16", "--spp", "4", "--passes", "2", "--repeat", "1",
                                  "--json"], None),
     "bench_backends.py": (["--scenes", "spot_cube", "--resolution", "64", "--repeat", "1", "--json"], None),
