@@ -45,7 +45,7 @@ def run(scene_name: str, view: int, resolution: int, reference_samples: int, map
     def one(filt, mode, n, **akw):
         r = compare(sc, configs={ShadowMapConfig: ShadowMapConfig(filter=filt, resolution=resolution, bias_mode=mode, **extra),
                                  AreaShadowConfig: AreaShadowConfig(light_samples=n, reference_samples=reference_samples, **akw)})
-        e = next(x for x in r["lights"] if x.get("status") == "ok")
+        e = next(x for x in r["lights"] if x.get("technique") == "area_shadow" and x.get("status") == "ok")
         used = r["settings"]["area_maps"][str(e["index"])]
         return {"scene": scene_name, "filter": filt, "bias_mode": mode, "maps": n if filt == "accumulate" else None,
                 "visibility_mae": e["visibility_mae"], "visibility_bias": e["visibility_bias"], "acne_rate": e["acne_rate"],

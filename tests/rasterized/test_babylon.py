@@ -336,14 +336,17 @@ def test_config_validation_names_the_flag():
     assert (d.filter, d.quality, d.bias, d.depth_scale, d.frustum) == ("none", "high", 0.00005, 50.0, "default")
 
 
-def test_support_table():
+def test_capabilities_give_the_support_of_each_technique():
     from texval.rasterized.backends import backend
+    from texval.techniques.registry import technique
+    from texval.techniques.support import support
 
     b = backend("babylon")
     for lt in ("spot", "directional", "point"):
-        assert b.supports("shadow_map", lt)
-    for tech, keys in (("shadow_map", ("area",)), ("reflection_map", ("cube",)), ("light_map", ()), ("specular_map", ())):
-        s = b.supports(tech, *keys)
+        assert support(technique("shadow_map"), b, light=lt)
+    for tech, keys in (("shadow_map", {"light": "area"}), ("reflection_map", {"method": "cube"}), ("light_map", {}),
+                       ("specular_map", {})):
+        s = support(technique(tech), b, **keys)
         assert not s and s.reason
 
 

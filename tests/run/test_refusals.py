@@ -372,6 +372,8 @@ def test_sphere_light_with_light_map(tmp_path, capsys):
 
 def test_backend_without_point_shadows(tmp_path, capsys):
     from texval.rasterized.backends import BACKENDS
+    from texval.techniques.registry import technique
+    from texval.techniques.support import support
 
     a = write(tmp_path, "spot_point", SPOT + POINT, mirror=False)
     b = write(tmp_path, "spot_only", SPOT, mirror=False)
@@ -379,7 +381,8 @@ def test_backend_without_point_shadows(tmp_path, capsys):
     assert rc == 0, err
     res = json.loads(out)
     e1 = light(res, 1)
-    assert e1["status"] == "unsupported" and e1["reason"] == BACKENDS["pyrender"].supports("shadow_map", "point").reason
+    assert e1["status"] == "unsupported" and e1["reason"] == support(technique("shadow_map"), BACKENDS["pyrender"], light="point").reason
+    assert e1["technique"] == "shadow_map"
     assert readable(e1["reason"]) and "receiver_pixels" not in e1
     rc, out_b, err_b = run(capsys, "compare", b, "--backend", "pyrender", "--json")
     assert rc == 0, err_b

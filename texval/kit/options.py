@@ -89,9 +89,31 @@ class Option:
     panel: str | None = None
 
     @property
+    def all_choices(self) -> tuple | None:
+        """:attr:`choices` and the values other configs add to this flag (:func:`add_choices`)."""
+        return None if self.choices is None else tuple(self.choices) + added_choices(self.flag)
+
+    @property
     def dest(self) -> str:
         """The Python parameter name of the flag (``--slope-bias`` -> ``slope_bias``)."""
         return self.flag.lstrip("-").replace("-", "_")
+
+
+#: Values one technique's config adds to an option that another's declares (area lights' soft filters on the
+#: shadow map's ``--filter``): flag -> values, in the order the adding modules load (:func:`add_choices`).
+_ADDED: dict[str, tuple] = {}
+
+
+def add_choices(flag: str, values) -> None:
+    """Let option ``flag``, declared by another config, also take ``values``: a technique that shares an option
+    (its lights are drawn by the same pass) defines its own values of it where its config is. Idempotent."""
+    have = _ADDED.get(flag, ())
+    _ADDED[flag] = have + tuple(v for v in values if v not in have)
+
+
+def added_choices(flag: str) -> tuple:
+    """The values other configs added to ``flag`` (:func:`add_choices`)."""
+    return _ADDED.get(flag, ())
 
 
 def option(flag: str, help: str = "", **kw) -> dict:
@@ -206,7 +228,7 @@ def parse_axes(cls, texts: dict) -> dict:
             vals = list(o.axis_parse(text))
         else:
             kind = o.kind if o.kind in (int, float) else str
-            vals = parse_axis(o.flag, text, kind, o.choices)
+            vals = parse_axis(o.flag, text, kind, o.all_choices)
         out[f.name] = tuple(vals)
     return out
 

@@ -16,9 +16,11 @@ from typing import Protocol
 #: The light types of the shadow passes, as the shaders' LIGHT_TYPE define.
 LIGHT_TYPES = {"spot": 0, "directional": 1, "point": 2}
 
-#: pcss and accumulate are for area lights (texval.techniques.area_shadow, which refuses them with delta lights).
-FILTERS = ("none", "pcf3", "pcf5", "hw", "depth-bilinear", "vsm", "evsm", "msm", "pcss", "accumulate")
-#: The moment shadow maps among FILTERS (texval.rasterized.moments).
+#: The filter kernels of the forward renderer's shadow lookup (the techniques define which of them, and which filters
+#: of their own, their ``--filter`` takes): nearest compare, k x k PCF, the 2 x 2 hardware compare, one compare
+#: against bilinearly filtered depths, and the moment maps.
+FILTER_KERNELS = ("none", "pcf3", "pcf5", "hw", "depth-bilinear", "vsm", "evsm", "msm")
+#: The moment shadow maps among the kernels (texval.rasterized.moments).
 MOMENT_FILTERS = ("vsm", "evsm", "msm")
 DEPTH_FORMATS = ("d24", "d32f")
 CULL_MODES = ("none", "front", "back")
@@ -54,9 +56,6 @@ DEFAULT_MOMENT_MIN_VARIANCE = 1e-6
 
 # -- bias that follows the receiver (texval.rasterized.bias_modes) --
 BIAS_MODES = ("constant", "receiver-plane", "adaptive")
-#: The filters that compare texels, and so can take a per-tap reference depth (pcss and accumulate: the area
-#: lights' soft filters, texval.techniques.area_shadow).
-BIAS_MODE_FILTERS = ("none", "pcf3", "pcf5", "hw", "pcss", "accumulate")
 #: |n . l| below which a receiver plane counts as edge-on to the light (0.06 degrees from grazing).
 DEFAULT_BIAS_PLANE_MIN_COS = 1e-3
 

@@ -216,6 +216,7 @@ import numpy as np
 
 from texval.conventions import any_perpendicular, decode_gamma22, look_at_matrix, rebase
 from texval.errors import EnvironmentMissing, TexvalError
+from texval.rasterized.capabilities import Capabilities
 from texval.results import Frame, LightFrame
 from texval.scenes.model import Scene, Texture
 
@@ -858,15 +859,23 @@ def _normals_from_positions(rel: np.ndarray, object_id: np.ndarray) -> np.ndarra
     return n.astype(np.float32)
 
 
-#: What the pyrender peer supports, per technique (and light type), with the reason where not
+#: What the pyrender peer can do, with the reason for what it cannot
 #: (the backend registry, :mod:`texval.rasterized.backends`, reads it).
 MAPS_REASON = "texval's pyrender peer has no light maps, alpha-tested shadows or texval's glossy BRDF"
-SUPPORT = {
-    "shadow_map": {"spot": True, "directional": True, "point": POINT_REASON,
-                   "area": AREA_REASON},
-    "reflection_map": "pyrender has no environment or reflection mapping",
-    "specular_map": MAPS_REASON,
-    "opacity_map": MAPS_REASON,
-    "light_map": MAPS_REASON,
-    "area_shadow": AREA_REASON,
-}
+REFLECTION_REASON = "pyrender has no environment or reflection mapping"
+CAPABILITIES = Capabilities(
+    "pyrender",
+    lights=("spot", "directional"),
+    maps=("shadow-2d",),
+    filters=(FILTER_NAME,),
+    missing={
+        **{("bias_mode", m): f"pyrender's depth bias is fixed: {BIAS_FORMULA}" for m in ("constant", "receiver-plane", "adaptive")},
+        ("light", "point"): POINT_REASON,
+        **{("light", t): AREA_REASON for t in ("rect", "disk", "sphere")},
+        ("map", "area"): AREA_REASON,
+        ("map", "shadow-cube"): POINT_REASON,
+        **{("map", m): MAPS_REASON for m in ("light-map", "opacity", "specular")},
+        ("map", "ibl-prefilter"): REFLECTION_REASON,
+        **{("reflection", m): REFLECTION_REASON for m in ("cube", "sphere", "box")},
+    },
+)

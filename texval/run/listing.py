@@ -1,14 +1,16 @@
-"""``texval techniques``: which backend supports which technique, light type, method and filter, and why not."""
+"""``texval techniques``: which backend supports which technique, light type, method and filter, and why not
+(each technique's requirements against each backend's capabilities, :mod:`texval.techniques.support`)."""
 
 from __future__ import annotations
 
 
 def support_lines() -> list[str]:
     """The support matrix as text lines: one per technique x backend (x light type / method / filter where they differ)."""
-    from texval.rasterized.backends import support_matrix
+    from texval.rasterized.backends import BACKENDS
     from texval.techniques.registry import TECHNIQUES
+    from texval.techniques.support import support_matrix
 
-    rows = support_matrix([t.name for t in TECHNIQUES])
+    rows = support_matrix(TECHNIQUES, BACKENDS.values())
     titles = {t.name: t.title for t in TECHNIQUES}
     w_t = max(len(t.name) for t in TECHNIQUES)
     w_b = max(len(r[1]) for r in rows)

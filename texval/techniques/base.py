@@ -7,6 +7,12 @@ line in :mod:`texval.techniques.registry`. The generic drivers
 (:mod:`texval.run`: compare, sweep and its Dask path, the report page, the
 benchmark, the command line) loop over the registry and name no technique.
 
+Requirements
+    :meth:`TechniqueBase.variants` and :meth:`TechniqueBase.requires`: what
+    each variant needs of a backend, in the rasterized layer's words
+    (:mod:`texval.rasterized.capabilities`); :mod:`texval.techniques.support`
+    checks them against each backend's capabilities (``texval techniques``'
+    matrix, and the refusals below).
 ``texval compare`` (per technique, in registry order)
     :meth:`Technique.check` (refuse bad settings before anything renders),
     :meth:`Technique.applies`, then :meth:`Technique.prepare` for every
@@ -138,6 +144,8 @@ class Technique(Protocol):
     result_key: str
     configs: tuple
 
+    def variants(self) -> tuple: ...
+    def requires(self, **variant): ...
     def check(self, session) -> None: ...
     def applies(self, session) -> bool: ...
     def prepare(self, session) -> None: ...
@@ -180,6 +188,20 @@ class TechniqueBase:
     #: The image options of ``texval score`` this technique grades (``("--visibility", "--shaded")``); empty: none.
     score_options: tuple = ()
 
+    def variants(self) -> tuple:
+        """The variants the support matrix lists, each the keyword arguments of :meth:`requires`
+        (``{"light": "point"}``); one variant ``{}`` by default."""
+        return ({},)
+
+    def requires(self, **variant):
+        """What ``variant`` (keywords of :meth:`variants`, or settings: ``filter=``) needs of a backend: a
+        :class:`~texval.rasterized.capabilities.Requirement`; nothing by default. The support matrix
+        (``texval techniques``) and the refusals (:mod:`texval.techniques.support`) compare it with each
+        backend's capabilities."""
+        from texval.rasterized.capabilities import Requirement
+
+        return Requirement()
+
     def check(self, session) -> None:
         """Refuse bad settings for this scene (OptionError), before anything renders."""
 
@@ -194,6 +216,19 @@ class TechniqueBase:
         a backend cannot do) are the technique's own entries instead.
         """
         return None
+
+    def tagged(self, entries: list) -> list:
+        """``entries`` (dicts, changed in place and returned) with the ``technique`` field, the technique's name,
+        right after their :attr:`entry_id`: what tells the techniques that share a result key (``lights``: shadow
+        maps and area lights) apart."""
+        for e in entries:
+            if e.get("technique") != self.name:
+                items = [(k, v) for k, v in e.items() if k != "technique"]
+                e.clear()
+                e.update(items[:1] if items and items[0][0] == self.entry_id else [])
+                e["technique"] = self.name
+                e.update(items)
+        return entries
 
     def unsupported(self, session, reason: str) -> Contribution:
         """The contribution of a technique that cannot measure the scene: :meth:`unsupported_entries` under its key."""

@@ -404,8 +404,9 @@ def shared(session) -> Shared:
 
 
 def unsupported(session, technique, objects) -> dict:
-    """The ``images`` entry of a technique the backend cannot do (its reason from the backend registry), or None."""
-    sup = session.entry().supports(technique.name)
+    """The ``images`` entry of a technique the backend cannot do (its requirement against the backend's
+    capabilities, with the reason), or None."""
+    sup = session.entry().check(technique.requires())
     if sup:
         return None
     return {"technique": technique.entry_technique, "objects": objects, "status": "unsupported", "reason": sup.reason}

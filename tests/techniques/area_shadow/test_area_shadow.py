@@ -302,12 +302,15 @@ def test_sweep_refuses_the_soft_filters_in_one_line(capsys, tmp_path):
 
 def test_pyrender_and_threejs_mark_area_lights_unsupported(capsys):
     from texval.rasterized.backends import BACKENDS
+    from texval.techniques.registry import technique
+    from texval.techniques.support import support
 
+    area = technique("area_shadow")
     for name, why in (("pyrender", "pyrender has no area lights"), ("threejs", "RectAreaLight casts none")):
-        s = BACKENDS[name].supports("area_shadow", "rect", "pcss")
+        s = support(area, BACKENDS[name], light="rect", filter="pcss")
         assert not s and why in s.reason, (name, s)
-    assert BACKENDS["moderngl"].supports("area_shadow", "rect") and not BACKENDS["moderngl"].supports("area_shadow", "sphere")
+    assert support(area, BACKENDS["moderngl"], light="rect") and not support(area, BACKENDS["moderngl"], light="sphere")
     rc, out, _ = _cli(capsys, "compare", "area_soft", "--backend", "pyrender", "--json")
     assert rc == 0
     (e,) = json.loads(out)["lights"]
-    assert e["status"] == "unsupported" and "pyrender has no area lights" in e["reason"], e
+    assert e["status"] == "unsupported" and "pyrender has no area lights" in e["reason"] and e["technique"] == "area_shadow", e

@@ -2,29 +2,40 @@
 
 * :class:`BabylonRenderer` -- ``render(scene, config, lights=[...]) -> Frame``.
 * :class:`BabylonShadowConfig` -- Babylon's ShadowGenerator settings.
-* :data:`SUPPORT` -- what the backend supports, with the reason where not.
+* :data:`CAPABILITIES` -- what the backend can do, with the reason for what it cannot.
 
 Playwright and the browser load only when a session starts.
 """
 
 from __future__ import annotations
 
+from texval.rasterized.capabilities import Capabilities
 from texval.rasterized.babylon.config import BABYLON_DEFAULTS, FILTERS, QUALITIES, BabylonShadowConfig
 
 AREA_REASON = "Babylon.js's ShadowGenerator casts shadows from point-like lights only (spot, point, directional)"
-SUPPORT = {
-    "shadow_map": {"spot": True, "directional": True, "point": True, "area": AREA_REASON},
-    "area_shadow": AREA_REASON,
-    "reflection_map": {
-        "cube": "not implemented for babylon yet: a float, linear-space ReflectionProbe is the planned path",
-        "box": "not implemented for babylon yet: the ReflectionProbe's boundingBoxSize / boundingBoxPosition is the planned path",
-        "sphere": "Babylon's sphere-map mode (SPHERICAL_MODE) is not wired to texval's sphere maps; not implemented for babylon",
+#: What the babylon backend can do, with the reason for what it cannot (its filters are Babylon's own).
+CAPABILITIES = Capabilities(
+    "Babylon.js",
+    lights=("spot", "directional", "point"),
+    maps=("shadow-2d", "shadow-cube"),
+    filters=FILTERS,
+    missing={
+        **{("light", t): AREA_REASON for t in ("rect", "disk", "sphere")},
+        ("map", "area"): AREA_REASON,
+        ("reflection", "cube"): "not implemented for babylon yet: a float, linear-space ReflectionProbe is the planned path",
+        ("reflection", "box"): "not implemented for babylon yet: the ReflectionProbe's boundingBoxSize / boundingBoxPosition is "
+                               "the planned path",
+        ("reflection", "sphere"): "Babylon's sphere-map mode (SPHERICAL_MODE) is not wired to texval's sphere maps; not "
+                                  "implemented for babylon",
+        ("map", "opacity"): "not implemented for babylon: its StandardMaterial opacityTexture / alpha test is not wired",
+        ("map", "specular"): "Babylon's StandardMaterial specularTexture scales a Blinn-Phong highlight, not the format's "
+                             "(1 - s) albedo / pi + s GGX mix, so the comparison would measure the BRDF, not the map",
+        ("map", "light-map"): "not implemented for babylon: StandardMaterial.lightmapTexture could take texval's bake, which "
+                              "only moderngl reads",
+        ("map", "ibl-prefilter"): "not implemented for babylon: texval's image-based lighting prefilters its own cube maps, "
+                                  "which only the moderngl pass reads",
     },
-    "opacity_map": "not implemented for babylon: its StandardMaterial opacityTexture / alpha test is not wired",
-    "specular_map": "Babylon's StandardMaterial specularTexture scales a Blinn-Phong highlight, not the format's "
-                    "(1 - s) albedo / pi + s GGX mix, so the comparison would measure the BRDF, not the map",
-    "light_map": "not implemented for babylon: StandardMaterial.lightmapTexture could take texval's bake, which only moderngl reads",
-}
+)
 
 
 def __getattr__(name):
@@ -35,4 +46,4 @@ def __getattr__(name):
     raise AttributeError(name)
 
 
-__all__ = ["BABYLON_DEFAULTS", "FILTERS", "QUALITIES", "SUPPORT", "BabylonRenderer", "BabylonShadowConfig"]
+__all__ = ["BABYLON_DEFAULTS", "FILTERS", "QUALITIES", "CAPABILITIES", "BabylonRenderer", "BabylonShadowConfig"]

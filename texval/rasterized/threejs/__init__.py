@@ -8,13 +8,14 @@ Public API (what a backend registry needs):
 * :class:`ThreejsShadowConfig` -- three's settings (frozen, validated).
 * :class:`ThreejsSession` -- the browser session (one per process), to share
   between renderers; a context manager.
-* :data:`SUPPORT` -- what the backend supports, with the reason where not.
+* :data:`CAPABILITIES` -- what the backend can do, with the reason for what it cannot.
 
 Heavy parts (Playwright, the browser) load only when a session starts.
 """
 
 from __future__ import annotations
 
+from texval.rasterized.capabilities import Capabilities
 from texval.rasterized.threejs.config import (
     FLAGS,
     POINT_VSM_REASON,
@@ -27,26 +28,31 @@ from texval.rasterized.threejs.config import (
 
 #: Why three.js measures no area-light shadows.
 AREA_REASON = "three.js r187 has no shadows from area lights (RectAreaLight casts none)"
-#: Technique support of the threejs backend (by technique name, light type or method, and shadow type):
-#: ``True`` or the reason it is unsupported (the backend registry, :mod:`texval.rasterized.backends`, reads it).
-SUPPORT = {
-    "shadow_map": {
-        "spot": True,
-        "directional": True,
-        "point": {"basic": True, "pcf": True, "vsm": POINT_VSM_REASON},
-        "area": AREA_REASON,
+#: What the threejs backend can do, with the reason for what it cannot (the backend registry,
+#: :mod:`texval.rasterized.backends`, reads it). Its filters are three's shadow types.
+CAPABILITIES = Capabilities(
+    "three.js",
+    lights=("spot", "directional", "point"),
+    maps=("shadow-2d", "shadow-cube"),
+    filters=SHADOW_TYPES,
+    reflections=("cube",),
+    missing={
+        **{("light", t): AREA_REASON for t in ("rect", "disk", "sphere")},
+        ("map", "area"): AREA_REASON,
+        ("map", "opacity"): "shadows only: alphaMap + alphaTest (and three's alpha-tested depth material) are used for the "
+                            "shadow factor of cut-out objects (always alpha-tested: --shadow-alpha off is impossible in r187); "
+                            "the radiance comparison (images list) is not implemented for threejs",
+        ("map", "specular"): "three's specularMap scales MeshPhongMaterial's Blinn-Phong highlight (specularIntensityMap a "
+                             "MeshPhysicalMaterial's dielectric F0): neither is the format's (1 - s) albedo / pi + s GGX mix, so "
+                             "the comparison would measure the BRDF, not the map",
+        ("map", "light-map"): "not implemented for threejs: three's MeshLambertMaterial.lightMap could take texval's Mitsuba "
+                              "bake, but only the moderngl pass reads the bake",
+        ("map", "ibl-prefilter"): "not implemented for threejs: texval's image-based lighting prefilters its own cube maps, "
+                                  "which only the moderngl pass reads (three's PMREMGenerator is another filter)",
+        **{("reflection", m): why for m, why in REFLECTION_UNSUPPORTED.items()},
     },
-    "area_shadow": AREA_REASON,
-    "reflection_map": {"cube": True, **REFLECTION_UNSUPPORTED},
-    "opacity_map": "shadows only: alphaMap + alphaTest (and three's alpha-tested depth material) are used for the shadow factor "
-                   "of cut-out objects (always alpha-tested: --shadow-alpha off is impossible in r187); the radiance comparison "
-                   "(images list) is not implemented for threejs",
-    "specular_map": "three's specularMap scales MeshPhongMaterial's Blinn-Phong highlight (specularIntensityMap a "
-                    "MeshPhysicalMaterial's dielectric F0): neither is the format's (1 - s) albedo / pi + s GGX mix, so the "
-                    "comparison would measure the BRDF, not the map",
-    "light_map": "not implemented for threejs: three's MeshLambertMaterial.lightMap could take texval's Mitsuba bake, "
-                 "but only the moderngl pass reads the bake",
-}
+    conflicts=((frozenset({("map", "shadow-cube"), ("filter", "vsm")}), POINT_VSM_REASON),),
+)
 
 
 def __getattr__(name):  # lazy: the renderer and session import Playwright only when used
@@ -61,4 +67,4 @@ def __getattr__(name):  # lazy: the renderer and session import Playwright only 
     raise AttributeError(name)
 
 
-__all__ = ["FLAGS", "SHADOW_SIDES", "SHADOW_TYPES", "SUPPORT", "THREE_DEFAULTS", "ThreejsRenderer", "ThreejsSession", "ThreejsShadowConfig"]
+__all__ = ["FLAGS", "SHADOW_SIDES", "SHADOW_TYPES", "CAPABILITIES", "THREE_DEFAULTS", "ThreejsRenderer", "ThreejsSession", "ThreejsShadowConfig"]

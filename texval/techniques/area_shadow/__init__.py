@@ -22,7 +22,7 @@ extent); ``--bias-mode receiver-plane`` or ``adaptive`` with
 ``unsupported`` with the reason); the same
 filters in ``texval sweep`` (:meth:`AreaShadow.check_sweep`), whose area-light
 units are :mod:`.sweep`'s. pyrender and three.js
-report area lights ``unsupported`` with the reason (their support tables).
+report area lights ``unsupported`` with the reason (their capabilities lack area maps).
 Sphere lights are unsupported in moderngl too (the maps need the light's
 plane).
 """
@@ -30,7 +30,7 @@ plane).
 from __future__ import annotations
 
 from texval.errors import OptionError
-from texval.techniques.area_shadow.config import HARD_FILTERS, SOFT_FILTERS, AreaShadowConfig
+from texval.techniques.area_shadow.config import AREA_TYPES, HARD_FILTERS, SOFT_FILTERS, AreaShadowConfig, requirement
 from texval.techniques.base import BenchCase, Contribution, TechniqueBase
 
 #: (scene, filter, resolution, light samples, quick) of the bench.
@@ -67,6 +67,12 @@ class AreaShadow(TechniqueBase):
         "visibility_mae": {"abs": 0.002, "rel": 0.25},
         "penumbra_width_error_px": {"abs": 0.5, "rel": 0.25},
     }
+
+    def variants(self) -> tuple:
+        return tuple({"light": t} for t in AREA_TYPES)
+
+    def requires(self, light: str = "rect", filter: str | None = None, **settings):
+        return requirement(light, filter)
 
     def check(self, session) -> None:
         delta = session.lights  # validates --light
@@ -168,7 +174,7 @@ class AreaShadow(TechniqueBase):
 
     def unsupported_entries(self, session, reason: str) -> list:
         sc = session.scene
-        return [{"index": i, "type": sc.lights[i].type, "status": "unsupported", "reason": reason} for i in area_lights(session)]
+        return self.tagged([{"index": i, "type": sc.lights[i].type, "status": "unsupported", "reason": reason} for i in area_lights(session)])
 
     def compare(self, session) -> Contribution:
         from texval.techniques.area_shadow.evaluate import evaluate, write_outputs
@@ -181,7 +187,7 @@ class AreaShadow(TechniqueBase):
 
         tm = got["timing_ms"]
         defaults = {k: tm[f"area_{k}"] for k in ("reference", "raster", "technique") if f"area_{k}" in tm}
-        return Contribution(entries={"lights": got["entries"]}, settings={**cfg.to_dict(), "area_maps": got["settings"]},
+        return Contribution(entries={"lights": self.tagged(got["entries"])}, settings={**cfg.to_dict(), "area_maps": got["settings"]},
                             timing_ms=tm, timing_defaults=defaults, write=write if got["frames"] else None)
 
     def compare_section(self, out, result) -> str:
@@ -192,7 +198,7 @@ class AreaShadow(TechniqueBase):
     def summary_tables(self, result: dict) -> list:
         rows = []
         for e in result.get("lights", []):
-            if "visibility_mae" not in e:
+            if e.get("technique") != self.name or e.get("status") != "ok":
                 continue
             f = lambda x: "-" if x is None else f"{x:.4g}"  # noqa: E731
             rows.append([str(e["index"]), e["type"], e["filter"], f(e["visibility_mae"]), str(e["penumbra_pixels"]),

@@ -15,12 +15,28 @@ import math
 from dataclasses import asdict, dataclass, field
 
 from texval.errors import OptionError
-from texval.kit.options import flag, option
+from texval.kit.options import add_choices, flag, option
+from texval.rasterized.capabilities import Requirement
 
-#: The soft filters of area lights (values of the shadow map's ``--filter``).
+#: The soft filters of area lights, this technique's own: values it adds to the shadow map's ``--filter``
+#: (one option for every light; the shadow map refuses them with delta lights through :class:`AreaShadow`'s check).
 SOFT_FILTERS = ("pcss", "accumulate")
-#: The hard filters an area light takes from its centre (the forward renderer's compare filters).
+add_choices("--filter", SOFT_FILTERS)
+#: The hard filters an area light takes from its centre (the forward renderer's compare kernels).
 HARD_FILTERS = ("none", "pcf3", "pcf5", "hw", "depth-bilinear")
+#: The area lights whose shadows the technique measures (the support matrix's variants); sphere lights have no plane
+#: for the maps, which the backends' capabilities say.
+AREA_TYPES = ("rect", "disk", "sphere")
+
+
+def requirement(light: str, filter: str | None = None) -> Requirement:
+    """What the shadows of an area light of type ``light`` need of a backend: the light, maps from points of its
+    plane, and the compare kernel of a hard ``filter`` (the soft filters' shaders are this technique's; a backend
+    with its own filters takes None)."""
+    needs = [("light", light), ("map", "area")]
+    if filter in HARD_FILTERS:
+        needs.append(("filter", filter))
+    return Requirement(tuple(needs))
 #: Tap patterns of PCSS over the light's parameter square, mapped to its shape as the reference maps
 #: samples (a disk through the concentric map): ``grid`` (the centres of an a x b lattice of cells,
 #: :func:`texval.scenes.area.grid_shape`) or ``jittered`` (one point per cell, seeded by

@@ -22,10 +22,6 @@ import numpy as np
 from texval.techniques.area_shadow.config import AreaShadowConfig
 from texval.techniques.area_shadow.metrics import area_metrics, radiance_split, transition_width
 
-#: The technique's name in the backends' support tables.
-SUPPORT_KEY = "area_shadow"
-
-
 def describe(settings, cfg) -> str:
     f = settings.filter
     from texval.techniques.area_shadow.passes import tap_bias_mode
@@ -38,7 +34,11 @@ def describe(settings, cfg) -> str:
 
 
 def support(session, light, filt):
-    return session.entry().supports(SUPPORT_KEY, light.type, filt)
+    """Whether the session's backend does this area light's shadows with ``filt`` (its capabilities against
+    :func:`~texval.techniques.area_shadow.config.requirement`), with the reason where not."""
+    from texval.techniques.area_shadow.config import requirement
+
+    return session.entry().check(requirement(light.type, filt))
 
 
 def evaluate(session, lights: list[int], settings=None) -> dict:
@@ -206,8 +206,9 @@ def write_outputs(out: Path, scene, result: dict, frames: dict, cfg) -> list[Pat
         for tag, wimg in (("reference", wr), ("raster", wv)):
             written.append(write_png(out / f"area_width_{tag}_L{i}.png",
                                      with_colorbar(heat_rgb8(wimg, vmax=vmax), vmax, "10-90 % transition width (px)")))
-        entry = next((x for x in result["lights"] if x["index"] == i and "contact_hardening" in x), None)
-        if entry is not None and entry["contact_hardening"]["distance_m"]:
+        entry = next((x for x in result["lights"] if x["index"] == i and x.get("technique") == "area_shadow"
+                      and x.get("status") == "ok"), None)
+        if entry is not None and (entry.get("contact_hardening") or {}).get("distance_m"):
             from texval.reports.plots import line_png
 
             ch = entry["contact_hardening"]

@@ -29,7 +29,7 @@ def _figures(out: Path, x: dict) -> list[dict]:
 
 
 def compare_section(out: Path, result: dict) -> str:
-    area = [x for x in result.get("lights", []) if "visibility_mae" in x]
+    area = [x for x in result.get("lights", []) if x.get("technique") == "area_shadow" and x.get("status") == "ok"]
     if not area:
         return ""
     from texval.reports.render import render

@@ -20,7 +20,7 @@ from __future__ import annotations
 
 from dataclasses import asdict, dataclass, replace
 
-from texval.techniques.area_shadow.config import SOFT_FILTERS, AreaShadowConfig
+from texval.techniques.area_shadow.config import SOFT_FILTERS, AreaShadowConfig, requirement
 from texval.techniques.area_shadow.rows import AREA
 
 #: ``area.csv``'s columns, in order (:data:`texval.techniques.area_shadow.rows.AREA`).
@@ -69,7 +69,7 @@ def units(session, lights) -> list[AreaUnit]:
     out = []
     for b in session.backends:
         for i in lights:
-            if not session.entry(b).supports("area_shadow", session.scene.lights[i].type):
+            if not session.entry(b).check(requirement(session.scene.lights[i].type)):
                 continue
             for r in axis_values(session, "resolution") or (2048,):
                 for bias in axis_values(session, "bias") or (DEFAULT_BIAS,):

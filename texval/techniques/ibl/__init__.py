@@ -24,7 +24,7 @@ backends other than moderngl.
 from __future__ import annotations
 
 from texval.techniques.base import BenchCase, Contribution, TechniqueBase
-from texval.techniques.ibl.config import IblConfig
+from texval.techniques.ibl.config import IblConfig, requirement
 from texval.techniques.reflection_map.config import ReflectionConfig
 
 
@@ -37,6 +37,12 @@ class ImageBasedLighting(TechniqueBase):
     entry_label = "object"
     absent = "no glossy or diffuse receiver with emissive surroundings"
     bench_tolerances = {"radiance_mae": {"abs": 1e-3, "rel": 0.25}, "split_sum_error": {"abs": 1e-3, "rel": 0.25}}
+
+    def variants(self) -> tuple:
+        return tuple({"method": m} for m in ("cube", "box", "sphere"))
+
+    def requires(self, method: str = "cube", **settings):
+        return requirement(method)
 
     def applies(self, session) -> bool:
         from texval.techniques.ibl.evaluate import receivers
@@ -62,7 +68,7 @@ class ImageBasedLighting(TechniqueBase):
         from texval.reference.transparency import has_opacity
 
         scene = session.scene
-        sup = session.entry().supports(self.name, session.config(ReflectionConfig).method)
+        sup = session.entry().check(self.requires(method=session.config(ReflectionConfig).method))
         if not sup:
             return sup.reason
         if scene.lights:

@@ -13,6 +13,16 @@ IRRADIANCE = ("sh9", "convolve")
 MAX_SAMPLES = 65536
 
 
+def requirement(method: str):
+    """What image-based lighting from a capture of ``method`` needs of a backend: a prefiltered environment cube
+    and the reflection lookup; a sphere map is not prefiltered (the technique refuses it on every backend)."""
+    from texval.rasterized.capabilities import Requirement
+
+    refused = ("--reflection sphere makes a sphere map for mirrors; image-based lighting prefilters cube maps (cube or box)"
+               if method == "sphere" else None)
+    return Requirement((("map", "ibl-prefilter"), ("reflection", method)), refused)
+
+
 @dataclass(frozen=True)
 class IblConfig:
     """Settings of image-based lighting (the capture's are :class:`~texval.techniques.reflection_map.config.ReflectionConfig`'s).

@@ -35,6 +35,12 @@ class LightMap(TechniqueBase):
     sweep_csv = "lightmap.csv"
     bench_tolerances = {"mae": {"abs": 2e-4, "rel": 0.25}, "edge_mae": {"abs": 0.002, "rel": 0.25}}
 
+    def requires(self, **variant):
+        """A light map (the baked irradiance texture) in the shading pass."""
+        from texval.rasterized.capabilities import Requirement
+
+        return Requirement((("map", "light-map"),))
+
     def objects(self, scene) -> list[int]:
         from texval.reference.lightmap import lightmappable
 

@@ -47,7 +47,7 @@ class LightmapUnit:
 def units(technique, session) -> list[LightmapUnit]:
     """One unit per light-map resolution x filter of the axes, when a sweep backend supports light maps."""
     axes = session.axes(LightmapConfig)
-    if not any(session.entry(b).supports(technique.name) for b in session.backends):
+    if not any(session.entry(b).check(technique.requires()) for b in session.backends):
         return []
     out = [LightmapUnit(float(r), f) for r in (axes.get("resolution") or ()) for f in (axes.get("filter") or ("bilinear",))]
     for u in out:

@@ -32,6 +32,12 @@ class OpacityMap(TechniqueBase):
     bench_tolerances = {"coverage_error": {"abs": 0.001, "rel": 0.25}, "acne_rate": {"abs": 0.0005, "rel": 0.25},
                         "leak_rate": {"abs": 0.001, "rel": 0.25}}
 
+    def requires(self, **variant):
+        """Opacity maps that cut out surfaces in the shaded image (not only in the shadow maps)."""
+        from texval.rasterized.capabilities import Requirement
+
+        return Requirement((("map", "opacity"),))
+
     def objects(self, scene) -> list[int]:
         return [o.index for o in scene.objects if scene.material_of(o).opacity is not None]
 

@@ -25,7 +25,8 @@ import os
 
 from texval.errors import OptionError
 from texval.techniques.base import BenchCase, Contribution, TechniqueBase
-from texval.techniques.reflection_map.config import DEFAULT_CUBE_RESOLUTION, ReflectionConfig
+from texval.techniques.support import supports_any
+from texval.techniques.reflection_map.config import DEFAULT_CUBE_RESOLUTION, METHODS, ReflectionConfig, requirement
 
 
 def default_cube_resolution() -> int:
@@ -49,6 +50,12 @@ class ReflectionMap(TechniqueBase):
     sweep_csv = "reflect.csv"
     absent = sweep_absent = "no mirror object"
     bench_tolerances = {"mae": {"abs": 5e-4, "rel": 0.25}, "parallax_error_deg_mean": {"abs": 0.2, "rel": 0.25}}
+
+    def variants(self) -> tuple:
+        return tuple({"method": m} for m in METHODS)
+
+    def requires(self, method: str = "cube", **settings):
+        return requirement(method)
 
     def check(self, session) -> None:
         mirrors = session.scene.mirror_objects()
@@ -94,7 +101,7 @@ class ReflectionMap(TechniqueBase):
         rcfg = session.config(ReflectionConfig)
         settings = session.raster_settings()
         entries = {"reflection_settings": {**rcfg.to_dict(), "lighting": capture_lighting(scene, settings)}}
-        sup = session.entry().supports(self.name, rcfg.method)
+        sup = session.entry().check(self.requires(method=rcfg.method))
         if not sup:
             entries["reflectors"] = [{"object": k, "method": rcfg.method, "status": "unsupported", "reason": sup.reason} for k in mirrors]
             return Contribution(entries=entries)
@@ -121,13 +128,13 @@ class ReflectionMap(TechniqueBase):
 
     # -- sweep ---------------------------------------------------------------------
     def check_sweep(self, session) -> None:
-        if any(session.entry(b).supports(self.name) for b in session.backends):
+        if any(supports_any(self, session.entry(b)) for b in session.backends):
             self.units(session)  # validates the probe axis
 
     def units(self, session) -> list:
         from texval.techniques.reflection_map.sweep import reflect_units, reflection_shadow
 
-        if not any(session.entry(b).supports(self.name) for b in session.backends):
+        if not any(supports_any(self, session.entry(b)) for b in session.backends):
             return []
         axes = session.axes(ReflectionConfig)
         return reflect_units(session.scene, axes.get("method") or ("cube", "sphere", "box"), axes.get("cube_resolution") or (256,),

@@ -11,6 +11,13 @@ from texval.errors import OptionError
 from texval.kit.options import flag, option
 
 METHODS = ("cube", "sphere", "box")
+
+
+def requirement(method: str):
+    """What a reflection map of ``method`` needs of a backend: that reflection lookup."""
+    from texval.rasterized.capabilities import Requirement
+
+    return Requirement((("reflection", method),))
 MAX_CUBE_RESOLUTION = 8192
 #: The cube resolution of ``texval bench``'s reflection cases whose setting is "default"; the environment
 #: variable ``TEXVAL_DEFAULT_CUBE_RESOLUTION`` overrides it (how the bench test injects a worse reflection setting).

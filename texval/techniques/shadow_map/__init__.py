@@ -21,7 +21,7 @@ from dataclasses import asdict, replace
 
 from texval.errors import OptionError
 from texval.techniques.base import BenchCase, Contribution, TechniqueBase
-from texval.techniques.shadow_map.config import DEFAULT_BIAS, ShadowMapConfig, ShadowReferenceConfig
+from texval.techniques.shadow_map.config import DEFAULT_BIAS, LIGHT_MAPS, ShadowMapConfig, ShadowReferenceConfig, requirement
 
 #: The reference settings of the shadow units (:func:`texval.reference.cache.cached_reference`).
 SHADOW_REFERENCE = {"shaded": True, "spp": 1, "origin": "camera"}
@@ -121,6 +121,12 @@ class ShadowMap(TechniqueBase):
         "light_bleeding_mean": {"abs": 0.0005, "rel": 0.25},
     }
 
+    def variants(self) -> tuple:
+        return tuple({"light": t} for t in (*LIGHT_MAPS, "area"))
+
+    def requires(self, light: str = "spot", **settings):
+        return requirement(light, **settings)
+
     def check(self, session) -> None:
         session.lights  # noqa: B018 - checks --light
         # the fractional keys (edge_mae, edge_flip, light bleeding by depth complexity) need the reference's
@@ -137,7 +143,7 @@ class ShadowMap(TechniqueBase):
 
     def unsupported_entries(self, session, reason: str) -> list:
         sc = session.scene
-        return [{"index": i, "type": sc.lights[i].type, "status": "unsupported", "reason": reason} for i in session.lights]
+        return self.tagged([{"index": i, "type": sc.lights[i].type, "status": "unsupported", "reason": reason} for i in session.lights])
 
     def compare(self, session) -> Contribution:
         from texval.techniques.shadow_map.evaluate import add_shimmer, entries, frames, timing, write_outputs
@@ -165,7 +171,8 @@ class ShadowMap(TechniqueBase):
             tm["shimmer"] = round(shimmer_ms, 3)
         grading = session.config(ShadowReferenceConfig)
         settings = {**settings, "reference_supersample": grading.reference_supersample, "shimmer": grading.shimmer}
-        return Contribution(entries={"lights": lights}, timing_ms=tm, versions=versions, settings_replace=settings, write=write)
+        return Contribution(entries={"lights": self.tagged(lights)}, timing_ms=tm, versions=versions, settings_replace=settings,
+                            write=write)
 
     # -- score (images rendered elsewhere) ---------------------------------------
     def check_score(self, session, inputs) -> None:
@@ -224,7 +231,7 @@ class ShadowMap(TechniqueBase):
             if k in ref.timing_ms:
                 tm[f"reference_{k}"] = round(float(ref.timing_ms[k]), 3)
         settings = {"reference_supersample": session.config(ShadowReferenceConfig).reference_supersample}
-        return Contribution(entries={"lights": entries}, timing_ms=tm, settings_replace=settings, write=write)
+        return Contribution(entries={"lights": self.tagged(entries)}, timing_ms=tm, settings_replace=settings, write=write)
 
     def compare_section(self, out, result) -> str:
         from texval.techniques.shadow_map.report import compare_section

@@ -8,9 +8,9 @@ from dataclasses import asdict, dataclass, field, replace
 import numpy as np
 
 from texval.errors import OptionError
-from texval.kit.options import flag, option
+from texval.kit.options import added_choices, flag, option
+from texval.rasterized.capabilities import Requirement
 from texval.rasterized.config import (
-    BIAS_MODE_FILTERS,
     BIAS_MODES,
     CASCADE_BIAS_MODES,
     CASCADE_FILTERS,
@@ -23,7 +23,6 @@ from texval.rasterized.config import (
     DEFAULT_MOMENT_MIN_VARIANCE,
     DEFAULT_MSM_MOMENT_BIAS,
     DEPTH_FORMATS,
-    FILTERS,
     MAX_ATLAS_TEXELS,
     MAX_EVSM_EXPONENT,
     MAX_FILTER_RADIUS,
@@ -31,7 +30,42 @@ from texval.rasterized.config import (
     pcf_taps,
 )
 
-__all__ = ["CULL_MODES", "DEFAULT_BIAS", "DEFAULT_DEPTH_FORMAT", "DEPTH_FORMATS", "FILTERS", "ShadowMapConfig"]
+__all__ = ["CULL_MODES", "DEFAULT_BIAS", "DEFAULT_DEPTH_FORMAT", "DEPTH_FORMATS", "FILTERS", "ShadowMapConfig", "filter_choices",
+           "requirement"]
+
+#: The shadow map's filters (``--filter``): nearest compare, k x k PCF, the 2 x 2 hardware compare, one compare
+#: against bilinearly filtered depths (the counter-example), and the moment maps. Other techniques whose lights the
+#: same pass draws add theirs to the option (:func:`texval.kit.options.add_choices`; the area lights' ``pcss`` and
+#: ``accumulate``, :mod:`texval.techniques.area_shadow.config`).
+FILTERS = ("none", "pcf3", "pcf5", "hw", "depth-bilinear", "vsm", "evsm", "msm")
+#: The shadow map's filters that compare no texel (so take no per-tap reference depth of ``--bias-mode``).
+NO_TAP_FILTERS = ("depth-bilinear",) + MOMENT_FILTERS
+#: The light types a shadow map measures and the map each needs.
+LIGHT_MAPS = {"spot": "shadow-2d", "directional": "shadow-2d", "point": "shadow-cube"}
+#: Why the shadow map measures no area light, on any backend.
+AREA_REFUSED = "texval's shadow maps are for point-like lights (spot, point, directional); area lights are area_shadow's"
+
+
+def filter_choices() -> tuple:
+    """Every value ``--filter`` takes: :data:`FILTERS` and the filters other techniques add to it."""
+    return FILTERS + tuple(f for f in added_choices("--filter") if f not in FILTERS)
+
+
+def requirement(light: str, filter: str | None = None, bias_mode: str | None = None, cascades: int = 1) -> Requirement:
+    """What the shadow map of a ``light`` (a light type, or ``area``) needs of a backend, with ``filter``,
+    ``bias_mode`` and ``cascades`` where given (a backend with its own filters takes None)."""
+    if light not in LIGHT_MAPS:
+        return Requirement((("map", "area"),), AREA_REFUSED)
+    needs = [("light", light), ("map", LIGHT_MAPS[light])]
+    if cascades > 1:
+        needs.append(("map", "shadow-cascades"))
+    if filter in MOMENT_FILTERS:
+        needs.append(("map", "shadow-moments"))
+    if filter in FILTERS:
+        needs.append(("filter", filter))
+    if bias_mode is not None:
+        needs.append(("bias_mode", bias_mode))
+    return Requirement(tuple(needs))
 
 BIAS_AXIS_HELP = (
     "Constant bias axis: comma list or log:/lin:START:STOP:N. Default log:1e-5:TOP:64, TOP = 10 x the largest "
@@ -177,8 +211,8 @@ class ShadowMapConfig:
         for name in ("bias", "slope_bias", "normal_offset"):
             if getattr(self, name) < 0:
                 raise OptionError(flag(type(self), name), f"must be >= 0, got {getattr(self, name)!r}")
-        if self.filter not in FILTERS:
-            raise OptionError(flag(type(self), "filter"), f"must be one of {', '.join(FILTERS)}, got {self.filter!r}")
+        if self.filter not in filter_choices():
+            raise OptionError(flag(type(self), "filter"), f"must be one of {', '.join(filter_choices())}, got {self.filter!r}")
         if self.depth_format not in DEPTH_FORMATS:
             raise OptionError(flag(type(self), "depth_format"), f"must be one of {', '.join(DEPTH_FORMATS)}, got {self.depth_format!r}")
         if self.cull not in CULL_MODES:
@@ -208,8 +242,9 @@ class ShadowMapConfig:
         object.__setattr__(self, "moment_min_variance", number("--moment-min-variance", self.moment_min_variance, 0.0, 1.0))
         if self.bias_mode not in BIAS_MODES:
             raise OptionError(flag(type(self), "bias_mode"), f"must be one of {', '.join(BIAS_MODES)}, got {self.bias_mode!r}")
-        if self.bias_mode != "constant" and self.filter not in BIAS_MODE_FILTERS:
-            raise OptionError(flag(type(self), "bias_mode"), f"{self.bias_mode} needs a filter that compares texels ({', '.join(BIAS_MODE_FILTERS)}), "
+        if self.bias_mode != "constant" and self.filter in NO_TAP_FILTERS:
+            taps = [f for f in filter_choices() if f not in NO_TAP_FILTERS]
+            raise OptionError(flag(type(self), "bias_mode"), f"{self.bias_mode} needs a filter that compares texels ({', '.join(taps)}), "
                                              f"not {self.filter}")
         object.__setattr__(self, "bias_plane_min_cos",
                            number("--bias-plane-min-cos", self.bias_plane_min_cos, 0.0, 1.0, lo_open=True, hi_open=True))

@@ -130,7 +130,7 @@ def write_outputs(out: Path, scene, result: dict, ref, ras) -> list[Path]:
             written.append(write_png(out / f"{tag}_visibility_L{lf.index}.png", preview(v, exposure=1.0)))
     mine = {lf.index for lf in ras.lights}
     for entry in result["lights"]:
-        if entry["status"] != "ok" or entry["index"] not in mine:  # another technique's light (an area light)
+        if entry["status"] != "ok" or entry.get("technique") != "shadow_map" or entry["index"] not in mine:
             continue
         i = entry["index"]
         rl, tl = ref.light(i), ras.light(i)

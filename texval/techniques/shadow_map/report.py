@@ -747,11 +747,12 @@ def _compare_figures(out: Path, result: dict, lights: list[dict], area: list[dic
 
 def compare_section(out: Path, result: dict) -> str:
     """The shadow maps' section of the ``texval compare`` report: the metrics table, the shaded images and the overlays."""
-    # area lights' entries (V* graded, "visibility_mae") have their own section (area_shadow)
-    area = [e for e in result.get("lights", []) if "visibility_mae" in e]
-    mine = [e for e in result.get("lights", []) if "visibility_mae" not in e]
-    lights = [e for e in mine if e.get("status") == "ok"]
-    others = [e for e in mine if e.get("status") != "ok"]
+    # the area lights' measured entries ("technique": "area_shadow") have their own section; the table lists every
+    # light this backend could not do
+    every = result.get("lights", [])
+    area = [e for e in every if e.get("technique") == "area_shadow" and e.get("status") == "ok"]
+    lights = [e for e in every if e.get("technique") == "shadow_map" and e.get("status") == "ok"]
+    others = [e for e in every if e.get("status") != "ok"]
     if not lights and not others:
         return ""
     from texval.reports.render import render, safe

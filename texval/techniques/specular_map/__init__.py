@@ -25,6 +25,12 @@ class SpecularMap(TechniqueBase):
     entry_label = "technique"
     bench_tolerances = {"mae": {"abs": 2e-4, "rel": 0.25}, "significant_share": {"abs": 0.01, "rel": 0.25}}
 
+    def requires(self, **variant):
+        """Specular maps on the scene format's glossy BRDF."""
+        from texval.rasterized.capabilities import Requirement
+
+        return Requirement((("map", "specular"),))
+
     def objects(self, scene) -> list[int]:
         return [o.index for o in scene.objects if scene.material_of(o).type == "glossy"]
 
