@@ -9,6 +9,10 @@ export of the base commit) and once with the new, then ``diff``::
     python benchmarks/compare_equality.py dump /tmp/eq_new
     python benchmarks/compare_equality.py diff /tmp/eq_base /tmp/eq_new
 
+``diff --new-key K`` (repeatable) leaves out the keys K of the second dump's
+JSON objects whose counterparts in the first lack them: fields a change adds
+(``technique`` in each ``lights`` entry) while every other value stays.
+
 ``dump`` copies the scene library to a temporary folder with every camera
 resolution divided by ``--shrink`` (default 6: 512 -> 85), runs each
 scene's ``compare`` in its own process with an empty cache
@@ -42,6 +46,15 @@ def _strip(x):
     if isinstance(x, list):
         return [_strip(v) for v in x]
     return x
+
+
+def _drop_new(a, b, keys):
+    """``b`` without the keys in ``keys`` of its objects whose counterpart in ``a`` lacks them (same paths)."""
+    if isinstance(a, dict) and isinstance(b, dict):
+        return {k: _drop_new(a.get(k), v, keys) for k, v in b.items() if k in a or k not in keys}
+    if isinstance(a, list) and isinstance(b, list) and len(a) == len(b):
+        return [_drop_new(x, y, keys) for x, y in zip(a, b)]
+    return b
 
 
 def _small_library(dst: Path, shrink: int) -> list[str]:
@@ -92,7 +105,7 @@ def _exr(p: Path):
     return oiio.ImageInput.open(str(p)).read_image()
 
 
-def diff(a: Path, b: Path) -> int:
+def diff(a: Path, b: Path, new_keys=()) -> int:
     import numpy as np
 
     bad = 0
@@ -113,7 +126,7 @@ def diff(a: Path, b: Path) -> int:
                 same = True  # the files' SHA-256, result.json's (with its timings) among them
             elif rel.suffix == ".json":
                 ja, jb = _strip(json.loads(pa.read_text())), _strip(json.loads(pb.read_text()))
-                same = ja == jb
+                same = ja == _drop_new(ja, jb, set(new_keys))
             elif rel.suffix == ".csv":
                 same = _csv_rows(pa) == _csv_rows(pb)
             elif rel.suffix == ".exr":
@@ -144,11 +157,12 @@ def main(argv=None) -> int:
     f = sub.add_parser("diff")
     f.add_argument("a", type=Path)
     f.add_argument("b", type=Path)
+    f.add_argument("--new-key", action="append", default=[], help="a key the second dump's objects may add (repeatable)")
     args = ap.parse_args(argv)
     if args.cmd == "dump":
         dump(args.out, args.shrink, args.only)
         return 0
-    return diff(args.a, args.b)
+    return diff(args.a, args.b, args.new_key)
 
 
 if __name__ == "__main__":

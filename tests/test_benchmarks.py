@@ -111,6 +111,26 @@ def test_the_import_check_sees_a_stale_import(tmp_path):
     assert len(missing) == 2
 
 
+def test_the_equality_diff_allows_only_the_named_new_keys(tmp_path, capsys):
+    """``compare_equality.py diff --new-key technique``: a field the second dump adds passes, a changed value does not."""
+    sys.path.insert(0, str(BENCH))
+    try:
+        eq = importlib.import_module("compare_equality")
+    finally:
+        sys.path.remove(str(BENCH))
+    old = {"lights": [{"index": 0, "acne_rate": 0.1}], "images": [{"technique": "lightmap", "mae": 0.2}]}
+    new = {"lights": [{"index": 0, "technique": "shadow_map", "acne_rate": 0.1}], "images": [{"technique": "lightmap", "mae": 0.2}]}
+    for d, doc in (("a", old), ("b", new)):
+        (tmp_path / d / "spot_cube").mkdir(parents=True)
+        (tmp_path / d / "spot_cube" / "stdout.json").write_text(json.dumps(doc))
+    assert eq.diff(tmp_path / "a", tmp_path / "b") == 1
+    assert eq.diff(tmp_path / "a", tmp_path / "b", ["technique"]) == 0
+    new["lights"][0]["acne_rate"] = 0.2
+    (tmp_path / "b" / "spot_cube" / "stdout.json").write_text(json.dumps(new))
+    assert eq.diff(tmp_path / "a", tmp_path / "b", ["technique"]) == 1
+    capsys.readouterr()
+
+
 def _threejs_missing() -> str | None:
     from texval.errors import EnvironmentMissing
     from texval.rasterized.threejs.session import find_chromium, find_three

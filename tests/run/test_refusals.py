@@ -356,7 +356,7 @@ def test_sphere_light_with_light_map(tmp_path, capsys):
     assert img["technique"] == "lightmap" and img["status"] == "unsupported" and "mae" not in img
     assert "light 1 (sphere)" in img["reason"] and readable(img["reason"]), img["reason"]
     assert [ln for ln in err if ln.startswith("texval: note: light maps: unsupported: ")], err
-    # the sphere light's shadows: unsupported by moderngl's area-light maps (the support table's reason)
+    # the sphere light's shadows: unsupported by moderngl's area-light maps (moderngl's capabilities give the reason)
     s1 = light(res, 1)
     assert s1["status"] == "unsupported" and "sphere" in s1["reason"] and readable(s1["reason"])
     rc, out_b, err_b = run(capsys, "compare", b, "--lightmap-resolution", "4", "--reference-spp", "64", "--json")

@@ -51,7 +51,7 @@ def area_lights(session) -> list[int]:
 def forward_settings(session):
     """The forward renderer's settings (moderngl's and pyrender's: the filter and bias mode these checks read), or
     None for a backend with its own config (three.js, Babylon.js), whose ``filter`` names that engine's own filters
-    (Babylon's ``pcss`` is not the area lights' ``pcss``); such a backend reports area lights through its support table."""
+    (Babylon's ``pcss`` is not the area lights' ``pcss``); such a backend reports area lights through its capabilities."""
     return None if session.entry().config is not None else session.raster_settings()
 
 class AreaShadow(TechniqueBase):
