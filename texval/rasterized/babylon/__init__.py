@@ -9,8 +9,8 @@ Playwright and the browser load only when a session starts.
 
 from __future__ import annotations
 
-from texval.rasterized.capabilities import Capabilities
 from texval.rasterized.babylon.config import BABYLON_DEFAULTS, FILTERS, QUALITIES, BabylonShadowConfig
+from texval.rasterized.capabilities import Capabilities
 
 AREA_REASON = "Babylon.js's ShadowGenerator casts shadows from point-like lights only (spot, point, directional)"
 #: What the babylon backend can do, with the reason for what it cannot (its filters are Babylon's own).

@@ -25,8 +25,8 @@ import os
 
 from texval.errors import OptionError
 from texval.techniques.base import BenchCase, Contribution, TechniqueBase
-from texval.techniques.support import supports_any
 from texval.techniques.reflection_map.config import DEFAULT_CUBE_RESOLUTION, METHODS, ReflectionConfig, requirement
+from texval.techniques.support import supports_any
 
 
 def default_cube_resolution() -> int:
