@@ -178,13 +178,13 @@ def assemble(session, contributions, empty) -> dict:
             else:
                 result[k] = v
             merged.setdefault(k, set()).add(t.entry_id)
+        timing.update(c.timing_ms)
+        vers.update(c.versions)
     for k, ids in merged.items():
         (key,) = ids if len(ids) == 1 else (None,)
         v = result[k]
         if key is not None and isinstance(v, list) and all(isinstance(x, dict) and type(x.get(key)) is int for x in v):
             result[k] = sorted(v, key=lambda x: x[key])
-        timing.update(c.timing_ms)
-        vers.update(c.versions)
     for _, c in contributions:
         for k, v in c.timing_defaults.items():
             timing.setdefault(k, v)
