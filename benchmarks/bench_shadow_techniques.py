@@ -148,7 +148,7 @@ def bleeding(r):
 
 
 def cascades(r):
-    from texval.compare.cascade_metrics import shimmer
+    from texval.techniques.shadow_map.evaluate import shimmer
 
     print("\n## outdoor: one 2048 map against 4 cascades of 1024 (bias 0.05, filter none)\n")
     sc = load_scene("outdoor")

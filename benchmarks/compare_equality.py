@@ -9,7 +9,9 @@ export of the base commit) and once with the new, then ``diff``::
     python benchmarks/compare_equality.py dump /tmp/eq_new
     python benchmarks/compare_equality.py diff /tmp/eq_base /tmp/eq_new
 
-``dump`` copies the scene library to a temporary folder with every camera
+``dump`` runs ``texval`` from the code on ``PYTHONPATH`` (the checkout
+when unset) in a temporary working folder, so the checkout never shadows a
+base export. It copies the scene library to a temporary folder with every camera
 resolution divided by ``--shrink`` (default 6: 512 -> 85), runs each
 scene's ``compare`` in its own process with an empty cache
 (``TEXVAL_CACHE_DIR``), and keeps ``result.json`` (timings removed), the
@@ -32,7 +34,8 @@ import sys
 import tempfile
 from pathlib import Path
 
-LIBRARY = Path(__file__).resolve().parents[1] / "texval" / "scenes" / "library"
+ROOT = Path(__file__).resolve().parents[1]
+LIBRARY = ROOT / "texval" / "scenes" / "library"
 
 
 def _strip(x):
@@ -68,9 +71,12 @@ def dump(out: Path, shrink: int, only: list[str]) -> None:
                 continue
             dest = out / name
             shutil.rmtree(dest, ignore_errors=True)
-            env = {**os.environ, "TEXVAL_CACHE_DIR": str(Path(tmp) / f"cache_{name}")}
-            cmd = [sys.executable, "-m", "texval", "compare", str(lib / f"{name}.toml"), "--json", "--out", str(dest)]
-            r = subprocess.run(cmd, capture_output=True, text=True, env=env)
+            # run in the temporary folder: ``python -m`` puts the working directory first on sys.path, which
+            # would shadow the PYTHONPATH of a base export when run from the checkout
+            env = {**os.environ, "TEXVAL_CACHE_DIR": str(Path(tmp) / f"cache_{name}"),
+                   "PYTHONPATH": os.environ.get("PYTHONPATH") or str(ROOT)}
+            cmd = [sys.executable, "-m", "texval", "compare", str(lib / f"{name}.toml"), "--json", "--out", str(dest.resolve())]
+            r = subprocess.run(cmd, capture_output=True, text=True, env=env, cwd=tmp)
             dest.mkdir(parents=True, exist_ok=True)
             (dest / "rc.txt").write_text(f"{r.returncode}\n{r.stderr[-2000:] if r.returncode else ''}")
             if r.returncode == 0:

@@ -20,7 +20,7 @@ ROLES = {
     "texval.cli": "the command line: options generated from the configs",
     "texval.run": "generic drivers: compare, sweep (one unit loop) + Dask, report pages, bench, listing",
     "texval.techniques": "protocol, registry, session; one folder per technique",
-    "texval.compare": "metrics and statistics",
+    "texval.compare": "metrics any technique uses",
     "texval.reports": "plots",
     "texval.reference": "Mitsuba 3 ground truth",
     "texval.rasterized": "forward renderer, backends, pyrender, three.js",

@@ -18,7 +18,7 @@ def ShadowMapConfig(**kw):  # noqa: N802 - reads like the config it mostly is
 
 def build_result(scene, backend, config, ref, ras, lights) -> dict:
     """The shadow part of a result: ``settings`` as the backend reports them, the contract's ``lights`` entries, ``timing_ms``."""
-    from texval.compare.run import light_entry
+    from texval.techniques.shadow_map.entry import light_entry
     from texval.techniques.shadow_map.evaluate import timing
 
     from texval import __version__

@@ -23,10 +23,11 @@ def lint(cwd: Path, pythonpath: Path | None = None):
 
 
 def test_import_linter_contracts_are_kept():
-    """lint-imports with the contract of pyproject.toml: the layers, independent technique folders, no cycles."""
+    """lint-imports with the contract of pyproject.toml: the layers, independent technique folders, generic modules
+    that import no technique folder, no cycles."""
     p = lint(ROOT)
     assert p.returncode == 0, p.stdout + p.stderr
-    assert "Contracts: 3 kept, 0 broken." in p.stdout, p.stdout
+    assert "Contracts: 4 kept, 0 broken." in p.stdout, p.stdout
 
 
 @pytest.mark.parametrize("plant,broken", [
@@ -34,6 +35,7 @@ def test_import_linter_contracts_are_kept():
     ("texval/scenes/model.py", "layers"),               # the scene model imports a technique: upward
     ("texval/compare/shadow.py", "layers"),             # metrics import the reports: siblings that must be independent
     ("texval/techniques/light_map/config.py", "technique folders"),  # one technique folder imports another
+    ("texval/techniques/session.py", "generic modules"),  # the session imports the shadow map's light selection
     ("texval/kit/io.py#cycle", "cycles"),              # a module imports one that imports it back (kit.images imports kit.io)
 ])
 def test_import_linter_catches_a_planted_violation(tmp_path, plant, broken):
@@ -45,6 +47,7 @@ def test_import_linter_catches_a_planted_violation(tmp_path, plant, broken):
         "texval/scenes/model.py": "texval.techniques.registry",
         "texval/compare/shadow.py": "texval.reports.plots",
         "texval/techniques/light_map/config.py": "texval.techniques.opacity_map.config",
+        "texval/techniques/session.py": "texval.techniques.shadow_map.lights",
         "texval/kit/io.py#cycle": "texval.kit.images",
     }[plant]
     f = tmp_path / plant.split("#")[0]
@@ -67,6 +70,8 @@ def test_every_technique_folder_is_in_the_independence_contract():
     folders = sorted(f"texval.techniques.{d.name}" for d in (PACKAGE / "techniques").iterdir()
                      if (d / "__init__.py").is_file())
     assert sorted(listed) == folders
+    # and the generic modules may import none of them
+    assert sorted(next(c["forbidden_modules"] for c in contracts if c["type"] == "forbidden")) == folders
     for t in TECHNIQUES:
         assert ".".join(type(t).__module__.split(".")[:3]) in listed, t.name
 

@@ -24,7 +24,7 @@ import numpy as np
 import pytest
 
 from texval.compare import images, noise, shadow
-from texval.compare.cascade_metrics import seam_band
+from texval.techniques.shadow_map.cascade_metrics import seam_band
 from texval.techniques.area_shadow import metrics as area
 
 # -- inputs ----------------------------------------------------------------------------------------------------
@@ -354,7 +354,7 @@ def _graded(visibility_ref, v, radiance):
     """``graded_keys`` of one light on synthetic frames (no map projection: aliasing is left out)."""
     from types import SimpleNamespace
 
-    from texval.compare.grading import graded_keys
+    from texval.techniques.shadow_map.grading import graded_keys
 
     rl = SimpleNamespace(receivers=ALL, visibility=visibility_ref.astype(np.float64),
                          extra={"visibility_ss": visibility_ref.astype(np.float64)})

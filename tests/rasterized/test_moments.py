@@ -9,7 +9,7 @@ definitions (VSM: (z, z^2); EVSM: (e^(c+ z'), e^(2 c+ z'), -e^(-c- z'),
 e^(-2 c- z')) with z' = 2 z - 1; MSM: (z, z^2, z^3, z^4)), never with
 :func:`texval.rasterized.moments.far_moments`. The plate's footprint is found
 by projecting a dense grid of its points into the map
-(:func:`texval.compare.predict.map_coordinates`), not from the map itself.
+(:func:`texval.techniques.shadow_map.predict.map_coordinates`), not from the map itself.
 """
 
 from __future__ import annotations
@@ -104,7 +104,7 @@ def read_maps(renderer, scene, config):
 def footprint(scene, lv, R, faces, radius):
     """Texels (faces, R, R) that the plate may reach: a dense grid of its points projected into the map, each
     texel hit dilated by the prefilter's reach ceil(R) plus one texel (the rasterizer's coverage rule)."""
-    from texval.compare.predict import map_coordinates
+    from texval.techniques.shadow_map.predict import map_coordinates
 
     s = np.linspace(-PLATE_HALF, PLATE_HALF, 801)
     x, zz = np.meshgrid(s, s)

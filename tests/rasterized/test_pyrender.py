@@ -235,7 +235,7 @@ def test_import_sets_no_platform():
     p = _run(
         """
         import os, sys
-        import texval, texval.rasterized.pyrender_backend, texval.compare.run
+        import texval, texval.rasterized.pyrender_backend, texval.techniques.shadow_map.entry
         print("PYOPENGL_PLATFORM" in os.environ, any(m == "OpenGL" or m.startswith("OpenGL.") for m in sys.modules))
         """
     )

@@ -631,7 +631,7 @@ def test_threejs_sweep_units_cover_the_axes_with_distinct_keys(scene):
 
 
 def test_own_config_entries_critical_is_the_smallest_metre_bias_under_the_acne_target():
-    from texval.compare.predict import ACNE_TARGET
+    from texval.techniques.shadow_map.predict import ACNE_TARGET
     from texval.techniques.shadow_map.sweep import own_config_entries
 
     def doc(b3, bm, acne, leak):

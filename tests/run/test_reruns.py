@@ -118,7 +118,12 @@ def test_sweep_changed_code_fingerprint_equals_fresh_run(tmp_path, monkeypatch):
     sweep(used, "spot_cube", *args)
     before = sweep_outputs(used)
     # the edit: the sweep's acne band widened from 2 to 6 px; its code fingerprint changes with it
-    monkeypatch.setattr(sweep_mod, "BOUNDARY_MARGIN_PX", 6.0)
+    from texval.compare import shadow
+
+    def wide_band(v_ref, *, mask, boundary_distance=None):
+        return shadow.metric_sets(v_ref, mask=mask, boundary_distance=boundary_distance, margin=6.0)
+
+    monkeypatch.setattr(sweep_mod, "metric_sets", wide_band)
     monkeypatch.setattr(fp, "code_fingerprint", lambda: "edited-code")
     sweep(used, "spot_cube", *args)
     sweep(fresh, "spot_cube", *args)

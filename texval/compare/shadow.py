@@ -40,6 +40,7 @@ __all__ = [
     "BOUNDARY_MARGIN_PX",
     "CASTER_CLASSES",
     "LIT_THRESHOLD",
+    "THRESHOLD_SETS",
     "acne_mean",
     "acne_rate",
     "boundary_distance",
@@ -53,7 +54,9 @@ __all__ = [
     "light_bleeding",
     "light_bleeding_mean",
     "light_bleeding_rate",
+    "metric_sets",
     "shadow_metrics",
+    "threshold_rates",
 ]
 
 #: "within 2 px" of the results contract: the width of the band around the
@@ -148,7 +151,7 @@ def _share(numerator: int, denominator: int) -> float:
 
 
 def _boundary(ref: np.ndarray, rec: np.ndarray) -> np.ndarray:
-    dark = rec & ~ref  # receiver pixels with V* = 0
+    dark = _shadowed(ref, rec)  # receiver pixels with V* = 0
     near_dark = np.zeros_like(dark)
     near_dark[1:, :] |= dark[:-1, :]
     near_dark[:-1, :] |= dark[1:, :]
@@ -193,18 +196,139 @@ def _reach(margin: float) -> float | None:
     return margin if margin <= SHIFT_REACH_MAX_PX else None
 
 
-def _masks(ref, lit, rec, dist, margin):
+def _shadowed(ref, rec):
+    """Receivers with V* = 0: leak_rate's set (at any distance from a boundary)."""
+    return rec & ~ref
+
+
+def _sets(ref, rec, boundary, dist, margin) -> dict:
+    """The pixel sets of every definition here (see :func:`metric_sets`), from validated V*, mask and distances."""
+    near = dist <= margin
     away = dist > margin
-    acne_all = rec & ref & ~lit
     return {
-        "acne": acne_all & away,
-        "leak": rec & ~ref & lit,
-        "acne_all": acne_all,
+        "acne": rec & ref & away,
+        "leak": _shadowed(ref, rec),
+        "band_lit": rec & ref & near,
+        "band_dark": rec & ~ref & near,
+        "band": rec & near,
+        "bleed": rec & ~ref & away,
+        "boundary": boundary,
+    }
+
+
+def _rates(size, lit) -> dict:
+    """acne_rate, leak_rate and boundary_error_px from set sizes and lit counts (see :func:`threshold_rates`)."""
+    return {
+        "acne_rate": _share(size["acne"] - lit["acne"], size["acne"]),
+        "leak_rate": _share(lit["leak"], size["leak"]),
+        "boundary_error_px": _share(lit["band_dark"] + size["band_lit"] - lit["band_lit"], size["boundary"]),
+    }
+
+
+def _masks(sets, lit, rec, ref):
+    return {
+        "acne": sets["acne"] & ~lit,
+        "leak": sets["leak"] & lit,
+        "acne_all": rec & ref & ~lit,
     }
 
 
 # ---------------------------------------------------------------------------
 # public API
+
+#: The sets of :func:`metric_sets` that :func:`threshold_rates` counts lit pixels in.
+THRESHOLD_SETS = ("acne", "leak", "band_lit", "band_dark")
+
+
+def metric_sets(v_ref, *, mask, boundary_distance=None, margin: float = BOUNDARY_MARGIN_PX) -> dict:
+    """The pixel sets the shadow metrics count over, from the reference alone: the definitions, once.
+
+    Every metric of this module counts or averages the test's V over one of
+    these sets; :func:`threshold_rates` turns the counts of lit pixels in
+    them into the contract's rates. A caller that finds V >= 0.5 its own way
+    (the sweep counts, for many biases at once, the pixels whose critical
+    bias a bias reaches: :class:`texval.techniques.shadow_map.sweep.ThresholdCounter`)
+    counts over these sets and calls :func:`threshold_rates`, so its rates
+    are these definitions.
+
+    Parameters
+    ----------
+    v_ref : (H, W) array of bool or {0, 1}
+        Reference visibility V* (1 = lit).
+    mask : (H, W) array of bool or {0, 1}
+        Receiver pixels.
+    boundary_distance : (H, W) array of float, optional
+        :func:`boundary_distance` of the same `v_ref` and `mask`.
+    margin : float, optional
+        Band half-width in pixels; the contract's value is 2.
+
+    Returns
+    -------
+    sets : dict of str to (H, W) ndarray of bool
+        ``acne``: receivers with V* = 1 more than `margin` from a boundary
+        pixel (the pixels :func:`acne_rate` and :func:`acne_mean` count);
+        ``leak``: receivers with V* = 0 (:func:`leak_rate`);
+        ``band_lit``, ``band_dark``: receivers within `margin` of a boundary
+        pixel with V* = 1 and V* = 0 (misclassified there, they make
+        :func:`boundary_error_px`'s numerator); ``band``: their union
+        (:func:`edge_band`); ``bleed``: receivers with V* = 0 more than
+        `margin` from a boundary pixel (:func:`light_bleeding`);
+        ``boundary``: :func:`boundary_pixels` (its count is the boundary's
+        length).
+
+    Raises
+    ------
+    ValueError
+        As :func:`boundary_pixels`, or a negative `margin`.
+
+    References
+    ----------
+    .. [1] texval results contract, version 1, section "Shadow metrics"
+           (``docs/results-contract.md``), and Additions.
+    """
+    ref, rec = _ref_and_mask(v_ref, mask)
+    margin = _check_margin(margin)
+    boundary = _boundary(ref, rec)
+    if boundary_distance is None:
+        dist = _boundary_distance(boundary, _reach(margin))
+    else:
+        dist = _distance_or_compute(boundary_distance, ref, rec, margin)
+    return _sets(ref, rec, boundary, dist, margin)
+
+
+def threshold_rates(sizes: dict, lit: dict) -> dict:
+    """``acne_rate``, ``leak_rate`` and ``boundary_error_px`` from counts over the sets of :func:`metric_sets`.
+
+    Parameters
+    ----------
+    sizes : dict of str to int
+        The number of pixels of each set of :data:`THRESHOLD_SETS` and of
+        ``boundary``.
+    lit : dict of str to int
+        The number of pixels of each set of :data:`THRESHOLD_SETS` that the
+        test lights (V >= 0.5).
+
+    Returns
+    -------
+    dict
+        ``acne_rate``: the shadowed share of ``acne``; ``leak_rate``: the
+        lit share of ``leak``; ``boundary_error_px``: the misclassified
+        pixels of the band (lit in ``band_dark``, shadowed in ``band_lit``)
+        per boundary pixel. Plain floats; 0.0 over an empty set.
+
+    References
+    ----------
+    .. [1] texval results contract, version 1, section "Shadow metrics"
+           (``docs/results-contract.md``).
+    """
+    return _rates({k: int(sizes[k]) for k in THRESHOLD_SETS + ("boundary",)}, {k: int(lit[k]) for k in THRESHOLD_SETS})
+
+
+def _counts(sets, lit, within=None) -> tuple[dict, dict]:
+    """Sizes and lit counts of the threshold sets (and ``boundary``), optionally within a sub-mask."""
+    sel = sets if within is None else {k: s & within for k, s in sets.items()}
+    sizes = {k: int(np.count_nonzero(sel[k])) for k in THRESHOLD_SETS + ("boundary",)}
+    return sizes, {k: int(np.count_nonzero(sel[k] & lit)) for k in THRESHOLD_SETS}
 
 
 def boundary_pixels(v_ref, *, mask) -> np.ndarray:
@@ -335,8 +459,8 @@ def acne_rate(
     _check_same_shape("v", test, "v_ref", ref)
     margin = _check_margin(margin)
     dist = _distance_or_compute(boundary_distance, ref, rec, margin)
-    eligible = rec & ref & (dist > margin)
-    return _share(np.count_nonzero(eligible & (test < LIT_THRESHOLD)), np.count_nonzero(eligible))
+    sets = _sets(ref, rec, None, dist, margin)
+    return _share(np.count_nonzero(sets["acne"] & (test < LIT_THRESHOLD)), np.count_nonzero(sets["acne"]))
 
 
 def leak_rate(v_ref, v, *, mask) -> float:
@@ -373,7 +497,7 @@ def leak_rate(v_ref, v, *, mask) -> float:
     ref, rec = _ref_and_mask(v_ref, mask)
     test = _as_factor("v", v)
     _check_same_shape("v", test, "v_ref", ref)
-    dark = rec & ~ref
+    dark = _shadowed(ref, rec)
     return _share(np.count_nonzero(dark & (test >= LIT_THRESHOLD)), np.count_nonzero(dark))
 
 
@@ -436,10 +560,8 @@ def boundary_error_px(
         dist = _boundary_distance(boundary, _reach(margin))
     else:
         dist = _distance_or_compute(boundary_distance, ref, rec, margin)
-    n_boundary = np.count_nonzero(boundary)
-    lit = test >= LIT_THRESHOLD
-    wrong = rec & (dist <= margin) & (lit != ref)
-    return _share(np.count_nonzero(wrong), n_boundary)
+    sizes, lit = _counts(_sets(ref, rec, boundary, dist, margin), test >= LIT_THRESHOLD)
+    return _rates(sizes, lit)["boundary_error_px"]
 
 
 def shadow_metrics(v_ref, v, *, mask) -> dict:
@@ -478,18 +600,14 @@ def shadow_metrics(v_ref, v, *, mask) -> dict:
     _check_same_shape("v", test, "v_ref", ref)
     boundary = _boundary(ref, rec)
     dist = _boundary_distance(boundary, _reach(BOUNDARY_MARGIN_PX))
-    lit = test >= LIT_THRESHOLD
-    n_boundary = int(np.count_nonzero(boundary))
-    m = _masks(ref, lit, rec, dist, BOUNDARY_MARGIN_PX)
-    eligible = rec & ref & (dist > BOUNDARY_MARGIN_PX)
-    dark = rec & ~ref
-    wrong = rec & (dist <= BOUNDARY_MARGIN_PX) & (lit != ref)
+    sizes, lit = _counts(_sets(ref, rec, boundary, dist, BOUNDARY_MARGIN_PX), test >= LIT_THRESHOLD)
+    rates = _rates(sizes, lit)
     return {
         "receiver_pixels": int(np.count_nonzero(rec)),
-        "acne_rate": _share(np.count_nonzero(m["acne"]), np.count_nonzero(eligible)),
-        "leak_rate": _share(np.count_nonzero(m["leak"]), np.count_nonzero(dark)),
-        "boundary_error_px": _share(np.count_nonzero(wrong), n_boundary),
-        "boundary_pixels": n_boundary,
+        "acne_rate": rates["acne_rate"],
+        "leak_rate": rates["leak_rate"],
+        "boundary_error_px": rates["boundary_error_px"],
+        "boundary_pixels": sizes["boundary"],
     }
 
 
@@ -527,8 +645,9 @@ def error_masks(v_ref, v, *, mask) -> dict:
     ref, rec = _ref_and_mask(v_ref, mask)
     test = _as_factor("v", v)
     _check_same_shape("v", test, "v_ref", ref)
-    dist = _boundary_distance(_boundary(ref, rec), _reach(BOUNDARY_MARGIN_PX))
-    return _masks(ref, test >= LIT_THRESHOLD, rec, dist, BOUNDARY_MARGIN_PX)
+    boundary = _boundary(ref, rec)
+    dist = _boundary_distance(boundary, _reach(BOUNDARY_MARGIN_PX))
+    return _masks(_sets(ref, rec, boundary, dist, BOUNDARY_MARGIN_PX), test >= LIT_THRESHOLD, rec, ref)
 
 
 # ---------------------------------------------------------------------------
@@ -576,7 +695,7 @@ def edge_band(v_ref, *, mask, boundary_distance=None, margin: float = BOUNDARY_M
     ref, rec = _ref_and_mask(v_ref, mask)
     margin = _check_margin(margin)
     dist = _distance_or_compute(boundary_distance, ref, rec, margin)
-    return rec & (dist <= margin)
+    return _sets(ref, rec, None, dist, margin)["band"]
 
 
 def edge_mae(v_ref_ss, v, *, mask, v_ref, boundary_distance=None, margin: float = BOUNDARY_MARGIN_PX) -> float:
@@ -651,8 +770,8 @@ def edge_flip(reference, test, *, mask, v_ref, boundary_distance=None, margin: f
     ----------
     reference, test : (H, W, 3) array of float
         Linear RGB radiance, W/(m^2 sr), finite. texval passes the light's
-        unshadowed radiance times V*_ss and times V (see
-        :func:`texval.compare.run.light_entry`).
+        unshadowed radiance times V*_ss and times V (the shadow map's
+        light entry does, :mod:`texval.techniques.shadow_map.grading`).
     mask : (H, W) array of bool or {0, 1}
         Receiver pixels.
     v_ref : (H, W) array of bool or {0, 1}
@@ -724,7 +843,7 @@ def acne_mean(v_ref, v, *, mask, boundary_distance=None, margin: float = BOUNDAR
     test = _fraction_of("v", v, ref.shape)
     margin = _check_margin(margin)
     dist = _distance_or_compute(boundary_distance, ref, rec, margin)
-    eligible = rec & ref & (dist > margin)
+    eligible = _sets(ref, rec, None, dist, margin)["acne"]
     return float((1.0 - test[eligible]).mean()) if eligible.any() else 0.0
 
 
@@ -775,7 +894,7 @@ def light_bleeding(v_ref, v, *, mask, caster_count=None, boundary_distance=None,
     test = _fraction_of("v", v, ref.shape)
     margin = _check_margin(margin)
     dist = _distance_or_compute(boundary_distance, ref, rec, margin)
-    inside = rec & ~ref & (dist > margin)
+    inside = _sets(ref, rec, None, dist, margin)["bleed"]
 
     def stats(sel):
         n = int(np.count_nonzero(sel))

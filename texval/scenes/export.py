@@ -54,7 +54,7 @@ DEPTH_CONVENTIONS = {
 }
 
 #: What ``texval score`` reads (results contract, "Your own scenes and images"); its visibility rule is the one
-#: :func:`texval.compare.run.light_entry` scores ``compare``'s rasterizers with (``texval.techniques.shadow_map.evaluate``).
+#: :func:`texval.techniques.shadow_map.entry.light_entry` scores ``compare``'s rasterizers with (``texval.techniques.shadow_map.evaluate``).
 SCORE_INPUT = {
     "visibility": "one image per light (texval score --visibility I=FILE): the shadow factor V in [0, 1], 1 = lit, "
                   "0 = in shadow, at the pixel centres, width x height, row 0 at the top; a float EXR (half or float, "

@@ -15,6 +15,10 @@ benchmark, the command line) loop over the registry and name no technique.
     reference), then :meth:`Technique.compare`, which returns a
     :class:`Contribution`: its result keys, its settings and timings, the
     files it writes into ``--out`` and its section of ``report.html``.
+The lights
+    The session's delta lights (``--light`` checked) are those of the first
+    technique of the registry whose :meth:`TechniqueBase.select_lights`
+    answers (the shadow map's); the session names no technique.
 Refusals
     A technique that cannot handle part of a scene (an area light in a
     reflection capture, a backend without the feature) says why in one
@@ -185,6 +189,16 @@ class TechniqueBase:
 
     def applies(self, session) -> bool:
         return False
+
+    def select_lights(self, scene, light: int | None) -> list[int] | None:
+        """The delta lights a run measures (:attr:`~texval.techniques.session.Session.lights`), ``light`` checked.
+
+        ``light`` is ``--light`` (None: not given); bad input raises
+        :class:`~texval.errors.OptionError`. None (the default) leaves the
+        choice to another technique; the first one of the registry that
+        answers decides for every technique of the run.
+        """
+        return None
 
     def unsupported_reason(self, session) -> str | None:
         """Why the technique cannot measure this scene as a whole (one sentence for users), or None.

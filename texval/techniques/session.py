@@ -174,11 +174,18 @@ class Session:
 
     @property
     def lights(self) -> list[int]:
-        """The lights to measure: every light that casts shadows, or just ``--light`` (checked)."""
-        if self._lights is None:
-            from texval.compare.run import select_lights
+        """The delta lights to measure, the lights of the reference and raster frames (``--light`` checked).
 
-            self._lights = select_lights(self.scene, self.light)
+        The first technique of the registry whose
+        :meth:`~texval.techniques.base.TechniqueBase.select_lights` answers
+        decides (the shadow map's: every delta light that casts shadows, or
+        just ``--light``); none: no light.
+        """
+        if self._lights is None:
+            from texval.techniques.registry import TECHNIQUES
+
+            chosen = next((c for c in (t.select_lights(self.scene, self.light) for t in TECHNIQUES) if c is not None), [])
+            self._lights = list(chosen)
         return self._lights
 
     def raster_groups(self) -> list:

@@ -27,7 +27,7 @@ import numpy as np
 import pytest
 
 import tolerances as tol
-from texval.compare.predict import ACNE_TARGET, critical_bias_map, depth_slopes
+from texval.techniques.shadow_map.predict import ACNE_TARGET, critical_bias_map, depth_slopes
 from texval.techniques.shadow_map.sweep import Unit, prediction_agrees, reference_payload, run_unit
 from texval.conventions import rebase
 from helpers import ShadowMapConfig
@@ -149,7 +149,7 @@ def test_depth_bilinear_matches_numpy_interpolation_of_the_map(renderer, scene, 
     Nearest sampling of the same map differs by up to a texel's slope at
     the silhouettes and slopes of the scene.
     """
-    from texval.compare.predict import map_coordinates
+    from texval.techniques.shadow_map.predict import map_coordinates
 
     sc = scene("spot_cube")
     ref = reference("spot_cube")

@@ -1,7 +1,7 @@
 """The acne prediction of receiver-plane and adaptive (the float32 residual).
 
 On a flat receiver both modes leave no sub-texel slope, and what remains of
-w_ref - w' is float32 rounding (texval.compare.predict.residual_sigma). The
+w_ref - w' is float32 rounding (texval.techniques.shadow_map.predict.residual_sigma). The
 expectations here are independent of the model's code path: the normal
 distribution's quantile (analytic), the constant mode's exact trapezoid
 model, and the raster's measured per-tap differences and critical bias.
@@ -16,7 +16,7 @@ import pytest
 
 import tolerances as tol
 from helpers import ShadowMapConfig, tap_pass
-from texval.compare.predict import ACNE_TARGET, AcnePrediction, ResidualPrediction, residual_sigma
+from texval.techniques.shadow_map.predict import ACNE_TARGET, AcnePrediction, ResidualPrediction, residual_sigma
 from texval.compare.shadow import BOUNDARY_MARGIN_PX, boundary_distance
 from texval.conventions import rebase
 from texval.techniques.shadow_map.sweep import AGREEMENT_FACTOR, Unit, reference_payload, run_unit
@@ -161,7 +161,7 @@ def test_default_bias_axis_starts_below_the_receiver_modes_critical_bias(rendere
     assert min(axis) <= record["predicted_residual_bias"]["0 receiver-plane"] / 10
     # the start is the largest of 1, 2 or 5 x 10^k at most a tenth of the mode's prediction at the highest
     # resolution (enumerated here), not any smaller power of ten, nor the prediction at a lower resolution
-    from texval.compare.predict import predicted_critical_bias_for
+    from texval.techniques.shadow_map.predict import predicted_critical_bias_for
 
     pred = {r: predicted_critical_bias_for(sc, ref, 0, r, mode="receiver-plane") for r in (256, 1024)}
     assert pred[256] != pytest.approx(pred[1024], rel=0.05), pred

@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 import tolerances as tol
-from texval.compare.predict import bias_mode_slopes, depth_quantum, predicted_critical_bias_mode
+from texval.techniques.shadow_map.predict import bias_mode_slopes, depth_quantum, predicted_critical_bias_mode
 from helpers import build_result, tap_pass
 from texval.compare.shadow import BOUNDARY_MARGIN_PX, boundary_distance, shadow_metrics
 from texval.techniques.shadow_map.sweep import ThresholdCounter, critical_values

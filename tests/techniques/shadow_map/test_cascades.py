@@ -16,7 +16,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from texval.compare.cascade_metrics import seam_band
+from texval.techniques.shadow_map.cascade_metrics import seam_band
 from helpers import build_result
 from texval.compare.shadow import shadow_metrics
 from texval.techniques.shadow_map.sweep import ThresholdCounter, critical_values

@@ -13,7 +13,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from texval.compare.predict import map_coordinates
+from texval.techniques.shadow_map.predict import map_coordinates
 from texval.errors import OptionError
 from helpers import ShadowMapConfig
 import tolerances as tol

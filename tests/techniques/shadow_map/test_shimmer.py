@@ -18,7 +18,7 @@ import sys
 import pytest
 
 from helpers import ShadowMapConfig
-from texval.compare.cascade_metrics import shimmer
+from texval.techniques.shadow_map.evaluate import shimmer
 
 
 def test_a_camera_that_does_not_move_does_not_shimmer(renderer, scene):
@@ -67,7 +67,7 @@ def test_shimmer_on_needs_a_directional_light(tmp_path):
 
 def test_sweep_shimmer_of_a_cascaded_unit_is_compares(renderer, scene, reference):
     """The sweep's summary entry carries the shimmer of its best bias, equal to the compare path's at that bias."""
-    from texval.compare.cascade_metrics import moved_camera
+    from texval.techniques.shadow_map.evaluate import moved_camera
     from texval.reference import render_reference
     from texval.techniques.shadow_map.sweep import Unit, reference_payload, run_unit
 

@@ -1,8 +1,8 @@
 """The bias-mode, cascade and moment-map settings as sweep axes: rows equal renders, unit keys hold every setting, reruns recompute.
 
 The second method each time is ``texval compare``'s own path: a full render
-at the row's bias scored by :func:`texval.compare.run.light_entry` (with the
-fractional keys of :func:`texval.compare.grading.graded_keys`).
+at the row's bias scored by :func:`texval.techniques.shadow_map.entry.light_entry` (with the
+fractional keys of :func:`texval.techniques.shadow_map.grading.graded_keys`).
 """
 
 from __future__ import annotations

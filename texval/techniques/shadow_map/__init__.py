@@ -132,6 +132,12 @@ class ShadowMap(TechniqueBase):
         if grading.shimmer == "on" and not any(session.scene.lights[i].type == "directional" for i in session.lights):
             raise OptionError("--shimmer", f"on applies to directional lights; scene {session.scene.name!r} measures none")
 
+    def select_lights(self, scene, light: int | None) -> list[int]:
+        """Every delta light that casts shadows, or just ``light`` (:func:`texval.techniques.shadow_map.lights.select_lights`)."""
+        from texval.techniques.shadow_map.lights import select_lights
+
+        return select_lights(scene, light)
+
     def applies(self, session) -> bool:
         return bool(session.lights)  # every result has "lights" all the same (always), empty without one
 
@@ -204,8 +210,8 @@ class ShadowMap(TechniqueBase):
                                          depth_complexity=True)
 
     def score(self, session, inputs) -> Contribution:
-        """The ``lights`` entries of the given images, scored by :func:`texval.compare.run.light_entry` (as ``compare``)."""
-        from texval.compare.run import light_entry
+        """The ``lights`` entries of the given images, scored by :func:`texval.techniques.shadow_map.entry.light_entry` (as ``compare``)."""
+        from texval.techniques.shadow_map.entry import light_entry
         from texval.techniques.shadow_map.evaluate import external_frame, write_outputs
 
         given = session.resource(("shadow_map", "score_inputs"), lambda: None)
@@ -375,7 +381,8 @@ class ShadowMap(TechniqueBase):
 
     def moved_reference(self, session, lights):
         """The reference of ``lights`` with the camera moved 1 cm sideways (through the cache), for the cascades' shimmer."""
-        from texval.compare.cascade_metrics import SHIMMER_STEP_M, moved_camera
+        from texval.techniques.shadow_map.cascade_metrics import SHIMMER_STEP_M
+        from texval.techniques.shadow_map.evaluate import moved_camera
         from texval.reference.cache import cached_reference
 
         return cached_reference(moved_camera(session.scene, SHIMMER_STEP_M), lights=list(lights), shaded=False, spp=1,
@@ -402,7 +409,7 @@ class ShadowMap(TechniqueBase):
 
     def write_outputs(self, session, store, units) -> None:
         """Rebuild sweep.csv, summary.json and images/index.json from the matching unit files."""
-        from texval.compare.predict import ACNE_TARGET, PREDICTION_FORMULA, RESIDUAL_FORMULA
+        from texval.techniques.shadow_map.predict import ACNE_TARGET, PREDICTION_FORMULA, RESIDUAL_FORMULA
         from texval.kit.io import write_json
         from texval.techniques.shadow_map.rows import SWEEP
         from texval.techniques.shadow_map.sweep import (
@@ -497,7 +504,7 @@ class ShadowMap(TechniqueBase):
     def bench_run(self, session, case, repeat: int) -> dict:
         import statistics
 
-        from texval.compare.run import light_entry
+        from texval.techniques.shadow_map.entry import light_entry
 
         st = case.settings
         sc = session.scene

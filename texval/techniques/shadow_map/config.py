@@ -286,7 +286,7 @@ class ShadowReferenceConfig:
     shimmer : str
         ``shimmer_rate`` of directional lights (the camera moved 1 cm
         sideways: a second reference and raster frame,
-        :func:`texval.compare.cascade_metrics.shimmer`): ``auto`` measures
+        :func:`texval.techniques.shadow_map.evaluate.shimmer`): ``auto`` measures
         it for cascaded maps (``--cascades`` > 1), ``on`` for every
         directional light, ``off`` never. moderngl only. Recorded as
         ``settings.shimmer``.

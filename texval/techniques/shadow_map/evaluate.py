@@ -1,7 +1,7 @@
 """Shadow maps in ``texval compare``: the contract's ``lights`` entries, their images and the timings.
 
 Each light that casts shadows (or ``--light``) is scored on the receiver
-pixels the reference decides (:func:`texval.compare.run.light_entry`),
+pixels the reference decides (:func:`texval.techniques.shadow_map.entry.light_entry`),
 against one warm raster frame of the backend (the session's, shared with the
 techniques that score the same frame). ``settings`` is what the backend
 reports it rendered with (pyrender: its fixed settings); ``timing_ms`` gets
@@ -11,8 +11,13 @@ backend's ``technique`` and ``startup``.
 ``texval score`` grades visibility images rendered elsewhere with the same
 entry code: :func:`read_visibility` reads and checks one, and
 :func:`external_frame` wraps them in a :class:`~texval.results.Frame` that
-:func:`texval.compare.run.light_entry` scores exactly as a raster frame
+:func:`texval.techniques.shadow_map.entry.light_entry` scores exactly as a raster frame
 (:data:`SCORE_CONVENTION`).
+
+``shimmer_rate`` (directional lights, :func:`add_shimmer`): :func:`shimmer`
+renders the reference and the raster with the camera moved sideways
+(:func:`moved_camera`) and hands the four images to the metric,
+:func:`texval.techniques.shadow_map.cascade_metrics.shimmer_rates`.
 """
 
 from __future__ import annotations
@@ -22,12 +27,13 @@ from pathlib import Path
 
 import numpy as np
 
-from texval.compare.run import light_entry
 from texval.compare.shadow import error_masks
 from texval.errors import TexvalError
 from texval.kit.images import exposure, overlay, preview, read_input_image, write_exr, write_png
 from texval.results import Frame, LightFrame
 from texval.scenes.export import SCORE_INPUT
+from texval.techniques.shadow_map.cascade_metrics import SHIMMER_STEP_M, shimmer_rates
+from texval.techniques.shadow_map.entry import light_entry
 
 #: How ``texval score`` reads a visibility image, and what ``texval export``'s README.txt asks an engine to write
 #: (one text, :data:`texval.scenes.export.SCORE_INPUT`). It is how ``compare`` scores its own rasterizer (NaN, no
@@ -77,14 +83,53 @@ def shimmer_lights(session, entries) -> list[int]:
             if e.get("status") == "ok" and e["type"] == "directional" and (mode == "on" or cascaded)]
 
 
+def moved_camera(scene, step: float = SHIMMER_STEP_M):
+    """``scene`` with its camera (position and target) moved ``step`` metres along the camera's right vector."""
+    import dataclasses
+
+    from texval.rasterized.lightspace import camera_basis
+
+    cam = scene.camera
+    _, right, _ = camera_basis(cam)
+    return dataclasses.replace(scene, camera=dataclasses.replace(
+        cam, position=cam.position + step * right, look_at=cam.look_at + step * right))
+
+
+def shimmer(scene, config, light: int, *, renderer, ref=None, ras=None, step: float = SHIMMER_STEP_M) -> dict:
+    """``shimmer_rate`` and its companions of one light: the renders, scored by
+    :func:`texval.techniques.shadow_map.cascade_metrics.shimmer_rates`.
+
+    Parameters
+    ----------
+    scene : Scene
+    config : ShadowMapConfig
+    light : int
+    renderer : ShadowRenderer
+    ref, ras : Frame, optional
+        The unmoved frames, if already rendered.
+    step : float
+        Metres along the camera's right vector.
+    """
+    from texval.reference import render_reference
+
+    moved = moved_camera(scene, step)
+    if ref is None:
+        ref = render_reference(scene, lights=[light], shaded=False, supersample=0, depth_complexity=False)
+    if ras is None:
+        ras = renderer.render(scene, config, lights=[light])
+    ref2 = render_reference(moved, lights=[light], shaded=False, supersample=0, depth_complexity=False)
+    ras2 = renderer.render(moved, config, lights=[light])
+    r1, r2 = ref.light(light), ref2.light(light)
+    return shimmer_rates(r1.visibility, r2.visibility, ras.light(light).visibility, ras2.light(light).visibility,
+                         mask=r1.receivers & r2.receivers, step=step)
+
+
 def add_shimmer(session, entries, ref, ras) -> float | None:
     """Add ``shimmer_rate`` and its companions to the entries of :func:`shimmer_lights`; their cost in ms (None: none measured).
 
     The unmoved frames are the compare's own; the moved ones are rendered
-    once per light (:func:`texval.compare.cascade_metrics.shimmer`).
+    once per light (:func:`shimmer`).
     """
-    from texval.compare.cascade_metrics import shimmer
-
     chosen = shimmer_lights(session, entries)
     if not chosen:
         return None

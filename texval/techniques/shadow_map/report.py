@@ -51,7 +51,7 @@ from collections import defaultdict
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from texval.compare.predict import ACNE_TARGET as ACNE_THRESHOLD
+from texval.techniques.shadow_map.predict import ACNE_TARGET as ACNE_THRESHOLD
 from texval.kit.html import g as _g
 from texval.kit.html import is_num as _is_num
 from texval.kit.rows import to_float as _float

@@ -38,7 +38,7 @@ from __future__ import annotations
 from collections import defaultdict
 from pathlib import Path
 
-from texval.compare.predict import ACNE_TARGET
+from texval.techniques.shadow_map.predict import ACNE_TARGET
 from texval.kit.html import g, is_num
 
 #: The settings that name a map besides backend, light and resolution (the CSV's columns).

@@ -56,7 +56,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from texval.compare.predict import (
+from texval.techniques.shadow_map.predict import (
     ACNE_TARGET,
     AcnePrediction,
     ResidualPrediction,
@@ -66,7 +66,15 @@ from texval.compare.predict import (
     depth_slopes,
     residual_sigma,
 )
-from texval.compare.shadow import BOUNDARY_MARGIN_PX, boundary_distance, boundary_pixels, error_masks, shadow_metrics
+from texval.compare.shadow import (
+    LIT_THRESHOLD,
+    THRESHOLD_SETS,
+    boundary_distance,
+    error_masks,
+    metric_sets,
+    shadow_metrics,
+    threshold_rates,
+)
 from texval.conventions import rebase
 from texval.kit.images import exposure, overlay, png_bytes
 from texval.rasterized.config import MOMENT_FILTERS
@@ -284,7 +292,7 @@ def default_bias_axis(scene, ref_frame, lights, resolutions, bias_modes=("consta
         with those modes also ``predicted_residual_bias`` per light and mode.
     """
     from texval.kit.axes import parse_axis
-    from texval.compare.predict import predicted_critical_bias_for
+    from texval.techniques.shadow_map.predict import predicted_critical_bias_for
 
     r0 = min(resolutions)
     preds = {str(l): predicted_critical_bias_for(scene, ref_frame, l, r0) for l in lights}
@@ -348,9 +356,10 @@ def bound_ratio_map(crit: np.ndarray, bound: np.ndarray, mask: np.ndarray) -> np
 # -- per-pixel critical bias --------------------------------------------------
 
 def lit_count_needed(k: int) -> int:
-    """Smallest m with float32(m) / float32(k) >= 0.5: a pixel is lit when m of its k taps are."""
+    """Smallest m with float32(m) / float32(k) >= 0.5 (:data:`~texval.compare.shadow.LIT_THRESHOLD`): a pixel is lit
+    when m of its k taps are."""
     for m in range(k + 1):
-        if np.float32(m) / np.float32(k) >= np.float32(0.5):
+        if np.float32(m) / np.float32(k) >= np.float32(LIT_THRESHOLD):
             return m
     raise ValueError(k)
 
@@ -369,21 +378,23 @@ def critical_values(taps: np.ndarray, valid: np.ndarray) -> np.ndarray:
 
 
 class ThresholdCounter:
-    """Counts of pixels of fixed sets with c(x) <= b, for many b, from one sort per set."""
+    """The contract's ``acne_rate``, ``leak_rate`` and ``boundary_error_px`` for many b, from one sort per set.
+
+    The sets are :func:`texval.compare.shadow.metric_sets`'s and the rates
+    :func:`texval.compare.shadow.threshold_rates`', the definitions
+    ``texval compare`` scores with; only the count of lit pixels (V >= 0.5)
+    in each set is found another way: a pixel is lit at bias b when its
+    critical value c(x) <= b (:func:`critical_values`), so the count is a
+    binary search in the set's sorted c.
+    """
 
     def __init__(self, c: np.ndarray, v_ref: np.ndarray, receivers: np.ndarray, dist: np.ndarray | None = None):
         vref = np.asarray(v_ref) > 0.5
         rec = np.asarray(receivers, bool)
-        if dist is None:
-            dist = boundary_distance(vref, mask=rec, reach=BOUNDARY_MARGIN_PX)
-        near = dist <= BOUNDARY_MARGIN_PX
-        self.n_boundary = int(boundary_pixels(vref, mask=rec).sum())
-        self.sets = {
-            "acne": np.sort(c[rec & vref & ~near]),
-            "leak": np.sort(c[rec & ~vref]),
-            "band_dark": np.sort(c[rec & ~vref & near]),
-            "band_lit": np.sort(c[rec & vref & near]),
-        }
+        sets = metric_sets(vref, mask=rec, boundary_distance=dist)
+        self.sizes = {name: int(np.count_nonzero(s)) for name, s in sets.items() if name in THRESHOLD_SETS + ("boundary",)}
+        self.n_boundary = self.sizes["boundary"]
+        self.sets = {name: np.sort(c[sets[name]]) for name in THRESHOLD_SETS}
         self.receiver_pixels = int(rec.sum())
 
     def lit(self, name: str, b: np.float32) -> int:
@@ -391,13 +402,7 @@ class ThresholdCounter:
 
     def metrics(self, bias: float) -> dict:
         b = np.float32(bias)
-        n_acne = self.sets["acne"].size
-        n_leak = self.sets["leak"].size
-        acne = (n_acne - self.lit("acne", b)) / n_acne if n_acne else 0.0
-        leak = self.lit("leak", b) / n_leak if n_leak else 0.0
-        wrong = self.lit("band_dark", b) + self.sets["band_lit"].size - self.lit("band_lit", b)
-        bnd = wrong / self.n_boundary if self.n_boundary else 0.0
-        return {"acne_rate": float(acne), "leak_rate": float(leak), "boundary_error_px": float(bnd)}
+        return threshold_rates(self.sizes, {name: self.lit(name, b) for name in THRESHOLD_SETS})
 
 
 class GradedCounter:
@@ -410,18 +415,17 @@ class GradedCounter:
     search, and the mean is their sum weighted by V's steps;
     ``light_bleeding_rate`` is a count of critical values c(x) <= b;
     ``edge_mae`` (mean |V - V*_ss| over the edge band) is evaluated on the
-    band's pixels alone. They equal :func:`texval.compare.grading.graded_keys`
+    band's pixels alone. They equal :func:`texval.techniques.shadow_map.grading.graded_keys`
     of a render at b up to the rounding of the sums (tested).
     """
 
     def __init__(self, taps, valid, crit, v_ref, receivers, dist, v_ss=None, caster_count=None):
         vref = np.asarray(v_ref) > 0.5
         rec = np.asarray(receivers, bool)
-        near = dist <= BOUNDARY_MARGIN_PX
+        sets = metric_sets(vref, mask=rec, boundary_distance=dist)  # the sets compare's acne_mean, light_bleeding, edge_mae use
         t = np.where(np.isnan(taps) | ~valid[..., None], -np.inf, taps).astype(np.float32)
         self.k = t.shape[-1]
-        acne = rec & vref & ~near
-        bleed = rec & ~vref & ~near
+        acne, bleed = sets["acne"], sets["bleed"]
         self.n_acne, self.n_bleed = int(acne.sum()), int(bleed.sum())
         # V = float32(m / K) with m lit taps, as the shader divides: the share of pixels with at least m lit taps
         # (the m-th smallest tap <= b) weighs the step float32(m / K) - float32((m - 1) / K)
@@ -441,7 +445,7 @@ class GradedCounter:
                 self.classes[name] = (int(sel.sum()), self._columns(t[sel]), np.sort(crit[sel]))
         self.band_taps = self.band_ss = None
         if v_ss is not None:
-            band = rec & near & np.isfinite(v_ss)
+            band = sets["band"] & np.isfinite(v_ss)
             self.band_taps, self.band_ss = t[band], np.asarray(v_ss, np.float64)[band]
 
     @staticmethod
@@ -473,7 +477,7 @@ class GradedCounter:
 
 
 def graded_metrics(v_ref, v, receivers, dist, v_ss=None, caster_count=None) -> dict:
-    """The fractional keys of one V image (the per-bias passes), as :func:`texval.compare.grading.graded_keys` has them."""
+    """The fractional keys of one V image (the per-bias passes), as :func:`texval.techniques.shadow_map.grading.graded_keys` has them."""
     from texval.compare.shadow import acne_mean, edge_mae, light_bleeding
 
     lb = light_bleeding(v_ref, v, mask=receivers, boundary_distance=dist, caster_count=caster_count)
@@ -490,19 +494,18 @@ def graded_metrics(v_ref, v, receivers, dist, v_ss=None, caster_count=None) -> d
 def unit_shimmer(scene, unit: Unit, ref: dict, renderer, base, bias: float) -> dict:
     """``shimmer_rate`` and its companions of a cascaded unit at ``bias`` (its best): two renders, the camera moved 1 cm sideways.
 
-    As ``texval compare`` measures it (:func:`texval.compare.cascade_metrics.shimmer`), with the moved
+    As ``texval compare`` measures it (:func:`texval.techniques.shadow_map.evaluate.shimmer`), with the moved
     reference from the payload; recorded in the unit's summary entry as ``shimmer`` with the ``bias``.
     """
-    from types import SimpleNamespace
-
-    from texval.compare.cascade_metrics import SHIMMER_STEP_M, moved_camera, shimmer_rates
+    from texval.techniques.shadow_map.cascade_metrics import SHIMMER_STEP_M, shimmer_rates
+    from texval.techniques.shadow_map.evaluate import moved_camera
 
     cfg = unit.settings(base, float(bias))
     v1 = renderer.render(scene, cfg, lights=[unit.light]).light(unit.light).visibility
     v2 = renderer.render(moved_camera(scene, SHIMMER_STEP_M), cfg, lights=[unit.light]).light(unit.light).visibility
-    r1 = SimpleNamespace(visibility=ref["visibility"], receivers=ref["receivers"])
-    r2 = SimpleNamespace(**ref["moved"])
-    return {"bias": float(bias), **{k: _sig(v, 12) if isinstance(v, float) else v for k, v in shimmer_rates(r1, r2, v1, v2).items()}}
+    moved = ref["moved"]
+    rates = shimmer_rates(ref["visibility"], moved["visibility"], v1, v2, mask=ref["receivers"] & moved["receivers"])
+    return {"bias": float(bias), **{k: _sig(v, 12) if isinstance(v, float) else v for k, v in rates.items()}}
 
 
 def cascade_of(splits, camera, points_rel, valid) -> np.ndarray:
@@ -526,7 +529,7 @@ FLAT_NORMAL_SIN = 1e-5
 def mode_prediction_scope(unit: Unit, smooth_share: float | None = None) -> str | None:
     """Why a receiver-plane or adaptive unit is outside the residual model (None: inside it).
 
-    The model (:class:`texval.compare.predict.ResidualPrediction`) is of one
+    The model (:class:`texval.techniques.shadow_map.predict.ResidualPrediction`) is of one
     map (spot, directional or cube), filter none, a constant bias alone. For
     adaptive it also needs flat-shaded receivers: where the interpolated
     normal tilts from the facet (``smooth_share``, the share of eligible
@@ -752,7 +755,7 @@ def run_unit(scene, unit: Unit, biases, ref: dict, renderer, *, base=None, image
     if analyses and unit.bias_mode != "constant" and not cascaded and texel_world is not None \
             and mode_prediction_scope(unit) is None:
         # receiver-plane and adaptive: the slopes the mode leaves plus the float32 residual
-        eligible = rec & vref & (dist > BOUNDARY_MARGIN_PX)
+        eligible = metric_sets(vref, mask=rec, boundary_distance=dist)["acne"]
         A, C = bias_mode_slopes(unit.bias_mode, lv, light, pos_rel, ref["normal"], gnrm, texel_img)
         ns = gnrm.astype(np.float64)
         ns = ns / np.maximum(np.linalg.norm(ns, axis=-1, keepdims=True), 1e-30)
@@ -769,7 +772,7 @@ def run_unit(scene, unit: Unit, biases, ref: dict, renderer, *, base=None, image
                 r["predicted_acne_rate"] = _sig(mode_model.rate(r["bias"]))
     if analyses and predictable and mode_model is None and texel_world is not None:
         A, C = depth_slopes(lv, light, pos_rel, ref["normal"], texel_img)
-        eligible = rec & vref & (dist > BOUNDARY_MARGIN_PX)
+        eligible = metric_sets(vref, mask=rec, boundary_distance=dist)["acne"]
         ratio_map = bound_ratio_map(crit, critical_bias_map(A, C), rec & vref)
         r_el = ratio_map[eligible & np.isfinite(ratio_map)]
         bound_p99 = _sig(float(np.percentile(r_el, 99))) if r_el.size else None
@@ -920,7 +923,7 @@ def own_config_entries(docs) -> list[dict]:
     resolution x settings but the bias.
 
     ``critical_bias``: the smallest metre equivalent (row ``bias``) whose
-    acne rate is at most :data:`~texval.compare.predict.ACNE_TARGET`, as for
+    acne rate is at most :data:`~texval.techniques.shadow_map.predict.ACNE_TARGET`, as for
     moderngl; ``critical_backend_bias``: the backend's own value there
     (three's ``shadow.bias``); ``best``: :func:`best_row`, with the backend's
     bias as ``backend_bias``; ``biases``: how many values were measured.
@@ -1014,7 +1017,7 @@ def reference_payload(ref_frame, light: int, moved=None) -> dict:
     """What a unit needs of the reference for one light (computed once, shipped to workers).
 
     ``moved``: the reference frame with the camera moved sideways
-    (:func:`texval.compare.cascade_metrics.moved_camera`), for the shimmer
+    (:func:`texval.techniques.shadow_map.evaluate.moved_camera`), for the shimmer
     of cascaded units.
     """
     lf = ref_frame.light(light)

@@ -25,7 +25,7 @@ def window_depth(lv, p):
 
 @pytest.mark.parametrize("fmt", ["d24", "d32f"])
 def test_spot_depth_step_follows_the_hyperbola(fmt):
-    from texval.compare.predict import depth_quantum
+    from texval.techniques.shadow_map.predict import depth_quantum
     from texval.rasterized.lightspace import fit_spot
 
     axis = np.array([0.3, -1.0, 0.2])
@@ -45,7 +45,7 @@ def test_spot_depth_step_follows_the_hyperbola(fmt):
 
 
 def test_directional_and_point_depth_steps():
-    from texval.compare.predict import depth_quantum
+    from texval.techniques.shadow_map.predict import depth_quantum
     from texval.rasterized.lightspace import fit_directional, fit_point
 
     d = np.array([0.4, -1.0, 0.1])

@@ -321,7 +321,7 @@ def predicted_critical_bias_for(scene, ref_frame, light_index: int, resolution: 
     :class:`AcnePrediction` over the acne-eligible receivers, as in a sweep
     unit. None when the light has no eligible receiver.
     """
-    from texval.compare.shadow import BOUNDARY_MARGIN_PX, boundary_distance
+    from texval.compare.shadow import metric_sets
     from texval.conventions import rebase
     from texval.rasterized.lightspace import fit_directional, fit_point, fit_spot
 
@@ -342,7 +342,7 @@ def predicted_critical_bias_for(scene, ref_frame, light_index: int, resolution: 
         lv = fit_directional(light, cv, pos_rel[facing], resolution)
     texel = lv.texel_world(pos_rel, resolution)
     vref = lf.visibility > 0.5
-    eligible = lf.receivers & vref & (boundary_distance(vref, mask=lf.receivers, reach=BOUNDARY_MARGIN_PX) > BOUNDARY_MARGIN_PX)
+    eligible = metric_sets(vref, mask=lf.receivers)["acne"]
     if mode != "constant":
         sigma = residual_sigma(mode, lv, light, pos_rel, np.nan_to_num(ref_frame.normal), ref_frame.object_id, resolution)
         zero = np.zeros(sigma.shape)

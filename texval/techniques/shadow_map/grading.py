@@ -3,7 +3,7 @@
 :func:`graded_keys` adds to each light entry of ``texval compare`` the keys
 that read V as a fraction rather than thresholded at 0.5, plus Lloyd's
 aliasing factor. Each comes from a metric of :mod:`texval.compare.shadow`
-(or :func:`texval.compare.predict.aliasing_map`):
+(or :func:`texval.techniques.shadow_map.predict.aliasing_map`):
 
 ``aliasing_m_p95``
     The 95th percentile over receiver pixels of m(x) = 1 / (R sigma_min),
@@ -34,7 +34,7 @@ aliasing factor. Each comes from a metric of :mod:`texval.compare.shadow`
     one caster, ``"2+"``: overlapping casters), from the reference's
     ``extra["caster_count"]``; None without it.
 ``cascades``, ``cascade_seam_error_rate``, ...
-    Directional lights with cascaded maps: :mod:`texval.compare.cascade_metrics`
+    Directional lights with cascaded maps: :mod:`texval.techniques.shadow_map.cascade_metrics`
     (``aliasing_m_p95`` is then over each pixel's own cascade).
 """
 
@@ -58,7 +58,7 @@ def _p95(values: np.ndarray):
 
 def aliasing_p95(scene, ref, lv, resolution: int, rec: np.ndarray):
     """95th percentile of Lloyd's m(x) over ``rec`` for the map ``lv`` (None if nothing is finite)."""
-    from texval.compare.predict import aliasing_map
+    from texval.techniques.shadow_map.predict import aliasing_map
     from texval.conventions import rebase
 
     pos_rel = rebase(np.where(np.isfinite(ref.position), ref.position, 0.0), scene.camera.position).astype(np.float64)
@@ -124,7 +124,7 @@ def graded_keys(scene, ref, ras, i: int, v: np.ndarray) -> dict:
     if out["light_bleeding_by_casters"] is None:
         out["light_bleeding_by_casters_reason"] = "the reference counted no casters for this light"
     if "cascade_views" in tl.extra:
-        from texval.compare.cascade_metrics import cascade_keys
+        from texval.techniques.shadow_map.cascade_metrics import cascade_keys
 
         # per-pixel m(x) of each pixel's own cascade, the cascades list and the seam rates
         out.update(cascade_keys(scene, ref, ras, i, v))

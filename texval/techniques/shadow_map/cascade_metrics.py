@@ -2,8 +2,9 @@
 
 :func:`cascade_keys` gives the light entry's ``cascades`` list, its
 ``aliasing_m_p95`` over every cascade and ``cascade_seam_error_rate``;
-:func:`shimmer` measures ``shimmer_rate`` with a second frame. The
-definitions (results contract, Additions):
+:func:`shimmer_rates` gives ``shimmer_rate`` from two frames, which the
+technique renders (:func:`texval.techniques.shadow_map.evaluate.shimmer`).
+The definitions (results contract, Additions):
 
 ``cascades[k]``
     ``index``; ``near``, ``far``: the cascade's view-depth range (metres
@@ -38,11 +39,9 @@ definitions (results contract, Additions):
 
 from __future__ import annotations
 
-import dataclasses
-
 import numpy as np
 
-from texval.compare.shadow import BOUNDARY_MARGIN_PX, LIT_THRESHOLD, boundary_distance, boundary_pixels, error_masks
+from texval.compare.shadow import BOUNDARY_MARGIN_PX, LIT_THRESHOLD, THRESHOLD_SETS, boundary_distance, metric_sets, threshold_rates
 
 #: "within 2 px of a cascade boundary".
 SEAM_MARGIN_PX = BOUNDARY_MARGIN_PX
@@ -72,7 +71,7 @@ def seam_band(cascade_index: np.ndarray, mask: np.ndarray, margin: float = SEAM_
 
 def cascade_keys(scene, ref, ras, i: int, v: np.ndarray) -> dict:
     """``cascades``, ``aliasing_m_p95`` and the seam keys of light ``i`` (a raster frame with ``extra["cascade_views"]``)."""
-    from texval.compare.predict import aliasing_map
+    from texval.techniques.shadow_map.predict import aliasing_map
     from texval.conventions import rebase
 
     rl, tl = ref.light(i), ras.light(i)
@@ -83,13 +82,9 @@ def cascade_keys(scene, ref, ras, i: int, v: np.ndarray) -> dict:
     splits = tl.extra["cascade_splits"]
     R = int(ras.meta["settings"]["resolution"])
     dist = boundary_distance(vref, mask=rec, reach=BOUNDARY_MARGIN_PX)
-    bnd = boundary_pixels(vref, mask=rec)
-    m = error_masks(vref, v, mask=rec)
+    sets = metric_sets(vref, mask=rec, boundary_distance=dist)  # the light's sets, counted per cascade
     lit = v >= LIT_THRESHOLD
     wrong = rec & (lit != vref)
-    band = rec & (dist <= BOUNDARY_MARGIN_PX)
-    eligible = rec & vref & (dist > BOUNDARY_MARGIN_PX)
-    dark = rec & ~vref
     pos_rel = rebase(np.where(np.isfinite(ref.position), ref.position, 0.0), scene.camera.position).astype(np.float64)
     alias_all = np.full(rec.shape, np.nan)
     entries = []
@@ -99,15 +94,17 @@ def cascade_keys(scene, ref, ras, i: int, v: np.ndarray) -> dict:
         alias_all[in_k] = mk[in_k]
         a = mk[in_k]
         a = a[np.isfinite(a)]
+        sizes = {name: np.count_nonzero(s & in_k) for name, s in sets.items()}
+        rates = threshold_rates(sizes, {name: np.count_nonzero(sets[name] & in_k & lit) for name in THRESHOLD_SETS})
         entries.append({
             "index": k,
             "near": float(splits[k]),
             "far": float(splits[k + 1]),
             "texel_world": float(lv.window / R),
             "receiver_pixels": int(in_k.sum()),
-            "acne_rate": _share(np.count_nonzero(m["acne"] & in_k), np.count_nonzero(eligible & in_k)),
-            "leak_rate": _share(np.count_nonzero(m["leak"] & in_k), np.count_nonzero(dark & in_k)),
-            "boundary_error_px": _share(np.count_nonzero(wrong & band & in_k), np.count_nonzero(bnd & in_k)),
+            "acne_rate": rates["acne_rate"],
+            "leak_rate": rates["leak_rate"],
+            "boundary_error_px": rates["boundary_error_px"],
             "aliasing_m_p95": float(np.percentile(a, 95)) if a.size else None,
         })
     seam = seam_band(ci, rec)
@@ -123,48 +120,32 @@ def cascade_keys(scene, ref, ras, i: int, v: np.ndarray) -> dict:
     }
 
 
-def moved_camera(scene, step: float = SHIMMER_STEP_M):
-    """``scene`` with its camera (position and target) moved ``step`` metres along the camera's right vector."""
-    from texval.rasterized.lightspace import camera_basis
-
-    cam = scene.camera
-    _, right, _ = camera_basis(cam)
-    return dataclasses.replace(scene, camera=dataclasses.replace(
-        cam, position=cam.position + step * right, look_at=cam.look_at + step * right))
-
-
-def shimmer(scene, config, light: int, *, renderer, ref=None, ras=None, step: float = SHIMMER_STEP_M) -> dict:
-    """``shimmer_rate``, ``shimmer_mean`` and ``reference_shimmer_rate`` of one light (module docstring).
+def shimmer_rates(v_ref, v_ref_moved, v, v_moved, *, mask, step: float = SHIMMER_STEP_M) -> dict:
+    """The shimmer keys (module docstring) of two frames, the second with the camera moved ``step`` sideways.
 
     Parameters
     ----------
-    scene : Scene
-    config : ShadowMapConfig
-    light : int
-    renderer : ShadowRenderer
-    ref, ras : Frame, optional
-        The unmoved frames, if already rendered.
+    v_ref, v_ref_moved : (H, W) array of bool or {0, 1}
+        The reference's V* in the two frames (1 = lit; a number array is thresholded at 0.5).
+    v, v_moved : (H, W) array of float
+        The raster's V in the two frames; NaN (nothing seen) counts as lit.
+    mask : (H, W) array of bool
+        The receiver pixels of both frames.
     step : float
-        Metres along the camera's right vector.
+        The camera's step, metres (echoed as ``shimmer_step_m``).
+
+    Returns
+    -------
+    dict
+        ``shimmer_rate``, ``shimmer_mean``, ``reference_shimmer_rate``,
+        ``shimmer_excess_rate`` (shares, and a mean of |V - V'|, 0.0 over no
+        pixel), ``shimmer_pixels`` and ``shimmer_step_m``. The frames are
+        rendered by the technique (:func:`texval.techniques.shadow_map.evaluate.shimmer`).
     """
-    from texval.reference import render_reference
-
-    moved = moved_camera(scene, step)
-    if ref is None:
-        ref = render_reference(scene, lights=[light], shaded=False, supersample=0, depth_complexity=False)
-    if ras is None:
-        ras = renderer.render(scene, config, lights=[light])
-    ref2 = render_reference(moved, lights=[light], shaded=False, supersample=0, depth_complexity=False)
-    ras2 = renderer.render(moved, config, lights=[light])
-    return shimmer_rates(ref.light(light), ref2.light(light), ras.light(light).visibility, ras2.light(light).visibility, step)
-
-
-def shimmer_rates(ref1, ref2, v1, v2, step: float = SHIMMER_STEP_M) -> dict:
-    """The shimmer keys (module docstring) from the two reference light frames (``visibility``, ``receivers``) and raster V's."""
-    rec = ref1.receivers & ref2.receivers
-    v1 = np.nan_to_num(v1, nan=1.0)
-    v2 = np.nan_to_num(v2, nan=1.0)
-    r1, r2 = ref1.visibility > 0.5, ref2.visibility > 0.5
+    rec = np.asarray(mask, bool)
+    v1 = np.nan_to_num(v, nan=1.0)
+    v2 = np.nan_to_num(v_moved, nan=1.0)
+    r1, r2 = np.asarray(v_ref) > 0.5, np.asarray(v_ref_moved) > 0.5
     n = int(rec.sum())
     return {
         "shimmer_rate": _share(np.count_nonzero(rec & ((v1 >= LIT_THRESHOLD) != (v2 >= LIT_THRESHOLD))), n),

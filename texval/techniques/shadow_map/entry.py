@@ -2,9 +2,11 @@
 
 :func:`light_entry` turns a reference frame and a raster frame into the
 contract's per-light entry (``receiver_pixels``, ``texel_world``,
-``acne_rate``, ``leak_rate``, ``boundary_error_px``, ``status``);
-:func:`select_lights` is the light selection of ``--light``. The
-``texval compare`` driver that calls them is :mod:`texval.run.compare`.
+``acne_rate``, ``leak_rate``, ``boundary_error_px``, ``status``) with the
+generic metrics of :mod:`texval.compare.shadow`, and the fractional keys
+of :mod:`texval.techniques.shadow_map.grading`. ``compare``
+(:mod:`texval.techniques.shadow_map.evaluate`), ``score`` and ``bench``
+call it; the light selection is :mod:`texval.techniques.shadow_map.lights`.
 """
 
 from __future__ import annotations
@@ -14,29 +16,10 @@ import logging
 import numpy as np
 
 from texval.compare.shadow import shadow_metrics
-from texval.errors import OptionError
 from texval.results import Frame
-from texval.scenes.model import Scene, is_area_light
+from texval.scenes.model import Scene
 
 log = logging.getLogger("texval")
-
-
-def select_lights(scene: Scene, light: int | None) -> list[int]:
-    """Indices of the delta lights to measure: every one that casts shadows, or just ``light`` (checked).
-
-    Area lights are left out: their shadows are the area-light technique's
-    (``texval.techniques.area_shadow``), which selects them itself; a
-    ``light`` naming one gives no delta light.
-    """
-    if light is not None:
-        if not 0 <= light < len(scene.lights):
-            raise OptionError("--light", f"scene {scene.name!r} has {len(scene.lights)} light(s); {light} is out of range")
-        if not scene.lights[light].casts_shadows:
-            raise OptionError("--light", f"light {light} of scene {scene.name!r} has casts_shadows = false")
-        chosen = [light]
-    else:
-        chosen = [i for i, lt in enumerate(scene.lights) if lt.casts_shadows]
-    return [i for i in chosen if not is_area_light(scene.lights[i])]
 
 
 def light_entry(scene: Scene, ref: Frame, ras: Frame, i: int) -> dict:
@@ -69,7 +52,7 @@ def light_entry(scene: Scene, ref: Frame, ras: Frame, i: int) -> dict:
         boundary_pixels=m["boundary_pixels"],
         depth_pass_ms=round(float(tl.pass_ms), 3) if tl.pass_ms is not None else None,
     )
-    from texval.compare.grading import NO_MAP_REASON
+    from texval.techniques.shadow_map.grading import NO_MAP_REASON
 
     if entry["texel_world"] is None:
         entry["texel_world_reason"] = NO_MAP_REASON if tl.texel_world is None else "no receiver pixel has a finite texel size"
@@ -82,8 +65,8 @@ def light_entry(scene: Scene, ref: Frame, ras: Frame, i: int) -> dict:
         if entry["bias_m_median"] is None:
             entry["bias_m_median_reason"] = "no receiver pixel has a finite bias"
     # the fractional keys (edge_mae, edge_flip, acne_mean, light
-    # bleeding) and aliasing_m_p95, see texval.compare.grading
-    from texval.compare.grading import graded_keys
+    # bleeding) and aliasing_m_p95, see texval.techniques.shadow_map.grading
+    from texval.techniques.shadow_map.grading import graded_keys
 
     entry.update(graded_keys(scene, ref, ras, i, v))
     return entry

@@ -40,7 +40,7 @@ def grid():
 @pytest.mark.parametrize("resolution", [512, 1024])
 def test_directional_aliasing_is_texel_over_foreshortened_spacing(tilt_deg, resolution):
     """The light tilts toward an azimuth of 30 degrees from the grid's columns, so the Jacobian is not diagonal."""
-    from texval.compare.predict import aliasing_map, map_coordinates, map_jacobian
+    from texval.techniques.shadow_map.predict import aliasing_map, map_coordinates, map_jacobian
     from texval.rasterized.lightspace import fit_directional
 
     t, az = np.radians(tilt_deg), np.radians(30.0)
@@ -69,7 +69,7 @@ def test_directional_aliasing_is_texel_over_foreshortened_spacing(tilt_deg, reso
 
 
 def test_spot_aliasing_is_texel_at_the_depth_over_spacing():
-    from texval.compare.predict import aliasing_map
+    from texval.techniques.shadow_map.predict import aliasing_map
     from texval.rasterized.lightspace import fit_spot
 
     p, oid, left = grid()
@@ -86,7 +86,7 @@ def test_spot_aliasing_is_texel_at_the_depth_over_spacing():
 
 
 def test_pixels_of_no_object_and_lone_pixels_are_nan():
-    from texval.compare.predict import aliasing_map
+    from texval.techniques.shadow_map.predict import aliasing_map
     from texval.rasterized.lightspace import fit_directional
 
     p, oid, _ = grid()
