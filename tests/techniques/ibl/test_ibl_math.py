@@ -113,3 +113,42 @@ def test_convolve_on_a_side_that_is_not_a_multiple():
     n = np.array([[0.0, 0.0, 1.0], [0.6, 0.0, 0.8]])
     cv = C.convolved_irradiance(faces, n)[:, 0]
     assert np.allclose(cv, np.pi + 2 * np.pi / 3 * n[:, 2], rtol=3e-3)
+
+
+@pytest.fixture(scope="module")
+def room_capture(gl_ctx):
+    """The capture of ``glossy_room`` from its alpha-0.1 sphere (object 7), 128 texels a side."""
+    from texval.rasterized.reflections import ReflectionRenderer
+    from texval.scenes import load_scene
+    from texval.techniques.ibl.evaluate import capture_faces
+    from texval.techniques.reflection_map.config import ReflectionConfig
+
+    r = ReflectionRenderer(gl_ctx)
+    try:
+        faces, _, _ = capture_faces(r, load_scene("glossy_room"), 7, ReflectionConfig(cube_resolution=128))
+    finally:
+        r.release()
+    return faces
+
+
+@pytest.mark.parametrize("alpha", [0.02, 0.1, 0.3, 0.6])
+def test_filtered_importance_sampling_beats_plain_at_few_samples(room_capture, alpha):
+    """16 samples, filtered (Křivánek & Colbert) against plain, both against a 1024-sample plain prefilter of the
+    same capture, over the texel directions of an 8-texel cube: filtering lowers the error by at least a fifth
+    (measured: about half; a lod bias of +1, or a pdf 4x too small, over-blurs and fails at small alpha)."""
+    d = C.texel_directions(8)
+    ref = C.prefilter_dirs(room_capture, d, alpha, 1024)
+    plain = np.abs(C.prefilter_dirs(room_capture, d, alpha, 16) - ref).mean()
+    fis = np.abs(C.prefilter_dirs(room_capture, d, alpha, 16, filtered=True) - ref).mean()
+    assert fis < 0.8 * plain, (fis, plain)
+
+
+def test_source_pyramid_and_fis_lod():
+    faces = np.random.default_rng(1).random((6, 16, 16, 3))
+    pyr = C.source_pyramid(faces)
+    assert [p.shape[1] for p in pyr] == [16, 8, 4, 2, 1] and C.pyramid_levels(16) == 5
+    assert pyr[-1][0, 0, 0] == pytest.approx(faces[0].mean(axis=(0, 1)))
+    # a sample whose share of the lobe is one texel's solid angle reads mip FIS_LOD_BIAS; 4x the solid angle: one up
+    omega_p = 4 * np.pi / (6 * 16 * 16)
+    assert C.fis_lod(1.0 / omega_p, 1, 16, 5) == pytest.approx(C.FIS_LOD_BIAS)
+    assert C.fis_lod(0.25 / omega_p, 1, 16, 5) == pytest.approx(C.FIS_LOD_BIAS + 1.0)

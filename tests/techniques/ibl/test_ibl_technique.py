@@ -75,7 +75,10 @@ def test_config_refuses_bad_values():
         IblConfig(irradiance="sh4")
     with pytest.raises(OptionError, match="--ibl"):
         IblConfig(mode="exact")
-    assert IblConfig().to_dict() == {"ibl": "split-sum", "ibl_samples": 64, "ibl_lod": "filament", "irradiance": "sh9"}
+    assert IblConfig().to_dict() == {"ibl": "split-sum", "ibl_samples": 64, "ibl_lod": "filament", "irradiance": "sh9",
+                                  "ibl_filtered": "off", "ibl_fis_lod_bias": 0.0}
+    with pytest.raises(OptionError, match="--ibl-filtered"):
+        IblConfig(filtered="yes")
 
 
 def test_entries_of_a_glossy_and_a_diffuse_receiver(tmp_path):

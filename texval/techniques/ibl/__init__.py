@@ -11,7 +11,12 @@ directional albedo), the exact lobe integral over the capture
 reference (Mitsuba's ``direct`` integrator: with emissive surfaces as the
 only light, exactly the receivers' radiance from their surroundings, noise
 aware, its spp chosen as for the radiance techniques, :mod:`texval.techniques.radiance`),
-and the error is split into parts: :mod:`.metrics`.
+and the error is split into parts: :mod:`.metrics`. ``--ibl-filtered on``
+reads the prefiltering's samples from box-filtered mips of the capture
+(filtered importance sampling, :func:`texval.techniques.ibl.cube.prefilter_dirs`).
+``texval sweep`` crosses the capture's and the prefiltering's axes per
+receiver and writes ``ibl.csv`` and ``ibl_nv.csv`` (:mod:`.sweep`,
+schemas in :mod:`.rows`, report section in :mod:`.report`).
 
 Where the line is drawn: scenes with point, spot, directional or area
 lights have their receivers ``unsupported`` (the direct light of those
@@ -25,6 +30,7 @@ from __future__ import annotations
 
 from texval.techniques.base import BenchCase, Contribution, TechniqueBase
 from texval.techniques.ibl.config import IblConfig
+from texval.techniques.radiance import RadianceConfig
 from texval.techniques.reflection_map.config import ReflectionConfig
 
 
@@ -32,9 +38,10 @@ class ImageBasedLighting(TechniqueBase):
     name = "ibl"
     title = "Image-based lighting"
     result_key = "ibl"
-    configs = (IblConfig, ReflectionConfig)
+    configs = (IblConfig, ReflectionConfig, RadianceConfig)
     entry_id = "object"
     entry_label = "object"
+    sweep_csv = "ibl.csv"
     absent = "no glossy or diffuse receiver with emissive surroundings"
     bench_tolerances = {"radiance_mae": {"abs": 1e-3, "rel": 0.25}, "split_sum_error": {"abs": 1e-3, "rel": 0.25}}
 
@@ -173,6 +180,46 @@ class ImageBasedLighting(TechniqueBase):
 
         return Contribution(entries={"ibl": entries}, settings={"ibl": {**icfg.to_dict(), **rcfg.to_dict()}},
                             timing_ms=sh.timing(), write=write)
+
+    # -- sweep (texval.techniques.ibl.sweep) -------------------------------------------
+    def check_sweep(self, session) -> None:
+        from texval.techniques.ibl.sweep import check
+
+        if self.unsupported_reason(session) is None:
+            check(session, self.units(session))
+
+    def units(self, session) -> list:
+        from texval.techniques.ibl.sweep import units
+
+        return units(self, session)
+
+    def depends(self, session, unit) -> dict:
+        from texval.techniques.ibl.sweep import depends
+
+        return depends(session, unit)
+
+    def payloads(self, session, units) -> dict:
+        from texval.techniques.ibl.sweep import payloads
+
+        return payloads(session, units)
+
+    def run_unit(self, session, unit, payload):
+        from texval.techniques.ibl.sweep import run_unit
+
+        return run_unit(session, unit, payload)
+
+    def sweep_files(self, session, units) -> list:
+        return ["ibl.csv", "ibl_nv.csv", "images/ibl_index.json"] if units else []
+
+    def write_outputs(self, session, store, units) -> None:
+        from texval.techniques.ibl.sweep import write_outputs
+
+        write_outputs(store, units)
+
+    def sweep_section(self, out_dir, page) -> str:
+        from texval.techniques.ibl.report import sweep_section
+
+        return sweep_section(out_dir)
 
     # -- bench ---------------------------------------------------------------------
     def bench_cases(self) -> list:

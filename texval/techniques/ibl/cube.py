@@ -21,6 +21,7 @@ from __future__ import annotations
 import numpy as np
 
 from texval.rasterized.envmap import cube_direction, cube_face_coords
+from texval.techniques.ibl.config import FIS_LOD_BIAS
 from texval.techniques.ibl.lobe import hammersley, sample_ggx_normals, to_world
 
 #: Face side of the roughest mip of the prefiltered chain (three.js's PMREM also stops at 8 texels).
@@ -104,41 +105,97 @@ def alpha_of_lod(lod, max_lod: int, mapping: str):
     return r * r
 
 
-def prefilter_dirs(source: np.ndarray, dirs, alpha, samples: int, lookup=None) -> np.ndarray:
+def source_pyramid(source: np.ndarray) -> list:
+    """The box-filtered mips of ``source`` (6, R, R, C): R, R/2, ... while the side is even (at least one level)."""
+    out = [source]
+    while out[-1].shape[1] % 2 == 0 and out[-1].shape[1] > 1:
+        out.append(downsample(out[-1], out[-1].shape[1] // 2))
+    return out
+
+
+def pyramid_levels(R: int) -> int:
+    """The number of levels of :func:`source_pyramid` of a cube of side ``R``."""
+    n = 1
+    while R % 2 == 0 and R > 1:
+        R //= 2
+        n += 1
+    return n
+
+
+def fis_lod(pdf, samples: int, R: int, levels: int):
+    """The source mip a filtered importance sample reads (Křivánek & Colbert 2008).
+
+    lod = 0.5 log2(Omega_s / Omega_p) + :data:`~texval.techniques.ibl.config.FIS_LOD_BIAS`, clamped to
+    [0, levels - 1]: Omega_s = 1 / (samples pdf) the sample's share of the
+    lobe's solid angle (pdf in 1/sr), Omega_p = 4 pi / (6 R^2) the mean
+    solid angle of a texel of the full-resolution source.
+    """
+    omega_s = 1.0 / (samples * np.maximum(np.asarray(pdf, np.float64), 1e-300))
+    omega_p = 4.0 * np.pi / (6.0 * R * R)
+    return np.clip(0.5 * np.log2(np.maximum(omega_s / omega_p, 1e-300)) + FIS_LOD_BIAS, 0.0, levels - 1)
+
+
+def prefilter_dirs(source: np.ndarray, dirs, alpha, samples: int, lookup=None, filtered: bool = False) -> np.ndarray:
     """Karis's prefiltered radiance along ``dirs`` (..., 3) for GGX ``alpha`` (broadcast), n = v = r.
 
     sum_k L(l_k) (n.l_k) / sum_k (n.l_k) over ``samples`` Hammersley
     microfacet normals m_k of D(m) cos(theta_m), l_k = reflect(-r, m_k).
-    ``lookup(l)`` returns the source radiance along world directions l
-    (default: bilinear :func:`sample` of ``source``; a box projection
-    passes its own). Directions with alpha 0 return the source itself.
+    ``lookup(l, lod)`` returns the source radiance along world directions l,
+    from the source's box-filtered mip ``lod`` (:func:`source_pyramid`,
+    trilinear; ``lod`` None: the source itself); default the bilinear
+    :func:`sample` of ``source`` (a box projection passes its own).
+    ``filtered``: filtered importance sampling, each sample read at
+    :func:`fis_lod` of its pdf D(m) / 4 (with v = n, pdf_l = D(m) cos_m /
+    (4 v.m) = D(m) / 4). Directions with alpha 0 return the source itself.
     """
+    from texval.techniques.ibl.lobe import ggx_d
+
     r = np.asarray(dirs, np.float64)
     a = np.broadcast_to(np.asarray(alpha, np.float64), r.shape[:-1])
-    look = (lambda d: sample(source, d)) if lookup is None else lookup
+    look = source_lookup(source) if lookup is None else lookup
+    levels = pyramid_levels(source.shape[1]) if filtered else 1
     u = hammersley(int(samples))
     acc = np.zeros(r.shape[:-1] + (source.shape[-1],))
     wsum = np.zeros(r.shape[:-1])
     for k in range(len(u)):
-        m_loc = sample_ggx_normals(u[k], np.maximum(a, 1e-7))
+        ak = np.maximum(a, 1e-7)
+        m_loc = sample_ggx_normals(u[k], ak)
         m = to_world(m_loc, r)
         vm = np.sum(r * m, axis=-1)
         l = 2.0 * vm[..., None] * m - r
         nl = np.sum(r * l, axis=-1)
         w = np.where(nl > 0, nl, 0.0)
-        acc += w[..., None] * look(l)
+        lod = fis_lod(ggx_d(m_loc[..., 2], ak) / 4.0, len(u), source.shape[1], levels) if filtered else None
+        acc += w[..., None] * look(l, lod)
         wsum += w
     out = acc / np.maximum(wsum, 1e-300)[..., None]
     mirror = a <= 0
     if np.any(mirror):
-        out[mirror] = look(r[mirror])
+        out[mirror] = look(r[mirror], None)
     return out
 
 
-def prefiltered_chain(source: np.ndarray, samples: int, mapping: str) -> list:
+def source_lookup(source: np.ndarray, project=None):
+    """``lookup(d, lod)`` of ``source`` along world directions (``project(d)`` first, e.g. a box projection):
+    bilinear in the source (``lod`` None) or trilinear in its box-filtered mips (:func:`source_pyramid`)."""
+    pyr = []
+
+    def look(d, lod=None):
+        dd = d if project is None else project(d)
+        if lod is None:
+            return sample(source, dd)
+        if not pyr:
+            pyr.extend(source_pyramid(source))
+        return chain_lookup(pyr, dd, lod)
+
+    return look
+
+
+def prefiltered_chain(source: np.ndarray, samples: int, mapping: str, filtered: bool = False) -> list:
     """The prefiltered mips of ``source`` (6, R, R, 3): level l of side R / 2^l filtered for alpha_of_lod(l).
 
-    Level 0 (alpha 0 under both mappings) is the source itself.
+    Level 0 (alpha 0 under both mappings) is the source itself; ``filtered``
+    as in :func:`prefilter_dirs`.
     """
     R = source.shape[1]
     n = mip_count(R)
@@ -146,7 +203,7 @@ def prefiltered_chain(source: np.ndarray, samples: int, mapping: str) -> list:
     for level in range(1, n):
         size = R >> level
         a = float(alpha_of_lod(level, n - 1, mapping))
-        out.append(prefilter_dirs(source, texel_directions(size), a, samples))
+        out.append(prefilter_dirs(source, texel_directions(size), a, samples, filtered=filtered))
     return out
 
 
@@ -224,14 +281,14 @@ def lobe_integral(source: np.ndarray, n, v, alpha, samples: int, lookup=None) ->
     Importance-sampled with ``samples`` Hammersley normals of D(m) cos(theta_m)
     about n: each l = reflect(-v, m) above the surface weighs
     G1(v) G1(l) (v.m) / (cos_v cos_m) (f cos_o / pdf of that sampling).
-    ``lookup(l)`` as in :func:`prefilter_dirs`.
+    ``lookup(l, lod)`` as in :func:`prefilter_dirs` (always read at lod None: the lobe integral never filters).
     """
     from texval.techniques.ibl.lobe import smith_g1
 
     n = np.asarray(n, np.float64)
     v = np.asarray(v, np.float64)
     a = np.broadcast_to(np.asarray(alpha, np.float64), n.shape[:-1])
-    look = (lambda d: sample(source, d)) if lookup is None else lookup
+    look = source_lookup(source) if lookup is None else lookup
     cv = np.clip(np.sum(n * v, axis=-1), 1e-7, 1.0)
     u = hammersley(int(samples))
     acc = np.zeros(n.shape[:-1] + (source.shape[-1],))
@@ -243,5 +300,5 @@ def lobe_integral(source: np.ndarray, n, v, alpha, samples: int, lookup=None) ->
         cm = np.sum(n * m, axis=-1)
         g = smith_g1(cv, vm, a) * smith_g1(cl, vm, a)
         w = np.where((cl > 0) & (vm > 0), g * vm / (cv * np.maximum(cm, 1e-12)), 0.0)
-        acc += w[..., None] * look(l)
+        acc += w[..., None] * look(l, None)
     return acc / len(u)

@@ -78,14 +78,14 @@ class ReceiverImages:
 
 
 def _lookup_fn(source, points, rcfg, capture, box):
-    """Radiance along world directions from each point: the plain cube, or box-projected from ``points``."""
-    from texval.techniques.ibl.cube import sample
+    """``lookup(d, lod)`` of radiance along world directions from each point: the plain cube, or box-projected from ``points``."""
+    from texval.techniques.ibl.cube import source_lookup
 
     if rcfg.method != "box":
-        return lambda d: sample(source, d)
+        return source_lookup(source)
     from texval.rasterized.envmap import box_projected_direction
 
-    return lambda d: sample(source, box_projected_direction(points, d, capture, box[0], box[1]))
+    return source_lookup(source, lambda d: box_projected_direction(points, d, capture, box[0], box[1]))
 
 
 def receiver_images(scene, k: int, faces: np.ndarray, gbuf, icfg, rcfg, capture, box=None, *, dfg=None) -> ReceiverImages:
@@ -128,7 +128,8 @@ def receiver_images(scene, k: int, faces: np.ndarray, gbuf, icfg, rcfg, capture,
         r = 2.0 * mu[:, None] * n - v
         rl = r if rcfg.method != "box" else box_direction(pw, r, capture, box)
         t0 = time.perf_counter()
-        chain = C.prefiltered_chain(faces, icfg.samples, icfg.lod)
+        filtered = icfg.filtered == "on"
+        chain = C.prefiltered_chain(faces, icfg.samples, icfg.lod, filtered=filtered)
         timing["prefilter"] = (time.perf_counter() - t0) * 1e3
         table = dfg_table() if dfg is None else dfg
         d = dfg_lookup(table, mu, alpha)[:, None]
@@ -136,7 +137,7 @@ def receiver_images(scene, k: int, faces: np.ndarray, gbuf, icfg, rcfg, capture,
         pref = C.chain_lookup(chain, rl, C.lod_of_alpha(alpha, len(chain) - 1, icfg.lod))
         timing["lookup"] = (time.perf_counter() - t0) * 1e3
         split_px = split_px + s * pref * d
-        exact = C.prefilter_dirs(faces, r, alpha, icfg.samples, lookup=look)
+        exact = C.prefilter_dirs(faces, r, alpha, icfg.samples, lookup=look, filtered=filtered)
         exact_px = diffuse * e_sel + s * exact * d
         t0 = time.perf_counter()
         lobe_px = lobe_px + s * C.lobe_integral(faces, n, v, alpha, icfg.samples, lookup=look)

@@ -44,3 +44,130 @@ def compare_section(out: Path, result: dict) -> str:
     settings = {k: given.get(k, "-") for k in ("ibl", "ibl_samples", "ibl_lod", "irradiance", "method", "cube_resolution")}
     return render("ibl_compare.html.j2", s=settings, head=head, rows=rows,
                   nv_head=["N.V", "pixels", *(t for _, t in PART_TITLES)], objects=objects)
+
+
+# -- the sweep report (from ibl.csv, ibl_nv.csv and images/ibl_index.json) -----------------------------------------
+#: The settings that name a unit besides its receiver, in the order of the report's labels.
+SETTING_KEYS = ("backend", "method", "cube_resolution", "probe_offset", "ibl_samples", "ibl_lod", "irradiance", "ibl_filtered")
+COLOURS = ("#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b", "#e377c2", "#7f7f7f", "#bcbd22", "#17becf")
+
+
+def _setting(r: dict) -> tuple:
+    return tuple(r[k] for k in SETTING_KEYS)
+
+
+def _label(r: dict) -> str:
+    off = f", probe +{r['probe_offset']:.3g} m" if r.get("probe_offset") else ""
+    fis = ", filtered" if r["ibl_filtered"] == "on" else ""
+    return (f"{r['backend']} {r['method']} {r['cube_resolution']}{off}, N={r['ibl_samples']}, {r['ibl_lod']}, "
+            f"{r['irradiance']}{fis}")
+
+
+def _finest(rows: list[dict]) -> tuple:
+    """The most accurate setting swept: the largest cube and sample count (then the first of the others)."""
+    return max((_setting(r) for r in rows), key=lambda s: (s[2], s[4]))
+
+
+def _along(rows: list[dict], axis: str, fixed: tuple) -> list[dict]:
+    """The rows that differ from setting ``fixed`` only along ``axis``."""
+    i = SETTING_KEYS.index(axis)
+    return [r for r in rows if all(v == fixed[j] for j, v in enumerate(_setting(r)) if j != i)]
+
+
+def _part_plots(rows: list[dict], nv_rows: list[dict], fixed: tuple) -> list[dict]:
+    """The parts against roughness (receivers) and against N.V (per glossy receiver), at setting ``fixed``."""
+    from texval.reports.plots import line_png
+
+    at = [r for r in rows if _setting(r) == fixed and r["roughness"] is not None]
+    plots = []
+    if at:
+        series = [(t, [r["roughness"] for r in at], [r[k] for r in at], COLOURS[n]) for n, (k, t) in enumerate(PART_TITLES)]
+        plots.append({"label": "parts vs roughness", "png": line_png("error parts against the receivers' roughness",
+                                                                      "GGX alpha (log2)", "MAE (linear radiance)", series, logx=True)})
+    for obj in sorted({r["object"] for r in at}):
+        b = [x for x in nv_rows if x["object"] == obj and _setting(x) == fixed]
+        if not b:
+            continue
+        mid = [(x["nv_min"] + x["nv_max"]) / 2 for x in b]
+        series = [(t, mid, [x[k] for x in b], COLOURS[n]) for n, (k, t) in enumerate(PART_TITLES)]
+        alpha = next(r["roughness"] for r in at if r["object"] == obj)
+        plots.append({"label": f"parts vs N.V, object {obj}",
+                      "png": line_png(f"error parts against N.V, object {obj} (alpha {alpha:g})", "N.V (bin centre)",
+                                      "MAE (linear radiance)", series)})
+    return plots
+
+
+def _axis_plots(rows: list[dict], fixed: tuple) -> list[dict]:
+    """Each part against the cube resolution and against the sample count (a curve per receiver), the rest at ``fixed``."""
+    from texval.reports.plots import line_png
+
+    plots = []
+    for axis, xlabel in (("cube_resolution", "cube-map resolution (texels, log2)"), ("ibl_samples", "GGX samples (log2)")):
+        sel = [r for r in _along(rows, axis, fixed) if r["status"] == "ok"]
+        if len({r[axis] for r in sel}) < 2:
+            continue
+        objs = sorted({r["object"] for r in sel})
+        for k, title in PART_TITLES:
+            series = [(f"object {o}", [r[axis] for r in sel if r["object"] == o], [r[k] for r in sel if r["object"] == o],
+                       COLOURS[n % len(COLOURS)]) for n, o in enumerate(objs)]
+            if any(y is not None for _, _, ys, _ in series for y in ys):
+                plots.append({"label": f"{title} vs {axis}", "png": line_png(f"{title} against {axis}", xlabel,
+                                                                             "MAE (linear radiance)", series, logx=True, logy=True)})
+    return plots
+
+
+def _front(rows: list[dict]) -> tuple[bytes, list[list]]:
+    """Speed against error per setting: the receivers' summed technique time against their pixel-weighted radiance MAE."""
+    from texval.reports.plots import pareto_front, speed_vs_error_png
+
+    per: dict = {}
+    for r in rows:
+        if r["status"] == "ok" and r["radiance_mae"] is not None and r["receiver_pixels"]:
+            a = per.setdefault(_setting(r), {"ms": 0.0, "err": 0.0, "px": 0, "row": r})
+            a["ms"] += r["technique_ms"] or 0.0
+            a["err"] += r["radiance_mae"] * r["receiver_pixels"]
+            a["px"] += r["receiver_pixels"]
+    items = [(s, a["err"] / a["px"], a["ms"], a["row"]) for s, a in per.items()]
+    front = pareto_front([x[2] for x in items], [x[1] for x in items])
+    res = sorted({x[0][2] for x in items})
+    groups = [{"label": f"cube {c}", "color": COLOURS[n % len(COLOURS)], "error": [x[1] for x in items if x[0][2] == c],
+               "ms": [x[2] for x in items if x[0][2] == c]} for n, c in enumerate(res)]
+    png = speed_vs_error_png("split sum: technique time against radiance MAE (all receivers)", "radiance MAE (pixel-weighted)",
+                             groups, [(items[k][1], items[k][2]) for k in front])
+    table = [[_label(x[3]), _g(x[1]), _g(x[2]), "yes" if k in front else ""] for k, x in enumerate(items)]
+    return png, table
+
+
+def sweep_section(out_dir: Path) -> str:
+    """The sweep report's image-based lighting section ("" when the sweep has no ibl.csv)."""
+    import json
+
+    from texval.reports.render import render
+    from texval.techniques.ibl.rows import IBL, IBL_NV
+
+    out_dir = Path(out_dir)
+    if not (out_dir / IBL.file).is_file():
+        return ""
+    rows = IBL.read(out_dir / IBL.file)
+    nv_rows = IBL_NV.read(out_dir / IBL_NV.file) if (out_dir / IBL_NV.file).is_file() else []
+    index_path = out_dir / "images" / "ibl_index.json"
+    index = json.loads(index_path.read_text()) if index_path.is_file() else []
+    ok = [r for r in rows if r["status"] == "ok"]
+    unsupported = [f"object {r['object']} ({r['material']}): {r['reason']}" for r in rows if r["status"] != "ok"]
+    if not ok:
+        return render("ibl_sweep.html.j2", rows=[], unsupported=sorted(set(unsupported)))
+    fixed = _finest(ok)
+    png, front_rows = _front(ok)
+    table = [[r["object"], r["material"], _g(r["roughness"]), _label(r), r["receiver_pixels"], _g(r["significant_share"]),
+              *(_g(r[k]) for k, _ in PART_TITLES), _g(r["technique_ms"])] for r in ok]
+    figs = []
+    for item in index:
+        r = item["row"]
+        f = out_dir / "images" / item["image"] if item.get("image") else None
+        if f is not None and f.is_file() and _setting(r) == fixed:  # the index's rows hold the CSV's typed values
+            figs.append({"data": f.read_bytes(), "caption": f"object {r['object']} (alpha {_g(r['roughness'])}), {_label(r)}: "
+                         f"reference | split sum | lobe | |split sum - reference|, radiance MAE {_g(r['radiance_mae'])}"})
+    return render("ibl_sweep.html.j2", rows=table, fixed=_label(next(r for r in ok if _setting(r) == fixed)),
+                  part_plots=_part_plots(ok, nv_rows, fixed), axis_plots=_axis_plots(ok, fixed), front=png,
+                  front_rows=front_rows, figs=figs, unsupported=sorted(set(unsupported)),
+                  head=["object", "material", "alpha", "setting", "pixels", "significant", *(t for _, t in PART_TITLES), "technique ms"])
