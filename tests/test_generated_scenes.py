@@ -2,7 +2,9 @@
 
 Every scene is written as a real TOML file (and, for one in eight, also as a
 ``.glb`` by ``texval scenes --format gltf``; one in eight also measures
-light maps, one in ten writes ``--out``) and compared by one child
+light maps, one in ten writes ``--out``; each draws image-based lighting's
+options, :func:`tests.scenes.strategies.ibl_options`, and one in six with an
+emissive object has no lights, so that its receivers are lit by emissive surroundings only) and compared by one child
 process (``tests/scenes/compare_worker.py``) that serves the whole batch: a
 C extension that aborts or crashes kills the child, which the test reports
 with the scene, instead of taking the test run down. The properties:
@@ -47,7 +49,7 @@ import pytest
 from hypothesis import HealthCheck, Phase, given, settings
 from hypothesis import strategies as st
 
-from tests.scenes.strategies import AREA_TYPES, permuted, scaled, scene_docs, to_toml, write_scene
+from tests.scenes.strategies import AREA_TYPES, ibl_options, permuted, scaled, scene_docs, to_toml, write_scene
 from tests.tolerances import GENERATED_SCALE_RATE_TOL
 
 DEFAULT_SCENES = 150
@@ -71,7 +73,7 @@ LIGHTMAP_RESOLUTION = 8.0
 #: Keys of metric entries whose values are rates or shares, by their name.
 RATE_KEY = re.compile(r"(^|_)(rate|share)$")
 #: Entries (result lists) that hold metrics.
-METRIC_LISTS = ("lights", "reflectors", "images", "area_lights")
+METRIC_LISTS = ("lights", "reflectors", "images", "area_lights", "ibl")
 #: Keys of a metric entry that are not metrics (identifiers, settings echoed per entry).
 NOT_METRICS = {"index", "object", "type", "method", "status", "reason", "technique", "flip_mode", "entry_id", "light",
                "filter", "probe", "name", "material", "unit"}
@@ -240,11 +242,13 @@ def light_mappable(doc: dict) -> bool:
                for o in doc["objects"])
 
 
-def check(worker, doc: dict, gltf: bool, lightmap: bool, out: bool):
+def check(worker, doc: dict, gltf: bool, lightmap: bool, out: bool, ibl: dict | None = None):
     lightmap = lightmap and light_mappable(doc)
-    ans = run(worker, doc, gltf=gltf, options={"lightmap_resolution": LIGHTMAP_RESOLUTION} if lightmap else None, out=out)
+    options = {**({"lightmap_resolution": LIGHTMAP_RESOLUTION} if lightmap else {}), **(ibl or {})}
+    ans = run(worker, doc, gltf=gltf, options=options or None, out=out)
     bad = problems(doc, ans)
     lm = f", --lightmap-resolution {LIGHTMAP_RESOLUTION:g}" if lightmap else ""
+    lm += "".join(f", {k} {v}" for k, v in (ibl or {}).items())
     assert not bad, "\n".join(bad) + f"\n--- scene{' (as .glb)' if gltf else ''}{lm} ---\n{to_toml(doc)}"
 
 
@@ -259,17 +263,17 @@ NO_SHRINK = (Phase.explicit, Phase.reuse, Phase.generate)
 
 @settings(max_examples=DEFAULT_SCENES, phases=NO_SHRINK, **COMMON)
 @given(doc=scene_docs(), gltf=st.integers(0, 7).map(lambda k: k == 0), lightmap=st.integers(0, 7).map(lambda k: k == 0),
-       out=st.integers(0, 9).map(lambda k: k == 0))
-def test_generated_scenes_compare(worker, doc, gltf, lightmap, out):
-    check(worker, doc, gltf, lightmap, out)
+       out=st.integers(0, 9).map(lambda k: k == 0), ibl=ibl_options())
+def test_generated_scenes_compare(worker, doc, gltf, lightmap, out, ibl):
+    check(worker, doc, gltf, lightmap, out, ibl)
 
 
 @pytest.mark.slow
 @settings(max_examples=SLOW_SCENES, **COMMON)
 @given(doc=scene_docs(), gltf=st.integers(0, 7).map(lambda k: k == 0), lightmap=st.integers(0, 7).map(lambda k: k == 0),
-       out=st.integers(0, 9).map(lambda k: k == 0))
-def test_generated_scenes_compare_many(worker, doc, gltf, lightmap, out):
-    check(worker, doc, gltf, lightmap, out)
+       out=st.integers(0, 9).map(lambda k: k == 0), ibl=ibl_options())
+def test_generated_scenes_compare_many(worker, doc, gltf, lightmap, out, ibl):
+    check(worker, doc, gltf, lightmap, out, ibl)
 
 
 def rates(result: dict, light_order=None) -> dict:

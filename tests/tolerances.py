@@ -840,3 +840,13 @@ PCF_EDGE_GRADE_RATIO_MAX = 0.75
 #: (tests/rasterized/test_moments.py): the floor is acne-free (measured 0.0 for vsm, evsm and msm with spot,
 #: directional and point lights); a clear value that is not the far plane's shadows the uncovered floor.
 MOMENT_UNCOVERED_ACNE_MAX = 0.02
+#: three.js's peer in the furnace (tests/techniques/ibl/test_ibl_threejs.py): MeshStandardMaterial at metalness 1
+#: and white has F0 = F90 = 1, so its single-scattering split sum E_ss plus Fdez-Aguera's multiple-scattering term
+#: (1 - E_ss) is exactly 1 inside walls of radiance 1, whatever three's DFG fit; PMREM of a uniform float cube is
+#: uniform to float rounding (measured: |image - 1| <= 6e-8 at alpha 0.3).
+THREE_FURNACE_ABS = 1e-4
+#: The same furnace against Mitsuba: per N.V bin, three's mean excess over the reference equals the term texval
+#: predicts, mean(1 - A(N.V, alpha)), within 5 standard errors of the bin's reference mean plus this share of the
+#: term (three's own E_ss is its analytic DFG fit, not the table A: the compensation then differs by
+#: A - E_ss_three, a few per cent of the term).
+THREE_MULTISCATTER_REL = 0.1

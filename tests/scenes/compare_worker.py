@@ -35,6 +35,7 @@ import traceback
 def configs(options: dict) -> dict:
     """The option groups of a compare with the test's small settings (``options`` overrides)."""
     from texval.techniques.area_shadow.config import AreaShadowConfig
+    from texval.techniques.ibl.config import IblConfig
     from texval.techniques.light_map.config import LightmapConfig
     from texval.techniques.radiance import RadianceConfig
     from texval.techniques.reflection_map.config import ReflectionConfig
@@ -42,11 +43,14 @@ def configs(options: dict) -> dict:
 
     o = {"resolution": 64, "bias": 0.02, "cube_resolution": 16, "light_samples": 4, "reference_samples": 16,
          "pcss_blocker_taps": 4, "pcss_filter_taps": 4, "reference_spp": 64, "reference_supersample": 2, "shimmer": "off",
-         "lightmap_resolution": None, **options}
+         "lightmap_resolution": None, "ibl": "split-sum", "ibl_samples": 8, "ibl_lod": "filament", "irradiance": "sh9",
+         "ibl_filtered": "off", "method": "cube", **options}
     return {
         ShadowMapConfig: ShadowMapConfig(resolution=o["resolution"], bias=o["bias"], filter=o.get("filter", "none")),
         ShadowReferenceConfig: ShadowReferenceConfig(reference_supersample=o["reference_supersample"], shimmer=o["shimmer"]),
-        ReflectionConfig: ReflectionConfig(cube_resolution=o["cube_resolution"]),
+        ReflectionConfig: ReflectionConfig(cube_resolution=o["cube_resolution"], method=o["method"]),
+        IblConfig: IblConfig(mode=o["ibl"], samples=o["ibl_samples"], lod=o["ibl_lod"], irradiance=o["irradiance"],
+                             filtered=o["ibl_filtered"]),
         AreaShadowConfig: AreaShadowConfig(light_samples=o["light_samples"], reference_samples=o["reference_samples"],
                                            pcss_blocker_taps=o["pcss_blocker_taps"], pcss_filter_taps=o["pcss_filter_taps"]),
         RadianceConfig: RadianceConfig(reference_spp=o["reference_spp"]),

@@ -213,7 +213,18 @@ def scene_docs(draw):
             lt["size"] = [0.2, 0.2]
         if "radius" in lt:
             lt["radius"] = 0.1
+    emissive = any(mats[o["material"]]["type"] == "emissive" for o in objs)  # an emissive object, not just a material
+    if emissive and special != "light_in_box" and draw(st.integers(0, 5)) == 0:
+        light_list = []  # lit by emissive surroundings only: image-based lighting measures these (it refuses scenes with lights)
     return {"format": 1, "name": "generated", "camera": camera, "lights": light_list, "materials": mats, "objects": objs}
+
+
+@st.composite
+def ibl_options(draw):
+    """The options of image-based lighting for one compare of a generated scene (few samples: the default run's cost)."""
+    return {"ibl": draw(st.sampled_from(["split-sum", "split-sum", "lobe", "off"])), "ibl_samples": draw(st.sampled_from([1, 4, 8])),
+            "ibl_lod": draw(st.sampled_from(["filament", "linear"])), "irradiance": draw(st.sampled_from(["sh9", "convolve"])),
+            "ibl_filtered": draw(st.sampled_from(["off", "on"])), "method": draw(st.sampled_from(["cube", "cube", "box", "sphere"]))}
 
 
 # -- variants ----------------------------------------------------------------------------------------

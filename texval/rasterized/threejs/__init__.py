@@ -46,6 +46,7 @@ SUPPORT = {
                     "comparison would measure the BRDF, not the map",
     "light_map": "not implemented for threejs: three's MeshLambertMaterial.lightMap could take texval's Mitsuba bake, "
                  "but only the moderngl pass reads the bake",
+    "ibl": {"cube": True, **REFLECTION_UNSUPPORTED},
 }
 
 

@@ -136,6 +136,16 @@ BIAS_CONVENTION = ("three's shadow.bias is added to the receiver's shadow-map wi
                    "texval.conventions.threejs_bias_metres")
 
 
+def _cube_range(scene: Scene, capture) -> tuple[np.ndarray, float, float]:
+    """(capture point relative to the camera, near, far) of a ``CubeCamera`` at ``capture``: far 1.01 times the largest
+    distance to the scene's bounding-box corners, near 1e-3 of it (as moderngl's capture)."""
+    c_rel = np.asarray(capture, np.float64) - scene.camera.position
+    b = scene.bounds - scene.camera.position
+    corners = np.array([[b[i, 0], b[j, 1], b[k, 2]] for i in (0, 1) for j in (0, 1) for k in (0, 1)])
+    far = 1.01 * float(np.max(np.linalg.norm(corners - c_rel, axis=1))) + 1e-3
+    return c_rel, 1e-3 * far, far
+
+
 def _rgba(arr: np.ndarray, w: int, h: int) -> np.ndarray:
     return flip_gl_rows(np.asarray(arr, np.float32).reshape(h, w, 4))
 
@@ -500,11 +510,7 @@ class ThreejsRenderer:
         origin = cam.position
         w, h = cam.width, cam.height
         capture = np.asarray(config.probe, np.float64) if config.probe is not None else default_capture(scene, mirror)
-        c_rel = capture - origin
-        b = scene.bounds - origin
-        corners = np.array([[b[i, 0], b[j, 1], b[k, 2]] for i in (0, 1) for j in (0, 1) for k in (0, 1)])
-        far = 1.01 * float(np.max(np.linalg.norm(corners - c_rel, axis=1))) + 1e-3
-        near = 1e-3 * far
+        c_rel, near, far = _cube_range(scene, capture)
         rel, nrm, object_id, _, _ = self.gbuffer(scene)
         rep, arr = self.session.call("reflect", {
             "capture": c_rel.tolist(), "near": near, "far": far, "resolution": int(config.cube_resolution),
@@ -526,3 +532,40 @@ class ThreejsRenderer:
             meta={"settings": config.to_dict(), "mirror": int(mirror), "backend": "threejs", "cube_near": near, "cube_far": far,
                   "versions": {"three": self.session.info.get("revision")}, "gl_renderer": self.session.info.get("gl_renderer", "")},
         )
+
+    # -- image-based lighting -----------------------------------------------------------
+    def render_ibl(self, scene: Scene, config, receiver: int, roughness: float) -> dict:
+        """three's image-based lighting of object ``receiver``: ``PMREMGenerator`` over a ``CubeCamera`` capture.
+
+        The capture is :meth:`render_reflection`'s (``config.probe`` or the
+        centre of the receiver's bounds, ``config.cube_resolution``, the
+        emissive environment with the receiver hidden); ``PMREMGenerator.
+        fromCubemap`` prefilters it, and the receiver is drawn with a
+        ``MeshStandardMaterial`` of linear white, metalness 1 (F0 = F90 = 1,
+        Schlick's Fresnel 1) and ``roughness`` (three's perceptual roughness:
+        the square root of format 1's GGX alpha), without lights or tone
+        mapping; the other objects show their emission. ``method="cube"`` only.
+
+        Returns
+        -------
+        dict
+            ``image`` (H, W, 3) float32 linear, ``object_id`` (H, W),
+            ``capture`` (world point) and ``timing_ms`` (``capture``,
+            ``prefilter``, ``main_pass``, ``frame``).
+        """
+        from texval.rasterized.reflections import default_capture
+
+        if config.method != "cube":
+            raise OptionError("--reflection", f"{config.method} is unsupported by the threejs backend: {REFLECTION_UNSUPPORTED[config.method]}")
+        t_frame = time.perf_counter()
+        self._load(scene)
+        w, h = scene.camera.width, scene.camera.height
+        capture = np.asarray(config.probe, np.float64) if config.probe is not None else default_capture(scene, receiver)
+        c_rel, near, far = _cube_range(scene, capture)
+        _, _, object_id, _, _ = self.gbuffer(scene)
+        rep, arr = self.session.call("ibl", {"capture": c_rel.tolist(), "near": near, "far": far, "resolution": int(config.cube_resolution),
+                                             "receiver": int(receiver), "roughness": float(roughness)})
+        t = rep["timing"]
+        return {"image": _rgba(arr["image"], w, h)[..., :3].copy(), "object_id": object_id, "capture": capture,
+                "timing_ms": {"capture": float(t["capture_ms"]), "prefilter": float(t["prefilter_ms"]),
+                              "main_pass": float(t["main_pass_ms"]), "frame": (time.perf_counter() - t_frame) * 1e3}}

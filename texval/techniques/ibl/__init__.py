@@ -23,7 +23,11 @@ lights have their receivers ``unsupported`` (the direct light of those
 lights is the shading techniques'; lit surroundings are not measured yet),
 and so do ``--reflection sphere`` (a sphere map is made for mirrors, not
 prefiltered), texture-mapped receivers, scenes with opacity maps and
-backends other than moderngl.
+backends other than moderngl and three.js. With ``--backend threejs`` the
+receivers of specular weight 1 are drawn by three.js's ``PMREMGenerator``
+and ``MeshStandardMaterial`` at metalness 1 (the others ``unsupported``),
+graded beside texval's own images of its own capture:
+:func:`texval.techniques.ibl.metrics.three_entry`.
 """
 
 from __future__ import annotations
@@ -90,16 +94,19 @@ class ImageBasedLighting(TechniqueBase):
     def prepare(self, session) -> None:
         if self.unsupported_reason(session) is not None:
             return
-        from texval.techniques.radiance import region, shared
+        from texval.techniques.radiance import shared
 
         items = self._images(session)
+        three = self._three(session) if session.backend == "threejs" else {}
         ref = session.reference(shaded=False)
         sh = shared(session)
         for k, imgs in items.items():
-            if imgs is None:
+            if imgs is None or isinstance(three.get(k), str):
                 continue
             test = imgs.lobe if session.config(IblConfig).mode == "lobe" else imgs.split
-            sh.register(f"{self.name}/{k}", test, region(ref.object_id, self._ids(session), [k]))
+            if k in three:
+                test = three[k]["image"]
+            sh.register(f"{self.name}/{k}", test, self._mask(session, ref, k, three))
 
     @staticmethod
     def _key(session) -> tuple:
@@ -107,6 +114,34 @@ class ImageBasedLighting(TechniqueBase):
 
     def _ids(self, session):
         return session.resource(("ibl", "gbuffer", self._key(session)), lambda: None)[2]
+
+    def _mask(self, session, ref, k: int, three: dict):
+        """The receiver's scored pixels: seen as ``k`` by the reference and texval's view (and three's, for its peer)."""
+        from texval.techniques.radiance import region
+
+        mask = region(ref.object_id, self._ids(session), [k])
+        if isinstance(three.get(k), dict):
+            mask = mask & region(ref.object_id, three[k]["object_id"], [k])
+        return mask
+
+    def _three(self, session) -> dict:
+        """Per receiver: three.js's peer (:meth:`texval.rasterized.threejs.renderer.ThreejsRenderer.render_ibl`'s dict),
+        or the reason it cannot draw the receiver's material."""
+        def make():
+            import math
+
+            from texval.techniques.ibl.evaluate import material_reason, receivers
+            from texval.techniques.ibl.metrics import three_material_reason
+
+            scene, rcfg = session.scene, session.config(ReflectionConfig)
+            out = {}
+            for k in receivers(scene):
+                mat = scene.material_of(scene.objects[k])
+                why = material_reason(mat) or three_material_reason(mat)
+                out[k] = why if why is not None else session.renderer("threejs").render_ibl(scene, rcfg, k, math.sqrt(mat.roughness))
+            return out
+
+        return session.resource(("ibl", "three", self._key(session)), make)
 
     def _images(self, session) -> dict:
         """Per receiver: its :class:`~texval.techniques.ibl.evaluate.ReceiverImages` (None: unsupported material)."""
@@ -141,24 +176,30 @@ class ImageBasedLighting(TechniqueBase):
         if reason is not None:
             return self.unsupported(session, reason)
         from texval.techniques.ibl.evaluate import material_reason
-        from texval.techniques.ibl.metrics import ibl_entry
-        from texval.techniques.radiance import region, shared
+        from texval.techniques.ibl.metrics import ibl_entry, three_entry
+        from texval.techniques.radiance import shared
 
         scene = session.scene
         icfg, rcfg = session.config(IblConfig), session.config(ReflectionConfig)
         items = self._images(session)
+        three = self._three(session) if session.backend == "threejs" else {}
         sh = shared(session)
         rad = sh.reference()
         ref = session.reference(shaded=False)
         entries = []
         for k, imgs in items.items():
             mat = scene.material_of(scene.objects[k])
-            if imgs is None:
-                entries.append({"object": k, "material": mat.name, "status": "unsupported", "reason": material_reason(mat)})
+            why = material_reason(mat) if imgs is None else three.get(k) if isinstance(three.get(k), str) else None
+            if why is not None:
+                entries.append({"object": k, "material": mat.name, "status": "unsupported", "reason": why})
                 continue
-            mask = region(ref.object_id, self._ids(session), [k])
-            entries.append(ibl_entry(scene, k, imgs, rad, mask, icfg, rcfg))
-        session.say(f"ibl: {len(entries)} receiver(s), {icfg.mode}, cube maps of {rcfg.cube_resolution} texels, "
+            mask = self._mask(session, ref, k, three)
+            if k in three:
+                entries.append(three_entry(scene, k, imgs, three[k], rad, mask, icfg, rcfg))
+            else:
+                entries.append(ibl_entry(scene, k, imgs, rad, mask, icfg, rcfg))
+        peer = "three.js PMREMGenerator + MeshStandardMaterial (metalness 1), " if three else ""
+        session.say(f"ibl: {len(entries)} receiver(s), {peer}{icfg.mode}, cube maps of {rcfg.cube_resolution} texels, "
                     f"{icfg.samples} samples, lod {icfg.lod}, irradiance {icfg.irradiance}")
 
         def write(d, result):
@@ -174,8 +215,15 @@ class ImageBasedLighting(TechniqueBase):
                     img = getattr(imgs, tag)
                     write_exr(d / f"ibl_{tag}_O{k}.exr", img, {**attrs, "image": f"ibl {tag} radiance of object {k}"})
                     write_png(d / f"ibl_{tag}_O{k}.png", preview(img, exposure=ex))
-                mask = region(ref.object_id, self._ids(session), [k])
-                heat, vmax = error_heat(rad.mean, imgs.split, mask)
+                if isinstance(three.get(k), str):
+                    continue
+                mask = self._mask(session, ref, k, three)
+                test = imgs.split
+                if k in three:
+                    test = three[k]["image"]
+                    write_exr(d / f"ibl_threejs_O{k}.exr", test, {**attrs, "image": f"three.js PMREM radiance of object {k}"})
+                    write_png(d / f"ibl_threejs_O{k}.png", preview(test, exposure=ex))
+                heat, vmax = error_heat(rad.mean, test, mask)
                 write_png(d / f"ibl_error_O{k}.png", with_colorbar(heat, vmax, RADIANCE_ERROR_LABEL))
 
         return Contribution(entries={"ibl": entries}, settings={"ibl": {**icfg.to_dict(), **rcfg.to_dict()}},

@@ -22,7 +22,8 @@ interpolated normals and view vectors at the pixel centres):
     (1 - s) albedo / pi E_convolve(n) + s times the exact lobe integral over
     the capture at the pixel's own v (:func:`texval.techniques.ibl.cube.lobe_integral`).
 ``sh9`` / ``convolve``
-    the diffuse part's two irradiances (``irradiance_error``).
+    the diffuse part's two irradiances (``irradiance_error``);
+    ``convolve_irradiance`` is E(n) itself (three.js's multiple-scattering term).
 
 Pixels whose interpolated normal faces away from the viewer are black in
 all of them, as in Mitsuba (its diffuse and rough-conductor BSDFs are
@@ -73,6 +74,7 @@ class ReceiverImages:
     sh9: np.ndarray
     convolve: np.ndarray
     capture: np.ndarray
+    convolve_irradiance: np.ndarray | None = None
     diffuse_weight: float = 1.0
     timing_ms: dict = field(default_factory=dict)
 
@@ -154,7 +156,7 @@ def receiver_images(scene, k: int, faces: np.ndarray, gbuf, icfg, rcfg, capture,
     return ReceiverImages(object=k, pixels=sel, nv=nv, split=full(split_px),
                           exact_prefilter=full(exact_px) if exact_px is not None else None,
                           lobe=full(lobe_px), sh9=full(diffuse * sh), convolve=full(diffuse * cv),
-                          capture=np.asarray(capture, np.float64), diffuse_weight=float(np.max(diffuse)), timing_ms=timing)
+                          capture=np.asarray(capture, np.float64), convolve_irradiance=full(cv), diffuse_weight=float(np.max(diffuse)), timing_ms=timing)
 
 
 def box_direction(points, r, capture, box):

@@ -106,3 +106,85 @@ def _finite(obj):
     if isinstance(obj, list):
         return [_finite(x) for x in obj]
     return obj
+
+
+#: Why ``lod_error`` is null for three.js: its mips are PMREM's own, inside the engine.
+THREE_LOD_REASON = ("three.js's PMREM mips and roughness mapping are inside the engine; texval has no exactly prefiltered "
+                    "lookup of them")
+
+
+def three_material_reason(mat) -> str | None:
+    """Why three.js's peer cannot draw a receiver's material (None: glossy with a constant specular weight 1)."""
+    from texval.techniques.ibl.evaluate import material_params
+
+    if mat.type != "glossy":
+        return (f"material {mat.name!r} is {mat.type}: three.js's peer is MeshStandardMaterial at metalness 1 (a pure "
+                "GGX lobe with F0 = 1); a diffuse receiver has no such three material")
+    _, s, _ = material_params(mat)
+    if s != 1.0:
+        return (f"material {mat.name!r} has specular weight {s:g}: three.js's peer is MeshStandardMaterial at metalness 1, "
+                "a pure GGX lobe with F0 = 1; format 1's (1 - s) albedo / pi + s GGX mix with s < 1 has no three material "
+                "without a dielectric Fresnel")
+    return None
+
+
+def three_entry(scene, k: int, imgs, three, ref, mask, icfg, rcfg) -> dict:
+    """The ``ibl`` entry of receiver ``k`` drawn by three.js (``three``: ``render_ibl``'s image and timings).
+
+    ``timing_ms`` holds three's (``capture``, ``prefilter``: PMREM,
+    ``main_pass``, ``frame``), ``texval_timing_ms`` texval's.
+
+    The parts are :func:`ibl_entry`'s with three's image in the split sum's
+    place (``radiance_mae``: three against the reference; ``split_sum_error``:
+    three against texval's lobe over texval's capture of the same point and
+    resolution; ``capture_error``: that lobe against the reference;
+    ``lod_error`` null, :data:`THREE_LOD_REASON`), plus
+
+    ``texval_split_sum_mae``
+        texval's own split sum against the reference on the same pixels;
+    ``multiscatter_mae``
+        the mean of three's multiple-scattering term as texval predicts it,
+        (1 - A(N.V, alpha)) E(n) / pi: with F0 = F90 = 1 three's
+        Fdez-Agüera compensation adds F_ms E_ms = 1 - E_ss times its
+        irradiance / pi; texval takes E_ss as its DFG table A and E(n) as its
+        convolved irradiance of its capture (three's own are its DFG fit
+        and PMREM's roughest mip);
+    ``radiance_mae_without_multiscatter``
+        three's image minus that term, against the reference;
+    ``multiscatter_explained``
+        1 - radiance_mae_without_multiscatter / radiance_mae: the share of
+        three's error the compensation explains (1: all of it; negative: the
+        term overshoots).
+    """
+    from dataclasses import replace
+
+    from texval.techniques.ibl.evaluate import material_params
+    from texval.techniques.ibl.lobe import dfg_lookup, dfg_table
+
+    _, _, alpha = material_params(scene.material_of(scene.objects[k]))
+    three_img = three["image"]
+    e = ibl_entry(scene, k, replace(imgs, split=np.asarray(three_img, np.float64)), ref, mask, replace(icfg, mode="split-sum"), rcfg)
+    e["lod_error"], e["lod_error_reason"] = None, THREE_LOD_REASON
+    for b in (*e["by_roughness"], *e["by_nv"]):
+        if b.get("pixels"):
+            b["lod_error"], b["lod_error_reason"] = None, THREE_LOD_REASON
+    ref_mean = np.asarray(ref.mean, np.float64)
+    mu = np.nan_to_num(imgs.nv, nan=1.0)
+    ms = (1.0 - dfg_lookup(dfg_table(), mu, alpha))[..., None] * imgs.convolve_irradiance / np.pi
+    ms = np.where(imgs.pixels[..., None] & (mu > 0)[..., None], ms, 0.0)
+    if mask.any():
+        e["texval_split_sum_mae"] = _mae(imgs.split, ref_mean, mask)
+        e["multiscatter_mae"] = float(np.mean(np.abs(ms[mask])))
+        e["radiance_mae_without_multiscatter"] = _mae(np.asarray(three_img) - ms, ref_mean, mask)
+        r = e["radiance_mae"]
+        e["multiscatter_explained"] = 1.0 - e["radiance_mae_without_multiscatter"] / r if r > 0 else None
+        if r <= 0:
+            e["multiscatter_explained_reason"] = "three's image equals the reference on these pixels (error 0)"
+    else:
+        why = "no pixel of this receiver is seen by the reference, texval's and three's views"
+        for key in ("texval_split_sum_mae", "multiscatter_mae", "radiance_mae_without_multiscatter", "multiscatter_explained"):
+            e[key], e[f"{key}_reason"] = None, why
+    e["settings"]["three_roughness"] = float(np.sqrt(alpha))
+    e["texval_timing_ms"] = e["timing_ms"]
+    e["timing_ms"] = {kk: round(float(vv), 3) for kk, vv in three["timing_ms"].items()}
+    return _finite(e)

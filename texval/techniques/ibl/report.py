@@ -35,9 +35,10 @@ def compare_section(out: Path, result: dict) -> str:
             "nv_rows": [[f"{b['nv_min']:g}-{b['nv_max']:g}", b["pixels"], *(_g(b[kk]) for kk, _ in PART_TITLES)]
                         for b in x["by_nv"]],
             "figs": [_fig(out / "radiance_reference.png", "reference (Mitsuba)"),
+                     *([_fig(out / f"ibl_threejs_O{k}.png", f"object {k}: three.js PMREM")] if result.get("backend") == "threejs" else []),
                      _fig(out / f"ibl_split_O{k}.png", f"object {k}: split sum"),
                      _fig(out / f"ibl_lobe_O{k}.png", f"object {k}: lobe over the capture"),
-                     _fig(out / f"ibl_error_O{k}.png", f"object {k}: |split sum - reference|")],
+                     _fig(out / f"ibl_error_O{k}.png", f"object {k}: |{'three.js' if result.get('backend') == 'threejs' else 'split sum'} - reference|")],
         })
     head = ["object", "material", "alpha", "pixels", "noise", "significant", *(t for _, t in PART_TITLES)]
     given = (result.get("settings") or {}).get("ibl") or {}  # absent when every receiver is unsupported

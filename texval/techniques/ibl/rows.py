@@ -16,12 +16,15 @@ SETTING_COLUMNS = (
 #: The error parts (the ``ibl`` entry's names, :data:`texval.techniques.ibl.metrics.PARTS`).
 PART_COLUMNS = tuple(Column(p, _F) for p in ("radiance_mae", "split_sum_error", "capture_error", "lod_error", "irradiance_error"))
 
-#: ``ibl.csv``: one row per receiver and setting (the receiver's ``ibl`` entry, flat), with the timings of its parts.
+#: ``ibl.csv``: one row per receiver and setting (the receiver's ``ibl`` entry, flat), with the timings of its parts;
+#: the last four columns are three.js's peer's (:func:`texval.techniques.ibl.metrics.three_entry`), empty for moderngl.
 IBL = RowSchema("ibl.csv", (
     *SETTING_COLUMNS, Column("status", required=True), Column("reason"), Column("receiver_pixels", _I),
     Column("reference_spp", _I), Column("reference_noise", _F), Column("significant_share", _F), *PART_COLUMNS,
     Column("capture_ms", _F), Column("prefilter_ms", _F), Column("lookup_ms", _F), Column("sh9_ms", _F),
-    Column("convolve_ms", _F), Column("lobe_ms", _F), Column("technique_ms", _F),
+    Column("convolve_ms", _F), Column("lobe_ms", _F), Column("main_pass_ms", _F), Column("technique_ms", _F),
+    Column("texval_split_sum_mae", _F), Column("multiscatter_mae", _F), Column("radiance_mae_without_multiscatter", _F),
+    Column("multiscatter_explained", _F),
 ))
 
 #: ``ibl_nv.csv``: one row per receiver, setting and N.V bin (the entry's ``by_nv`` table).

@@ -90,20 +90,22 @@ def units(technique, session) -> list[IblUnit]:
     d, rd = IblConfig(), ReflectionConfig()
     ia, ra = session.axes(IblConfig), session.axes(ReflectionConfig)
     methods = _axis(ra, "method", rd.method)
-    skipped = [m for m in methods if m not in CAPTURE_METHODS]
     backends = [b for b in session.backends if session.entry(b).supports(technique.name)]
     noted = session.resource(("ibl", "sweep_noted"), set)  # units() runs twice (check_sweep, then the sweep): one note each
     notes = [f"no units for --backend {b}: {session.entry(b).supports(technique.name).reason}" for b in session.backends
              if b not in backends]
-    if skipped and backends:
-        notes.append(f"--reflection {','.join(skipped)} left out of its units "
-                     f"({session.entry(backends[0]).supports(technique.name, skipped[0]).reason})")
+    for b in backends:
+        for m in methods:
+            sup = session.entry(b).supports(technique.name, m)
+            if not sup:
+                notes.append(f"--reflection {m} left out of the units of --backend {b} ({sup.reason})")
     for n in notes:
         if n not in noted:
             noted.add(n)
             log.warning("note: image-based lighting: %s", n)
     return [IblUnit(b, k, m, int(c), p, int(n), lod, irr, f)
-            for b in backends for k in receivers(session.scene) for m in methods if m in CAPTURE_METHODS
+            for b in backends for k in receivers(session.scene) for m in methods
+            if m in CAPTURE_METHODS and session.entry(b).supports(technique.name, m)
             for c in _axis(ra, "cube_resolution", rd.cube_resolution) for p in _axis(ra, "probe", rd.probe)
             for n in _axis(ia, "samples", d.samples) for lod in _axis(ia, "lod", d.lod)
             for irr in _axis(ia, "irradiance", d.irradiance) for f in _axis(ia, "filtered", d.filtered)]
@@ -170,13 +172,16 @@ def run_unit(session, unit: IblUnit, payload):
     from texval.rasterized.reflections import proxy_box
     from texval.techniques.base import UnitResult
     from texval.techniques.ibl.evaluate import material_reason, receiver_images
-    from texval.techniques.ibl.metrics import ibl_entry
+    import math
+    from dataclasses import replace
+
+    from texval.techniques.ibl.metrics import ibl_entry, three_entry, three_material_reason
     from texval.techniques.radiance import region
 
     scene = session.scene
     icfg, rcfg = unit.configs()
     mat = scene.material_of(scene.objects[unit.object])
-    why = material_reason(mat)
+    why = material_reason(mat) or (three_material_reason(mat) if unit.backend == "threejs" else None)
     if why is not None:
         entry = {"object": unit.object, "material": mat.name, "status": "unsupported", "reason": why}
         return UnitResult({"unit": unit.record(), "entry": entry, "row": _row(scene, unit, entry), "nv_rows": [], "image": None})
@@ -187,7 +192,13 @@ def run_unit(session, unit: IblUnit, payload):
     imgs.timing_ms["capture"] = ms
     rad = payload["rad"]
     mask = region(payload["ids"], gbuf[2], [unit.object])
-    entry = ibl_entry(scene, unit.object, imgs, rad, mask, icfg, rcfg)
+    if unit.backend == "threejs":
+        three = session.renderer("threejs").render_ibl(scene, rcfg, unit.object, math.sqrt(mat.roughness))
+        mask = mask & region(payload["ids"], three["object_id"], [unit.object])
+        entry = three_entry(scene, unit.object, imgs, three, rad, mask, icfg, rcfg)
+        imgs = replace(imgs, split=np.asarray(three["image"], np.float64))  # the image shows three's in the split sum's place
+    else:
+        entry = ibl_entry(scene, unit.object, imgs, rad, mask, icfg, rcfg)
     name = f"{unit.key()}.png"
     doc = {"unit": unit.record(), "entry": entry, "row": _row(scene, unit, entry),
            "nv_rows": [{**_setting(scene, unit, entry), **b} for b in entry["by_nv"]], "image": name}
@@ -211,10 +222,13 @@ def _row(scene, unit: IblUnit, entry: dict) -> dict:
 
     t = entry.get("timing_ms") or {}
     row = {**_setting(scene, unit, entry), "status": entry["status"], "reason": entry.get("reason"),
-           **{k: entry.get(k) for k in ("receiver_pixels", "reference_spp", "reference_noise", "significant_share", *PARTS)},
-           **{f"{k}_ms": t.get(k) for k in ("capture", "prefilter", "lookup", "sh9", "convolve", "lobe")}}
+           **{k: entry.get(k) for k in ("receiver_pixels", "reference_spp", "reference_noise", "significant_share", *PARTS,
+                                        "texval_split_sum_mae", "multiscatter_mae", "radiance_mae_without_multiscatter",
+                                        "multiscatter_explained")},
+           **{f"{k}_ms": t.get(k) for k in ("capture", "prefilter", "lookup", "sh9", "convolve", "lobe", "main_pass")}}
     if entry["status"] == "ok":
-        row["technique_ms"] = round(sum(t.get(k, 0.0) for k in ("capture", "prefilter", "lookup", unit.irradiance)), 3)
+        paid = ("capture", "prefilter", "main_pass") if unit.backend == "threejs" else ("capture", "prefilter", "lookup", unit.irradiance)
+        row["technique_ms"] = round(sum(t.get(k, 0.0) for k in paid), 3)
     return row
 
 

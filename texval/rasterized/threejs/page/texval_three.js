@@ -546,6 +546,68 @@ async function reflect( args ) {
 
 }
 
+// three's image-based lighting: a CubeCamera at the capture point renders the emissive
+// environment (the receiver hidden) into a float cube target, PMREMGenerator.fromCubemap
+// prefilters it, and the receiver is a MeshStandardMaterial with that envMap, white
+// (linear), metalness 1 (F0 = F90 = 1, so Schlick's Fresnel is 1) and roughness
+// args.roughness (three's perceptual roughness, sqrt of format 1's GGX alpha). No light,
+// no tone mapping: the receiver's colour is three's split sum plus its multiple-scattering term.
+async function ibl( args ) {
+
+	removeLights();
+	const R = args.resolution;
+	const rt = new THREE.WebGLCubeRenderTarget( R, {
+		type: THREE.FloatType, format: THREE.RGBAFormat, minFilter: THREE.LinearFilter, magFilter: THREE.LinearFilter, generateMipmaps: false,
+	} );
+	const cubeCam = new THREE.CubeCamera( args.near, args.far, rt );
+	cubeCam.position.set( ...args.capture );
+	cubeCam.updateMatrixWorld( true );
+	const pmrem = new THREE.PMREMGenerator( S.renderer );
+	const mat = new THREE.MeshStandardMaterial( { metalness: 1.0, roughness: args.roughness, side: THREE.FrontSide } );
+	mat.color.setRGB( 1, 1, 1, THREE.LinearSRGBColorSpace );
+	const gl = S.renderer.getContext();
+	let envRT = null;
+	const prepare = () => {
+
+		for ( const o of S.objects ) {
+
+			o.mesh.material = o.env;
+			o.mesh.visible = o.index !== args.receiver;
+
+		}
+		const t0 = performance.now();
+		cubeCam.update( S.renderer, S.scene );
+		gl.finish();
+		const t1 = performance.now();
+		if ( envRT !== null ) envRT.dispose();
+		envRT = pmrem.fromCubemap( rt.texture );
+		gl.finish();
+		const t2 = performance.now();
+		if ( mat.envMap === null ) mat.needsUpdate = true; // the program changes once: envMap or not
+		mat.envMap = envRT.texture;
+		for ( const o of S.objects ) {
+
+			o.mesh.visible = true;
+			o.mesh.material = o.index === args.receiver ? mat : o.env;
+
+		}
+		return [ t1 - t0, t2 - t1 ];
+
+	};
+	prepare();
+	renderTimed( true ); // compilation, not timed
+	const [ tCapture, tPrefilter ] = prepare();
+	const [ img, tMain ] = renderTimed( true );
+	for ( const o of S.objects ) o.mesh.material = o.pos;
+	mat.dispose();
+	envRT.dispose();
+	pmrem.dispose();
+	rt.dispose();
+	return { manifest: await postResults( 'ibl', { image: img } ),
+		timing: { capture_ms: tCapture, prefilter_ms: tPrefilter, main_pass_ms: tMain } };
+
+}
+
 window.addEventListener( 'error', ( e ) => S.console.push( String( e.message ) ) );
 
-window.texval = { setup, loadScene, gbuffer, visibility, shaded, reflect, ready: true, revision: THREE.REVISION };
+window.texval = { setup, loadScene, gbuffer, visibility, shaded, reflect, ibl, ready: true, revision: THREE.REVISION };
