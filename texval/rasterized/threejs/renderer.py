@@ -550,7 +550,7 @@ class ThreejsRenderer:
         -------
         dict
             ``image`` (H, W, 3) float32 linear, ``object_id`` (H, W),
-            ``capture`` (world point) and ``timing_ms`` (``capture``,
+            ``capture`` (world point), ``roughness`` (as the page got it) and ``timing_ms`` (``capture``,
             ``prefilter``, ``main_pass``, ``frame``).
         """
         from texval.rasterized.reflections import default_capture
@@ -567,5 +567,6 @@ class ThreejsRenderer:
                                              "receiver": int(receiver), "roughness": float(roughness)})
         t = rep["timing"]
         return {"image": _rgba(arr["image"], w, h)[..., :3].copy(), "object_id": object_id, "capture": capture,
+                "roughness": float(roughness),
                 "timing_ms": {"capture": float(t["capture_ms"]), "prefilter": float(t["prefilter_ms"]),
                               "main_pass": float(t["main_pass_ms"]), "frame": (time.perf_counter() - t_frame) * 1e3}}

@@ -184,7 +184,7 @@ def three_entry(scene, k: int, imgs, three, ref, mask, icfg, rcfg) -> dict:
         why = "no pixel of this receiver is seen by the reference, texval's and three's views"
         for key in ("texval_split_sum_mae", "multiscatter_mae", "radiance_mae_without_multiscatter", "multiscatter_explained"):
             e[key], e[f"{key}_reason"] = None, why
-    e["settings"]["three_roughness"] = float(np.sqrt(alpha))
+    e["settings"]["three_roughness"] = float(three["roughness"])  # what the page drew with
     e["texval_timing_ms"] = e["timing_ms"]
     e["timing_ms"] = {kk: round(float(vv), 3) for kk, vv in three["timing_ms"].items()}
     return _finite(e)
