@@ -96,3 +96,24 @@ def test_three_entries_and_unsupported_materials(tmp_path):
     assert e["settings"]["three_roughness"] == pytest.approx(np.sqrt(0.3))
     assert e["multiscatter_mae"] > 0 and e["radiance_mae"] > e["radiance_mae_without_multiscatter"]
     assert set(e["timing_ms"]) >= {"capture", "prefilter", "main_pass"}
+
+
+def test_the_sweep_crosses_the_backends(tmp_path, capsys, caplog):
+    """--backend moderngl,threejs: one row per backend; three's row is the peer's entry (its multiscatter term, its
+    capture + PMREM + main pass time), and --reflection box is left out of three's units (a note line)."""
+    from texval.cli import main
+    from texval.techniques.ibl.rows import IBL
+
+    furnace(tmp_path, 0.6, res=24)
+    out = tmp_path / "sw"
+    rc = main(["sweep", str(tmp_path / "furnace_0.6.toml"), "--out", str(out), "--backend", "moderngl,threejs", "--reflection",
+               "cube,box", "--cube-resolution", "16", "--ibl-samples", "8", "--reference-spp", "64", "--quiet"])
+    err = capsys.readouterr().err
+    assert rc == 0, err
+    rows = {(r["backend"], r["method"]): r for r in IBL.read(out / IBL.file)}
+    assert set(rows) == {("moderngl", "cube"), ("moderngl", "box"), ("threejs", "cube")}
+    assert "--reflection box left out of the units of --backend threejs" in caplog.text
+    three, mine = rows[("threejs", "cube")], rows[("moderngl", "cube")]
+    assert three["multiscatter_mae"] > 0 and mine["multiscatter_mae"] is None
+    assert three["radiance_mae"] > mine["radiance_mae"] and three["technique_ms"] > 0 and three["main_pass_ms"] > 0
+    assert three["capture_error"] == mine["capture_error"]  # texval's lobe over texval's capture, in both
