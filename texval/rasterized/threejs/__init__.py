@@ -33,7 +33,7 @@ AREA_REASON = "three.js r187 has no shadows from area lights (RectAreaLight cast
 CAPABILITIES = Capabilities(
     "three.js",
     lights=("spot", "directional", "point"),
-    maps=("shadow-2d", "shadow-cube"),
+    maps=("shadow-2d", "shadow-cube", "ibl-prefilter"),  # ibl-prefilter: three's PMREMGenerator
     filters=SHADOW_TYPES,
     reflections=("cube",),
     missing={
@@ -47,8 +47,6 @@ CAPABILITIES = Capabilities(
                              "the comparison would measure the BRDF, not the map",
         ("map", "light-map"): "not implemented for threejs: three's MeshLambertMaterial.lightMap could take texval's Mitsuba "
                               "bake, but only the moderngl pass reads the bake",
-        ("map", "ibl-prefilter"): "not implemented for threejs: texval's image-based lighting prefilters its own cube maps, "
-                                  "which only the moderngl pass reads (three's PMREMGenerator is another filter)",
         **{("reflection", m): why for m, why in REFLECTION_UNSUPPORTED.items()},
     },
     conflicts=((frozenset({("map", "shadow-cube"), ("filter", "vsm")}), POINT_VSM_REASON),),

@@ -11,20 +11,30 @@ directional albedo), the exact lobe integral over the capture
 reference (Mitsuba's ``direct`` integrator: with emissive surfaces as the
 only light, exactly the receivers' radiance from their surroundings, noise
 aware, its spp chosen as for the radiance techniques, :mod:`texval.techniques.radiance`),
-and the error is split into parts: :mod:`.metrics`.
+and the error is split into parts: :mod:`.metrics`. ``--ibl-filtered on``
+reads the prefiltering's samples from box-filtered mips of the capture
+(filtered importance sampling, :func:`texval.techniques.ibl.cube.prefilter_dirs`).
+``texval sweep`` crosses the capture's and the prefiltering's axes per
+receiver and writes ``ibl.csv`` and ``ibl_nv.csv`` (:mod:`.sweep`,
+schemas in :mod:`.rows`, report section in :mod:`.report`).
 
 Where the line is drawn: scenes with point, spot, directional or area
 lights have their receivers ``unsupported`` (the direct light of those
 lights is the shading techniques'; lit surroundings are not measured yet),
 and so do ``--reflection sphere`` (a sphere map is made for mirrors, not
 prefiltered), texture-mapped receivers, scenes with opacity maps and
-backends other than moderngl.
+backends other than moderngl and three.js. With ``--backend threejs`` the
+receivers of specular weight 1 are drawn by three.js's ``PMREMGenerator``
+and ``MeshStandardMaterial`` at metalness 1 (the others ``unsupported``),
+graded beside texval's own images of its own capture:
+:func:`texval.techniques.ibl.metrics.three_entry`.
 """
 
 from __future__ import annotations
 
 from texval.techniques.base import BenchCase, Contribution, TechniqueBase
 from texval.techniques.ibl.config import IblConfig, requirement
+from texval.techniques.radiance import RadianceConfig
 from texval.techniques.reflection_map.config import ReflectionConfig
 
 
@@ -32,9 +42,10 @@ class ImageBasedLighting(TechniqueBase):
     name = "ibl"
     title = "Image-based lighting"
     result_key = "ibl"
-    configs = (IblConfig, ReflectionConfig)
+    configs = (IblConfig, ReflectionConfig, RadianceConfig)
     entry_id = "object"
     entry_label = "object"
+    sweep_csv = "ibl.csv"
     absent = "no glossy or diffuse receiver with emissive surroundings"
     bench_tolerances = {"radiance_mae": {"abs": 1e-3, "rel": 0.25}, "split_sum_error": {"abs": 1e-3, "rel": 0.25}}
 
@@ -89,16 +100,19 @@ class ImageBasedLighting(TechniqueBase):
     def prepare(self, session) -> None:
         if self.unsupported_reason(session) is not None:
             return
-        from texval.techniques.radiance import region, shared
+        from texval.techniques.radiance import shared
 
         items = self._images(session)
+        three = self._three(session) if session.backend == "threejs" else {}
         ref = session.reference(shaded=False)
         sh = shared(session)
         for k, imgs in items.items():
-            if imgs is None:
+            if imgs is None or isinstance(three.get(k), str):
                 continue
             test = imgs.lobe if session.config(IblConfig).mode == "lobe" else imgs.split
-            sh.register(f"{self.name}/{k}", test, region(ref.object_id, self._ids(session), [k]))
+            if k in three:
+                test = three[k]["image"]
+            sh.register(f"{self.name}/{k}", test, self._mask(session, ref, k, three))
 
     @staticmethod
     def _key(session) -> tuple:
@@ -106,6 +120,34 @@ class ImageBasedLighting(TechniqueBase):
 
     def _ids(self, session):
         return session.resource(("ibl", "gbuffer", self._key(session)), lambda: None)[2]
+
+    def _mask(self, session, ref, k: int, three: dict):
+        """The receiver's scored pixels: seen as ``k`` by the reference and texval's view (and three's, for its peer)."""
+        from texval.techniques.radiance import region
+
+        mask = region(ref.object_id, self._ids(session), [k])
+        if isinstance(three.get(k), dict):
+            mask = mask & region(ref.object_id, three[k]["object_id"], [k])
+        return mask
+
+    def _three(self, session) -> dict:
+        """Per receiver: three.js's peer (:meth:`texval.rasterized.threejs.renderer.ThreejsRenderer.render_ibl`'s dict),
+        or the reason it cannot draw the receiver's material."""
+        def make():
+            import math
+
+            from texval.techniques.ibl.evaluate import material_reason, receivers
+            from texval.techniques.ibl.metrics import three_material_reason
+
+            scene, rcfg = session.scene, session.config(ReflectionConfig)
+            out = {}
+            for k in receivers(scene):
+                mat = scene.material_of(scene.objects[k])
+                why = material_reason(mat) or three_material_reason(mat)
+                out[k] = why if why is not None else session.renderer("threejs").render_ibl(scene, rcfg, k, math.sqrt(mat.roughness))
+            return out
+
+        return session.resource(("ibl", "three", self._key(session)), make)
 
     def _images(self, session) -> dict:
         """Per receiver: its :class:`~texval.techniques.ibl.evaluate.ReceiverImages` (None: unsupported material)."""
@@ -140,24 +182,30 @@ class ImageBasedLighting(TechniqueBase):
         if reason is not None:
             return self.unsupported(session, reason)
         from texval.techniques.ibl.evaluate import material_reason
-        from texval.techniques.ibl.metrics import ibl_entry
-        from texval.techniques.radiance import region, shared
+        from texval.techniques.ibl.metrics import ibl_entry, three_entry
+        from texval.techniques.radiance import shared
 
         scene = session.scene
         icfg, rcfg = session.config(IblConfig), session.config(ReflectionConfig)
         items = self._images(session)
+        three = self._three(session) if session.backend == "threejs" else {}
         sh = shared(session)
         rad = sh.reference()
         ref = session.reference(shaded=False)
         entries = []
         for k, imgs in items.items():
             mat = scene.material_of(scene.objects[k])
-            if imgs is None:
-                entries.append({"object": k, "material": mat.name, "status": "unsupported", "reason": material_reason(mat)})
+            why = material_reason(mat) if imgs is None else three.get(k) if isinstance(three.get(k), str) else None
+            if why is not None:
+                entries.append({"object": k, "material": mat.name, "status": "unsupported", "reason": why})
                 continue
-            mask = region(ref.object_id, self._ids(session), [k])
-            entries.append(ibl_entry(scene, k, imgs, rad, mask, icfg, rcfg))
-        session.say(f"ibl: {len(entries)} receiver(s), {icfg.mode}, cube maps of {rcfg.cube_resolution} texels, "
+            mask = self._mask(session, ref, k, three)
+            if k in three:
+                entries.append(three_entry(scene, k, imgs, three[k], rad, mask, icfg, rcfg))
+            else:
+                entries.append(ibl_entry(scene, k, imgs, rad, mask, icfg, rcfg))
+        peer = "three.js PMREMGenerator + MeshStandardMaterial (metalness 1), " if three else ""
+        session.say(f"ibl: {len(entries)} receiver(s), {peer}{icfg.mode}, cube maps of {rcfg.cube_resolution} texels, "
                     f"{icfg.samples} samples, lod {icfg.lod}, irradiance {icfg.irradiance}")
 
         def write(d, result):
@@ -173,12 +221,59 @@ class ImageBasedLighting(TechniqueBase):
                     img = getattr(imgs, tag)
                     write_exr(d / f"ibl_{tag}_O{k}.exr", img, {**attrs, "image": f"ibl {tag} radiance of object {k}"})
                     write_png(d / f"ibl_{tag}_O{k}.png", preview(img, exposure=ex))
-                mask = region(ref.object_id, self._ids(session), [k])
-                heat, vmax = error_heat(rad.mean, imgs.split, mask)
+                if isinstance(three.get(k), str):
+                    continue
+                mask = self._mask(session, ref, k, three)
+                test = imgs.split
+                if k in three:
+                    test = three[k]["image"]
+                    write_exr(d / f"ibl_threejs_O{k}.exr", test, {**attrs, "image": f"three.js PMREM radiance of object {k}"})
+                    write_png(d / f"ibl_threejs_O{k}.png", preview(test, exposure=ex))
+                heat, vmax = error_heat(rad.mean, test, mask)
                 write_png(d / f"ibl_error_O{k}.png", with_colorbar(heat, vmax, RADIANCE_ERROR_LABEL))
 
         return Contribution(entries={"ibl": entries}, settings={"ibl": {**icfg.to_dict(), **rcfg.to_dict()}},
                             timing_ms=sh.timing(), write=write)
+
+    # -- sweep (texval.techniques.ibl.sweep) -------------------------------------------
+    def check_sweep(self, session) -> None:
+        from texval.techniques.ibl.sweep import check
+
+        if self.unsupported_reason(session) is None:
+            check(session, self.units(session))
+
+    def units(self, session) -> list:
+        from texval.techniques.ibl.sweep import units
+
+        return units(self, session)
+
+    def depends(self, session, unit) -> dict:
+        from texval.techniques.ibl.sweep import depends
+
+        return depends(session, unit)
+
+    def payloads(self, session, units) -> dict:
+        from texval.techniques.ibl.sweep import payloads
+
+        return payloads(session, units)
+
+    def run_unit(self, session, unit, payload):
+        from texval.techniques.ibl.sweep import run_unit
+
+        return run_unit(session, unit, payload)
+
+    def sweep_files(self, session, units) -> list:
+        return ["ibl.csv", "ibl_nv.csv", "images/ibl_index.json"] if units else []
+
+    def write_outputs(self, session, store, units) -> None:
+        from texval.techniques.ibl.sweep import write_outputs
+
+        write_outputs(store, units)
+
+    def sweep_section(self, out_dir, page) -> str:
+        from texval.techniques.ibl.report import sweep_section
+
+        return sweep_section(out_dir)
 
     # -- bench ---------------------------------------------------------------------
     def bench_cases(self) -> list:

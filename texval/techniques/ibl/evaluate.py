@@ -22,7 +22,8 @@ interpolated normals and view vectors at the pixel centres):
     (1 - s) albedo / pi E_convolve(n) + s times the exact lobe integral over
     the capture at the pixel's own v (:func:`texval.techniques.ibl.cube.lobe_integral`).
 ``sh9`` / ``convolve``
-    the diffuse part's two irradiances (``irradiance_error``).
+    the diffuse part's two irradiances (``irradiance_error``);
+    ``convolve_irradiance`` is E(n) itself (three.js's multiple-scattering term).
 
 Pixels whose interpolated normal faces away from the viewer are black in
 all of them, as in Mitsuba (its diffuse and rough-conductor BSDFs are
@@ -73,19 +74,20 @@ class ReceiverImages:
     sh9: np.ndarray
     convolve: np.ndarray
     capture: np.ndarray
+    convolve_irradiance: np.ndarray | None = None
     diffuse_weight: float = 1.0
     timing_ms: dict = field(default_factory=dict)
 
 
 def _lookup_fn(source, points, rcfg, capture, box):
-    """Radiance along world directions from each point: the plain cube, or box-projected from ``points``."""
-    from texval.techniques.ibl.cube import sample
+    """``lookup(d, lod)`` of radiance along world directions from each point: the plain cube, or box-projected from ``points``."""
+    from texval.techniques.ibl.cube import source_lookup
 
     if rcfg.method != "box":
-        return lambda d: sample(source, d)
+        return source_lookup(source)
     from texval.rasterized.envmap import box_projected_direction
 
-    return lambda d: sample(source, box_projected_direction(points, d, capture, box[0], box[1]))
+    return source_lookup(source, lambda d: box_projected_direction(points, d, capture, box[0], box[1]))
 
 
 def receiver_images(scene, k: int, faces: np.ndarray, gbuf, icfg, rcfg, capture, box=None, *, dfg=None) -> ReceiverImages:
@@ -128,7 +130,8 @@ def receiver_images(scene, k: int, faces: np.ndarray, gbuf, icfg, rcfg, capture,
         r = 2.0 * mu[:, None] * n - v
         rl = r if rcfg.method != "box" else box_direction(pw, r, capture, box)
         t0 = time.perf_counter()
-        chain = C.prefiltered_chain(faces, icfg.samples, icfg.lod)
+        filtered = icfg.filtered == "on"
+        chain = C.prefiltered_chain(faces, icfg.samples, icfg.lod, filtered=filtered)
         timing["prefilter"] = (time.perf_counter() - t0) * 1e3
         table = dfg_table() if dfg is None else dfg
         d = dfg_lookup(table, mu, alpha)[:, None]
@@ -136,7 +139,7 @@ def receiver_images(scene, k: int, faces: np.ndarray, gbuf, icfg, rcfg, capture,
         pref = C.chain_lookup(chain, rl, C.lod_of_alpha(alpha, len(chain) - 1, icfg.lod))
         timing["lookup"] = (time.perf_counter() - t0) * 1e3
         split_px = split_px + s * pref * d
-        exact = C.prefilter_dirs(faces, r, alpha, icfg.samples, lookup=look)
+        exact = C.prefilter_dirs(faces, r, alpha, icfg.samples, lookup=look, filtered=filtered)
         exact_px = diffuse * e_sel + s * exact * d
         t0 = time.perf_counter()
         lobe_px = lobe_px + s * C.lobe_integral(faces, n, v, alpha, icfg.samples, lookup=look)
@@ -153,7 +156,7 @@ def receiver_images(scene, k: int, faces: np.ndarray, gbuf, icfg, rcfg, capture,
     return ReceiverImages(object=k, pixels=sel, nv=nv, split=full(split_px),
                           exact_prefilter=full(exact_px) if exact_px is not None else None,
                           lobe=full(lobe_px), sh9=full(diffuse * sh), convolve=full(diffuse * cv),
-                          capture=np.asarray(capture, np.float64), diffuse_weight=float(np.max(diffuse)), timing_ms=timing)
+                          capture=np.asarray(capture, np.float64), convolve_irradiance=full(cv), diffuse_weight=float(np.max(diffuse)), timing_ms=timing)
 
 
 def box_direction(points, r, capture, box):
