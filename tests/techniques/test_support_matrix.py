@@ -2,7 +2,9 @@
 
 :data:`EXPECTED` is the matrix the hand-written per-technique support tables
 gave (yes or no per technique x backend x variant), copied from their
-``texval techniques`` output: the computed matrix must keep every row.
+``texval techniques`` output: the computed matrix must keep every row. The
+one row added since is three.js's image-based lighting of a cube capture
+(its PMREMGenerator is the prefilter).
 """
 
 from __future__ import annotations
@@ -26,7 +28,9 @@ EXPECTED = {
     ("ibl", "moderngl", "cube"): "yes",
     ("ibl", "moderngl", "sphere"): "no",
     ("ibl", "pyrender", "all"): "no",
-    ("ibl", "threejs", "all"): "no",
+    ("ibl", "threejs", "box"): "no",
+    ("ibl", "threejs", "cube"): "yes",  # three's PMREMGenerator prefilters the capture
+    ("ibl", "threejs", "sphere"): "no",
     ("light_map", "babylon", "all"): "no",
     ("light_map", "moderngl", "all"): "yes",
     ("light_map", "pyrender", "all"): "no",
