@@ -21,6 +21,7 @@ nav:
   - Home: index.md
   - Quick start: quickstart.md
   - Commands: commands.md
+  - Reports and the image viewer: reports.md
   - Contracts:
       - Scene format: scene-format.md
       - Results contract: results-contract.md

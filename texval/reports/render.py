@@ -55,8 +55,18 @@ def safe(html: str):
 
 
 def page(title: str, parts: list, *, script: bool = False) -> str:
-    """A whole self-contained page: the head with the kit's CSS, ``parts`` (empty ones skipped), optionally its script."""
+    """A whole self-contained page: the head with the kit's CSS, ``parts`` (empty ones skipped), optionally its script.
+
+    A page with an image viewer (a part holding ``class="tv-viewer"``, :func:`texval.reports.viewer.block`) gets
+    the viewer's script and style sheet inlined, whatever ``script`` says."""
     from texval.kit.html import CSS, SCRIPT
 
-    return render("page.html.j2", title=title, css=safe(CSS), parts=[safe(p) for p in parts if p],
-                  script=safe(SCRIPT) if script else "") + "\n"
+    parts = [p for p in parts if p]
+    viewer_js = viewer_css = ""
+    if any('class="tv-viewer"' in str(p) for p in parts):
+        from texval.reports.viewer import assets, dedupe
+
+        viewer_js, viewer_css = assets()
+        parts = dedupe(parts)
+    return render("page.html.j2", title=title, css=safe(CSS + viewer_css), parts=[safe(p) for p in parts],
+                  script=safe(SCRIPT) if script else "", viewer=safe(viewer_js)) + "\n"

@@ -7,7 +7,9 @@ technique the reference, the raster, the error heat map (with its colour
 bar) and the significant pixels; for opacity maps the shadow with
 ``--shadow-alpha off`` beside ``on``; for light maps the baked maps.
 The light maps' sweep section is :mod:`texval.techniques.light_map.report`.
-Images are embedded (data URIs), so a report is one file.
+Images are embedded (data URIs), so a report is one file. Above them, an image
+viewer of the float data (:func:`radiance_viewer`): the reference and the
+raster radiance under an exposure and a tone map, and the error.
 """
 
 from __future__ import annotations
@@ -59,9 +61,43 @@ def technique_section(out: Path, e: dict, result: dict) -> str:
         _fig(out / f"{t}_error.png", f"|error| over the scored pixels (magma, 0 to {_g(e.get('error_scale'))} W/(m² sr))"),
         _fig(out / f"{t}_significant.png", "significant pixels (red) given the reference's noise"),
     ]
+    ctx["viewer"] = radiance_viewer(out, t, e, result["backend"])
     if t == "opacity_map":
         ctx.update(_opacity_parts(out, e))
     if t == "lightmap":
         ctx["texels"] = ", ".join(f"{w}x{h}" for w, h in e["texels"])
         ctx["lightmap_figs"] = [_fig(out / f"lightmap_O{k}.png", f"baked irradiance, object {k}") for k in e["objects"]]
     return render("radiance_compare.html.j2", **ctx)
+
+
+def radiance_viewer(out: Path, t: str, e: dict, backend: str):
+    """The viewer of one technique's radiance (:mod:`texval.reports.viewer`): 1 the reference, 2 the raster (HDR,
+    from ``radiance_reference.exr`` and ``{t}_raster.exr``), 3 the mean |error| of linear RGB (magma, 0 to the
+    heat map's ``error_scale``); ``""`` when an EXR is missing or they differ in size."""
+    import numpy as np
+
+    from texval.kit.images import RADIANCE_ERROR_LABEL, exposure, read_exr
+    from texval.reports.viewer import ViewerData, block
+
+    try:
+        ref, ras = read_exr(out / "radiance_reference.exr")[0], read_exr(out / f"{t}_raster.exr")[0]
+    except OSError:
+        return ""
+    if ref.shape != ras.shape:
+        return ""
+    h, w = ref.shape[:2]
+    v = ViewerData(id=f"tv-{t}", title=f"{TITLES.get(t, t)}, {backend}", width=w, height=h)
+    v.exposure = float(exposure(ref))
+    v.add("ref", ref)
+    v.add("ras", ras)
+    err = np.abs(ras[..., :3] - ref[..., :3]).mean(axis=2)
+    v.add("error", np.where(np.isfinite(err), err, np.nan))
+    scale = e.get("error_scale")
+    v.images = [{"label": "reference", "kind": "hdr", "data": "ref", "exposure": v.exposure},
+                {"label": f"raster ({backend})", "kind": "hdr", "data": "ras", "exposure": v.exposure},
+                {"label": "|error|", "kind": "heat", "data": "error", "range": float(scale) if scale else 1.0,
+                 "unit": RADIANCE_ERROR_LABEL + " (every pixel; the PNG greys those not scored)"}]
+    v.readout = [{"label": "reference, linear RGB W/(m² sr)", "data": "ref"},
+                 {"label": f"raster ({backend}), linear RGB", "data": "ras"},
+                 {"label": "mean |error| of RGB", "data": "error"}]
+    return block(v)

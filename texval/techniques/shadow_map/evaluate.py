@@ -28,6 +28,7 @@ from texval.errors import TexvalError
 from texval.kit.images import exposure, overlay, preview, read_input_image, write_exr, write_png
 from texval.results import Frame, LightFrame
 from texval.scenes.export import SCORE_INPUT
+from texval.techniques.shadow_map.viewer import write_pixels
 
 #: How ``texval score`` reads a visibility image, and what ``texval export``'s README.txt asks an engine to write
 #: (one text, :data:`texval.scenes.export.SCORE_INPUT`). It is how ``compare`` scores its own rasterizer (NaN, no
@@ -137,6 +138,7 @@ def write_outputs(out: Path, scene, result: dict, ref, ras) -> list[Path]:
         masks = error_masks(rl.visibility > 0.5, np.where(np.isnan(tl.visibility), 1.0, tl.visibility), mask=rl.receivers)
         base = ref.shaded if ref.shaded is not None else rl.visibility
         written.append(write_png(out / f"overlay_L{i}.png", overlay(base, masks["acne"], masks["leak"], exposure=ex)))
+        written.append(write_pixels(out, scene, ref, i, masks))  # what each pixel is, for the report's viewer
         if "cascade_index" in tl.extra:
             written.append(write_png(out / f"cascade_index_L{i}.png", cascade_index_rgb8(tl.extra["cascade_index"], rl.receivers)))
     return written

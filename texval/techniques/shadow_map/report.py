@@ -765,4 +765,15 @@ def compare_section(out: Path, result: dict) -> str:
     s = result["settings"]
     settings = {k: s.get(k) for k in ("resolution", "filter", "bias", "slope_bias", "normal_offset", "depth_format")}
     return render("shadow_compare.html.j2", external=result["backend"] == EXTERNAL, files=files, s=settings, rows=rows,
-                  figures=_compare_figures(out, result, lights, area), engines=safe(compare_engine_section(out, lights)))
+                  figures=_compare_figures(out, result, lights, area), engines=safe(compare_engine_section(out, lights)),
+                  viewer=_compare_viewers(out, result, lights))
+
+
+def _compare_viewers(out: Path, result: dict, lights: list[dict]):
+    """The image viewer of each scored light (:mod:`texval.techniques.shadow_map.viewer`), the shaded images held once."""
+    from texval.reports.viewer import block
+    from texval.techniques.shadow_map.viewer import compare_viewer
+
+    shared: dict = {}
+    views = [compare_viewer(Path(out), e, backend=result["backend"], shared=shared) for e in lights]
+    return block(views) if any(v is not None for v in views) else ""

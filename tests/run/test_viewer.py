@@ -1,0 +1,219 @@
+"""The reports' image viewer in real Chromium (Playwright with the system Chromium), opened from disk.
+
+The expectations come from the files ``texval compare --out`` writes, read here with OpenImageIO and PIL (the
+visibility EXRs, the 8-bit overlay PNG), never from the page's own data: an acne pixel is one that is lit in
+``reference_visibility_L0.exr``, shadowed in ``raster_visibility_L0.exr`` and red in ``overlay_L0.png``.
+"""
+
+from __future__ import annotations
+
+import shutil
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+TEXVAL = [sys.executable, "-m", "texval"]
+
+
+@pytest.fixture(scope="module")
+def browser():
+    chromium = shutil.which("chromium")
+    if chromium is None:
+        pytest.skip("chromium not installed (setup.sh installs the Debian package)")
+    from playwright.sync_api import sync_playwright
+
+    with sync_playwright() as pw:
+        b = pw.chromium.launch(executable_path=chromium, headless=True)
+        yield b
+        b.close()
+
+
+@pytest.fixture(scope="module")
+def compare_dir(tmp_path_factory):
+    out = tmp_path_factory.mktemp("viewer") / "sc"
+    p = subprocess.run([*TEXVAL, "compare", "spot_cube", "--out", str(out)], capture_output=True, text=True, timeout=600)
+    assert p.returncode == 0, p.stderr[-3000:]
+    return out
+
+
+def open_page(browser, path):
+    """A page on ``path`` with every console error and page error collected in ``page.errors``."""
+    page = browser.new_page(viewport={"width": 1400, "height": 1000}, device_scale_factor=1)
+    page.errors = []
+    page.on("console", lambda m: page.errors.append(f"console {m.type}: {m.text}") if m.type == "error" else None)
+    page.on("pageerror", lambda e: page.errors.append(f"page error: {e}"))
+    page.goto(path.resolve().as_uri())
+    page.wait_for_function("document.body.dataset.viewersReady !== undefined || !document.querySelector('.tv-viewer')",
+                           timeout=20000)
+    return page
+
+
+def images_ok(page) -> tuple[int, int]:
+    return tuple(page.evaluate("(() => { const a = Array.from(document.images);"
+                               " return [a.filter(i => i.complete && i.naturalWidth > 0).length, a.length]; })()"))
+
+
+def canvas_rgba(page, sel="#tv-shadow-L0 canvas.tv-canvas") -> np.ndarray:
+    """The canvas' pixels (its backing store, PNG through ``toDataURL``: lossless)."""
+    import base64
+    import io
+
+    from PIL import Image
+
+    url = page.evaluate(f"document.querySelector({sel!r}).toDataURL('image/png')")
+    return np.asarray(Image.open(io.BytesIO(base64.b64decode(url.split(",", 1)[1]))).convert("RGBA"))
+
+
+def known_acne(out):
+    """An acne pixel (i, j) from the result files, and the arrays: V*, V (EXR) and the overlay (PNG)."""
+    from PIL import Image
+
+    from texval.kit.images import read_exr
+
+    vs = read_exr(out / "reference_visibility_L0.exr")[0][..., 0]
+    v = read_exr(out / "raster_visibility_L0.exr")[0][..., 0]
+    ov = np.asarray(Image.open(out / "overlay_L0.png").convert("RGB"))
+    red = (ov[..., 0] == 255) & (ov[..., 1] == 0) & (ov[..., 2] == 0)
+    cand = np.argwhere(red & (vs == 1.0) & (v < 0.5))
+    assert len(cand) > 0, "spot_cube at the default bias has acne (acne_rate > 0)"
+    j, i = cand[len(cand) // 2]
+    return int(i), int(j), vs, v
+
+
+def point_at(page, i, j):
+    """Move the mouse onto the centre of image pixel (i, j) at the whole-image zoom (the image centred, fitted)."""
+    box = page.locator("#tv-shadow-L0 canvas.tv-canvas").bounding_box()
+    w, h = page.evaluate("(() => { const c = document.querySelector('#tv-shadow-L0 canvas.tv-canvas'); return [c.width, c.height]; })()")
+    z = min(w / 512, h / 512)
+    ox, oy = round(w / 2 - 256 * z), round(h / 2 - 256 * z)
+    # Chromium's mouse events carry whole CSS pixels: the whole pixel nearest the centre (z > 1: inside the pixel)
+    page.mouse.move(round(box["x"] + ox + (i + 0.5) * z), round(box["y"] + oy + (j + 0.5) * z))
+
+
+def srgb8(x):
+    """The sRGB encoding of linear values in [0, 1], 8 bits (IEC 61966-2-1)."""
+    x = np.clip(np.asarray(x, np.float64), 0, 1)
+    return np.round(255 * np.where(x <= 0.0031308, 12.92 * x, 1.055 * x ** (1 / 2.4) - 0.055)).astype(int)
+
+
+def assert_blocks_of_32(canvas, image, i, j, background=32):
+    """``canvas`` (H, W) grey shows ``image`` at 32 screen pixels per image pixel, pixel (i, j) in the block at the
+    centre: the block's corner is searched, then every canvas pixel must be the sRGB of its image pixel."""
+    h, w = canvas.shape
+    ih, iw = image.shape
+    grey = srgb8(image)
+
+    def predicted(s, n, along, centre):  # image index of each screen position, the block at `centre` starting at s
+        return centre + np.floor((np.arange(n) - s) / 32).astype(int)
+
+    def best(n, centre, line, pick):
+        scores = []
+        for s in range(n // 2 - 31, n // 2 + 1):
+            k = predicted(s, n, None, centre)
+            inside = (k >= 0) & (k < (iw if pick == "x" else ih))
+            want = np.full(n, background)
+            want[inside] = grey[j, k[inside]] if pick == "x" else grey[k[inside], i]
+            scores.append(((want == line).sum(), s))
+        return max(scores)
+
+    (_, sx), (_, sy) = best(w, i, canvas[h // 2], "x"), best(h, j, canvas[:, w // 2], "y")
+    cols, rows = predicted(sx, w, None, i), predicted(sy, h, None, j)
+    want = np.full((h, w), background)
+    ok = ((cols >= 0) & (cols < iw))[None, :] & ((rows >= 0) & (rows < ih))[:, None]
+    want[ok] = grey[np.clip(rows, 0, ih - 1)[:, None], np.clip(cols, 0, iw - 1)[None, :]][ok]
+    assert np.array_equal(canvas, want), f"{(canvas != want).sum()} of {canvas.size} screen pixels differ"
+    assert len(np.unique(grey[np.clip(rows, 0, ih - 1)][:, np.clip(cols, 0, iw - 1)])) > 1  # not a flat patch
+
+
+def readout(page) -> dict:
+    rows = page.evaluate("Array.from(document.querySelectorAll('#tv-shadow-L0 .tv-readout tr'))"
+                         ".map(r => [r.cells[0].innerText, r.cells[1].innerText])")
+    return dict(rows)
+
+
+def test_compare_report_viewer_reads_out_the_acne_pixel_flips_and_zooms(browser, compare_dir):
+    page = open_page(browser, compare_dir / "report.html")
+    try:
+        assert page.evaluate("document.body.dataset.viewersReady") == "1"
+        ok, n = images_ok(page)
+        assert n >= 3 and ok == n  # the static figures are there too
+        i, j, vs, v = known_acne(compare_dir)
+        page.locator("#tv-shadow-L0").scroll_into_view_if_needed()
+        point_at(page, i, j)
+        r = readout(page)
+        assert r["pixel (i, j)"] == f"({i}, {j})"
+        assert r["class"].startswith("acne")
+        assert r["V* (reference visibility)"] == "1" and float(r["V (test visibility)"]) == pytest.approx(float(v[j, i]), abs=1e-3)
+        assert float(r["error V - V*"]) == pytest.approx(float(v[j, i] - vs[j, i]), abs=1e-3)
+        assert r["receiver"] == "yes"
+        from texval.kit.images import read_exr
+
+        rgb = read_exr(compare_dir / "reference_shaded.exr")[0][j, i]
+        shown = [float(x) for x in r["reference, linear RGB W/(m² sr)"].split(", ")]
+        assert shown == pytest.approx([float(x) for x in rgb], rel=2e-3, abs=1e-6)  # half floats, printed to 4 digits
+        # the distance the page computes from the boundary mask is scipy's exact transform (written beside it)
+        dist = np.load(compare_dir / "pixels_L0.npz")["edge_distance_px"][j, i]
+        assert float(r["class"].split(", ")[1].split(" px")[0]) == pytest.approx(float(dist), rel=1e-3)
+
+        # flip: choose V* then V, Space goes back to V*: the canvas changes and comes back
+        page.keyboard.press("4")
+        a = canvas_rgba(page)
+        page.keyboard.press("5")
+        b = canvas_rgba(page)
+        assert (a != b).any(axis=2).sum() > 100
+        page.keyboard.press(" ")
+        assert page.locator("#tv-shadow-L0").get_attribute("data-image") == "4"
+        assert np.array_equal(canvas_rgba(page), a)
+
+        # zoom to 32x on an acne pixel (the next-acne key centres it) and show V: the canvas is V read from the
+        # EXR, each image pixel a 32 x 32 block of screen pixels (nearest neighbour), at the right place
+        page.keyboard.press("a")
+        i, j = map(int, readout(page)["pixel (i, j)"].strip("()").split(", "))
+        page.keyboard.press("5")
+        page.keyboard.press("Escape")  # unpinned: no frame drawn around the pixel
+        page.locator("#tv-shadow-L0 select.tv-zoom").select_option("32")
+        assert page.locator("#tv-shadow-L0").get_attribute("data-zoom") == "32"
+        c = canvas_rgba(page)[..., 0].astype(int)
+        assert_blocks_of_32(c, v, i, j)
+        assert page.errors == []
+    finally:
+        page.close()
+
+
+def test_next_acne_key_steps_through_the_acne_pixels(browser, compare_dir):
+    page = open_page(browser, compare_dir / "report.html")
+    try:
+        from texval.kit.images import read_exr
+
+        vs = read_exr(compare_dir / "reference_visibility_L0.exr")[0][..., 0]
+        v = read_exr(compare_dir / "raster_visibility_L0.exr")[0][..., 0]
+        page.locator("#tv-shadow-L0").hover()
+        seen = set()
+        for _ in range(3):
+            page.keyboard.press("a")
+            r = readout(page)
+            i, j = map(int, r["pixel (i, j)"].strip("()").split(", "))
+            assert r["class"].startswith("acne") and vs[j, i] == 1.0 and v[j, i] < 0.5
+            seen.add((i, j))
+        assert len(seen) == 3
+        page.keyboard.press("l")
+        r = readout(page)
+        i, j = map(int, r["pixel (i, j)"].strip("()").split(", "))
+        assert r["class"].startswith("leak") and vs[j, i] == 0.0 and v[j, i] >= 0.5
+        assert page.errors == []
+    finally:
+        page.close()
+
+
+def test_half_float_blocks_round_trip():
+    from texval.reports.viewer import decode, encode
+
+    x = np.array([[0.0, 1.0, -2.5, np.nan], [1e-5, 7e4, -7e4, 0.333]], np.float32)
+    y = decode(encode(x, "f2"), "f2", x.shape)
+    assert y.dtype == np.float16
+    assert np.isnan(y[0, 3]) and y[1, 1] == 65504 and y[1, 2] == -65504  # beyond the half range: clamped, not inf
+    assert np.allclose(y[~np.isnan(x)][[0, 1, 2, 3, 6]], x[~np.isnan(x)][[0, 1, 2, 3, 6]], rtol=1e-3)
+    m = (np.arange(12).reshape(3, 4) % 3).astype(np.int16) - 1
+    assert np.array_equal(decode(encode(m, "i2"), "i2", m.shape), m)

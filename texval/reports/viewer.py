@@ -1,0 +1,163 @@
+"""The reports' image viewer: the float data it reads and the block that embeds it in a page.
+
+A viewer (``texval/reports/viewer/viewer.js`` and ``viewer.css``, inlined in
+the page by the templates: it works opened from disk, with no server and no
+network) shows one comparison's images on a canvas: flip (keys 1-9, Space
+between the last two), swipe, zoom to 32 screen pixels per image pixel
+(nearest neighbour), pan by drag, an exposure (EV) and a tone map (clamp, or
+the ACES fit FLIP uses) for HDR images, a readout of the pixel under the
+cursor and, where the section says which pixels are wrong, keys that step
+through them largest error first. ``docs/reports.md`` describes it for users.
+
+How the data reaches the page
+    Every array is one ``<script type="application/octet-stream">`` element
+    (a browser neither runs nor shows it) holding base64 text, with its name,
+    shape, dtype and codec as ``data-`` attributes (:func:`data_block`). Linear
+    images are IEEE half floats (``f2``: 11 significant bits, about 3.3
+    decimal digits, range up to 65504: enough for radiance and visibility;
+    a value above 65504 is stored as 65504, below -65504 as -65504, and NaN
+    stays NaN); classes, object numbers and masks are ``u1``/``u2``/``i2``; an
+    array whose values need more is ``f4``. The bytes of each array are split
+    into byte planes (all first bytes, then all second bytes, ...), then
+    zlib-compressed (codec ``shuffle-deflate``); the page undoes both with the
+    browser's ``DecompressionStream("deflate")``. Planes compress far better
+    than interleaved halves: a 0/1 visibility image shrinks to a few kB.
+    The viewer's description (images, readout, pixel lists) is one
+    ``<script type="application/json">`` element. An array two sections
+    embed with the same bytes is written once on the page (:func:`dedupe`).
+"""
+
+from __future__ import annotations
+
+import base64
+import json
+import re
+import zlib
+from dataclasses import dataclass, field
+
+import numpy as np
+
+#: dtype codes of :func:`data_block` and the numpy types they are.
+DTYPES = {"f2": np.float16, "f4": np.float32, "u1": np.uint8, "u2": np.uint16, "i2": np.int16, "i4": np.int32}
+
+#: Largest finite half float.
+HALF_MAX = 65504.0
+
+#: Pixel classes of a shadow comparison (the ``class`` array a technique writes), by code.
+SHADOW_CLASSES = ("not a receiver", "agree", "acne", "leak", "boundary band")
+
+
+def encode(array: np.ndarray, dtype: str) -> str:
+    """``array`` as ``dtype`` (:data:`DTYPES`), byte planes shuffled, zlib-compressed, base64 text."""
+    a = np.asarray(array)
+    if dtype == "f2":
+        a = np.clip(np.asarray(a, np.float32), -HALF_MAX, HALF_MAX)  # NaN passes clip unchanged
+    a = np.ascontiguousarray(a.astype(DTYPES[dtype]))
+    planes = a.view(np.uint8).reshape(-1, a.dtype.itemsize).T.tobytes()
+    return base64.b64encode(zlib.compress(planes, 6)).decode("ascii")
+
+
+def decode(text: str, dtype: str, shape) -> np.ndarray:
+    """The inverse of :func:`encode` (tests and scripts read a page's data with it)."""
+    t = np.dtype(DTYPES[dtype])
+    raw = np.frombuffer(zlib.decompress(base64.b64decode(text)), np.uint8)
+    return raw.reshape(t.itemsize, -1).T.copy().view(t).reshape(tuple(shape))
+
+
+@dataclass
+class ViewerData:
+    """One viewer's arrays and description, rendered by ``viewer.html.j2`` (:func:`block`).
+
+    ``images`` are the pictures the keys choose, in key order: dicts with
+    ``label``, ``kind`` (``hdr``: linear RGB or grey under the exposure and
+    tone map; ``unit``: linear values in [0, 1] shown as they are; ``signed``:
+    a diverging false colour from ``-range`` to ``range`` with a colour bar;
+    ``heat``: 0 to ``range`` in magma; ``overlay``: the ``class`` array over
+    the grey reference), ``data`` (an array name) and ``unit`` (the colour
+    bar's label). ``readout`` lists what the pixel readout prints: dicts with
+    ``label`` and ``data`` (an array) or ``names`` (an index array and the list
+    of names it indexes). ``lists`` are the problem pixels the keys step
+    through: ``{"label", "key", "class": code, "order": array}`` (largest
+    error first: the viewer sorts that class's pixels by the array,
+    descending).
+    """
+
+    id: str
+    title: str
+    width: int
+    height: int
+    images: list = field(default_factory=list)
+    readout: list = field(default_factory=list)
+    lists: list = field(default_factory=list)
+    classes: tuple = SHADOW_CLASSES
+    arrays: dict = field(default_factory=dict)
+    exposure: float = 1.0
+    notes: list = field(default_factory=list)
+
+    def add(self, name: str, array, dtype: str = "f2") -> str:
+        """Add an array (H, W) or (H, W, C) under ``name``; returns ``name``."""
+        a = np.asarray(array)
+        if a.shape[:2] != (self.height, self.width):
+            raise ValueError(f"viewer array {name} has shape {a.shape}; the viewer's images are {self.height} x {self.width}")
+        self.arrays[name] = (a, dtype)
+        return name
+
+    def config(self) -> str:
+        """The description as JSON (for the page's ``application/json`` element; ``</`` escaped)."""
+        doc = {"id": self.id, "title": self.title, "width": self.width, "height": self.height, "images": self.images,
+               "readout": self.readout, "lists": self.lists, "classes": list(self.classes), "exposure": self.exposure,
+               "arrays": {k: {"shape": list(a.shape), "dtype": d} for k, (a, d) in self.arrays.items()}}
+        return json.dumps(doc, separators=(",", ":"), allow_nan=False).replace("</", "<\\/")
+
+
+def block(views):
+    """The HTML of one viewer or of several (a list): containers, descriptions and data blocks (``viewer.html.j2``).
+
+    An array that several of the viewers hold under the same name (the same numpy object: a shaded image all the
+    lights of a report share) is written once, its block naming every viewer that reads it (``data-viewer`` is a
+    space-separated list)."""
+    from markupsafe import Markup
+
+    from texval.reports.render import render
+
+    views = [views] if isinstance(views, ViewerData) else [v for v in views if v is not None]
+    seen: dict = {}
+    for v in views:
+        for k, (a, d) in v.arrays.items():
+            seen.setdefault((k, id(a), d), {"name": k, "array": a, "dtype": d, "viewers": []})["viewers"].append(v.id)
+    data = [{"name": x["name"], "shape": ",".join(map(str, x["array"].shape)), "dtype": x["dtype"],
+             "viewers": " ".join(x["viewers"]), "b64": encode(x["array"], x["dtype"])} for x in seen.values()]
+    return render("viewer.html.j2", views=[{"v": v, "config": Markup(v.config())} for v in views], data=data)
+
+
+#: A data block as :func:`block` writes it: its attributes, then its base64 text.
+_BLOCK = re.compile(r'(<script type="application/octet-stream" class="tv-data" [^>]*?)data-codec="shuffle-deflate">([^<]*)</script>')
+
+
+def dedupe(parts: list) -> list:
+    """``parts`` (HTML fragments of one page) with each data block's text written once.
+
+    Every block gets ``data-key``, a digest of its text; a later block with the same text (the same image shown by
+    two sections: a shaded raster that a technique's own image repeats) keeps its attributes and an empty text,
+    which the page takes from the first block with that key."""
+    import hashlib
+
+    from markupsafe import Markup
+
+    seen: set = set()
+
+    def one(m):
+        key = hashlib.sha1(m.group(2).encode("ascii")).hexdigest()[:20]
+        text = "" if key in seen else m.group(2)
+        seen.add(key)
+        return f'{m.group(1)}data-codec="shuffle-deflate" data-key="{key}">{text}</script>'
+
+    return [Markup(_BLOCK.sub(one, str(p))) if "tv-data" in str(p) else p for p in parts]
+
+
+def assets() -> tuple[str, str]:
+    """The viewer's script and style sheet (package data: ``texval/reports/viewer/``)."""
+    from importlib.resources import files
+
+    root = files("texval.reports") / "viewer"
+    return (root / "viewer.js").read_text(encoding="utf-8"), (root / "viewer.css").read_text(encoding="utf-8")
