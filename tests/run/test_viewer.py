@@ -217,3 +217,92 @@ def test_half_float_blocks_round_trip():
     assert np.allclose(y[~np.isnan(x)][[0, 1, 2, 3, 6]], x[~np.isnan(x)][[0, 1, 2, 3, 6]], rtol=1e-3)
     m = (np.arange(12).reshape(3, 4) % 3).astype(np.int16) - 1
     assert np.array_equal(decode(encode(m, "i2"), "i2", m.shape), m)
+
+
+# -- the sweep page: a click on a plot point or a table row opens that map's images ---------------------------------
+
+SWEEP_BIASES = (0.005, 0.05)
+
+
+@pytest.fixture(scope="module")
+def sweep_dir(tmp_path_factory):
+    out = tmp_path_factory.mktemp("viewer") / "sw"
+    p = subprocess.run([*TEXVAL, "sweep", "spot_cube", "--out", str(out), "--quiet", "--resolution", "512",
+                        "--bias", ",".join(map(str, SWEEP_BIASES))], capture_output=True, text=True, timeout=600)
+    assert p.returncode == 0, p.stderr[-3000:]
+    return out
+
+
+def test_sweep_report_click_on_a_plot_point_opens_its_overlay(browser, sweep_dir):
+    import base64
+    import json
+
+    index = json.loads((sweep_dir / "images" / "index.json").read_text())
+    (low,) = [e["file"] for e in index if e["kind"] == "overlay" and e["bias"] == SWEEP_BIASES[0]]
+    page = open_page(browser, sweep_dir / "report.html")
+    try:
+        ok, n = images_ok(page)
+        assert n > 5 and ok == n
+        plot = page.locator("img.tv-plot").first  # the acne rate against bias
+        plot.scroll_into_view_if_needed()
+        pts = [p for p in json.loads(plot.get_attribute("data-points")) if float(p["bias"]) == SWEEP_BIASES[0]]
+        assert len(pts) == 1
+        box = plot.bounding_box()
+        x, y = box["x"] + pts[0]["x"] * box["width"], box["y"] + pts[0]["y"] * box["height"]
+        # the place is on the plotted curve: R=512's colour (tab10 blue) within 3 px of it in the picture
+        from PIL import Image
+        import io
+
+        shot = np.asarray(Image.open(io.BytesIO(page.screenshot(clip={"x": x - 3, "y": y - 3, "width": 7, "height": 7}))).convert("RGB"), int)
+        assert (np.abs(shot - [0x1F, 0x77, 0xB4]).sum(axis=2) < 60).any()
+        page.mouse.click(x, y)
+        hit = page.locator(".tv-unit figure.tv-hit")
+        assert hit.count() == 1
+        assert hit.locator("small").inner_text() == low
+        src = hit.locator("img").get_attribute("src")
+        assert base64.b64decode(src.split(",", 1)[1]) == (sweep_dir / "images" / low).read_bytes()
+        # a row of the best-settings table opens the best bias's overlay
+        page.locator("tr.tv-unit-row").first.click()
+        best = json.loads((sweep_dir / "summary.json").read_text())["entries"][0]["best"]["bias"]
+        want = [e["file"] for e in index if e["kind"] == "overlay" and e["bias"] == best]
+        hits = page.locator("table.tv-units + div.tv-unit figure.tv-hit small").all_inner_texts()
+        assert hits and set(hits) <= set(want), (hits, want)  # the best bias may also be the "too much" one
+        assert page.locator("table.tv-units + div.tv-unit figure").count() == 3  # the map's three overlays, once each
+        assert page.errors == []
+    finally:
+        page.close()
+
+
+def test_one_bias_sweep_shows_one_overlay_and_a_table(sweep_dir, tmp_path):
+    """A sweep of one bias value: one overlay per map (not three copies) and the rates as a table, not a plot."""
+    import csv
+    import json
+
+    from texval.run.report import build_report
+
+    d = tmp_path / "one"
+    shutil.copytree(sweep_dir, d)
+    with open(d / "sweep.csv") as f:
+        rows = list(csv.DictReader(f))
+    keep = [r for r in rows if float(r["bias"]) == SWEEP_BIASES[1]]
+    with open(d / "sweep.csv", "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=list(rows[0]))
+        w.writeheader()
+        w.writerows(keep)
+    index = json.loads((d / "images" / "index.json").read_text())
+    for e in index:
+        if e["kind"] == "overlay":
+            e["bias"] = SWEEP_BIASES[1]  # what a one-bias sweep writes: low, best and high at the same bias
+    (d / "images" / "index.json").write_text(json.dumps(index))
+    (d / "summary.json").unlink()
+    html = build_report(d).read_text()
+    section = html[html.index("<h3>2. Error overlays"):html.index("<h3>3.")]
+    assert section.count("<figure") == 1 and "the only bias swept" in section
+    rates = html[html.index("<h3>1. Acne"):html.index("<h3>2.")]
+    assert 'class="tv-plot"' not in rates and rates.count('class="tv-unit-row"') == 1
+    boundary = html[html.index("<h3>3. Boundary"):html.index("<h3>4.")]
+    assert "<table>" in boundary and "data:image/png" not in boundary
+    # the full multi-value sweep keeps its plots and its three overlays
+    full = (sweep_dir / "report.html").read_text()
+    assert full[full.index("<h3>2. Error overlays"):full.index("<h3>3.")].count("<figure") == 3
+    assert full[full.index("<h3>1. Acne"):full.index("<h3>2.")].count('class="tv-plot"') == 2

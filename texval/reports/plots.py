@@ -100,6 +100,33 @@ def _png(fig) -> bytes:
     return buf.getvalue()
 
 
+def figure_png(fig) -> bytes:
+    """PNG of a figure of this module (the ``*_figure`` functions)."""
+    return _png(fig)
+
+
+def point_positions(fig, xs: Sequence[float], ys: Sequence[float]) -> list[tuple[float, float] | None]:
+    """Where the data points (x, y) of the figure's first axes lie in its PNG, as fractions of its width and height
+    from the top left (None for a point outside the axes or not finite): the sweep page's plots are clickable.
+
+    The figures have fixed margins (no tight bounding box), so the PNG is the figure at :data:`DPI`."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    FigureCanvasAgg(fig)
+    ax = fig.axes[0]
+    w, h = fig.get_size_inches() * fig.dpi
+    box = ax.get_window_extent()
+    out = []
+    for x, y in zip(xs, ys):
+        if not (_finite(x) and _finite(y)):
+            out.append(None)
+            continue
+        px, py = ax.transData.transform((x, y))
+        inside = box.x0 - 1 <= px <= box.x1 + 1 and box.y0 - 1 <= py <= box.y1 + 1
+        out.append((float(px / w), float(1 - py / h)) if inside and math.isfinite(px) and math.isfinite(py) else None)
+    return out
+
+
 def _auto_scale(ax, axis: str, values: Sequence[float], linthresh: float) -> None:
     """Log scale when values span more than a factor 20, symlog when some are 0."""
     vals = [v for v in values if _finite(v)]

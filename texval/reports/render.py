@@ -57,13 +57,14 @@ def safe(html: str):
 def page(title: str, parts: list, *, script: bool = False) -> str:
     """A whole self-contained page: the head with the kit's CSS, ``parts`` (empty ones skipped), optionally its script.
 
-    A page with an image viewer (a part holding ``class="tv-viewer"``, :func:`texval.reports.viewer.block`) gets
-    the viewer's script and style sheet inlined, whatever ``script`` says."""
+    A page with an image viewer (a part holding ``class="tv-viewer"``, :func:`texval.reports.viewer.block`) or
+    with clickable plots and table rows (``tv-plot``, ``tv-unit-row``: the sweep page's links to a unit's images)
+    gets the viewer's script and style sheet inlined, whatever ``script`` says."""
     from texval.kit.html import CSS, SCRIPT
 
     parts = [p for p in parts if p]
     viewer_js = viewer_css = ""
-    if any('class="tv-viewer"' in str(p) for p in parts):
+    if any(k in str(p) for p in parts for k in ('class="tv-viewer"', 'class="tv-plot"', 'class="tv-unit-row"')):
         from texval.reports.viewer import assets, dedupe
 
         viewer_js, viewer_css = assets()

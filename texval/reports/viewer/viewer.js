@@ -477,6 +477,50 @@
     Promise.all(jobs).then(function () { document.body.dataset.viewersReady = String(jobs.length); },
       function () { document.body.dataset.viewersReady = "error"; });
   }
+  // -- the sweep page: a click on a plot point or a table row opens that map's images -----------------------------
+  function nearestPoint(img, e) {
+    var pts = JSON.parse(img.dataset.points || "[]"), r = img.getBoundingClientRect(), best = null, bd = 12 * 12;
+    pts.forEach(function (p) {
+      var dx = r.left + p.x * r.width - e.clientX, dy = r.top + p.y * r.height - e.clientY, d = dx * dx + dy * dy;
+      if (d <= bd) { bd = d; best = p; }
+    });
+    return best;
+  }
+
+  function openUnit(from, u) {
+    var scope = from.closest("section") || document.body;
+    function own(sel) {  // the section's figures, not the copies an earlier click put in a panel
+      return Array.prototype.filter.call(scope.querySelectorAll(sel), function (f) { return !f.closest(".tv-unit"); });
+    }
+    var figs = own('figure[data-map="' + u.map + '"]');
+    if (!figs.length) figs = own('figure[data-res="' + u.res + '"]');
+    var host = from.closest(".plots, table") || from, panel = host.nextElementSibling;
+    if (!panel || !panel.classList.contains("tv-unit")) {
+      panel = document.createElement("div"); panel.className = "tv-unit";
+      host.parentNode.insertBefore(panel, host.nextSibling);
+    }
+    panel.textContent = "";
+    var head = document.createElement("p"), hit = null;
+    panel.appendChild(head);
+    var row = document.createElement("div"); row.className = "thumbs"; panel.appendChild(row);
+    figs.forEach(function (f) {
+      var c = f.cloneNode(true), img = c.querySelector("img");
+      if (f.dataset.bias === u.bias) { c.classList.add("tv-hit"); hit = c; if (img) img.classList.add("zoom"); }
+      row.appendChild(c);
+    });
+    head.textContent = u.text + " — " + (hit ? "its overlay, enlarged (click to shrink)" + (figs.length > 1 ? "; the map's other overlays beside it" : "")
+      : figs.length ? "the sweep kept no image at this bias; the overlays of this map:" : "the sweep kept no image of this map");
+    panel.scrollIntoView({ block: "nearest" });
+    document.body.dataset.unitOpened = u.map + "@" + u.bias + (hit ? "" : " (no image)");
+  }
+
+  document.addEventListener("click", function (e) {
+    var t = e.target, img = t.closest && t.closest("img.tv-plot");
+    if (img) { var p = nearestPoint(img, e); if (p) openUnit(img, p); return; }
+    var tr = t.closest && t.closest("tr.tv-unit-row");
+    if (tr) openUnit(tr, { map: tr.dataset.map, res: tr.dataset.res, bias: tr.dataset.bias, text: tr.dataset.text });
+  });
+
   window.texvalViewers = viewers;
   if (document.readyState === "loading") document.addEventListener("DOMContentLoaded", startAll); else startAll();
 })();

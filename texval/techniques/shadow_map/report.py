@@ -302,8 +302,9 @@ class _Images:
                 out.append((i, e))
         return out
 
-    def figure(self, i: int, caption: str, cls: str = "thumb"):
-        """``<figure>`` with the image of index entry ``i``, or a note when it cannot be read."""
+    def figure(self, i: int, caption: str, cls: str = "thumb", attrs: dict | None = None):
+        """``<figure>`` with the image of index entry ``i`` (``attrs``: its ``data-`` attributes), or a note when it
+        cannot be read."""
         from texval.reports.render import render
 
         self.used.add(i)
@@ -318,7 +319,7 @@ class _Images:
                 why = f"image images/{name} listed in index.json is missing ({caption})."
             if data is not None and not data:
                 why = f"image images/{name} is empty ({caption})."
-        return render("shadow_thumb.html.j2", why=why, cls=cls, data=data, caption=caption, name=name)
+        return render("shadow_thumb.html.j2", why=why, cls=cls, data=data, caption=caption, name=name, attrs=attrs or {})
 
 
 def _axis_summary(name: str, values: list, unit: str = "") -> str:
@@ -508,6 +509,31 @@ def _section(key, anchor, groups, entries, images: _Images, colour, bias_range, 
                   has_rows=bool(gr.rows), parts=parts)
 
 
+def unit_key(anchor: str, resolution, variant: tuple) -> dict:
+    """The ``data-`` attributes that tie a plot point, a table row and an overlay image of one map together (the
+    sweep page's script opens a unit's images from a click: ``texval/reports/viewer/viewer.js``)."""
+    var = " ".join(_g(x) if _is_num(x) else str(x) for x in variant if x is not None)
+    return {"map": f"{anchor}-R{resolution}-{var}".replace(" ", "_"), "res": f"{anchor}-R{resolution}"}
+
+
+def bias_key(b) -> str:
+    """A bias as the page's ``data-bias`` attributes write it (one text for equal floats)."""
+    return repr(float(b)) if _is_num(b) else str(b)
+
+
+def _unit_rows(gr: _Group) -> dict:
+    """The single-value sweep's table of the rates (one bias swept: a plot would be one vertical line)."""
+    head = ["resolution", *(["setting"] if gr.multi else []), "bias", "acne rate", "leak rate", "boundary error (px)",
+            "raster ms"]
+    rows = []
+    for r in sorted(gr.rows, key=lambda r: (r["resolution"], str(_variant(r)))):
+        rows.append({"cells": [r["resolution"], *([gr.short(_variant(r))] if gr.multi else []), _g(r["bias"], "m" if _is_num(r["bias"]) else ""),
+                               _g(r["acne_rate"]), _g(r["leak_rate"]), _g(r.get("boundary_error_px")), _g(r.get("raster_ms"))],
+                     "attrs": {**unit_key(gr.anchor, r["resolution"], _variant(r)), "bias": bias_key(r["bias"]),
+                               "text": f"{gr.label(r['resolution'], _variant(r))}, bias {_g(r['bias'])}: acne {_g(r['acne_rate'])}, leak {_g(r['leak_rate'])}"}})
+    return {"head": head, "rows": rows}
+
+
 def _rates_part(gr: _Group, groups, bias_range, plots):
     """1. The acne and leak rates against bias, per map, with the measured and predicted critical biases."""
     from texval.reports.render import render
@@ -536,12 +562,23 @@ def _rates_part(gr: _Group, groups, bias_range, plots):
                                    "bias": [r["bias"] for r in rs], "rate": [r[metric] for r in rs]})
         fixed = [{"label": f"{r['backend']} R={r['resolution']}", "color": gr.colour.get(r["resolution"], "k"),
                   "rate": r[metric]} for r in fixed_here + (fixed_other if has_numeric else [])]
-        png = plots.rate_vs_bias_png(f"{name.capitalize()} vs bias — {gr.title}", f"{name} (share of pixels, symlog)", curves,
-                                     fixed=fixed, markers=markers, threshold=thr, xrange=bias_range)
-        pngs.append({"data": png, "alt": f"{name} against bias, {gr.title}"})
+        fig = plots.rate_vs_bias_figure(f"{name.capitalize()} vs bias — {gr.title}", f"{name} (share of pixels, symlog)", curves,
+                                        fixed=fixed, markers=markers, threshold=thr, xrange=bias_range)
+        pngs.append({"data": plots.figure_png(fig), "alt": f"{name} against bias, {gr.title}",
+                     "points": json.dumps(_plot_points(gr, fig, metric, plots), separators=(",", ":"))})
     words = ", ".join(sorted({str(r["bias"]) for r in fixed_here}))
-    return render("shadow_sweep_rates.html.j2", plots=pngs, backend=str(gr.backend), fixed_words=words,
-                  threshold=f"{ACNE_THRESHOLD:g}")
+    one = len({r["bias"] for r in rows if _is_num(r["bias"])}) == 1  # one bias swept: a table, not vertical lines
+    return render("shadow_sweep_rates.html.j2", plots=[] if one else pngs, backend=str(gr.backend), fixed_words=words,
+                  threshold=f"{ACNE_THRESHOLD:g}", table=_unit_rows(gr) if one else None)
+
+
+def _plot_points(gr: _Group, fig, metric: str, plots) -> list[dict]:
+    """The clickable points of a rate plot: each numeric row's place in the PNG and its unit's keys."""
+    rs = [r for r in gr.rows if _is_num(r["bias"]) and _is_num(r[metric])]
+    where = plots.point_positions(fig, [r["bias"] for r in rs], [r[metric] for r in rs])
+    return [{"x": round(p[0], 5), "y": round(p[1], 5), "bias": bias_key(r["bias"]), **unit_key(gr.anchor, r["resolution"], _variant(r)),
+             "text": f"{gr.label(r['resolution'], _variant(r))}, bias {_g(r['bias'])}: acne {_g(r['acne_rate'])}, leak {_g(r['leak_rate'])}"}
+            for r, p in zip(rs, where) if p is not None]
 
 
 def _overlays_part(gr: _Group):
@@ -561,15 +598,19 @@ def _overlays_part(gr: _Group):
         where = _setting_text({"resolution": res if res >= 0 else "?", **dict(zip(_VARIANT_KEYS, var))}) \
             if any(x is not None for x in var) else f"R={res if res >= 0 else '?'}"
         figs = []
-        for i, e in here:
+        one = len({str(e.get("bias")) for _, e in here}) == 1 and len(here) > 1  # one bias swept: one image, not three copies
+        for i, e in (here[:1] if one else here):
             which = e.get("which")
-            what = dict(OVERLAY_WHICH).get(which, which or "overlay")
+            what = "the only bias swept" if one else dict(OVERLAY_WHICH).get(which, which or "overlay")
             bias = _float(e.get("bias"))
             cap = f"{where}, {what}: bias = {_g(bias, 'm') if bias is not None else _g(e.get('bias'))}"
-            if e.get("caption"):
+            if e.get("caption") and not one:
                 cap += f" — {e['caption']}"
-            figs.append(gr.images.figure(i, cap))
-        rows.append({"where": where, "figs": figs, "missing": [(w, what) for w, what in OVERLAY_WHICH if w not in seen]})
+            attrs = {**unit_key(gr.anchor, res if res >= 0 else "?", var), "bias": bias_key(bias if bias is not None else e.get("bias"))}
+            figs.append(gr.images.figure(i, cap, attrs=attrs))
+        if one:
+            gr.images.used.update(i for i, _ in here)
+        rows.append({"where": where, "figs": figs, "missing": [] if one else [(w, what) for w, what in OVERLAY_WHICH if w not in seen]})
     return render("shadow_sweep_overlays.html.j2", maps=rows)
 
 
@@ -601,8 +642,11 @@ def _boundary_part(gr: _Group, plots):
                        "resolution": best_res, "error": best_err})
         series.append({"label": "least edge error" + suffix, "color": "#c05800", "marker": mk, "linestyle": "--",
                        "markersize": 4, "resolution": min_res, "error": min_err})
+    if len(gr.resolutions) == 1:  # one resolution swept: a table, not a plot of one x value
+        rows = [[s["label"], gr.resolutions[0], _g(s["error"][0]) if s["error"] else "—"] for s in series]
+        return render("shadow_sweep_boundary.html.j2", png=None, title=gr.title, rows=rows)
     png = plots.boundary_vs_resolution_png(f"Boundary error vs resolution — {gr.title}", series)
-    return render("shadow_sweep_boundary.html.j2", png=png, title=gr.title)
+    return render("shadow_sweep_boundary.html.j2", png=png, title=gr.title, rows=[])
 
 
 def _speed_part(gr: _Group, plots):
@@ -662,10 +706,12 @@ def _best_part(gr: _Group):
     from texval.reports.render import render
 
     ents, multi = gr.ents, gr.multi
-    trows = []
+    trows, attrs = [], []
     for e in sorted(ents, key=lambda e: (e["resolution"] or 0, str(_variant(e)))):
         b = e.get("best") or {}
         bb = b.get("bias")
+        attrs.append({**unit_key(gr.anchor, e["resolution"], _variant(e)), "bias": bias_key(bb) if bb is not None else "",
+                      "text": f"{gr.label(e['resolution'], _variant(e))}, best bias {_g(bb)}"})
         ratio = _g(e.get("prediction_ratio"))
         if e.get("prediction_agrees") is False:
             ratio = Markup('<strong style="color:#b71c1c">{} &#9888;</strong>').format(ratio)
@@ -675,7 +721,7 @@ def _best_part(gr: _Group):
     head = ["resolution", *(["setting"] if multi else []), "best bias", "acne", "leak", "boundary err (px)",
             "raster ms", "critical bias", "predicted", "ratio"]
     no_critical = any(e.get("critical_bias") is None for e in ents if e.get("best") is not None)
-    return render("shadow_sweep_best.html.j2", head=head, rows=trows, no_critical=no_critical,
+    return render("shadow_sweep_best.html.j2", head=head, rows=trows, attrs=attrs, no_critical=no_critical,
                   threshold=f"{ACNE_THRESHOLD:g}")
 
 
