@@ -598,7 +598,8 @@ def _overlays_part(gr: _Group):
         where = _setting_text({"resolution": res if res >= 0 else "?", **dict(zip(_VARIANT_KEYS, var))}) \
             if any(x is not None for x in var) else f"R={res if res >= 0 else '?'}"
         figs = []
-        one = len({str(e.get("bias")) for _, e in here}) == 1 and len(here) > 1  # one bias swept: one image, not three copies
+        # one bias swept: one image, not three copies (an index without biases, placed from file names, keeps all)
+        one = len(here) > 1 and here[0][1].get("bias") is not None and len({str(e.get("bias")) for _, e in here}) == 1
         for i, e in (here[:1] if one else here):
             which = e.get("which")
             what = "the only bias swept" if one else dict(OVERLAY_WHICH).get(which, which or "overlay")
