@@ -161,3 +161,43 @@ def assets() -> tuple[str, str]:
 
     root = files("texval.reports") / "viewer"
     return (root / "viewer.js").read_text(encoding="utf-8"), (root / "viewer.css").read_text(encoding="utf-8")
+
+
+def exr_viewer(vid: str, title: str, images: list, *, kind: str = "hdr", error_range: float | None = None,
+               error_unit: str = "", error_label: str = "|error|"):
+    """The viewer of EXRs written by ``compare --out``: ``images`` is ``[(label, path), ...]``, the first the
+    reference; each later image adds its error against the reference after the images (``hdr``: the mean |error| of
+    linear RGB in magma, 0 to ``error_range``; ``unit``: visibilities in [0, 1], the signed error in a diverging
+    colour map, -``error_range`` to ``error_range``). The readout prints every image's value and every error.
+
+    Returns the block, or ``""`` when a file is missing or unreadable or the sizes differ (the section's static
+    figures say what is missing)."""
+    from texval.kit.images import exposure, read_exr
+
+    try:
+        arrays = [(label, read_exr(path)[0]) for label, path in images]
+    except OSError:
+        return ""
+    if len(arrays) < 2 or len({a.shape[:2] for _, a in arrays}) != 1:
+        return ""
+    h, w = arrays[0][1].shape[:2]
+    v = ViewerData(id=vid, title=title, width=w, height=h)
+    ref = arrays[0][1]
+    v.exposure = float(exposure(ref)) if kind == "hdr" else 1.0
+    for n, (label, a) in enumerate(arrays):
+        name = v.add(f"img{n}", a[..., 0] if kind == "unit" else a)
+        v.images.append({"label": label, "kind": kind, "data": name, "exposure": v.exposure})
+        v.readout.append({"label": label + (", linear RGB" if kind == "hdr" else ""), "data": name})
+    for n, (label, a) in enumerate(arrays[1:], start=1):
+        if kind == "hdr":
+            err = np.abs(a[..., :3] - ref[..., :3]).mean(axis=2)
+            top = error_range or float(np.nanpercentile(err, 99)) or 1.0
+            img = {"kind": "heat", "range": float(top)}
+        else:
+            err = a[..., 0] - ref[..., 0]
+            img = {"kind": "signed", "range": float(error_range or 1.0)}
+        name = v.add(f"err{n}", np.where(np.isfinite(err), err, np.nan))
+        what = f"{error_label}: {label}" if len(arrays) > 2 else error_label
+        v.images.append({"label": what, "data": name, "unit": error_unit, **img})
+        v.readout.append({"label": what, "data": name})
+    return block(v)

@@ -71,33 +71,14 @@ def technique_section(out: Path, e: dict, result: dict) -> str:
 
 
 def radiance_viewer(out: Path, t: str, e: dict, backend: str):
-    """The viewer of one technique's radiance (:mod:`texval.reports.viewer`): 1 the reference, 2 the raster (HDR,
-    from ``radiance_reference.exr`` and ``{t}_raster.exr``), 3 the mean |error| of linear RGB (magma, 0 to the
-    heat map's ``error_scale``); ``""`` when an EXR is missing or they differ in size."""
-    import numpy as np
+    """The viewer of one technique's radiance (:func:`texval.reports.viewer.exr_viewer`): 1 the reference, 2 the
+    raster (HDR, ``radiance_reference.exr`` and ``{t}_raster.exr``), 3 the mean |error| of linear RGB (magma, 0 to
+    the heat map's ``error_scale``)."""
+    from texval.kit.images import RADIANCE_ERROR_LABEL
+    from texval.reports.viewer import exr_viewer
 
-    from texval.kit.images import RADIANCE_ERROR_LABEL, exposure, read_exr
-    from texval.reports.viewer import ViewerData, block
-
-    try:
-        ref, ras = read_exr(out / "radiance_reference.exr")[0], read_exr(out / f"{t}_raster.exr")[0]
-    except OSError:
-        return ""
-    if ref.shape != ras.shape:
-        return ""
-    h, w = ref.shape[:2]
-    v = ViewerData(id=f"tv-{t}", title=f"{TITLES.get(t, t)}, {backend}", width=w, height=h)
-    v.exposure = float(exposure(ref))
-    v.add("ref", ref)
-    v.add("ras", ras)
-    err = np.abs(ras[..., :3] - ref[..., :3]).mean(axis=2)
-    v.add("error", np.where(np.isfinite(err), err, np.nan))
     scale = e.get("error_scale")
-    v.images = [{"label": "reference", "kind": "hdr", "data": "ref", "exposure": v.exposure},
-                {"label": f"raster ({backend})", "kind": "hdr", "data": "ras", "exposure": v.exposure},
-                {"label": "|error|", "kind": "heat", "data": "error", "range": float(scale) if scale else 1.0,
-                 "unit": RADIANCE_ERROR_LABEL + " (every pixel; the PNG greys those not scored)"}]
-    v.readout = [{"label": "reference, linear RGB W/(m² sr)", "data": "ref"},
-                 {"label": f"raster ({backend}), linear RGB", "data": "ras"},
-                 {"label": "mean |error| of RGB", "data": "error"}]
-    return block(v)
+    return exr_viewer(f"tv-{t}", f"{TITLES.get(t, t)}, {backend}",
+                      [("reference", out / "radiance_reference.exr"), (f"raster ({backend})", out / f"{t}_raster.exr")],
+                      error_range=float(scale) if scale else None,
+                      error_unit=RADIANCE_ERROR_LABEL + " (every pixel; the PNG greys those not scored)")

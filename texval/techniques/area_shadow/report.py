@@ -45,4 +45,15 @@ def compare_section(out: Path, result: dict) -> str:
                    for x in area]
     s = result["settings"]
     settings = {k: s.get(k) for k in ("filter", "resolution", "bias", "reference_samples", "penumbra_smoothing", "significance")}
-    return render("area_compare.html.j2", s=settings, rows=rows, shading=shading, lights=[_figures(out, x) for x in area])
+    return render("area_compare.html.j2", s=settings, rows=rows, shading=shading, lights=[_figures(out, x) for x in area],
+                  viewers=[_viewer(out, x) for x in area])
+
+
+def _viewer(out: Path, x: dict):
+    """The image viewer of one area light: V* and V (the EXRs; 0 off the receivers) and V - V*."""
+    from texval.reports.viewer import exr_viewer
+
+    i = x["index"]
+    return exr_viewer(f"tv-area-L{i}", f"area light {i}, {x['filter']}",
+                      [("V* (reference)", out / f"area_reference_L{i}.exr"), (f"V ({x['filter']})", out / f"area_raster_L{i}.exr")],
+                      kind="unit", error_label="V - V*", error_unit="V - V* (blue: darker than the reference; 0 off the receivers)")

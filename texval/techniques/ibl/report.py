@@ -38,9 +38,20 @@ def compare_section(out: Path, result: dict) -> str:
                      _fig(out / f"ibl_split_O{k}.png", f"object {k}: split sum"),
                      _fig(out / f"ibl_lobe_O{k}.png", f"object {k}: lobe over the capture"),
                      _fig(out / f"ibl_error_O{k}.png", f"object {k}: |split sum - reference|")],
+            "viewer": _viewer(out, k),
         })
     head = ["object", "material", "alpha", "pixels", "noise", "significant", *(t for _, t in PART_TITLES)]
     given = (result.get("settings") or {}).get("ibl") or {}  # absent when every receiver is unsupported
     settings = {k: given.get(k, "-") for k in ("ibl", "ibl_samples", "ibl_lod", "irradiance", "method", "cube_resolution")}
     return render("ibl_compare.html.j2", s=settings, head=head, rows=rows,
                   nv_head=["N.V", "pixels", *(t for _, t in PART_TITLES)], objects=objects)
+
+
+def _viewer(out: Path, k: int):
+    """The image viewer of one receiver: the reference, the split sum and the lobe (HDR), and their errors."""
+    from texval.kit.images import RADIANCE_ERROR_LABEL
+    from texval.reports.viewer import exr_viewer
+
+    return exr_viewer(f"tv-ibl-O{k}", f"image-based lighting, object {k}",
+                      [("reference (Mitsuba)", out / "radiance_reference.exr"), ("split sum", out / f"ibl_split_O{k}.exr"),
+                       ("lobe over the capture", out / f"ibl_lobe_O{k}.exr")], error_unit=RADIANCE_ERROR_LABEL)
