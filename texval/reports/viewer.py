@@ -1,6 +1,6 @@
 """The reports' image viewer: the float data it reads and the block that embeds it in a page.
 
-A viewer (``texval/reports/viewer/viewer.js`` and ``viewer.css``, inlined in
+A viewer (``texval/reports/static/viewer.js`` and ``viewer.css``, inlined in
 the page by the templates: it works opened from disk, with no server and no
 network) shows one comparison's images on a canvas: flip (keys 1-9, Space
 between the last two), swipe, zoom to 32 screen pixels per image pixel
@@ -24,14 +24,14 @@ How the data reaches the page
     than interleaved halves: a 0/1 visibility image shrinks to a few kB.
     The viewer's description (images, readout, pixel lists) is one
     ``<script type="application/json">`` element. An array two sections
-    embed with the same bytes is written once on the page (:func:`dedupe`).
+    embed with the same bytes is written once on the page
+    (:func:`texval.reports.assets.dedupe`).
 """
 
 from __future__ import annotations
 
 import base64
 import json
-import re
 import zlib
 from dataclasses import dataclass, field
 
@@ -128,39 +128,6 @@ def block(views):
     data = [{"name": x["name"], "shape": ",".join(map(str, x["array"].shape)), "dtype": x["dtype"],
              "viewers": " ".join(x["viewers"]), "b64": encode(x["array"], x["dtype"])} for x in seen.values()]
     return render("viewer.html.j2", views=[{"v": v, "config": Markup(v.config())} for v in views], data=data)
-
-
-#: A data block as :func:`block` writes it: its attributes, then its base64 text.
-_BLOCK = re.compile(r'(<script type="application/octet-stream" class="tv-data" [^>]*?)data-codec="shuffle-deflate">([^<]*)</script>')
-
-
-def dedupe(parts: list) -> list:
-    """``parts`` (HTML fragments of one page) with each data block's text written once.
-
-    Every block gets ``data-key``, a digest of its text; a later block with the same text (the same image shown by
-    two sections: a shaded raster that a technique's own image repeats) keeps its attributes and an empty text,
-    which the page takes from the first block with that key."""
-    import hashlib
-
-    from markupsafe import Markup
-
-    seen: set = set()
-
-    def one(m):
-        key = hashlib.sha1(m.group(2).encode("ascii")).hexdigest()[:20]
-        text = "" if key in seen else m.group(2)
-        seen.add(key)
-        return f'{m.group(1)}data-codec="shuffle-deflate" data-key="{key}">{text}</script>'
-
-    return [Markup(_BLOCK.sub(one, str(p))) if "tv-data" in str(p) else p for p in parts]
-
-
-def assets() -> tuple[str, str]:
-    """The viewer's script and style sheet (package data: ``texval/reports/viewer/``)."""
-    from importlib.resources import files
-
-    root = files("texval.reports") / "viewer"
-    return (root / "viewer.js").read_text(encoding="utf-8"), (root / "viewer.css").read_text(encoding="utf-8")
 
 
 def exr_viewer(vid: str, title: str, images: list, *, kind: str = "hdr", error_range: float | None = None,

@@ -511,7 +511,7 @@ def _section(key, anchor, groups, entries, images: _Images, colour, bias_range, 
 
 def unit_key(anchor: str, resolution, variant: tuple) -> dict:
     """The ``data-`` attributes that tie a plot point, a table row and an overlay image of one map together (the
-    sweep page's script opens a unit's images from a click: ``texval/reports/viewer/viewer.js``)."""
+    sweep page's script opens a unit's images from a click: ``texval/reports/static/viewer.js``)."""
     var = " ".join(_g(x) if _is_num(x) else str(x) for x in variant if x is not None)
     return {"map": f"{anchor}-R{resolution}-{var}".replace(" ", "_"), "res": f"{anchor}-R{resolution}"}
 
