@@ -54,4 +54,5 @@ def _viewer(out: Path, k: int):
 
     return exr_viewer(f"tv-ibl-O{k}", f"image-based lighting, object {k}",
                       [("reference (Mitsuba)", out / "radiance_reference.exr"), ("split sum", out / f"ibl_split_O{k}.exr"),
-                       ("lobe over the capture", out / f"ibl_lobe_O{k}.exr")], error_unit=RADIANCE_ERROR_LABEL)
+                       ("lobe over the capture", out / f"ibl_lobe_O{k}.exr")],
+                      error_unit=RADIANCE_ERROR_LABEL + f" (every pixel; the split sum and the lobe are 0 off object {k})")
