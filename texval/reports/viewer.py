@@ -12,7 +12,7 @@ through them largest error first. ``docs/reports.md`` describes it for users.
 How the data reaches the page
     Every array is one ``<script type="application/octet-stream">`` element
     (a browser neither runs nor shows it) holding base64 text, with its name,
-    shape, dtype and codec as ``data-`` attributes (:func:`data_block`). Linear
+    shape, dtype and codec as ``data-`` attributes (:func:`block`). Linear
     images are IEEE half floats (``f2``: 11 significant bits, about 3.3
     decimal digits, range up to 65504: enough for radiance and visibility;
     a value above 65504 is stored as 65504, below -65504 as -65504, and NaN
@@ -75,11 +75,14 @@ class ViewerData:
     ``heat``: 0 to ``range`` in magma; ``overlay``: the ``class`` array over
     the grey reference), ``data`` (an array name) and ``unit`` (the colour
     bar's label). ``readout`` lists what the pixel readout prints: dicts with
-    ``label`` and ``data`` (an array) or ``names`` (an index array and the list
-    of names it indexes). ``lists`` are the problem pixels the keys step
-    through: ``{"label", "key", "class": code, "order": array}`` (largest
-    error first: the viewer sorts that class's pixels by the array,
-    descending).
+    ``label``, ``data`` (an array) and ``kind``: absent for the value itself,
+    ``name`` (``names[value]``, "nothing" out of range), ``bool`` (yes/no) or
+    ``class`` (``classes[value]`` and the distance, px, to the nearest
+    non-zero pixel of the array ``edge``). ``lists`` are the problem pixels the keys step
+    through: ``{"label", "key", "class": code, "order": array, "then": mask}``
+    (largest error first: the viewer sorts that class's pixels by the
+    absolute value of ``order``, descending; ties by the distance to the
+    nearest non-zero pixel of ``then``, farthest first, then row by row).
     """
 
     id: str
