@@ -153,8 +153,14 @@ def test_compare_report_viewer_reads_out_the_acne_pixel_flips_and_zooms(browser,
         rgb = read_exr(compare_dir / "reference_shaded.exr")[0][j, i]
         shown = [float(x) for x in r["reference, linear RGB W/(m² sr)"].split(", ")]
         assert shown == pytest.approx([float(x) for x in rgb], rel=2e-3, abs=1e-6)  # half floats, printed to 4 digits
-        # the distance the page computes from the boundary mask is scipy's exact transform (written beside it)
-        dist = np.load(compare_dir / "pixels_L0.npz")["edge_distance_px"][j, i]
+        # the distance the page prints is scipy's exact transform of the reference boundary, derived here from V*:
+        # a lit receiver with a shadowed receiver as a 4-neighbour
+        from scipy import ndimage
+
+        rec = np.load(compare_dir / "pixels_L0.npz")["receivers"].astype(bool)
+        dark = np.pad(rec & (vs < 0.5), 1)
+        near = dark[:-2, 1:-1] | dark[2:, 1:-1] | dark[1:-1, :-2] | dark[1:-1, 2:]
+        dist = ndimage.distance_transform_edt(~(rec & (vs >= 0.5) & near))[j, i]
         assert float(r["class"].split(", ")[1].split(" px")[0]) == pytest.approx(float(dist), rel=1e-3)
 
         # flip: choose V* then V, Space goes back to V*: the canvas changes and comes back

@@ -11,13 +11,11 @@ no pickled objects) beside the visibility EXRs (:func:`write_pixels`):
     numerator of ``leak_rate``), 4 boundary band (lit in the reference, V < 0.5
     here, within 2 px of the edge: not counted as acne). The masks are
     :func:`texval.compare.shadow.error_masks`', the metrics' own.
-``edge`` (uint8) and ``edge_distance_px`` (float32)
+``edge`` (uint8)
     The reference boundary pixels (:func:`texval.compare.shadow.boundary_pixels`:
-    the lit side of each shadow edge) and each pixel's Euclidean distance, in
-    pixels between pixel centres, to the nearest of them (scipy's exact
-    transform); -1 where the reference has no shadow edge. The page holds the
-    boundary only (a few kB) and computes the distance it prints itself, on
-    a grid of buckets: the same definition, not the same code.
+    the lit side of each shadow edge). The page computes the distance it
+    prints, Euclidean between pixel centres to the nearest of them, itself
+    (``scipy.ndimage.distance_transform_edt(edge == 0)`` gives the same).
 ``receivers`` (uint8), ``object_id`` (int32, -1 where nothing is seen), ``objects`` and ``materials``
     The reference's receiver mask and object buffer, and each object's name
     (``object N (SHAPE)``, N its 0-based place in the scene file) and material name by object number.
@@ -49,16 +47,11 @@ def pixel_classes(masks: dict, receivers: np.ndarray) -> np.ndarray:
     return cls
 
 
-def edge_distance(v_ref: np.ndarray, receivers: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The reference boundary pixels and the distance (px) of every pixel to the nearest (-1 everywhere when none)."""
-    from scipy import ndimage
-
+def reference_edge(v_ref: np.ndarray, receivers: np.ndarray) -> np.ndarray:
+    """The reference boundary pixels (the ``edge`` array)."""
     from texval.compare.shadow import boundary_pixels
 
-    edge = boundary_pixels(np.asarray(v_ref) > 0.5, mask=receivers)
-    if not edge.any():
-        return edge, np.full(edge.shape, -1.0, np.float32)
-    return edge, ndimage.distance_transform_edt(~edge).astype(np.float32)
+    return boundary_pixels(np.asarray(v_ref) > 0.5, mask=receivers)
 
 
 def write_pixels(out: Path, scene, ref, index: int, masks: dict) -> Path:
@@ -67,12 +60,11 @@ def write_pixels(out: Path, scene, ref, index: int, masks: dict) -> Path:
 
     rl = ref.light(index)
     rec = np.asarray(rl.receivers, bool)
-    edge, dist = edge_distance(np.nan_to_num(rl.visibility, nan=0.0), rec)
+    edge = reference_edge(np.nan_to_num(rl.visibility, nan=0.0), rec)
     buf = io.BytesIO()
     np.savez_compressed(buf, **{
         "class": pixel_classes(masks, rec),
         "edge": edge.astype(np.uint8),
-        "edge_distance_px": dist,
         "receivers": rec.astype(np.uint8),
         "object_id": np.asarray(ref.object_id, np.int32),
         "objects": np.array([f"object {o.index} ({o.shape})" for o in scene.objects] or [""], dtype=str),
