@@ -312,3 +312,18 @@ def test_one_bias_sweep_shows_one_overlay_and_a_table(sweep_dir, tmp_path):
     full = (sweep_dir / "report.html").read_text()
     assert full[full.index("<h3>2. Error overlays"):full.index("<h3>3.")].count("<figure") == 3
     assert full[full.index("<h3>1. Acne"):full.index("<h3>2.")].count('class="tv-plot"') == 2
+
+
+def test_compare_report_without_javascript_still_shows_every_image(browser, compare_dir):
+    ctx = browser.new_context(java_script_enabled=False)
+    try:
+        page = ctx.new_page()
+        page.goto((compare_dir / "report.html").resolve().as_uri())
+        page.wait_for_load_state("load")
+        ok, n = page.evaluate("[Array.from(document.images).filter(i => i.complete && i.naturalWidth > 0).length,"
+                              " document.images.length]")  # Playwright's own evaluate runs with the page's scripts off
+        assert n >= 3 and ok == n
+        assert page.locator("table").count() >= 2
+        assert "it needs JavaScript" in page.locator("#tv-shadow-L0").inner_text()
+    finally:
+        ctx.close()
