@@ -33,7 +33,9 @@ def browser():
 @pytest.fixture(scope="module")
 def compare_dir(tmp_path_factory):
     out = tmp_path_factory.mktemp("viewer") / "sc"
-    p = subprocess.run([*TEXVAL, "compare", "spot_cube", "--out", str(out)], capture_output=True, text=True, timeout=600)
+    # --reference-supersample 0: the edge metrics are not what these tests read; it saves the sub-pixel reference
+    p = subprocess.run([*TEXVAL, "compare", "spot_cube", "--reference-supersample", "0", "--out", str(out)],
+                       capture_output=True, text=True, timeout=600)
     assert p.returncode == 0, p.stderr[-3000:]
     return out
 
