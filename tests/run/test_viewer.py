@@ -329,3 +329,19 @@ def test_compare_report_without_javascript_still_shows_every_image(browser, comp
         assert "it needs JavaScript" in page.locator("#tv-shadow-L0").inner_text()
     finally:
         ctx.close()
+
+
+def test_exr_viewer_on_degenerate_images(tmp_path):
+    """An all-NaN reference still gives a viewer with finite scales (strict JSON); a missing EXR gives none."""
+    import json
+    import re
+
+    from texval.kit.images import write_exr
+    from texval.reports.viewer import exr_viewer
+
+    write_exr(tmp_path / "a.exr", np.full((4, 5, 3), np.nan, np.float32))
+    write_exr(tmp_path / "b.exr", np.zeros((4, 5, 3), np.float32))
+    html = str(exr_viewer("tv-x", "t", [("a", tmp_path / "a.exr"), ("b", tmp_path / "b.exr")]))
+    cfg = json.loads(re.search(r'<script type="application/json" id="tv-x-config">(.*?)</script>', html).group(1))
+    assert cfg["exposure"] == 1.0 and cfg["images"][2]["range"] == 1.0 and (cfg["width"], cfg["height"]) == (5, 4)
+    assert exr_viewer("tv-x", "t", [("a", tmp_path / "a.exr"), ("b", tmp_path / "gone.exr")]) == ""

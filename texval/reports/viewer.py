@@ -153,7 +153,9 @@ def exr_viewer(vid: str, title: str, images: list, *, kind: str = "hdr", error_r
     h, w = arrays[0][1].shape[:2]
     v = ViewerData(id=vid, title=title, width=w, height=h)
     ref = arrays[0][1]
-    v.exposure = float(exposure(ref)) if kind == "hdr" else 1.0
+    v.exposure = float(exposure(np.nan_to_num(ref))) if kind == "hdr" else 1.0
+    if not np.isfinite(v.exposure) or v.exposure <= 0:
+        v.exposure = 1.0
     for n, (label, a) in enumerate(arrays):
         name = v.add(f"img{n}", a[..., 0] if kind == "unit" else a)
         v.images.append({"label": label, "kind": kind, "data": name, "exposure": v.exposure})
@@ -161,7 +163,8 @@ def exr_viewer(vid: str, title: str, images: list, *, kind: str = "hdr", error_r
     for n, (label, a) in enumerate(arrays[1:], start=1):
         if kind == "hdr":
             err = np.abs(a[..., :3] - ref[..., :3]).mean(axis=2)
-            top = error_range or float(np.nanpercentile(err, 99)) or 1.0
+            finite = err[np.isfinite(err)]
+            top = error_range or (float(np.percentile(finite, 99)) if finite.size else 0.0) or 1.0
             img = {"kind": "heat", "range": float(top)}
         else:
             err = a[..., 0] - ref[..., 0]

@@ -113,7 +113,8 @@ def compare_viewer(out: Path, entry: dict, *, backend: str, shared: dict):
     view = ViewerData(id=f"tv-shadow-L{i}", title=f"light {i} ({entry.get('type')}), {backend}", width=w, height=h)
     if "ref" not in shared:
         ref_s, ras_s = _read(out / "reference_shaded.exr"), _read(out / "raster_shaded.exr")
-        shared.update(ref=ref_s, ras=ras_s, exposure=exposure(ref_s) if ref_s is not None else 1.0)
+        ex = float(exposure(np.nan_to_num(ref_s))) if ref_s is not None else 1.0
+        shared.update(ref=ref_s, ras=ras_s, exposure=ex if np.isfinite(ex) and ex > 0 else 1.0)
     view.exposure = float(shared["exposure"])
     images, readout = [], []
     for key, label in (("ref", "reference"), ("ras", f"test ({backend})")):
