@@ -269,6 +269,18 @@ def test_sweep_report_click_on_a_plot_point_opens_its_overlay(browser, sweep_dir
         assert hit.locator("small").inner_text() == low
         src = hit.locator("img").get_attribute("src")
         assert base64.b64decode(src.split(",", 1)[1]) == (sweep_dir / "images" / low).read_bytes()
+        # every point of every plot (rates and speed) opens the overlay at its bias
+        plots = page.locator("img.tv-plot").all()
+        assert len(plots) == 4
+        for plot in plots:
+            for p in json.loads(plot.get_attribute("data-points")):
+                plot.scroll_into_view_if_needed()
+                box = plot.bounding_box()  # the panel a click opens scrolls the page
+                page.mouse.click(box["x"] + p["x"] * box["width"], box["y"] + p["y"] * box["height"])
+                want = {e["file"] for e in index if e["kind"] == "overlay" and e["bias"] == float(p["bias"])}
+                panel = plot.locator("xpath=ancestor::div[contains(@class, 'plots')]/following-sibling::div[1]")
+                got = set(panel.locator("figure.tv-hit small").all_inner_texts())
+                assert got and got <= want, (p, got, want)
         # a row of the best-settings table opens the best bias's overlay
         page.locator("tr.tv-unit-row").first.click()
         best = json.loads((sweep_dir / "summary.json").read_text())["entries"][0]["best"]["bias"]

@@ -315,13 +315,18 @@ def boundary_vs_resolution_figure(title: str, series: Sequence[dict]):
     return fig
 
 
-def speed_vs_error_png(
+def speed_vs_error_png(*args, **kwargs) -> bytes:
+    """PNG of :func:`speed_vs_error_figure` (same arguments)."""
+    return _png(speed_vs_error_figure(*args, **kwargs))
+
+
+def speed_vs_error_figure(
     title: str,
     xlabel: str,
     groups: Sequence[dict],
     front: Sequence[tuple[float, float]],
     linthresh: float = RATE_LINTHRESH,
-) -> bytes:
+):
     """Raster time against an error, one point per setting, Pareto front marked.
 
     Parameters
@@ -366,7 +371,7 @@ def speed_vs_error_png(
         legend_outside(ax)
     else:
         ax.text(0.5, 0.5, "no data", transform=ax.transAxes, ha="center", va="center")
-    return _png(fig)
+    return fig
 
 
 def line_png(title, xlabel, ylabel, series, *, logx=False, logy=False) -> bytes:

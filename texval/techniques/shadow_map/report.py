@@ -671,12 +671,19 @@ def _speed_part(gr: _Group, plots):
             if sel:
                 grp.append({"label": f"R={res}", "color": gr.colour[res], "error": [errs[k] for k in sel],
                             "ms": [times[k] for k in sel]})
-        png = plots.speed_vs_error_png(f"Raster time vs {ename} — {gr.title}", xlabel, grp,
-                                       [(errs[k], times[k]) for k in front], linthresh=lt)
+        fig = plots.speed_vs_error_figure(f"Raster time vs {ename} — {gr.title}", xlabel, grp,
+                                          [(errs[k], times[k]) for k in front], linthresh=lt)
+        where = plots.point_positions(fig, errs, times)
+        points = [{"x": round(p[0], 5), "y": round(p[1], 5), "bias": bias_key(r["bias"]),
+                   **unit_key(gr.anchor, r["resolution"], _variant(r)),
+                   "text": f"{gr.label(r['resolution'], _variant(r))}, bias {_g(r['bias'])}: {ename} {_g(e)}, {_g(t)} ms"}
+                  for r, p, e, t in zip(pts, where, errs, times) if p is not None]
+        png = plots.figure_png(fig)
         trows = [[pts[k]["resolution"], _g(pts[k]["bias"], "m" if _is_num(pts[k]["bias"]) else ""),
                   *([gr.short(_variant(pts[k]))] if gr.multi else []), _g(errs[k]), _g(times[k])] for k in front]
         head = ["resolution", "bias", *(["setting"] if gr.multi else []), ename, "raster ms"]
-        fronts.append({"name": ename, "png": png, "head": head, "rows": trows})
+        fronts.append({"name": ename, "png": png, "head": head, "rows": trows,
+                       "points": json.dumps(points, separators=(",", ":"))})
     return render("shadow_sweep_speed.html.j2", fronts=fronts, title=gr.title)
 
 
