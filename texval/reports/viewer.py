@@ -159,7 +159,7 @@ def exr_viewer(vid: str, title: str, images: list, *, kind: str = "hdr", error_r
     for n, (label, a) in enumerate(arrays):
         name = v.add(f"img{n}", a[..., 0] if kind == "unit" else a)
         v.images.append({"label": label, "kind": kind, "data": name, "exposure": v.exposure})
-        v.readout.append({"label": label + (", linear RGB" if kind == "hdr" else ""), "data": name})
+        v.readout.append({"label": label + (", linear RGB W/(m² sr)" if kind == "hdr" else ""), "data": name})
     for n, (label, a) in enumerate(arrays[1:], start=1):
         if kind == "hdr":
             err = np.abs(a[..., :3] - ref[..., :3]).mean(axis=2)
