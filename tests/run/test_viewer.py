@@ -1,0 +1,359 @@
+"""The reports' image viewer in real Chromium (Playwright with the system Chromium), opened from disk.
+
+The expectations come from the files ``texval compare --out`` writes, read here with OpenImageIO and PIL (the
+visibility EXRs, the 8-bit overlay PNG), never from the page's own data: an acne pixel is one that is lit in
+``reference_visibility_L0.exr``, shadowed in ``raster_visibility_L0.exr`` and red in ``overlay_L0.png``.
+"""
+
+from __future__ import annotations
+
+import shutil
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+TEXVAL = [sys.executable, "-m", "texval"]
+
+
+@pytest.fixture(scope="module")
+def browser():
+    chromium = shutil.which("chromium")
+    if chromium is None:
+        pytest.skip("chromium not installed (setup.sh installs the Debian package)")
+    from playwright.sync_api import sync_playwright
+
+    with sync_playwright() as pw:
+        b = pw.chromium.launch(executable_path=chromium, headless=True)
+        yield b
+        b.close()
+
+
+@pytest.fixture(scope="module")
+def compare_dir(tmp_path_factory):
+    out = tmp_path_factory.mktemp("viewer") / "sc"
+    # --reference-supersample 0: the edge metrics are not what these tests read; it saves the sub-pixel reference
+    p = subprocess.run([*TEXVAL, "compare", "spot_cube", "--reference-supersample", "0", "--out", str(out)],
+                       capture_output=True, text=True, timeout=600)
+    assert p.returncode == 0, p.stderr[-3000:]
+    return out
+
+
+def open_page(browser, path):
+    """A page on ``path`` with every console error and page error collected in ``page.errors``."""
+    page = browser.new_page(viewport={"width": 1400, "height": 1000}, device_scale_factor=1)
+    page.errors = []
+    page.on("console", lambda m: page.errors.append(f"console {m.type}: {m.text}") if m.type == "error" else None)
+    page.on("pageerror", lambda e: page.errors.append(f"page error: {e}"))
+    page.goto(path.resolve().as_uri())
+    page.wait_for_function("document.body.dataset.viewersReady !== undefined || !document.querySelector('.tv-viewer')",
+                           timeout=20000)
+    return page
+
+
+def images_ok(page) -> tuple[int, int]:
+    return tuple(page.evaluate("(() => { const a = Array.from(document.images);"
+                               " return [a.filter(i => i.complete && i.naturalWidth > 0).length, a.length]; })()"))
+
+
+def canvas_rgba(page, sel="#tv-shadow-L0 canvas.tv-canvas") -> np.ndarray:
+    """The canvas' pixels (its backing store, PNG through ``toDataURL``: lossless)."""
+    import base64
+    import io
+
+    from PIL import Image
+
+    url = page.evaluate(f"document.querySelector({sel!r}).toDataURL('image/png')")
+    return np.asarray(Image.open(io.BytesIO(base64.b64decode(url.split(",", 1)[1]))).convert("RGBA"))
+
+
+def known_acne(out):
+    """An acne pixel (i, j) from the result files, and the arrays: V*, V (EXR) and the overlay (PNG)."""
+    from PIL import Image
+
+    from texval.kit.images import read_exr
+
+    vs = read_exr(out / "reference_visibility_L0.exr")[0][..., 0]
+    v = read_exr(out / "raster_visibility_L0.exr")[0][..., 0]
+    ov = np.asarray(Image.open(out / "overlay_L0.png").convert("RGB"))
+    red = (ov[..., 0] == 255) & (ov[..., 1] == 0) & (ov[..., 2] == 0)
+    cand = np.argwhere(red & (vs == 1.0) & (v < 0.5))
+    assert len(cand) > 0, "spot_cube at the default bias has acne (acne_rate > 0)"
+    j, i = cand[len(cand) // 2]
+    return int(i), int(j), vs, v
+
+
+def point_at(page, i, j):
+    """Move the mouse onto the centre of image pixel (i, j) at the whole-image zoom (the image centred, fitted)."""
+    box = page.locator("#tv-shadow-L0 canvas.tv-canvas").bounding_box()
+    w, h = page.evaluate("(() => { const c = document.querySelector('#tv-shadow-L0 canvas.tv-canvas'); return [c.width, c.height]; })()")
+    z = min(w / 512, h / 512)
+    ox, oy = round(w / 2 - 256 * z), round(h / 2 - 256 * z)
+    # Chromium's mouse events carry whole CSS pixels: the whole pixel nearest the centre (z > 1: inside the pixel)
+    page.mouse.move(round(box["x"] + ox + (i + 0.5) * z), round(box["y"] + oy + (j + 0.5) * z))
+
+
+def srgb8(x):
+    """The sRGB encoding of linear values in [0, 1], 8 bits (IEC 61966-2-1)."""
+    x = np.clip(np.asarray(x, np.float64), 0, 1)
+    return np.round(255 * np.where(x <= 0.0031308, 12.92 * x, 1.055 * x ** (1 / 2.4) - 0.055)).astype(int)
+
+
+def assert_blocks_of_32(canvas, image, i, j, background=32):
+    """``canvas`` (H, W) grey shows ``image`` at 32 screen pixels per image pixel, pixel (i, j) in the block at the
+    centre: the block's corner is searched, then every canvas pixel must be the sRGB of its image pixel."""
+    h, w = canvas.shape
+    ih, iw = image.shape
+    grey = srgb8(image)
+
+    def predicted(s, n, along, centre):  # image index of each screen position, the block at `centre` starting at s
+        return centre + np.floor((np.arange(n) - s) / 32).astype(int)
+
+    def best(n, centre, line, pick):
+        scores = []
+        for s in range(n // 2 - 31, n // 2 + 1):
+            k = predicted(s, n, None, centre)
+            inside = (k >= 0) & (k < (iw if pick == "x" else ih))
+            want = np.full(n, background)
+            want[inside] = grey[j, k[inside]] if pick == "x" else grey[k[inside], i]
+            scores.append(((want == line).sum(), s))
+        return max(scores)
+
+    (_, sx), (_, sy) = best(w, i, canvas[h // 2], "x"), best(h, j, canvas[:, w // 2], "y")
+    cols, rows = predicted(sx, w, None, i), predicted(sy, h, None, j)
+    want = np.full((h, w), background)
+    ok = ((cols >= 0) & (cols < iw))[None, :] & ((rows >= 0) & (rows < ih))[:, None]
+    want[ok] = grey[np.clip(rows, 0, ih - 1)[:, None], np.clip(cols, 0, iw - 1)[None, :]][ok]
+    assert np.array_equal(canvas, want), f"{(canvas != want).sum()} of {canvas.size} screen pixels differ"
+    assert len(np.unique(grey[np.clip(rows, 0, ih - 1)][:, np.clip(cols, 0, iw - 1)])) > 1  # not a flat patch
+
+
+def readout(page) -> dict:
+    rows = page.evaluate("Array.from(document.querySelectorAll('#tv-shadow-L0 .tv-readout tr'))"
+                         ".map(r => [r.cells[0].innerText, r.cells[1].innerText])")
+    return dict(rows)
+
+
+def test_compare_report_viewer_reads_out_the_acne_pixel_flips_and_zooms(browser, compare_dir):
+    page = open_page(browser, compare_dir / "report.html")
+    try:
+        assert page.evaluate("document.body.dataset.viewersReady") == "1"
+        ok, n = images_ok(page)
+        assert n >= 3 and ok == n  # the static figures are there too
+        i, j, vs, v = known_acne(compare_dir)
+        page.locator("#tv-shadow-L0").scroll_into_view_if_needed()
+        point_at(page, i, j)
+        r = readout(page)
+        assert r["pixel (i, j)"] == f"({i}, {j})"
+        assert r["class"].startswith("acne")
+        assert r["V* (reference visibility)"] == "1" and float(r["V (test visibility)"]) == pytest.approx(float(v[j, i]), abs=1e-3)
+        assert float(r["error V - V*"]) == pytest.approx(float(v[j, i] - vs[j, i]), abs=1e-3)
+        assert r["receiver"] == "yes"
+        from texval.kit.images import read_exr
+
+        rgb = read_exr(compare_dir / "reference_shaded.exr")[0][j, i]
+        shown = [float(x) for x in r["reference, linear RGB W/(m² sr)"].split(", ")]
+        assert shown == pytest.approx([float(x) for x in rgb], rel=2e-3, abs=1e-6)  # half floats, printed to 4 digits
+        # the distance the page prints is scipy's exact transform of the reference boundary, derived here from V*:
+        # a lit receiver with a shadowed receiver as a 4-neighbour
+        from scipy import ndimage
+
+        rec = np.load(compare_dir / "pixels_L0.npz")["receivers"].astype(bool)
+        dark = np.pad(rec & (vs < 0.5), 1)
+        near = dark[:-2, 1:-1] | dark[2:, 1:-1] | dark[1:-1, :-2] | dark[1:-1, 2:]
+        dist = ndimage.distance_transform_edt(~(rec & (vs >= 0.5) & near))[j, i]
+        assert float(r["class"].split(", ")[1].split(" px")[0]) == pytest.approx(float(dist), rel=1e-3)
+
+        # flip: choose V* then V, Space goes back to V*: the canvas changes and comes back
+        page.keyboard.press("4")
+        a = canvas_rgba(page)
+        page.keyboard.press("5")
+        b = canvas_rgba(page)
+        assert (a != b).any(axis=2).sum() > 100
+        page.keyboard.press(" ")
+        assert page.locator("#tv-shadow-L0").get_attribute("data-image") == "4"
+        assert np.array_equal(canvas_rgba(page), a)
+
+        # zoom to 32x on an acne pixel (the next-acne key centres it) and show V: the canvas is V read from the
+        # EXR, each image pixel a 32 x 32 block of screen pixels (nearest neighbour), at the right place
+        page.keyboard.press("a")
+        i, j = map(int, readout(page)["pixel (i, j)"].strip("()").split(", "))
+        page.keyboard.press("5")
+        page.keyboard.press("Escape")  # unpinned: no frame drawn around the pixel
+        page.locator("#tv-shadow-L0 select.tv-zoom").select_option("32")
+        assert page.locator("#tv-shadow-L0").get_attribute("data-zoom") == "32"
+        c = canvas_rgba(page)[..., 0].astype(int)
+        assert_blocks_of_32(c, v, i, j)
+        assert page.errors == []
+    finally:
+        page.close()
+
+
+def test_next_acne_key_steps_through_the_acne_pixels(browser, compare_dir):
+    page = open_page(browser, compare_dir / "report.html")
+    try:
+        from texval.kit.images import read_exr
+
+        vs = read_exr(compare_dir / "reference_visibility_L0.exr")[0][..., 0]
+        v = read_exr(compare_dir / "raster_visibility_L0.exr")[0][..., 0]
+        page.locator("#tv-shadow-L0").hover()
+        seen = set()
+        for _ in range(3):
+            page.keyboard.press("a")
+            r = readout(page)
+            i, j = map(int, r["pixel (i, j)"].strip("()").split(", "))
+            assert r["class"].startswith("acne") and vs[j, i] == 1.0 and v[j, i] < 0.5
+            seen.add((i, j))
+        assert len(seen) == 3
+        page.keyboard.press("l")
+        r = readout(page)
+        i, j = map(int, r["pixel (i, j)"].strip("()").split(", "))
+        assert r["class"].startswith("leak") and vs[j, i] == 0.0 and v[j, i] >= 0.5
+        assert page.errors == []
+    finally:
+        page.close()
+
+
+def test_half_float_blocks_round_trip():
+    from texval.reports.viewer import decode, encode
+
+    x = np.array([[0.0, 1.0, -2.5, np.nan], [1e-5, 7e4, -7e4, 0.333]], np.float32)
+    y = decode(encode(x, "f2"), "f2", x.shape)
+    assert y.dtype == np.float16
+    assert np.isnan(y[0, 3]) and y[1, 1] == 65504 and y[1, 2] == -65504  # beyond the half range: clamped, not inf
+    assert np.allclose(y[~np.isnan(x)][[0, 1, 2, 3, 6]], x[~np.isnan(x)][[0, 1, 2, 3, 6]], rtol=1e-3)
+    m = (np.arange(12).reshape(3, 4) % 3).astype(np.int16) - 1
+    assert np.array_equal(decode(encode(m, "i2"), "i2", m.shape), m)
+
+
+# -- the sweep page: a click on a plot point or a table row opens that map's images ---------------------------------
+
+SWEEP_BIASES = (0.005, 0.05)
+
+
+@pytest.fixture(scope="module")
+def sweep_dir(tmp_path_factory):
+    out = tmp_path_factory.mktemp("viewer") / "sw"
+    p = subprocess.run([*TEXVAL, "sweep", "spot_cube", "--out", str(out), "--quiet", "--resolution", "512",
+                        "--bias", ",".join(map(str, SWEEP_BIASES))], capture_output=True, text=True, timeout=600)
+    assert p.returncode == 0, p.stderr[-3000:]
+    return out
+
+
+def test_sweep_report_click_on_a_plot_point_opens_its_overlay(browser, sweep_dir):
+    import base64
+    import json
+
+    index = json.loads((sweep_dir / "images" / "index.json").read_text())
+    (low,) = [e["file"] for e in index if e["kind"] == "overlay" and e["bias"] == SWEEP_BIASES[0]]
+    page = open_page(browser, sweep_dir / "report.html")
+    try:
+        ok, n = images_ok(page)
+        assert n > 5 and ok == n
+        plot = page.locator("img.tv-plot").first  # the acne rate against bias
+        plot.scroll_into_view_if_needed()
+        pts = [p for p in json.loads(plot.get_attribute("data-points")) if float(p["bias"]) == SWEEP_BIASES[0]]
+        assert len(pts) == 1
+        box = plot.bounding_box()
+        x, y = box["x"] + pts[0]["x"] * box["width"], box["y"] + pts[0]["y"] * box["height"]
+        # the place is on the plotted curve: R=512's colour (tab10 blue) within 3 px of it in the picture
+        from PIL import Image
+        import io
+
+        shot = np.asarray(Image.open(io.BytesIO(page.screenshot(clip={"x": x - 3, "y": y - 3, "width": 7, "height": 7}))).convert("RGB"), int)
+        assert (np.abs(shot - [0x1F, 0x77, 0xB4]).sum(axis=2) < 60).any()
+        page.mouse.click(x, y)
+        hit = page.locator(".tv-unit figure.tv-hit")
+        assert hit.count() == 1
+        assert hit.locator("small").inner_text() == low
+        src = hit.locator("img").get_attribute("src")
+        assert base64.b64decode(src.split(",", 1)[1]) == (sweep_dir / "images" / low).read_bytes()
+        # every point of every plot (rates and speed) opens the overlay at its bias
+        plots = page.locator("img.tv-plot").all()
+        assert len(plots) == 4
+        for plot in plots:
+            for p in json.loads(plot.get_attribute("data-points")):
+                plot.scroll_into_view_if_needed()
+                box = plot.bounding_box()  # the panel a click opens scrolls the page
+                page.mouse.click(box["x"] + p["x"] * box["width"], box["y"] + p["y"] * box["height"])
+                want = {e["file"] for e in index if e["kind"] == "overlay" and e["bias"] == float(p["bias"])}
+                panel = plot.locator("xpath=ancestor::div[contains(@class, 'plots')]/following-sibling::div[1]")
+                got = set(panel.locator("figure.tv-hit small").all_inner_texts())
+                assert got and got <= want, (p, got, want)
+        # a row of the best-settings table opens the best bias's overlay
+        page.locator("tr.tv-unit-row").first.click()
+        best = json.loads((sweep_dir / "summary.json").read_text())["entries"][0]["best"]["bias"]
+        want = [e["file"] for e in index if e["kind"] == "overlay" and e["bias"] == best]
+        hits = page.locator("table.tv-units + div.tv-unit figure.tv-hit small").all_inner_texts()
+        assert hits and set(hits) <= set(want), (hits, want)  # the best bias may also be the "too much" one
+        assert page.locator("table.tv-units + div.tv-unit figure").count() == 3  # the map's three overlays, once each
+        assert page.errors == []
+    finally:
+        page.close()
+
+
+def test_one_bias_sweep_shows_one_overlay_and_a_table(sweep_dir, tmp_path):
+    """A sweep of one bias value: one overlay per map (not three copies) and the rates as a table, not a plot."""
+    import csv
+    import json
+
+    from texval.run.report import build_report
+
+    d = tmp_path / "one"
+    shutil.copytree(sweep_dir, d)
+    with open(d / "sweep.csv") as f:
+        rows = list(csv.DictReader(f))
+    keep = [r for r in rows if float(r["bias"]) == SWEEP_BIASES[1]]
+    with open(d / "sweep.csv", "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=list(rows[0]))
+        w.writeheader()
+        w.writerows(keep)
+    index = json.loads((d / "images" / "index.json").read_text())
+    for e in index:
+        if e["kind"] == "overlay":
+            e["bias"] = SWEEP_BIASES[1]  # what a one-bias sweep writes: low, best and high at the same bias
+    (d / "images" / "index.json").write_text(json.dumps(index))
+    (d / "summary.json").unlink()
+    html = build_report(d).read_text()
+    section = html[html.index("<h3>2. Error overlays"):html.index("<h3>3.")]
+    assert section.count("<figure") == 1 and "the only bias swept" in section
+    rates = html[html.index("<h3>1. Acne"):html.index("<h3>2.")]
+    assert 'class="tv-plot"' not in rates and rates.count('class="tv-unit-row"') == 1
+    boundary = html[html.index("<h3>3. Boundary"):html.index("<h3>4.")]
+    assert "<table>" in boundary and "data:image/png" not in boundary
+    # the full multi-value sweep keeps its plots and its three overlays
+    full = (sweep_dir / "report.html").read_text()
+    assert full[full.index("<h3>2. Error overlays"):full.index("<h3>3.")].count("<figure") == 3
+    assert full[full.index("<h3>1. Acne"):full.index("<h3>2.")].count('class="tv-plot"') == 2
+
+
+def test_compare_report_without_javascript_still_shows_every_image(browser, compare_dir):
+    ctx = browser.new_context(java_script_enabled=False)
+    try:
+        page = ctx.new_page()
+        page.goto((compare_dir / "report.html").resolve().as_uri())
+        page.wait_for_load_state("load")
+        ok, n = page.evaluate("[Array.from(document.images).filter(i => i.complete && i.naturalWidth > 0).length,"
+                              " document.images.length]")  # Playwright's own evaluate runs with the page's scripts off
+        assert n >= 3 and ok == n
+        assert page.locator("table").count() >= 2
+        assert "it needs JavaScript" in page.locator("#tv-shadow-L0").inner_text()
+    finally:
+        ctx.close()
+
+
+def test_exr_viewer_on_degenerate_images(tmp_path):
+    """An all-NaN reference still gives a viewer with finite scales (strict JSON); a missing EXR gives none."""
+    import json
+    import re
+
+    from texval.kit.images import write_exr
+    from texval.reports.viewer import exr_viewer
+
+    write_exr(tmp_path / "a.exr", np.full((4, 5, 3), np.nan, np.float32))
+    write_exr(tmp_path / "b.exr", np.zeros((4, 5, 3), np.float32))
+    html = str(exr_viewer("tv-x", "t", [("a", tmp_path / "a.exr"), ("b", tmp_path / "b.exr")]))
+    cfg = json.loads(re.search(r'<script type="application/json" id="tv-x-config">(.*?)</script>', html).group(1))
+    assert cfg["exposure"] == 1.0 and cfg["images"][2]["range"] == 1.0 and (cfg["width"], cfg["height"]) == (5, 4)
+    assert exr_viewer("tv-x", "t", [("a", tmp_path / "a.exr"), ("b", tmp_path / "gone.exr")]) == ""
