@@ -11,7 +11,10 @@ export of the base commit) and once with the new, then ``diff``::
 
 ``diff --new-key K`` (repeatable) leaves out the keys K of the second dump's
 JSON objects whose counterparts in the first lack them: fields a change adds
-(``technique`` in each ``lights`` entry) while every other value stays.
+(``technique`` in each ``lights`` entry) while every other value stays;
+``--new-file PATTERN`` (repeatable) leaves out the files of the second dump
+named by the pattern that the first lacks (new outputs, such as the
+report viewer's ``pixels_L*.npz``).
 
 ``dump`` runs ``texval`` from the code on ``PYTHONPATH`` (the checkout
 when unset) in a temporary working folder, so the checkout never shadows a
@@ -111,7 +114,9 @@ def _exr(p: Path):
     return oiio.ImageInput.open(str(p)).read_image()
 
 
-def diff(a: Path, b: Path, new_keys=()) -> int:
+def diff(a: Path, b: Path, new_keys=(), new_files=()) -> int:
+    import fnmatch
+
     import numpy as np
 
     bad = 0
@@ -119,6 +124,7 @@ def diff(a: Path, b: Path, new_keys=()) -> int:
         db = b / da.name
         fa = sorted(p.relative_to(da) for p in da.rglob("*") if p.is_file())
         fb = sorted(p.relative_to(db) for p in db.rglob("*") if p.is_file()) if db.exists() else []
+        fb = [p for p in fb if p in fa or not any(fnmatch.fnmatch(p.name, g) for g in new_files)]
         if fa != fb:
             print(f"{da.name}: files differ: {sorted(set(fa) ^ set(fb))}")
             bad += 1
@@ -164,11 +170,13 @@ def main(argv=None) -> int:
     f.add_argument("a", type=Path)
     f.add_argument("b", type=Path)
     f.add_argument("--new-key", action="append", default=[], help="a key the second dump's objects may add (repeatable)")
+    f.add_argument("--new-file", action="append", default=[],
+                   help="a file-name pattern the second dump's outputs may add, such as 'pixels_L*.npz' (repeatable)")
     args = ap.parse_args(argv)
     if args.cmd == "dump":
         dump(args.out, args.shrink, args.only)
         return 0
-    return diff(args.a, args.b, args.new_key)
+    return diff(args.a, args.b, args.new_key, args.new_file)
 
 
 if __name__ == "__main__":

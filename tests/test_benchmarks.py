@@ -128,6 +128,14 @@ def test_the_equality_diff_allows_only_the_named_new_keys(tmp_path, capsys):
     new["lights"][0]["acne_rate"] = 0.2
     (tmp_path / "b" / "spot_cube" / "stdout.json").write_text(json.dumps(new))
     assert eq.diff(tmp_path / "a", tmp_path / "b", ["technique"]) == 1
+    new["lights"][0]["acne_rate"] = 0.1
+    (tmp_path / "b" / "spot_cube" / "stdout.json").write_text(json.dumps(new))
+    # a new output file passes only when named, and only as an addition
+    (tmp_path / "b" / "spot_cube" / "pixels_L0.npz").write_bytes(b"x")
+    assert eq.diff(tmp_path / "a", tmp_path / "b", ["technique"]) == 1
+    assert eq.diff(tmp_path / "a", tmp_path / "b", ["technique"], ["pixels_L*.npz"]) == 0
+    (tmp_path / "a" / "spot_cube" / "pixels_L0.npz").write_bytes(b"y")
+    assert eq.diff(tmp_path / "a", tmp_path / "b", ["technique"], ["pixels_L*.npz"]) == 1
     capsys.readouterr()
 
 
