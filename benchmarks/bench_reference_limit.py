@@ -20,7 +20,11 @@ the kernels (cache on); each process measures its first call (cold) and
 then the median of ``--repeat`` calls (warm, kernels in memory).
 
 ``--compare`` also times ``texval compare SCENE --json`` as whole processes:
-with an empty reference cache (cold) and again on that cache (warm).
+with an empty reference cache (cold) and again on that cache (warm), with
+each one's peak resident memory.
+``--big N,S`` adds a generated scene (not in the library) of a spot light
+over a floor and N icospheres of subdivision S, written to a temporary
+folder; ``--big-only`` leaves the library scenes out.
 
 Only ratios measured in one run mean anything on a shared machine; the load
 average is printed with them. ``--tiny`` runs a 32 x 32 view of spot_cube
@@ -29,7 +33,8 @@ runnable).
 
 Usage::
 
-    python benchmarks/bench_reference_limit.py [SCENE ...] [--size 512] [--k 4] [--repeat 3] [--compare] [--json OUT]
+    python benchmarks/bench_reference_limit.py [SCENE ...] [--size 512] [--k 4] [--repeat 3] [--compare]
+        [--big N,S [--big-only]] [--json OUT]
 """
 
 from __future__ import annotations
@@ -179,16 +184,27 @@ def _run_child(name, size, k, repeat, kernel_dir):
 
 
 def _compare(name, size_note):
+    """``texval compare NAME --json`` as processes, with an empty cache (cold) and again (warm): wall ms and peak memory."""
     env = {**os.environ}
     with tempfile.TemporaryDirectory() as tmp:
         env["TEXVAL_CACHE_DIR"] = tmp
         cmd = [sys.executable, "-m", "texval", "compare", name, "--json"]
-        t = []
-        for _ in range(2):
-            t0 = time.perf_counter()
-            subprocess.run(cmd, capture_output=True, text=True, env=env, check=True)
-            t.append(_ms(t0))
-    return {"cold_ms": t[0], "warm_ms": t[1], "cold_over_warm": t[0] / t[1]}
+        runs = [_peak_rss_kb(cmd, env) for _ in range(2)]
+    (cold, cold_kb), (warm, warm_kb) = runs
+    return {"cold_ms": cold, "warm_ms": warm, "cold_over_warm": cold / warm, "cold_peak_mb": cold_kb / 1024,
+            "warm_peak_mb": warm_kb / 1024}
+
+
+def _peak_rss_kb(cmd, env):
+    """Wall ms and the peak resident memory (KB) of a child process (``resource.getrusage`` of the children)."""
+    import resource
+
+    code = ("import resource, subprocess, sys, time; t0 = time.perf_counter(); "
+            "subprocess.run(sys.argv[1:], check=True, capture_output=True); "
+            "print((time.perf_counter() - t0) * 1e3, resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss)")
+    r = subprocess.run([sys.executable, "-c", code, *cmd], capture_output=True, text=True, env=env, check=True)
+    ms, kb = r.stdout.split()
+    return float(ms), int(kb)
 
 
 def big_scene(folder, n=32, subdivisions=7, size=512):
@@ -296,8 +312,8 @@ def main(argv=None) -> int:
             if a.compare:
                 c = _compare(name, a.size)
                 result[name]["compare"] = c
-                print(f"texval compare {name} --json as a process: cold {c['cold_ms']:.0f} ms, warm {c['warm_ms']:.0f} ms, "
-                      f"cold / warm = {c['cold_over_warm']:.2f} (target <= 2)")
+                print(f"texval compare {name} --json as a process: cold {c['cold_ms']:.0f} ms ({c['cold_peak_mb']:.0f} MB peak), "
+                      f"warm {c['warm_ms']:.0f} ms ({c['warm_peak_mb']:.0f} MB), cold / warm = {c['cold_over_warm']:.2f} (target <= 2)")
                 b = on["first"]["bare"]
                 bare = b["build"] + b["total_1"] + b["total_grid"] + on["import_ms"]
                 print(f"  cold compare / (Mitsuba import + one scene build + bare 1 and {a.k}x{a.k} ray queries) = "

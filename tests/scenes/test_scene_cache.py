@@ -64,6 +64,27 @@ def test_reuse_and_invalidation(tmp_path, monkeypatch):
             load_scene_file(f)
 
 
+def test_large_scene_of_primitives_is_not_cached_one_with_a_mesh_file_is(tmp_path, monkeypatch):
+    from texval.scenes import scene_cache
+
+    monkeypatch.setenv("TEXVAL_CACHE_DIR", str(tmp_path / "cache"))
+    monkeypatch.delenv("TEXVAL_SCENE_CACHE", raising=False)
+    monkeypatch.setattr(scene_cache, "PRIMITIVE_TRIANGLES_CACHED", 100)
+    prim = tmp_path / "p.toml"
+    prim.write_text(SCENE.replace('shape = "mesh"\nfile = "m.ply"', 'shape = "sphere"\nradius = 0.5\nsubdivisions = 2'))
+    assert len(load_scene_file(prim).objects[0].mesh.faces) == 320
+    assert not (tmp_path / "cache" / "scenes").exists() or not list((tmp_path / "cache" / "scenes").iterdir())
+    monkeypatch.setattr(scene_cache, "PRIMITIVE_TRIANGLES_CACHED", 320)
+    load_scene_file(prim)
+    assert len(list((tmp_path / "cache" / "scenes").iterdir())) == 1
+    monkeypatch.setattr(scene_cache, "PRIMITIVE_TRIANGLES_CACHED", 0)
+    trimesh.creation.box(extents=[1, 1, 1]).export(tmp_path / "m.ply")
+    mesh = tmp_path / "m.toml"
+    mesh.write_text(SCENE)
+    load_scene_file(mesh)
+    assert len(list((tmp_path / "cache" / "scenes").iterdir())) == 2
+
+
 @pytest.mark.parametrize("name", library_names())
 def test_library_scene_round_trips_through_the_cache(name, tmp_path, monkeypatch):
     """Every library scene read back from its cache entry is the loaded scene, field for field and bit for bit."""

@@ -40,7 +40,16 @@ def code_fingerprint() -> str:
 
 
 def library_versions(*distributions: str) -> dict:
-    """Installed versions of ``distributions`` (None for one that is not installed), without importing them."""
+    """Installed versions of ``distributions`` (None for one that is not installed), without importing them.
+
+    Looked up once a process per tuple of names (each lookup reads the
+    installed distributions' metadata: about 10 ms a name); a new dict each call.
+    """
+    return dict(_library_versions(distributions))
+
+
+@functools.lru_cache(maxsize=None)
+def _library_versions(distributions: tuple) -> tuple:
     from importlib import metadata
 
     out = {}
@@ -49,4 +58,4 @@ def library_versions(*distributions: str) -> dict:
             out[d] = metadata.version(d)
         except metadata.PackageNotFoundError:
             out[d] = None
-    return out
+    return tuple(out.items())

@@ -62,7 +62,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from texval.reference.mitsuba_kit import from_np, to_np
+from texval.reference.mitsuba_kit import from_np, opaque, to_np
 from texval.errors import TexvalError, Unsupported
 from texval.reference.convert import to_mitsuba_dict
 from texval.reference.mitsuba_kit import ObjectIds, pixel_rays, shadow_scene
@@ -172,9 +172,9 @@ class _Shader:
             if lt.casts_shadows and self.shadow_scene is not None:
                 tgt = light_target(lt, self.origin)
                 if tgt is None:
-                    sray = si.spawn_ray(mi.Vector3f(*[float(x) for x in -np.asarray(lt.direction)]))
+                    sray = si.spawn_ray(opaque(mi, mi.Vector3f, -np.asarray(lt.direction)))
                 else:
-                    sray = si.spawn_ray_to(mi.Point3f(*[float(x) for x in tgt]))
+                    sray = si.spawn_ray_to(opaque(mi, mi.Point3f, tgt))
                 lit &= ~self.shadow_scene.ray_test(sray, lit)
             out += dr.select(lit, f * weight, 0.0)
         return out

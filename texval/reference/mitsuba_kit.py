@@ -55,6 +55,21 @@ def to_np(x, dtype=None) -> np.ndarray:
     return np.array(f() if f is not None else x, dtype=dtype)
 
 
+def opaque(mi, cls, values):
+    """``cls(*values)`` (``mi.Point3f``, ``mi.Vector3f``, ``mi.Float``...) of width 1 whose values are kernel inputs.
+
+    A plain ``mi.Point3f(x, y, z)`` is a literal: its values are written
+    into the code of every kernel that uses it, so another light position,
+    camera or box makes another kernel, compiled again (and a miss in
+    Dr.Jit's kernel cache). Opaque values are passed at launch: one kernel
+    serves every scene. The arithmetic is the same (float32 values of the
+    same floats).
+    """
+    import drjit as dr
+
+    return cls(*[dr.opaque(mi.Float, float(v)) for v in np.atleast_1d(np.asarray(values, np.float64))])
+
+
 def from_np(cls, a, dtype):
     """A Dr.Jit array of type ``cls`` (``mi.Float``, ``mi.UInt32``, ``mi.Bool``...) from a 1-D numpy array.
 

@@ -81,7 +81,7 @@ import numpy as np
 from texval.conventions import light_space_depth, light_vectors
 from texval.errors import TexvalError
 from texval.reference.convert import make_mesh, sensor_dict, to_mitsuba_dict
-from texval.reference.mitsuba_kit import ObjectIds, built_scene, camera_sensor, pixel_rays, to_np
+from texval.reference.mitsuba_kit import ObjectIds, built_scene, camera_sensor, opaque, pixel_rays, to_np
 from texval.reference.mitsuba_kit import shadow_scene as caster_scene
 from texval.reference.supersample import (
     adaptive_pixels,
@@ -124,8 +124,26 @@ def receiver_mask(scene: Scene, light, position: np.ndarray, normal: np.ndarray,
         ``l`` points to its centre; :func:`render_reference` takes an area
         light's receivers from :mod:`texval.reference.area` instead: the
         pixels some part of the light reaches.)
+
+    Computed in blocks of rows of about :data:`RECEIVER_BLOCK` pixels (the
+    same float64 operations per pixel: the K x K grid's 4 M points at once
+    took 2.5 s, in cache-sized blocks 0.5 s).
     """
-    object_id = np.asarray(object_id)
+    position, normal, object_id = np.asarray(position), np.asarray(normal), np.asarray(object_id)
+    rows = max(1, RECEIVER_BLOCK // max(1, int(np.prod(object_id.shape[1:]))))
+    if object_id.ndim >= 1 and len(object_id) > rows:
+        out = np.empty(object_id.shape, bool)
+        for r in range(0, len(object_id), rows):
+            out[r:r + rows] = _receiver_block(scene, light, position[r:r + rows], normal[r:r + rows], object_id[r:r + rows])
+        return out
+    return _receiver_block(scene, light, position, normal, object_id)
+
+
+#: Pixels a block of :func:`receiver_mask` holds (its float64 temporaries then stay in the CPU's cache).
+RECEIVER_BLOCK = 1 << 15
+
+
+def _receiver_block(scene: Scene, light, position, normal, object_id) -> np.ndarray:
     valid = object_id >= 0
     receiving = scene.receiver_objects()
     valid = valid & receiving[np.clip(object_id, 0, max(len(receiving) - 1, 0))]
@@ -397,8 +415,8 @@ def _check_delta_lights(scene: Scene) -> None:
 def _shadow_ray(mi, si, light, origin):
     """The one shadow ray from ``si`` toward ``light`` (V* and the shaded image share it)."""
     if light.type == "directional":
-        return si.spawn_ray(mi.Vector3f(*[float(x) for x in -light.direction]))
-    return si.spawn_ray_to(mi.Point3f(*[float(x) for x in (light.position - origin)]))
+        return si.spawn_ray(opaque(mi, mi.Vector3f, -light.direction))
+    return si.spawn_ray_to(opaque(mi, mi.Point3f, light.position - origin))
 
 
 def _llvm_direct(mi, scene: Scene) -> np.ndarray:
@@ -489,10 +507,12 @@ def direct_light_at(mi, scene: Scene, ms, shadow_scene, si, valid) -> np.ndarray
     for i, lt in enumerate(scene.lights):
         ds, wt = emitters[f"light{i}"].sample_direction(si, mi.Point2f(0.5, 0.5), valid)
         f = bsdf.eval(ctx, si, si.to_local(ds.d), valid) * wt
-        dr.eval(f)
+        shadowed = lt.casts_shadows and shadow_scene is not None
+        occ = shadow_scene.ray_test(_shadow_ray(mi, si, lt, origin), valid) if shadowed and not opacity else None
+        dr.eval(f, *([] if occ is None else [occ]))  # one kernel for the light and its shadow ray
         c = np.nan_to_num(to_np(f, np.float64).T)
         c[~vmask] = 0.0
-        if lt.casts_shadows and shadow_scene is not None:
+        if shadowed:
             if opacity:
                 live = np.flatnonzero(vmask & np.any(c > 0, axis=1))
                 V = np.zeros(len(vmask))
@@ -500,7 +520,7 @@ def direct_light_at(mi, scene: Scene, ms, shadow_scene, si, valid) -> np.ndarray
                     so, sd, sm = shadow_rays(mi, si, lt, origin)
                     V[live], _ = transmittance(mi, shadow_scene, so[live], sd[live], sm[live], light_target(lt, origin), ids=sids)
             else:
-                V = ~to_np(shadow_scene.ray_test(_shadow_ray(mi, si, lt, origin), valid), bool)
+                V = ~to_np(occ, bool)
             c *= V[:, None]
         out += c
     return out
@@ -547,6 +567,8 @@ def _llvm_visibility(mi, scene: Scene, lights, origin, index=None):
     then have shape (N, ...) instead of (H, W, ...).
     """
 
+    import drjit as dr
+
     if has_opacity(scene):
         return llvm_visibility_transparent(mi, scene, lights, origin, pixel_rays, index=index)
     t0 = time.perf_counter()
@@ -558,19 +580,25 @@ def _llvm_visibility(mi, scene: Scene, lights, origin, index=None):
     ray = pixel_rays(mi, camera_sensor(mi, scene, origin), w, h, index)
     si = ms.ray_intersect(ray)
     valid = si.is_valid()
+    ids = ObjectIds(mi, ms)  # object ids from the registry ids of the shape pointers
+    sid = ids.raw(si)
+    occ = {i: shadow_scene.ray_test(_shadow_ray(mi, si, scene.lights[i], origin), valid) for i in lights
+           if shadow_scene is not None and scene.lights[i].casts_shadows}
+    # one kernel: the primary rays are traced once for every output (each array read on its own would trace them again)
+    dr.eval(valid, sid, si.p, si.n, *occ.values())
     valid_np = to_np(valid, bool)
-    object_id = ObjectIds(mi, ms)(si, valid_np)  # object ids from the registry ids of the shape pointers
-    p = to_np(si.p, np.float64).T  # (N, 3) camera-relative
+    object_id = ids.lookup(to_np(sid), valid_np)
+    # (N, 3) views of (3, N) arrays, camera-relative: the layout the metrics' sums were measured with
+    # (a by-rows copy holds the same values, but numpy's matrix products then sum in another order)
+    position = to_np(si.p, np.float64).T
     n = to_np(si.n, np.float32).T
     vis = {}
     for i in lights:
-        lt = scene.lights[i]
-        if shadow_scene is None or not lt.casts_shadows:  # a light with casts_shadows = false is never occluded: V* = 1
+        if i not in occ:  # no casters, or a light with casts_shadows = false: never occluded, V* = 1
             vis[i] = valid_np.reshape(shape).copy()
             continue
-        occ = shadow_scene.ray_test(_shadow_ray(mi, si, lt, origin), valid)
-        vis[i] = (valid_np & ~to_np(occ, bool)).reshape(shape)
-    position = p + origin
+        vis[i] = (valid_np & ~to_np(occ[i], bool)).reshape(shape)
+    position += origin
     position[~valid_np] = np.nan
     n[~valid_np] = 0.0
     t = (time.perf_counter() - t0) * 1e3

@@ -143,8 +143,8 @@ def caster_counts(mi, scene, lights, origin, pixel_rays) -> dict:
     """
     import drjit as dr
 
-    from texval.reference.mitsuba_kit import built_scene, camera_sensor
-    from texval.reference.transparency import ObjectIds, light_target, make_ray, primary_surface, rays_numpy, shadow_rays
+    from texval.reference.mitsuba_kit import built_scene, camera_sensor, opaque
+    from texval.reference.transparency import ObjectIds, light_target, make_ray, primary_surface, rays_numpy, spawned_shadow_ray
 
     cam = scene.camera
     w, h = cam.width, cam.height
@@ -162,13 +162,16 @@ def caster_counts(mi, scene, lights, origin, pixel_rays) -> dict:
         fo, fd, fm, _ = primary_surface(mi, ms, *rays_numpy(ray))
         ray = make_ray(mi, fo, fd, fm)
     si = ms.ray_intersect(ray)
-    valid = to_np(si.is_valid(), bool)
+    valid_dr = si.is_valid()
+    first = {i: spawned_shadow_ray(mi, si, scene.lights[i], origin) for i in lights}
+    dr.eval(valid_dr, *[a for r in first.values() for a in (r.o, r.d, r.maxt)])  # one kernel: the hits traced once
+    valid = to_np(valid_dr, bool)
     sel = np.flatnonzero(valid)
     for i in lights:
         lt = scene.lights[i]
         tgt = light_target(lt, origin)
-        tgt_mi = None if tgt is None else mi.Point3f(*[float(x) for x in tgt])
-        so, sd, sm = shadow_rays(mi, si, lt, origin)
+        tgt_mi = None if tgt is None else opaque(mi, mi.Point3f, tgt)
+        so, sd, sm = rays_numpy(first[i])
         n_all = len(valid)
         # a directional light's direction (and maxt) come back as one value
         so, sd = (np.broadcast_to(a, (n_all, 3)) for a in (so, sd))
@@ -266,7 +269,7 @@ def _rays_meet_boxes(o, d, tmax, grow, boxes) -> np.ndarray:
     """
     import drjit as dr
 
-    from texval.reference.mitsuba_kit import from_np
+    from texval.reference.mitsuba_kit import from_np, opaque
     from texval.reference.variants import mitsuba
 
     mi = mitsuba()
@@ -274,18 +277,22 @@ def _rays_meet_boxes(o, d, tmax, grow, boxes) -> np.ndarray:
     O = [from_np(mi.Float, o[:, c], np.float32) for c in range(3)]
     R = [dr.rcp(from_np(mi.Float, d[:, c], np.float32)) for c in range(3)]
     G = from_np(mi.Float, np.broadcast_to(np.asarray(grow, np.float32), (n,)), np.float32)
-    tm = mi.Float(float(tmax))
+    dr.eval(*O, *R, G)
+    tm = opaque(mi, mi.Float, tmax)
     met = dr.zeros(mi.Bool, n)
+    # one box a kernel, its corners opaque: the same kernel for every box of every scene (compiled once, then
+    # found in Dr.Jit's kernel cache), where literal corners made one kernel a scene
     for lo, hi, skip in boxes:
+        lo_, hi_ = opaque(mi, mi.Point3f, lo), opaque(mi, mi.Point3f, hi)
         tn, tf = mi.Float(0.0), mi.Float(tm)
         for c in range(3):
             # the slab test; a zero direction gives +-inf (or NaN at the slab's face: then dr.minimum/maximum keep the other)
-            t1 = (mi.Float(float(lo[c])) - G - O[c]) * R[c]
-            t2 = (mi.Float(float(hi[c])) + G - O[c]) * R[c]
+            t1 = (lo_[c] - G - O[c]) * R[c]
+            t2 = (hi_[c] + G - O[c]) * R[c]
             tn = dr.maximum(tn, dr.minimum(t1, t2))
             tf = dr.minimum(tf, dr.maximum(t1, t2))
         met |= (tn <= tf) & ~from_np(mi.Bool, skip, bool)
-    dr.eval(met)
+        dr.eval(met)
     return met.numpy().astype(bool)
 
 

@@ -43,7 +43,7 @@ import time
 
 import numpy as np
 
-from texval.reference.mitsuba_kit import to_np
+from texval.reference.mitsuba_kit import opaque, to_np
 from texval.reference.mitsuba_kit import ObjectIds  # noqa: F401 (re-exported: the one shape-id table)
 from texval.scenes.model import Scene
 
@@ -100,6 +100,9 @@ def rays_numpy(ray):
     A direction or ``maxt`` of width 1 (a directional light's ``spawn_ray`` keeps its constant direction
     unbroadcast) is repeated to the origins' N.
     """
+    import drjit as dr
+
+    dr.eval(ray.o, ray.d, ray.maxt)  # one kernel (rays spawned from hits would trace those hits once per array read)
     o = _np3(ray.o)
     d = np.ascontiguousarray(np.broadcast_to(_np3(ray.d), o.shape))
     maxt = np.broadcast_to(to_np(ray.maxt, np.float32), (len(o),)).copy()
@@ -127,12 +130,15 @@ def shadow_rays(mi, it, light, origin):
     -------
     o, d, maxt : ndarray, (N, 3), (N, 3), (N,) float32
     """
+    return rays_numpy(spawned_shadow_ray(mi, it, light, origin))
+
+
+def spawned_shadow_ray(mi, it, light, origin):
+    """The ``mi.Ray3f`` of :func:`shadow_rays`, not yet evaluated (to be evaluated with other outputs in one kernel)."""
     tgt = light_target(light, origin)
     if tgt is None:
-        ray = it.spawn_ray(mi.Vector3f(*[float(x) for x in -np.asarray(light.direction)]))
-    else:
-        ray = it.spawn_ray_to(mi.Point3f(*[float(x) for x in tgt]))
-    return rays_numpy(ray)
+        return it.spawn_ray(opaque(mi, mi.Vector3f, -np.asarray(light.direction)))
+    return it.spawn_ray_to(opaque(mi, mi.Point3f, tgt))
 
 
 # -- the loops ----------------------------------------------------------------
@@ -245,7 +251,7 @@ def transmittance(mi, shadow_scene, o, d, maxt, target, *, opacity_objects=None,
     cut = np.zeros(n, dtype=bool)
     idx = np.arange(n)
     co, cd, cm = np.asarray(o, np.float32), np.asarray(d, np.float32), np.asarray(maxt, np.float32)
-    tgt = None if target is None else mi.Point3f(*[float(x) for x in target])
+    tgt = None if target is None else opaque(mi, mi.Point3f, target)
     opq = sorted(opacity_objects or ())
     flags = _loop_flags(mi)
     for layer in range(max_layers):
@@ -310,6 +316,8 @@ def llvm_visibility_transparent(mi, scene: Scene, lights, origin, pixel_rays, *,
     extra : dict of int -> dict
         Per light ``{"cutout_shadowed": ndarray (H, W) bool}``.
     """
+    import drjit as dr
+
     from texval.reference.mitsuba_kit import built_scene, camera_sensor
     from texval.reference.mitsuba_kit import shadow_scene as caster_scene
 
@@ -324,8 +332,14 @@ def llvm_visibility_transparent(mi, scene: Scene, lights, origin, pixel_rays, *,
     fo, fd, fm, _ = primary_surface(mi, ms, o, d, maxt)
     si = ms.ray_intersect(_ray(mi, fo, fd, fm))
     valid_dr = si.is_valid()
+    ids = ObjectIds(mi, ms)
+    sid = ids.raw(si)
+    shadow = {i: spawned_shadow_ray(mi, si, scene.lights[i], origin) for i in lights
+              if shadow_scene is not None and scene.lights[i].casts_shadows}
+    # one kernel: the visible surfaces are traced once for every output
+    dr.eval(valid_dr, sid, si.p, si.n, *[a for r in shadow.values() for a in (r.o, r.d, r.maxt)])
     valid = to_np(valid_dr, bool)
-    object_id = ObjectIds(mi, ms)(si, valid)
+    object_id = ids.lookup(to_np(sid), valid)
     p = to_np(si.p, np.float64).T
     nrm = to_np(si.n, np.float32).T.copy()
     opq = opacity_objects(scene)
@@ -336,10 +350,10 @@ def llvm_visibility_transparent(mi, scene: Scene, lights, origin, pixel_rays, *,
         lt = scene.lights[i]
         T = np.zeros(n_px, dtype=np.float32)
         cut = np.zeros(n_px, dtype=bool)
-        if shadow_scene is None or not lt.casts_shadows:  # no shadow rays toward a light that casts none: V* = 1
+        if i not in shadow:  # no shadow rays toward a light that casts none: V* = 1
             T[valid] = 1.0
         else:
-            so, sd, sm = shadow_rays(mi, si, lt, origin)
+            so, sd, sm = rays_numpy(shadow[i])
             tv, cv = transmittance(
                 mi, shadow_scene, so[sel], sd[sel], sm[sel], light_target(lt, origin), opacity_objects=opq, ids=sids
             )

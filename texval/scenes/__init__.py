@@ -3,8 +3,9 @@
 ``load_scene("spot_cube")`` reads a library scene; ``load_scene("x.toml")``
 reads a file, ``load_scene("x.glb")`` (or ``.gltf``) a glTF 2.0 scene
 (:mod:`texval.scenes.gltf`, which also writes any scene as ``.glb``).
-Importing this package is light: trimesh, OpenImageIO and colour are
-imported only when a scene is loaded.
+Importing this package is light: OpenImageIO and colour are imported only
+when a scene is loaded, trimesh only when a scene names a mesh file
+(boxes and spheres come from :mod:`texval.scenes.primitives`).
 """
 
 from __future__ import annotations
@@ -88,8 +89,8 @@ def load_scene_file(path: str | os.PathLike, *, camera=None, view_resolution=Non
     the loaders' own source and the ``camera``/``view_resolution``
     arguments, and reused while the file and every mesh, buffer and texture
     it names are unchanged (their SHA-256 is checked on every use). That
-    saves triangulating again, and importing trimesh (about 2 s), when a
-    sweep is resumed. A glTF file's warnings are kept with it and logged
+    saves triangulating again (and, for scenes with mesh files, importing
+    trimesh, about 1.3 s) when a sweep is resumed. A glTF file's warnings are kept with it and logged
     again on every load. ``TEXVAL_SCENE_CACHE=0`` turns it off. Invalid
     scenes are never cached: they are refused on every load.
     """

@@ -102,12 +102,10 @@ def light_mesh(light, mesh_cls):
     """
     c = np.asarray(light.position, np.float64)
     if light.type == "sphere":
-        import trimesh
+        from texval.scenes.primitives import icosphere
 
-        ico = trimesh.creation.icosphere(subdivisions=SPHERE_SUBDIVISIONS, radius=1.0)
-        v = np.asarray(ico.vertices, np.float64)
+        v, f = icosphere(SPHERE_SUBDIVISIONS)
         v = c + float(light.radius) * v / np.linalg.norm(v, axis=1, keepdims=True)
-        f = np.asarray(ico.faces, np.int64)
     else:
         x, y, _ = light.frame()
         if light.type == "rect":

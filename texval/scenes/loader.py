@@ -20,9 +20,11 @@ Geometry (before the object's transform):
 * ``plane``: rectangle ``size = [sx, sz]`` in the xz plane centred at the
   origin, normal +y, two triangles; ``u = x / sx + 0.5`` (along +x),
   ``v = 0.5 - z / sz`` (along -z).
-* ``box``: :func:`trimesh.creation.box`, flat shaded.
-* ``sphere``: :func:`trimesh.creation.icosphere`, smooth normals (the
-  normalised vertex position).
+* ``box``: trimesh's ``creation.box``, flat shaded.
+* ``sphere``: trimesh's ``creation.icosphere``, smooth normals (the
+  normalised vertex position). Both are built by
+  :mod:`texval.scenes.primitives`, which gives trimesh's arrays bit for bit
+  without importing trimesh.
 * ``mesh``: PLY, OBJ, glTF or GLB through trimesh (``process=False``, the
   file's node transforms applied). The file's UVs are kept; its vertex
   normals are used only when the file really has them (PLY ``nx/ny/nz``

@@ -19,6 +19,10 @@ Entry
     scene depends on (meshes, external glTF buffers and images, textures),
     checked before use, and the warnings the load gave, logged again on a
     hit.
+Not cached
+    A TOML scene of primitives only with more than
+    :data:`PRIMITIVE_TRIANGLES_CACHED` triangles (:func:`worth_caching`):
+    loading it again is cheaper than writing its entry.
 Damage
     An entry that fails its checksum or does not decode to a scene is one
     warning naming the entry; the scene is loaded again and the entry
@@ -65,7 +69,8 @@ def _key(path, options=None) -> str:
     from texval.kit.cache import source_fingerprint
 
     package = Path(__file__).resolve().parents[1]
-    sources = ["scenes/loader.py", "scenes/model.py", "scenes/scene_cache.py", "kit/cache.py"]
+    sources = ["scenes/loader.py", "scenes/toml_reader.py", "scenes/primitives.py", "scenes/model.py",
+               "scenes/scene_cache.py", "kit/cache.py"]
     if options is not None:  # a glTF file
         sources += ["scenes/gltf/*.py", "conventions.py"]
         h.update(repr(sorted(options.items())).encode())
@@ -354,10 +359,30 @@ def get(path, options=None):
     return scene
 
 
+#: A TOML scene of primitives only (no mesh file, no texture) with more triangles than this is not cached.
+PRIMITIVE_TRIANGLES_CACHED = 1_000_000
+
+
+def worth_caching(scene, options=None) -> bool:
+    """Whether :func:`put` stores ``scene``: not a TOML scene of more than
+    :data:`PRIMITIVE_TRIANGLES_CACHED` triangles that reads no file besides
+    itself. Such a scene is triangulated in numpy, without trimesh or image
+    decoding, and its entry costs more to write than the load it saves: 32
+    spheres of subdivision 7 (10.5 M triangles) took 1.4 s of CPU to load,
+    1.5 s of CPU and 361 MB of disk writes (12 s of wall time on a busy
+    machine) to store, and 0.4 s to read back."""
+    if options is not None or any(f is not None and f != scene.source for f in scene.files()):
+        return True
+    return sum(len(o.mesh.faces) for o in scene.objects) <= PRIMITIVE_TRIANGLES_CACHED
+
+
 def put(path, scene, options=None, warnings=()) -> None:
     """Store ``scene`` (and its load's ``warnings``) for ``path`` and ``options``
-    (failures to write only skip the cache)."""
+    (failures to write only skip the cache; :func:`worth_caching` decides)."""
     if not _enabled():
+        return
+    if not worth_caching(scene, options):
+        log.debug("scene cache: %s not stored (primitives only, loading it again is cheaper)", path)
         return
     from texval.kit.cache import write_entry
 

@@ -12,9 +12,11 @@ Geometry (before the object's transform):
 * ``plane``: rectangle ``size = [sx, sz]`` in the xz plane centred at the
   origin, normal +y, two triangles; ``u = x / sx + 0.5`` (along +x),
   ``v = 0.5 - z / sz`` (along -z).
-* ``box``: :func:`trimesh.creation.box`, flat shaded.
-* ``sphere``: :func:`trimesh.creation.icosphere`, smooth normals (the
-  normalised vertex position).
+* ``box``: trimesh's ``creation.box``, flat shaded.
+* ``sphere``: trimesh's ``creation.icosphere``, smooth normals (the
+  normalised vertex position). Both are built by
+  :mod:`texval.scenes.primitives`, which gives trimesh's arrays bit for bit
+  without importing trimesh.
 * ``mesh``: PLY, OBJ, glTF or GLB through trimesh (``process=False``, the
   file's node transforms applied). The file's UVs are kept; its vertex
   normals are used only when the file really has them (PLY ``nx/ny/nz``
@@ -391,8 +393,9 @@ class TomlReader(Checker):
 
     def fitted_camera(self, cam, objects) -> Camera:
         """The camera, ``near``/``far`` fitted to the objects where the file leaves them out."""
-        v = np.concatenate([ob.mesh.vertices for ob in objects])
-        bounds = np.stack([v.min(axis=0), v.max(axis=0)])
+        # the bounds of each object, then of those (the same extremes, without concatenating every vertex)
+        vs = [ob.mesh.vertices for ob in objects if len(ob.mesh.vertices)]
+        bounds = np.stack([np.min([v.min(axis=0) for v in vs], axis=0), np.max([v.max(axis=0) for v in vs], axis=0)])
         fwd = (cam["look_at"] - cam["position"]) / np.linalg.norm(cam["look_at"] - cam["position"])
         near, far = fit_near_far(bounds, cam["position"], fwd, cam["near"], cam["far"])
         if not near < far:
@@ -439,7 +442,7 @@ class TomlReader(Checker):
         return Material(name=spec["name"], type=spec["type"], roughness=spec.get("roughness"), **kw)
 
     def _mesh(self, o) -> Mesh:
-        import trimesh
+        from texval.scenes import primitives
 
         key = f"objects[{o['index']}]"
         uv = None
@@ -450,16 +453,14 @@ class TomlReader(Checker):
             uv = np.stack([v[:, 0] / sx + 0.5, 0.5 - v[:, 2] / sz], axis=1)
             v, f, n, uv, _ = unweld(v, f, uv)
         elif o["shape"] == "box":
-            box = trimesh.creation.box(extents=o["size"])
-            v, f, n, _, _ = unweld(np.asarray(box.vertices, np.float64), np.asarray(box.faces, np.int64), None)
+            bv, bf = primitives.box(o["size"])
+            v, f, n, _, _ = unweld(bv, bf, None)
         elif o["shape"] == "sphere":
             # the unit icosphere, scaled here: trimesh's own radius scaling re-normalises the scaled vertices,
             # which is 0/0 = NaN for radii below about 1e-20 (a 1e-30 m sphere became NaN vertices)
-            ico = trimesh.creation.icosphere(subdivisions=o["subdivisions"], radius=1.0)
-            unit = np.asarray(ico.vertices, dtype=np.float64)
+            unit, f = primitives.icosphere(o["subdivisions"])
             n = unit / np.linalg.norm(unit, axis=1, keepdims=True)
             v = n * o["radius"]
-            f = np.asarray(ico.faces, dtype=np.int64)
         else:
 
             def fail(message):
