@@ -129,8 +129,14 @@ def expected_versions() -> dict:
         variant_ = _state["variant"]
     else:
         forced = os.environ.get("TEXVAL_VARIANT", "").strip()
-        variant_ = forced or ("llvm_ad_rgb" if find_llvm() else "scalar_rgb")
-    return {"mitsuba": metadata.version("mitsuba"), "drjit": metadata.version("drjit"), "variant": variant_}
+        # looked up once a process for each setting of the variables it reads (a folder scan and two metadata reads)
+        key = (forced, os.environ.get("DRJIT_LIBLLVM_PATH"))
+        if _state.get("expected_key") != key:
+            _state["expected_key"], _state["expected_variant"] = key, forced or ("llvm_ad_rgb" if find_llvm() else "scalar_rgb")
+        variant_ = _state["expected_variant"]
+    if "installed" not in _state:
+        _state["installed"] = (metadata.version("mitsuba"), metadata.version("drjit"))
+    return {"mitsuba": _state["installed"][0], "drjit": _state["installed"][1], "variant": variant_}
 
 
 def versions() -> dict:
