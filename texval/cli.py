@@ -13,20 +13,31 @@ environment print one line, ``texval: error: ...``, and exit with code 2 (bad
 input or options) or 3 (the environment: an output that cannot be written, a
 missing system component); results go to standard output (``--json``, strict
 JSON), progress and logs to standard error.
+
+The command sets ``OPENBLAS_NUM_THREADS=1`` unless it is already set
+(before numpy is imported, which reads it once); importing texval as a
+library changes no environment. texval's matrix products are thin, (N, 3)
+by (3, 3), so a second BLAS thread buys nothing, and on a machine whose
+cores are busy it waits for one: transforming a sphere of 164 k vertices
+took 0.2 to 0.6 s with OpenBLAS's threads and 0.02 s with one. The
+products are the same, bit for bit.
 """
 
 from __future__ import annotations
 
-import inspect
-import logging
 import os
-import sys
-from pathlib import Path
-from typing import Optional
 
-import typer
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
-from texval.errors import ENVIRONMENT_ERRNOS, EnvironmentFailure, OptionError, TexvalError
+import inspect  # noqa: E402
+import logging  # noqa: E402
+import sys  # noqa: E402
+from pathlib import Path  # noqa: E402
+from typing import Optional  # noqa: E402
+
+import typer  # noqa: E402
+
+from texval.errors import ENVIRONMENT_ERRNOS, EnvironmentFailure, OptionError, TexvalError  # noqa: E402
 
 app = typer.Typer(
     name="texval",
