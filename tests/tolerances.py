@@ -840,3 +840,18 @@ PCF_EDGE_GRADE_RATIO_MAX = 0.75
 #: (tests/rasterized/test_moments.py): the floor is acne-free (measured 0.0 for vsm, evsm and msm with spot,
 #: directional and point lights); a clear value that is not the far plane's shadows the uncovered floor.
 MOMENT_UNCOVERED_ACNE_MAX = 0.02
+
+# -- Babylon.js's reflections (tests/rasterized/test_babylon.py) -------------
+#: Babylon's ReflectionProbe + StandardMaterial mirror against texval's
+#: moderngl cube map of the same capture point, at the same face size: both
+#: sample a float cube bilinearly along r (Babylon's probe is half float,
+#: RGBA16F, a relative rounding of 5e-4); what differs is texel-level
+#: filtering at face seams and the mirror's silhouette pixels (measured
+#: 0.0018 cube, 0.0013 box on reflect_room at 128 x 128 with 128-texel
+#: faces), far below the parallax error of a plain cube map (about 0.1).
+BABYLON_MIRROR_VS_MODERNGL_MAE = 0.01
+#: Babylon's own invertZ in a right-handed scene mirrors the reflection in z:
+#: measured MAE 0.20 against moderngl's cube on reflect_room (0.002 with the
+#: correction); the test requires at least this much, so that it notices
+#: when a Babylon release changes the rule.
+BABYLON_INVERT_Z_MAE_MIN = 0.05

@@ -20,9 +20,12 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 from scipy import ndimage
 
 import tolerances as tol
+from tests.scenes.strategies import scene_docs, write_scene
 from texval.errors import EnvironmentMissing, OptionError
 from texval.rasterized.babylon import BabylonShadowConfig
 from texval.rasterized.babylon.config import bias_metres
@@ -342,7 +345,8 @@ def test_support_table():
     b = backend("babylon")
     for lt in ("spot", "directional", "point"):
         assert b.supports("shadow_map", lt)
-    for tech, keys in (("shadow_map", ("area",)), ("reflection_map", ("cube",)), ("light_map", ()), ("specular_map", ())):
+    assert b.supports("reflection_map", "cube") and b.supports("reflection_map", "box")
+    for tech, keys in (("shadow_map", ("area",)), ("reflection_map", ("sphere",)), ("light_map", ()), ("specular_map", ())):
         s = b.supports(tech, *keys)
         assert not s and s.reason
 
@@ -503,3 +507,104 @@ def test_cli_sweep_row_equals_compare_and_rerun_computes_nothing(capsys, tmp_pat
     rc, cap = _cli(capsys, *args)
     assert rc == 0, cap.err
     assert {u.name: u.stat().st_mtime_ns for u in (out / "units").glob("*.json")} == units
+
+
+# -- reflections ---------------------------------------------------------------------
+@needs_browser
+def test_cube_and_box_reflections_match_moderngl(babylon, gl_ctx):
+    """Babylon's ReflectionProbe mirror against texval's own cube map of the same capture point (cube, and box projection
+    through the cube texture's bounding box): the same lookup, nearly the same pixels. Babylon's own invertZ (what its
+    probe sets in a right-handed scene) mirrors the reflection in z: the correction texval applies is needed."""
+    from texval.compare.images import mae
+    from texval.rasterized.reflections import ReflectionRenderer
+    from texval.techniques.reflection_map.config import ReflectionConfig
+
+    sc = small_library("reflect_room", 128)
+    k = sc.mirror_objects()[0]
+    r = ReflectionRenderer(gl_ctx)
+    try:
+        for method in ("cube", "box"):
+            b = babylon.render_reflection(sc, ReflectionConfig(method=method, cube_resolution=128), k)
+            assert b.meta["cube_texture_type"] in (1, 2) and b.meta["cube_gamma_space"] is False  # float, linear
+            g = r.render(sc, ReflectionConfig(method=method, cube_resolution=128, probe=tuple(b.capture)), k)
+            mask = b.mirror_mask & g.mirror_mask
+            assert mask.sum() > 500
+            assert np.count_nonzero(b.mirror_mask != g.mirror_mask) <= 0.02 * mask.sum()
+            assert mae(g.image, b.image, mask=mask) <= tol.BABYLON_MIRROR_VS_MODERNGL_MAE, method
+        own = babylon.render_reflection(sc, ReflectionConfig(method="cube", cube_resolution=128), k, babylon_invert_z=True)
+        g = r.render(sc, ReflectionConfig(method="cube", cube_resolution=128, probe=tuple(own.capture)), k)
+        assert mae(g.image, own.image, mask=own.mirror_mask & g.mirror_mask) >= tol.BABYLON_INVERT_Z_MAE_MIN
+    finally:
+        r.release()
+
+
+@needs_browser
+def test_box_reflection_against_the_reference(babylon):
+    """reflect_room_offset (the mirror off the room's centre) against Mitsuba's ideal mirror: Babylon's box projection
+    through the room's box is exact up to resolution, its plain cube map is off by parallax (the bounds of texval's own
+    box and cube maps on the same scene)."""
+    from texval.reference.mirrors import render_mirror_reference
+    from texval.techniques.reflection_map.config import ReflectionConfig
+    from texval.techniques.reflection_map.evaluate import reflector_entry
+
+    sc = small_library("reflect_room_offset", 128)
+    k = sc.mirror_objects()[0]
+    ref = render_mirror_reference(sc, k)
+    e = {m: reflector_entry(sc, k, ref, babylon.render_reflection(sc, ReflectionConfig(method=m, cube_resolution=256), k))
+         for m in ("cube", "box")}
+    assert e["box"]["mae"] <= tol.BOX_ROOM_MAE_MAX and e["box"]["parallax_error_deg_mean"] <= tol.BOX_ROOM_PARALLAX_MAX_DEG, e["box"]
+    assert e["cube"]["mae"] >= tol.CUBE_ROOM_MAE_MIN and e["cube"]["parallax_error_deg_mean"] >= tol.CUBE_ROOM_PARALLAX_MIN_DEG, e["cube"]
+    assert np.allclose(e["box"]["capture"], [0.0, 2.0, 0.0], rtol=0.0, atol=1e-12)  # the proxy box's (the room's) centre, where Babylon's lookup starts
+
+
+def test_reflections_refused_where_babylon_cannot_stand_for_them():
+    """Lit scenes, a box probe off the proxy box's centre and sphere maps are refused with their reasons, before any
+    rendering (no browser needed)."""
+    from texval.rasterized.babylon.renderer import BabylonRenderer
+    from texval.scenes import load_scene
+    from texval.techniques.reflection_map.config import ReflectionConfig
+
+    r = BabylonRenderer()
+    lit = load_scene("reflect_lit_room")
+    assert "emissive surroundings only" in r.reflection_unsupported(lit, ReflectionConfig(method="cube"))
+    room = load_scene("reflect_room_offset")
+    assert r.reflection_unsupported(room, ReflectionConfig(method="box")) is None
+    assert r.reflection_unsupported(room, ReflectionConfig(method="box", probe=(0.0, 2.0, 0.0))) is None
+    assert "centre" in r.reflection_unsupported(room, ReflectionConfig(method="box", probe=(2.0, 2.0, 1.0)))
+    assert "sphere" in r.reflection_unsupported(room, ReflectionConfig(method="sphere"))
+    with pytest.raises(OptionError, match="--reflection"):
+        r.render_reflection(room, ReflectionConfig(method="sphere"), room.mirror_objects()[0])
+
+
+@needs_browser
+@settings(max_examples=6, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture],
+          derandomize=True)
+@given(doc=scene_docs(), method=st.sampled_from(["cube", "box"]), drop_lights=st.booleans())
+def test_generated_mirror_scenes(babylon, tmp_path_factory, doc, method, drop_lights):
+    """Generated format-1 scenes (tests/scenes/strategies.py) through Babylon's reflections: a scene with lights or a
+    setting Babylon cannot stand for is refused with its reason (never rendered); otherwise every mirror renders,
+    its pixels are the G-buffer's, and its radiance is finite and non-negative (NaN nowhere)."""
+    from texval.scenes import load_scene
+    from texval.techniques.reflection_map.config import ReflectionConfig
+
+    # every drawn scene gets a mirror sphere where the camera looks, and an emissive backdrop plane behind it
+    mats = {**doc["materials"], "gen_mirror": {"type": "mirror"}, "gen_glow": {"type": "emissive", "radiance": [0.8, 0.4, 0.2]}}
+    objs = [*doc["objects"], {"shape": "sphere", "radius": 0.5, "translate": doc["camera"]["look_at"], "material": "gen_mirror"},
+            {"shape": "plane", "size": [30.0, 30.0], "translate": [0.0, -1.5, 0.0], "material": "gen_glow"}]
+    doc = {**doc, "materials": mats, "objects": objs, "lights": [] if drop_lights else doc["lights"]}
+    sc = load_scene(write_scene(doc, tmp_path_factory.mktemp("gen")))
+    cfg = ReflectionConfig(method=method, cube_resolution=16)
+    why = babylon.reflection_unsupported(sc, cfg)
+    if sc.lights:
+        assert why and "emissive" in why
+        return
+    assert why is None
+    rendered = []
+    for k in sc.mirror_objects():
+        fr = babylon.render_reflection(sc, cfg, k)
+        rendered.append(k)
+        assert fr.mirror_mask.shape == (sc.camera.height, sc.camera.width)
+        px = fr.image[fr.mirror_mask]
+        assert np.all(np.isfinite(px)) and np.all(px >= 0.0)
+        assert np.all(np.isfinite(fr.lookup_dir[fr.mirror_mask]) | ~np.isfinite(fr.reflected[fr.mirror_mask]))
+    assert rendered

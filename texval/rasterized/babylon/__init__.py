@@ -2,6 +2,7 @@
 
 * :class:`BabylonRenderer` -- ``render(scene, config, lights=[...]) -> Frame``.
 * :class:`BabylonShadowConfig` -- Babylon's ShadowGenerator settings.
+* ``render_reflection`` -- Babylon's ReflectionProbe cube and box-projected reflections (emissive scenes).
 * :data:`SUPPORT` -- what the backend supports, with the reason where not.
 
 Playwright and the browser load only when a session starts.
@@ -9,17 +10,13 @@ Playwright and the browser load only when a session starts.
 
 from __future__ import annotations
 
-from texval.rasterized.babylon.config import BABYLON_DEFAULTS, FILTERS, QUALITIES, BabylonShadowConfig
+from texval.rasterized.babylon.config import BABYLON_DEFAULTS, FILTERS, QUALITIES, REFLECTION_UNSUPPORTED, BabylonShadowConfig
 
 AREA_REASON = "Babylon.js's ShadowGenerator casts shadows from point-like lights only (spot, point, directional)"
 SUPPORT = {
     "shadow_map": {"spot": True, "directional": True, "point": True, "area": AREA_REASON},
     "area_shadow": AREA_REASON,
-    "reflection_map": {
-        "cube": "not implemented for babylon yet: a float, linear-space ReflectionProbe is the planned path",
-        "box": "not implemented for babylon yet: the ReflectionProbe's boundingBoxSize / boundingBoxPosition is the planned path",
-        "sphere": "Babylon's sphere-map mode (SPHERICAL_MODE) is not wired to texval's sphere maps; not implemented for babylon",
-    },
+    "reflection_map": {"cube": True, "box": True, **REFLECTION_UNSUPPORTED},
     "opacity_map": "not implemented for babylon: its StandardMaterial opacityTexture / alpha test is not wired",
     "specular_map": "Babylon's StandardMaterial specularTexture scales a Blinn-Phong highlight, not the format's "
                     "(1 - s) albedo / pi + s GGX mix, so the comparison would measure the BRDF, not the map",

@@ -13,6 +13,18 @@ from texval.kit.options import option, options, shared
 FILTERS = ("none", "pcf", "pcss", "esm", "blur-esm", "close-esm")
 QUALITIES = ("low", "medium", "high")
 FRUSTA = ("fitted", "default")
+#: Reflection methods the babylon backend grades (a ReflectionProbe; box: its local, box-projected cube map).
+REFLECTION_METHODS = ("cube", "box")
+#: Reflection methods it does not, with the reason (texval.rasterized.babylon's SUPPORT table shows them).
+REFLECTION_UNSUPPORTED = {
+    "sphere": "Babylon's sphere mapping (Texture.SPHERICAL_MODE) reads a 2D sphere map, and Babylon makes none from a probe "
+              "(a ReflectionProbe renders cubes only), so texval's view-regenerated sphere map has no Babylon counterpart",
+}
+LIT_CAPTURE_REASON = ("the babylon reflection capture draws the emissive surroundings only (Babylon's standard lights have no "
+                      "distance falloff, so a lit capture would not be the reference's light); scenes with lights are not graded")
+BOX_PROBE_REASON = ("Babylon's box projection looks the cube up from boundingBoxPosition, documented as where the probe rendered, "
+                    "so the babylon capture is the proxy box's centre ({centre}); a --probe elsewhere is not graded")
+
 #: Babylon.js 9 ShadowGenerator defaults (the filter is none unless set; bias 0.00005 of normalised depth; HIGH quality;
 #: depthScale 50; contactHardeningLightSizeUVRatio 0.1) and its own light frusta (a default camera's minZ 1 / maxZ
 #: 10000, the directional light's auto-extended box): what an untuned app gets. Babylon takes the map size as a required argument.

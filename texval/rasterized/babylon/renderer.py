@@ -68,7 +68,14 @@ import numpy as np
 
 from texval.conventions import flip_gl_rows, look_at_matrix, perspective_matrix, rebase
 from texval.errors import OptionError
-from texval.rasterized.babylon.config import BabylonShadowConfig, bias_metres
+from texval.rasterized.babylon.config import (
+    BOX_PROBE_REASON,
+    LIT_CAPTURE_REASON,
+    REFLECTION_METHODS,
+    REFLECTION_UNSUPPORTED,
+    BabylonShadowConfig,
+    bias_metres,
+)
 from texval.rasterized.threejs.fit import fit_shadow_camera
 from texval.rasterized.threejs.renderer import pixel_hits, sample_offset_px
 from texval.results import Frame, LightFrame
@@ -84,6 +91,30 @@ BABYLON_CAMERA_MINZ = 1.0
 BABYLON_CAMERA_MAXZ = 10000.0
 BIAS_CONVENTION = ("Babylon's ShadowGenerator.bias is added to the caster's normalised depth (w - near) / (far - near) "
                    "(point: (|d| + near) / (near + far)); in metres see texval.rasterized.babylon.config.bias_metres")
+
+
+#: Floats per triangle corner in the vertices blob: position 3, shading normal 3, uv 2, face index 1, face normal 3.
+CORNER_FLOATS = 12
+
+
+def face_normals(vertices, faces) -> np.ndarray:
+    """Unit normals of the faces' winding, (F, 3) float32: the emissive front side (computed in float64)."""
+    v = np.asarray(vertices, np.float64)[faces]
+    n = np.cross(v[:, 1] - v[:, 0], v[:, 2] - v[:, 0])
+    length = np.linalg.norm(n, axis=1, keepdims=True)
+    return np.divide(n, length, out=np.zeros_like(n), where=length > 0).astype(np.float32)
+
+
+def texture_rgba(t: Texture) -> np.ndarray:
+    """A texture as float32 RGBA rows from v = 0 up (what ``RawTexture`` with ``invertY`` false samples at (u, v))."""
+    d = np.asarray(t.data, np.float32)
+    h, w, c = d.shape
+    rgba = np.ones((h, w, 4), np.float32)
+    if c == 1:
+        rgba[..., :3] = d[..., :1]
+    else:
+        rgba[..., : min(c, 4)] = d[..., :4]
+    return np.ascontiguousarray(rgba[::-1])
 
 
 def _rgba(arr, w, h):
@@ -158,7 +189,18 @@ class BabylonRenderer:
         s.clear_blobs()
         cam = scene.camera
         origin = cam.position
-        chunks, objects = [], []
+        chunks, objects, textures = [], [], []
+        tex_ids: dict[int, int] = {}
+
+        def tex(t):
+            if not isinstance(t, Texture):
+                return None
+            if id(t) not in tex_ids:
+                tex_ids[id(t)] = k = len(tex_ids)
+                s.put(f"tex{k}", texture_rgba(t))
+                textures.append({"id": k, "width": int(t.data.shape[1]), "height": int(t.data.shape[0])})
+            return tex_ids[id(t)]
+
         voff = 0
         for o in scene.objects:
             m = o.mesh
@@ -167,22 +209,25 @@ class BabylonRenderer:
             n = 3 * len(f)
             uv = m.uvs if m.uvs is not None else np.zeros((len(m.vertices), 2))
             corner = f.ravel()
-            block = np.empty((n, 9), np.float32)
-            block[:, 0:3] = rebase(m.vertices, origin)[corner]
+            v = rebase(m.vertices, origin)
+            block = np.empty((n, CORNER_FLOATS), np.float32)
+            block[:, 0:3] = v[corner]
             block[:, 3:6] = np.asarray(m.normals, np.float32)[corner]
             block[:, 6:8] = np.asarray(uv, np.float32)[corner]
             block[:, 8] = np.repeat(np.arange(len(f)), 3)
+            block[:, 9:12] = np.repeat(face_normals(m.vertices, f), 3, axis=0)
             chunks.append(block.ravel())
             alb = mat.albedo if mat.type in ("diffuse", "glossy") else np.zeros(3)
             alb = np.asarray(alb, np.float64).ravel()[:3].tolist() if isinstance(alb, (np.ndarray, list, tuple)) else [1.0, 1.0, 1.0]
             emit = mat.radiance if mat.type == "emissive" else np.zeros(3)
-            emit = np.asarray(emit, np.float64).ravel()[:3].tolist() if isinstance(emit, (np.ndarray, list, tuple)) else [1.0, 1.0, 1.0]
             objects.append({"index": o.index, "n_faces": len(f), "voff": voff, "casts_shadows": bool(o.casts_shadows),
-                            "material": {"albedo": alb, "emission": emit}})
-            voff += 9 * n
+                            "material": {"albedo": alb, "emission_tex": tex(emit), "emission": [1.0, 1.0, 1.0] if isinstance(emit, Texture)
+                                         else np.asarray(emit, np.float64).ravel()[:3].tolist()}})
+            voff += CORNER_FLOATS * n
         s.put("vertices", np.concatenate(chunks).astype(np.float32))
         proj = perspective_matrix(cam.fov_y, cam.width / cam.height, cam.near, cam.far)
-        s.call("loadScene", {"width": cam.width, "height": cam.height, "objects": objects, "camera": {
+        s.call("loadScene", {"width": cam.width, "height": cam.height, "objects": objects, "textures": textures,
+                             "corner_floats": CORNER_FLOATS, "camera": {
             "up": np.asarray(cam.up, np.float64).tolist(), "target": (cam.look_at - cam.position).tolist(),
             "near": float(cam.near), "far": float(cam.far), "proj": proj.ravel().tolist()}})
         s.clear_blobs()
@@ -328,3 +373,152 @@ class BabylonRenderer:
                           "lights have none), Babylon's shadows, linear float",
             },
         )
+
+    # -- reflections ---------------------------------------------------------------
+    def reflection_unsupported(self, scene: Scene, config) -> str | None:
+        """Why Babylon's reflection of ``scene`` with ``config`` is not graded, or None (see :meth:`render_reflection`)."""
+        if config.method not in REFLECTION_METHODS:
+            return REFLECTION_UNSUPPORTED.get(config.method, f"{config.method} reflections are not implemented for babylon")
+        if scene.lights:
+            return LIT_CAPTURE_REASON
+        if config.method == "box" and config.probe is not None:
+            from texval.rasterized.reflections import proxy_box
+
+            centre = proxy_box(scene, config).mean(axis=0)
+            if not np.allclose(np.asarray(config.probe, np.float64), centre, rtol=0.0, atol=1e-9 * (1.0 + np.abs(centre).max())):
+                return BOX_PROBE_REASON.format(centre=", ".join(f"{x:g}" for x in centre))
+        return None
+
+    def render_reflection(self, scene: Scene, config, mirror: int, *, babylon_invert_z: bool = False):
+        """Babylon's reflection of mirror object ``mirror``: ``method`` cube or box (Babylon's local cube map).
+
+        A ``ReflectionProbe(name, size, scene, generateMipMaps=false,
+        useFloat=true, linearSpace=true)``: Babylon's defaults are an 8-bit,
+        gamma-space cube with mipmaps, so float and linear space are set
+        explicitly (Babylon's ``useFloat`` takes half float, RGBA16F, where
+        the GPU renders it, as SwiftShader does: ``meta["cube_texture_type"]``
+        echoes Babylon's texture type, 2 half float, 1 float), and no mipmaps,
+        as texval's and three's captures (bilinear, no mip blur). The probe
+        renders the emissive surroundings (mirrors left out) with Babylon's
+        own face views at the capture point; its near / far are the active
+        camera's minZ / maxZ (Babylon's rule), set for the capture to
+        moderngl's (far 1.01 times the largest distance from the capture
+        point to the scene's bounding-box corners, near 1e-3 of it). The
+        mirror is a ``StandardMaterial`` with ``reflectionTexture`` the
+        probe's cube, lighting off and every other term black, so its colour
+        is Babylon's per-pixel lookup along ``reflect(view, normal)``; it
+        is drawn double-sided (with back-face culling, Babylon's right-handed
+        scene culled the front of texval's counter-clockwise faces: the
+        sphere's far inside was drawn), and the scene's image-processing
+        configuration is enabled with ``applyByPostProcess`` for the pass
+        (no post process is attached): StandardMaterial shades in gamma
+        space, turns a linear reflection texture to gamma and back to linear
+        only with that flag, so the output is linear radiance.
+
+        Two settings of Babylon's are corrected, both measured on
+        ``reflect_room`` against texval's moderngl cube map of the same
+        capture (MAE over the mirror, 128 x 128 view, 64-texel faces): the
+        gamma round trip above (0.31 without it), and ``invertZ``. Babylon's
+        probe sets ``cubeTexture.invertZ = scene.useRightHandedSystem``, and
+        StandardMaterial then omits its z flip (``REFLECTIONMAP_OPPOSITEZ =
+        rightHanded ? !invertZ : invertZ``), so in a right-handed scene its
+        reflections come out mirrored in z (MAE 0.20 against 0.003 with
+        ``invertZ`` false, which texval sets; ``babylon_invert_z=True``
+        renders Babylon's own, for the test that shows it).
+
+        ``box``: the cube texture's ``boundingBoxSize`` / ``boundingBoxPosition``
+        (Babylon's local mode, ``parallaxCorrectNormal``): p + t r is
+        intersected with the box, and the cube is looked up with the
+        direction from ``boundingBoxPosition`` to that point. Babylon
+        documents ``boundingBoxPosition`` as where the probe rendered, so the
+        capture point is the proxy box's centre (``--proxy-box``, default the
+        scene bounds); a ``--probe`` elsewhere is unsupported
+        (:meth:`reflection_unsupported`). A scene with lights is unsupported
+        too: this capture draws emission only.
+
+        Returns
+        -------
+        texval.rasterized.reflections.ReflectionFrame
+            ``reflected``: r = 2 (v . n) n - v from the G-buffer position and
+            interpolated normal (what Babylon computes per pixel);
+            ``lookup_dir``: r (cube) or the box-projected direction, float64
+            here; ``timing_ms``: ``capture``, ``main_pass``, ``frame``,
+            ``startup``.
+
+        Raises
+        ------
+        OptionError
+            A method or scene :meth:`reflection_unsupported` refuses, or an
+            object that is not a mirror.
+        """
+        from texval.rasterized.reflections import ReflectionFrame, default_capture, proxy_box
+
+        why = self.reflection_unsupported(scene, config)
+        if why is not None:
+            raise OptionError("--reflection", f"{config.method} is unsupported by the babylon backend here: {why}")
+        mirrors = scene.mirror_objects()
+        if mirror not in mirrors:
+            raise OptionError("mirror", f"object {mirror} is not a mirror object; mirrors: {mirrors}")
+        t_frame = time.perf_counter()
+        self._load(scene)
+        cam = scene.camera
+        origin = cam.position
+        w, h = cam.width, cam.height
+        box = proxy_box(scene, config) if config.method == "box" else None
+        if box is not None:
+            capture = box.mean(axis=0)
+        else:
+            capture = np.asarray(config.probe, np.float64) if config.probe is not None else default_capture(scene, mirror)
+        c_rel = capture - origin
+        near, far = capture_range(scene, capture)
+        rel, nrm, object_id, _, _ = self.gbuffer(scene)
+        rep, arr = self.session.call("reflect", {
+            "capture": c_rel.tolist(), "near": near, "far": far, "resolution": int(config.cube_resolution),
+            "mirror": int(mirror), "mirrors": [int(k) for k in mirrors],
+            "box": None if box is None else {"size": (box[1] - box[0]).tolist(), "position": c_rel.tolist()},
+            "invert_z": bool(babylon_invert_z),
+        })
+        img = _rgba(arr["image"], w, h)[..., :3].copy()
+        mask = object_id == mirror
+        p = rel.astype(np.float64)
+        with np.errstate(invalid="ignore", divide="ignore"):  # background pixels: no position, no normal
+            v = -p / np.linalg.norm(p, axis=-1, keepdims=True)
+            n = nrm.astype(np.float64)
+            n /= np.linalg.norm(n, axis=-1, keepdims=True)
+            r = 2.0 * np.sum(v * n, axis=-1, keepdims=True) * n - v
+        r = np.where(mask[..., None], r, np.nan)
+        lookup = r if box is None else box_lookup(p, r, box - origin, c_rel)
+        timing = {"capture": float(rep["timing"]["capture_ms"]), "main_pass": float(rep["timing"]["main_pass_ms"]),
+                  "startup": float(self.session.startup_ms), "frame": (time.perf_counter() - t_frame) * 1e3}
+        info = rep["info"]
+        return ReflectionFrame(
+            image=img, mirror_mask=mask, lookup_dir=lookup.astype(np.float32), reflected=r.astype(np.float32), object_id=object_id,
+            capture=capture, proxy_box=box, timing_ms=timing,
+            meta={"settings": {**config.to_dict(), "lighting": {"lights": [], "shadow_map": None}}, "mirror": int(mirror),
+                  "backend": "babylon", "cube_near": near, "cube_far": far,
+                  "cube_texture_type": info.get("texture_type"), "cube_gamma_space": info.get("gamma_space"),
+                  "cube_invert_z": info.get("invert_z"), "reflectionmap_opposite_z": info.get("opposite_z"),
+                  "versions": {"babylon": self.session.info.get("version")}, "gl_renderer": self.session.info.get("gl_renderer", "")},
+        )
+
+
+def capture_range(scene: Scene, capture) -> tuple[float, float]:
+    """Near / far of a cube capture at ``capture`` as moderngl's and three's: far 1.01 times the farthest bounds corner."""
+    from texval.rasterized.reflections import CAPTURE_NEAR_FRACTION
+
+    b = scene.bounds
+    corners = np.array([[b[i, 0], b[j, 1], b[k, 2]] for i in (0, 1) for j in (0, 1) for k in (0, 1)], np.float64)
+    far = 1.01 * float(np.max(np.linalg.norm(corners - np.asarray(capture, np.float64), axis=1))) + 1e-3
+    return CAPTURE_NEAR_FRACTION * far, far
+
+
+def box_lookup(p, r, box, centre) -> np.ndarray:
+    """Babylon's ``parallaxCorrectNormal`` in float64: from ``centre`` to where p + t r leaves ``box`` ([min, max]).
+
+    The smallest of the per-axis exit distances max((min - p) / r, (max - p) / r), as Babylon's shader computes it
+    (r components of 0 give infinite distances, never the smallest; 0 / 0 on a flat box's face is left out).
+    """
+    with np.errstate(divide="ignore", invalid="ignore"):
+        inv = 1.0 / r
+        t = np.fmin.reduce(np.fmax((box[1] - p) * inv, (box[0] - p) * inv), axis=-1)
+    return p + r * t[..., None] - np.asarray(centre, np.float64)

@@ -5,7 +5,8 @@ centres, :func:`texval.reference.mirrors.render_mirror_reference`) is
 compared on the pixels both renderers see as that mirror with the backend's
 reflection map of ``--reflection`` (moderngl's
 :class:`~texval.rasterized.reflections.ReflectionRenderer`, lit by the
-scene's lights with the main view's shadow maps; three.js's ``CubeCamera``).
+scene's lights with the main view's shadow maps; three.js's ``CubeCamera``;
+Babylon.js's ``ReflectionProbe``, cube or box-projected, on emissive scenes).
 The result adds ``reflection_settings`` (the config and how the capture is
 lit) and ``reflectors``; ``timing_ms`` adds ``reflection_reference`` and
 ``reflection_raster`` (sums over the mirrors). ``texval sweep`` crosses
@@ -102,7 +103,13 @@ class ReflectionMap(TechniqueBase):
         if session.backend == "moderngl":
             items = run_reflections(scene, rcfg, renderer=reflection_renderer(session), mirrors=mirrors, shadow=settings)
         else:
-            items = run_reflections(scene, rcfg, renderer=session.renderer(), mirrors=mirrors)
+            renderer = session.renderer()
+            # a backend may refuse a scene or setting its reflections cannot stand for (babylon: lit scenes, an off-centre box probe)
+            why = renderer.reflection_unsupported(scene, rcfg) if hasattr(renderer, "reflection_unsupported") else None
+            if why is not None:
+                entries["reflectors"] = [{"object": k, "method": rcfg.method, "status": "unsupported", "reason": why} for k in mirrors]
+                return Contribution(entries=entries)
+            items = run_reflections(scene, rcfg, renderer=renderer, mirrors=mirrors)
         entries["reflectors"] = [{**e, "status": "ok"} for e, _, _ in items]
         rr = round(sum(e["timing_ms"]["reference"] for e, _, _ in items), 3)
         ra = round(sum(e["timing_ms"]["raster"] for e, _, _ in items), 3)

@@ -82,6 +82,26 @@ void main() {
   else if (mode == 1) gl_FragColor = vec4(normalize(vNrm), 1.0);
   else gl_FragColor = vec4(floor(vTri + 0.5), objectId + 1.0, 0.0, 1.0);
 }`;
+// The emissive surroundings of reflection scenes (texval's, as texval.rasterized.reflections and the three.js page):
+// radiance on the front side of each face, black behind. Front is the side the face's winding normal points to,
+// seen from the eye of the pass being drawn (the camera or a probe face, from Babylon's bound view matrix), so it
+// does not depend on how a render target is oriented.
+const ENV_VS = `precision highp float;
+attribute vec3 position; attribute vec2 uv; attribute vec3 fnormal;
+uniform mat4 worldViewProjection; uniform mat4 view;
+varying vec3 vPos; varying vec2 vUv; varying vec3 vFn; varying vec3 vEye;
+void main() {
+  vPos = position; vUv = uv; vFn = fnormal;
+  vEye = -(view[3].xyz * mat3(view));
+  gl_Position = worldViewProjection * vec4(position, 1.0);
+}`;
+const ENV_FS = `precision highp float;
+varying vec3 vPos; varying vec2 vUv; varying vec3 vFn; varying vec3 vEye;
+uniform vec3 emission; uniform float useTex; uniform sampler2D emissionTex;
+void main() {
+  vec3 e = useTex > 0.5 ? texture2D(emissionTex, vUv).rgb : emission;
+  gl_FragColor = vec4(dot(vFn, vEye - vPos) > 0.0 ? e : vec3(0.0), 1.0);
+}`;
 
 async function loadScene( args ) {
 
@@ -109,21 +129,39 @@ async function loadScene( args ) {
 	S.camera = cam;
 	B.Effect.ShadersStore.texvalGbufVertexShader = GBUF_VS;
 	B.Effect.ShadersStore.texvalGbufFragmentShader = GBUF_FS;
+	B.Effect.ShadersStore.texvalEnvVertexShader = ENV_VS;
+	B.Effect.ShadersStore.texvalEnvFragmentShader = ENV_FS;
+	const textures = {};
+	for ( const t of args.textures ) {
+
+		// rows arrive flipped by Python (row 0 = v = 0): sampled at (u, v) unchanged, linear float, clamped
+		const tex = new B.RawTexture( new Float32Array( await fetchBlob( `tex${t.id}` ) ), t.width, t.height, B.Constants.TEXTUREFORMAT_RGBA,
+			scene, false, false, B.Constants.TEXTURE_BILINEAR_SAMPLINGMODE, B.Constants.TEXTURETYPE_FLOAT );
+		tex.wrapU = tex.wrapV = B.Constants.TEXTURE_CLAMP_ADDRESSMODE;
+		tex.gammaSpace = false;
+		textures[ t.id ] = tex;
+
+	}
+	S.blank = new B.RawTexture( new Float32Array( 4 ), 1, 1, B.Constants.TEXTUREFORMAT_RGBA, scene, false, false,
+		B.Constants.TEXTURE_NEAREST_SAMPLINGMODE, B.Constants.TEXTURETYPE_FLOAT );
 	const verts = new Float32Array( await fetchBlob( 'vertices' ) );
+	const CORNER = args.corner_floats;
 	S.objects = [];
 	for ( const o of args.objects ) {
 
-		// non-indexed: 3 corners per face, 9 floats per corner (position, normal, uv, triangle)
+		// non-indexed: 3 corners per face, CORNER floats per corner (position, normal, uv, triangle, face normal)
 		const n = 3 * o.n_faces;
 		const base = o.voff;
 		const pos = new Float32Array( 3 * n ), nrm = new Float32Array( 3 * n ), uv = new Float32Array( 2 * n ), tri = new Float32Array( n );
+		const fn = new Float32Array( 3 * n );
 		for ( let k = 0; k < n; k ++ ) {
 
-			const q = base + 9 * k;
+			const q = base + CORNER * k;
 			pos.set( verts.subarray( q, q + 3 ), 3 * k );
 			nrm.set( verts.subarray( q + 3, q + 6 ), 3 * k );
 			uv.set( verts.subarray( q + 6, q + 8 ), 2 * k );
 			tri[ k ] = verts[ q + 8 ];
+			fn.set( verts.subarray( q + 9, q + 12 ), 3 * k );
 
 		}
 		const mesh = new B.Mesh( `obj${o.index}`, scene );
@@ -136,6 +174,7 @@ async function loadScene( args ) {
 		vd.indices = idx;
 		vd.applyToMesh( mesh, false );
 		mesh.setVerticesData( 'tri', tri, false, 1 );
+		mesh.setVerticesData( 'fnormal', fn, false, 3 );
 		mesh.alwaysSelectAsActiveMesh = true;
 		const white = new B.StandardMaterial( `white${o.index}`, scene );
 		white.diffuseColor = new B.Color3( 1, 1, 1 );
@@ -151,9 +190,17 @@ async function loadScene( args ) {
 		} );
 		gbuf.backFaceCulling = false;
 		gbuf.setFloat( 'objectId', o.index );
+		const env = new B.ShaderMaterial( `env${o.index}`, scene, 'texvalEnv', {
+			attributes: [ 'position', 'uv', 'fnormal' ], uniforms: [ 'worldViewProjection', 'view', 'emission', 'useTex' ],
+			samplers: [ 'emissionTex' ],
+		} );
+		env.backFaceCulling = false;
+		env.setVector3( 'emission', new B.Vector3( ...o.material.emission ) );
+		env.setFloat( 'useTex', o.material.emission_tex !== null ? 1.0 : 0.0 );
+		env.setTexture( 'emissionTex', o.material.emission_tex !== null ? textures[ o.material.emission_tex ] : S.blank );
 		mesh.material = white;
 		mesh.receiveShadows = true;
-		S.objects.push( { index: o.index, mesh, white, shaded, gbuf, casts: o.casts_shadows } );
+		S.objects.push( { index: o.index, mesh, white, shaded, gbuf, env, casts: o.casts_shadows } );
 
 	}
 	S.rt = new B.RenderTargetTexture( 'out', { width: S.width, height: S.height }, scene, false, true, B.Constants.TEXTURETYPE_FLOAT,
@@ -327,6 +374,99 @@ async function shaded( args ) {
 
 }
 
-window.texval = { ready: true, setup, loadScene, gbuffer, visibility, shaded };
+// Babylon's cube reflection: a ReflectionProbe at the capture point (float, linear space, no mipmaps: Babylon's
+// defaults are 8-bit gamma-space with mipmaps) renders the emissive surroundings, mirrors left out of its render
+// list; the mirror is a StandardMaterial whose reflectionTexture is the probe's cube (lighting off, every other
+// term black), so its colour is Babylon's own per-pixel cube lookup along reflect(view, normal). With args.box
+// the cube texture's boundingBoxSize / boundingBoxPosition switch Babylon to its local (box-projected) lookup.
+// The probe's depth range is the active camera's minZ / maxZ (Babylon's rule), set to args.near / args.far
+// for the capture and restored after.
+async function reflect( args ) {
+
+	const scene = S.scene;
+	const gl = S.engine._gl;
+	const cam = S.camera;
+	const [ minZ, maxZ ] = [ cam.minZ, cam.maxZ ];
+	cam.minZ = args.near;
+	cam.maxZ = args.far;
+	// StandardMaterial shades in gamma space: it turns a linear reflection texture to gamma (toGammaSpace) and back
+	// to linear only when image processing is enabled and applied by a post process; with both flags (and no post
+	// process attached to any camera) its output is linear, as texval reads it.
+	const ipc = scene.imageProcessingConfiguration;
+	const [ byPost, ipOn ] = [ ipc.applyByPostProcess, ipc.isEnabled ];
+	ipc.isEnabled = true;
+	ipc.applyByPostProcess = true;
+	const probe = new B.ReflectionProbe( 'texvalProbe', args.resolution, scene, false, true, true );
+	probe.position = new B.Vector3( ...args.capture );
+	probe.refreshRate = B.RenderTargetTexture.REFRESHRATE_RENDER_ONCE;
+	const mirrors = new Set( args.mirrors );
+	for ( const o of S.objects ) if ( ! mirrors.has( o.index ) ) probe.renderList.push( o.mesh );
+	const cube = probe.cubeTexture;
+	// Babylon's probe sets invertZ = useRightHandedSystem, and StandardMaterial then reads the cube without its z
+	// flip (REFLECTIONMAP_OPPOSITEZ = rightHanded ? !invertZ : invertZ): in a right-handed scene the reflection comes
+	// out mirrored in z (measured on reflect_room, see texval.rasterized.babylon.renderer). args.invert_z is the
+	// value texval sets (false, so that Babylon flips z in its lookup); the tests pass Babylon's own to show it.
+	cube.invertZ = args.invert_z;
+	if ( args.box ) {
+
+		cube.boundingBoxSize = new B.Vector3( ...args.box.size );
+		cube.boundingBoxPosition = new B.Vector3( ...args.box.position );
+
+	}
+	const mirrorMat = new B.StandardMaterial( 'texvalMirror', scene );
+	mirrorMat.disableLighting = true;
+	for ( const c of [ 'diffuseColor', 'specularColor', 'emissiveColor', 'ambientColor' ] ) mirrorMat[ c ] = new B.Color3( 0, 0, 0 );
+	mirrorMat.reflectionTexture = cube;
+	// drawn double-sided: with back-face culling Babylon's right-handed scene culls the front of texval's
+	// counter-clockwise faces (measured on reflect_room's sphere, whose far inside was drawn instead)
+	mirrorMat.backFaceCulling = false;
+	for ( const o of S.objects ) {
+
+		o.mesh.receiveShadows = false;
+		o.mesh.material = o.index === args.mirror ? mirrorMat : o.env;
+
+	}
+	const capture = () => {
+
+		const t0 = performance.now();
+		cube.render( false );
+		gl.finish();
+		return performance.now() - t0;
+
+	};
+	const main = () => {
+
+		S.rt.resetRefreshCounter();
+		S.rt.refreshRate = 1;
+		const t0 = performance.now();
+		scene.render();
+		gl.finish();
+		return performance.now() - t0;
+
+	};
+	// compilation (and the probe's one scheduled render), not timed: every material ready before the timed passes
+	for ( const o of S.objects ) await o.mesh.material.forceCompilationAsync( o.mesh );
+	await scene.whenReadyAsync();
+	capture();
+	main();
+	await scene.whenReadyAsync();
+	main();
+	const tCapture = capture();
+	const tMain = main();
+	const info = { texture_type: cube.textureType, gamma_space: cube.gammaSpace, invert_z: cube.invertZ,
+		size: cube.getSize(), local: !! cube.boundingBoxSize, opposite_z: mirrorMat.getEffect().defines.includes( 'REFLECTIONMAP_OPPOSITEZ' ) };
+	const out = { image: new Float32Array( ( await S.rt.readPixels() ).buffer.slice( 0 ) ) };
+	for ( const o of S.objects ) { o.mesh.material = o.white; o.mesh.receiveShadows = true; }
+	mirrorMat.dispose();
+	probe.dispose();
+	cam.minZ = minZ;
+	cam.maxZ = maxZ;
+	ipc.applyByPostProcess = byPost;
+	ipc.isEnabled = ipOn;
+	return { manifest: await postResults( 'reflect', out ), timing: { capture_ms: tCapture, main_pass_ms: tMain }, info };
+
+}
+
+window.texval = { ready: true, setup, loadScene, gbuffer, visibility, shaded, reflect };
 
 } )();
