@@ -36,6 +36,7 @@ nav:
       - Light maps: techniques/light-maps.md
       - Image-based lighting: techniques/ibl.md
   - Backends:
+      - The engines table: engines.md
       - pyrender: backends/pyrender.md
       - three.js: backends/threejs.md
       - Babylon.js: backends/babylon.md

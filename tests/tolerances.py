@@ -855,3 +855,9 @@ BABYLON_MIRROR_VS_MODERNGL_MAE = 0.01
 #: correction); the test requires at least this much, so that it notices
 #: when a Babylon release changes the rule.
 BABYLON_INVERT_Z_MAE_MIN = 0.05
+#: Babylon's CascadedShadowGenerator (4 cascades) against its plain ShadowGenerator on outdoor at 128 x 96 and 1024
+#: texels, each at its better Babylon bias of 5e-4 and 2e-3, graded against the reference: measured acne + leak 0.54
+#: against 0.80 (the near cascade's texels are 0.09 m against 0.60 m, and its bias in metres 8x smaller at the same
+#: setting). The test requires cascades to win by this margin, and their median texel to be this many times smaller.
+BABYLON_CASCADE_GAIN_MIN = 0.1
+BABYLON_CASCADE_TEXEL_RATIO_MIN = 3.0

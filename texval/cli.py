@@ -483,6 +483,22 @@ def techniques_cmd() -> None:
         typer.echo(line.rstrip())
 
 
+@app.command("engines")
+def engines_cmd(
+    scenes: list[str] = typer.Argument(None, help="Library scenes or scene files (default: spot_cube, directional_cube, point_ring)."),
+    out: Path = typer.Option(..., "--out", help="Directory of engines.csv, engines.html and the runs' results."),
+    resolution: int = typer.Option(2048, "--resolution", help="Shadow-map texels of the best-settings sweep."),
+    size: Optional[int] = typer.Option(None, "--size", help="View width in pixels (height keeps the aspect); default the scene's."),
+) -> None:
+    """Grade moderngl, pyrender, three.js and Babylon.js per scene and light: best swept settings and out-of-the-box defaults."""
+    from texval.kit.outputs import check_out_dir
+    from texval.run.engines import engines
+
+    check_out_dir(out, "--out")
+    res = engines(scenes or ["spot_cube", "directional_cube", "point_ring"], out, resolution=resolution, size=size, progress=_progress)
+    typer.echo(f"texval: wrote {', '.join(res['files'])} ({res['computed']} runs computed)")
+
+
 @app.command("report")
 def report_cmd(directory: Path = typer.Argument(..., help="A sweep's output directory.")) -> None:
     """Rebuild DIR/report.html from the sweep's CSV, summary and images."""

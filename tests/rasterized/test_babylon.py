@@ -608,3 +608,86 @@ def test_generated_mirror_scenes(babylon, tmp_path_factory, doc, method, drop_li
         assert np.all(np.isfinite(px)) and np.all(px >= 0.0)
         assert np.all(np.isfinite(fr.lookup_dir[fr.mirror_mask]) | ~np.isfinite(fr.reflected[fr.mirror_mask]))
     assert rendered
+
+
+# -- the engines table ---------------------------------------------------------------------------
+@needs_browser
+def test_cli_engines_table(capsys, tmp_path, monkeypatch):
+    """`texval engines` on a 24-pixel spot_cube with one bias and one filter per engine: one best and one default row per
+    engine, the best row is what `texval compare` measures at that setting, the page names the scene, and a rerun
+    computes nothing."""
+    import csv
+
+    from texval.run import engines as eng
+
+    monkeypatch.setattr(eng, "BIAS_GRID", {"moderngl": (0.02,), "pyrender": (None,), "threejs": (-1e-3,), "babylon": (1e-3,)})
+    monkeypatch.setattr(eng, "FILTER_GRID", {"moderngl": ("pcf3",), "pyrender": (None,), "threejs": ("pcf",), "babylon": ("pcf",)})
+    out = tmp_path / "eng"
+    rc, cap = _cli(capsys, "engines", "spot_cube", "--out", str(out), "--resolution", "256", "--size", "24")
+    assert rc == 0, cap.err
+    assert "(8 runs computed)" in cap.out
+    rows = list(csv.DictReader((out / "engines.csv").open()))
+    assert [(r["backend"], r["settings_kind"]) for r in rows] == [(b, k) for b in eng.ENGINES for k in ("best", "defaults")]
+    assert all(r["status"] == "ok" and r["light_type"] == "spot" for r in rows)
+    babylon_best = next(r for r in rows if r["backend"] == "babylon" and r["settings_kind"] == "best")
+    assert (babylon_best["resolution"], babylon_best["filter"], float(babylon_best["bias"])) == ("256", "pcf", 1e-3)
+    three_default = next(r for r in rows if r["backend"] == "threejs" and r["settings_kind"] == "defaults")
+    assert (three_default["resolution"], three_default["filter"], float(three_default["bias"])) == ("512", "pcf", 0.0)
+    p = tmp_path / "small.toml"
+    from texval.scenes import library_path
+
+    p.write_text(library_path("spot_cube").read_text().replace("resolution = [512, 512]", "resolution = [24, 24]"))
+    rc, cap = _cli(capsys, "compare", str(p), "--backend", "babylon", "--resolution", "256", "--babylon-bias", "1e-3",
+                   "--babylon-filter", "pcf", "--json")
+    e = json.loads(cap.out)["lights"][0]
+    for k in ("acne_rate", "leak_rate", "boundary_error_px", "edge_mae"):
+        assert float(babylon_best[k]) == pytest.approx(e[k], rel=1e-9, abs=1e-12), k
+    assert "spot_cube, light 0 (spot)" in (out / "engines.html").read_text()
+    rc, cap = _cli(capsys, "engines", "spot_cube", "--out", str(out), "--resolution", "256", "--size", "24")
+    assert rc == 0 and "(0 runs computed)" in cap.out
+    rc, cap = _cli(capsys, "engines", "spot_cube", "--out", str(out), "--resolution", "0")
+    assert rc == 2 and "--resolution" in cap.err and "Traceback" not in cap.err
+
+
+# -- cascades ----------------------------------------------------------------------------------------
+@needs_browser
+def test_cascades_on_outdoor_against_the_reference(capsys, tmp_path):
+    """outdoor (a low sun over a long fence) through `compare --backend babylon`: Babylon's CascadedShadowGenerator
+    has finer texels near the camera and fewer errors against the reference than its plain ShadowGenerator at the same
+    map size, each at its better of two biases; its settings are echoed; ESM with cascades and cascades on a spot light
+    are unsupported with their reasons."""
+    from texval.scenes import library_path
+
+    p = tmp_path / "outdoor.toml"
+    p.write_text(library_path("outdoor").read_text().replace("resolution = [640, 360]", "resolution = [128, 96]"))
+    best, texel = {}, {}
+    for cascades in (1, 4):
+        for bias in ("5e-4", "2e-3"):
+            rc, cap = _cli(capsys, "compare", str(p), "--backend", "babylon", "--resolution", "1024", "--babylon-cascades",
+                           str(cascades), "--babylon-bias", bias, "--json")
+            assert rc == 0, cap.err
+            res = json.loads(cap.out)
+            e = res["lights"][0]
+            assert e["status"] == "ok" and res["settings"]["cascades"] == cascades
+            best[cascades] = min(best.get(cascades, 2.0), e["acne_rate"] + e["leak_rate"])
+            texel[cascades] = e["texel_world"]
+    assert best[4] <= best[1] - tol.BABYLON_CASCADE_GAIN_MIN, best
+    assert texel[1] >= tol.BABYLON_CASCADE_TEXEL_RATIO_MIN * texel[4], texel
+    rc, cap = _cli(capsys, "compare", str(p), "--backend", "babylon", "--resolution", "512", "--babylon-cascades", "3",
+                   "--babylon-lambda", "0.9", "--babylon-stabilize", "on", "--babylon-cascade-blend", "0", "--babylon-depth-bounds",
+                   "auto", "--json")
+    assert rc == 0, cap.err
+    res = json.loads(cap.out)
+    assert res["lights"][0]["status"] == "ok"
+    assert {k: res["settings"][k] for k in ("cascades", "cascade_lambda", "stabilize", "cascade_blend", "depth_bounds")} == {
+        "cascades": 3, "cascade_lambda": 0.9, "stabilize": "on", "cascade_blend": 0.0, "depth_bounds": "auto"}
+    rc, cap = _cli(capsys, "compare", str(p), "--backend", "babylon", "--babylon-cascades", "2", "--babylon-filter", "esm", "--json")
+    e = json.loads(cap.out)["lights"][0]
+    assert e["status"] == "unsupported" and "esm" in e["reason"]
+    q = tmp_path / "spot.toml"
+    q.write_text(library_path("spot_cube").read_text().replace("resolution = [512, 512]", "resolution = [32, 32]"))
+    rc, cap = _cli(capsys, "compare", str(q), "--backend", "babylon", "--babylon-cascades", "2", "--json")
+    e = json.loads(cap.out)["lights"][0]
+    assert e["status"] == "unsupported" and "directional lights only" in e["reason"]
+    rc, cap = _cli(capsys, "compare", str(q), "--backend", "babylon", "--babylon-cascades", "5")
+    assert rc == 2 and "--babylon-cascades" in cap.err

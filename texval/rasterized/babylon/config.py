@@ -13,6 +13,10 @@ from texval.kit.options import option, options, shared
 FILTERS = ("none", "pcf", "pcss", "esm", "blur-esm", "close-esm")
 QUALITIES = ("low", "medium", "high")
 FRUSTA = ("fitted", "default")
+SWITCHES = ("off", "on")
+DEPTH_BOUNDS = ("fixed", "auto")
+#: Filters Babylon's CascadedShadowGenerator takes (it refuses the ESM family).
+CASCADE_FILTERS = ("none", "pcf", "pcss")
 #: Reflection methods the babylon backend grades (a ReflectionProbe; box: its local, box-projected cube map).
 REFLECTION_METHODS = ("cube", "box")
 #: Reflection methods it does not, with the reason (texval.rasterized.babylon's SUPPORT table shows them).
@@ -29,7 +33,8 @@ BOX_PROBE_REASON = ("Babylon's box projection looks the cube up from boundingBox
 #: depthScale 50; contactHardeningLightSizeUVRatio 0.1) and its own light frusta (a default camera's minZ 1 / maxZ
 #: 10000, the directional light's auto-extended box): what an untuned app gets. Babylon takes the map size as a required argument.
 BABYLON_DEFAULTS = {"filter": "none", "quality": "high", "bias": 0.00005, "normal_bias": 0.0, "depth_scale": 50.0,
-                    "light_size_uv": 0.1, "frustum": "default"}
+                    "light_size_uv": 0.1, "frustum": "default", "cascades": 1, "cascade_lambda": 0.5, "stabilize": "off",
+                    "cascade_blend": 0.1, "depth_bounds": "fixed"}
 
 
 def _finite(name, v):
@@ -69,6 +74,21 @@ class BabylonShadowConfig:
         box, ``autoUpdateExtends`` off, ``shadowOrthoScale`` 0) as texval fits
         its own maps; ``default``: Babylon's (a default camera's minZ 1 /
         maxZ 10000, the auto-extended directional box).
+    cascades : int
+        1: a plain ``ShadowGenerator``; 2-4: directional lights get a
+        ``CascadedShadowGenerator`` of that ``numCascades`` (Babylon's own
+        splits over the camera's depth range; it ignores ``frustum``).
+        Spot and point lights with cascades are unsupported.
+    cascade_lambda : float
+        ``lambda`` in [0, 1]: 0 uniform, 1 logarithmic splits (default 0.5).
+    stabilize : {"off", "on"}
+        ``stabilizeCascades`` (texel-snapped, fixed-size cascades).
+    cascade_blend : float
+        ``cascadeBlendPercentage`` in [0, 1] (default 0.1).
+    depth_bounds : {"fixed", "auto"}
+        ``autoCalcDepthBounds``: ``auto`` fits the splits to the depth
+        buffer's min / max (a reduction pass); ``fixed`` uses the camera's
+        minZ / maxZ.
     """
 
     resolution: int = field(default=512, metadata=shared("--resolution"))
@@ -94,6 +114,22 @@ class BabylonShadowConfig:
         "--babylon-frustum", "babylon: light frusta fitted like texval's (default) or Babylon's defaults.", kind=str, cli_default=None,
         choices=FRUSTA, sweep="axis", sweep_help="babylon: light frustum axis (fitted, default)."))
 
+    cascades: int = field(default=1, metadata=option(
+        "--babylon-cascades", "babylon: CascadedShadowGenerator cascades for directional lights, 2-4 (default 1: none).", kind=int,
+        cli_default=None, sweep="axis", sweep_help="babylon: numCascades axis (1: a plain ShadowGenerator)."))
+    cascade_lambda: float = field(default=0.5, metadata=option(
+        "--babylon-lambda", "babylon: cascades' split lambda, 0 uniform .. 1 logarithmic (default 0.5).", cli_default=None,
+        sweep="axis", sweep_help="babylon: cascade lambda axis."))
+    stabilize: str = field(default="off", metadata=option(
+        "--babylon-stabilize", "babylon: stabilizeCascades on or off (default).", kind=str, cli_default=None, choices=SWITCHES,
+        sweep="axis", sweep_help="babylon: stabilizeCascades axis (off, on)."))
+    cascade_blend: float = field(default=0.1, metadata=option(
+        "--babylon-cascade-blend", "babylon: cascadeBlendPercentage, 0..1 (default 0.1).", cli_default=None,
+        sweep="axis", sweep_help="babylon: cascadeBlendPercentage axis."))
+    depth_bounds: str = field(default="fixed", metadata=option(
+        "--babylon-depth-bounds", "babylon: cascades' depth range: fixed (camera minZ / maxZ, default) or auto.", kind=str,
+        cli_default=None, choices=DEPTH_BOUNDS, sweep="axis", sweep_help="babylon: autoCalcDepthBounds axis (fixed, auto)."))
+
     def __post_init__(self):
         r = self.resolution
         if isinstance(r, bool) or not isinstance(r, (int, np.integer)) or not 1 <= int(r) <= 16384:
@@ -105,7 +141,17 @@ class BabylonShadowConfig:
             raise OptionError(FLAGS["depth_scale"], f"must be > 0, got {self.depth_scale}")
         if self.light_size_uv < 0:
             raise OptionError(FLAGS["light_size_uv"], f"must be >= 0, got {self.light_size_uv}")
-        for name, allowed in (("filter", FILTERS), ("quality", QUALITIES), ("frustum", FRUSTA)):
+        c = self.cascades
+        if isinstance(c, bool) or not isinstance(c, (int, np.integer)) or not 1 <= int(c) <= 4:
+            raise OptionError(FLAGS["cascades"], f"must be an integer in 1..4 (1: no cascades), got {c!r}")
+        object.__setattr__(self, "cascades", int(c))
+        for name in ("cascade_lambda", "cascade_blend"):
+            v = _finite(name, getattr(self, name))
+            if not 0.0 <= v <= 1.0:
+                raise OptionError(FLAGS[name], f"must be in [0, 1], got {v}")
+            object.__setattr__(self, name, v)
+        for name, allowed in (("filter", FILTERS), ("quality", QUALITIES), ("frustum", FRUSTA), ("stabilize", SWITCHES),
+                              ("depth_bounds", DEPTH_BOUNDS)):
             if getattr(self, name) not in allowed:
                 raise OptionError(FLAGS[name], f"must be one of {', '.join(allowed)}, got {getattr(self, name)!r}")
 

@@ -70,6 +70,7 @@ from texval.conventions import flip_gl_rows, look_at_matrix, perspective_matrix,
 from texval.errors import OptionError
 from texval.rasterized.babylon.config import (
     BOX_PROBE_REASON,
+    CASCADE_FILTERS,
     LIT_CAPTURE_REASON,
     REFLECTION_METHODS,
     REFLECTION_UNSUPPORTED,
@@ -309,6 +310,10 @@ class BabylonRenderer:
                 frames.append(LightFrame(index=i, type=lt.type, visibility=None, status="unsupported",
                                          reason="Babylon.js's ShadowGenerator has no area-light shadows"))
                 continue
+            why = cascade_unsupported(lt.type, config)
+            if why is not None:
+                frames.append(LightFrame(index=i, type=lt.type, visibility=None, status="unsupported", reason=why))
+                continue
             if config.filter == "pcss" and lt.type in PCSS_UNMEASURED:
                 frames.append(LightFrame(index=i, type=lt.type, visibility=None, status="unsupported",
                                          reason=PCSS_UNMEASURED[lt.type]))
@@ -345,6 +350,10 @@ class BabylonRenderer:
                 texel = cam.texel_world(rel64, config.resolution)
             bias_m = bias_metres(config.bias, lt.type, cam.near, cam.far, (h, w))
             views[i] = {**cam.echo(), "shadow_map": info.get("shadow_map"), "depth_values": info.get("depth_values")}
+            if info.get("cascades"):
+                texel, bias_m, index = cascade_texels(scene, rel64, info["cascades"], config)
+                views[i]["cascades"] = [{"view_z": c["view_z"]} for c in info["cascades"]]
+                views[i]["cascade_pixels"] = [int(np.count_nonzero(index == k)) for k in range(len(info["cascades"]))]
             frames.append(LightFrame(
                 index=i, type=lt.type, visibility=V.astype(np.float32), depth=depth.astype(np.float32),
                 texel_world=texel.astype(np.float32), pass_ms=pass_ms,
@@ -500,6 +509,43 @@ class BabylonRenderer:
                   "cube_invert_z": info.get("invert_z"), "reflectionmap_opposite_z": info.get("opposite_z"),
                   "versions": {"babylon": self.session.info.get("version")}, "gl_renderer": self.session.info.get("gl_renderer", "")},
         )
+
+
+def cascade_unsupported(light_type: str, config: BabylonShadowConfig) -> str | None:
+    """Why a light is not graded with ``config``'s cascades, or None (Babylon's CascadedShadowGenerator rules)."""
+    if config.cascades <= 1:
+        return None
+    if light_type != "directional":
+        return f"Babylon.js's CascadedShadowGenerator takes directional lights only (--babylon-cascades {config.cascades} on a {light_type} light)"
+    if config.filter not in CASCADE_FILTERS:
+        return (f"Babylon.js's CascadedShadowGenerator filters with none, pcf or pcss only (it refuses --babylon-filter "
+                f"{config.filter})")
+    return None
+
+
+def cascade_texels(scene: Scene, rel64, cascades, config: BabylonShadowConfig):
+    """Per pixel: the texel size (m), Babylon's bias in metres and the cascade index, from Babylon's read-back cascades.
+
+    A pixel's cascade is the first whose camera-space far depth (``viewFrustumZ``) is at least the pixel's depth along
+    the view axis (Babylon's selection, blend band aside). Each cascade's light transform (Babylon's row-vector matrix,
+    transposed here) is orthographic: its texel is 2 / (|row x| resolution) and its depth is stored as
+    (z_clip + 1) / 2, so ``bias`` is 2 bias / |row z| metres.
+    """
+    cam = scene.camera
+    fwd = np.asarray(cam.look_at - cam.position, np.float64)
+    fwd /= np.linalg.norm(fwd)
+    d = np.einsum("hwc,c->hw", np.asarray(rel64, np.float64), fwd)
+    far = np.asarray([float(c["view_z"]) for c in cascades])
+    with np.errstate(invalid="ignore"):
+        index = np.minimum(np.searchsorted(far, np.nan_to_num(d, nan=0.0)), len(cascades) - 1)
+    texel = np.empty(len(cascades))
+    bias = np.empty(len(cascades))
+    for k, c in enumerate(cascades):
+        g = np.asarray(c["transform"], np.float64).reshape(4, 4).T
+        texel[k] = 2.0 / (np.linalg.norm(g[0, :3]) * config.resolution)
+        bias[k] = 2.0 * config.bias / np.linalg.norm(g[2, :3])
+    invalid = ~np.isfinite(d)
+    return np.where(invalid, np.nan, texel[index]), np.where(invalid, np.nan, bias[index]), np.where(invalid, -1, index)
 
 
 def capture_range(scene: Scene, capture) -> tuple[float, float]:

@@ -239,7 +239,7 @@ async function gbuffer( args ) {
 }
 
 const FILTERS = {
-	none: ( g ) => {},
+	none: ( g ) => { g.filter = B.ShadowGenerator.FILTER_NONE; },  // explicit: Babylon's CascadedShadowGenerator defaults to PCF
 	pcf: ( g ) => { g.usePercentageCloserFiltering = true; },
 	pcss: ( g ) => { g.useContactHardeningShadow = true; },
 	esm: ( g ) => { g.useExponentialShadowMap = true; },
@@ -285,7 +285,21 @@ function makeLight( spec, settings ) {
 	let gen = null;
 	if ( spec.cast_shadow ) {
 
-		gen = new B.ShadowGenerator( settings.resolution, light, true );
+		if ( spec.type === 'directional' && settings.cascades > 1 ) {
+
+			// Babylon's CascadedShadowGenerator (WebGL 2): its own splits over the camera's minZ..maxZ
+			gen = new B.CascadedShadowGenerator( settings.resolution, light, true );
+			gen.numCascades = settings.cascades;
+			gen.lambda = settings.cascade_lambda;
+			gen.stabilizeCascades = settings.stabilize === 'on';
+			gen.cascadeBlendPercentage = settings.cascade_blend;
+			gen.autoCalcDepthBounds = settings.depth_bounds === 'auto';
+
+		} else {
+
+			gen = new B.ShadowGenerator( settings.resolution, light, true );
+
+		}
 		FILTERS[ settings.filter ]( gen );
 		gen.filteringQuality = QUALITY[ settings.quality ];
 		gen.bias = settings.bias;
@@ -330,6 +344,18 @@ async function visibility( args ) {
 		info.transform = Array.from( m.m );
 		info.depth_values = [ light.getDepthMinZ( S.camera ), light.getDepthMaxZ( S.camera ) ];
 		if ( args.light.type === 'directional' ) info.ortho = [ light.orthoLeft, light.orthoRight, light.orthoBottom, light.orthoTop ];
+		if ( gen.getCascadeTransformMatrix ) {
+
+			// read back for texval's per-pixel texel size and bias in metres: each cascade's light transform and the
+			// camera-space depth where it ends (the viewFrustumZ uniforms Babylon's shader selects the cascade by)
+			info.cascades = [];
+			for ( let c = 0; c < gen.numCascades; c ++ ) {
+
+				info.cascades.push( { transform: Array.from( gen.getCascadeTransformMatrix( c ).m ), view_z: gen._viewSpaceFrustumsZ[ c ] } );
+
+			}
+
+		}
 
 	}
 	for ( const o of S.objects ) o.mesh.receiveShadows = false;
