@@ -388,3 +388,30 @@ def test_dask_cluster_runs_threejs_units(tmp_path, cache_env):
         b = read_rows(tmp_path / "local" / "sweep.csv")
         assert len(a) == 4 and sorted(map(str, a)) == sorted(map(str, b))
         assert sum(r["backend"] == "threejs" for r in a) == 3
+
+
+@DASK
+@pytest.mark.slow
+def test_dask_cluster_runs_babylon_units(tmp_path, cache_env):
+    """Babylon.js units on two workers (each starts its own browser once) give the in-process sweep's rows."""
+    from texval.rasterized.babylon.session import find_babylon, find_chromium
+    from texval.scenes import library_path
+
+    try:
+        find_chromium()
+        find_babylon()
+    except Exception as exc:  # noqa: BLE001 - the environment's reason
+        pytest.skip(str(exc))
+    scene = tmp_path / "small.toml"
+    scene.write_text(library_path("spot_cube").read_text().replace("resolution = [512, 512]", "resolution = [96, 96]"))
+    with dask_cluster(cache_env) as (addr, env):
+        args = ["--backend", "moderngl,babylon", "--bias", "1e-2", "--resolution", "512", "--babylon-bias", "5e-5,1e-3,5e-3",
+                "--babylon-filter", "pcf"]
+        pd = run_sweep(tmp_path / "dask", *args, "--scheduler", addr, env=env, scene=str(scene))
+        assert pd.returncode == 0, pd.stderr
+        pi = run_sweep(tmp_path / "local", *args, env=env, scene=str(scene))
+        assert pi.returncode == 0, pi.stderr
+        a = read_rows(tmp_path / "dask" / "sweep.csv")
+        b = read_rows(tmp_path / "local" / "sweep.csv")
+        assert len(a) == 4 and sorted(map(str, a)) == sorted(map(str, b))
+        assert sum(r["backend"] == "babylon" for r in a) == 3
