@@ -198,11 +198,15 @@ class ReflectionMap(TechniqueBase):
         return {"default_cube_resolution": default_cube_resolution()}
 
     def bench_cases(self) -> list:
-        """cube, sphere and box on ``reflect_room`` (an emissive room) and box on ``reflect_lit_room`` (lit, shadowed)."""
+        """cube, sphere and box on ``reflect_room`` (an emissive room); box on ``reflect_room_offset``, moderngl's and
+        Babylon.js's (``settings["backend"]``, default moderngl)."""
         cases = [BenchCase(self.name, f"reflect_room/reflection_map/{m}/cube=default", "reflect_room",
                            {"method": m, "cube_resolution": "default"}, quick=True) for m in ("cube", "sphere", "box")]
         cases.append(BenchCase(self.name, "reflect_room_offset/reflection_map/box/cube=default", "reflect_room_offset",
                                {"method": "box", "cube_resolution": "default"}))
+        # Babylon.js's ReflectionProbe, box-projected through the room's box (its capture at the box's centre)
+        cases.append(BenchCase(self.name, "reflect_room_offset/reflection_map/box/cube=default/babylon", "reflect_room_offset",
+                               {"method": "box", "cube_resolution": "default", "backend": "babylon"}))
         return cases
 
     def bench_run(self, session, case, repeat: int) -> dict:
@@ -216,14 +220,24 @@ class ReflectionMap(TechniqueBase):
         c = case.settings["cube_resolution"]
         rcfg = ReflectionConfig(method=case.settings["method"], cube_resolution=default_cube_resolution() if c == "default" else int(c))
         settings = session.raster_settings() if scene.lights else None
-        r = reflection_renderer(session)
+        backend = case.settings.get("backend", "moderngl")
+        if backend == "moderngl":
+            r = reflection_renderer(session)
+
+            def render(k):
+                return r.render(scene, rcfg, k, settings)
+        else:  # a browser backend compiles untimed inside each render_reflection
+            b = session.renderer(backend)
+
+            def render(k):
+                return b.render_reflection(scene, rcfg, k)
         refs = session.resource(("reflection_map", "bench_refs"), dict)
         entries, ms, tms = [], [], []
         for k in scene.mirror_objects():
             if k not in refs:
                 refs[k] = render_mirror_reference(scene, k)
-            r.render(scene, rcfg, k, settings)  # compilation outside the timing
-            frames = [r.render(scene, rcfg, k, settings) for _ in range(repeat)]
+            render(k)  # compilation outside the timing
+            frames = [render(k) for _ in range(repeat)]
             e = reflector_entry(scene, k, refs[k], frames[-1])
             ms.append(statistics.median(f.timing_ms["frame"] for f in frames))
             tms.append(e["timing_ms"]["technique"])

@@ -59,6 +59,10 @@ OWN_SUITE = [
     ("grazing", "threejs", 2048, {"shadow_side": "double", "bias": -0.0046}, False),
     # Babylon.js's out-of-the-box ShadowGenerator (no filter, bias 0.00005, its own light frusta) at 512 texels
     ("spot_cube", "babylon", 512, {"frustum": "default"}, True),
+    # Babylon.js's PCSS (contact hardening) on a directional light (on spot lights it is unsupported) and its
+    # CascadedShadowGenerator on outdoor's long view
+    ("directional_cube", "babylon", 2048, {"filter": "pcss", "bias": 0.001}, False),
+    ("outdoor", "babylon", 1024, {"cascades": 4, "bias": 0.0005}, False),
 ]
 
 
