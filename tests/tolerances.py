@@ -861,3 +861,6 @@ BABYLON_INVERT_Z_MAE_MIN = 0.05
 #: setting). The test requires cascades to win by this margin, and their median texel to be this many times smaller.
 BABYLON_CASCADE_GAIN_MIN = 0.1
 BABYLON_CASCADE_TEXEL_RATIO_MIN = 3.0
+#: Babylon's PCSS on spot_cube's spot light with Babylon's default frustum (48 x 48 view, 512 texels): measured leak
+#: 0.067 (PCF 0.156); with the fitted frustum its shadows fade to V > 0.45 everywhere, a leak of about 1.
+BABYLON_PCSS_DEFAULT_FRUSTUM_LEAK_MAX = 0.3

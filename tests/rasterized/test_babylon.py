@@ -281,9 +281,12 @@ def test_cli_compare_end_to_end(capsys, tmp_path):
     assert {"technique", "startup", "raster"} <= set(res["timing_ms"])
 
 
+@needs_browser
 def test_pcss_on_a_spot_light_is_unsupported_with_its_reason(capsys, tmp_path):
-    """Babylon's PCSS on a spot light measured V = 1 everywhere: the light's entry is unsupported with the reason
-    (never a full leak reported as a measurement), and PCF on the same light is measured."""
+    """Babylon's PCSS on a spot light with texval's fitted frustum fades every shadow (V near 1): the light's entry is
+    unsupported with the reason (never a full leak reported as a measurement); PCF on the same light is measured, and
+    so is PCSS with Babylon's default frustum, whose depth range its penumbra formula assumes (against the reference:
+    no full leak)."""
     from texval.scenes import library_path
 
     p = tmp_path / "small.toml"
@@ -297,6 +300,11 @@ def test_pcss_on_a_spot_light_is_unsupported_with_its_reason(capsys, tmp_path):
     rc, cap = _cli(capsys, "compare", str(p), "--backend", "babylon", "--resolution", "512", "--babylon-filter", "pcf",
                    "--json")
     assert rc == 0 and json.loads(cap.out)["lights"][0]["status"] == "ok", cap.err
+    rc, cap = _cli(capsys, "compare", str(p), "--backend", "babylon", "--resolution", "512", "--babylon-filter", "pcss",
+                   "--babylon-frustum", "default", "--json")
+    e = json.loads(cap.out)["lights"][0]
+    assert rc == 0 and e["status"] == "ok", cap.err
+    assert e["leak_rate"] <= tol.BABYLON_PCSS_DEFAULT_FRUSTUM_LEAK_MAX, e
 
 
 def test_cli_options_belong_to_their_backend(capsys):

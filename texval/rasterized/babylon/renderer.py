@@ -144,13 +144,19 @@ def _directional_window(cam):
     return dataclasses.replace(cam, left=min(ub), right=max(ub), bottom=min(vb), top=max(vb))
 
 
-#: Light types whose Babylon.js PCSS (contact-hardening) shadows are not graded, with the reason: reported
-#: ``unsupported`` rather than measured as a full leak. On spot lights this build's blocker search found no
-#: blocker on any library scene at any bias or light size tried (V = 1 on every receiver), while the same
-#: filter on directional lights works; Babylon.js documents contact hardening for directional and spot lights only.
+#: Light types whose Babylon.js PCSS (contact hardening) shadows are not graded, with the reason: reported
+#: ``unsupported`` rather than measured as a leak. Babylon's ``computeShadowWithPCSS`` works in the shadow map's
+#: normalised depth (z - minZ) / (maxZ - minZ): its filter radius grows with the receiver-blocker gap in those units
+#: (``penumbraRatio = depthMetric - avgBlockerDepth + AAOffset``, not divided by the blocker's distance) and it then
+#: lightens the shadow by that same gap (``shadow = mix(shadow, 1., depthMetric - avgBlockerDepth)``). Both assume the
+#: depth range of Babylon's default camera (1 to 10000): with texval's tight fitted spot frustum (spot_cube: 2.9 to
+#: 10 m) the gap is 0.3-0.5, the shadows fade toward 1 (mean V 0.9998, measured) and nothing is fully shadowed, while
+#: with ``--babylon-frustum default`` the same light gives mean V 0.974 against PCF's 0.976. So spot PCSS is graded
+#: with Babylon's default frustum and refused with the fitted one.
 PCSS_UNMEASURED = {
-    "spot": "Babylon.js's PCSS (contact hardening) on spot lights finds no blocker in this build (V = 1 on every "
-            "receiver), so its shadows are not graded; use --babylon-filter pcf or a directional light",
+    "spot": "Babylon.js's PCSS (contact hardening) on a spot light assumes Babylon's default depth range (1 to 10000): it "
+            "widens its filter and fades the shadow by the receiver-blocker gap in normalised depth, which texval's fitted "
+            "frustum makes 0.3-0.5, so nothing is fully shadowed; use --babylon-frustum default (graded) or --babylon-filter pcf",
     "point": "Babylon.js has no PCSS (contact hardening) for point lights' cube shadows",
 }
 
@@ -314,7 +320,7 @@ class BabylonRenderer:
             if why is not None:
                 frames.append(LightFrame(index=i, type=lt.type, visibility=None, status="unsupported", reason=why))
                 continue
-            if config.filter == "pcss" and lt.type in PCSS_UNMEASURED:
+            if config.filter == "pcss" and lt.type in PCSS_UNMEASURED and not (lt.type == "spot" and config.frustum == "default"):
                 frames.append(LightFrame(index=i, type=lt.type, visibility=None, status="unsupported",
                                          reason=PCSS_UNMEASURED[lt.type]))
                 continue
