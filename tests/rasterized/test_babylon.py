@@ -699,3 +699,25 @@ def test_cascades_on_outdoor_against_the_reference(capsys, tmp_path):
     assert e["status"] == "unsupported" and "directional lights only" in e["reason"]
     rc, cap = _cli(capsys, "compare", str(q), "--backend", "babylon", "--babylon-cascades", "5")
     assert rc == 2 and "--babylon-cascades" in cap.err
+
+
+@needs_browser
+def test_cli_reflections_end_to_end(capsys, tmp_path):
+    """`texval compare --backend babylon --reflection box` on a 64 x 64 reflect_room_offset: the reflector is graded
+    (box projection near exact); with a light in the room the reflector is unsupported with the reason."""
+    from texval.scenes import library_path
+
+    lib = library_path("reflect_room_offset")
+    text = lib.read_text().replace("resolution = [512, 512]", "resolution = [64, 64]").replace('"textures/', f'"{lib.parent}/textures/')
+    p = tmp_path / "room.toml"
+    p.write_text(text)
+    rc, cap = _cli(capsys, "compare", str(p), "--backend", "babylon", "--reflection", "box", "--cube-resolution", "128", "--json")
+    assert rc == 0, cap.err
+    e = json.loads(cap.out)["reflectors"][0]
+    assert e["status"] == "ok" and e["method"] == "box" and e["mae"] <= tol.BOX_ROOM_MAE_MAX, e
+    q = tmp_path / "lit.toml"  # the same room with a point light: Babylon's capture would miss its light
+    q.write_text(text.replace("[materials.floor]", '[[lights]]\ntype = "point"\nposition = [0.0, 3.0, 0.0]\nintensity = [5.0, 5.0, 5.0]\n\n[materials.floor]'))
+    rc, cap = _cli(capsys, "compare", str(q), "--backend", "babylon", "--reflection", "cube", "--json")
+    assert rc == 0, cap.err
+    e = json.loads(cap.out)["reflectors"][0]
+    assert e["status"] == "unsupported" and "emissive surroundings only" in e["reason"], e
