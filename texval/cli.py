@@ -487,7 +487,7 @@ def techniques_cmd() -> None:
 def engines_cmd(
     scenes: list[str] = typer.Argument(None, help="Library scenes or scene files (default: spot_cube, directional_cube, point_ring)."),
     out: Path = typer.Option(..., "--out", help="Directory of engines.csv, engines.html and the runs' results."),
-    resolution: int = typer.Option(2048, "--resolution", help="Shadow-map texels of the best-settings sweep."),
+    texels: int = typer.Option(2048, "--texels", help="Shadow-map texels of the best-settings sweep (a side)."),
     size: Optional[int] = typer.Option(None, "--size", help="View width in pixels (height keeps the aspect); default the scene's."),
 ) -> None:
     """Grade moderngl, pyrender, three.js and Babylon.js per scene and light: best swept settings and out-of-the-box defaults."""
@@ -495,7 +495,7 @@ def engines_cmd(
     from texval.run.engines import engines
 
     check_out_dir(out, "--out")
-    res = engines(scenes or ["spot_cube", "directional_cube", "point_ring"], out, resolution=resolution, size=size, progress=_progress)
+    res = engines(scenes or ["spot_cube", "directional_cube", "point_ring"], out, texels=texels, size=size, progress=_progress)
     typer.echo(f"texval: wrote {', '.join(res['files'])} ({res['computed']} runs computed)")
 
 

@@ -626,12 +626,12 @@ def test_cli_engines_table(capsys, tmp_path, monkeypatch):
     computes nothing."""
     import csv
 
-    from texval.run import engines as eng
+    from texval.techniques.shadow_map import engines as eng
 
     monkeypatch.setattr(eng, "BIAS_GRID", {"moderngl": (0.02,), "pyrender": (None,), "threejs": (-1e-3,), "babylon": (1e-3,)})
     monkeypatch.setattr(eng, "FILTER_GRID", {"moderngl": ("pcf3",), "pyrender": (None,), "threejs": ("pcf",), "babylon": ("pcf",)})
     out = tmp_path / "eng"
-    rc, cap = _cli(capsys, "engines", "spot_cube", "--out", str(out), "--resolution", "256", "--size", "24")
+    rc, cap = _cli(capsys, "engines", "spot_cube", "--out", str(out), "--texels", "256", "--size", "24")
     assert rc == 0, cap.err
     assert "(8 runs computed)" in cap.out
     rows = list(csv.DictReader((out / "engines.csv").open()))
@@ -651,10 +651,10 @@ def test_cli_engines_table(capsys, tmp_path, monkeypatch):
     for k in ("acne_rate", "leak_rate", "boundary_error_px", "edge_mae"):
         assert float(babylon_best[k]) == pytest.approx(e[k], rel=1e-9, abs=1e-12), k
     assert "spot_cube, light 0 (spot)" in (out / "engines.html").read_text()
-    rc, cap = _cli(capsys, "engines", "spot_cube", "--out", str(out), "--resolution", "256", "--size", "24")
+    rc, cap = _cli(capsys, "engines", "spot_cube", "--out", str(out), "--texels", "256", "--size", "24")
     assert rc == 0 and "(0 runs computed)" in cap.out
-    rc, cap = _cli(capsys, "engines", "spot_cube", "--out", str(out), "--resolution", "0")
-    assert rc == 2 and "--resolution" in cap.err and "Traceback" not in cap.err
+    rc, cap = _cli(capsys, "engines", "spot_cube", "--out", str(out), "--texels", "0")
+    assert rc == 2 and "--texels" in cap.err and "Traceback" not in cap.err
 
 
 # -- cascades ----------------------------------------------------------------------------------------

@@ -143,6 +143,12 @@ class ShadowMap(TechniqueBase):
         sc = session.scene
         return [{"index": i, "type": sc.lights[i].type, "status": "unsupported", "reason": reason} for i in session.lights]
 
+    def engines_table(self):
+        """The engines table of ``texval engines`` (:mod:`.engines`)."""
+        from texval.techniques.shadow_map import engines
+
+        return engines
+
     def compare(self, session) -> Contribution:
         from texval.techniques.shadow_map.evaluate import add_shimmer, entries, frames, timing, write_outputs
 
