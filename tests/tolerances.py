@@ -850,3 +850,27 @@ THREE_FURNACE_ABS = 1e-4
 #: term (three's own E_ss is its analytic DFG fit, not the table A: the compensation then differs by
 #: A - E_ss_three, a few per cent of the term).
 THREE_MULTISCATTER_REL = 0.1
+
+# -- Babylon.js's reflections (tests/rasterized/test_babylon.py) -------------
+#: Babylon's ReflectionProbe + StandardMaterial mirror against texval's
+#: moderngl cube map of the same capture point, at the same face size: both
+#: sample a float cube bilinearly along r (Babylon's probe is half float,
+#: RGBA16F, a relative rounding of 5e-4); what differs is texel-level
+#: filtering at face seams and the mirror's silhouette pixels (measured
+#: 0.0018 cube, 0.0013 box on reflect_room at 128 x 128 with 128-texel
+#: faces), far below the parallax error of a plain cube map (about 0.1).
+BABYLON_MIRROR_VS_MODERNGL_MAE = 0.01
+#: Babylon's own invertZ in a right-handed scene mirrors the reflection in z:
+#: measured MAE 0.20 against moderngl's cube on reflect_room (0.002 with the
+#: correction); the test requires at least this much, so that it notices
+#: when a Babylon release changes the rule.
+BABYLON_INVERT_Z_MAE_MIN = 0.05
+#: Babylon's CascadedShadowGenerator (4 cascades) against its plain ShadowGenerator on outdoor at 128 x 96 and 1024
+#: texels, each at its better Babylon bias of 5e-4 and 2e-3, graded against the reference: measured acne + leak 0.54
+#: against 0.80 (the near cascade's texels are 0.09 m against 0.60 m, and its bias in metres 8x smaller at the same
+#: setting). The test requires cascades to win by this margin, and their median texel to be this many times smaller.
+BABYLON_CASCADE_GAIN_MIN = 0.1
+BABYLON_CASCADE_TEXEL_RATIO_MIN = 3.0
+#: Babylon's PCSS on spot_cube's spot light with Babylon's default frustum (48 x 48 view, 512 texels): measured leak
+#: 0.067 (PCF 0.156); with the fitted frustum its shadows fade to V > 0.45 everywhere, a leak of about 1.
+BABYLON_PCSS_DEFAULT_FRUSTUM_LEAK_MAX = 0.3

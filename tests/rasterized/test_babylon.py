@@ -20,9 +20,12 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 from scipy import ndimage
 
 import tolerances as tol
+from tests.scenes.strategies import scene_docs, write_scene
 from texval.errors import EnvironmentMissing, OptionError
 from texval.rasterized.babylon import BabylonShadowConfig
 from texval.rasterized.babylon.config import bias_metres
@@ -278,9 +281,12 @@ def test_cli_compare_end_to_end(capsys, tmp_path):
     assert {"technique", "startup", "raster"} <= set(res["timing_ms"])
 
 
+@needs_browser
 def test_pcss_on_a_spot_light_is_unsupported_with_its_reason(capsys, tmp_path):
-    """Babylon's PCSS on a spot light measured V = 1 everywhere: the light's entry is unsupported with the reason
-    (never a full leak reported as a measurement), and PCF on the same light is measured."""
+    """Babylon's PCSS on a spot light with texval's fitted frustum fades every shadow (V near 1): the light's entry is
+    unsupported with the reason (never a full leak reported as a measurement); PCF on the same light is measured, and
+    so is PCSS with Babylon's default frustum, whose depth range its penumbra formula assumes (against the reference:
+    no full leak)."""
     from texval.scenes import library_path
 
     p = tmp_path / "small.toml"
@@ -294,6 +300,11 @@ def test_pcss_on_a_spot_light_is_unsupported_with_its_reason(capsys, tmp_path):
     rc, cap = _cli(capsys, "compare", str(p), "--backend", "babylon", "--resolution", "512", "--babylon-filter", "pcf",
                    "--json")
     assert rc == 0 and json.loads(cap.out)["lights"][0]["status"] == "ok", cap.err
+    rc, cap = _cli(capsys, "compare", str(p), "--backend", "babylon", "--resolution", "512", "--babylon-filter", "pcss",
+                   "--babylon-frustum", "default", "--json")
+    e = json.loads(cap.out)["lights"][0]
+    assert rc == 0 and e["status"] == "ok", cap.err
+    assert e["leak_rate"] <= tol.BABYLON_PCSS_DEFAULT_FRUSTUM_LEAK_MAX, e
 
 
 def test_cli_options_belong_to_their_backend(capsys):
@@ -344,7 +355,8 @@ def test_capabilities_give_the_support_of_each_technique():
     b = backend("babylon")
     for lt in ("spot", "directional", "point"):
         assert support(technique("shadow_map"), b, light=lt)
-    for tech, keys in (("shadow_map", {"light": "area"}), ("reflection_map", {"method": "cube"}), ("light_map", {}),
+    assert support(technique("reflection_map"), b, method="cube") and support(technique("reflection_map"), b, method="box")
+    for tech, keys in (("shadow_map", {"light": "area"}), ("reflection_map", {"method": "sphere"}), ("light_map", {}),
                        ("specular_map", {})):
         s = support(technique(tech), b, **keys)
         assert not s and s.reason
@@ -506,3 +518,209 @@ def test_cli_sweep_row_equals_compare_and_rerun_computes_nothing(capsys, tmp_pat
     rc, cap = _cli(capsys, *args)
     assert rc == 0, cap.err
     assert {u.name: u.stat().st_mtime_ns for u in (out / "units").glob("*.json")} == units
+
+
+# -- reflections ---------------------------------------------------------------------
+@needs_browser
+def test_cube_and_box_reflections_match_moderngl(babylon, gl_ctx):
+    """Babylon's ReflectionProbe mirror against texval's own cube map of the same capture point (cube, and box projection
+    through the cube texture's bounding box): the same lookup, nearly the same pixels. Babylon's own invertZ (what its
+    probe sets in a right-handed scene) mirrors the reflection in z: the correction texval applies is needed."""
+    from texval.compare.images import mae
+    from texval.rasterized.reflections import ReflectionRenderer
+    from texval.techniques.reflection_map.config import ReflectionConfig
+
+    sc = small_library("reflect_room", 128)
+    k = sc.mirror_objects()[0]
+    r = ReflectionRenderer(gl_ctx)
+    try:
+        for method in ("cube", "box"):
+            b = babylon.render_reflection(sc, ReflectionConfig(method=method, cube_resolution=128), k)
+            assert b.meta["cube_texture_type"] in (1, 2) and b.meta["cube_gamma_space"] is False  # float, linear
+            g = r.render(sc, ReflectionConfig(method=method, cube_resolution=128, probe=tuple(b.capture)), k)
+            mask = b.mirror_mask & g.mirror_mask
+            assert mask.sum() > 500
+            assert np.count_nonzero(b.mirror_mask != g.mirror_mask) <= 0.02 * mask.sum()
+            assert mae(g.image, b.image, mask=mask) <= tol.BABYLON_MIRROR_VS_MODERNGL_MAE, method
+        own = babylon.render_reflection(sc, ReflectionConfig(method="cube", cube_resolution=128), k, babylon_invert_z=True)
+        g = r.render(sc, ReflectionConfig(method="cube", cube_resolution=128, probe=tuple(own.capture)), k)
+        assert mae(g.image, own.image, mask=own.mirror_mask & g.mirror_mask) >= tol.BABYLON_INVERT_Z_MAE_MIN
+    finally:
+        r.release()
+
+
+@needs_browser
+def test_box_reflection_against_the_reference(babylon):
+    """reflect_room_offset (the mirror off the room's centre) against Mitsuba's ideal mirror: Babylon's box projection
+    through the room's box is exact up to resolution, its plain cube map is off by parallax (the bounds of texval's own
+    box and cube maps on the same scene)."""
+    from texval.reference.mirrors import render_mirror_reference
+    from texval.techniques.reflection_map.config import ReflectionConfig
+    from texval.techniques.reflection_map.evaluate import reflector_entry
+
+    sc = small_library("reflect_room_offset", 128)
+    k = sc.mirror_objects()[0]
+    ref = render_mirror_reference(sc, k)
+    e = {m: reflector_entry(sc, k, ref, babylon.render_reflection(sc, ReflectionConfig(method=m, cube_resolution=256), k))
+         for m in ("cube", "box")}
+    assert e["box"]["mae"] <= tol.BOX_ROOM_MAE_MAX and e["box"]["parallax_error_deg_mean"] <= tol.BOX_ROOM_PARALLAX_MAX_DEG, e["box"]
+    assert e["cube"]["mae"] >= tol.CUBE_ROOM_MAE_MIN and e["cube"]["parallax_error_deg_mean"] >= tol.CUBE_ROOM_PARALLAX_MIN_DEG, e["cube"]
+    assert np.allclose(e["box"]["capture"], [0.0, 2.0, 0.0], rtol=0.0, atol=1e-12)  # the proxy box's (the room's) centre, where Babylon's lookup starts
+
+
+def test_reflections_refused_where_babylon_cannot_stand_for_them():
+    """Lit scenes, a box probe off the proxy box's centre and sphere maps are refused with their reasons, before any
+    rendering (no browser needed)."""
+    from texval.rasterized.babylon.renderer import BabylonRenderer
+    from texval.scenes import load_scene
+    from texval.techniques.reflection_map.config import ReflectionConfig
+
+    r = BabylonRenderer()
+    lit = load_scene("reflect_lit_room")
+    assert "emissive surroundings only" in r.reflection_unsupported(lit, ReflectionConfig(method="cube"))
+    room = load_scene("reflect_room_offset")
+    assert r.reflection_unsupported(room, ReflectionConfig(method="box")) is None
+    assert r.reflection_unsupported(room, ReflectionConfig(method="box", probe=(0.0, 2.0, 0.0))) is None
+    assert "centre" in r.reflection_unsupported(room, ReflectionConfig(method="box", probe=(2.0, 2.0, 1.0)))
+    assert "sphere" in r.reflection_unsupported(room, ReflectionConfig(method="sphere"))
+    with pytest.raises(OptionError, match="--reflection"):
+        r.render_reflection(room, ReflectionConfig(method="sphere"), room.mirror_objects()[0])
+
+
+@needs_browser
+@settings(max_examples=6, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture],
+          derandomize=True)
+@given(doc=scene_docs(), method=st.sampled_from(["cube", "box"]), drop_lights=st.booleans())
+def test_generated_mirror_scenes(babylon, tmp_path_factory, doc, method, drop_lights):
+    """Generated format-1 scenes (tests/scenes/strategies.py) through Babylon's reflections: a scene with lights or a
+    setting Babylon cannot stand for is refused with its reason (never rendered); otherwise every mirror renders,
+    its pixels are the G-buffer's, and its radiance is finite and non-negative (NaN nowhere)."""
+    from texval.scenes import load_scene
+    from texval.techniques.reflection_map.config import ReflectionConfig
+
+    # every drawn scene gets a mirror sphere where the camera looks, and an emissive backdrop plane behind it
+    mats = {**doc["materials"], "gen_mirror": {"type": "mirror"}, "gen_glow": {"type": "emissive", "radiance": [0.8, 0.4, 0.2]}}
+    objs = [*doc["objects"], {"shape": "sphere", "radius": 0.5, "translate": doc["camera"]["look_at"], "material": "gen_mirror"},
+            {"shape": "plane", "size": [30.0, 30.0], "translate": [0.0, -1.5, 0.0], "material": "gen_glow"}]
+    doc = {**doc, "materials": mats, "objects": objs, "lights": [] if drop_lights else doc["lights"]}
+    sc = load_scene(write_scene(doc, tmp_path_factory.mktemp("gen")))
+    cfg = ReflectionConfig(method=method, cube_resolution=16)
+    why = babylon.reflection_unsupported(sc, cfg)
+    if sc.lights:
+        assert why and "emissive" in why
+        return
+    assert why is None
+    rendered = []
+    for k in sc.mirror_objects():
+        fr = babylon.render_reflection(sc, cfg, k)
+        rendered.append(k)
+        assert fr.mirror_mask.shape == (sc.camera.height, sc.camera.width)
+        px = fr.image[fr.mirror_mask]
+        assert np.all(np.isfinite(px)) and np.all(px >= 0.0)
+        assert np.all(np.isfinite(fr.lookup_dir[fr.mirror_mask]) | ~np.isfinite(fr.reflected[fr.mirror_mask]))
+    assert rendered
+
+
+# -- the engines table ---------------------------------------------------------------------------
+@needs_browser
+def test_cli_engines_table(capsys, tmp_path, monkeypatch):
+    """`texval engines` on a 24-pixel spot_cube with one bias and one filter per engine: one best and one default row per
+    engine, the best row is what `texval compare` measures at that setting, the page names the scene, and a rerun
+    computes nothing."""
+    import csv
+
+    from texval.techniques.shadow_map import engines as eng
+
+    monkeypatch.setattr(eng, "BIAS_GRID", {"moderngl": (0.02,), "pyrender": (None,), "threejs": (-1e-3,), "babylon": (1e-3,)})
+    monkeypatch.setattr(eng, "FILTER_GRID", {"moderngl": ("pcf3",), "pyrender": (None,), "threejs": ("pcf",), "babylon": ("pcf",)})
+    out = tmp_path / "eng"
+    rc, cap = _cli(capsys, "engines", "spot_cube", "--out", str(out), "--texels", "256", "--size", "24")
+    assert rc == 0, cap.err
+    assert "(8 runs computed)" in cap.out
+    rows = list(csv.DictReader((out / "engines.csv").open()))
+    assert [(r["backend"], r["settings_kind"]) for r in rows] == [(b, k) for b in eng.ENGINES for k in ("best", "defaults")]
+    assert all(r["status"] == "ok" and r["light_type"] == "spot" for r in rows)
+    babylon_best = next(r for r in rows if r["backend"] == "babylon" and r["settings_kind"] == "best")
+    assert (babylon_best["resolution"], babylon_best["filter"], float(babylon_best["bias"])) == ("256", "pcf", 1e-3)
+    three_default = next(r for r in rows if r["backend"] == "threejs" and r["settings_kind"] == "defaults")
+    assert (three_default["resolution"], three_default["filter"], float(three_default["bias"])) == ("512", "pcf", 0.0)
+    p = tmp_path / "small.toml"
+    from texval.scenes import library_path
+
+    p.write_text(library_path("spot_cube").read_text().replace("resolution = [512, 512]", "resolution = [24, 24]"))
+    rc, cap = _cli(capsys, "compare", str(p), "--backend", "babylon", "--resolution", "256", "--babylon-bias", "1e-3",
+                   "--babylon-filter", "pcf", "--json")
+    e = json.loads(cap.out)["lights"][0]
+    for k in ("acne_rate", "leak_rate", "boundary_error_px", "edge_mae"):
+        assert float(babylon_best[k]) == pytest.approx(e[k], rel=1e-9, abs=1e-12), k
+    assert "spot_cube, light 0 (spot)" in (out / "engines.html").read_text()
+    rc, cap = _cli(capsys, "engines", "spot_cube", "--out", str(out), "--texels", "256", "--size", "24")
+    assert rc == 0 and "(0 runs computed)" in cap.out
+    rc, cap = _cli(capsys, "engines", "spot_cube", "--out", str(out), "--texels", "0")
+    assert rc == 2 and "--texels" in cap.err and "Traceback" not in cap.err
+
+
+# -- cascades ----------------------------------------------------------------------------------------
+@needs_browser
+def test_cascades_on_outdoor_against_the_reference(capsys, tmp_path):
+    """outdoor (a low sun over a long fence) through `compare --backend babylon`: Babylon's CascadedShadowGenerator
+    has finer texels near the camera and fewer errors against the reference than its plain ShadowGenerator at the same
+    map size, each at its better of two biases; its settings are echoed; ESM with cascades and cascades on a spot light
+    are unsupported with their reasons."""
+    from texval.scenes import library_path
+
+    p = tmp_path / "outdoor.toml"
+    p.write_text(library_path("outdoor").read_text().replace("resolution = [640, 360]", "resolution = [128, 96]"))
+    best, texel = {}, {}
+    for cascades in (1, 4):
+        for bias in ("5e-4", "2e-3"):
+            rc, cap = _cli(capsys, "compare", str(p), "--backend", "babylon", "--resolution", "1024", "--babylon-cascades",
+                           str(cascades), "--babylon-bias", bias, "--json")
+            assert rc == 0, cap.err
+            res = json.loads(cap.out)
+            e = res["lights"][0]
+            assert e["status"] == "ok" and res["settings"]["cascades"] == cascades
+            best[cascades] = min(best.get(cascades, 2.0), e["acne_rate"] + e["leak_rate"])
+            texel[cascades] = e["texel_world"]
+    assert best[4] <= best[1] - tol.BABYLON_CASCADE_GAIN_MIN, best
+    assert texel[1] >= tol.BABYLON_CASCADE_TEXEL_RATIO_MIN * texel[4], texel
+    rc, cap = _cli(capsys, "compare", str(p), "--backend", "babylon", "--resolution", "512", "--babylon-cascades", "3",
+                   "--babylon-lambda", "0.9", "--babylon-stabilize", "on", "--babylon-cascade-blend", "0", "--babylon-depth-bounds",
+                   "auto", "--json")
+    assert rc == 0, cap.err
+    res = json.loads(cap.out)
+    assert res["lights"][0]["status"] == "ok"
+    assert {k: res["settings"][k] for k in ("cascades", "cascade_lambda", "stabilize", "cascade_blend", "depth_bounds")} == {
+        "cascades": 3, "cascade_lambda": 0.9, "stabilize": "on", "cascade_blend": 0.0, "depth_bounds": "auto"}
+    rc, cap = _cli(capsys, "compare", str(p), "--backend", "babylon", "--babylon-cascades", "2", "--babylon-filter", "esm", "--json")
+    e = json.loads(cap.out)["lights"][0]
+    assert e["status"] == "unsupported" and "esm" in e["reason"]
+    q = tmp_path / "spot.toml"
+    q.write_text(library_path("spot_cube").read_text().replace("resolution = [512, 512]", "resolution = [32, 32]"))
+    rc, cap = _cli(capsys, "compare", str(q), "--backend", "babylon", "--babylon-cascades", "2", "--json")
+    e = json.loads(cap.out)["lights"][0]
+    assert e["status"] == "unsupported" and "directional lights only" in e["reason"]
+    rc, cap = _cli(capsys, "compare", str(q), "--backend", "babylon", "--babylon-cascades", "5")
+    assert rc == 2 and "--babylon-cascades" in cap.err
+
+
+@needs_browser
+def test_cli_reflections_end_to_end(capsys, tmp_path):
+    """`texval compare --backend babylon --reflection box` on a 64 x 64 reflect_room_offset: the reflector is graded
+    (box projection near exact); with a light in the room the reflector is unsupported with the reason."""
+    from texval.scenes import library_path
+
+    lib = library_path("reflect_room_offset")
+    text = lib.read_text().replace("resolution = [512, 512]", "resolution = [64, 64]").replace('"textures/', f'"{lib.parent}/textures/')
+    p = tmp_path / "room.toml"
+    p.write_text(text)
+    rc, cap = _cli(capsys, "compare", str(p), "--backend", "babylon", "--reflection", "box", "--cube-resolution", "128", "--json")
+    assert rc == 0, cap.err
+    e = json.loads(cap.out)["reflectors"][0]
+    assert e["status"] == "ok" and e["method"] == "box" and e["mae"] <= tol.BOX_ROOM_MAE_MAX, e
+    q = tmp_path / "lit.toml"  # the same room with a point light: Babylon's capture would miss its light
+    q.write_text(text.replace("[materials.floor]", '[[lights]]\ntype = "point"\nposition = [0.0, 3.0, 0.0]\nintensity = [5.0, 5.0, 5.0]\n\n[materials.floor]'))
+    rc, cap = _cli(capsys, "compare", str(q), "--backend", "babylon", "--reflection", "cube", "--json")
+    assert rc == 0, cap.err
+    e = json.loads(cap.out)["reflectors"][0]
+    assert e["status"] == "unsupported" and "emissive surroundings only" in e["reason"], e

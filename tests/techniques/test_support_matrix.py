@@ -3,8 +3,9 @@
 :data:`EXPECTED` is the matrix the hand-written per-technique support tables
 gave (yes or no per technique x backend x variant), copied from their
 ``texval techniques`` output: the computed matrix must keep every row. The
-one row added since is three.js's image-based lighting of a cube capture
-(its PMREMGenerator is the prefilter).
+rows changed since are three.js's image-based lighting of a cube capture
+(its PMREMGenerator is the prefilter) and Babylon's cube and box
+reflections (its ReflectionProbe).
 """
 
 from __future__ import annotations
@@ -39,8 +40,8 @@ EXPECTED = {
     ("opacity_map", "moderngl", "all"): "yes",
     ("opacity_map", "pyrender", "all"): "no",
     ("opacity_map", "threejs", "all"): "no",
-    ("reflection_map", "babylon", "box"): "no",
-    ("reflection_map", "babylon", "cube"): "no",
+    ("reflection_map", "babylon", "box"): "yes",  # the ReflectionProbe's bounding box
+    ("reflection_map", "babylon", "cube"): "yes",  # a float, linear-space ReflectionProbe
     ("reflection_map", "babylon", "sphere"): "no",
     ("reflection_map", "moderngl", "box"): "yes",
     ("reflection_map", "moderngl", "cube"): "yes",

@@ -2,6 +2,7 @@
 
 * :class:`BabylonRenderer` -- ``render(scene, config, lights=[...]) -> Frame``.
 * :class:`BabylonShadowConfig` -- Babylon's ShadowGenerator settings.
+* ``render_reflection`` -- Babylon's ReflectionProbe cube and box-projected reflections (emissive scenes).
 * :data:`CAPABILITIES` -- what the backend can do, with the reason for what it cannot.
 
 Playwright and the browser load only when a session starts.
@@ -9,7 +10,7 @@ Playwright and the browser load only when a session starts.
 
 from __future__ import annotations
 
-from texval.rasterized.babylon.config import BABYLON_DEFAULTS, FILTERS, QUALITIES, BabylonShadowConfig
+from texval.rasterized.babylon.config import BABYLON_DEFAULTS, FILTERS, QUALITIES, REFLECTION_UNSUPPORTED, BabylonShadowConfig
 from texval.rasterized.capabilities import Capabilities
 
 AREA_REASON = "Babylon.js's ShadowGenerator casts shadows from point-like lights only (spot, point, directional)"
@@ -19,14 +20,11 @@ CAPABILITIES = Capabilities(
     lights=("spot", "directional", "point"),
     maps=("shadow-2d", "shadow-cube"),
     filters=FILTERS,
+    reflections=("cube", "box"),  # a float, linear-space ReflectionProbe; box: its boundingBoxSize / boundingBoxPosition
     missing={
         **{("light", t): AREA_REASON for t in ("rect", "disk", "sphere")},
         ("map", "area"): AREA_REASON,
-        ("reflection", "cube"): "not implemented for babylon yet: a float, linear-space ReflectionProbe is the planned path",
-        ("reflection", "box"): "not implemented for babylon yet: the ReflectionProbe's boundingBoxSize / boundingBoxPosition is "
-                               "the planned path",
-        ("reflection", "sphere"): "Babylon's sphere-map mode (SPHERICAL_MODE) is not wired to texval's sphere maps; not "
-                                  "implemented for babylon",
+        **{("reflection", m): why for m, why in REFLECTION_UNSUPPORTED.items()},
         ("map", "opacity"): "not implemented for babylon: its StandardMaterial opacityTexture / alpha test is not wired",
         ("map", "specular"): "Babylon's StandardMaterial specularTexture scales a Blinn-Phong highlight, not the format's "
                              "(1 - s) albedo / pi + s GGX mix, so the comparison would measure the BRDF, not the map",

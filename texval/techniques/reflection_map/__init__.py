@@ -5,7 +5,8 @@ centres, :func:`texval.reference.mirrors.render_mirror_reference`) is
 compared on the pixels both renderers see as that mirror with the backend's
 reflection map of ``--reflection`` (moderngl's
 :class:`~texval.rasterized.reflections.ReflectionRenderer`, lit by the
-scene's lights with the main view's shadow maps; three.js's ``CubeCamera``).
+scene's lights with the main view's shadow maps; three.js's ``CubeCamera``;
+Babylon.js's ``ReflectionProbe``, cube or box-projected, on emissive scenes).
 The result adds ``reflection_settings`` (the config and how the capture is
 lit) and ``reflectors``; ``timing_ms`` adds ``reflection_reference`` and
 ``reflection_raster`` (sums over the mirrors). ``texval sweep`` crosses
@@ -109,7 +110,13 @@ class ReflectionMap(TechniqueBase):
         if session.backend == "moderngl":
             items = run_reflections(scene, rcfg, renderer=reflection_renderer(session), mirrors=mirrors, shadow=settings)
         else:
-            items = run_reflections(scene, rcfg, renderer=session.renderer(), mirrors=mirrors)
+            renderer = session.renderer()
+            # a backend may refuse a scene or setting its reflections cannot stand for (babylon: lit scenes, an off-centre box probe)
+            why = renderer.reflection_unsupported(scene, rcfg) if hasattr(renderer, "reflection_unsupported") else None
+            if why is not None:
+                entries["reflectors"] = [{"object": k, "method": rcfg.method, "status": "unsupported", "reason": why} for k in mirrors]
+                return Contribution(entries=entries)
+            items = run_reflections(scene, rcfg, renderer=renderer, mirrors=mirrors)
         entries["reflectors"] = [{**e, "status": "ok"} for e, _, _ in items]
         rr = round(sum(e["timing_ms"]["reference"] for e, _, _ in items), 3)
         ra = round(sum(e["timing_ms"]["raster"] for e, _, _ in items), 3)
@@ -198,11 +205,15 @@ class ReflectionMap(TechniqueBase):
         return {"default_cube_resolution": default_cube_resolution()}
 
     def bench_cases(self) -> list:
-        """cube, sphere and box on ``reflect_room`` (an emissive room) and box on ``reflect_lit_room`` (lit, shadowed)."""
+        """cube, sphere and box on ``reflect_room`` (an emissive room); box on ``reflect_room_offset``, moderngl's and
+        Babylon.js's (``settings["backend"]``, default moderngl)."""
         cases = [BenchCase(self.name, f"reflect_room/reflection_map/{m}/cube=default", "reflect_room",
                            {"method": m, "cube_resolution": "default"}, quick=True) for m in ("cube", "sphere", "box")]
         cases.append(BenchCase(self.name, "reflect_room_offset/reflection_map/box/cube=default", "reflect_room_offset",
                                {"method": "box", "cube_resolution": "default"}))
+        # Babylon.js's ReflectionProbe, box-projected through the room's box (its capture at the box's centre)
+        cases.append(BenchCase(self.name, "reflect_room_offset/reflection_map/box/cube=default/babylon", "reflect_room_offset",
+                               {"method": "box", "cube_resolution": "default", "backend": "babylon"}))
         return cases
 
     def bench_run(self, session, case, repeat: int) -> dict:
@@ -216,14 +227,24 @@ class ReflectionMap(TechniqueBase):
         c = case.settings["cube_resolution"]
         rcfg = ReflectionConfig(method=case.settings["method"], cube_resolution=default_cube_resolution() if c == "default" else int(c))
         settings = session.raster_settings() if scene.lights else None
-        r = reflection_renderer(session)
+        backend = case.settings.get("backend", "moderngl")
+        if backend == "moderngl":
+            r = reflection_renderer(session)
+
+            def render(k):
+                return r.render(scene, rcfg, k, settings)
+        else:  # a browser backend compiles untimed inside each render_reflection
+            b = session.renderer(backend)
+
+            def render(k):
+                return b.render_reflection(scene, rcfg, k)
         refs = session.resource(("reflection_map", "bench_refs"), dict)
         entries, ms, tms = [], [], []
         for k in scene.mirror_objects():
             if k not in refs:
                 refs[k] = render_mirror_reference(scene, k)
-            r.render(scene, rcfg, k, settings)  # compilation outside the timing
-            frames = [r.render(scene, rcfg, k, settings) for _ in range(repeat)]
+            render(k)  # compilation outside the timing
+            frames = [render(k) for _ in range(repeat)]
             e = reflector_entry(scene, k, refs[k], frames[-1])
             ms.append(statistics.median(f.timing_ms["frame"] for f in frames))
             tms.append(e["timing_ms"]["technique"])
