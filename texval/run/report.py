@@ -68,8 +68,50 @@ def build_report(out_dir: Path) -> Path:
         raise TexvalError(f"{out_dir}: no sweep.csv (run `texval sweep SCENE --out {out_dir}` first)")
     pg = Page(scene=out_dir.name, files=[t.sweep_csv for t in TECHNIQUES if t.sweep_csv and (out_dir / t.sweep_csv).is_file()])
     sections = [t.sweep_section(out_dir, pg) for t in TECHNIQUES]
-    parts = [*pg.head, unsupported_section(out_dir), *sections, render("run_footer.html.j2", version=__version__, csv=out_dir.name)]
+    parts = [*pg.head, sweep_header(out_dir, pg.files), unsupported_section(out_dir), *sections,
+             render("run_footer.html.j2", version=__version__, csv=out_dir.name)]
     return write_page(out_dir / "report.html", page(f"texval sweep: {pg.scene}", parts, script=True))
+
+
+def _values_text(values) -> str:
+    return ",".join(value_text(v) for v in values)
+
+
+def sweep_header(out_dir: Path, csv_files) -> str:
+    """The sweep page's settings block, from ``sweep.json``: the options given other values than their defaults
+    as a table (option, default, values swept), every option behind a ``<details>``, the versions, and the
+    timings: the median and the largest value of every ``*_ms`` column of the techniques' CSVs in ``csv_files``
+    (a CSV row is not always a unit: a shadow unit's map gives a row per bias). "" for a directory whose
+    ``sweep.json`` has no settings (an older sweep's)."""
+    import csv
+    import statistics
+
+    from texval.reports.render import render
+
+    try:
+        stamp = json.loads((Path(out_dir) / "sweep.json").read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return ""
+    if not isinstance(stamp, dict) or not isinstance(stamp.get("settings"), list):
+        return ""
+    every = [[r["setting"], value_text(r["default"]), "(default)" if r["values"] is None else _values_text(r["values"])]
+             for r in stamp["settings"]]
+    changed = [row for row in every if row[2] != "(default)" and row[2] != row[1]]
+    timing = []
+    for name in csv_files:
+        try:
+            with open(Path(out_dir) / name, newline="", encoding="utf-8") as f:
+                rows = list(csv.DictReader(f))
+        except (OSError, csv.Error):
+            continue
+        for col in (rows[0].keys() if rows else ()):
+            if col.endswith("_ms"):
+                vals = sorted(float(r[col]) for r in rows if r.get(col) not in (None, ""))
+                if vals:
+                    timing.append(f"{name} {col} {statistics.median(vals):.1f} / {vals[-1]:.1f}")
+    return render("run_sweep_settings.html.j2", rows=changed, every=every, backends=", ".join(stamp.get("backends", [])),
+                  units=stamp.get("units"), versions=" · ".join(f"{k} {v}" for k, v in (stamp.get("versions") or {}).items()),
+                  timing=" · ".join(timing))
 
 
 def unsupported_section(out_dir: Path) -> str:

@@ -62,6 +62,41 @@ UNIT_LIBRARIES = ("mitsuba", "drjit", "moderngl", "scikit-robot-pyrender", "nump
 SWEEP_FILES = ("sweep.json", "report.html")
 
 
+def axis_settings(session) -> list[dict]:
+    """Every option of the sweep's option groups as ``{"setting", "default", "values"}`` (``sweep.json``'s
+    ``settings``; the report's header shows those given): ``setting`` the option's flag, ``default`` its
+    default (the sweep's own default axis where it has one, such as ``cube,sphere,box``), ``values`` the
+    axis's values, one value for an option that is not an axis, or None when the option was not given."""
+    from texval.kit.options import field_default, options
+
+    def plain(v):
+        return list(v) if isinstance(v, tuple) else v
+
+    rows = []
+    for cls, axes in session.axes_by_group.items():
+        for f, o in options(cls):
+            default = plain(field_default(f))
+            given = axes.get(f.name)
+            if given is None:  # not given: the option's default (or the sweep's own default axis)
+                values = None
+            elif isinstance(given, tuple) and o.sweep == "axis":
+                values = [plain(v) for v in given]
+            else:
+                values = [plain(given)]
+            rows.append({"setting": o.flag, "default": o.sweep_default if o.sweep_default is not None else default,
+                         "values": values})
+    return rows
+
+
+def sweep_versions() -> dict:
+    """The versions a sweep's numbers depend on (``sweep.json``'s ``versions``): texval, Mitsuba, Dr.Jit, the
+    variant and :data:`UNIT_LIBRARIES`, read from the installed packages (no import)."""
+    from texval.kit.fingerprint import library_versions
+    from texval.reference.variants import expected_versions
+
+    return {"texval": __version__, **expected_versions(), **library_versions(*UNIT_LIBRARIES)}
+
+
 def unit_depends(scene_digest: str, depends: dict) -> str:
     """Digest of everything a unit's result depends on.
 
@@ -274,7 +309,8 @@ def sweep(session, out: Path, *, progress=None) -> dict:
     fp = hashlib.sha256(json.dumps({"axes": axes, "backends": list(session.backends), "light": session.light, "scene": digest,
                                     "texval": __version__}, sort_keys=True, default=repr).encode()).hexdigest()[:16]
     stamp = {"scene": scene.name, "fingerprint": fp, "code": code_fingerprint(), "units": len(every),
-             "unsupported": _unsupported_list(unsupported)}
+             "unsupported": _unsupported_list(unsupported), "backends": list(session.backends),
+             "settings": axis_settings(session), "versions": sweep_versions()}
     stamp_path = out / "sweep.json"
     old = {}
     if stamp_path.exists():
