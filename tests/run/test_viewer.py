@@ -22,12 +22,17 @@ def browser():
     chromium = shutil.which("chromium")
     if chromium is None:
         pytest.skip("chromium not installed (setup.sh installs the Debian package)")
-    from playwright.sync_api import sync_playwright
+    # the thread's one sync Playwright, shared with the three.js and Babylon.js sessions that other tests keep open
+    # (a second sync_playwright() in the thread raises)
+    from texval.rasterized.threejs.session import acquire_playwright, release_playwright
 
-    with sync_playwright() as pw:
+    pw = acquire_playwright()
+    try:
         b = pw.chromium.launch(executable_path=chromium, headless=True)
         yield b
         b.close()
+    finally:
+        release_playwright(pw)
 
 
 @pytest.fixture(scope="module")
