@@ -27,6 +27,7 @@ TINY = {
     "area_convergence.py": (["--scenes", "area_soft", "--maps", "1,4", "--view", "24", "--resolution", "64",
                              "--reference-samples", "16"],
                             ["area_soft (24 x 24, 64-texel maps", "| accumulate (geometry, receiver-plane, bias 0.02) | 4 |"]),
+    "babylon_pcss_area.py": (["--tiny"], ["| texval pcss (moderngl) |", "| babylon pcss |", "| babylon none (hard) |"]),
     "bench_reference_limit.py": (["--tiny"], ["scene build (one load_dict)", "2x2 grid, adaptive (texval: supersample)",
                                               "targets (cold process, kernel cache on)"]),
     "compare_equality.py": (["dump", "out/bench-tiny/compare_equality", "--shrink", "16", "--only", "spot_cube"],
@@ -151,11 +152,25 @@ def _threejs_missing() -> str | None:
     return None
 
 
+def _babylon_missing() -> str | None:
+    from texval.errors import EnvironmentMissing
+    from texval.rasterized.babylon.session import find_babylon, find_chromium
+
+    try:
+        find_chromium()
+        find_babylon()
+    except EnvironmentMissing as exc:
+        return str(exc)
+    return None
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("script", SCRIPTS)
 def test_benchmark_runs_a_tiny_case(script):
     if script == "bench_threejs.py" and (why := _threejs_missing()) is not None:
         pytest.skip(f"three.js backend unavailable: {why}")
+    if script == "babylon_pcss_area.py" and (why := _babylon_missing()) is not None:
+        pytest.skip(f"babylon backend unavailable: {why}")
     args, markers = TINY[script]
     p = run(script, *args)
     assert p.returncode == 0, p.stderr[-3000:]
@@ -170,3 +185,26 @@ def test_benchmark_runs_a_tiny_case(script):
              "bench_compare_cost.py": ("reference_ms", "raster_ms")}[script]
     for r in rows:
         assert all(r[k] > 0 for k in times), r
+
+
+@pytest.mark.slow
+def test_babylon_pcss_is_graded_against_the_area_reference():
+    """``babylon_pcss_area.py --tiny``: texval's and Babylon's PCSS both graded against V* with finite numbers, and
+    two expectations that do not come from the script's own code: against a soft reference Babylon's PCSS is closer
+    than its unfiltered shadow of the same stand-in spot, and a larger contactHardeningLightSizeUVRatio (x0, x1, x4
+    of the mapped size) widens Babylon's filter disc, so it lets more light into the umbrae: the mean V - V* rises."""
+    import math
+
+    if (why := _babylon_missing()) is not None:
+        pytest.skip(f"babylon backend unavailable: {why}")
+    p = run("babylon_pcss_area.py", "--tiny", "--json")
+    assert p.returncode == 0, p.stderr[-3000:]
+    doc = json.loads(p.stdout)
+    rows = {r["method"]: r for r in doc["rows"]}
+    for m in ("texval pcss (moderngl)", "babylon pcss", "babylon none (hard)"):
+        for k in ("visibility_mae", "penumbra_width_error_px"):
+            assert rows[m][k] is not None and math.isfinite(rows[m][k]), (m, k, rows[m])
+    assert rows["babylon pcss"]["settings"]["light_size_uv"] == doc["light_size_uv"] > 0
+    assert rows["babylon pcss"]["visibility_mae"] < rows["babylon none (hard)"]["visibility_mae"]
+    bias = [rows[m]["visibility_bias"] for m in ("babylon pcss, light size x0", "babylon pcss", "babylon pcss, light size x4")]
+    assert bias[0] < bias[1] < bias[2], bias
