@@ -2,7 +2,7 @@
 
     .venv/bin/python benchmarks/babylon_pcss_area.py [--scene area_soft] [--view 512] [--resolution 1024]
                                                      [--reference-samples 256] [--light-size-scale 1]
-                                                     [--scales 0,0.25,4] [--tiny] [--json]
+                                                     [--scales 0,0.25,4] [--directional] [--tiny] [--json]
 
 Babylon.js has no area-light shadows, so its PCSS gets a stand-in delta light
 for the scene's first rect light, and both are scored against the same
@@ -54,6 +54,18 @@ The light size (:func:`light_size_uv`)
     then about 10 r texels whatever the caster's distance, a fixed PCF
     disc, which the table shows against V*'s widening penumbrae.
 
+``--directional`` (:func:`directional_rows`)
+    Adds Babylon's hard and PCSS shadows of a directional stand-in along the
+    rect's normal, with texval's fitted frustum (Babylon grades directional
+    PCSS there: its ortho depth range is the scene's, so d_r - d_b is
+    meaningful and the disc does widen with the caster's distance). Its
+    ratio makes Babylon's disc the rect's penumbra,
+    :func:`directional_size_uv`: r = W (far - near) / (2 D X), X the ortho
+    window's width and D the median blocker distance of texval's ``pcss``
+    over V*'s penumbra pixels. The rows show why the spot is the stand-in:
+    parallel rays move the shadows of a light 2-3 m away, and Babylon's
+    ``mix(shadow, 1, d_r - d_b)`` lifts the umbrae.
+
 ``--tiny``: a 96 x 96 view, 1024-texel maps (fewer texels leave the 75-degree map's
 acne on top), V* at 32 samples, scales 0 and 4.
 """
@@ -92,6 +104,44 @@ def babylon_bias(bias_m: float, near: float, far: float) -> float:
     return float(bias_m) / (float(far) - float(near))
 
 
+def directional_size_uv(light, blocker_distance: float, near: float, far: float, width: float) -> float:
+    """The ratio that makes Babylon's directional PCSS disc the rect's penumbra (``--directional``, module docstring).
+
+    The rect's penumbra behind a caster at ``blocker_distance`` D from it is
+    W (w_r - w_b) / D wide; Babylon's disc is 2 r (w_r - w_b) / (far - near)
+    wide in UV, ``width`` metres of the ortho window: r = W (far - near) / (2 D width).
+    """
+    w, h = (float(x) for x in light.size)
+    return math.sqrt(w * h) * (float(far) - float(near)) / (2.0 * float(blocker_distance) * float(width))
+
+
+def directional_rows(scene, index, resolution, bias_m, blocker_distance) -> tuple[list, dict]:
+    """Babylon's hard and PCSS shadows of a directional stand-in along the rect's normal, fitted frustum: (rows, its fit)."""
+    from texval.rasterized.babylon import BabylonRenderer, BabylonShadowConfig
+    from texval.scenes.model import DirectionalLight
+
+    light = scene.lights[index]
+    _, _, z = light.frame()
+    lights = list(scene.lights)
+    lights[index] = DirectionalLight(direction=z, irradiance=np.asarray(light.radiance, np.float64))
+    sc = dataclasses.replace(scene, lights=tuple(lights))
+    out = []
+    with BabylonRenderer() as r:
+        view = r.render(sc, BabylonShadowConfig(resolution=resolution), lights=[index]).meta["light_views"][index]
+        near, far = float(view["near"]), float(view["far"])
+        width = 0.5 * ((view["right"] - view["left"]) + (view["top"] - view["bottom"]))
+        ratio = directional_size_uv(light, blocker_distance, near, far, width)
+        base = BabylonShadowConfig(resolution=resolution, bias=float(bias_m) / (far - near))
+        for label, c in (("babylon directional none (hard)", base.with_(filter="none")),
+                         ("babylon directional pcss", base.with_(filter="pcss", light_size_uv=ratio))):
+            lf = r.render(sc, c, lights=[index]).light(index)
+            if lf.visibility is None:
+                raise RuntimeError(f"{label}: babylon reported {lf.status}: {lf.reason}")
+            out.append((label, c.to_dict(), np.asarray(lf.visibility, np.float64)))
+    return out, {"near": near, "far": far, "window_m": width, "blocker_distance_m": float(blocker_distance),
+                 "light_size_uv": ratio}
+
+
 def grade(rl, v, cfg) -> dict:
     from texval.techniques.area_shadow.metrics import area_metrics
 
@@ -113,7 +163,7 @@ def texval_pcss(scene, index, resolution, cfg):
             out = render_area(r, scene, index, st, cfg)
         finally:
             r.release()
-    return out["visibility"], {**out["settings"], "bias": float(st.bias)}
+    return out["visibility"], {**out["settings"], "bias": float(st.bias)}, out["blocker_depth"]
 
 
 def babylon_rows(scene, index, half_angle, resolution, bias_m, ratio, scales) -> list[tuple[str, dict, np.ndarray]]:
@@ -140,7 +190,8 @@ def babylon_rows(scene, index, half_angle, resolution, bias_m, ratio, scales) ->
     return out
 
 
-def run(scene_name: str, view: int, resolution: int, reference_samples: int, scale: float, scales) -> dict:
+def run(scene_name: str, view: int, resolution: int, reference_samples: int, scale: float, scales,
+        directional: bool = False) -> dict:
     from texval.reference import render_reference
     from texval.rasterized.babylon.renderer import BABYLON_CAMERA_MINZ
     from texval.scenes import load_scene
@@ -148,20 +199,31 @@ def run(scene_name: str, view: int, resolution: int, reference_samples: int, sca
 
     sc = load_scene(scene_name)
     sc = dataclasses.replace(sc, camera=dataclasses.replace(sc.camera, resolution=(view, view)))
-    index = next(i for i, lt in enumerate(sc.lights) if lt.type == "rect")
+    index = next((i for i, lt in enumerate(sc.lights) if lt.type == "rect"), None)
+    if index is None:
+        from texval.errors import OptionError
+
+        raise OptionError("--scene", f"scene {scene_name!r} has no rect light to stand in for")
     light = sc.lights[index]
     cfg = AreaShadowConfig(reference_samples=reference_samples)
     t0 = time.perf_counter()
     ref = render_reference(sc, lights=[index], shaded=False, reference_samples=reference_samples)
     rl = ref.light(index)
     ref_s = time.perf_counter() - t0
-    v_tex, used = texval_pcss(sc, index, resolution, cfg)
+    v_tex, used, wb = texval_pcss(sc, index, resolution, cfg)
     half = used["map_half_angle_deg"]
     ratio = light_size_uv(light, half, BABYLON_CAMERA_MINZ) * scale
     rows = [{"method": "texval pcss (moderngl)", "settings": used, **grade(rl, v_tex, cfg)}]
     for label, settings, v in babylon_rows(sc, index, half, resolution, used["bias"], ratio, scales):
         rows.append({"method": label, "settings": settings, **grade(rl, v, cfg)})
-    return {"scene": scene_name, "view": view, "resolution": resolution, "reference_samples": reference_samples,
+    fit = None
+    if directional:
+        from texval.techniques.area_shadow.metrics import PENUMBRA_HI, PENUMBRA_LO
+
+        pen = rl.receivers & (rl.visibility > PENUMBRA_LO) & (rl.visibility < PENUMBRA_HI) & np.isfinite(wb)
+        got, fit = directional_rows(sc, index, resolution, used["bias"], float(np.median(wb[pen])))
+        rows += [{"method": label, "settings": settings, **grade(rl, v, cfg)} for label, settings, v in got]
+    return {"directional": fit, "scene": scene_name, "view": view, "resolution": resolution, "reference_samples": reference_samples,
             "light": index, "stand_in": {"type": "spot", "position": list(map(float, light.position)),
                                         "axis": list(map(float, light.frame()[2])), "cutoff_deg": half},
             "light_size_uv": ratio, "light_size_scale": scale, "reference_s": round(ref_s, 2), "rows": rows}
@@ -179,13 +241,20 @@ def main(argv=None) -> int:
     ap.add_argument("--reference-samples", type=int, default=256)
     ap.add_argument("--light-size-scale", type=float, default=1.0)
     ap.add_argument("--scales", default="0,0.25,4", help="extra Babylon PCSS rows at these multiples of the light size ('' none)")
+    ap.add_argument("--directional", action="store_true", help="add a directional stand-in (fitted frustum): hard and PCSS rows")
     ap.add_argument("--tiny", action="store_true")
     ap.add_argument("--json", action="store_true")
     a = ap.parse_args(argv)
     scales = [float(x) for x in a.scales.split(",") if x.strip()]
     if a.tiny:
         a.view, a.resolution, a.reference_samples, scales = 96, 1024, 32, [0.0, 4.0]
-    doc = run(a.scene, a.view, a.resolution, a.reference_samples, a.light_size_scale, scales)
+    from texval.errors import TexvalError
+
+    try:
+        doc = run(a.scene, a.view, a.resolution, a.reference_samples, a.light_size_scale, scales, a.directional)
+    except TexvalError as exc:
+        print(f"babylon_pcss_area.py: {exc}", file=sys.stderr)
+        return exc.exit_code
     if a.json:
         print(json.dumps(doc, indent=1, allow_nan=False))
         return 0
@@ -193,6 +262,10 @@ def main(argv=None) -> int:
     print(f"{doc['scene']} ({a.view} x {a.view}, {a.resolution}-texel maps, V* at {a.reference_samples} samples); "
           f"Babylon stand-in: spot at the rect's centre, cone half angle {st['cutoff_deg']:.2f} deg, "
           f"contactHardeningLightSizeUVRatio {doc['light_size_uv']:.4f}")
+    if doc["directional"]:
+        d = doc["directional"]
+        print(f"directional stand-in: fitted depth {d['near']:.3f} to {d['far']:.3f} m, window {d['window_m']:.3f} m, "
+              f"median blocker distance {d['blocker_distance_m']:.3f} m, contactHardeningLightSizeUVRatio {d['light_size_uv']:.4f}")
     print("| method | visibility_mae | penumbra_width_error_px | signed width error px | visibility_bias | acne_rate | leak_rate |")
     print("| --- | --- | --- | --- | --- | --- | --- |")
     for r in doc["rows"]:
