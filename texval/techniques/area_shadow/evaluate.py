@@ -132,7 +132,10 @@ def contact_hardening(renderer, scene, i, settings, cfg, ref, rl, ras) -> dict:
         wb = render_area(renderer, scene, i, settings.with_(filter="pcss", bias_mode="constant"), cfg)["blocker_depth"]
     light = scene.lights[i]
     _, _, z = light.frame()
-    wr = (np.nan_to_num(ref.position) - np.asarray(light.position, np.float64)) @ z
+    # written out, not ``@ z``: BLAS's dot product sums in an order that depends on the array's alignment, so a
+    # position read from the cache and one just traced gave depths apart in the last bit
+    p = np.nan_to_num(ref.position) - np.asarray(light.position, np.float64)
+    wr = p[..., 0] * z[0] + p[..., 1] * z[1] + p[..., 2] * z[2]
     dist = wr - wb
     rec = rl.receivers
     w_ref = transition_width(rl.visibility, rec, cfg.penumbra_smoothing)
