@@ -72,7 +72,12 @@ def _stderr_console():
 
 def _progress(msg: str) -> None:
     """A progress line on standard error (plain text: rich costs start-up and is for the tables and bars)."""
-    sys.stderr.write(f"texval: {msg}\n")
+    _line(f"texval: {msg}")
+
+
+def _line(text: str) -> None:
+    """``text`` as one line on standard error, as it is (no markup, no emoji codes, no rich import)."""
+    sys.stderr.write(f"{text}\n")
     sys.stderr.flush()
 
 
@@ -334,14 +339,13 @@ def _sweep(kw, where) -> None:
             if hasattr(t, "check_sweep"):
                 t.check_sweep(session)
         prepare_out_dir(out, "--out")
-        con = _stderr_console()
-        if kw["quiet"]:
+        if kw["quiet"]:  # no rich import: a rerun whose units are all on disk is mostly start-up
             sweep(session, out, progress=lambda d, t, m: None)
         else:
             from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
             with Progress(TextColumn("sweep"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(), TextColumn("{task.description}"),
-                          console=con) as bar:
+                          console=_stderr_console()) as bar:
                 task = bar.add_task("", total=None)
 
                 def tick(done, total, msg):
@@ -351,11 +355,11 @@ def _sweep(kw, where) -> None:
     for t in TECHNIQUES:
         if hasattr(t, "sweep_summary") and (out / "summary.json").exists():
             for line in t.sweep_summary(out):
-                con.print(line, markup=False)
+                _line(line)
     for t in TECHNIQUES:
         if t.sweep_csv and t.sweep_csv != "sweep.csv" and (out / t.sweep_csv).exists():
-            con.print(f"texval: wrote {out / t.sweep_csv}", markup=False)
-    con.print(f"texval: wrote {out / 'sweep.csv'}, summary.json, report.html", markup=False)
+            _progress(f"wrote {out / t.sweep_csv}")
+    _progress(f"wrote {out / 'sweep.csv'}, summary.json, report.html")
 
 
 def _sweep_given(cls, kw, where) -> list:
