@@ -357,3 +357,125 @@ def test_exr_viewer_on_degenerate_images(tmp_path):
     cfg = json.loads(re.search(r'<script type="application/json" id="tv-x-config">(.*?)</script>', html).group(1))
     assert cfg["exposure"] == 1.0 and cfg["images"][2]["range"] == 1.0 and (cfg["width"], cfg["height"]) == (5, 4)
     assert exr_viewer("tv-x", "t", [("a", tmp_path / "a.exr"), ("b", tmp_path / "gone.exr")]) == ""
+
+
+# -- FLIP maps in the viewer, and the score report's viewer ---------------------------------------------------------
+
+def point_at_in(page, vid, i, j, iw, ih):
+    """:func:`point_at` for viewer ``vid`` showing an ``iw`` x ``ih`` image at the whole-image zoom."""
+    sel = f"#{vid} canvas.tv-canvas"
+    box = page.locator(sel).bounding_box()
+    w, h = page.evaluate(f"(() => {{ const c = document.querySelector({sel!r}); return [c.width, c.height]; }})()")
+    z = min(w / iw, h / ih)
+    ox, oy = round(w / 2 - iw / 2 * z), round(h / 2 - ih / 2 * z)
+    page.mouse.move(round(box["x"] + ox + (i + 0.5) * z), round(box["y"] + oy + (j + 0.5) * z))
+
+
+def readout_of(page, vid) -> dict:
+    return dict(page.evaluate(f"Array.from(document.querySelectorAll('#{vid} .tv-readout tr'))"
+                              ".map(r => [r.cells[0].innerText, r.cells[1].innerText])"))
+
+
+def buttons(page, vid) -> list:
+    return page.evaluate(f"Array.from(document.querySelectorAll('#{vid} .tv-bar button')).map(b => b.innerText)")
+
+
+@pytest.fixture(scope="module")
+def flip_dirs(tmp_path_factory):
+    """``compare --out`` of specular_tiles (a radiance FLIP map) and of spot_cube with its sub-pixel reference (edge_flip)."""
+    base = tmp_path_factory.mktemp("viewer")
+    dirs = {}
+    for scene in ("specular_tiles", "spot_cube"):
+        dirs[scene] = base / scene
+        p = subprocess.run([*TEXVAL, "compare", scene, "--out", str(dirs[scene])], capture_output=True, text=True, timeout=600)
+        assert p.returncode == 0, p.stderr[-3000:]
+    return dirs
+
+
+@pytest.mark.parametrize("scene, vid, key, file", [("specular_tiles", "tv-specular_map", "4", "specular_map_flip.exr"),
+                                                   ("spot_cube", "tv-shadow-L0", "7", "edge_flip_L0.exr")])
+def test_flip_map_has_a_key_and_reads_out_the_written_map(browser, flip_dirs, scene, vid, key, file):
+    """The FLIP map is the image of its key (the canvas changes from the image before it), and the readout prints
+    the EXR's value at a scored pixel."""
+    from texval.kit.images import read_exr
+
+    out = flip_dirs[scene]
+    f = read_exr(out / file)[0][..., 0]
+    h, w = f.shape
+    page = open_page(browser, out / "report.html")
+    try:
+        page.locator(f"#{vid}").scroll_into_view_if_needed()
+        page.locator(f"#{vid}").hover()
+        assert "FLIP" in buttons(page, vid)[int(key) - 1]
+        page.keyboard.press(str(int(key) - 1))
+        before = canvas_rgba(page, f"#{vid} canvas.tv-canvas")
+        page.keyboard.press(key)
+        assert page.locator(f"#{vid}").get_attribute("data-image") == key
+        after = canvas_rgba(page, f"#{vid} canvas.tv-canvas")
+        assert (before != after).any(axis=2).sum() > 100
+        ys, xs = np.nonzero(np.isfinite(f) & (f > 0.05))
+        j, i = int(ys[len(ys) // 2]), int(xs[len(xs) // 2])
+        point_at_in(page, vid, i, j, w, h)
+        r = readout_of(page, vid)
+        assert r["pixel (i, j)"] == f"({i}, {j})"
+        label = "edge FLIP" if vid.startswith("tv-shadow") else "FLIP"
+        assert float(r[label]) == pytest.approx(float(f[j, i]), rel=2e-3)  # half floats, printed to 4 digits
+        assert page.errors == []
+    finally:
+        page.close()
+
+
+def test_viewer_says_why_there_is_no_flip_map(compare_dir):
+    """compare_dir has no sub-pixel reference (--reference-supersample 0): edge_flip is null, no map is written
+    and the viewer says why, with the result's reason."""
+    import json
+
+    e = json.loads((compare_dir / "result.json").read_text())["lights"][0]
+    assert e["edge_flip"] is None and not (compare_dir / "edge_flip_L0.exr").exists()
+    assert f"No edge FLIP map: {e['edge_flip_reason']}." in (compare_dir / "report.html").read_text()
+
+
+def test_score_report_viewer_reads_out_an_injected_acne_pixel(browser, tmp_path):
+    """``texval export`` then ``texval score`` of the exported scene with a V made here from the reference's V*
+    (lit receivers far from the edges set to 0 in one block): the score report's viewer loads with no console error
+    and reads out one of those pixels as acne with its V* and V."""
+    from pathlib import Path
+
+    from scipy import ndimage
+
+    from texval.kit.images import write_exr
+    from texval.reference import render_reference
+    from texval.scenes import load_scene
+
+    root = Path(__file__).resolve().parents[2]
+    text = (root / "texval/scenes/library/spot_cube.toml").read_text()
+    (tmp_path / "small.toml").write_text(text.replace("resolution = [512, 512]", "resolution = [160, 120]"))
+    p = subprocess.run([*TEXVAL, "export", str(tmp_path / "small.toml"), str(tmp_path / "x")], capture_output=True,
+                       text=True, timeout=300)
+    assert p.returncode == 0, p.stderr[-3000:]
+    glb = tmp_path / "x" / "scene.glb"
+    ref = render_reference(load_scene(glb), shaded=False, supersample=0, depth_complexity=False)
+    rl = ref.light(0)
+    vs, rec = rl.visibility, rl.receivers
+    lit = rec & (vs > 0.5)
+    far = ndimage.distance_transform_edt(lit) > 6  # lit receivers more than 6 px from anything else
+    ys, xs = np.nonzero(far)
+    j0, i0 = int(ys[len(ys) // 2]), int(xs[len(xs) // 2])
+    v = np.where(ref.object_id >= 0, vs, np.nan).astype(np.float32)
+    v[j0 - 1:j0 + 2, i0 - 1:i0 + 2] = 0.0
+    write_exr(tmp_path / "V0.exr", v)
+    p = subprocess.run([*TEXVAL, "score", str(glb), "--visibility", f"0={tmp_path / 'V0.exr'}", "--out",
+                        str(tmp_path / "s")], capture_output=True, text=True, timeout=600)
+    assert p.returncode == 0, p.stderr[-3000:]
+    page = open_page(browser, tmp_path / "s" / "report.html")
+    try:
+        assert page.evaluate("document.body.dataset.viewersReady") == "1"
+        page.locator("#tv-shadow-L0").scroll_into_view_if_needed()
+        point_at_in(page, "tv-shadow-L0", i0, j0, 160, 120)
+        r = readout_of(page, "tv-shadow-L0")
+        assert r["pixel (i, j)"] == f"({i0}, {j0})"
+        assert r["class"].startswith("acne") and r["receiver"] == "yes"
+        assert r["V* (reference visibility)"] == "1" and r["V (test visibility)"] == "0"
+        assert page.errors == []
+    finally:
+        page.close()

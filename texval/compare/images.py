@@ -368,7 +368,8 @@ def flip_exposure_range(reference) -> tuple[float, float]:
     return e["start"], e["stop"]
 
 
-def flip_at(reference, test, where, *, dynamic_range: str = "LDR", ppd: float | None = None) -> np.ndarray:
+def flip_at(reference, test, where, *, dynamic_range: str = "LDR", ppd: float | None = None,
+            maps: dict | None = None) -> np.ndarray:
     """FLIP values at the pixels ``where``, computed on crops around them only.
 
     Equals ``flip_map(reference, test, ...)[where]`` (the tests check it):
@@ -378,6 +379,9 @@ def flip_at(reference, test, where, *, dynamic_range: str = "LDR", ppd: float | 
     take from the crop. The crops are one box around every pixel of
     ``where`` or, when cheaper, the :data:`FLIP_TILE_PX` tiles that hold
     them: an edge band costs its neighbourhood, not the image.
+
+    ``maps``, when given and ``where`` has a pixel, receives the values as an image:
+    ``maps["flip"]`` (H, W), the FLIP value on ``where`` and NaN elsewhere.
 
     Returns
     -------
@@ -413,6 +417,8 @@ def flip_at(reference, test, where, *, dynamic_range: str = "LDR", ppd: float | 
     else:
         y0, y1, x0, x1 = box[0]
         out[y0:y1, x0:x1] = _flip(ref[y0:y1, x0:x1], tst[y0:y1, x0:x1], dynamic_range, ppd, params)[0]
+    if maps is not None:
+        maps["flip"] = np.where(m, out, np.nan)
     return out[m]
 
 
@@ -676,7 +682,7 @@ IMAGE_FLIP_MODE = "HDR"
 FLIP_RANGE_REASON = "the radiance exceeds float32's range (3.4e38), in which FLIP computes"
 
 
-def image_metrics(reference, test, *, mask=None, flip_dynamic_range: str = IMAGE_FLIP_MODE) -> dict:
+def image_metrics(reference, test, *, mask=None, flip_dynamic_range: str = IMAGE_FLIP_MODE, maps: dict | None = None) -> dict:
     """The image-error keys of an entry over the mask: ``mae``, ``flip_mean``, ``delta_e2000_mean``, ``ssim``.
 
     Besides the contract's keys it returns how they were taken:
@@ -698,6 +704,11 @@ def image_metrics(reference, test, *, mask=None, flip_dynamic_range: str = IMAGE
         Linear RGB radiance.
     mask : array_like of bool, shape (H, W), optional
     flip_dynamic_range : {"HDR", "LDR"}
+    maps : dict, optional
+        Where FLIP runs, ``maps["flip"]`` receives the per-pixel FLIP map
+        (H, W) that ``flip_mean`` averages over the mask (the same array:
+        ``compare --out`` writes it, FLIP is not run again); untouched
+        where ``flip_mean`` is None.
 
     References
     ----------
@@ -725,6 +736,8 @@ def image_metrics(reference, test, *, mask=None, flip_dynamic_range: str = IMAGE
         return out
     fmap, used = _flip(ref, tst, flip_dynamic_range, None)
     out["flip_mean"] = _masked_mean(fmap, m)
+    if maps is not None:
+        maps["flip"] = fmap
     if flip_dynamic_range == "HDR":
         out["flip_exposure"] = {"start": float(used["startExposure"]), "stop": float(used["stopExposure"]),
                                 "count": int(used["numExposures"]), "tonemapper": str(used["tonemapper"]),

@@ -758,7 +758,8 @@ def edge_mae(v_ref_ss, v, *, mask, v_ref, boundary_distance=None, margin: float 
     return float(np.abs(test[band] - ss[band]).mean())
 
 
-def edge_flip(reference, test, *, mask, v_ref, boundary_distance=None, margin: float = BOUNDARY_MARGIN_PX) -> float:
+def edge_flip(reference, test, *, mask, v_ref, boundary_distance=None, margin: float = BOUNDARY_MARGIN_PX,
+              maps: dict | None = None) -> float:
     """Mean HDR-FLIP error of two shaded images over the edge band.
 
     FLIP is computed around the band only, with the whole image's exposure
@@ -778,6 +779,10 @@ def edge_flip(reference, test, *, mask, v_ref, boundary_distance=None, margin: f
         Pixel-centre reference V*, which places the boundary.
     boundary_distance, margin
         As :func:`edge_band`.
+    maps : dict, optional
+        Receives ``maps["flip"]`` (H, W): the FLIP values this mean is
+        taken over, on the band, NaN elsewhere (:func:`texval.compare.images.flip_at`'s
+        own values: ``compare --out`` writes them); untouched for an empty band.
 
     Returns
     -------
@@ -806,7 +811,7 @@ def edge_flip(reference, test, *, mask, v_ref, boundary_distance=None, margin: f
     band = edge_band(ref, mask=rec, boundary_distance=boundary_distance, margin=margin)
     if not band.any():
         return 0.0
-    return float(flip_at(a, b, band, dynamic_range="HDR").mean())
+    return float(flip_at(a, b, band, dynamic_range="HDR", maps=maps).mean())
 
 
 def acne_mean(v_ref, v, *, mask, boundary_distance=None, margin: float = BOUNDARY_MARGIN_PX) -> float:

@@ -155,6 +155,17 @@ def write_exr(path, image: np.ndarray, attributes: dict | None = None) -> Path:
     return atomic_writer(Path(path), write)
 
 
+def write_flip_map(path, flip, mask, attributes: dict, what: str) -> Path:
+    """The FLIP map a metric averaged, as a one-channel EXR (:func:`write_exr`): FLIP's value (0 to 1) on ``mask``,
+    NaN elsewhere, so that the mean of its finite pixels is the metric (to float32 rounding).
+
+    The header's ``texval:image`` is ``what`` (which metric) and ``texval:unit`` FLIP's unit.
+    """
+    f = np.where(np.asarray(mask, bool), np.asarray(flip, np.float64), np.nan)
+    return write_exr(path, f, {**attributes, "image": f"{what}; NaN: pixels the metric does not average",
+                               "unit": "FLIP, 0 (indistinguishable) to 1"})
+
+
 def read_exr(path) -> tuple[np.ndarray, dict]:
     """Read an EXR written by :func:`write_exr`: (image (H, W, C) float32, texval attributes)."""
     import OpenImageIO as oiio

@@ -34,6 +34,7 @@ import base64
 import json
 import zlib
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 
@@ -133,12 +134,40 @@ def block(views):
     return render("viewer.html.j2", views=[{"v": v, "config": Markup(v.config())} for v in views], data=data)
 
 
+#: The colour bar's label of a FLIP map (FLIP's own unit: 0 indistinguishable, 1 the largest difference).
+FLIP_UNIT = "FLIP (0: indistinguishable, 1: most different; grey: not scored)"
+
+
+def add_flip(v: ViewerData, path, reason: str | None, label: str = "FLIP") -> None:
+    """Add the FLIP map the metric averaged (``path``, a one-channel EXR, NaN where not scored) to viewer ``v``:
+    an image in magma from 0 to 1 (:data:`FLIP_UNIT`) and a readout row. Without the file, a note says why
+    (``reason``: the metric's ``*_reason``, or that the file is missing)."""
+    from texval.kit.images import read_exr
+
+    f = None
+    if path is not None and Path(path).is_file():
+        try:
+            f = read_exr(path)[0][..., 0]
+        except OSError:
+            f = None
+    if f is None or f.shape != (v.height, v.width):
+        why = reason or (f"{Path(path).name} is missing or unreadable" if path is not None else "no FLIP map was computed")
+        v.notes.append(f"No {label} map: {why}.")
+        return
+    name = v.add("flip", f)
+    v.images.append({"label": label, "kind": "heat", "data": name, "range": 1.0, "unit": FLIP_UNIT})
+    v.readout.append({"label": label, "data": name})
+
+
 def exr_viewer(vid: str, title: str, images: list, *, kind: str = "hdr", error_range: float | None = None,
-               error_unit: str = "", error_label: str = "|error|"):
+               error_unit: str = "", error_label: str = "|error|", flip: tuple | None = None):
     """The viewer of EXRs written by ``compare --out``: ``images`` is ``[(label, path), ...]``, the first the
     reference; each later image adds its error against the reference after the images (``hdr``: the mean |error| of
     linear RGB in magma, 0 to ``error_range``; ``unit``: visibilities in [0, 1], the signed error in a diverging
     colour map, -``error_range`` to ``error_range``). The readout prints every image's value and every error.
+
+    ``flip``, ``(path, reason)``, adds the FLIP map of that EXR after the errors (:func:`add_flip`; ``reason`` is
+    printed where the file is absent: FLIP is null).
 
     Returns the block, or ``""`` when a file is missing or unreadable or the sizes differ (the section's static
     figures say what is missing)."""
@@ -173,4 +202,6 @@ def exr_viewer(vid: str, title: str, images: list, *, kind: str = "hdr", error_r
         what = f"{error_label}: {label}" if len(arrays) > 2 else error_label
         v.images.append({"label": what, "data": name, "unit": error_unit, **img})
         v.readout.append({"label": what, "data": name})
+    if flip is not None:
+        add_flip(v, *flip)
     return block(v)

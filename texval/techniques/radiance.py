@@ -182,8 +182,11 @@ def significant_pixels(reference, test: np.ndarray, mask: np.ndarray) -> np.ndar
                            dof=reference.passes - 1)
 
 
-def image_entry(technique: str, objects, reference, test: np.ndarray, mask: np.ndarray) -> dict:
+def image_entry(technique: str, objects, reference, test: np.ndarray, mask: np.ndarray, maps: dict | None = None) -> dict:
     """Image error of ``test`` against a radiance reference over ``mask`` (see module docstring).
+
+    ``maps``, when given, receives the FLIP map ``flip_mean`` averages (``maps["flip"]``,
+    :func:`texval.compare.images.image_metrics`); :func:`write_images` writes it.
 
     Parameters
     ----------
@@ -207,7 +210,7 @@ def image_entry(technique: str, objects, reference, test: np.ndarray, mask: np.n
         keys += ("flip_mode", "ssim_data_range")  # how the metrics were taken: none were
         entry.update({k: None for k in keys}, **{f"{k}_reason": why for k in keys})
     else:
-        m = image_metrics(reference.mean, test, mask=mask)
+        m = image_metrics(reference.mean, test, mask=mask, maps=maps)
         noise = noise_level(reference.var_of_mean, mask=mask)
         entry.update(
             {k: (float(v) if isinstance(v, (float, np.floating)) else v) for k, v in m.items()},
@@ -269,11 +272,11 @@ def light_shadow_entries(scene, ref, ras, lights, behind: str = "cutout_shadowed
     return out
 
 
-def finish_entry(tech: str, objects, reference, img, mask, extra: dict) -> dict:
-    """:func:`image_entry` plus the technique's own keys (``edge_mae`` from ``edge_mask``)."""
+def finish_entry(tech: str, objects, reference, img, mask, extra: dict, maps: dict | None = None) -> dict:
+    """:func:`image_entry` plus the technique's own keys (``edge_mae`` from ``edge_mask``); ``maps`` as there."""
     from texval.compare.images import mae
 
-    e = image_entry(tech, objects, reference, img, mask)
+    e = image_entry(tech, objects, reference, img, mask, maps)
     x = dict(extra)
     if "edge_mask" in x:
         em = x.pop("edge_mask")
@@ -412,9 +415,15 @@ def unsupported(session, technique, objects) -> dict:
     return {"technique": technique.entry_technique, "objects": objects, "status": "unsupported", "reason": sup.reason}
 
 
-def write_images(out: Path, scene, result: dict, entry: dict, reference, test, mask) -> list[Path]:
-    """The raster image, error heat map (with colour bar) and significant pixels of one ``images`` entry."""
-    from texval.kit.images import RADIANCE_ERROR_LABEL, error_heat, exposure, overlay, preview, with_colorbar, write_exr, write_png
+#: The FLIP map of one ``images`` entry in ``compare --out`` (``{technique}``: the entry's ``technique``).
+FLIP_MAP_NAME = "{technique}_flip.exr"
+
+
+def write_images(out: Path, scene, result: dict, entry: dict, reference, test, mask, maps: dict | None = None) -> list[Path]:
+    """The raster image, error heat map (with colour bar) and significant pixels of one ``images`` entry, and
+    the FLIP map ``flip_mean`` averaged (:data:`FLIP_MAP_NAME`, :func:`texval.kit.images.write_flip_map`) where ``maps`` has it."""
+    from texval.kit.images import (RADIANCE_ERROR_LABEL, error_heat, exposure, overlay, preview, with_colorbar, write_exr,
+                                   write_flip_map, write_png)
 
     t = entry["technique"]
     ex = exposure(reference.mean, float64=True)
@@ -426,6 +435,9 @@ def write_images(out: Path, scene, result: dict, entry: dict, reference, test, m
     files.append(write_png(out / f"{t}_error.png", with_colorbar(heat, vmax, RADIANCE_ERROR_LABEL)))
     sig = significant_pixels(reference, test, mask)
     files.append(write_png(out / f"{t}_significant.png", overlay(reference.mean, sig, np.zeros_like(sig), exposure=ex)))
+    if maps and maps.get("flip") is not None and entry.get("flip_mean") is not None:
+        files.append(write_flip_map(out / FLIP_MAP_NAME.format(technique=t), maps["flip"], mask, attrs,
+                                    f"{t} HDR-FLIP map over the scored pixels (its mean: flip_mean)"))
     return files
 
 

@@ -73,12 +73,15 @@ def technique_section(out: Path, e: dict, result: dict) -> str:
 def radiance_viewer(out: Path, t: str, e: dict, backend: str):
     """The viewer of one technique's radiance (:func:`texval.reports.viewer.exr_viewer`): 1 the reference, 2 the
     raster (HDR, ``radiance_reference.exr`` and ``{t}_raster.exr``), 3 the mean |error| of linear RGB (magma, 0 to
-    the heat map's ``error_scale``)."""
+    the heat map's ``error_scale``), 4 the HDR-FLIP map ``flip_mean`` averages (``{t}_flip.exr``, 0 to 1; where
+    ``flip_mean`` is null the viewer says why)."""
     from texval.kit.images import RADIANCE_ERROR_LABEL
     from texval.reports.viewer import exr_viewer
+    from texval.techniques.radiance import FLIP_MAP_NAME
 
     scale = e.get("error_scale")
+    flip = (out / FLIP_MAP_NAME.format(technique=t), e.get("flip_mean_reason"))
     return exr_viewer(f"tv-{t}", f"{TITLES.get(t, t)}, {backend}",
                       [("reference", out / "radiance_reference.exr"), (f"raster ({backend})", out / f"{t}_raster.exr")],
                       error_range=float(scale) if scale else None,
-                      error_unit=RADIANCE_ERROR_LABEL + " (every pixel; the PNG greys those not scored)")
+                      error_unit=RADIANCE_ERROR_LABEL + " (every pixel; the PNG greys those not scored)", flip=flip)

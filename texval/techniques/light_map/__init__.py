@@ -97,11 +97,12 @@ class LightMap(TechniqueBase):
         rad = sh.reference()
         img, mask = sh.tests[self.name]
         extra, images = session.resource(("light_map", "measure"), None)
-        e = finish_entry(self.entry_technique, objs, rad, img, mask, extra)
+        maps: dict = {}  # the FLIP map flip_mean averages, for write_images
+        e = finish_entry(self.entry_technique, objs, rad, img, mask, extra, maps)
 
         def write(d, result):
             sh.write_reference(d, scene, result)
-            write_images(d, scene, result, e, rad, img, mask)
+            write_images(d, scene, result, e, rad, img, mask, maps)
             write_lightmap_images(d, result, images)
 
         return Contribution(entries={"images": [e]}, settings=settings, timing_ms=sh.timing(), write=write)

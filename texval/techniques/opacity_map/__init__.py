@@ -100,11 +100,12 @@ class OpacityMap(TechniqueBase):
         rad = sh.reference()
         img, mask = sh.tests[self.name]
         extra, images = session.resource(("opacity_map", "measure"), None)
-        e = finish_entry(self.entry_technique, objs, rad, img, mask, extra)
+        maps: dict = {}  # the FLIP map flip_mean averages, for write_images
+        e = finish_entry(self.entry_technique, objs, rad, img, mask, extra, maps)
 
         def write(d, result):
             sh.write_reference(d, scene, result)
-            write_images(d, scene, result, e, rad, img, mask)
+            write_images(d, scene, result, e, rad, img, mask, maps)
             write_opacity_images(d, result, images, rad)
 
         return Contribution(entries={"images": [e]}, timing_ms=sh.timing(), write=write)

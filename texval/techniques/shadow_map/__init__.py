@@ -167,13 +167,14 @@ class ShadowMap(TechniqueBase):
         if not session.lights:
             return Contribution(entries={"lights": []})
         ref, ras = frames(session)
+        maps: dict = {}  # per light, the FLIP map edge_flip averages (written by write_outputs)
         with session.step("metrics"):  # the step a library's failure names (flip-evaluator, scipy)
-            lights = entries(session, ref, ras)
+            lights = entries(session, ref, ras, maps)
         with session.step("shimmer"):
             shimmer_ms = add_shimmer(session, lights, ref, ras)
 
         def write(d, result):
-            write_outputs(d, session.scene, result, ref, ras)
+            write_outputs(d, session.scene, result, ref, ras, maps)
 
         versions = {k: v for k, v in ras.meta.get("versions", {}).items() if k in ("three", "babylon")}
         tm = timing(ref, ras)
@@ -237,10 +238,11 @@ class ShadowMap(TechniqueBase):
                     f"{session.scene.camera.width}x{session.scene.camera.height}")
         ref = session.reference(lights=lights)
         ras = external_frame(ref, given["visibility"], given["shaded"])
-        entries = [{**light_entry(session.scene, ref, ras, i), "visibility_file": given["files"][i]} for i in lights]
+        maps: dict = {i: {} for i in lights}  # per light, the FLIP map edge_flip averages (written by write_outputs)
+        entries = [{**light_entry(session.scene, ref, ras, i, maps[i]), "visibility_file": given["files"][i]} for i in lights]
 
         def write(d, result):
-            write_outputs(d, session.scene, result, ref, ras)
+            write_outputs(d, session.scene, result, ref, ras, maps)
 
         tm = {"reference": round(float(ref.timing_ms["visibility"]), 3)}
         for k in ("supersample", "caster_count"):

@@ -22,8 +22,8 @@ from texval.scenes.model import Scene
 log = logging.getLogger("texval")
 
 
-def light_entry(scene: Scene, ref: Frame, ras: Frame, i: int) -> dict:
-    """The contract's per-light entry, scored on the reference's receiver pixels."""
+def light_entry(scene: Scene, ref: Frame, ras: Frame, i: int, maps: dict | None = None) -> dict:
+    """The contract's per-light entry, scored on the reference's receiver pixels (``maps``: see :func:`graded_keys`)."""
     rl = ref.light(i)
     lt = scene.lights[i]
     try:
@@ -68,5 +68,5 @@ def light_entry(scene: Scene, ref: Frame, ras: Frame, i: int) -> dict:
     # bleeding) and aliasing_m_p95, see texval.techniques.shadow_map.grading
     from texval.techniques.shadow_map.grading import graded_keys
 
-    entry.update(graded_keys(scene, ref, ras, i, v))
+    entry.update(graded_keys(scene, ref, ras, i, v, maps))  # maps: the FLIP map edge_flip averages, where it runs
     return entry

@@ -29,12 +29,12 @@ import numpy as np
 
 from texval.compare.shadow import error_masks
 from texval.errors import TexvalError
-from texval.kit.images import exposure, overlay, preview, read_input_image, write_exr, write_png
+from texval.kit.images import exposure, overlay, preview, read_input_image, write_exr, write_flip_map, write_png
 from texval.results import Frame, LightFrame
 from texval.scenes.export import SCORE_INPUT
 from texval.techniques.shadow_map.cascade_metrics import SHIMMER_STEP_M, shimmer_rates
 from texval.techniques.shadow_map.entry import light_entry
-from texval.techniques.shadow_map.viewer import write_pixels
+from texval.techniques.shadow_map.viewer import EDGE_FLIP_NAME, write_pixels
 
 #: How ``texval score`` reads a visibility image, and what ``texval export``'s README.txt asks an engine to write
 #: (one text, :data:`texval.scenes.export.SCORE_INPUT`). It is how ``compare`` scores its own rasterizer (NaN, no
@@ -68,8 +68,9 @@ def frames(session):
     return ref, ras
 
 
-def entries(session, ref, ras) -> list[dict]:
-    return [light_entry(session.scene, ref, ras, i) for i in session.lights]
+def entries(session, ref, ras, maps: dict | None = None) -> list[dict]:
+    """The light entries; ``maps[i]``, when ``maps`` is given, receives light i's FLIP map (:func:`write_outputs`)."""
+    return [light_entry(session.scene, ref, ras, i, None if maps is None else maps.setdefault(i, {})) for i in session.lights]
 
 
 def shimmer_lights(session, entries) -> list[int]:
@@ -152,8 +153,11 @@ def timing(ref, ras) -> dict:
     }
 
 
-def write_outputs(out: Path, scene, result: dict, ref, ras) -> list[Path]:
-    """Shadow images (EXR + PNG) and overlays in ``out`` (the driver writes ``result.json`` and the report)."""
+def write_outputs(out: Path, scene, result: dict, ref, ras, maps: dict | None = None) -> list[Path]:
+    """Shadow images (EXR + PNG) and overlays in ``out`` (the driver writes ``result.json`` and the report).
+
+    ``maps`` (:func:`entries`'): light i's ``maps[i]["flip"]``, the FLIP map ``edge_flip`` averaged, is written as
+    :data:`EDGE_FLIP_NAME` (the edge band's values, NaN elsewhere: :func:`texval.kit.images.write_flip_map`)."""
     out.mkdir(parents=True, exist_ok=True)
     attrs = {"scene": scene.name, "settings": result["settings"], "versions": result["versions"], "backend": result["backend"]}
     written = []
@@ -184,6 +188,10 @@ def write_outputs(out: Path, scene, result: dict, ref, ras) -> list[Path]:
         base = ref.shaded if ref.shaded is not None else rl.visibility
         written.append(write_png(out / f"overlay_L{i}.png", overlay(base, masks["acne"], masks["leak"], exposure=ex)))
         written.append(write_pixels(out, scene, ref, i, masks))  # what each pixel is, for the report's viewer
+        flip = (maps or {}).get(i, {}).get("flip")
+        if flip is not None and entry.get("edge_flip") is not None:
+            written.append(write_flip_map(out / EDGE_FLIP_NAME.format(index=i), flip, np.isfinite(flip), attrs,
+                                          f"HDR-FLIP of light {i} over the edge band (its mean: edge_flip)"))
         if "cascade_index" in tl.extra:
             written.append(write_png(out / f"cascade_index_L{i}.png", cascade_index_rgb8(tl.extra["cascade_index"], rl.receivers)))
     return written

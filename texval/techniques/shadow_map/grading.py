@@ -66,7 +66,7 @@ def aliasing_p95(scene, ref, lv, resolution: int, rec: np.ndarray):
     return _p95(m[rec])
 
 
-def graded_keys(scene, ref, ras, i: int, v: np.ndarray) -> dict:
+def graded_keys(scene, ref, ras, i: int, v: np.ndarray, maps: dict | None = None) -> dict:
     """The keys of the module docstring for light ``i``.
 
     Parameters
@@ -79,6 +79,9 @@ def graded_keys(scene, ref, ras, i: int, v: np.ndarray) -> dict:
     v : ndarray, shape (H, W)
         The raster's V with uncovered pixels set to 1 (as ``light_entry``
         scores them).
+    maps : dict, optional
+        Receives ``maps["flip"]``, the FLIP map ``edge_flip`` averages
+        (:func:`texval.compare.shadow.edge_flip`), where FLIP runs.
 
     Returns
     -------
@@ -105,7 +108,8 @@ def graded_keys(scene, ref, ras, i: int, v: np.ndarray) -> dict:
         if rad is not None:
             rad = np.nan_to_num(np.asarray(rad, np.float64))
             v_target = np.where(np.isfinite(ss), ss, vref.astype(np.float64))
-            out["edge_flip"] = edge_flip(rad * v_target[..., None], rad * v[..., None], mask=rec, v_ref=vref, boundary_distance=dist)
+            out["edge_flip"] = edge_flip(rad * v_target[..., None], rad * v[..., None], mask=rec, v_ref=vref, boundary_distance=dist,
+                                        maps=maps)
             e = flip_exposure(rad * v_target[..., None])  # the range edge_flip's HDR-FLIP used, and the rule that set it
             out["edge_flip_exposure"] = {k: e[k] for k in ("start", "stop", "count", "rule")}
         else:

@@ -24,7 +24,9 @@ no pickled objects) beside the visibility EXRs (:func:`write_pixels`):
 and builds the report's viewer of one light: 1 reference (shaded), 2 test
 (shaded), 3 the error V - V* (false colour, -1..1), 4 V*, 5 V, 6 the
 overlay (acne red, leaks blue, the boundary band amber, over the grey
-reference), with the readout and the acne and leak lists (``a``, ``l``).
+reference), 7 the HDR-FLIP map ``edge_flip`` averages (``edge_flip_L{i}.exr``:
+the edge band's values, magma 0 to 1; where there is none the viewer says
+why), with the readout and the acne and leak lists (``a``, ``l``).
 """
 
 from __future__ import annotations
@@ -34,6 +36,9 @@ from pathlib import Path
 
 import numpy as np
 
+#: The FLIP map ``edge_flip`` averages, per light, in ``compare --out`` and ``score --out`` (written by
+#: :func:`texval.techniques.shadow_map.evaluate.write_outputs`).
+EDGE_FLIP_NAME = "edge_flip_L{index}.exr"
 #: Class codes of ``pixels_L{i}.npz`` (names: :data:`texval.reports.viewer.SHADOW_CLASSES`).
 NOT_RECEIVER, AGREE, ACNE, LEAK, BAND = range(5)
 
@@ -99,7 +104,7 @@ def compare_viewer(out: Path, entry: dict, *, backend: str, shared: dict):
     ``shared`` carries the shaded images between the lights of one report, so that the page holds them once.
     """
     from texval.kit.images import exposure
-    from texval.reports.viewer import ViewerData
+    from texval.reports.viewer import ViewerData, add_flip
 
     i = entry["index"]
     vs, v = _read(out / f"reference_visibility_L{i}.exr"), _read(out / f"raster_visibility_L{i}.exr")
@@ -150,4 +155,14 @@ def compare_viewer(out: Path, entry: dict, *, backend: str, shared: dict):
     else:
         view.notes.append(f"pixels_L{i}.npz is missing: the viewer has no classes, object names or acne and leak lists.")
     view.images, view.readout = images, readout
+    add_flip(view, out / EDGE_FLIP_NAME.format(index=i), flip_reason(entry), label="edge FLIP")
     return view
+
+
+def flip_reason(entry: dict) -> str | None:
+    """Why light ``entry`` has no edge FLIP map: its ``edge_flip_reason``, or an empty band (``edge_flip`` 0, FLIP not run)."""
+    if entry.get("edge_flip") is None:
+        return entry.get("edge_flip_reason") or "edge_flip is null"
+    if entry.get("edge_flip") == 0.0 and not entry.get("edge_pixels"):
+        return "the edge band is empty (no reference shadow edge on the receivers): edge_flip is 0 and FLIP did not run"
+    return None

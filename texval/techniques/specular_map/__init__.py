@@ -56,11 +56,12 @@ class SpecularMap(TechniqueBase):
         sh = shared(session)
         rad = sh.reference()
         img, mask = sh.tests[self.name]
-        e = finish_entry(self.entry_technique, objs, rad, img, mask, {})
+        maps: dict = {}  # the FLIP map flip_mean averages, for write_images
+        e = finish_entry(self.entry_technique, objs, rad, img, mask, {}, maps)
 
         def write(d, result):
             sh.write_reference(d, session.scene, result)
-            write_images(d, session.scene, result, e, rad, img, mask)
+            write_images(d, session.scene, result, e, rad, img, mask, maps)
 
         return Contribution(entries={"images": [e]}, timing_ms=sh.timing(), write=write)
 
