@@ -3,7 +3,8 @@
 ``{technique}_flip.exr`` (radiance techniques, ``flip_mean``) must equal, on the scored pixels, a full-image
 HDR-FLIP that this test runs itself on the two EXRs the metric read (``radiance_reference.exr`` and
 ``{technique}_raster.exr``: the metric's inputs as written, float32 both), and its finite pixels' mean must be
-``flip_mean``. ``edge_flip_L{i}.exr`` (shadow maps, ``edge_flip``) is taken on crops around the edge band of the
+``flip_mean``; ``flip_mirror_O{k}.exr`` (reflections) the same with ``{reference,raster}_mirror_O{k}.exr``.
+``edge_flip_L{i}.exr`` (shadow maps, ``edge_flip``) is taken on crops around the edge band of the
 light's unshadowed radiance times V*_ss and times V, which ``compare --out`` does not write: the file's mean must be
 ``edge_flip`` and its pixels the band (receivers within 2 px of a reference boundary, found here with scipy from
 the visibility EXRs), and :func:`texval.compare.shadow.edge_flip`'s map must equal flip-evaluator's full-image map
@@ -51,23 +52,42 @@ def full_flip(ref, test, exposure=None):
     return np.asarray(err, np.float64).reshape(ref.shape[:2])
 
 
-def test_radiance_flip_map_is_flip_of_the_written_images_and_averages_to_flip_mean(specular):
+@pytest.fixture(scope="module")
+def mirror(tmp_path_factory):
+    out = tmp_path_factory.mktemp("flip") / "rr"
+    return out, run_compare(out, "reflect_room")
+
+
+def check_image_flip(out, e, flip_file, ref_file, test_file):
+    """``flip_file`` is flip-evaluator's map of the two written EXRs on the entry's pixels; its mean is ``flip_mean``."""
     from texval.kit.images import read_exr
 
-    out, result = specular
-    e = next(x for x in result["images"] if x["technique"] == "specular_map")
     assert e["flip_exposure"]["rule"] == "flip"  # FLIP chooses its own range: the direct call below does the same
-    f, attrs = read_exr(out / "specular_map_flip.exr")
+    f, attrs = read_exr(out / flip_file)
     assert f.shape[2] == 1 and "flip_mean" in attrs["image"]
     f = f[..., 0]
-    ref = read_exr(out / "radiance_reference.exr")[0][..., :3]
-    ras = read_exr(out / "specular_map_raster.exr")[0][..., :3]
+    ref = read_exr(out / ref_file)[0][..., :3]
+    ras = read_exr(out / test_file)[0][..., :3]
     want = full_flip(ref, ras)
     scored = np.isfinite(f)
     assert scored.sum() == e["pixels"] > 1000
     assert np.abs(f[scored] - want[scored]).max() < 1e-6
     assert float(np.mean(f[scored], dtype=np.float64)) == pytest.approx(e["flip_mean"], rel=1e-6)
     assert want[scored].std() > 1e-3  # not a flat map: a transposed or shifted one differs
+
+
+def test_radiance_flip_map_is_flip_of_the_written_images_and_averages_to_flip_mean(specular):
+    out, result = specular
+    e = next(x for x in result["images"] if x["technique"] == "specular_map")
+    check_image_flip(out, e, "specular_map_flip.exr", "radiance_reference.exr", "specular_map_raster.exr")
+
+
+def test_mirror_flip_map_is_flip_of_the_written_images_and_averages_to_flip_mean(mirror):
+    out, result = mirror
+    (e,) = [x for x in result["reflectors"] if x["status"] == "ok"]
+    k = e["object"]
+    check_image_flip(out, e, f"flip_mirror_O{k}.exr", f"reference_mirror_O{k}.exr", f"raster_mirror_O{k}.exr")
+    assert f"tv-mirror-O{k}" in (out / "report.html").read_text()
 
 
 def test_edge_flip_map_is_the_edge_band_and_averages_to_edge_flip(spot):

@@ -106,9 +106,11 @@ class ReflectionMap(TechniqueBase):
         if not sup:
             entries["reflectors"] = [{"object": k, "method": rcfg.method, "status": "unsupported", "reason": sup.reason} for k in mirrors]
             return Contribution(entries=entries)
+        maps: dict = {}  # per mirror, the FLIP map flip_mean averages (write_reflection_images writes it)
         session.say(f"reflections: {len(mirrors)} mirror object(s), method {rcfg.method}, cube maps of {rcfg.cube_resolution} texels")
         if session.backend == "moderngl":
-            items = run_reflections(scene, rcfg, renderer=reflection_renderer(session), mirrors=mirrors, shadow=settings)
+            items = run_reflections(scene, rcfg, renderer=reflection_renderer(session), mirrors=mirrors, shadow=settings,
+                                    maps=maps)
         else:
             renderer = session.renderer()
             # a backend may refuse a scene or setting its reflections cannot stand for (babylon: lit scenes, an off-centre box probe)
@@ -116,14 +118,14 @@ class ReflectionMap(TechniqueBase):
             if why is not None:
                 entries["reflectors"] = [{"object": k, "method": rcfg.method, "status": "unsupported", "reason": why} for k in mirrors]
                 return Contribution(entries=entries)
-            items = run_reflections(scene, rcfg, renderer=renderer, mirrors=mirrors)
+            items = run_reflections(scene, rcfg, renderer=renderer, mirrors=mirrors, maps=maps)
         entries["reflectors"] = [{**e, "status": "ok"} for e, _, _ in items]
         rr = round(sum(e["timing_ms"]["reference"] for e, _, _ in items), 3)
         ra = round(sum(e["timing_ms"]["raster"] for e, _, _ in items), 3)
 
         def write(d, result):
             attrs = {"scene": scene.name, "versions": result["versions"], "backend": result["backend"]}
-            write_reflection_images(d, scene, attrs, items)
+            write_reflection_images(d, scene, attrs, items, maps)
 
         return Contribution(entries=entries, timing_ms={"reflection_reference": rr, "reflection_raster": ra},
                             timing_defaults={"reference": rr, "raster": ra}, write=write)

@@ -31,14 +31,17 @@ import numpy as np
 from texval.compare.images import image_metrics, mae, parallax_error_deg, parallax_stats
 
 
-def reflector_entry(scene, mirror: int, ref, ras) -> dict:
-    """Score one mirror object: reference ``MirrorReference`` against raster ``ReflectionFrame``."""
+def reflector_entry(scene, mirror: int, ref, ras, maps: dict | None = None) -> dict:
+    """Score one mirror object: reference ``MirrorReference`` against raster ``ReflectionFrame``.
+
+    ``maps``, when given, receives the FLIP map ``flip_mean`` averages (``maps["flip"]``, where FLIP runs:
+    :func:`texval.compare.images.image_metrics`); :func:`write_reflection_images` writes it."""
     mask = ref.mirror_mask & ras.mirror_mask
     hit_ok = mask & np.all(np.isfinite(ref.hit), axis=-1)
     angles = parallax_error_deg(ras.lookup_dir, ras.capture, ref.hit, mask=hit_ok)
     no_mirror = "no pixel is this mirror in both the reference and the raster view"
     par = parallax_stats(angles)  # None beside its reason where no angle is defined (strict JSON)
-    img = image_metrics(ref.image, ras.image, mask=mask) if mask.any() else {
+    img = image_metrics(ref.image, ras.image, mask=mask, maps=maps) if mask.any() else {
         "mae": None, "flip_mean": None, "delta_e2000_mean": None, "ssim": None, "flip_mode": None, "ssim_data_range": None,
         **{f"{k}_reason": no_mirror for k in ("mae", "flip_mean", "delta_e2000_mean", "ssim", "flip_mode", "ssim_data_range")}}
     self_px = mask & ref.self_hit
@@ -68,7 +71,7 @@ def reflector_entry(scene, mirror: int, ref, ras) -> dict:
     }
 
 
-def run_reflections(scene, config, *, renderer=None, ctx=None, mirrors=None, shadow=None):
+def run_reflections(scene, config, *, renderer=None, ctx=None, mirrors=None, shadow=None, maps: dict | None = None):
     """Reference and raster for every mirror object: list of (entry, reference, raster).
 
     ``renderer`` is a :class:`~texval.rasterized.reflections.ReflectionRenderer`
@@ -76,7 +79,7 @@ def run_reflections(scene, config, *, renderer=None, ctx=None, mirrors=None, sha
     :class:`~texval.rasterized.threejs.ThreejsRenderer` (three.js's cube-map
     reflection; its ``shadow`` is not used). ``shadow`` is the forward
     renderer's settings of the lights in the capture and the view (the main
-    view's).
+    view's). ``maps[k]``, when ``maps`` is given, receives mirror k's FLIP map (:func:`reflector_entry`).
     """
     from texval.reference.mirrors import render_mirror_reference
 
@@ -86,7 +89,7 @@ def run_reflections(scene, config, *, renderer=None, ctx=None, mirrors=None, sha
         for k in mirrors:
             ref = render_mirror_reference(scene, k)
             ras = renderer.render_reflection(scene, config, k)  # compiles once untimed inside
-            out.append((reflector_entry(scene, k, ref, ras), ref, ras))
+            out.append((reflector_entry(scene, k, ref, ras, None if maps is None else maps.setdefault(k, {})), ref, ras))
         return out
 
     def go(r):
@@ -94,7 +97,7 @@ def run_reflections(scene, config, *, renderer=None, ctx=None, mirrors=None, sha
             ref = render_mirror_reference(scene, k)
             r.render(scene, config, k, shadow)  # warm-up: shader compilation stays out of the timing
             ras = r.render(scene, config, k, shadow)
-            out.append((reflector_entry(scene, k, ref, ras), ref, ras))
+            out.append((reflector_entry(scene, k, ref, ras, None if maps is None else maps.setdefault(k, {})), ref, ras))
 
     if renderer is not None:
         go(renderer)
@@ -112,9 +115,16 @@ def run_reflections(scene, config, *, renderer=None, ctx=None, mirrors=None, sha
     return out
 
 
-def write_reflection_images(out, scene, attrs: dict, items) -> list:
-    """EXR + PNG of reference and raster mirror images, an error heatmap and the self-reflection mask."""
-    from texval.kit.images import RADIANCE_ERROR_LABEL, error_scale, exposure, heat_rgb8, preview, with_colorbar, write_exr, write_png
+#: The FLIP map ``flip_mean`` averages, per mirror object, in ``compare --out``.
+FLIP_MIRROR_NAME = "flip_mirror_O{object}.exr"
+
+
+def write_reflection_images(out, scene, attrs: dict, items, maps: dict | None = None) -> list:
+    """EXR + PNG of reference and raster mirror images, an error heatmap and the self-reflection mask, and the FLIP
+    map ``flip_mean`` averaged (:data:`FLIP_MIRROR_NAME`, on the mirror's pixels, NaN elsewhere) where ``maps`` has it
+    (:func:`run_reflections`')."""
+    from texval.kit.images import (RADIANCE_ERROR_LABEL, error_scale, exposure, heat_rgb8, preview, with_colorbar, write_exr,
+                                   write_flip_map, write_png)
 
     written = []
     for entry, ref, ras in items:
@@ -132,4 +142,8 @@ def write_reflection_images(out, scene, attrs: dict, items) -> list:
         selfm[mask] = (60, 60, 60)
         selfm[mask & ref.self_hit] = (255, 200, 0)
         written.append(write_png(out / f"self_reflection_O{k}.png", selfm))
+        flip = (maps or {}).get(k, {}).get("flip")
+        if flip is not None and entry.get("flip_mean") is not None:
+            written.append(write_flip_map(out / FLIP_MIRROR_NAME.format(object=k), flip, mask, attrs,
+                                          f"HDR-FLIP of mirror object {k} over its pixels (its mean: flip_mean)"))
     return written

@@ -135,11 +135,14 @@ def compare_section(out: Path, result: dict) -> str:
     rs = result.get("reflection_settings") or {}
     from texval.kit.images import RADIANCE_ERROR_LABEL
     from texval.reports.viewer import exr_viewer
+    from texval.techniques.reflection_map.evaluate import FLIP_MIRROR_NAME
 
     viewers = [exr_viewer(f"tv-mirror-O{e['object']}", f"mirror, object {e['object']}, {e['method']} map",
                           [("reference (Mitsuba mirror)", out / f"reference_mirror_O{e['object']}.exr"),
                            (f"raster ({e['method']} map)", out / f"raster_mirror_O{e['object']}.exr")],
-                          error_unit=RADIANCE_ERROR_LABEL) for e in refl if e.get("status") == "ok"]
+                          error_unit=RADIANCE_ERROR_LABEL,
+                          flip=(out / FLIP_MIRROR_NAME.format(object=e["object"]), e.get("flip_mean_reason")))
+               for e in refl if e.get("status") == "ok"]
     return render("reflect_compare.html.j2", method=rs.get("method"), cube_resolution=rs.get("cube_resolution"),
                   probe=rs.get("probe") or "the mirror's centre", box=rs.get("proxy_box") or "the scene bounds",
                   rows=rows, objects=objects, viewers=viewers)
