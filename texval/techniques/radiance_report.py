@@ -9,7 +9,7 @@ bar) and the significant pixels; for opacity maps the shadow with
 The light maps' sweep section is :mod:`texval.techniques.light_map.report`.
 Images are embedded (data URIs), so a report is one file. Above them, an image
 viewer of the float data (:func:`radiance_viewer`): the reference and the
-raster radiance under an exposure and a tone map, and the error.
+raster radiance under an exposure and a tone map, the error and the FLIP map.
 """
 
 from __future__ import annotations
