@@ -475,7 +475,8 @@ def test_generated_case(worker, case):
     doc = tomllib.loads(text)
     opts = re.search(r"^# texval compare options: (\{.*\})$", text, re.M)  # the options the failure needs, if any
     vstar = [i for i, lt in enumerate(doc.get("lights", [])) if lt.get("casts_shadows") is False]
-    ans = worker.ask({"scene": str(path), "gltf": False, "options": json.loads(opts.group(1)) if opts else {},
+    gltf = re.search(r"^# texval compare through glTF$", text, re.M) is not None  # written as .glb first
+    ans = worker.ask({"scene": str(path), "gltf": gltf, "options": json.loads(opts.group(1)) if opts else {},
                       "vstar": vstar, "out": None})
     bad = problems(doc, ans)
     assert not bad, "\n".join(bad)

@@ -946,7 +946,6 @@ BAD = [
     ("matrix_and_trs", _both_matrix_and_trs, "datauri", [], "nodes[0]", "has both matrix and translation"),
     ("quaternion_not_unit", _set(["nodes", 0, "rotation"], [0.0, 0.0, 0.0, 2.0]), "datauri", [], "nodes[0].rotation", "unit quaternion"),
     ("skin", _skin, "datauri", [], "nodes[0].skin", "skinned meshes are not supported"),
-    ("no_lights", _no_lights, "datauri", [], "extensions.KHR_lights_punctual", "no light"),
     ("no_triangles", _lines_only, "datauri", [], "scenes[0]", "holds no triangles"),
     ("required_extension", _set(["extensionsRequired"], ["KHR_draco_mesh_compression"]), "datauri", [], "extensionsRequired[0]", "requires extension 'KHR_draco_mesh_compression', which texval does not support"),
     ("emissive_and_lit", _emissive_lit, "datauri", [], "materials[0].emissiveFactor", "baseColorFactor [0.5, 0.5, 0.5] is not black"),
@@ -959,6 +958,21 @@ BAD = [
     ("spot_cone_90", _set(["extensions", "KHR_lights_punctual", "lights", 0, "spot", "outerConeAngle"], math.pi / 2), "datauri", [], f"{L0}.spot.outerConeAngle", "below pi/2"),
     ("glb_truncated", None, "glb_cut", [], None, "GLB file truncated"),
 ]
+
+
+def test_a_scene_without_lights_loads_black_with_one_note(tmp_path, caplog):
+    """No light and no emissive material: valid, as a TOML scene without lights is (exporters often drop lights);
+    it loads with no lights and one warning naming the key, and renders black."""
+    from texval.scenes import load_scene
+
+    g = base_doc()
+    _no_lights(g)
+    path = g.write(tmp_path / "dark.gltf", "datauri")
+    with caplog.at_level("WARNING", logger="texval"):
+        scene = load_scene(path)
+    assert scene.lights == ()
+    notes = [r.getMessage() for r in caplog.records if "KHR_lights_punctual" in r.getMessage()]
+    assert len(notes) == 1 and "no light" in notes[0] and "dark.gltf" in notes[0]
 
 
 def test_bad_table_is_large_enough():

@@ -203,9 +203,10 @@ class GltfReader(MaterialReader, LightCameraReader):
         lights = tuple(self.light(li, ni, worlds[ni], verts) for li, ni in light_nodes)
         materials = {self._materials[k].name: self._materials[k] for k in self._materials}
         if not lights and not any(m.type == "emissive" for m in materials.values()):
-            self.fail(
+            # a valid scene, as a TOML scene without lights is (it renders black); exporters often drop lights
+            self.warn(
                 "extensions.KHR_lights_punctual",
-                f"no light: {skey} places no KHR_lights_punctual light and no material is emissive, so nothing is lit",
+                f"no light: {skey} places no KHR_lights_punctual light and no material is emissive, so the scene is black",
             )
         camera = self.camera(cam_nodes, worlds, bounds, skey)
 
