@@ -111,3 +111,20 @@ def tap_pass(renderer, scene, config, light=0):
     finally:
         tex.release()
     return shadow, taps, lv, gid, gpos, gnrm
+
+
+def page_backend_missing(backend: str) -> str | None:
+    """Why the page backend ``backend`` (``threejs`` or ``babylon``) cannot run here (its one-line
+    ``EnvironmentMissing`` message: no Chromium, or the npm package missing or stale), or None when it can."""
+    from texval.errors import EnvironmentMissing
+
+    if backend == "threejs":
+        from texval.rasterized.threejs.session import find_chromium, find_three as find_package
+    else:
+        from texval.rasterized.babylon.session import find_babylon as find_package, find_chromium
+    try:
+        find_chromium()
+        find_package()
+    except EnvironmentMissing as exc:
+        return str(exc)
+    return None

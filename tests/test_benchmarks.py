@@ -17,6 +17,7 @@ import sys
 from pathlib import Path
 
 import pytest
+from helpers import page_backend_missing
 
 ROOT = Path(__file__).resolve().parents[1]
 BENCH = ROOT / "benchmarks"
@@ -140,36 +141,16 @@ def test_the_equality_diff_allows_only_the_named_new_keys(tmp_path, capsys):
     capsys.readouterr()
 
 
-def _threejs_missing() -> str | None:
-    from texval.errors import EnvironmentMissing
-    from texval.rasterized.threejs.session import find_chromium, find_three
-
-    try:
-        find_chromium()
-        find_three()
-    except EnvironmentMissing as exc:
-        return str(exc)
-    return None
 
 
-def _babylon_missing() -> str | None:
-    from texval.errors import EnvironmentMissing
-    from texval.rasterized.babylon.session import find_babylon, find_chromium
-
-    try:
-        find_chromium()
-        find_babylon()
-    except EnvironmentMissing as exc:
-        return str(exc)
-    return None
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("script", SCRIPTS)
 def test_benchmark_runs_a_tiny_case(script):
-    if script == "bench_threejs.py" and (why := _threejs_missing()) is not None:
+    if script == "bench_threejs.py" and (why := page_backend_missing("threejs")) is not None:
         pytest.skip(f"three.js backend unavailable: {why}")
-    if script == "babylon_pcss_area.py" and (why := _babylon_missing()) is not None:
+    if script == "babylon_pcss_area.py" and (why := page_backend_missing("babylon")) is not None:
         pytest.skip(f"babylon backend unavailable: {why}")
     args, markers = TINY[script]
     p = run(script, *args)
@@ -195,7 +176,7 @@ def test_babylon_pcss_is_graded_against_the_area_reference():
     of the mapped size) widens Babylon's filter disc, so it lets more light into the umbrae: the mean V - V* rises."""
     import math
 
-    if (why := _babylon_missing()) is not None:
+    if (why := page_backend_missing("babylon")) is not None:
         pytest.skip(f"babylon backend unavailable: {why}")
     p = run("babylon_pcss_area.py", "--tiny", "--json")
     assert p.returncode == 0, p.stderr[-3000:]

@@ -20,6 +20,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from helpers import page_backend_missing
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from scipy import ndimage
@@ -33,18 +34,9 @@ from texval.rasterized.babylon.config import bias_metres
 REPO = Path(__file__).resolve().parents[2]
 
 
-def _missing() -> str | None:
-    from texval.rasterized.babylon.session import find_babylon, find_chromium
-
-    try:
-        find_chromium()
-        find_babylon()
-    except EnvironmentMissing as exc:
-        return str(exc)
-    return None
 
 
-MISSING = _missing()
+MISSING = page_backend_missing("babylon")
 needs_browser = pytest.mark.skipif(MISSING is not None, reason=f"babylon backend unavailable: {MISSING}")
 
 

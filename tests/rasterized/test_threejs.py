@@ -19,26 +19,17 @@ from hypothesis import strategies as st
 from scipy import ndimage
 
 import tolerances as tol
-from helpers import build_result
+from helpers import build_result, page_backend_missing
 from texval.compare.shadow import error_masks
 from texval.conventions import orthographic_matrix, perspective_matrix, threejs_bias_metres
-from texval.errors import EnvironmentMissing, OptionError
+from texval.errors import OptionError
 from texval.rasterized.lightspace import cube_edge_distance
 from texval.rasterized.threejs import ThreejsShadowConfig
 
 
-def _missing() -> str | None:
-    from texval.rasterized.threejs.session import find_chromium, find_three
-
-    try:
-        find_chromium()
-        find_three()
-    except EnvironmentMissing as exc:
-        return str(exc)
-    return None
 
 
-MISSING = _missing()
+MISSING = page_backend_missing("threejs")
 needs_browser = pytest.mark.skipif(MISSING is not None, reason=f"three.js backend unavailable: {MISSING}")
 
 

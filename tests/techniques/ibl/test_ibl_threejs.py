@@ -3,24 +3,15 @@ furnace's analytic value and against Mitsuba: its error is its multiple-scatteri
 
 import numpy as np
 import pytest
+from helpers import page_backend_missing
 
 import tolerances as tol
 from test_ibl_furnace import furnace
 
 
-def _missing() -> str | None:
-    from texval.errors import EnvironmentMissing
-    from texval.rasterized.threejs.session import find_chromium, find_three
-
-    try:
-        find_chromium()
-        find_three()
-    except EnvironmentMissing as exc:
-        return str(exc)
-    return None
 
 
-MISSING = _missing()
+MISSING = page_backend_missing("threejs")
 pytestmark = pytest.mark.skipif(MISSING is not None, reason=f"three.js backend unavailable: {MISSING}")
 
 
