@@ -10,6 +10,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from texval.scenes import library_names, load_scene
 from texval.scenes.model import is_area_light
@@ -192,3 +194,50 @@ def test_bench_reference_limit_runs_tiny(mi):
                        capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stderr[-2000:]
     assert "scene build" in r.stdout and "kernel compilation" in r.stdout and "targets" in r.stdout
+
+
+def _planar_by_every_face(v, f):
+    """The planarity rule of the adaptive pass, by its definition: the plane of the largest face, every vertex on it."""
+    a, b, c = v[f[:, 0]], v[f[:, 1]], v[f[:, 2]]
+    cr = np.cross(b - a, c - a)
+    k = int(np.argmax((cr * cr).sum(axis=1)))
+    n = cr[k] / max(np.linalg.norm(cr[k]), 1e-300)
+    ext = float(np.ptp(v, axis=0).max())
+    return bool(np.abs((v - a[k]) @ n).max() <= 1e-9 * max(ext, 1.0))
+
+
+@st.composite
+def _meshes(draw):
+    """Triangle soups on a random plane far or near the origin, lifted off it by 0 or by a tiny or a clear amount."""
+    rng = np.random.default_rng(draw(st.integers(0, 2**32 - 1)))
+    n = draw(st.integers(4, 60))
+    scale = 10.0 ** draw(st.integers(-3, 4))
+    offset = rng.normal(size=3) * 10.0 ** draw(st.integers(0, 6))
+    q, _ = np.linalg.qr(rng.normal(size=(3, 3)))
+    uv = rng.uniform(-1, 1, size=(n, 2)) * scale
+    lift = draw(st.sampled_from([0.0, 1e-12, 1e-10, 1e-8, 1e-6, 1e-2, 1.0])) * scale
+    w = rng.normal(size=n) * lift
+    v = offset + uv[:, :1] * q[0] + uv[:, 1:] * q[1] + w[:, None] * q[2]
+    # three distinct corners a face (random points: no face of zero area)
+    f = np.stack([rng.choice(n, 3, replace=False) for _ in range(draw(st.integers(1, 80)))])
+    return v, f
+
+
+@given(_meshes())
+@settings(max_examples=300, deadline=None)
+def test_planar_mesh_shortcut_answers_as_every_face_does(mesh):
+    # the 6-extreme-vertex shortcut may only answer "not planar" where the face pass would
+    from types import SimpleNamespace
+
+    from texval.reference.supersample import planar_mesh
+
+    v, f = mesh
+    assert planar_mesh(SimpleNamespace(vertices=v, faces=f)) == _planar_by_every_face(v, f)
+
+
+def test_planar_mesh_on_library_shapes():
+    from texval.reference.supersample import planar_mesh
+
+    sc = load_scene("spot_cube")
+    kinds = {o.index: planar_mesh(o.mesh) for o in sc.objects}
+    assert kinds == {0: True, 1: False, 2: False}  # the floor, the cube, the sphere

@@ -200,6 +200,59 @@ def transmittance(mi, casters, it, active, *, target=None, direction=None, opaci
     return dr.select(active, dr.clip(T, 0.0, 1.0), 0.0)
 
 
+def transmittance_and_cut(mi, casters, it, active, cut_lut, *, target=None, direction=None,
+                          max_layers: int = MAX_LAYERS):
+    """:func:`transmittance` through opacity maps, and whether the walk hit a listed shape.
+
+    The same walk as :func:`transmittance` with ``opacity`` (``T *= t`` at
+    each hit until a miss, T = 0 or ``max_layers`` hits), the rule of
+    :func:`texval.reference.transparency.transmittance`, kept in one
+    symbolic loop instead of a numpy round trip per layer.
+
+    Parameters
+    ----------
+    cut_lut : drjit Bool
+        Indexed by the shapes' registry ids (``si.shape`` reinterpreted as
+        ``UInt32``): True for the shapes whose hits count (the objects with
+        opacity maps).
+
+    Returns
+    -------
+    T : drjit Float
+        In [0, 1]; 0 where not ``active``.
+    cut : drjit Bool
+        The walk hit at least one shape of ``cut_lut``, its opaque texels
+        included.
+    """
+    import drjit as dr
+
+    def spawn(x):
+        return x.spawn_ray_to(target) if direction is None else x.spawn_ray(direction)
+
+    ray = spawn(it)
+    T = mi.Float(1.0)
+    k = mi.UInt32(0)
+    act = mi.Bool(active)
+    cut = mi.Bool(False)
+
+    def cond(ray, T, k, act, cut):
+        return act
+
+    def body(ray, T, k, act, cut):
+        si = casters.ray_intersect(ray, mi.RayFlags.Minimal | mi.RayFlags.UV, False, act)
+        hit = act & si.is_valid()
+        sid = dr.reinterpret_array(mi.UInt32, si.shape)
+        cut = cut | (hit & dr.gather(mi.Bool, cut_lut, sid, hit))
+        T = dr.select(hit, T * _null_t(si, hit), T)
+        go = hit & (T > 0.0) & (k + 1 < max_layers)
+        ray = dr.select(go, spawn(si), ray)
+        return ray, T, k + 1, go, cut
+
+    ray, T, k, act, cut = dr.while_loop((ray, T, k, act, cut), cond, body, labels=("ray", "T", "k", "act", "cut"),
+                                        label="texval_transmittance_cut")
+    return dr.select(active, dr.clip(T, 0.0, 1.0), 0.0), active & cut
+
+
 class LightShape:
     """An area light in Dr.Jit, camera-relative: points on it and the V* ratio weights.
 

@@ -52,6 +52,7 @@ Caster count (``extra["caster_count"]``, int8 (H, W))
 from __future__ import annotations
 
 import dataclasses
+import itertools
 
 import numpy as np
 
@@ -245,18 +246,50 @@ def _dilate(m: np.ndarray, n: int) -> np.ndarray:
     return m
 
 
-def _planar(mesh) -> bool:
+def planar_mesh(mesh) -> bool:
     """Whether every vertex of ``mesh`` lies on one plane (such an object cannot shadow or hide itself)."""
     v = np.asarray(mesh.vertices, np.float64)
     f = np.asarray(mesh.faces)
     if len(f) == 0:
         return True
+    if _surely_not_planar(v):
+        return False
     a, b, c = v[f[:, 0]], v[f[:, 1]], v[f[:, 2]]
     cr = np.cross(b - a, c - a)
     k = int(np.argmax(np.einsum("ij,ij->i", cr, cr)))
     n = cr[k] / max(np.linalg.norm(cr[k]), 1e-300)
     ext = float(np.ptp(v, axis=0).max()) if len(v) else 0.0
     return bool(np.abs((v - a[k]) @ n).max() <= 1e-9 * max(ext, 1.0))
+
+
+def _surely_not_planar(v: np.ndarray) -> bool:
+    """True only where :func:`planar_mesh`'s full test must answer False, from the 6 extreme vertices alone.
+
+    If every vertex lies within ``tol`` of one plane (what the full test
+    accepts, up to its rounding), the determinant of any three edge vectors
+    from one vertex is at most ``6 tol D^2 + 12 tol^2 D + 8 tol^3`` in
+    magnitude, ``D`` the box's diagonal (multilinearity: the in-plane parts
+    span a zero volume, each normal part is under ``2 tol``). A larger
+    determinant among the tetrahedra of the vertices extreme along x, y and
+    z proves the mesh is not planar, in O(V) instead of the face pass
+    (a 655 k-face sphere costs about 0.1 s there). A mesh none of whose
+    faces has an area (which hides and shadows nothing) is outside this
+    claim: the face pass calls it planar.
+    """
+    if len(v) < 4:
+        return False
+    ext = float(np.ptp(v, axis=0).max())
+    pts = v[np.unique(np.concatenate([v.argmin(axis=0), v.argmax(axis=0)]))]
+    if len(pts) < 4:
+        return False
+    tol = 1e-9 * max(ext, 1.0) + 1e-13 * ext  # the full test's tolerance, plus its rounding
+    diag = float(np.sqrt(3.0)) * ext
+    bound = 6 * tol * diag ** 2 + 12 * tol ** 2 * diag + 8 * tol ** 3 + 1e-13 * diag ** 3
+    for quad in itertools.combinations(range(len(pts)), 4):
+        a, b, c, d = pts[list(quad)]
+        if abs(float(np.linalg.det(np.stack([b - a, c - a, d - a])))) > 2.0 * bound:
+            return True
+    return False
 
 
 def _rays_meet_boxes(o, d, tmax, grow, boxes) -> np.ndarray:
@@ -357,7 +390,7 @@ def adaptive_pixels(scene, lights, position, normal, object_id, vis, receivers, 
     objs = scene.objects
     boxes = [(np.asarray(o.mesh.vertices, np.float64).min(axis=0), np.asarray(o.mesh.vertices, np.float64).max(axis=0))
              for o in objs]
-    planar = [_planar(o.mesh) for o in objs]
+    planar = [planar_mesh(o.mesh) for o in objs]
     # footprint radius: the largest distance to the neighbours' surface points
     p0 = [np.where(valid, position[..., c], 0.0) for c in range(3)]
     pads = [_edge_pad(c) for c in p0]

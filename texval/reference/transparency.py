@@ -318,6 +318,7 @@ def llvm_visibility_transparent(mi, scene: Scene, lights, origin, pixel_rays, *,
     """
     import drjit as dr
 
+    from texval.reference.dr_rays import first_surface, transmittance_and_cut
     from texval.reference.mitsuba_kit import built_scene, camera_sensor
     from texval.reference.mitsuba_kit import shadow_scene as caster_scene
 
@@ -328,36 +329,36 @@ def llvm_visibility_transparent(mi, scene: Scene, lights, origin, pixel_rays, *,
     shape = (h, w) if index is None else (n_px,)
     ms = built_scene(mi, scene, origin)
     shadow_scene = caster_scene(mi, scene, origin, ms)
-    o, d, maxt = rays_numpy(pixel_rays(mi, camera_sensor(mi, scene, origin), w, h, index))
-    fo, fd, fm, _ = primary_surface(mi, ms, o, d, maxt)
-    si = ms.ray_intersect(_ray(mi, fo, fd, fm))
+    # the layer walks stay in Dr.Jit (symbolic loops): one kernel for the
+    # visible surfaces and every light's transmittance, no numpy round trip per layer
+    si, _ = first_surface(mi, ms, pixel_rays(mi, camera_sensor(mi, scene, origin), w, h, index), opacity=True)
     valid_dr = si.is_valid()
     ids = ObjectIds(mi, ms)
     sid = ids.raw(si)
-    shadow = {i: spawned_shadow_ray(mi, si, scene.lights[i], origin) for i in lights
-              if shadow_scene is not None and scene.lights[i].casts_shadows}
-    # one kernel: the visible surfaces are traced once for every output
-    dr.eval(valid_dr, sid, si.p, si.n, *[a for r in shadow.values() for a in (r.o, r.d, r.maxt)])
+    opq = opacity_objects(scene)
+    shadow = {}
+    if shadow_scene is not None:
+        cut_lut = _cut_lut(mi, shadow_scene, opq)
+        for i in lights:
+            lt = scene.lights[i]
+            if not lt.casts_shadows:
+                continue
+            kw = ({"direction": opaque(mi, mi.Vector3f, -np.asarray(lt.direction))} if lt.type == "directional"
+                  else {"target": opaque(mi, mi.Point3f, light_target(lt, origin))})
+            shadow[i] = transmittance_and_cut(mi, shadow_scene, si, valid_dr, cut_lut, **kw)
+    dr.eval(valid_dr, sid, si.p, si.n, *[a for r in shadow.values() for a in r])
     valid = to_np(valid_dr, bool)
     object_id = ids.lookup(to_np(sid), valid)
     p = to_np(si.p, np.float64).T
     nrm = to_np(si.n, np.float32).T.copy()
-    opq = opacity_objects(scene)
-    sids = ObjectIds(mi, shadow_scene) if shadow_scene is not None else None
     vis, extra = {}, {}
-    sel = np.flatnonzero(valid)
     for i in lights:
-        lt = scene.lights[i]
-        T = np.zeros(n_px, dtype=np.float32)
-        cut = np.zeros(n_px, dtype=bool)
-        if i not in shadow:  # no shadow rays toward a light that casts none: V* = 1
-            T[valid] = 1.0
-        else:
-            so, sd, sm = rays_numpy(shadow[i])
-            tv, cv = transmittance(
-                mi, shadow_scene, so[sel], sd[sel], sm[sel], light_target(lt, origin), opacity_objects=opq, ids=sids
-            )
-            T[sel], cut[sel] = tv, cv
+        if i in shadow:
+            T = to_np(shadow[i][0], np.float32).copy()
+            cut = to_np(shadow[i][1], bool).copy()
+        else:  # no shadow rays toward a light that casts none: V* = 1
+            T = valid.astype(np.float32)
+            cut = np.zeros(n_px, dtype=bool)
         vis[i] = T.reshape(shape)
         extra[i] = {"cutout_shadowed": cut.reshape(shape)}
     position = p + origin
@@ -365,3 +366,14 @@ def llvm_visibility_transparent(mi, scene: Scene, lights, origin, pixel_rays, *,
     nrm[~valid] = 0.0
     t = (time.perf_counter() - t0) * 1e3
     return (position.reshape(*shape, 3), nrm.reshape(*shape, 3), object_id.reshape(shape)), vis, t, extra
+
+
+def _cut_lut(mi, shadow_scene, objects: set):
+    """A ``mi.Bool`` over ``shadow_scene``'s shape registry ids: True for the shapes of ``objects``."""
+    import drjit as dr
+
+    reg = to_np(dr.reinterpret_array(mi.UInt32, shadow_scene.shapes_dr()), np.int64)
+    lut = np.zeros(int(reg.max()) + 2, dtype=bool)
+    for r, s in zip(reg, shadow_scene.shapes()):
+        lut[r] = int(s.id()[3:]) in objects
+    return mi.Bool(lut)
