@@ -482,6 +482,19 @@ class ShadowRenderer(MomentMaps, CascadedMaps):
             set_(prog, "roughness", float(mat.roughness) if glossy else 1.0)
 
     # -- whole frame ----------------------------------------------------------
+    def warm_up(self, scene: Scene, config: ShadowSettings, *, lights=None) -> None:
+        """Prepare a timed :meth:`render` of ``scene``: compile what it will use and upload its buffers, untimed.
+
+        The untimed frame is drawn of ``scene``'s objects cut to their first
+        few triangles (:func:`few_triangles`): the same programs, GL states
+        and textures, so the shaders' compilation (llvmpipe's variants
+        included) is left out of the timed frame, without rasterizing a
+        large scene twice. The whole scene's buffers are then uploaded, as
+        the full warm frame did.
+        """
+        self.render(few_triangles(scene), config, lights=lights)
+        self.buffers(scene)
+
     def render(self, scene: Scene, config: ShadowSettings, *, lights=None) -> Frame:
         """One shadow-mapped frame (see module docstring).
 
@@ -593,3 +606,23 @@ class ShadowRenderer(MomentMaps, CascadedMaps):
 #: The general forward renderer (G-buffer, depth, lighting and shading passes, program and geometry caches);
 #: ``ShadowRenderer`` is its historical name.
 ForwardRenderer = ShadowRenderer
+
+
+#: Triangles an object keeps in :meth:`ShadowRenderer.warm_up`'s untimed frame.
+WARM_UP_FACES = 8
+
+
+def few_triangles(scene: Scene, faces: int = WARM_UP_FACES) -> Scene:
+    """``scene`` with every object's mesh cut to its first ``faces`` triangles (their vertices only); all else kept."""
+    import dataclasses
+
+    objs = []
+    for o in scene.objects:
+        m = o.mesh
+        f = np.asarray(m.faces)[:faces]
+        used, inv = np.unique(f, return_inverse=True)
+        mesh = dataclasses.replace(m, vertices=np.asarray(m.vertices)[used], faces=inv.reshape(f.shape).astype(f.dtype),
+                                   normals=np.asarray(m.normals)[used],
+                                   uvs=None if m.uvs is None else np.asarray(m.uvs)[used])
+        objs.append(dataclasses.replace(o, mesh=mesh))
+    return dataclasses.replace(scene, objects=tuple(objs))

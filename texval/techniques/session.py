@@ -295,7 +295,9 @@ class Session:
         if key not in self._memo:
             r = self.renderer(name)
             with self.step(f"{name} raster frame"):
-                if warm:
+                if warm and hasattr(r, "warm_up"):  # the renderer prepares its own timed frame
+                    r.warm_up(self.scene, settings, lights=list(lights))
+                elif warm:
                     r.render(self.scene, settings, lights=list(lights))
                 self._memo[key] = r.render(self.scene, settings, lights=list(lights))
         return self._memo[key]
