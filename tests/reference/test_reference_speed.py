@@ -83,6 +83,28 @@ def test_adaptive_supersample_equals_the_full_grid_at_128(mi, name):
     assert diff <= ADAPTIVE_PIXELS_DIFFERENT, f"{name}: {diff} pixels differ ({traced} of {total} traced)"
 
 
+@pytest.mark.parametrize("name", _delta_scenes())
+def test_the_grid_counted_in_dr_jit_is_the_counting_rule_on_the_fine_camera(mi, name):
+    """V*_ss traced and counted per pixel in Dr.Jit (``traced_blocks``) against a second method: the K W x K H
+    camera's own pixel-centre reference (V*, receivers by ``receiver_mask``, object ids) counted by ``block_visibility``."""
+    from texval.reference.render import render_reference
+    from texval.reference.supersample import block_visibility, supersampled_scene
+
+    k = 3
+    sc = _small(load_scene(name), 32)
+    grid = render_reference(sc, shaded=False, supersample=k, adaptive=False)
+    fine = render_reference(supersampled_scene(sc, k), shaded=False, supersample=0)
+    checked = 0
+    for lg, lf in zip(grid.lights, fine.lights):
+        if is_area_light(sc.lights[lg.index]):
+            continue
+        v, w = block_visibility(lf.visibility, lf.receivers, fine.object_id, grid.object_id, k)
+        np.testing.assert_array_equal(lg.extra["visibility_ss"], v)
+        np.testing.assert_array_equal(lg.extra["visibility_ss_weight"], w)
+        checked += 1
+    assert checked
+
+
 def test_adaptive_skips_uniform_pixels_and_the_comparison_sees_a_skipped_edge(mi, monkeypatch):
     from texval.reference import render
 

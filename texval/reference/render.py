@@ -86,11 +86,10 @@ from texval.reference.mitsuba_kit import shadow_scene as caster_scene
 from texval.reference.supersample import (
     adaptive_pixels,
     block_visibility,
-    block_visibility_at,
     caster_counts,
     check_supersample,
-    subsample_index,
     supersampled_scene,
+    traced_blocks,
 )
 from texval.reference.transparency import has_opacity, llvm_visibility_transparent
 from texval.reference.variants import mitsuba, versions
@@ -265,16 +264,19 @@ def render_reference(scene: Scene, *, lights=None, shaded: bool = True, spp: int
     if k >= 1 and delta:  # V*_ss of the delta lights (an area light's V* is already fractional)
         t0 = time.perf_counter()
         hi = supersampled_scene(scene, k)
-        if var == "scalar_rgb" or not adaptive:
-            if var == "scalar_rgb":
-                geo_hi, vis_hi, _ = _scalar_visibility(mi, hi, delta, origin)
-            else:
-                geo_hi, vis_hi, _, _ = _llvm_visibility(mi, hi, delta, origin)
+        if var == "scalar_rgb":
+            geo_hi, vis_hi, _ = _scalar_visibility(mi, hi, delta, origin)
             for i in delta:
                 rec_hi = receiver_mask(hi, scene.lights[i], *geo_hi)
                 v_ss, wt = block_visibility(np.asarray(vis_hi[i]), rec_hi, geo_hi[2], object_id, k)
                 extra[i].update(visibility_ss=v_ss, visibility_ss_weight=wt)
             del geo_hi, vis_hi
+            SUPERSAMPLE_STATS.update(pixels=int(object_id.size), traced=int(object_id.size))
+        elif not adaptive:  # the full grid, traced and counted in Dr.Jit
+            blocks = traced_blocks(mi, scene, delta, origin, k, np.ones(object_id.shape, bool), object_id)
+            for i in delta:
+                v_ss, wt = blocks[i]
+                extra[i].update(visibility_ss=v_ss.reshape(object_id.shape), visibility_ss_weight=wt.reshape(object_id.shape))
             SUPERSAMPLE_STATS.update(pixels=int(object_id.size), traced=int(object_id.size))
         else:
             _adaptive_supersample(mi, scene, hi, delta, origin, k, position, normal, object_id, vis, extra)
@@ -328,19 +330,13 @@ def _adaptive_supersample(mi, scene, hi, delta, origin, k, position, normal, obj
     need = adaptive_pixels(scene, delta, position, normal, object_id, vis, recs)
     n = int(need.sum())
     SUPERSAMPLE_STATS.update(pixels=int(object_id.size), traced=n)
-    geo_s = vis_s = None
-    if n:
-        geo_s, vis_s, _, _ = _llvm_visibility(mi, hi, delta, origin, index=subsample_index(need, k))
-    kk = k * k
+    blocks = traced_blocks(mi, scene, delta, origin, k, need, object_id) if n else {}
     for i in delta:
         rec = recs[i]
         v_ss = np.where(rec, np.asarray(vis[i]).astype(np.float64), np.nan).astype(np.float32)
         wt = rec.astype(np.float32)
         if n:
-            pos_s, nrm_s, oid_s = geo_s
-            rec_s = receiver_mask(hi, scene.lights[i], pos_s.reshape(n, kk, 3), nrm_s.reshape(n, kk, 3), oid_s.reshape(n, kk))
-            v_n, w_n = block_visibility_at(vis_s[i], rec_s, oid_s, object_id[need], k)
-            v_ss[need], wt[need] = v_n, w_n
+            v_ss[need], wt[need] = blocks[i]
         extra[i].update(visibility_ss=v_ss, visibility_ss_weight=wt)
 
 

@@ -12,7 +12,9 @@ V*_ss (``extra["visibility_ss"]``, float32 (H, W))
     obtains them by rendering the same exact visibility (primary ray, then
     the hit's own shadow ray, ``ray_test`` or the transmittance through
     opacity maps) for a camera of K W x K H pixels with the same field of
-    view: its pixel centres are exactly those sub-pixel points. No random
+    view: its pixel centres are exactly those sub-pixel points
+    (:func:`traced_blocks` traces them and counts each pixel's K*K lanes
+    in Dr.Jit, so only two numbers a pixel come back). No random
     numbers are involved, so V*_ss is noise-free apart from the grid itself
     (a straight edge crossing a pixel is resolved to 1 / K of a pixel).
 
@@ -448,22 +450,130 @@ def adaptive_pixels(scene, lights, position, normal, object_id, vis, receivers, 
 
 def subsample_index(need: np.ndarray, k: int) -> np.ndarray:
     """Flat indices in the K W x K H camera of the sub-samples of the pixels ``need``: shape (n K K,), pixel-major, then row b, column a."""
-    h, w = need.shape
     j, i = np.nonzero(need)
+    return subsample_index_of(j, i, need.shape[1], k)
+
+
+#: Sub-samples traced in one kernel by :func:`traced_blocks` (bounds its memory: the 2048 x 2048 grid of K = 4 is 67 M).
+CHUNK_SUBSAMPLES = 1 << 22
+
+
+def subsample_index_of(rows: np.ndarray, cols: np.ndarray, w: int, k: int) -> np.ndarray:
+    """:func:`subsample_index` of the pixels (``rows``, ``cols``) of a W-wide image, in that order."""
     b = np.arange(k)
-    rows = (j[:, None] * k + b[None, :])[:, :, None]  # (n, k, 1)
-    cols = (i[:, None] * k + b[None, :])[:, None, :]  # (n, 1, k)
-    return (rows * (w * k) + cols).reshape(-1).astype(np.int64)
+    r = (np.asarray(rows)[:, None] * k + b[None, :])[:, :, None]
+    c = (np.asarray(cols)[:, None] * k + b[None, :])[:, None, :]
+    return (r * (w * k) + c).reshape(-1).astype(np.int64)
 
 
-def block_visibility_at(vis_s, receivers_s, object_s, object_centre, k: int):
-    """:func:`block_visibility` for the sub-samples of some pixels only: arrays (n, K*K) and (n,); returns (n,) each."""
+def traced_blocks(mi, scene, lights, origin, k: int, need: np.ndarray, object_centre: np.ndarray, *,
+                  chunk: int = CHUNK_SUBSAMPLES) -> dict:
+    """V*_ss and its weight for the pixels ``need`` from their K x K sub-samples, traced and counted in Dr.Jit.
+
+    The sub-samples are the rays of :func:`subsample_index` (the K W x K H
+    camera's pixel centres); each one's visible surface, object, V* (one
+    ``ray_test``, or the transmittance through opacity maps) and receiver
+    test (the contract's rule of :func:`texval.reference.render.receiver_mask`,
+    in float64 as there) are computed in one kernel, and the counting rule
+    of :func:`block_visibility` reduces each pixel's K*K lanes there
+    (``dr.block_sum``): only two numbers a pixel and light come back to
+    numpy, where the sub-samples' arrays did (about 2 s of numpy work on
+    the 4 x 4 grid of 512 x 512 pixels). ``llvm_ad_rgb`` only.
+
+    Parameters
+    ----------
+    mi : module
+    scene : Scene
+        The scene at its own resolution.
+    lights : list of int
+        Delta lights.
+    origin : ndarray, shape (3,)
+        Camera-relative origin, float64.
+    k : int
+    need : ndarray (H, W) bool
+        The pixels to trace.
+    object_centre : ndarray (H, W) int
+        The object seen at each pixel centre (-1: nothing).
+    chunk : int
+        Sub-samples a kernel.
+
+    Returns
+    -------
+    dict of int -> (ndarray (n,) float32, ndarray (n,) float32)
+        Per light, V*_ss (NaN where no sub-sample counts) and the weight,
+        for the n pixels of ``need`` in ``np.nonzero`` order.
+    """
+    import drjit as dr
+
+    from texval.reference.dr_rays import first_surface, transmittance
+    from texval.reference.mitsuba_kit import ObjectIds, built_scene, camera_sensor, opaque, pixel_rays, shadow_scene
+    from texval.reference.transparency import has_opacity, light_target
+
+    hi = supersampled_scene(scene, k)
     kk = k * k
-    vis_s, receivers_s, object_s = (np.asarray(a).reshape(-1, kk) for a in (vis_s, receivers_s, object_s))
-    oc = np.asarray(object_centre)[:, None]
-    use = receivers_s.astype(bool) & (object_s == oc) & (oc >= 0)
-    n = use.sum(axis=1)
-    s = np.where(use, vis_s.astype(np.float64), 0.0).sum(axis=1)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        v = np.where(n > 0, s / np.maximum(n, 1), np.nan)
-    return v.astype(np.float32), (n / float(kk)).astype(np.float32)
+    h, w = object_centre.shape
+    ms = built_scene(mi, hi, origin)
+    casters = shadow_scene(mi, hi, origin, ms)
+    sensor = camera_sensor(mi, hi, origin)
+    ids = ObjectIds(mi, ms)
+    lut = mi.Int32(ids.lut)
+    receiving = mi.Bool(np.append(hi.receiver_objects(), False))
+    opacity = has_opacity(scene)
+    f64 = mi.Float64
+    org = [dr.opaque(f64, float(v)) for v in np.asarray(origin, np.float64)]
+    rows, cols = np.nonzero(need)
+    centre_all = np.asarray(object_centre)[rows, cols].astype(np.int32)
+    out = {i: (np.empty(len(rows), np.float32), np.empty(len(rows), np.float32)) for i in lights}
+    per = max(1, chunk // kk)
+    for a in range(0, len(rows), per):
+        r, c = rows[a:a + per], cols[a:a + per]
+        ray = pixel_rays(mi, sensor, hi.camera.width, hi.camera.height, subsample_index_of(r, c, w, k))
+        si, _ = first_surface(mi, ms, ray, opacity=opacity)
+        valid = si.is_valid()
+        sid = dr.reinterpret_array(mi.UInt32, si.shape)
+        oid = dr.select(valid, dr.gather(mi.Int32, lut, dr.minimum(sid, len(ids.lut) - 1), valid), -1)
+        lane_pixel = dr.arange(mi.UInt32, len(r) * kk) // kk
+        centre = dr.gather(mi.Int32, mi.Int32(centre_all[a:a + per]), lane_pixel)
+        same = (oid == centre) & (centre >= 0)
+        rec = valid & dr.gather(mi.Bool, receiving, dr.select(oid >= 0, mi.UInt32(oid), len(hi.objects)), valid)
+        p = [f64(si.p[q]) + org[q] for q in range(3)]
+        nrm = [f64(si.n[q]) for q in range(3)]
+        outs = []
+        for i in lights:
+            lt = hi.lights[i]
+            m = _receiver_lanes(mi, lt, rec, p, nrm)
+            tgt = light_target(lt, origin)
+            kw = ({"direction": opaque(mi, mi.Vector3f, -np.asarray(lt.direction))} if tgt is None
+                  else {"target": opaque(mi, mi.Point3f, tgt)})
+            if lt.casts_shadows and casters is not None:
+                v = transmittance(mi, casters, si, valid, opacity=opacity, **kw)
+            else:
+                v = dr.select(valid, mi.Float(1.0), 0.0)
+            use = m & same
+            outs += [dr.block_sum(dr.select(use, mi.UInt32(1), 0), kk), dr.block_sum(dr.select(use, f64(v), 0.0), kk)]
+        dr.eval(*outs)
+        for q, i in enumerate(lights):
+            n = to_np(outs[2 * q], np.int64)
+            sm = to_np(outs[2 * q + 1], np.float64)
+            with np.errstate(invalid="ignore", divide="ignore"):
+                out[i][0][a:a + per] = np.where(n > 0, sm / np.maximum(n, 1), np.nan)
+            out[i][1][a:a + per] = n / float(kk)
+    return out
+
+
+def _receiver_lanes(mi, light, rec, p, nrm):
+    """The receiver rule of :func:`texval.reference.render.receiver_mask` on Dr.Jit lanes, float64 as there."""
+    import drjit as dr
+
+    f64 = mi.Float64
+    if light.type == "directional":
+        lv = [dr.opaque(f64, float(-x)) for x in np.asarray(light.direction, np.float64)]
+    else:
+        d = [dr.opaque(f64, float(x)) - pq for x, pq in zip(np.asarray(light.position, np.float64), p)]
+        dist = dr.sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2])
+        lv = [dq / dr.maximum(dist, 1e-300) for dq in d]
+    m = rec & (nrm[0] * lv[0] + nrm[1] * lv[1] + nrm[2] * lv[2] > 0.0)
+    if light.type == "spot":
+        ax = [dr.opaque(f64, float(x)) for x in np.asarray(light.axis, np.float64)]
+        m &= (-lv[0]) * ax[0] + (-lv[1]) * ax[1] + (-lv[2]) * ax[2] >= dr.opaque(f64, float(np.cos(np.radians(light.cutoff))))
+    return m
