@@ -263,3 +263,20 @@ def test_planar_mesh_on_library_shapes():
     sc = load_scene("spot_cube")
     kinds = {o.index: planar_mesh(o.mesh) for o in sc.objects}
     assert kinds == {0: True, 1: False, 2: False}  # the floor, the cube, the sphere
+
+
+@pytest.mark.parametrize("name", [n for n in _delta_scenes() if n in ("spot_cube", "fence", "stacked", "three_lights",
+                                                                        "outdoor", "point_ring", "thin_caster")])
+def test_caster_counts_in_one_kernel_equal_the_numpy_walk(mi, name, monkeypatch):
+    """The bit-mask count in a Dr.Jit loop against the layer-by-layer numpy walk that sorts each ray's hits."""
+    from texval.reference import supersample
+    from texval.reference.mitsuba_kit import pixel_rays
+
+    sc = _small(load_scene(name), 48)
+    lights = [i for i, lt in enumerate(sc.lights) if not is_area_light(lt) and lt.casts_shadows]
+    kernel = supersample.caster_counts(mi, sc, lights, sc.camera.position, pixel_rays)
+    monkeypatch.setattr(supersample, "MASK_OBJECTS", -1)
+    walk = supersample.caster_counts(mi, sc, lights, sc.camera.position, pixel_rays)
+    for i in lights:
+        np.testing.assert_array_equal(kernel[i], walk[i])
+    assert any(int(c.max()) >= 1 for c in kernel.values())

@@ -67,6 +67,9 @@ DEFAULT_SUPERSAMPLE = 4
 MAX_SUPERSAMPLE = 8
 #: Hits examined along one shadow ray when counting casters.
 MAX_CASTER_HITS = 32
+#: Scenes of at most this many objects count casters in one kernel (the objects hit are a 64-bit mask's bits);
+#: larger scenes walk the shadow rays from numpy.
+MASK_OBJECTS = 64
 
 
 def check_supersample(k) -> int:
@@ -159,6 +162,8 @@ def caster_counts(mi, scene, lights, origin, pixel_rays) -> dict:
     ms = built_scene(mi, scene, origin)
     shadow_scene = ms if len(casters) == len(scene.objects) else built_scene(mi, scene, origin, objects=casters)
     ids = ObjectIds(mi, shadow_scene)
+    if len(scene.objects) <= MASK_OBJECTS:
+        return _caster_counts_in_kernel(mi, scene, lights, origin, pixel_rays, ms, shadow_scene, ids, opacity)
     ray = pixel_rays(mi, camera_sensor(mi, scene, origin), w, h)
     if opacity:
         # the same visible surface as the reference's V* (first hit with opacity >= 0.5)
@@ -204,6 +209,58 @@ def caster_counts(mi, scene, lights, origin, pixel_rays) -> dict:
         flat = np.zeros(w * h, np.int32)
         flat[idx] = distinct
         out[i] = np.clip(flat, 0, 127).astype(np.int8).reshape(h, w)
+    return out
+
+
+def _caster_counts_in_kernel(mi, scene, lights, origin, pixel_rays, ms, shadow_scene, ids, opacity) -> dict:
+    """:func:`caster_counts` in one Dr.Jit kernel a light, for scenes of at most :data:`MASK_OBJECTS` objects.
+
+    The same walk (the visible surface, then up to :data:`MAX_CASTER_HITS`
+    hits along the shadow ray, each continued with Mitsuba's offset) in a
+    symbolic loop; the objects hit are the bits of a 64-bit mask and the
+    count is its population, where the numpy walk sorted each ray's hits.
+    """
+    import drjit as dr
+
+    from texval.reference.dr_rays import first_surface
+    from texval.reference.mitsuba_kit import camera_sensor, opaque
+    from texval.reference.transparency import light_target
+
+    cam = scene.camera
+    w, h = cam.width, cam.height
+    si, _ = first_surface(mi, ms, pixel_rays(mi, camera_sensor(mi, scene, origin), w, h), opacity=opacity)
+    valid = si.is_valid()
+    lut = mi.Int32(ids.lut)
+    out = {}
+    for i in lights:
+        tgt = light_target(scene.lights[i], origin)
+        tgt_mi = None if tgt is None else opaque(mi, mi.Point3f, tgt)
+        dir_mi = opaque(mi, mi.Vector3f, -np.asarray(scene.lights[i].direction)) if tgt is None else None
+
+        def spawn(x, d=None):
+            return x.spawn_ray_to(tgt_mi) if tgt_mi is not None else x.spawn_ray(dir_mi if d is None else d)
+
+        ray = spawn(si)
+        mask = mi.UInt64(0)
+        k = mi.UInt32(0)
+        act = mi.Bool(valid)
+
+        def cond(ray, mask, k, act):
+            return act
+
+        def body(ray, mask, k, act):
+            s2 = shadow_scene.ray_intersect(ray, act)
+            hit = act & s2.is_valid()
+            oid = dr.gather(mi.Int32, lut, dr.reinterpret_array(mi.UInt32, s2.shape), hit)
+            mask = dr.select(hit & (oid >= 0), mask | (mi.UInt64(1) << mi.UInt64(mi.UInt32(oid))), mask)
+            go = hit & (k + 1 < MAX_CASTER_HITS)
+            ray = dr.select(go, spawn(s2, ray.d), ray)
+            return ray, mask, k + 1, go
+
+        ray, mask, k, act = dr.while_loop((ray, mask, k, act), cond, body, labels=("ray", "mask", "k", "act"),
+                                          label="texval_caster_count")
+        count = dr.select(valid, dr.popcnt(mask), 0)
+        out[i] = np.clip(to_np(count, np.int64), 0, 127).astype(np.int8).reshape(h, w)
     return out
 
 
