@@ -6,7 +6,12 @@ bare Mitsuba (``llvm_ad_rgb``)
     One ``mi.load_dict`` of the scene (scene build), the pixel-centre rays
     (ray generation), ``ray_intersect`` plus one ``ray_test`` per light
     (traversal) and the hits' arrays to numpy (readback), for 1 ray a
-    pixel and for the K x K sub-pixel grid of V*_ss.
+    pixel and for the K x K sub-pixel grid of V*_ss. In a scene with
+    opacity maps the same rays walk the masks, in two symbolic loops of
+    plain Mitsuba calls: camera rays pass hits whose null transmission
+    exceeds 0.5, shadow rays multiply the null transmissions they pass
+    (one ``ray_test`` would treat a cut-out texel as solid: not the rays
+    the reference must trace).
 texval
     ``render_reference`` of the same scene: ``visibility`` (1 a pixel),
     ``supersample`` (V*_ss: adaptive and full grid) and ``caster_count``,
@@ -79,6 +84,7 @@ def _bare(mi, sc, k):
     ms = mi.load_dict(to_mitsuba_dict(mi, sc, origin, lights=False, sensor=False))
     out["build"] = _ms(t0)
     lights = [lt for lt in sc.lights if not is_area_light(lt) and lt.casts_shadows]
+    masks = any(sc.material_of(o).opacity is not None for o in sc.objects)
     for tag, kk in (("1", 1), ("grid", k)):
         cam = sc.camera
         w, h = cam.width * kk, cam.height * kk
@@ -92,15 +98,18 @@ def _bare(mi, sc, k):
         dr.eval(ray)
         out[f"raygen_{tag}"] = _ms(t0)
         t0 = time.perf_counter()
-        si = ms.ray_intersect(ray)
-        valid = si.is_valid()
-        occ = []
-        for lt in lights:
-            if lt.type == "directional":
-                sr = si.spawn_ray(mi.Vector3f(*[float(x) for x in -lt.direction]))
-            else:
-                sr = si.spawn_ray_to(mi.Point3f(*[float(x) for x in lt.position - origin]))
-            occ.append(ms.ray_test(sr, valid))
+        if masks:
+            si, valid, occ = _bare_walk(mi, ms, ray, lights, origin)
+        else:
+            si = ms.ray_intersect(ray)
+            valid = si.is_valid()
+            occ = []
+            for lt in lights:
+                if lt.type == "directional":
+                    sr = si.spawn_ray(mi.Vector3f(*[float(x) for x in -lt.direction]))
+                else:
+                    sr = si.spawn_ray_to(mi.Point3f(*[float(x) for x in lt.position - origin]))
+                occ.append(ms.ray_test(sr, valid))
         dr.eval(si.p, si.n, valid, *occ)
         out[f"traverse_{tag}"] = _ms(t0)
         t0 = time.perf_counter()
@@ -110,6 +119,48 @@ def _bare(mi, sc, k):
         out[f"readback_{tag}"] = _ms(t0)
         out[f"total_{tag}"] = out[f"raygen_{tag}"] + out[f"traverse_{tag}"] + out[f"readback_{tag}"]
     return out
+
+
+def _bare_walk(mi, ms, ray, lights, origin, max_layers=16):
+    """The same rays through opacity maps, in plain Mitsuba: each camera ray passes hits of null transmission
+    above 0.5 (at most ``max_layers``), then each shadow ray multiplies the null transmissions it passes (T)."""
+    import drjit as dr
+
+    flags = mi.RayFlags.Minimal | mi.RayFlags.UV
+
+    def null_t(si, a):
+        return dr.select(a, si.bsdf().eval_null_transmission(si, a)[0], 0.0)
+
+    def surface(ray, k, act):
+        si = ms.ray_intersect(ray, flags, False, act)
+        hit = act & si.is_valid()
+        go = hit & (null_t(si, hit) > 0.5) & (k + 1 < max_layers)
+        nxt = si.spawn_ray(ray.d)
+        nxt.maxt = dr.maximum(ray.maxt - si.t, 0.0)
+        return dr.select(go, nxt, ray), k + 1, go
+
+    ray, _, _ = dr.while_loop((ray, mi.UInt32(0), mi.Bool(True)), lambda r, k, a: a, surface)
+    si = ms.ray_intersect(ray)
+    valid = si.is_valid()
+    Ts = []
+    for lt in lights:
+        if lt.type == "directional":
+            d = mi.Vector3f(*[float(x) for x in -lt.direction])
+            spawn = lambda x, d=d: x.spawn_ray(d)  # noqa: E731
+        else:
+            p = mi.Point3f(*[float(x) for x in lt.position - origin])
+            spawn = lambda x, p=p: x.spawn_ray_to(p)  # noqa: E731
+
+        def shadow(r, T, k, act, spawn=spawn):
+            s2 = ms.ray_intersect(r, flags, False, act)
+            hit = act & s2.is_valid()
+            T = dr.select(hit, T * null_t(s2, hit), T)
+            go = hit & (T > 0.0) & (k + 1 < max_layers)
+            return dr.select(go, spawn(s2), r), T, k + 1, go
+
+        _, T, _, _ = dr.while_loop((spawn(si), mi.Float(1.0), mi.UInt32(0), mi.Bool(valid)), lambda r, T, k, a: a, shadow)
+        Ts.append(dr.select(valid, T, 0.0))
+    return si, valid, Ts
 
 
 def _texval(sc, k):
