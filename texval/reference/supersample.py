@@ -305,13 +305,16 @@ def _dilate(m: np.ndarray, n: int) -> np.ndarray:
     return m
 
 
-def planar_mesh(mesh) -> bool:
-    """Whether every vertex of ``mesh`` lies on one plane (such an object cannot shadow or hide itself)."""
+def planar_mesh(mesh, extremes=None) -> bool:
+    """Whether every vertex of ``mesh`` lies on one plane (such an object cannot shadow or hide itself).
+
+    ``extremes`` is :func:`vertex_extremes` of the mesh's vertices, when the caller has it.
+    """
     v = np.asarray(mesh.vertices, np.float64)
     f = np.asarray(mesh.faces)
     if len(f) == 0:
         return True
-    if _surely_not_planar(v):
+    if _surely_not_planar(v, vertex_extremes(v) if extremes is None else extremes):
         return False
     a, b, c = v[f[:, 0]], v[f[:, 1]], v[f[:, 2]]
     cr = np.cross(b - a, c - a)
@@ -321,7 +324,23 @@ def planar_mesh(mesh) -> bool:
     return bool(np.abs((v - a[k]) @ n).max() <= 1e-9 * max(ext, 1.0))
 
 
-def _surely_not_planar(v: np.ndarray) -> bool:
+def vertex_extremes(v: np.ndarray):
+    """``(lo, hi, i_lo, i_hi)``: the box corners of vertices ``v`` (N, 3) and the vertex indices that reach them.
+
+    From ``argmin``/``argmax``, which take about an eighth of the time of
+    numpy's NaN-propagating ``min``/``max`` along an axis (vertices are
+    finite: the scene model checks them); empty ``v`` gives empty indices
+    and a unit box.
+    """
+    v = np.asarray(v, np.float64)
+    if len(v) == 0:
+        return np.zeros(3), np.ones(3), np.zeros(0, np.int64), np.zeros(0, np.int64)
+    i_lo, i_hi = v.argmin(axis=0), v.argmax(axis=0)
+    cols = np.arange(3)
+    return v[i_lo, cols], v[i_hi, cols], i_lo, i_hi
+
+
+def _surely_not_planar(v: np.ndarray, extremes) -> bool:
     """True only where :func:`planar_mesh`'s full test must answer False, from the 6 extreme vertices alone.
 
     If every vertex lies within ``tol`` of one plane (what the full test
@@ -337,8 +356,9 @@ def _surely_not_planar(v: np.ndarray) -> bool:
     """
     if len(v) < 4:
         return False
-    ext = float(np.ptp(v, axis=0).max())
-    pts = v[np.unique(np.concatenate([v.argmin(axis=0), v.argmax(axis=0)]))]
+    lo, hi, i_lo, i_hi = extremes
+    ext = float((hi - lo).max())
+    pts = v[np.unique(np.concatenate([i_lo, i_hi]))]
     if len(pts) < 4:
         return False
     tol = 1e-9 * max(ext, 1.0) + 1e-13 * ext  # the full test's tolerance, plus its rounding
@@ -447,9 +467,9 @@ def adaptive_pixels(scene, lights, position, normal, object_id, vis, receivers, 
     for i in lights:
         need |= _not_uniform(np.asarray(vis[i])) | _not_uniform(np.asarray(receivers[i]))
     objs = scene.objects
-    boxes = [(np.asarray(o.mesh.vertices, np.float64).min(axis=0), np.asarray(o.mesh.vertices, np.float64).max(axis=0))
-             for o in objs]
-    planar = [planar_mesh(o.mesh) for o in objs]
+    extremes = [vertex_extremes(o.mesh.vertices) for o in objs]
+    boxes = [(e[0], e[1]) for e in extremes]
+    planar = [planar_mesh(o.mesh, e) for o, e in zip(objs, extremes)]
     # footprint radius: the largest distance to the neighbours' surface points
     p0 = [np.where(valid, position[..., c], 0.0) for c in range(3)]
     pads = [_edge_pad(c) for c in p0]
