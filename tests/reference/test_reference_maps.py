@@ -91,7 +91,7 @@ def test_no_opacity_path_unchanged(mi):
     from texval.reference import render_reference
     from texval.reference.mitsuba_kit import pixel_rays as _pixel_rays
     from texval.reference.render import _llvm_visibility
-    from texval.reference.transparency import llvm_visibility_transparent
+    from texval.reference.masked_visibility import llvm_visibility_transparent
 
     sc = _small(load_scene("lightmap_room"), 96)
     fr = render_reference(sc, shaded=False)

@@ -91,7 +91,8 @@ from texval.reference.supersample import (
     supersampled_scene,
     traced_blocks,
 )
-from texval.reference.transparency import has_opacity, llvm_visibility_transparent
+from texval.reference.masked_visibility import llvm_visibility_transparent
+from texval.reference.transparency import has_opacity
 from texval.reference.variants import mitsuba, versions
 from texval.results import Frame, LightFrame
 from texval.scenes.model import Scene
@@ -554,7 +555,7 @@ def _llvm_visibility(mi, scene: Scene, lights, origin, index=None):
     """Coverage and V* (llvm): ``(geo, vis, t_ms, extra)``.
 
     Scenes with opacity maps go through
-    :func:`texval.reference.transparency.llvm_visibility_transparent`
+    :func:`texval.reference.masked_visibility.llvm_visibility_transparent`
     (real BSDFs, rays continued through the mask's null transmission,
     V* = T in [0, 1], ``extra[i]["cutout_shadowed"]``); other scenes take
     the ``ray_test`` path below unchanged, with ``extra`` empty. Both trace

@@ -59,6 +59,7 @@ import itertools
 import numpy as np
 
 from texval.reference.mitsuba_kit import to_np
+from texval.scenes.geometry import vertex_extremes
 
 #: Default K of the K x K sub-pixel grid (``--reference-supersample``).
 DEFAULT_SUPERSAMPLE = 4
@@ -217,8 +218,13 @@ def _caster_counts_in_kernel(mi, scene, lights, origin, pixel_rays, ms, shadow_s
 
     The same walk (the visible surface, then up to :data:`MAX_CASTER_HITS`
     hits along the shadow ray, each continued with Mitsuba's offset) in a
-    symbolic loop; the objects hit are the bits of a 64-bit mask and the
+    Dr.Jit loop; the objects hit are the bits of a 64-bit mask and the
     count is its population, where the numpy walk sorted each ray's hits.
+    The loop is evaluated (a kernel an iteration): a symbolic loop was twice
+    as fast, but its shape calls hold the offset of the scene's shapes in
+    Mitsuba's registry, so every new build of a scene (a moved light)
+    compiled it again (on spot_cube at 512: 40 ms symbolic, 80 ms
+    evaluated, 160 ms for the numpy walk).
     """
     import drjit as dr
 
@@ -258,7 +264,7 @@ def _caster_counts_in_kernel(mi, scene, lights, origin, pixel_rays, ms, shadow_s
             return ray, mask, k + 1, go
 
         ray, mask, k, act = dr.while_loop((ray, mask, k, act), cond, body, labels=("ray", "mask", "k", "act"),
-                                          label="texval_caster_count")
+                                          label="texval_caster_count", mode="evaluated")
         count = dr.select(valid, dr.popcnt(mask), 0)
         out[i] = np.clip(to_np(count, np.int64), 0, 127).astype(np.int8).reshape(h, w)
     return out
@@ -308,7 +314,7 @@ def _dilate(m: np.ndarray, n: int) -> np.ndarray:
 def planar_mesh(mesh, extremes=None) -> bool:
     """Whether every vertex of ``mesh`` lies on one plane (such an object cannot shadow or hide itself).
 
-    ``extremes`` is :func:`vertex_extremes` of the mesh's vertices, when the caller has it.
+    ``extremes`` is :func:`texval.scenes.geometry.vertex_extremes` of the mesh's vertices, when the caller has it.
     """
     v = np.asarray(mesh.vertices, np.float64)
     f = np.asarray(mesh.faces)
@@ -322,22 +328,6 @@ def planar_mesh(mesh, extremes=None) -> bool:
     n = cr[k] / max(np.linalg.norm(cr[k]), 1e-300)
     ext = float(np.ptp(v, axis=0).max()) if len(v) else 0.0
     return bool(np.abs((v - a[k]) @ n).max() <= 1e-9 * max(ext, 1.0))
-
-
-def vertex_extremes(v: np.ndarray):
-    """``(lo, hi, i_lo, i_hi)``: the box corners of vertices ``v`` (N, 3) and the vertex indices that reach them.
-
-    From ``argmin``/``argmax``, which take about an eighth of the time of
-    numpy's NaN-propagating ``min``/``max`` along an axis (vertices are
-    finite: the scene model checks them); empty ``v`` gives empty indices
-    and a unit box.
-    """
-    v = np.asarray(v, np.float64)
-    if len(v) == 0:
-        return np.zeros(3), np.ones(3), np.zeros(0, np.int64), np.zeros(0, np.int64)
-    i_lo, i_hi = v.argmin(axis=0), v.argmax(axis=0)
-    cols = np.arange(3)
-    return v[i_lo, cols], v[i_hi, cols], i_lo, i_hi
 
 
 def _surely_not_planar(v: np.ndarray, extremes) -> bool:
@@ -552,8 +542,8 @@ def traced_blocks(mi, scene, lights, origin, k: int, need: np.ndarray, object_ce
     ``ray_test``, or the transmittance through opacity maps) and receiver
     test (the contract's rule of :func:`texval.reference.render.receiver_mask`,
     in float64 as there) are computed in one kernel, and the counting rule
-    of :func:`block_visibility` reduces each pixel's K*K lanes there
-    (``dr.block_sum``): only two numbers a pixel and light come back to
+    of :func:`block_visibility` reduces each pixel's K*K lanes in a second
+    (:func:`_pixel_sums`): only two numbers a pixel and light come back to
     numpy, where the sub-samples' arrays did (about 2 s of numpy work on
     the 4 x 4 grid of 512 x 512 pixels). ``llvm_ad_rgb`` only.
 
@@ -608,26 +598,37 @@ def traced_blocks(mi, scene, lights, origin, k: int, need: np.ndarray, object_ce
         si, _ = first_surface(mi, ms, ray, opacity=opacity)
         valid = si.is_valid()
         sid = dr.reinterpret_array(mi.UInt32, si.shape)
-        oid = dr.select(valid, dr.gather(mi.Int32, lut, dr.minimum(sid, len(ids.lut) - 1), valid), -1)
-        lane_pixel = dr.arange(mi.UInt32, len(r) * kk) // kk
-        centre = dr.gather(mi.Int32, mi.Int32(centre_all[a:a + per]), lane_pixel)
-        same = (oid == centre) & (centre >= 0)
-        rec = valid & dr.gather(mi.Bool, receiving, dr.select(oid >= 0, mi.UInt32(oid), len(hi.objects)), valid)
-        p = [f64(si.p[q]) + org[q] for q in range(3)]
-        nrm = [f64(si.n[q]) for q in range(3)]
-        outs = []
+        vis = []
         for i in lights:
             lt = hi.lights[i]
-            m = _receiver_lanes(mi, lt, rec, p, nrm)
             tgt = light_target(lt, origin)
             kw = ({"direction": opaque(mi, mi.Vector3f, -np.asarray(lt.direction))} if tgt is None
                   else {"target": opaque(mi, mi.Point3f, tgt)})
             if lt.casts_shadows and casters is not None:
-                v = transmittance(mi, casters, si, valid, opacity=opacity, **kw)
+                vis.append(transmittance(mi, casters, si, valid, opacity=opacity, **kw))
             else:
-                v = dr.select(valid, mi.Float(1.0), 0.0)
-            use = m & same
-            outs += [dr.block_sum(dr.select(use, mi.UInt32(1), 0), kk), dr.block_sum(dr.select(use, f64(v), 0.0), kk)]
+                vis.append(dr.select(valid, mi.Float(1.0), 0.0))
+        # the ray-tracing kernel's outputs are the hits' own arrays (its code then depends on the scene's shapes
+        # only, not on how they are used); the receiver rule and the counting run on them in kernels of their own
+        pos, nrm32 = mi.Point3f(si.p), mi.Vector3f(si.n)
+        dr.eval(valid, sid, pos, nrm32, *vis)
+        # table sizes enter opaque: the registry ids of another build of the scene must not make another kernel
+        oid = dr.select(valid, dr.gather(mi.Int32, lut, dr.minimum(sid, dr.opaque(mi.UInt32, len(ids.lut) - 1)), valid), -1)
+        lane_pixel = dr.arange(mi.UInt32, len(r) * kk) // kk
+        centre = dr.gather(mi.Int32, mi.Int32(centre_all[a:a + per]), lane_pixel)
+        same = (oid == centre) & (centre >= 0)
+        rec = valid & dr.gather(mi.Bool, receiving, dr.select(oid >= 0, mi.UInt32(oid), dr.opaque(mi.UInt32, len(hi.objects))),
+                                valid)
+        p = [f64(pos[q]) + org[q] for q in range(3)]
+        nrm = [f64(nrm32[q]) for q in range(3)]
+        lanes = []
+        for i, v in zip(lights, vis):
+            m = _receiver_lanes(mi, hi.lights[i], rec, p, nrm)
+            lanes += [dr.select(m & same, v, -1.0)]  # -1: the sub-sample does not count
+        dr.eval(*lanes)
+        outs = []
+        for x in lanes:
+            outs += _pixel_sums(mi, x, kk)
         dr.eval(*outs)
         for q, i in enumerate(lights):
             n = to_np(outs[2 * q], np.int64)
@@ -636,6 +637,29 @@ def traced_blocks(mi, scene, lights, origin, k: int, need: np.ndarray, object_ce
                 out[i][0][a:a + per] = np.where(n > 0, sm / np.maximum(n, 1), np.nan)
             out[i][1][a:a + per] = n / float(kk)
     return out
+
+
+def _pixel_sums(mi, x, kk: int):
+    """Per pixel of ``kk`` consecutive lanes of ``x`` (-1 where a lane does not count): the count and the float64 sum.
+
+    The lanes are read by ``kk`` gathers in a fixed order, so the sums are
+    the same on every run (atomic scatter-adds are not ordered), and the
+    kernel is the same for every number of pixels (``dr.block_sum``
+    compiled again whenever it changed, as it does with each light's
+    adaptive set).
+    """
+    import drjit as dr
+
+    n = dr.width(x) // kk
+    base = dr.arange(mi.UInt32, n) * kk
+    count = mi.UInt32(0)
+    total = mi.Float64(0.0)
+    for j in range(kk):
+        v = dr.gather(mi.Float, x, base + j)
+        use = v >= 0.0
+        count += dr.select(use, mi.UInt32(1), 0)
+        total += dr.select(use, mi.Float64(v), 0.0)
+    return [count, total]
 
 
 def _receiver_lanes(mi, light, rec, p, nrm):

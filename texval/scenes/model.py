@@ -19,6 +19,8 @@ from typing import Union
 
 import numpy as np
 
+from texval.scenes.geometry import meshes_box
+
 
 def _ro(a, dtype=np.float64) -> np.ndarray:
     arr = np.array(a, dtype=dtype, copy=True)
@@ -412,8 +414,7 @@ class Scene:
     @property
     def bounds(self) -> np.ndarray:
         """Axis-aligned bounds of all geometry, shape (2, 3): ``[min, max]``."""
-        v = np.concatenate([o.mesh.vertices for o in self.objects], axis=0)
-        return np.stack([v.min(axis=0), v.max(axis=0)])
+        return meshes_box([o.mesh.vertices for o in self.objects])
 
     def material_of(self, obj: SceneObject) -> Material:
         return self.materials[obj.material]

@@ -42,7 +42,7 @@ from pathlib import Path
 
 import numpy as np
 
-from texval.scenes.geometry import fit_near_far, object_to_world, transform_geometry, unweld
+from texval.scenes.geometry import fit_near_far, meshes_box, object_to_world, transform_geometry, unweld
 from texval.scenes.images import read_texture
 from texval.scenes.meshes import MESH_SUFFIXES, load_mesh_file
 from texval.scenes.model import (
@@ -394,8 +394,7 @@ class TomlReader(Checker):
     def fitted_camera(self, cam, objects) -> Camera:
         """The camera, ``near``/``far`` fitted to the objects where the file leaves them out."""
         # the bounds of each object, then of those (the same extremes, without concatenating every vertex)
-        vs = [ob.mesh.vertices for ob in objects if len(ob.mesh.vertices)]
-        bounds = np.stack([np.min([v.min(axis=0) for v in vs], axis=0), np.max([v.max(axis=0) for v in vs], axis=0)])
+        bounds = meshes_box([ob.mesh.vertices for ob in objects])
         fwd = (cam["look_at"] - cam["position"]) / np.linalg.norm(cam["look_at"] - cam["position"])
         near, far = fit_near_far(bounds, cam["position"], fwd, cam["near"], cam["far"])
         if not near < far:
