@@ -874,3 +874,10 @@ BABYLON_CASCADE_TEXEL_RATIO_MIN = 3.0
 #: Babylon's PCSS on spot_cube's spot light with Babylon's default frustum (48 x 48 view, 512 texels): measured leak
 #: 0.067 (PCF 0.156); with the fitted frustum its shadows fade to V > 0.45 everywhere, a leak of about 1.
 BABYLON_PCSS_DEFAULT_FRUSTUM_LEAK_MAX = 0.3
+
+# -- image-based lighting of lit surroundings ---------------------------------------
+#: (tests/reference/test_lit_surroundings.py) z of the difference between the image means of the lit-surroundings
+#: reference and a second method (Mitsuba's path(3) - path(2), or direct without lights), each mean over 2304 pixels
+#: of independent estimates: |z| beyond this is a bias, not noise (about 6e-7 two-sided for a normal z; the
+#: variances are estimated with 7 degrees of freedom per pixel, which summed over the pixels is nearly exact).
+LIT_SURROUNDINGS_MEAN_Z = 5.0

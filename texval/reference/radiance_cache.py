@@ -20,8 +20,8 @@ from texval.reference.cache import CorruptEntry, cache_root, cached_entry, read_
 RADIANCE_CACHE_FORMAT = 1
 
 
-def _path(scene, spp_per_pass: int, passes: int, seed0: int) -> Path:
-    settings = {"kind": "radiance", "format": RADIANCE_CACHE_FORMAT, "spp_per_pass": int(spp_per_pass), "passes": int(passes), "seed0": int(seed0)}
+def _path(scene, spp_per_pass: int, passes: int, seed0: int, kind: str = "radiance") -> Path:
+    settings = {"kind": kind, "format": RADIANCE_CACHE_FORMAT, "spp_per_pass": int(spp_per_pass), "passes": int(passes), "seed0": int(seed0)}
     return cache_root() / "radiance" / f"{reference_key(scene, settings)}.npz"
 
 
@@ -65,3 +65,16 @@ def cached_radiance(scene, *, spp_per_pass: int, passes: int, seed0: int = 0, us
     path = _path(scene, spp_per_pass, passes, seed0)
     return cached_entry(path, _load, lambda: render_radiance(scene, spp_per_pass=spp_per_pass, passes=passes, seed0=seed0),
                         _save, "radiance")
+
+
+def cached_lit_surroundings(scene, *, spp_per_pass: int, passes: int, seed0: int = 0, use_cache: bool = True):
+    """The lit-surroundings reference of ``scene`` (:func:`texval.reference.lit_surroundings.render_lit_surroundings`),
+    from the cache when possible; returns ``(reference, hit)`` as :func:`cached_radiance`."""
+    from texval.reference.lit_surroundings import render_lit_surroundings
+
+    def render():
+        return render_lit_surroundings(scene, spp_per_pass=spp_per_pass, passes=passes, seed0=seed0)
+
+    if not use_cache:
+        return render(), False
+    return cached_entry(_path(scene, spp_per_pass, passes, seed0, "lit_surroundings"), _load, render, _save, "radiance")
