@@ -881,3 +881,12 @@ BABYLON_PCSS_DEFAULT_FRUSTUM_LEAK_MAX = 0.3
 #: of independent estimates: |z| beyond this is a bias, not noise (about 6e-7 two-sided for a normal z; the
 #: variances are estimated with 7 degrees of freedom per pixel, which summed over the pixels is nearly exact).
 LIT_SURROUNDINGS_MEAN_Z = 5.0
+#: (tests/techniques/ibl/test_ibl_lit.py) a sphere of radius 0.15 at the centre of a 4 m room of diffuse walls lit by
+#: a point light: the ball's mean lobe radiance over the lit capture against its mean lit-surroundings reference
+#: (measured 2.5 % low: parallax of radius / wall distance = 0.075 and the 64-texel capture); a capture without its
+#: lights loses most of the radiance, a reference with the ball's own direct light gains more than its whole value.
+IBL_LIT_MEAN_REL = 0.05
+#: ... the capture_error is the reference's noise at 256 spp (measured 1.1 x reference_noise): at most this factor ...
+IBL_LIT_NOISE_FACTOR = 1.6
+#: ... and few pixels differ significantly (measured 0.024: the parallax at the brightest wall patch).
+IBL_LIT_SIGNIFICANT_MAX = 0.08

@@ -297,20 +297,25 @@ def eroded(mask: np.ndarray, erode: int = ERODE_PX) -> np.ndarray:
     return mask
 
 
-def choose_reference(scene, tests: dict, fixed_spp, say, use_cache):
-    """The radiance reference at the spp rule of the module docstring."""
+def choose_reference(scene, tests: dict, fixed_spp, say, use_cache, cached=None):
+    """The radiance reference at the spp rule of the module docstring.
+
+    ``cached`` renders it (``(scene, spp_per_pass=, passes=, use_cache=) -> (reference, hit)``; default
+    :func:`texval.reference.radiance_cache.cached_radiance`).
+    """
     from texval.compare.images import mae
     from texval.compare.noise import noise_level
     from texval.reference.radiance_cache import cached_radiance
 
+    render = cached or cached_radiance
     if fixed_spp is not None:
         check_spp(fixed_spp)
-        ref, hit = cached_radiance(scene, spp_per_pass=fixed_spp // PASSES, passes=PASSES, use_cache=use_cache)
+        ref, hit = render(scene, spp_per_pass=fixed_spp // PASSES, passes=PASSES, use_cache=use_cache)
         say(f"radiance reference: {ref.spp} spp ({ref.integrator}, {'cache' if hit else f'{ref.timing_ms / 1e3:.1f} s'})")
         return ref
     spp_pass = START_SPP_PER_PASS
     while True:
-        ref, hit = cached_radiance(scene, spp_per_pass=spp_pass, passes=PASSES, use_cache=use_cache)
+        ref, hit = render(scene, spp_per_pass=spp_pass, passes=PASSES, use_cache=use_cache)
         worst, settled = 0.0, True
         for img, mask in tests.values():
             if not mask.any():
@@ -366,13 +371,18 @@ class Shared:
 
     Techniques :meth:`register` their test images (image, scored mask) in
     their ``prepare``; :meth:`reference` then chooses the spp over all of
-    them (:func:`choose_reference`) on its first call.
+    them (:func:`choose_reference`) on its first call. ``cached`` and
+    ``stem`` make another reference by the same rule (image-based
+    lighting's in lit scenes): its renderer (:func:`choose_reference`) and
+    the stem of its files and timing key.
     """
 
-    def __init__(self, session):
+    def __init__(self, session, *, cached=None, stem: str = "radiance_reference"):
         self.session = session
         self.tests: dict = {}
         self._ref = None
+        self.cached = cached
+        self.stem = stem
 
     def register(self, technique: str, image, mask) -> None:
         self.tests[technique] = (image, mask)
@@ -381,11 +391,11 @@ class Shared:
         if self._ref is None:
             s = self.session
             fixed = s.config(RadianceConfig).reference_spp
-            self._ref = choose_reference(s.scene, self.tests, fixed, s.say, s.use_cache)
+            self._ref = choose_reference(s.scene, self.tests, fixed, s.say, s.use_cache, self.cached)
         return self._ref
 
     def timing(self) -> dict:
-        return {"radiance_reference": round(float(self.reference().timing_ms), 3)}
+        return {self.stem: round(float(self.reference().timing_ms), 3)}
 
     def write_reference(self, out: Path, scene, result: dict) -> list[Path]:
         """The reference's mean and variance (EXR) and its preview, in ``out`` (every technique may call it: same files)."""
@@ -395,9 +405,9 @@ class Shared:
         ex = exposure(ref.mean, float64=True)
         attrs = {"scene": scene.name, "versions": result["versions"], "settings": result["settings"]}
         return [
-            write_exr(out / "radiance_reference.exr", ref.mean, {**attrs, "image": f"reference radiance, {ref.integrator}, {ref.spp} spp"}),
-            write_exr(out / "radiance_reference_var.exr", ref.var_of_mean, {**attrs, "image": "variance of the reference mean"}),
-            write_png(out / "radiance_reference.png", preview(ref.mean, exposure=ex)),
+            write_exr(out / f"{self.stem}.exr", ref.mean, {**attrs, "image": f"reference radiance, {ref.integrator}, {ref.spp} spp"}),
+            write_exr(out / f"{self.stem}_var.exr", ref.var_of_mean, {**attrs, "image": "variance of the reference mean"}),
+            write_png(out / f"{self.stem}.png", preview(ref.mean, exposure=ex)),
         ]
 
 

@@ -163,10 +163,12 @@ material = "ball"
     assert TECHNIQUE.applies(S(tiny("yes", emissive, glossy)))
     assert not TECHNIQUE.applies(S(tiny("mirror", emissive, 'type = "mirror"')))  # no receiver
     assert not TECHNIQUE.applies(S(tiny("dark", 'type = "diffuse"\nalbedo = [0.5, 0.5, 0.5]', glossy)))  # no emitter
+    # lit surroundings are measured on moderngl (tests/techniques/ibl/test_ibl_lit.py), not on three.js's peer
     lit = room(tmp_path, name="l", extra='[[lights]]\ntype = "point"\nposition = [0.0, 1.0, 1.0]\nintensity = [1.0, 1.0, 1.0]\n')
-    assert "light" in TECHNIQUE.unsupported_reason(S(lit))
-    res = strict(run(lit))
-    assert res["ibl"] and all(e["status"] == "unsupported" and e["reason"] for e in res["ibl"])
+    assert TECHNIQUE.unsupported_reason(S(lit)) is None
+    three = S(lit)
+    three.backend = "threejs"
+    assert "emission only" in TECHNIQUE.unsupported_reason(three)
 
 
 def test_lobe_mode_grades_the_lobe(tmp_path):

@@ -10,7 +10,8 @@ directional albedo), the exact lobe integral over the capture
 :mod:`.evaluate`. They are graded against the session's shared radiance
 reference (Mitsuba's ``direct`` integrator: with emissive surfaces as the
 only light, exactly the receivers' radiance from their surroundings, noise
-aware, its spp chosen as for the radiance techniques, :mod:`texval.techniques.radiance`),
+aware, its spp chosen as for the radiance techniques, :mod:`texval.techniques.radiance`;
+in lit scenes the reference of lit surroundings below, its spp chosen by the same rule),
 and the error is split into parts: :mod:`.metrics`. ``--ibl-filtered on``
 reads the prefiltering's samples from box-filtered mips of the capture
 (filtered importance sampling, :func:`texval.techniques.ibl.cube.prefilter_dirs`).
@@ -18,16 +19,25 @@ reads the prefiltering's samples from box-filtered mips of the capture
 receiver and writes ``ibl.csv`` and ``ibl_nv.csv`` (:mod:`.sweep`,
 schemas in :mod:`.rows`, report section in :mod:`.report`).
 
-Where the line is drawn: scenes with point, spot, directional or area
-lights have their receivers ``unsupported`` (the direct light of those
-lights is the shading techniques'; lit surroundings are not measured yet),
-and so do ``--reflection sphere`` (a sphere map is made for mirrors, not
-prefiltered), texture-mapped receivers, scenes with opacity maps and
-backends other than moderngl and three.js. With ``--backend threejs`` the
-receivers of specular weight 1 are drawn by three.js's ``PMREMGenerator``
-and ``MeshStandardMaterial`` at metalness 1 (the others ``unsupported``),
-graded beside texval's own images of its own capture:
-:func:`texval.techniques.ibl.metrics.three_entry`.
+Where the line is drawn: the direct light of the scene's lights on a
+receiver is the shading techniques' (``specular_map`` grades it);
+image-based lighting grades what the receiver gets from its surroundings.
+In a scene with point, spot or directional lights the capture draws the
+surroundings lit by them with their shadow maps (as the lit mirror room's
+capture), glossy surfaces shaded toward the capture point, and the
+reference is :mod:`texval.reference.lit_surroundings`: one bounce, the
+emissive surfaces plus the surfaces the lights light directly, without the
+receiver's own direct light (entries add ``reference_integrator`` and
+``reference_note``). Scenes with area lights have their receivers
+``unsupported`` (the capture does not light the surroundings with area
+lights), and so do lit scenes on backends other than moderngl (their
+captures hold the emission only), ``--reflection sphere`` (a sphere map is
+made for mirrors, not prefiltered), texture-mapped receivers, scenes with
+opacity maps and backends other than moderngl and three.js. With
+``--backend threejs`` the receivers of specular weight 1 are drawn by
+three.js's ``PMREMGenerator`` and ``MeshStandardMaterial`` at metalness 1
+(the others ``unsupported``), graded beside texval's own images of its own
+capture: :func:`texval.techniques.ibl.metrics.three_entry`.
 """
 
 from __future__ import annotations
@@ -76,19 +86,10 @@ class ImageBasedLighting(TechniqueBase):
                 check_capture_in_box(c, box, probe_given=rcfg.probe is not None, mirror=k)
 
     def unsupported_reason(self, session) -> str | None:
-        from texval.reference.transparency import has_opacity
-
-        scene = session.scene
         sup = session.entry().check(self.requires(method=session.config(ReflectionConfig).method))
         if not sup:
             return sup.reason
-        if scene.lights:
-            return (f"scene {scene.name!r} has {len(scene.lights)} light(s): image-based lighting is measured on receivers "
-                    "lit by emissive surroundings only (the lights' direct light belongs to the shading techniques, and lit "
-                    "surroundings are not measured yet)")
-        if has_opacity(scene):
-            return f"scene {scene.name!r} has opacity maps, which the probe capture does not apply"
-        return None
+        return scene_reason(session.scene, session.backend)
 
     def unsupported_entries(self, session, reason: str) -> list:
         from texval.techniques.ibl.evaluate import receivers
@@ -100,12 +101,10 @@ class ImageBasedLighting(TechniqueBase):
     def prepare(self, session) -> None:
         if self.unsupported_reason(session) is not None:
             return
-        from texval.techniques.radiance import shared
-
         items = self._images(session)
         three = self._three(session) if session.backend == "threejs" else {}
         ref = session.reference(shaded=False)
-        sh = shared(session)
+        sh = reference_shared(session)
         for k, imgs in items.items():
             if imgs is None or isinstance(three.get(k), str):
                 continue
@@ -158,7 +157,10 @@ class ImageBasedLighting(TechniqueBase):
             scene = session.scene
             icfg, rcfg = session.config(IblConfig), session.config(ReflectionConfig)
             r = ReflectionRenderer(session.gl())
+            maps = ()
             try:
+                if scene.lights:  # the capture's surroundings lit with their shadow maps, as the lit mirror room's
+                    maps = r.shadow_maps(scene, session.raster_settings("moderngl"))[1]
                 gpos, gnrm, gid, _ = r.shadows.gbuffer(scene)
                 session.resource(("ibl", "gbuffer", self._key(session)), lambda: (gpos, gnrm, gid))
                 box = proxy_box(scene, rcfg) if rcfg.method == "box" else None
@@ -167,11 +169,12 @@ class ImageBasedLighting(TechniqueBase):
                     if material_reason(scene.material_of(scene.objects[k])) is not None:
                         out[k] = None
                         continue
-                    faces, capture, ms = capture_faces(r, scene, k, rcfg)
+                    faces, capture, ms = capture_faces(r, scene, k, rcfg, maps, session.raster_settings("moderngl"))
                     imgs = receiver_images(scene, k, faces, (gpos, gnrm, gid), icfg, rcfg, capture, box)
                     imgs.timing_ms["capture"] = ms
                     out[k] = imgs
             finally:
+                r.release_maps(maps)
                 r.release()
             return out
 
@@ -183,13 +186,12 @@ class ImageBasedLighting(TechniqueBase):
             return self.unsupported(session, reason)
         from texval.techniques.ibl.evaluate import material_reason
         from texval.techniques.ibl.metrics import ibl_entry, three_entry
-        from texval.techniques.radiance import shared
 
         scene = session.scene
         icfg, rcfg = session.config(IblConfig), session.config(ReflectionConfig)
         items = self._images(session)
         three = self._three(session) if session.backend == "threejs" else {}
-        sh = shared(session)
+        sh = reference_shared(session)
         rad = sh.reference()
         ref = session.reference(shaded=False)
         entries = []
@@ -232,7 +234,12 @@ class ImageBasedLighting(TechniqueBase):
                 heat, vmax = error_heat(rad.mean, test, mask)
                 write_png(d / f"ibl_error_O{k}.png", with_colorbar(heat, vmax, RADIANCE_ERROR_LABEL))
 
-        return Contribution(entries={"ibl": entries}, settings={"ibl": {**icfg.to_dict(), **rcfg.to_dict()}},
+        settings = {**icfg.to_dict(), **rcfg.to_dict()}
+        if scene.lights:
+            from texval.rasterized.reflections import capture_lighting
+
+            settings["lighting"] = capture_lighting(scene, session.raster_settings("moderngl"))
+        return Contribution(entries={"ibl": entries}, settings={"ibl": settings},
                             timing_ms=sh.timing(), write=write)
 
     # -- sweep (texval.techniques.ibl.sweep) -------------------------------------------
@@ -286,7 +293,6 @@ class ImageBasedLighting(TechniqueBase):
 
     def bench_run(self, session, case, repeat: int) -> dict:
         """One case: the receivers' entries against the cached reference; the time is the split sum's (capture, prefilter, lookup)."""
-        from texval.reference.radiance_cache import cached_radiance
         from texval.techniques.ibl.metrics import ibl_entry
         from texval.techniques.radiance import PASSES, check_spp, region
 
@@ -294,7 +300,7 @@ class ImageBasedLighting(TechniqueBase):
         icfg, rcfg = session.config(IblConfig), session.config(ReflectionConfig)
         items = self._images(session)
         spp = check_spp(int(case.settings["reference_spp"]))
-        rad, _ = cached_radiance(scene, spp_per_pass=spp // PASSES, passes=PASSES, use_cache=session.use_cache)
+        rad, _ = cached_reference(scene)(scene, spp_per_pass=spp // PASSES, passes=PASSES, use_cache=session.use_cache)
         ref = session.reference(shaded=False)
         keep = ("object", "status", "receiver_pixels", "radiance_mae", "split_sum_error", "capture_error", "significant_share",
                 "reference_noise")
@@ -329,6 +335,54 @@ class ImageBasedLighting(TechniqueBase):
                          *(f(e[p]) for p in ("radiance_mae", "split_sum_error", "capture_error", "lod_error", "irradiance_error"))])
         return [("image-based lighting", ["object", "material", "status", "alpha", "pixels", "radiance mae", "split sum",
                                           "capture", "lod", "irradiance"], rows)]
+
+
+def scene_reason(scene, backend: str) -> str | None:
+    """Why image-based lighting of ``scene`` is not measured on ``backend`` whatever its settings (None: it is)."""
+    from texval.reference.transparency import has_opacity
+
+    why = lit_reason(scene, backend)
+    if why is None and has_opacity(scene):
+        why = f"scene {scene.name!r} has opacity maps, which the probe capture does not apply"
+    return why
+
+
+def lit_reason(scene, backend: str) -> str | None:
+    """Why image-based lighting of ``scene``'s lit surroundings is not measured on ``backend`` (None: it is, or no lights)."""
+    from texval.scenes.model import is_area_light
+
+    if not scene.lights:
+        return None
+    area = [i for i, lt in enumerate(scene.lights) if is_area_light(lt)]
+    if area:
+        return (f"scene {scene.name!r} has area light(s) {', '.join(map(str, area))}: image-based lighting of lit surroundings "
+                "is measured with point, spot and directional lights only (the capture does not light the surroundings "
+                "with area lights)")
+    if backend != "moderngl":
+        return (f"scene {scene.name!r} has {len(scene.lights)} light(s): image-based lighting of lit surroundings is measured "
+                f"with --backend moderngl only (its capture draws the surroundings lit with shadow maps; the {backend} "
+                "peer's capture holds the emission only)")
+    return None
+
+
+def cached_reference(scene):
+    """The cached reference image-based lighting grades ``scene`` against: the shared radiance reference (Mitsuba's
+    ``direct``) without lights, the reference of lit surroundings with them (``(scene, spp_per_pass=, passes=,
+    use_cache=) -> (reference, hit)``)."""
+    from texval.reference.radiance_cache import cached_lit_surroundings, cached_radiance
+
+    return cached_lit_surroundings if scene.lights else cached_radiance
+
+
+def reference_shared(session):
+    """The session's reference for image-based lighting: the radiance techniques' shared one in scenes without lights
+    (:func:`texval.techniques.radiance.shared`), its own in lit scenes (spp by the same rule, files ``ibl_reference*``)."""
+    from texval.techniques.radiance import Shared, shared
+
+    if not session.scene.lights:
+        return shared(session)
+    return session.resource("ibl_lit_reference",
+                            lambda: Shared(session, cached=cached_reference(session.scene), stem="ibl_reference"))
 
 
 TECHNIQUE = ImageBasedLighting()

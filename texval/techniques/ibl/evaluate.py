@@ -166,12 +166,18 @@ def box_direction(points, r, capture, box):
     return box_projected_direction(points, r, capture, box[0], box[1])
 
 
-def capture_faces(renderer, scene, k: int, rcfg) -> tuple[np.ndarray, np.ndarray, float]:
-    """The receiver's probe capture: (faces (6, R, R, 3) float64, capture point, ms), the receiver left out."""
+def capture_faces(renderer, scene, k: int, rcfg, maps=(), shadow=None) -> tuple[np.ndarray, np.ndarray, float]:
+    """The receiver's probe capture: (faces (6, R, R, 3) float64, capture point, ms), the receiver left out.
+
+    In a lit scene ``maps`` are the lights' capture shadow maps
+    (:meth:`texval.rasterized.reflections.ReflectionRenderer.shadow_maps`) and ``shadow`` their settings: the
+    capture then holds the surroundings' emission plus the lights' direct light with those shadows (glossy
+    surfaces shaded toward the capture point), as the lit mirror room's capture.
+    """
     from texval.rasterized.reflections import default_capture
 
     capture = np.asarray(rcfg.probe, np.float64) if rcfg.probe is not None else default_capture(scene, k)
-    cube, ms = renderer.capture_cube(scene, capture, rcfg.cube_resolution, exclude=(k,))
+    cube, ms = renderer.capture_cube(scene, capture, rcfg.cube_resolution, maps, shadow, exclude=(k,))
     faces = renderer.read_cube(cube)[..., :3].astype(np.float64)
     cube.release()
     return faces, capture, ms

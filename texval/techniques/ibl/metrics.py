@@ -21,6 +21,8 @@ import numpy as np
 #: Bin edges of ``by_roughness`` (GGX alpha) and ``by_nv`` (N.V).
 ROUGHNESS_EDGES = (0.0, 0.05, 0.15, 0.4, 0.8, 1.0)
 NV_EDGES = (0.0, 0.2, 0.4, 0.6, 0.8, 1.0)
+#: The integrator of the lit scenes' reference (:data:`texval.reference.lit_surroundings.INTEGRATOR`).
+LIT_INTEGRATOR = "texval_lit_surroundings"
 PARTS = ("radiance_mae", "split_sum_error", "capture_error", "lod_error", "irradiance_error")
 
 
@@ -81,6 +83,8 @@ def ibl_entry(scene, k: int, imgs, ref, mask, icfg, rcfg) -> dict:
         why = "no pixel of this receiver is seen by both the reference and the raster view"
         e.update({"reference_noise": None, "reference_noise_reason": why, "significant_share": None, "significant_share_reason": why})
     e["reference_spp"] = int(ref.spp)
+    if ref.integrator == LIT_INTEGRATOR:  # lit scenes: which reference (the direct one of the other scenes is implied)
+        e["reference_integrator"], e["reference_note"] = ref.integrator, ref.note
     e.update(parts(imgs, ref_mean, mask, icfg.mode, alpha))
     rough = np.full(mask.shape, np.nan if alpha is None else alpha)
     e["by_roughness"] = binned(imgs, ref_mean, mask & np.isfinite(rough), icfg.mode, alpha, np.nan_to_num(rough, nan=-1.0),

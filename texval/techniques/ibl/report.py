@@ -22,6 +22,8 @@ def compare_section(out: Path, result: dict) -> str:
         return ""
     from texval.reports.render import render
 
+    # lit scenes: image-based lighting's own reference (ibl_reference.*), else the radiance techniques' shared one
+    stem = "ibl_reference" if any(x.get("reference_integrator") for x in es) else "radiance_reference"
     rows, objects = [], []
     for x in es:
         if x.get("status") != "ok":
@@ -34,12 +36,12 @@ def compare_section(out: Path, result: dict) -> str:
             "object": k,
             "nv_rows": [[f"{b['nv_min']:g}-{b['nv_max']:g}", b["pixels"], *(_g(b[kk]) for kk, _ in PART_TITLES)]
                         for b in x["by_nv"]],
-            "figs": [_fig(out / "radiance_reference.png", "reference (Mitsuba)"),
+            "figs": [_fig(out / f"{stem}.png", "reference (Mitsuba)"),
                      *([_fig(out / f"ibl_threejs_O{k}.png", f"object {k}: three.js PMREM")] if result.get("backend") == "threejs" else []),
                      _fig(out / f"ibl_split_O{k}.png", f"object {k}: split sum"),
                      _fig(out / f"ibl_lobe_O{k}.png", f"object {k}: lobe over the capture"),
                      _fig(out / f"ibl_error_O{k}.png", f"object {k}: |{'three.js' if result.get('backend') == 'threejs' else 'split sum'} - reference|")],
-            "viewer": _viewer(out, k, result.get("backend")),
+            "viewer": _viewer(out, k, result.get("backend"), stem),
         })
     head = ["object", "material", "alpha", "pixels", "noise", "significant", *(t for _, t in PART_TITLES)]
     given = (result.get("settings") or {}).get("ibl") or {}  # absent when every receiver is unsupported
@@ -48,7 +50,7 @@ def compare_section(out: Path, result: dict) -> str:
                   nv_head=["N.V", "pixels", *(t for _, t in PART_TITLES)], objects=objects)
 
 
-def _viewer(out: Path, k: int, backend: str | None):
+def _viewer(out: Path, k: int, backend: str | None, stem: str = "radiance_reference"):
     """The image viewer of one receiver: the reference, three.js's image (its peer), the split sum and the lobe (HDR),
     and their errors."""
     from texval.kit.images import RADIANCE_ERROR_LABEL
@@ -57,7 +59,7 @@ def _viewer(out: Path, k: int, backend: str | None):
     three = out / f"ibl_threejs_O{k}.exr"
     peer = [("three.js PMREM", three)] if backend == "threejs" and three.is_file() else []
     return exr_viewer(f"tv-ibl-O{k}", f"image-based lighting, object {k}",
-                      [("reference (Mitsuba)", out / "radiance_reference.exr"), *peer, ("split sum", out / f"ibl_split_O{k}.exr"),
+                      [("reference (Mitsuba)", out / f"{stem}.exr"), *peer, ("split sum", out / f"ibl_split_O{k}.exr"),
                        ("lobe over the capture", out / f"ibl_lobe_O{k}.exr")],
                       error_unit=RADIANCE_ERROR_LABEL + f" (every pixel; the split sum and the lobe are 0 off object {k})")
 

@@ -83,6 +83,7 @@ def _axis(axes: dict, name: str, default) -> tuple:
 
 def units(technique, session) -> list[IblUnit]:
     """The units of the axes (see the module docstring); none when the technique does not apply to the scene."""
+    from texval.techniques.ibl import scene_reason
     from texval.techniques.ibl.evaluate import receivers
     from texval.techniques.support import support, supports_any
 
@@ -95,6 +96,11 @@ def units(technique, session) -> list[IblUnit]:
     noted = session.resource(("ibl", "sweep_noted"), set)  # units() runs twice (check_sweep, then the sweep): one note each
     notes = [f"no units for --backend {b}: {support(technique, session.entry(b)).reason}" for b in session.backends
              if b not in backends]
+    for b in list(backends):  # lit scenes on peers with emission-only captures, area lights, opacity maps
+        why = scene_reason(session.scene, b)
+        if why is not None:
+            backends.remove(b)
+            notes.append(f"no units for --backend {b}: {why}")
     for b in backends:
         for m in methods:
             sup = support(technique, session.entry(b), method=m)
@@ -131,19 +137,24 @@ def reference_spp(session) -> int:
 
 
 def depends(session, unit: IblUnit) -> dict:
-    """What a unit depends on besides the scene and the code: the unit and the radiance reference's samples."""
-    return {"kind": "ibl", "unit": unit.record(), "settings": {"reference_spp": reference_spp(session), "passes": PASSES}}
+    """What a unit depends on besides the scene and the code: the unit and the radiance reference's samples (in a
+    lit scene also the shadow-map settings that light its capture)."""
+    settings = {"reference_spp": reference_spp(session), "passes": PASSES}
+    if session.scene.lights:
+        settings["shadows"] = session.raster_settings("moderngl").to_dict()
+    return {"kind": "ibl", "unit": unit.record(), "settings": settings}
 
 
 def payloads(session, us) -> dict:
-    """The radiance reference (cached) and the reference frame's object ids, once for every unit."""
-    from texval.reference.radiance_cache import cached_radiance
+    """The radiance reference (cached; in a lit scene the reference of lit surroundings) and the reference frame's
+    object ids, once for every unit."""
+    from texval.techniques.ibl import cached_reference
 
     if not us:
         return {}
     spp = reference_spp(session)
     session.say(f"image-based lighting: radiance reference at {spp} spp")
-    rad, _ = cached_radiance(session.scene, spp_per_pass=spp // PASSES, passes=PASSES, use_cache=session.use_cache)
+    rad, _ = cached_reference(session.scene)(session.scene, spp_per_pass=spp // PASSES, passes=PASSES, use_cache=session.use_cache)
     ids = session.reference(shaded=False, cached=True).object_id
     payload = {"rad": rad, "ids": ids}
     return {u.key(): payload for u in us}
@@ -156,16 +167,20 @@ def _renderer(session):
 
 
 def _capture(session, unit: IblUnit, rcfg):
-    """The receiver's capture (faces, point, ms), shared by the units with the same receiver, resolution and probe."""
+    """The receiver's capture (faces, point, ms), shared by the units with the same receiver, resolution and probe;
+    in a lit scene lit by the lights' capture shadow maps (made once), as ``compare``'s."""
     from texval.techniques.ibl.evaluate import capture_faces
 
     r = _renderer(session)
+    scene = session.scene
+    shadow = session.raster_settings("moderngl") if scene.lights else None
+    maps = session.resource(("ibl", "sweep_maps"), lambda: r.shadow_maps(scene, shadow)[1] if scene.lights else ())
     warmed = session.resource(("ibl", "sweep_warmed"), set)
     if unit.cube_resolution not in warmed:
-        capture_faces(r, session.scene, unit.object, rcfg)  # shader compilation stays out of capture_ms
+        capture_faces(r, scene, unit.object, rcfg, maps, shadow)  # shader compilation stays out of capture_ms
         warmed.add(unit.cube_resolution)
     return session.resource(("ibl", "sweep_capture", unit.object, unit.cube_resolution, unit.probe),
-                            lambda: capture_faces(r, session.scene, unit.object, rcfg))
+                            lambda: capture_faces(r, scene, unit.object, rcfg, maps, shadow))
 
 
 def run_unit(session, unit: IblUnit, payload):
