@@ -4,7 +4,9 @@ Every scene is written as a real TOML file (and, for one in eight, also as a
 ``.glb`` by ``texval scenes --format gltf``; one in eight also measures
 light maps, one in ten writes ``--out``; each draws image-based lighting's
 options, :func:`tests.scenes.strategies.ibl_options`, and one in six with an
-emissive object has no lights, so that its receivers are lit by emissive surroundings only) and compared by one child
+emissive object has no lights, so that its receivers are lit by emissive surroundings only; one in six draws a
+glossy receiver beside an emissive panel and a wall lit by delta lights, image-based lighting's lit path,
+:func:`tests.scenes.strategies.ibl_lit_receiver`) and compared by one child
 process (``tests/scenes/compare_worker.py``) that serves the whole batch: a
 C extension that aborts or crashes kills the child, which the test reports
 with the scene, instead of taking the test run down. The properties:
@@ -266,6 +268,27 @@ NO_SHRINK = (Phase.explicit, Phase.reuse, Phase.generate)
        out=st.integers(0, 9).map(lambda k: k == 0), ibl=ibl_options())
 def test_generated_scenes_compare(worker, doc, gltf, lightmap, out, ibl):
     check(worker, doc, gltf, lightmap, out, ibl)
+
+
+def test_the_draws_reach_lit_image_based_lighting(worker):
+    """The strategy draws lit scenes whose glossy receiver image-based lighting measures: the first such draw is
+    compared, and its receiver's entry is ``ok`` against the lit-surroundings reference (the other draws of this
+    kind run in :func:`test_generated_scenes_compare`)."""
+    from hypothesis import find
+
+    def lit_ibl(d):
+        w, h = d["camera"]["resolution"]
+        plain = not any("opacity" in m or m["type"] == "mirror" for m in d["materials"].values())  # measured, not refused
+        return "ibl_glossy" in d["materials"] and w * h >= 48 and bool(d["lights"]) and plain
+
+    doc = find(scene_docs(), lit_ibl, settings=settings(database=None, derandomize=True, max_examples=2000))
+    ans = run(worker, doc, options={"ibl": "split-sum", "ibl_samples": 4, "method": "cube"})
+    assert ans["status"] == "ok", ans
+    res = json.loads(ans["result"])
+    k = next(o for o, x in enumerate(doc["objects"]) if x["material"] == "ibl_glossy")
+    e = next(x for x in res["ibl"] if x["object"] == k)
+    assert e["status"] == "ok" and e["reference_integrator"] == "texval_lit_surroundings", (e, to_toml(doc))
+    assert not problems(doc, ans)
 
 
 @pytest.mark.slow

@@ -415,3 +415,32 @@ def test_dask_cluster_runs_babylon_units(tmp_path, cache_env):
         b = read_rows(tmp_path / "local" / "sweep.csv")
         assert len(a) == 4 and sorted(map(str, a)) == sorted(map(str, b))
         assert sum(r["backend"] == "babylon" for r in a) == 3
+
+
+@DASK
+@pytest.mark.slow  # about 60 s: a two-worker cluster's start and a lit ibl sweep on it
+def test_dask_cluster_runs_ibl_units(tmp_path, cache_env):
+    """Image-based lighting units of the lit glossy room (lit capture, lit-surroundings reference) on two workers
+    give the in-process sweep's ibl.csv and ibl_nv.csv rows (timings aside)."""
+    from texval.scenes import library_path
+
+    scene = tmp_path / "small.toml"
+    lib = library_path("glossy_room_lit")
+    scene.write_text(lib.read_text().replace("resolution = [256, 256]", "resolution = [40, 40]")
+                     .replace('"textures/', f'"{lib.parent}/textures/'))
+    args = ["--cube-resolution", "16", "--ibl-samples", "4,8", "--reflection", "cube", "--reference-spp", "64", "--resolution", "512"]
+
+    def rows(path):
+        return sorted(map(str, read_rows(path, drop=())), key=str) if path.name == "ibl_nv.csv" else sorted(
+            str({k: v for k, v in r.items() if not k.endswith("_ms")}) for r in read_rows(path, drop=()))
+
+    with dask_cluster(cache_env) as (addr, env):
+        pd = run_sweep(tmp_path / "dask", *args, "--scheduler", addr, env=env, scene=str(scene))
+        assert pd.returncode == 0, pd.stderr
+        pi = run_sweep(tmp_path / "local", *args, env=env, scene=str(scene))
+        assert pi.returncode == 0, pi.stderr
+    a, b = rows(tmp_path / "dask" / "ibl.csv"), rows(tmp_path / "local" / "ibl.csv")
+    assert len(a) == 2 * 9 and a == b  # 9 receivers (floor, ceiling, 3 walls, 4 spheres) x 2 sample counts
+    ok = [r for r in read_rows(tmp_path / "dask" / "ibl.csv", drop=()) if r["status"] == "ok" and r["radiance_mae"]]
+    assert len(ok) >= 2 * 5 and all(float(r["radiance_mae"]) > 0 for r in ok)
+    assert rows(tmp_path / "dask" / "ibl_nv.csv") == rows(tmp_path / "local" / "ibl_nv.csv")
