@@ -10,7 +10,10 @@ image-based lighting (its support table) gets no units (a note line too).
 The radiance reference (``--reference-spp``, default
 :data:`texval.techniques.radiance.SWEEP_REFERENCE_SPP`, through the
 reference cache) and the reference frame's object ids are computed once
-(:func:`payloads`); each unit's capture is rendered once per receiver,
+(:func:`payloads`; in a lit scene the reference of lit surroundings,
+:func:`texval.techniques.ibl.cached_reference`, and the captures lit by the
+lights' shadow maps at the session's moderngl settings, made once and
+named in each unit's dependencies, not a sweep axis of these units); each unit's capture is rendered once per receiver,
 cube resolution and probe and shared by the units that differ only in the
 other settings (one warm-up capture per resolution keeps shader compilation
 out of ``capture_ms``). A unit is scored by the code ``texval compare``
