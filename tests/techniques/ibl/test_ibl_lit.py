@@ -134,3 +134,25 @@ def test_lit_scenes_on_other_backends_and_area_lights_are_unsupported(tmp_path):
     assert "area light(s) 1" in scene_reason(area, "moderngl")
     res = run(area)
     assert res["ibl"] and all(e["status"] == "unsupported" and "area light" in e["reason"] for e in res["ibl"])
+
+
+def test_glossy_room_lit_is_the_lit_variant_of_glossy_room():
+    """Same camera, floor and spheres as glossy_room (geometry and materials); one point light; the walls and the
+    ceiling diffuse but one emissive wall; the technique measures its receivers on moderngl."""
+    from texval.scenes import load_scene
+    from texval.techniques.ibl import scene_reason
+    from texval.techniques.ibl.evaluate import receivers
+
+    a, b = load_scene("glossy_room"), load_scene("glossy_room_lit")
+    assert (a.camera.position == b.camera.position).all() and a.camera.resolution == b.camera.resolution
+    assert len(a.objects) == len(b.objects)
+    for oa, ob in zip(a.objects, b.objects):
+        assert (oa.transform == ob.transform).all() and oa.shape == ob.shape
+        if oa.material == "floor" or oa.material.startswith("sphere"):
+            ma, mb = a.materials[oa.material], b.materials[ob.material]
+            assert (ma.type, ma.roughness) == (mb.type, mb.roughness)
+            assert np.array_equal(ma.albedo, mb.albedo) and np.array_equal(ma.specular, mb.specular)
+    assert [lt.type for lt in b.lights] == ["point"]
+    kinds = [b.material_of(o).type for o in b.objects]
+    assert kinds.count("emissive") == 1 and kinds.count("diffuse") == 4
+    assert scene_reason(b, "moderngl") is None and set(range(6, 10)) <= set(receivers(b))
