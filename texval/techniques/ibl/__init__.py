@@ -284,11 +284,14 @@ class ImageBasedLighting(TechniqueBase):
 
     # -- bench ---------------------------------------------------------------------
     def bench_cases(self) -> list:
-        """The split sum on ``glossy_room`` (quick) and on ``glossy_furnace`` (where it is exact), reference 128 spp."""
+        """The split sum on ``glossy_room`` (quick), on ``glossy_furnace`` (where it is exact) and on ``glossy_room_lit``
+        (lit surroundings: the lit capture against the lit-surroundings reference), reference 128 spp."""
         cfg = {"mode": "split-sum", "samples": 32, "cube_resolution": 64}
         return [BenchCase(self.name, "glossy_room/ibl/split-sum/cube=64", "glossy_room", {"config": cfg, "reference_spp": 128},
                           quick=True),
                 BenchCase(self.name, "glossy_furnace/ibl/split-sum/cube=64", "glossy_furnace",
+                          {"config": cfg, "reference_spp": 128}),
+                BenchCase(self.name, "glossy_room_lit/ibl/split-sum/cube=64", "glossy_room_lit",
                           {"config": cfg, "reference_spp": 128})]
 
     def bench_run(self, session, case, repeat: int) -> dict:
