@@ -271,23 +271,27 @@ def test_generated_scenes_compare(worker, doc, gltf, lightmap, out, ibl):
 
 
 def test_the_draws_reach_lit_image_based_lighting(worker):
-    """The strategy draws lit scenes whose glossy receiver image-based lighting measures: the first such draw is
-    compared, and its receiver's entry is ``ok`` against the lit-surroundings reference (the other draws of this
-    kind run in :func:`test_generated_scenes_compare`)."""
+    """The strategy draws lit scenes whose glossy receiver image-based lighting measures: the first such draw (not
+    shrunk: a minimal one would be black) with a light of intensity >= 1 and a 16 x 12 view is compared, and its
+    receiver's entry is ``ok``, on pixels, against the lit-surroundings reference (the other draws of this kind run in
+    :func:`test_generated_scenes_compare`). On the code that refused lit scenes its entry was ``unsupported``."""
     from hypothesis import find
 
     def lit_ibl(d):
         w, h = d["camera"]["resolution"]
         plain = not any("opacity" in m or m["type"] == "mirror" for m in d["materials"].values())  # measured, not refused
-        return "ibl_glossy" in d["materials"] and w * h >= 48 and bool(d["lights"]) and plain
+        lit = any(lt["type"] == "point" and min(lt["intensity"]) >= 1.0 for lt in d["lights"])
+        return "ibl_glossy" in d["materials"] and w * h >= 150 and lit and plain
 
-    doc = find(scene_docs(), lit_ibl, settings=settings(database=None, derandomize=True, max_examples=2000))
+    doc = find(scene_docs(), lit_ibl, settings=settings(database=None, derandomize=True, max_examples=5000,
+                                                        phases=[Phase.generate]))
     ans = run(worker, doc, options={"ibl": "split-sum", "ibl_samples": 4, "method": "cube"})
     assert ans["status"] == "ok", ans
     res = json.loads(ans["result"])
     k = next(o for o, x in enumerate(doc["objects"]) if x["material"] == "ibl_glossy")
     e = next(x for x in res["ibl"] if x["object"] == k)
     assert e["status"] == "ok" and e["reference_integrator"] == "texval_lit_surroundings", (e, to_toml(doc))
+    assert e["receiver_pixels"] > 0 and e["radiance_mae"] is not None, (e, to_toml(doc))
     assert not problems(doc, ans)
 
 

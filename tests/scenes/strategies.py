@@ -166,8 +166,9 @@ def objects(draw, material_names, textured_names, camera):
 
 
 def ibl_lit_receiver(draw, mats: dict, objs: list, light_list: list, camera: dict) -> None:
-    """Image-based lighting's lit path: a glossy receiver, which the camera looks at, beside an emissive panel and a
-    wall that a delta light lights (area lights become that point light, so that the scene is measured)."""
+    """Image-based lighting's lit path: a glossy receiver, which the camera looks at from 2.5 to 3.2 m, beside an
+    emissive panel and a wall that a delta light lights (area lights become that point light, so that the scene is
+    measured)."""
     mats["ibl_glossy"] = {"type": "glossy", "albedo": _colour(draw), "specular": _f(draw(st.sampled_from([0.3, 1.0]))),
                           "roughness": _f(draw(st.sampled_from([0.02, 0.1, 0.3, 0.6, 1.0])))}
     mats["ibl_panel"] = {"type": "emissive", "radiance": _colour(draw, 0.1, 4.0)}
@@ -175,15 +176,16 @@ def ibl_lit_receiver(draw, mats: dict, objs: list, light_list: list, camera: dic
     if mats["ibl_wall"]["type"] == "glossy":
         mats["ibl_wall"].update(specular=0.5, roughness=0.25)
     c = _vec(draw, -1.0, 1.0)
-    objs.append({"shape": "sphere", "radius": _size(draw, 0.1, 0.8), "translate": c, "material": "ibl_glossy"})
+    c[1] = _f(abs(c[1]) + 1.0)  # above the floor (y = 0)
+    objs.append({"shape": "sphere", "radius": _f(draw(st.sampled_from([0.2, 0.5, 0.8]))), "translate": c, "material": "ibl_glossy"})
     objs.append({"shape": "plane", "size": [1.5, 1.5], "translate": [c[0], c[1], _f(c[2] - 1.5)], "rotate": [90.0, 0.0, 0.0],
                  "material": "ibl_panel"})
     objs.append({"shape": "plane", "size": [3.0, 3.0], "translate": [_f(c[0] - 1.5), c[1], c[2]], "rotate": [0.0, 0.0, -90.0],
                  "material": "ibl_wall"})
     point = {"type": "point", "position": [_f(c[0] + 0.5), _f(c[1] + 2.0), _f(c[2] + 1.0)], "intensity": _colour(draw, 1.0, 20.0)}
     light_list[:] = [point if lt["type"] in AREA_TYPES else lt for lt in light_list] or [point]
-    if abs(camera["position"][0] - c[0]) > 1e-3 or abs(camera["position"][2] - c[2]) > 1e-3:
-        camera["look_at"] = list(c)  # up = +y stays off the view direction
+    off = draw(st.sampled_from([(0.0, 0.5, 2.5), (2.0, 1.0, 1.5), (0.3, 2.5, 0.5), (-1.0, -0.4, 3.0)]))  # up stays off the view
+    camera.update(position=[_f(a + b) for a, b in zip(c, off)], look_at=list(c), fov_y=draw(st.sampled_from([30.0, 45.0, 60.0])))
 
 
 @st.composite
