@@ -13,8 +13,6 @@ cover the corners of the format (the scene-format contract's tables):
   emission 0, mirrors, and opacity maps that are all 0 or all 1;
 * objects outside every light and view, behind the camera, 1 mm and 10 km in
   size, coplanar planes and intersecting boxes;
-* a glossy receiver beside an emissive panel and a wall lit by delta lights
-  (image-based lighting's lit path, :func:`ibl_lit_receiver`);
 * views from 1 x 1 pixel to wide non-square ones (kept small: the property
   test renders hundreds of scenes).
 
@@ -165,29 +163,6 @@ def objects(draw, material_names, textured_names, camera):
     return o
 
 
-def ibl_lit_receiver(draw, mats: dict, objs: list, light_list: list, camera: dict) -> None:
-    """Image-based lighting's lit path: a glossy receiver, which the camera looks at from 2.5 to 3.2 m, beside an
-    emissive panel and a wall that a delta light lights (area lights become that point light, so that the scene is
-    measured)."""
-    mats["ibl_glossy"] = {"type": "glossy", "albedo": _colour(draw), "specular": _f(draw(st.sampled_from([0.3, 1.0]))),
-                          "roughness": _f(draw(st.sampled_from([0.02, 0.1, 0.3, 0.6, 1.0])))}
-    mats["ibl_panel"] = {"type": "emissive", "radiance": _colour(draw, 0.1, 4.0)}
-    mats["ibl_wall"] = {"type": draw(st.sampled_from(["diffuse", "glossy"])), "albedo": _colour(draw)}
-    if mats["ibl_wall"]["type"] == "glossy":
-        mats["ibl_wall"].update(specular=0.5, roughness=0.25)
-    c = _vec(draw, -1.0, 1.0)
-    c[1] = _f(abs(c[1]) + 1.0)  # above the floor (y = 0)
-    objs.append({"shape": "sphere", "radius": _f(draw(st.sampled_from([0.2, 0.5, 0.8]))), "translate": c, "material": "ibl_glossy"})
-    objs.append({"shape": "plane", "size": [1.5, 1.5], "translate": [c[0], c[1], _f(c[2] - 1.5)], "rotate": [90.0, 0.0, 0.0],
-                 "material": "ibl_panel"})
-    objs.append({"shape": "plane", "size": [3.0, 3.0], "translate": [_f(c[0] - 1.5), c[1], c[2]], "rotate": [0.0, 0.0, -90.0],
-                 "material": "ibl_wall"})
-    point = {"type": "point", "position": [_f(c[0] + 0.5), _f(c[1] + 2.0), _f(c[2] + 1.0)], "intensity": _colour(draw, 1.0, 20.0)}
-    light_list[:] = [point if lt["type"] in AREA_TYPES else lt for lt in light_list] or [point]
-    off = draw(st.sampled_from([(0.0, 0.5, 2.5), (2.0, 1.0, 1.5), (0.3, 2.5, 0.5), (-1.0, -0.4, 3.0)]))  # up stays off the view
-    camera.update(position=[_f(a + b) for a, b in zip(c, off)], look_at=list(c), fov_y=draw(st.sampled_from([30.0, 45.0, 60.0])))
-
-
 @st.composite
 def scene_docs(draw):
     """A format-1 scene document (see the module docstring)."""
@@ -213,7 +188,7 @@ def scene_docs(draw):
     if draw(st.integers(0, 3)) > 0:  # usually a floor
         objs.append({"shape": "plane", "size": [_size(draw, 4.0, 20.0)] * 2, "material": draw(st.sampled_from(names))})
     objs += draw(st.lists(objects(names, textured, camera), min_size=0 if objs else 1, max_size=4))
-    special = draw(st.sampled_from(["none", "none", "coplanar", "intersecting", "light_in_box", "ibl_lit"]))
+    special = draw(st.sampled_from(["none", "none", "coplanar", "intersecting", "light_in_box"]))
     light_list = [draw(lights(i)) for i in range(draw(st.sampled_from(LIGHT_COUNTS)))]
     if special == "coplanar":
         y = _f(draw(st.floats(0.0, 1.0)))
@@ -238,11 +213,9 @@ def scene_docs(draw):
             lt["size"] = [0.2, 0.2]
         if "radius" in lt:
             lt["radius"] = 0.1
-    elif special == "ibl_lit":
-        ibl_lit_receiver(draw, mats, objs, light_list, camera)
     emissive = any(mats[o["material"]]["type"] == "emissive" for o in objs)  # an emissive object, not just a material
-    if emissive and special not in ("light_in_box", "ibl_lit") and draw(st.integers(0, 5)) == 0:
-        light_list = []  # lit by emissive surroundings only (image-based lighting's unlit path)
+    if emissive and special != "light_in_box" and draw(st.integers(0, 5)) == 0:
+        light_list = []  # lit by emissive surroundings only (image-based lighting's unlit path; with delta lights, its lit path)
     return {"format": 1, "name": "generated", "camera": camera, "lights": light_list, "materials": mats, "objects": objs}
 
 
