@@ -215,7 +215,7 @@ def scene_docs(draw):
             lt["radius"] = 0.1
     emissive = any(mats[o["material"]]["type"] == "emissive" for o in objs)  # an emissive object, not just a material
     if emissive and special != "light_in_box" and draw(st.integers(0, 5)) == 0:
-        light_list = []  # lit by emissive surroundings only: image-based lighting measures these (it refuses scenes with lights)
+        light_list = []  # lit by emissive surroundings only (image-based lighting's unlit path; with delta lights, its lit path)
     return {"format": 1, "name": "generated", "camera": camera, "lights": light_list, "materials": mats, "objects": objs}
 
 
