@@ -24,7 +24,9 @@ EXPECTED = {
     ("area_shadow", "moderngl", "sphere"): "no",
     ("area_shadow", "pyrender", "all"): "no",
     ("area_shadow", "threejs", "all"): "no",
-    ("ibl", "babylon", "all"): "no",
+    ("ibl", "babylon", "box"): "yes",  # Babylon's local cube (boundingBoxSize) keeps its box through HDRFiltering
+    ("ibl", "babylon", "cube"): "yes",  # Babylon's HDRFiltering prefilters its ReflectionProbe's capture
+    ("ibl", "babylon", "sphere"): "no",
     ("ibl", "moderngl", "box"): "yes",
     ("ibl", "moderngl", "cube"): "yes",
     ("ibl", "moderngl", "sphere"): "no",

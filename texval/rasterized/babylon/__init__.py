@@ -3,6 +3,7 @@
 * :class:`BabylonRenderer` -- ``render(scene, config, lights=[...]) -> Frame``.
 * :class:`BabylonShadowConfig` -- Babylon's ShadowGenerator settings.
 * ``render_reflection`` -- Babylon's ReflectionProbe cube and box-projected reflections (emissive scenes).
+* ``render_ibl`` -- Babylon's image-based lighting: HDRFiltering over a ReflectionProbe, a PBRMaterial at metallic 1.
 * :data:`CAPABILITIES` -- what the backend can do, with the reason for what it cannot.
 
 Playwright and the browser load only when a session starts.
@@ -10,7 +11,13 @@ Playwright and the browser load only when a session starts.
 
 from __future__ import annotations
 
-from texval.rasterized.babylon.config import BABYLON_DEFAULTS, FILTERS, QUALITIES, REFLECTION_UNSUPPORTED, BabylonShadowConfig
+from texval.rasterized.babylon.config import (
+    BABYLON_DEFAULTS,
+    FILTERS,
+    QUALITIES,
+    REFLECTION_UNSUPPORTED,
+    BabylonShadowConfig,
+)
 from texval.rasterized.capabilities import Capabilities
 
 AREA_REASON = "Babylon.js's ShadowGenerator casts shadows from point-like lights only (spot, point, directional)"
@@ -18,7 +25,7 @@ AREA_REASON = "Babylon.js's ShadowGenerator casts shadows from point-like lights
 CAPABILITIES = Capabilities(
     "Babylon.js",
     lights=("spot", "directional", "point"),
-    maps=("shadow-2d", "shadow-cube"),
+    maps=("shadow-2d", "shadow-cube", "ibl-prefilter"),  # ibl-prefilter: HDRFiltering over a ReflectionProbe, PBRMaterial
     filters=FILTERS,
     reflections=("cube", "box"),  # a float, linear-space ReflectionProbe; box: its boundingBoxSize / boundingBoxPosition
     missing={
@@ -30,8 +37,6 @@ CAPABILITIES = Capabilities(
                              "(1 - s) albedo / pi + s GGX mix, so the comparison would measure the BRDF, not the map",
         ("map", "light-map"): "not implemented for babylon: StandardMaterial.lightmapTexture could take texval's bake, which "
                               "only moderngl reads",
-        ("map", "ibl-prefilter"): "not implemented for babylon: texval's image-based lighting prefilters its own cube maps, "
-                                  "which only the moderngl pass reads",
     },
 )
 

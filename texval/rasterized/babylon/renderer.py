@@ -517,6 +517,80 @@ class BabylonRenderer:
         )
 
 
+    # -- image-based lighting -----------------------------------------------------------
+    def render_ibl(self, scene: Scene, config, receiver: int, roughness: float, samples: int) -> dict:
+        """Babylon's image-based lighting of object ``receiver``: ``HDRFiltering`` over a ``ReflectionProbe`` capture.
+
+        The capture is :meth:`render_reflection`'s (a float, linear-space
+        probe without mipmaps at ``config.probe`` or the centre of the
+        receiver's bounds (``box``: the proxy box's centre), ``config.cube_resolution``, the emissive
+        surroundings with the receiver left out, near / far as moderngl's,
+        ``invertZ`` false). ``HDRFiltering(engine, {quality: samples})``
+        ``.prefilter`` turns it into Babylon's prefiltered mip chain: mip l of
+        the ``log2(size) + 1`` mips holds GGX importance sampling (n = v,
+        Hammersley points, weights N.L) at alphaG = 2^(l / 0.8) / size (mip 0
+        the capture itself), each sample read from the capture's box mip at
+        lod = log4(Omega_s / Omega_p) + 1 (filtered importance sampling), into
+        a half-float cube where the GPU renders half float. The receiver is a
+        ``PBRMaterial`` at metallic 1, white albedo and ``roughness`` (Babylon's
+        perceptual roughness: the square root of format 1's GGX alpha; Babylon
+        adds 0.0005 to alphaG = roughness^2), radiance and horizon occlusion
+        off, no light, image processing applied by a (missing) post process,
+        so the output is linear radiance. Babylon reads mip
+        0.8 log2(size alphaG) (the prefilter's inverse) and multiplies it by
+        its environment-BRDF LUT (a 256 x 256 RGBD PNG in the package; with
+        F0 = F90 = 1 its height-correlated reflectance is the LUT's second
+        channel, the GGX directional albedo) and, with
+        ``brdf.useEnergyConservation`` (Babylon's default), by
+        1 + F0 (1 / LUT.y - 1) = 1 / LUT.y: the multiple-scattering factor,
+        which at F0 = 1 cancels the LUT exactly. Both are drawn: ``image``
+        with it, ``image_no_ms`` without. ``method="box"``: the prefiltered
+        cube keeps the probe's ``boundingBoxSize`` / ``boundingBoxPosition``
+        (Babylon's local lookup, as :meth:`render_reflection`'s, at every
+        roughness), the capture point is the proxy box's centre, and what
+        :meth:`reflection_unsupported` refuses (a ``--probe`` elsewhere, a
+        scene with lights) raises.
+
+        Returns
+        -------
+        dict
+            ``image`` and ``image_no_ms`` (H, W, 3) float32 linear, ``object_id``
+            (H, W), ``capture``, ``roughness`` and ``samples`` as the page got
+            them, ``info`` (Babylon's texture type, lod scale and offset, shader
+            defines read back) and ``timing_ms`` (``capture``, ``prefilter``,
+            ``main_pass``, ``frame``).
+        """
+        from texval.rasterized.reflections import default_capture
+
+        from texval.rasterized.reflections import proxy_box
+
+        why = self.reflection_unsupported(scene, config)
+        if why is not None:
+            raise OptionError("--reflection", f"{config.method} is unsupported by the babylon backend here: {why}")
+        t_frame = time.perf_counter()
+        self._load(scene)
+        w, h = scene.camera.width, scene.camera.height
+        box = proxy_box(scene, config) if config.method == "box" else None
+        if box is not None:
+            capture = box.mean(axis=0)
+        else:
+            capture = np.asarray(config.probe, np.float64) if config.probe is not None else default_capture(scene, receiver)
+        c_rel = capture - scene.camera.position
+        near, far = capture_range(scene, capture)
+        _, _, object_id, _, _ = self.gbuffer(scene)
+        rep, arr = self.session.call("ibl", {"capture": c_rel.tolist(), "near": near, "far": far,
+                                             "resolution": int(config.cube_resolution), "receiver": int(receiver),
+                                             "roughness": float(roughness), "samples": int(samples), "invert_z": False,
+                                             "box": None if box is None else {"size": (box[1] - box[0]).tolist(),
+                                                                              "position": c_rel.tolist()}})
+        t = rep["timing"]
+        return {"image": _rgba(arr["image"], w, h)[..., :3].copy(), "image_no_ms": _rgba(arr["image_no_ms"], w, h)[..., :3].copy(),
+                "object_id": object_id, "capture": capture, "roughness": float(roughness), "samples": int(samples),
+                "info": rep["info"],
+                "timing_ms": {"capture": float(t["capture_ms"]), "prefilter": float(t["prefilter_ms"]),
+                              "main_pass": float(t["main_pass_ms"]), "frame": (time.perf_counter() - t_frame) * 1e3}}
+
+
 def cascade_unsupported(light_type: str, config: BabylonShadowConfig) -> str | None:
     """Why a light is not graded with ``config``'s cascades, or None (Babylon's CascadedShadowGenerator rules)."""
     if config.cascades <= 1:

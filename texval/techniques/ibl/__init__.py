@@ -23,11 +23,14 @@ lights have their receivers ``unsupported`` (the direct light of those
 lights is the shading techniques'; lit surroundings are not measured yet),
 and so do ``--reflection sphere`` (a sphere map is made for mirrors, not
 prefiltered), texture-mapped receivers, scenes with opacity maps and
-backends other than moderngl and three.js. With ``--backend threejs`` the
-receivers of specular weight 1 are drawn by three.js's ``PMREMGenerator``
-and ``MeshStandardMaterial`` at metalness 1 (the others ``unsupported``),
-graded beside texval's own images of its own capture:
-:func:`texval.techniques.ibl.metrics.three_entry`.
+backends other than moderngl, three.js and Babylon.js. With ``--backend
+threejs`` the receivers of specular weight 1 are drawn by three.js's
+``PMREMGenerator`` and ``MeshStandardMaterial`` at metalness 1, with
+``--backend babylon`` by Babylon's ``ReflectionProbe``, ``HDRFiltering`` and
+``PBRMaterial`` at metallic 1 (cube or box; the other receivers
+``unsupported``), graded beside texval's own images of its own
+capture: :func:`texval.techniques.ibl.metrics.three_entry`,
+:func:`texval.techniques.ibl.metrics.babylon_entry`.
 """
 
 from __future__ import annotations
@@ -103,16 +106,16 @@ class ImageBasedLighting(TechniqueBase):
         from texval.techniques.radiance import shared
 
         items = self._images(session)
-        three = self._three(session) if session.backend == "threejs" else {}
+        peer = self._peer(session)
         ref = session.reference(shaded=False)
         sh = shared(session)
         for k, imgs in items.items():
-            if imgs is None or isinstance(three.get(k), str):
+            if imgs is None or isinstance(peer.get(k), str):
                 continue
             test = imgs.lobe if session.config(IblConfig).mode == "lobe" else imgs.split
-            if k in three:
-                test = three[k]["image"]
-            sh.register(f"{self.name}/{k}", test, self._mask(session, ref, k, three))
+            if k in peer:
+                test = peer[k]["image"]
+            sh.register(f"{self.name}/{k}", test, self._mask(session, ref, k, peer))
 
     @staticmethod
     def _key(session) -> tuple:
@@ -121,33 +124,46 @@ class ImageBasedLighting(TechniqueBase):
     def _ids(self, session):
         return session.resource(("ibl", "gbuffer", self._key(session)), lambda: None)[2]
 
-    def _mask(self, session, ref, k: int, three: dict):
-        """The receiver's scored pixels: seen as ``k`` by the reference and texval's view (and three's, for its peer)."""
+    def _mask(self, session, ref, k: int, peer: dict):
+        """The receiver's scored pixels: seen as ``k`` by the reference and texval's view (and by the backend's peer, if any)."""
         from texval.techniques.radiance import region
 
         mask = region(ref.object_id, self._ids(session), [k])
-        if isinstance(three.get(k), dict):
-            mask = mask & region(ref.object_id, three[k]["object_id"], [k])
+        if isinstance(peer.get(k), dict):
+            mask = mask & region(ref.object_id, peer[k]["object_id"], [k])
         return mask
 
-    def _three(self, session) -> dict:
-        """Per receiver: three.js's peer (:meth:`texval.rasterized.threejs.renderer.ThreejsRenderer.render_ibl`'s dict),
-        or the reason it cannot draw the receiver's material."""
+    def _peer(self, session) -> dict:
+        """Per receiver: the session backend's own image-based lighting (three.js's or Babylon's ``render_ibl`` dict), or
+        the reason it cannot draw the receiver's material; empty for a backend without a peer (moderngl)."""
+        from texval.techniques.ibl.metrics import PEERS
+
+        backend = session.backend
+        if backend not in PEERS:
+            return {}
+
         def make():
             import math
 
             from texval.techniques.ibl.evaluate import material_reason, receivers
-            from texval.techniques.ibl.metrics import three_material_reason
+            from texval.techniques.ibl.metrics import peer_material_reason
 
-            scene, rcfg = session.scene, session.config(ReflectionConfig)
+            scene, rcfg, icfg = session.scene, session.config(ReflectionConfig), session.config(IblConfig)
+            r = session.renderer(backend)
+            capture_why = r.reflection_unsupported(scene, rcfg) if backend == "babylon" else None  # e.g. box with a --probe
             out = {}
             for k in receivers(scene):
                 mat = scene.material_of(scene.objects[k])
-                why = material_reason(mat) or three_material_reason(mat)
-                out[k] = why if why is not None else session.renderer("threejs").render_ibl(scene, rcfg, k, math.sqrt(mat.roughness))
+                why = capture_why or material_reason(mat) or peer_material_reason(mat, backend)
+                if why is not None:
+                    out[k] = why
+                elif backend == "babylon":  # Babylon's HDRFiltering quality (samples per texel) is --ibl-samples
+                    out[k] = r.render_ibl(scene, rcfg, k, math.sqrt(mat.roughness), icfg.samples)
+                else:
+                    out[k] = r.render_ibl(scene, rcfg, k, math.sqrt(mat.roughness))
             return out
 
-        return session.resource(("ibl", "three", self._key(session)), make)
+        return session.resource(("ibl", "peer", backend, self._key(session)), make)
 
     def _images(self, session) -> dict:
         """Per receiver: its :class:`~texval.techniques.ibl.evaluate.ReceiverImages` (None: unsupported material)."""
@@ -182,30 +198,30 @@ class ImageBasedLighting(TechniqueBase):
         if reason is not None:
             return self.unsupported(session, reason)
         from texval.techniques.ibl.evaluate import material_reason
-        from texval.techniques.ibl.metrics import ibl_entry, three_entry
+        from texval.techniques.ibl.metrics import PEERS, ibl_entry, peer_entry_of
         from texval.techniques.radiance import shared
 
         scene = session.scene
         icfg, rcfg = session.config(IblConfig), session.config(ReflectionConfig)
         items = self._images(session)
-        three = self._three(session) if session.backend == "threejs" else {}
+        peer = self._peer(session)
         sh = shared(session)
         rad = sh.reference()
         ref = session.reference(shaded=False)
         entries = []
         for k, imgs in items.items():
             mat = scene.material_of(scene.objects[k])
-            why = material_reason(mat) if imgs is None else three.get(k) if isinstance(three.get(k), str) else None
+            why = material_reason(mat) if imgs is None else peer.get(k) if isinstance(peer.get(k), str) else None
             if why is not None:
                 entries.append({"object": k, "material": mat.name, "status": "unsupported", "reason": why})
                 continue
-            mask = self._mask(session, ref, k, three)
-            if k in three:
-                entries.append(three_entry(scene, k, imgs, three[k], rad, mask, icfg, rcfg))
+            mask = self._mask(session, ref, k, peer)
+            if k in peer:
+                entries.append(peer_entry_of(session.backend)(scene, k, imgs, peer[k], rad, mask, icfg, rcfg))
             else:
                 entries.append(ibl_entry(scene, k, imgs, rad, mask, icfg, rcfg))
-        peer = "three.js PMREMGenerator + MeshStandardMaterial (metalness 1), " if three else ""
-        session.say(f"ibl: {len(entries)} receiver(s), {peer}{icfg.mode}, cube maps of {rcfg.cube_resolution} texels, "
+        who = f"{PEERS[session.backend]}, " if peer else ""
+        session.say(f"ibl: {len(entries)} receiver(s), {who}{icfg.mode}, cube maps of {rcfg.cube_resolution} texels, "
                     f"{icfg.samples} samples, lod {icfg.lod}, irradiance {icfg.irradiance}")
 
         def write(d, result):
@@ -221,14 +237,15 @@ class ImageBasedLighting(TechniqueBase):
                     img = getattr(imgs, tag)
                     write_exr(d / f"ibl_{tag}_O{k}.exr", img, {**attrs, "image": f"ibl {tag} radiance of object {k}"})
                     write_png(d / f"ibl_{tag}_O{k}.png", preview(img, exposure=ex))
-                if isinstance(three.get(k), str):
+                if isinstance(peer.get(k), str):
                     continue
-                mask = self._mask(session, ref, k, three)
+                mask = self._mask(session, ref, k, peer)
                 test = imgs.split
-                if k in three:
-                    test = three[k]["image"]
-                    write_exr(d / f"ibl_threejs_O{k}.exr", test, {**attrs, "image": f"three.js PMREM radiance of object {k}"})
-                    write_png(d / f"ibl_threejs_O{k}.png", preview(test, exposure=ex))
+                if k in peer:
+                    test = peer[k]["image"]
+                    b = session.backend
+                    write_exr(d / f"ibl_{b}_O{k}.exr", test, {**attrs, "image": f"{PEERS[b]}: radiance of object {k}"})
+                    write_png(d / f"ibl_{b}_O{k}.png", preview(test, exposure=ex))
                 heat, vmax = error_heat(rad.mean, test, mask)
                 write_png(d / f"ibl_error_O{k}.png", with_colorbar(heat, vmax, RADIANCE_ERROR_LABEL))
 

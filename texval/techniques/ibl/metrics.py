@@ -108,24 +108,38 @@ def _finite(obj):
     return obj
 
 
+#: Backends whose own engine draws image-based lighting (a peer of texval's split sum), with the peer's name.
+PEERS = {"threejs": "three.js PMREMGenerator + MeshStandardMaterial (metalness 1)",
+         "babylon": "Babylon.js ReflectionProbe + HDRFiltering + PBRMaterial (metallic 1)"}
 #: Why ``lod_error`` is null for three.js: its mips are PMREM's own, inside the engine.
 THREE_LOD_REASON = ("three.js's PMREM mips and roughness mapping are inside the engine; texval has no exactly prefiltered "
                     "lookup of them")
+#: Why ``lod_error`` is null for Babylon.js: its mips are HDRFiltering's own, inside the engine.
+BABYLON_LOD_REASON = ("Babylon's HDRFiltering mips and its lod mapping (0.8 log2(size alphaG)) are inside the engine; texval "
+                      "has no exactly prefiltered lookup of them")
+_LOD_REASON = {"threejs": THREE_LOD_REASON, "babylon": BABYLON_LOD_REASON}
+_PEER_MATERIAL = {"threejs": "three.js's peer is MeshStandardMaterial at metalness 1",
+                  "babylon": "Babylon's peer is PBRMaterial at metallic 1"}
+
+
+def peer_material_reason(mat, backend: str) -> str | None:
+    """Why ``backend``'s peer (:data:`PEERS`) cannot draw a receiver's material (None: glossy, constant specular weight 1)."""
+    from texval.techniques.ibl.evaluate import material_params
+
+    who = _PEER_MATERIAL[backend]
+    if mat.type != "glossy":
+        return (f"material {mat.name!r} is {mat.type}: {who} (a pure GGX lobe with F0 = 1); a diffuse receiver has no "
+                "such material there")
+    _, s, _ = material_params(mat)
+    if s != 1.0:
+        return (f"material {mat.name!r} has specular weight {s:g}: {who}, a pure GGX lobe with F0 = 1; format 1's "
+                "(1 - s) albedo / pi + s GGX mix with s < 1 has no such material without a dielectric Fresnel")
+    return None
 
 
 def three_material_reason(mat) -> str | None:
     """Why three.js's peer cannot draw a receiver's material (None: glossy with a constant specular weight 1)."""
-    from texval.techniques.ibl.evaluate import material_params
-
-    if mat.type != "glossy":
-        return (f"material {mat.name!r} is {mat.type}: three.js's peer is MeshStandardMaterial at metalness 1 (a pure "
-                "GGX lobe with F0 = 1); a diffuse receiver has no such three material")
-    _, s, _ = material_params(mat)
-    if s != 1.0:
-        return (f"material {mat.name!r} has specular weight {s:g}: three.js's peer is MeshStandardMaterial at metalness 1, "
-                "a pure GGX lobe with F0 = 1; format 1's (1 - s) albedo / pi + s GGX mix with s < 1 has no three material "
-                "without a dielectric Fresnel")
-    return None
+    return peer_material_reason(mat, "threejs")
 
 
 def three_entry(scene, k: int, imgs, three, ref, mask, icfg, rcfg) -> dict:
@@ -156,35 +170,77 @@ def three_entry(scene, k: int, imgs, three, ref, mask, icfg, rcfg) -> dict:
         three's error the compensation explains (1: all of it; negative: the
         term overshoots).
     """
-    from dataclasses import replace
-
     from texval.techniques.ibl.evaluate import material_params
     from texval.techniques.ibl.lobe import dfg_lookup, dfg_table
 
     _, _, alpha = material_params(scene.material_of(scene.objects[k]))
-    three_img = three["image"]
-    e = ibl_entry(scene, k, replace(imgs, split=np.asarray(three_img, np.float64)), ref, mask, replace(icfg, mode="split-sum"), rcfg)
-    e["lod_error"], e["lod_error_reason"] = None, THREE_LOD_REASON
-    for b in (*e["by_roughness"], *e["by_nv"]):
-        if b.get("pixels"):
-            b["lod_error"], b["lod_error_reason"] = None, THREE_LOD_REASON
-    ref_mean = np.asarray(ref.mean, np.float64)
     mu = np.nan_to_num(imgs.nv, nan=1.0)
     ms = (1.0 - dfg_lookup(dfg_table(), mu, alpha))[..., None] * imgs.convolve_irradiance / np.pi
     ms = np.where(imgs.pixels[..., None] & (mu > 0)[..., None], ms, 0.0)
+    e = peer_entry(scene, k, imgs, three["image"], ms, ref, mask, icfg, rcfg, "threejs")
+    e["settings"]["three_roughness"] = float(three["roughness"])  # what the page drew with
+    e["timing_ms"] = {kk: round(float(vv), 3) for kk, vv in three["timing_ms"].items()}
+    return _finite(e)
+
+
+def babylon_entry(scene, k: int, imgs, babylon, ref, mask, icfg, rcfg) -> dict:
+    """The ``ibl`` entry of receiver ``k`` drawn by Babylon.js (``babylon``: ``render_ibl``'s images, info and timings).
+
+    As :func:`three_entry` (Babylon's image in the split sum's place,
+    ``lod_error`` null, :data:`BABYLON_LOD_REASON`), but Babylon lets its
+    multiple-scattering compensation be turned off
+    (``brdf.useEnergyConservation``), so its term is measured, not
+    predicted: ``multiscatter_mae`` is the mean of Babylon's image with the
+    compensation (its default, graded as ``radiance_mae``) minus its image
+    without, and ``radiance_mae_without_multiscatter`` grades the image
+    without against the reference. With F0 = 1 the compensation multiplies
+    the split sum by 1 / LUT.y, which cancels Babylon's environment-BRDF
+    LUT: the image with it is the prefiltered cube's lookup alone.
+    ``settings`` echo ``babylon_roughness`` (sqrt alpha, what the page drew
+    with), ``babylon_prefilter_samples`` (HDRFiltering's ``quality``, from
+    ``--ibl-samples``) and Babylon's read-back texture facts.
+    """
+    e = peer_entry(scene, k, imgs, babylon["image"], np.asarray(babylon["image"], np.float64) - babylon["image_no_ms"],
+                   ref, mask, icfg, rcfg, "babylon")
+    info = babylon.get("info") or {}
+    e["settings"].update({"babylon_roughness": float(babylon["roughness"]), "babylon_prefilter_samples": int(babylon["samples"]),
+                          "babylon_cube_texture_type": info.get("texture_type"),
+                          "babylon_lod_generation_scale": info.get("lod_generation_scale"),
+                          "babylon_lod_generation_offset": info.get("lod_generation_offset")})
+    e["timing_ms"] = {kk: round(float(vv), 3) for kk, vv in babylon["timing_ms"].items()}
+    return _finite(e)
+
+
+def peer_entry(scene, k: int, imgs, image, ms, ref, mask, icfg, rcfg, backend: str) -> dict:
+    """The entry of a peer's ``image`` whose multiple-scattering term is ``ms`` (H, W, 3): the parts of :func:`ibl_entry`
+    with the peer's image in the split sum's place, ``lod_error`` null with the backend's reason, and the four
+    multiple-scattering names (see :func:`three_entry`). ``timing_ms`` is left as texval's; the caller puts the peer's."""
+    from dataclasses import replace
+
+    image = np.asarray(image, np.float64)
+    lod_reason = _LOD_REASON[backend]
+    e = ibl_entry(scene, k, replace(imgs, split=image), ref, mask, replace(icfg, mode="split-sum"), rcfg)
+    e["lod_error"], e["lod_error_reason"] = None, lod_reason
+    for b in (*e["by_roughness"], *e["by_nv"]):
+        if b.get("pixels"):
+            b["lod_error"], b["lod_error_reason"] = None, lod_reason
+    ref_mean = np.asarray(ref.mean, np.float64)
     if mask.any():
         e["texval_split_sum_mae"] = _mae(imgs.split, ref_mean, mask)
         e["multiscatter_mae"] = float(np.mean(np.abs(ms[mask])))
-        e["radiance_mae_without_multiscatter"] = _mae(np.asarray(three_img) - ms, ref_mean, mask)
+        e["radiance_mae_without_multiscatter"] = _mae(image - ms, ref_mean, mask)
         r = e["radiance_mae"]
         e["multiscatter_explained"] = 1.0 - e["radiance_mae_without_multiscatter"] / r if r > 0 else None
         if r <= 0:
-            e["multiscatter_explained_reason"] = "three's image equals the reference on these pixels (error 0)"
+            e["multiscatter_explained_reason"] = "the peer's image equals the reference on these pixels (error 0)"
     else:
-        why = "no pixel of this receiver is seen by the reference, texval's and three's views"
+        why = "no pixel of this receiver is seen by the reference, texval's and the peer's views"
         for key in ("texval_split_sum_mae", "multiscatter_mae", "radiance_mae_without_multiscatter", "multiscatter_explained"):
             e[key], e[f"{key}_reason"] = None, why
-    e["settings"]["three_roughness"] = float(three["roughness"])  # what the page drew with
     e["texval_timing_ms"] = e["timing_ms"]
-    e["timing_ms"] = {kk: round(float(vv), 3) for kk, vv in three["timing_ms"].items()}
-    return _finite(e)
+    return e
+
+
+def peer_entry_of(backend: str):
+    """The entry function of ``backend``'s peer (:func:`three_entry` or :func:`babylon_entry`)."""
+    return {"threejs": three_entry, "babylon": babylon_entry}[backend]

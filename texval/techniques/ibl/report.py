@@ -15,6 +15,10 @@ def _fig(path: Path, caption: str, cls: str = "view") -> dict:
     return {"data": path.read_bytes() if path.is_file() else None, "caption": caption, "cls": cls, "name": path.name}
 
 
+#: The backends whose own image-based lighting a compare report shows beside texval's (``ibl_{backend}_O{k}``), by title.
+PEER_TITLES = {"threejs": "three.js PMREM", "babylon": "Babylon.js HDRFiltering"}
+
+
 def compare_section(out: Path, result: dict) -> str:
     """HTML of the ``ibl`` entries (one table, one N.V table and the reference | split sum | lobe | error images per receiver)."""
     es = result.get("ibl") or []
@@ -23,6 +27,7 @@ def compare_section(out: Path, result: dict) -> str:
     from texval.reports.render import render
 
     rows, objects = [], []
+    backend = result.get("backend")
     for x in es:
         if x.get("status") != "ok":
             rows.append([x["object"], x.get("material"), f"unsupported: {x.get('reason', '')}"] + [""] * 8)
@@ -35,10 +40,10 @@ def compare_section(out: Path, result: dict) -> str:
             "nv_rows": [[f"{b['nv_min']:g}-{b['nv_max']:g}", b["pixels"], *(_g(b[kk]) for kk, _ in PART_TITLES)]
                         for b in x["by_nv"]],
             "figs": [_fig(out / "radiance_reference.png", "reference (Mitsuba)"),
-                     *([_fig(out / f"ibl_threejs_O{k}.png", f"object {k}: three.js PMREM")] if result.get("backend") == "threejs" else []),
+                     *([_fig(out / f"ibl_{backend}_O{k}.png", f"object {k}: {PEER_TITLES[backend]}")] if backend in PEER_TITLES else []),
                      _fig(out / f"ibl_split_O{k}.png", f"object {k}: split sum"),
                      _fig(out / f"ibl_lobe_O{k}.png", f"object {k}: lobe over the capture"),
-                     _fig(out / f"ibl_error_O{k}.png", f"object {k}: |{'three.js' if result.get('backend') == 'threejs' else 'split sum'} - reference|")],
+                     _fig(out / f"ibl_error_O{k}.png", f"object {k}: |{PEER_TITLES.get(backend, 'split sum')} - reference|")],
             "viewer": _viewer(out, k, result.get("backend")),
         })
     head = ["object", "material", "alpha", "pixels", "noise", "significant", *(t for _, t in PART_TITLES)]
@@ -49,13 +54,13 @@ def compare_section(out: Path, result: dict) -> str:
 
 
 def _viewer(out: Path, k: int, backend: str | None):
-    """The image viewer of one receiver: the reference, three.js's image (its peer), the split sum and the lobe (HDR),
-    and their errors."""
+    """The image viewer of one receiver: the reference, the backend's own image (three.js's or Babylon's peer), the split
+    sum and the lobe (HDR), and their errors."""
     from texval.kit.images import RADIANCE_ERROR_LABEL
     from texval.reports.viewer import exr_viewer
 
-    three = out / f"ibl_threejs_O{k}.exr"
-    peer = [("three.js PMREM", three)] if backend == "threejs" and three.is_file() else []
+    own = out / f"ibl_{backend}_O{k}.exr"
+    peer = [(PEER_TITLES[backend], own)] if backend in PEER_TITLES and own.is_file() else []
     return exr_viewer(f"tv-ibl-O{k}", f"image-based lighting, object {k}",
                       [("reference (Mitsuba)", out / "radiance_reference.exr"), *peer, ("split sum", out / f"ibl_split_O{k}.exr"),
                        ("lobe over the capture", out / f"ibl_lobe_O{k}.exr")],

@@ -17,7 +17,8 @@ SETTING_COLUMNS = (
 PART_COLUMNS = tuple(Column(p, _F) for p in ("radiance_mae", "split_sum_error", "capture_error", "lod_error", "irradiance_error"))
 
 #: ``ibl.csv``: one row per receiver and setting (the receiver's ``ibl`` entry, flat), with the timings of its parts;
-#: the last four columns are three.js's peer's (:func:`texval.techniques.ibl.metrics.three_entry`), empty for moderngl.
+#: the last four columns are the peers' (three.js's :func:`texval.techniques.ibl.metrics.three_entry`, Babylon's
+#: :func:`texval.techniques.ibl.metrics.babylon_entry`), empty for moderngl.
 IBL = RowSchema("ibl.csv", (
     *SETTING_COLUMNS, Column("status", required=True), Column("reason"), Column("receiver_pixels", _I),
     Column("reference_spp", _I), Column("reference_noise", _F), Column("significant_share", _F), *PART_COLUMNS,

@@ -176,13 +176,15 @@ def run_unit(session, unit: IblUnit, payload):
     import math
     from dataclasses import replace
 
-    from texval.techniques.ibl.metrics import ibl_entry, three_entry, three_material_reason
+    from texval.techniques.ibl.metrics import PEERS, ibl_entry, peer_entry_of, peer_material_reason
     from texval.techniques.radiance import region
 
     scene = session.scene
     icfg, rcfg = unit.configs()
     mat = scene.material_of(scene.objects[unit.object])
-    why = material_reason(mat) or (three_material_reason(mat) if unit.backend == "threejs" else None)
+    why = material_reason(mat) or (peer_material_reason(mat, unit.backend) if unit.backend in PEERS else None)
+    if why is None and unit.backend == "babylon":  # Babylon's box lookup starts at the box's centre (no other --probe)
+        why = session.renderer("babylon").reflection_unsupported(scene, rcfg)
     if why is not None:
         entry = {"object": unit.object, "material": mat.name, "status": "unsupported", "reason": why}
         return UnitResult({"unit": unit.record(), "entry": entry, "row": _row(scene, unit, entry), "nv_rows": [], "image": None})
@@ -193,11 +195,13 @@ def run_unit(session, unit: IblUnit, payload):
     imgs.timing_ms["capture"] = ms
     rad = payload["rad"]
     mask = region(payload["ids"], gbuf[2], [unit.object])
-    if unit.backend == "threejs":
-        three = session.renderer("threejs").render_ibl(scene, rcfg, unit.object, math.sqrt(mat.roughness))
-        mask = mask & region(payload["ids"], three["object_id"], [unit.object])
-        entry = three_entry(scene, unit.object, imgs, three, rad, mask, icfg, rcfg)
-        imgs = replace(imgs, split=np.asarray(three["image"], np.float64))  # the image shows three's in the split sum's place
+    if unit.backend in PEERS:
+        r = session.renderer(unit.backend)
+        args = (unit.samples,) if unit.backend == "babylon" else ()  # Babylon's HDRFiltering quality is --ibl-samples
+        peer = r.render_ibl(scene, rcfg, unit.object, math.sqrt(mat.roughness), *args)
+        mask = mask & region(payload["ids"], peer["object_id"], [unit.object])
+        entry = peer_entry_of(unit.backend)(scene, unit.object, imgs, peer, rad, mask, icfg, rcfg)
+        imgs = replace(imgs, split=np.asarray(peer["image"], np.float64))  # the image shows the peer's in the split sum's place
     else:
         entry = ibl_entry(scene, unit.object, imgs, rad, mask, icfg, rcfg)
     name = f"{unit.key()}.png"
@@ -228,7 +232,8 @@ def _row(scene, unit: IblUnit, entry: dict) -> dict:
                                         "multiscatter_explained")},
            **{f"{k}_ms": t.get(k) for k in ("capture", "prefilter", "lookup", "sh9", "convolve", "lobe", "main_pass")}}
     if entry["status"] == "ok":
-        paid = ("capture", "prefilter", "main_pass") if unit.backend == "threejs" else ("capture", "prefilter", "lookup", unit.irradiance)
+        peer = unit.backend in ("threejs", "babylon")  # the engine's own capture + prefilter + main pass
+        paid = ("capture", "prefilter", "main_pass") if peer else ("capture", "prefilter", "lookup", unit.irradiance)
         row["technique_ms"] = round(sum(t.get(k, 0.0) for k in paid), 3)
     return row
 

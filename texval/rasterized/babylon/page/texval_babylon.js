@@ -493,6 +493,119 @@ async function reflect( args ) {
 
 }
 
-window.texval = { ready: true, setup, loadScene, gbuffer, visibility, shaded, reflect };
+// Babylon's image-based lighting of one receiver: a ReflectionProbe at the capture point (float, linear space, no
+// mipmaps, the receiver left out of its render list, near / far as reflect's) renders the emissive surroundings;
+// HDRFiltering.prefilter turns its cube into Babylon's prefiltered mip chain (GGX importance sampling with n = v,
+// args.samples per texel, filtered importance sampling; mip l holds alphaG = 2^(l / 0.8) / size, mip 0 the capture);
+// the receiver is a PBRMaterial at metallic 1, white albedo and roughness args.roughness (Babylon's perceptual
+// roughness: alphaG = roughness^2 + 0.0005), lit by that cube only (no light, environmentIntensity 1, radiance and
+// horizon occlusion off, double-sided as reflect's mirror), drawn twice: with brdf.useEnergyConservation (Babylon's
+// default, the multiple-scattering factor 1 + F0 (1 / DFG.y - 1)) and without. Image processing as in reflect: enabled,
+// applyByPostProcess, no post process, so PBR writes linear radiance (clamped to 0..30 by Babylon). With args.box the
+// cube keeps boundingBoxSize / boundingBoxPosition through the prefilter: Babylon's local (box-projected) lookup.
+async function ibl( args ) {
+
+	const scene = S.scene;
+	const gl = S.engine._gl;
+	const cam = S.camera;
+	const [ minZ, maxZ ] = [ cam.minZ, cam.maxZ ];
+	cam.minZ = args.near;
+	cam.maxZ = args.far;
+	const ipc = scene.imageProcessingConfiguration;
+	const [ byPost, ipOn ] = [ ipc.applyByPostProcess, ipc.isEnabled ];
+	ipc.isEnabled = true;
+	ipc.applyByPostProcess = true;
+	const mat = new B.PBRMaterial( 'texvalIbl', scene );
+	mat.metallic = 1.0;
+	mat.roughness = args.roughness;
+	mat.albedoColor = new B.Color3( 1, 1, 1 );
+	mat.reflectivityColor = new B.Color3( 1, 1, 1 );
+	mat.environmentIntensity = 1.0;
+	mat.useRadianceOcclusion = false;
+	mat.useHorizonOcclusion = false;
+	mat.backFaceCulling = false;
+	mat.brdf.useEnergyConservation = true;
+	let probe = null;
+	const prepare = async () => {
+
+		if ( probe !== null ) probe.dispose();
+		probe = new B.ReflectionProbe( 'texvalIblProbe', args.resolution, scene, false, true, true );
+		probe.position = new B.Vector3( ...args.capture );
+		probe.refreshRate = B.RenderTargetTexture.REFRESHRATE_RENDER_ONCE;
+		for ( const o of S.objects ) if ( o.index !== args.receiver ) probe.renderList.push( o.mesh );
+		const cube = probe.cubeTexture;
+		cube.invertZ = args.invert_z;  // as reflect's (see there)
+		if ( args.box ) {
+
+			cube.boundingBoxSize = new B.Vector3( ...args.box.size );
+			cube.boundingBoxPosition = new B.Vector3( ...args.box.position );
+
+		}
+		// consume the probe's one scheduled render (RENDER_ONCE): texval renders it itself, once, before prefiltering, and
+		// a scheduled render after it would overwrite the prefiltered cube's mip 0 with the raw capture
+		cube._shouldRender();
+		for ( const o of S.objects ) {
+
+			o.mesh.receiveShadows = false;
+			o.mesh.material = o.index === args.receiver ? mat : o.env;
+
+		}
+		const t0 = performance.now();
+		cube.render( false );
+		gl.finish();
+		const t1 = performance.now();
+		const filter = new B.HDRFiltering( S.engine, { quality: args.samples } );
+		await filter.prefilter( cube );
+		gl.finish();
+		const t2 = performance.now();
+		mat.reflectionTexture = cube;
+		return [ t1 - t0, t2 - t1, cube ];
+
+	};
+	const main = async () => {
+
+		await mat.forceCompilationAsync( S.objects.find( ( o ) => o.index === args.receiver ).mesh );
+		await scene.whenReadyAsync();
+		S.rt.resetRefreshCounter();
+		S.rt.refreshRate = 1;
+		scene.render();
+		gl.finish();
+		S.rt.resetRefreshCounter();
+		const t0 = performance.now();
+		scene.render();
+		gl.finish();
+		const t = performance.now() - t0;
+		return [ new Float32Array( ( await S.rt.readPixels() ).buffer.slice( 0 ) ), t ];
+
+	};
+	await prepare();
+	await main(); // compilation, not timed
+	const [ tCapture, tPrefilter, cube ] = await prepare();
+	const [ image, tMain ] = await main();
+	const defines = mat.getEffect() ? mat.getEffect().defines : '';
+	mat.brdf.useEnergyConservation = false;
+	const [ imageNoMs ] = await main();
+	const definesOff = mat.getEffect() ? mat.getEffect().defines : '';
+	const info = { texture_type: cube.textureType, size: cube.getSize(), prefiltered: !! cube._prefiltered,
+		lod_generation_scale: cube.lodGenerationScale, lod_generation_offset: cube.lodGenerationOffset,
+		mips: cube.getInternalTexture() ? Math.log2( cube.getSize().width ) + 1 : null,
+		realtime_filtering: defines.includes( '#define REALTIME_FILTERING' ),
+		lod_based: defines.includes( '#define LODBASEDMICROSFURACE' ), brdf_rgbd: defines.includes( '#define ENVIRONMENTBRDF_RGBD' ),
+		height_correlated: defines.includes( '#define BRDF_V_HEIGHT_CORRELATED' ), opposite_z: defines.includes( '#define REFLECTIONMAP_OPPOSITEZ' ),
+		energy_conservation: defines.includes( '#define MS_BRDF_ENERGY_CONSERVATION' ),
+		energy_conservation_when_off: definesOff.includes( '#define MS_BRDF_ENERGY_CONSERVATION' ) };
+	for ( const o of S.objects ) { o.mesh.material = o.white; o.mesh.receiveShadows = true; }
+	mat.dispose();
+	probe.dispose();
+	cam.minZ = minZ;
+	cam.maxZ = maxZ;
+	ipc.applyByPostProcess = byPost;
+	ipc.isEnabled = ipOn;
+	return { manifest: await postResults( 'ibl', { image, image_no_ms: imageNoMs } ),
+		timing: { capture_ms: tCapture, prefilter_ms: tPrefilter, main_pass_ms: tMain }, info };
+
+}
+
+window.texval = { ready: true, setup, loadScene, gbuffer, visibility, shaded, reflect, ibl };
 
 } )();
