@@ -851,6 +851,28 @@ THREE_FURNACE_ABS = 1e-4
 #: A - E_ss_three, a few per cent of the term).
 THREE_MULTISCATTER_REL = 0.1
 
+#: Babylon's peer in the furnace (tests/techniques/ibl/test_ibl_babylon.py): PBRMaterial at metallic 1 and white
+#: multiplies the prefiltered radiance by LUT.y and, with energy conservation, by 1 / LUT.y, so inside walls of radiance
+#: 1 its image is 1 whatever its LUT; HDRFiltering of a uniform half-float cube is uniform (measured: |image - 1| <= 6e-8
+#: at alpha 0.1 and 0.6).
+BABYLON_FURNACE_ABS = 1e-4
+#: Babylon's default environment-BRDF LUT (a 256 x 256 RGBD 8-bit PNG, expanded to half float) against the
+#: height-correlated GGX albedo by 64 x 64-node quadrature, at every 8th texel: measured max 0.013, mean 0.003 (the
+#: 8-bit RGBD quantisation; the largest at the first N.V column, where the albedo falls fastest).
+BABYLON_LUT_ABS = 0.02
+#: The LUT minus format 1's separable-Smith DFG table at the first N.V column (N.V 0.018) and perceptual roughness
+#: above 0.85 is at least this (measured 0.25 to 0.31): Babylon's Smith form, not its sampling, is the difference.
+BABYLON_SMITH_GRAZING_MIN = 0.15
+#: The furnace per N.V bin: Babylon's image without energy conservation minus Mitsuba's, against A_hc - A (height-
+#: correlated minus separable albedo), beside 5 standard errors; and Babylon's compensation term, image with minus
+#: without, against mean(1 - A_hc). What is left is the LUT's 8-bit quantisation and bilinear lookup (BABYLON_LUT_ABS)
+#: averaged over a bin, and Babylon's alphaG = roughness^2 + 0.0005 (measured at 32 x 32, 16-texel faces: within 0.006).
+BABYLON_NO_MS_ABS = 0.012
+#: compare --backend babylon on the furnace at alpha 0.3: the entry's multiscatter_mae (Babylon's measured term, on
+#: the eroded receiver mask) against mean(1 - A_hc) over every sphere pixel (N.V analytic): the mask's erosion leaves
+#: out the silhouette, where the term is largest (measured within 5 %).
+BABYLON_ENTRY_TERM_REL = 0.12
+
 # -- Babylon.js's reflections (tests/rasterized/test_babylon.py) -------------
 #: Babylon's ReflectionProbe + StandardMaterial mirror against texval's
 #: moderngl cube map of the same capture point, at the same face size: both

@@ -590,6 +590,22 @@ class BabylonRenderer:
                 "timing_ms": {"capture": float(t["capture_ms"]), "prefilter": float(t["prefilter_ms"]),
                               "main_pass": float(t["main_pass_ms"]), "frame": (time.perf_counter() - t_frame) * 1e3}}
 
+    def environment_brdf_lut(self, scene: Scene, step: int = 8) -> tuple[np.ndarray, np.ndarray, np.ndarray, dict]:
+        """Babylon's default environment-BRDF LUT at every ``step``-th texel, as its PBRMaterial samples it.
+
+        Returns (lut, nv, roughness, info): ``lut`` (rows, columns, 2) float32, its first two channels (the
+        second is the GGX directional albedo that multiplies the prefiltered radiance at F0 = F90 = 1), ``nv``
+        and ``roughness`` the texel centres' N.V (columns) and perceptual roughness (rows), ``info`` its size
+        and Babylon's texture type. The scene is loaded for the page's read-back cap (at least 8 x 8 pixels).
+        """
+        self._load(scene)
+        rep, arr = self.session.call("brdfLut", {"step": int(step)})
+        info = rep["info"]
+        cols = len(range(step // 2, info["width"], step))
+        lut = np.asarray(arr["lut"], np.float32).reshape(info["rows"], cols, 2)
+        nv = (np.arange(step // 2, info["width"], step) + 0.5) / info["width"]
+        rough = (np.arange(step // 2, info["height"], step) + 0.5) / info["height"]
+        return lut, nv, rough, info
 
 def cascade_unsupported(light_type: str, config: BabylonShadowConfig) -> str | None:
     """Why a light is not graded with ``config``'s cascades, or None (Babylon's CascadedShadowGenerator rules)."""

@@ -606,6 +606,52 @@ async function ibl( args ) {
 
 }
 
-window.texval = { ready: true, setup, loadScene, gbuffer, visibility, shaded, reflect, ibl };
+// Babylon's default environment-BRDF LUT (BRDFTextureTools.GetEnvironmentBRDFTexture: a 256 x 256 RGBD PNG inside
+// the package, expanded on the GPU), read back as PBRMaterial samples it: u = N.V, v = perceptual roughness. Returns
+// its first two channels at every args.step-th texel (the read-back must fit the loaded view's cap) as float32 (half
+// floats converted here), and its size and texture type.
+async function brdfLut( args ) {
+
+	const tex = B.BRDFTextureTools.GetEnvironmentBRDFTexture( S.scene );
+	await new Promise( ( resolve ) => {
+
+		const poll = () => ( tex.isReady() && ! tex.isRGBD ? resolve() : setTimeout( poll, 10 ) );
+		poll();
+
+	} );
+	const size = tex.getSize();
+	const raw = await tex.readPixels( 0, 0 );
+	const value = raw instanceof Float32Array ? ( i ) => raw[ i ] : raw instanceof Uint16Array ? ( i ) => halfToFloat( raw[ i ] )
+		: ( i ) => raw[ i ] / 255;
+	const step = args.step;
+	const rows = [], out = [];
+	for ( let j = step >> 1; j < size.height; j += step ) {
+
+		rows.push( j );
+		for ( let i = step >> 1; i < size.width; i += step ) {
+
+			const q = 4 * ( j * size.width + i );
+			out.push( value( q ), value( q + 1 ) );
+
+		}
+
+	}
+	return { manifest: await postResults( 'brdfLut', { lut: new Float32Array( out ) } ), info: { width: size.width,
+		height: size.height, step, rows: rows.length, texture_type: tex.getInternalTexture().type, array: raw.constructor.name } };
+
+}
+
+function halfToFloat( h ) {
+
+	const s = ( h & 0x8000 ) ? - 1 : 1;
+	const e = ( h >> 10 ) & 0x1f;
+	const f = h & 0x3ff;
+	if ( e === 0 ) return s * Math.pow( 2, - 14 ) * ( f / 1024 );
+	if ( e === 31 ) return f ? NaN : s * Infinity;
+	return s * Math.pow( 2, e - 15 ) * ( 1 + f / 1024 );
+
+}
+
+window.texval = { ready: true, setup, loadScene, gbuffer, visibility, shaded, reflect, ibl, brdfLut };
 
 } )();
