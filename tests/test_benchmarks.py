@@ -46,6 +46,9 @@ TINY = {
                                     "## stacked: light bleeding", "| msm | 8 |", "| 4 x 64 | practical:0.75 | stable |",
                                     "### shimmer", "| stable | 0.5 |"]),
     "bench_startup.py": (["--pairs", "1"], ["bare import", "compare --json", "compare --out"]),
+    "ibl_peers_furnace.py": (["--alphas", "0.3", "--size", "24", "--reference-spp", "64", "--cube-resolution", "16",
+                              "--ibl-samples", "8", "--backends", "moderngl,babylon"],
+                             ["| 0.3 | moderngl |", "| 0.3 | babylon |"]),
     "bench_threejs.py": (["--scenes", "spot_cube", "--critical", "", "--max-resolution", "64"],
                          ["| spot_cube | three defaults | spot |", "| spot_cube | double 2048 bias 0 | spot |"]),
 }
@@ -150,7 +153,7 @@ def test_the_equality_diff_allows_only_the_named_new_keys(tmp_path, capsys):
 def test_benchmark_runs_a_tiny_case(script):
     if script == "bench_threejs.py" and (why := page_backend_missing("threejs")) is not None:
         pytest.skip(f"three.js backend unavailable: {why}")
-    if script == "babylon_pcss_area.py" and (why := page_backend_missing("babylon")) is not None:
+    if script in ("babylon_pcss_area.py", "ibl_peers_furnace.py") and (why := page_backend_missing("babylon")) is not None:
         pytest.skip(f"babylon backend unavailable: {why}")
     args, markers = TINY[script]
     p = run(script, *args)
