@@ -4,7 +4,8 @@ Every scene is written as a real TOML file (and, for one in eight, also as a
 ``.glb`` by ``texval scenes --format gltf``; one in eight also measures
 light maps, one in ten writes ``--out``; each draws image-based lighting's
 options, :func:`tests.scenes.strategies.ibl_options`, and one in six with an
-emissive object has no lights, so that its receivers are lit by emissive surroundings only) and compared by one child
+emissive object has no lights, so that its receivers are lit by emissive surroundings only; one in four of those
+is compared on Babylon.js, whose own image-based lighting then grades them, where Chromium runs) and compared by one child
 process (``tests/scenes/compare_worker.py``) that serves the whole batch: a
 C extension that aborts or crashes kills the child, which the test reports
 with the scene, instead of taking the test run down. The properties:
@@ -242,8 +243,22 @@ def light_mappable(doc: dict) -> bool:
                for o in doc["objects"])
 
 
+def _babylon_missing() -> str | None:
+    from tests.helpers import page_backend_missing
+
+    global _BABYLON_MISSING
+    if _BABYLON_MISSING is ...:
+        _BABYLON_MISSING = page_backend_missing("babylon")
+    return _BABYLON_MISSING
+
+
+_BABYLON_MISSING = ...
+
+
 def check(worker, doc: dict, gltf: bool, lightmap: bool, out: bool, ibl: dict | None = None):
-    lightmap = lightmap and light_mappable(doc)
+    if ibl and ibl.get("backend") == "babylon" and (doc["lights"] or _babylon_missing() is not None):
+        ibl = {**ibl, "backend": "moderngl"}  # Babylon's image-based lighting grades scenes lit by emission only
+    lightmap = lightmap and light_mappable(doc) and not (ibl and ibl.get("backend") == "babylon")  # moderngl's bake only
     options = {**({"lightmap_resolution": LIGHTMAP_RESOLUTION} if lightmap else {}), **(ibl or {})}
     ans = run(worker, doc, gltf=gltf, options=options or None, out=out)
     bad = problems(doc, ans)

@@ -95,8 +95,9 @@ def handle(req: dict) -> dict:
                 return {"status": "refused", "error": f"texval scenes --format gltf: exit {rc}", "message": err.getvalue().strip()}
             path = glb
         sc = load_scene(path)
-        result = compare(sc, configs=configs(req.get("options", {})), out=Path(req["out"]) if req.get("out") else None,
-                         progress=lambda m: None)
+        options = req.get("options", {})
+        result = compare(sc, backend=options.get("backend", "moderngl"), configs=configs(options),
+                         out=Path(req["out"]) if req.get("out") else None, progress=lambda m: None)
         ans = {"status": "ok", "result": json.dumps(result, indent=2)}
         if req.get("vstar"):
             ans["vstar_min"] = vstar_min(sc, req["vstar"])
