@@ -4,7 +4,7 @@ Every scene is written as a real TOML file (and, for one in eight, also as a
 ``.glb`` by ``texval scenes --format gltf``; one in eight also measures
 light maps, one in ten writes ``--out``; each draws image-based lighting's
 options, :func:`tests.scenes.strategies.ibl_options`, and one in six with an
-emissive object has no lights, so that its receivers are lit by emissive surroundings only; one in four of those
+emissive object has no lights, so that its receivers are lit by emissive surroundings only; one in two of those
 is compared on Babylon.js, whose own image-based lighting then grades them, where Chromium runs) and compared by one child
 process (``tests/scenes/compare_worker.py``) that serves the whole batch: a
 C extension that aborts or crashes kills the child, which the test reports
@@ -289,6 +289,40 @@ def test_generated_scenes_compare(worker, doc, gltf, lightmap, out, ibl):
        out=st.integers(0, 9).map(lambda k: k == 0), ibl=ibl_options())
 def test_generated_scenes_compare_many(worker, doc, gltf, lightmap, out, ibl):
     check(worker, doc, gltf, lightmap, out, ibl)
+
+
+def _has_emissive_object(doc: dict) -> bool:
+    mats = doc["materials"]
+    return any(mats[o["material"]]["type"] == "emissive" for o in doc["objects"])
+
+
+def emissive_lit(doc: dict) -> dict:
+    """``doc`` lit by its emissive objects only (its lights removed), its glossy materials of constant specular weight
+    set to 1: the receivers Babylon's image-based lighting peer draws (a specular map stays, and stays unsupported)."""
+    mats = {k: ({**m, "specular": 1.0} if m["type"] == "glossy" and not isinstance(m.get("specular"), str) else m)
+            for k, m in doc["materials"].items()}
+    return {**doc, "lights": [], "materials": mats}
+
+
+#: Generated emissive-only scenes compared on Babylon.js in the default run (the slow run: ten times as many).
+BABYLON_SCENES = 6
+
+
+@pytest.mark.skipif(_babylon_missing() is not None, reason="Babylon.js backend unavailable here")
+@settings(max_examples=BABYLON_SCENES, phases=NO_SHRINK, **COMMON)
+@given(doc=scene_docs().filter(_has_emissive_object).map(emissive_lit), ibl=ibl_options())
+def test_generated_emissive_scenes_on_babylon(worker, doc, ibl):
+    """Generated scenes lit by their emissive objects only, compared on Babylon.js: its image-based lighting peer
+    grades the glossy receivers (specular 1), the other entries are unsupported with reasons; every property holds."""
+    check(worker, doc, False, False, False, {**ibl, "backend": "babylon"})
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(_babylon_missing() is not None, reason="Babylon.js backend unavailable here")
+@settings(max_examples=10 * BABYLON_SCENES, **COMMON)
+@given(doc=scene_docs().filter(_has_emissive_object).map(emissive_lit), ibl=ibl_options())
+def test_generated_emissive_scenes_on_babylon_many(worker, doc, ibl):
+    check(worker, doc, False, False, False, {**ibl, "backend": "babylon"})
 
 
 def rates(result: dict, light_order=None) -> dict:

@@ -223,13 +223,13 @@ def scene_docs(draw):
 def ibl_options(draw):
     """The options of image-based lighting for one compare of a generated scene (few samples: the default run's cost).
 
-    ``backend``: one in four draws Babylon.js, whose own image-based lighting (its peer) then grades the receivers; the
+    ``backend``: one in two draws Babylon.js, whose own image-based lighting (its peer) then grades the receivers; the
     test keeps it only for scenes without lights, where image-based lighting applies, and where Chromium runs
     (:func:`tests.test_generated_scenes.check`)."""
     return {"ibl": draw(st.sampled_from(["split-sum", "split-sum", "lobe", "off"])), "ibl_samples": draw(st.sampled_from([1, 4, 8])),
             "ibl_lod": draw(st.sampled_from(["filament", "linear"])), "irradiance": draw(st.sampled_from(["sh9", "convolve"])),
             "ibl_filtered": draw(st.sampled_from(["off", "on"])), "method": draw(st.sampled_from(["cube", "cube", "box", "sphere"])),
-            "backend": draw(st.sampled_from(["moderngl", "moderngl", "moderngl", "babylon"]))}
+            "backend": draw(st.sampled_from(["moderngl", "babylon"]))}
 
 
 # -- variants ----------------------------------------------------------------------------------------

@@ -95,7 +95,7 @@ def test_babylon_in_the_furnace(tmp_path, alpha):
     assert np.abs(out["image"][px] - 1.0).max() <= tol.BABYLON_FURNACE_ABS
     info = out["info"]
     assert info["prefiltered"] and info["energy_conservation"] and not info["energy_conservation_when_off"]
-    assert info["height_correlated"] and info["lod_based"] and not info["realtime_filtering"]
+    assert info["height_correlated"] and info["lod_based"] and not info["realtime_filtering"] and not info["final_clamp"]
     ref, _ = cached_radiance(scene, spp_per_pass=256 // PASSES, passes=PASSES)
     mask = region(render_reference(scene, shaded=False).object_id, out["object_id"], [k])
     mu = sphere_nv(scene)
@@ -114,6 +114,23 @@ def test_babylon_in_the_furnace(tmp_path, alpha):
         assert term == pytest.approx(float(np.mean(1.0 - hc)), abs=tol.BABYLON_NO_MS_ABS), (alpha, lo)
         rows += 1
     assert rows >= 2
+
+
+def test_babylon_reads_back_radiance_above_its_clamp(tmp_path):
+    """Walls of radiance 40: Babylon's PBR output is clamped to 0..30 unless skipFinalColorClamp; the peer reads 40."""
+    from texval.rasterized.babylon import BabylonRenderer
+    from texval.scenes import load_scene_file
+    from texval.techniques.reflection_map.config import ReflectionConfig
+
+    furnace(tmp_path, 0.3, res=16)
+    p = tmp_path / "furnace_0.3.toml"
+    p.write_text(p.read_text().replace("radiance = [1.0, 1.0, 1.0]", "radiance = [40.0, 40.0, 40.0]"))
+    scene = load_scene_file(p)
+    k = len(scene.objects) - 1
+    with BabylonRenderer() as r:
+        out = r.render_ibl(scene, ReflectionConfig(cube_resolution=8), k, np.sqrt(0.3), 4)
+    px = out["object_id"] == k
+    assert np.abs(out["image"][px] - 40.0).max() <= 40.0 * tol.BABYLON_FURNACE_ABS
 
 
 def _run(scene, spp=64, backend="babylon", **reflection):

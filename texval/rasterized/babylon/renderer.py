@@ -535,8 +535,9 @@ class BabylonRenderer:
         ``PBRMaterial`` at metallic 1, white albedo and ``roughness`` (Babylon's
         perceptual roughness: the square root of format 1's GGX alpha; Babylon
         adds 0.0005 to alphaG = roughness^2), radiance and horizon occlusion
-        off, no light, image processing applied by a (missing) post process,
-        so the output is linear radiance. Babylon reads mip
+        off, no light, image processing applied by a (missing) post process
+        and ``skipFinalColorClamp`` (no 0..30 clamp), so the output is linear
+        radiance. Babylon reads mip
         0.8 log2(size alphaG) (the prefilter's inverse) and multiplies it by
         its environment-BRDF LUT (a 256 x 256 RGBD PNG in the package; with
         F0 = F90 = 1 its height-correlated reflectance is the LUT's second

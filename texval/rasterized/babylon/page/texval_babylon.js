@@ -501,7 +501,7 @@ async function reflect( args ) {
 // roughness: alphaG = roughness^2 + 0.0005), lit by that cube only (no light, environmentIntensity 1, radiance and
 // horizon occlusion off, double-sided as reflect's mirror), drawn twice: with brdf.useEnergyConservation (Babylon's
 // default, the multiple-scattering factor 1 + F0 (1 / DFG.y - 1)) and without. Image processing as in reflect: enabled,
-// applyByPostProcess, no post process, so PBR writes linear radiance (clamped to 0..30 by Babylon). With args.box the
+// applyByPostProcess, no post process, so PBR writes linear radiance, and skipFinalColorClamp (no 0..30 clamp). With args.box the
 // cube keeps boundingBoxSize / boundingBoxPosition through the prefilter: Babylon's local (box-projected) lookup.
 async function ibl( args ) {
 
@@ -512,9 +512,10 @@ async function ibl( args ) {
 	cam.minZ = args.near;
 	cam.maxZ = args.far;
 	const ipc = scene.imageProcessingConfiguration;
-	const [ byPost, ipOn ] = [ ipc.applyByPostProcess, ipc.isEnabled ];
+	const [ byPost, ipOn, noClamp ] = [ ipc.applyByPostProcess, ipc.isEnabled, ipc.skipFinalColorClamp ];
 	ipc.isEnabled = true;
 	ipc.applyByPostProcess = true;
+	ipc.skipFinalColorClamp = true;  // PBR clamps its output to 0..30 otherwise (SKIPFINALCOLORCLAMP)
 	const mat = new B.PBRMaterial( 'texvalIbl', scene );
 	mat.metallic = 1.0;
 	mat.roughness = args.roughness;
@@ -593,6 +594,7 @@ async function ibl( args ) {
 		lod_based: defines.includes( '#define LODBASEDMICROSFURACE' ), brdf_rgbd: defines.includes( '#define ENVIRONMENTBRDF_RGBD' ),
 		height_correlated: defines.includes( '#define BRDF_V_HEIGHT_CORRELATED' ), opposite_z: defines.includes( '#define REFLECTIONMAP_OPPOSITEZ' ),
 		energy_conservation: defines.includes( '#define MS_BRDF_ENERGY_CONSERVATION' ),
+		final_clamp: ! defines.includes( '#define SKIPFINALCOLORCLAMP' ),
 		energy_conservation_when_off: definesOff.includes( '#define MS_BRDF_ENERGY_CONSERVATION' ) };
 	for ( const o of S.objects ) { o.mesh.material = o.white; o.mesh.receiveShadows = true; }
 	mat.dispose();
@@ -601,6 +603,7 @@ async function ibl( args ) {
 	cam.maxZ = maxZ;
 	ipc.applyByPostProcess = byPost;
 	ipc.isEnabled = ipOn;
+	ipc.skipFinalColorClamp = noClamp;
 	return { manifest: await postResults( 'ibl', { image, image_no_ms: imageNoMs } ),
 		timing: { capture_ms: tCapture, prefilter_ms: tPrefilter, main_pass_ms: tMain }, info };
 
