@@ -854,7 +854,7 @@ THREE_MULTISCATTER_REL = 0.1
 #: Babylon's peer in the furnace (tests/techniques/ibl/test_ibl_babylon.py): PBRMaterial at metallic 1 and white
 #: multiplies the prefiltered radiance by LUT.y and, with energy conservation, by 1 / LUT.y, so inside walls of radiance
 #: 1 its image is 1 whatever its LUT; HDRFiltering of a uniform half-float cube is uniform (measured: |image - 1| <= 6e-8
-#: at alpha 0.1 and 0.6).
+#: at alpha 0.1, 1.2e-7 at 0.6).
 BABYLON_FURNACE_ABS = 1e-4
 #: Babylon's default environment-BRDF LUT (a 256 x 256 RGBD 8-bit PNG, expanded to half float) against the
 #: height-correlated GGX albedo by 64 x 64-node quadrature, at every 8th texel: measured max 0.013, mean 0.003 (the
@@ -866,11 +866,12 @@ BABYLON_SMITH_GRAZING_MIN = 0.15
 #: The furnace per N.V bin: Babylon's image without energy conservation minus Mitsuba's, against A_hc - A (height-
 #: correlated minus separable albedo), beside 5 standard errors; and Babylon's compensation term, image with minus
 #: without, against mean(1 - A_hc). What is left is the LUT's 8-bit quantisation and bilinear lookup (BABYLON_LUT_ABS)
-#: averaged over a bin, and Babylon's alphaG = roughness^2 + 0.0005 (measured at 32 x 32, 16-texel faces: within 0.006).
+#: averaged over a bin, and Babylon's alphaG = roughness^2 + 0.0005 (measured at 32 x 32, 16-texel faces, alpha 0.1 and
+#: 0.6: the excess within 0.0057 of A_hc - A, the term within 0.0053 of 1 - A_hc).
 BABYLON_NO_MS_ABS = 0.012
 #: compare --backend babylon on the furnace at alpha 0.3: the entry's multiscatter_mae (Babylon's measured term, on
 #: the eroded receiver mask) against mean(1 - A_hc) over every sphere pixel (N.V analytic): the mask's erosion leaves
-#: out the silhouette, where the term is largest (measured within 5 %).
+#: out the silhouette, where the term is largest (measured 1.6 % below).
 BABYLON_ENTRY_TERM_REL = 0.12
 
 # -- Babylon.js's reflections (tests/rasterized/test_babylon.py) -------------
