@@ -4,7 +4,8 @@ Every scene is written as a real TOML file (and, for one in eight, also as a
 ``.glb`` by ``texval scenes --format gltf``; one in eight also measures
 light maps, one in ten writes ``--out``; each draws image-based lighting's
 options, :func:`tests.scenes.strategies.ibl_options`, and one in six with an
-emissive object has no lights, so that its receivers are lit by emissive surroundings only; the others with delta
+emissive object has no lights, so that its receivers are lit by emissive surroundings only; one in two of those
+is compared on Babylon.js, whose own image-based lighting then grades them, where Chromium runs; the others with delta
 lights go through image-based lighting's lit path) and compared by one child
 process (``tests/scenes/compare_worker.py``) that serves the whole batch: a
 C extension that aborts or crashes kills the child, which the test reports
@@ -243,8 +244,22 @@ def light_mappable(doc: dict) -> bool:
                for o in doc["objects"])
 
 
+def _babylon_missing() -> str | None:
+    from tests.helpers import page_backend_missing
+
+    global _BABYLON_MISSING
+    if _BABYLON_MISSING is ...:
+        _BABYLON_MISSING = page_backend_missing("babylon")
+    return _BABYLON_MISSING
+
+
+_BABYLON_MISSING = ...
+
+
 def check(worker, doc: dict, gltf: bool, lightmap: bool, out: bool, ibl: dict | None = None):
-    lightmap = lightmap and light_mappable(doc)
+    if ibl and ibl.get("backend") == "babylon" and (doc["lights"] or _babylon_missing() is not None):
+        ibl = {**ibl, "backend": "moderngl"}  # Babylon's image-based lighting grades scenes lit by emission only
+    lightmap = lightmap and light_mappable(doc) and not (ibl and ibl.get("backend") == "babylon")  # moderngl's bake only
     options = {**({"lightmap_resolution": LIGHTMAP_RESOLUTION} if lightmap else {}), **(ibl or {})}
     ans = run(worker, doc, gltf=gltf, options=options or None, out=out)
     bad = problems(doc, ans)
@@ -302,6 +317,40 @@ def test_the_draws_reach_lit_image_based_lighting(worker):
        out=st.integers(0, 9).map(lambda k: k == 0), ibl=ibl_options())
 def test_generated_scenes_compare_many(worker, doc, gltf, lightmap, out, ibl):
     check(worker, doc, gltf, lightmap, out, ibl)
+
+
+def _has_emissive_object(doc: dict) -> bool:
+    mats = doc["materials"]
+    return any(mats[o["material"]]["type"] == "emissive" for o in doc["objects"])
+
+
+def emissive_lit(doc: dict) -> dict:
+    """``doc`` lit by its emissive objects only (its lights removed), its glossy materials of constant specular weight
+    set to 1: the receivers Babylon's image-based lighting peer draws (a specular map stays, and stays unsupported)."""
+    mats = {k: ({**m, "specular": 1.0} if m["type"] == "glossy" and not isinstance(m.get("specular"), str) else m)
+            for k, m in doc["materials"].items()}
+    return {**doc, "lights": [], "materials": mats}
+
+
+#: Generated emissive-only scenes compared on Babylon.js in the default run (the slow run: ten times as many).
+BABYLON_SCENES = 6
+
+
+@pytest.mark.skipif(_babylon_missing() is not None, reason="Babylon.js backend unavailable here")
+@settings(max_examples=BABYLON_SCENES, phases=NO_SHRINK, **COMMON)
+@given(doc=scene_docs().filter(_has_emissive_object).map(emissive_lit), ibl=ibl_options())
+def test_generated_emissive_scenes_on_babylon(worker, doc, ibl):
+    """Generated scenes lit by their emissive objects only, compared on Babylon.js: its image-based lighting peer
+    grades the glossy receivers (specular 1), the other entries are unsupported with reasons; every property holds."""
+    check(worker, doc, False, False, False, {**ibl, "backend": "babylon"})
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(_babylon_missing() is not None, reason="Babylon.js backend unavailable here")
+@settings(max_examples=10 * BABYLON_SCENES, **COMMON)
+@given(doc=scene_docs().filter(_has_emissive_object).map(emissive_lit), ibl=ibl_options())
+def test_generated_emissive_scenes_on_babylon_many(worker, doc, ibl):
+    check(worker, doc, False, False, False, {**ibl, "backend": "babylon"})
 
 
 def rates(result: dict, light_order=None) -> dict:
