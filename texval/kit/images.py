@@ -155,6 +155,14 @@ def write_exr(path, image: np.ndarray, attributes: dict | None = None) -> Path:
     return atomic_writer(Path(path), write)
 
 
+def exr_bytes(image: np.ndarray, attributes: dict | None = None) -> bytes:
+    """The bytes of :func:`write_exr`'s file of ``image`` (a sweep unit hands its files to the sweep as bytes)."""
+    import tempfile
+
+    with tempfile.TemporaryDirectory(prefix="texval-exr-") as d:
+        return write_exr(Path(d) / "image.exr", image, attributes).read_bytes()
+
+
 def write_flip_map(path, flip, mask, attributes: dict, what: str) -> Path:
     """The FLIP map a metric averaged, as a one-channel EXR (:func:`write_exr`): FLIP's value (0 to 1) on ``mask``,
     NaN elsewhere, so that the mean of its finite pixels is the metric (to float32 rounding).

@@ -114,6 +114,7 @@ def point_positions(fig, xs: Sequence[float], ys: Sequence[float]) -> list[tuple
 
     FigureCanvasAgg(fig)
     ax = fig.axes[0]
+    ax.get_xlim(), ax.get_ylim()  # brings a pending autoscale up to date before the transform is read
     w, h = fig.get_size_inches() * fig.dpi
     box = ax.get_window_extent()
     out = []
@@ -375,7 +376,23 @@ def speed_vs_error_figure(
 
 
 def line_png(title, xlabel, ylabel, series, *, logx=False, logy=False) -> bytes:
-    """PNG of curves ``series`` = [(label, xs, ys, colour)], markers and dashes differing per curve."""
+    """PNG of :func:`line_figure` (same arguments)."""
+    return _png(line_figure(title, xlabel, ylabel, series, logx=logx, logy=logy))
+
+
+def unit_points(fig, points) -> str:
+    """The clickable points of a sweep plot as its ``data-points`` JSON: ``points`` is ``[(x, y, units, text), ...]``
+    in data coordinates (``units``: the keys of the sweep units the point opens, space-separated); points outside
+    the axes or not finite are left out (:func:`point_positions`)."""
+    import json
+
+    where = point_positions(fig, [p[0] for p in points], [p[1] for p in points])
+    return json.dumps([{"x": round(w[0], 5), "y": round(w[1], 5), "units": units, "text": text}
+                       for (_, _, units, text), w in zip(points, where) if w is not None], separators=(",", ":"))
+
+
+def line_figure(title, xlabel, ylabel, series, *, logx=False, logy=False):
+    """Curves ``series`` = [(label, xs, ys, colour)], markers and dashes differing per curve."""
 
     fig, ax = _new_figure(title, xlabel, ylabel)
     # markers and dashes differ per series, so that a curve under another one (equal values) still shows
@@ -393,4 +410,4 @@ def line_png(title, xlabel, ylabel, series, *, logx=False, logy=False) -> bytes:
     ax.grid(True, alpha=0.3)
     if series:
         legend_outside(ax)
-    return _png(fig)
+    return fig

@@ -64,7 +64,7 @@ def page(title: str, parts: list, *, script: bool = False) -> str:
 
     parts = [p for p in parts if p]
     viewer_js = viewer_css = ""
-    if any(k in str(p) for p in parts for k in ('class="tv-viewer"', 'class="tv-plot"', 'class="tv-unit-row"')):
+    if any(k in str(p) for p in parts for k in ('class="tv-viewer"', 'class="tv-plot', 'class="tv-unit-row"')):
         from texval.reports.assets import assets, dedupe
 
         viewer_js, viewer_css = assets()

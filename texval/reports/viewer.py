@@ -162,23 +162,40 @@ def add_flip(v: ViewerData, path, reason: str | None, label: str = "FLIP") -> No
 def exr_viewer(vid: str, title: str, images: list, *, kind: str = "hdr", error_range: float | None = None,
                error_unit: str = "", error_label: str = "|error|", flip: tuple | None = None):
     """The viewer of EXRs written by ``compare --out``: ``images`` is ``[(label, path), ...]``, the first the
-    reference; each later image adds its error against the reference after the images (``hdr``: the mean |error| of
-    linear RGB in magma, 0 to ``error_range``; ``unit``: visibilities in [0, 1], the signed error in a diverging
-    colour map, -``error_range`` to ``error_range``). The readout prints every image's value and every error.
+    reference (:func:`images_viewer` describes the images and the readout).
 
     ``flip``, ``(path, reason)``, adds the FLIP map of that EXR after the errors (:func:`add_flip`; ``reason`` is
     printed where the file is absent: FLIP is null).
 
     Returns the block, or ``""`` when a file is missing or unreadable or the sizes differ (the section's static
     figures say what is missing)."""
-    from texval.kit.images import exposure, read_exr
+    from texval.kit.images import read_exr
 
     try:
         arrays = [(label, read_exr(path)[0]) for label, path in images]
     except OSError:
         return ""
-    if len(arrays) < 2 or len({a.shape[:2] for _, a in arrays}) != 1:
+    v = images_viewer(vid, title, arrays, kind=kind, error_range=error_range, error_unit=error_unit, error_label=error_label)
+    if v is None:
         return ""
+    if flip is not None:
+        add_flip(v, *flip)
+    return block(v)
+
+
+def images_viewer(vid: str, title: str, arrays: list, *, kind: str = "hdr", error_range: float | None = None,
+                  error_unit: str = "", error_label: str = "|error|") -> ViewerData | None:
+    """A viewer of float images ``arrays`` = ``[(label, array (H, W) or (H, W, C)), ...]``, the first the reference;
+    each later image adds its error against the reference after the images (``hdr``: the mean |error| of linear RGB
+    in magma, 0 to ``error_range`` or the 99th percentile; ``unit``: visibilities in [0, 1], the signed error in a
+    diverging colour map, -``error_range`` to ``error_range``). The readout prints every image's value and every
+    error. None when there are fewer than two images or their sizes differ."""
+    from texval.kit.images import exposure
+
+    arrays = [(label, np.asarray(a, np.float32)) for label, a in arrays]
+    arrays = [(label, a[..., None] if a.ndim == 2 else a) for label, a in arrays]
+    if len(arrays) < 2 or len({a.shape[:2] for _, a in arrays}) != 1:
+        return None
     h, w = arrays[0][1].shape[:2]
     v = ViewerData(id=vid, title=title, width=w, height=h)
     ref = arrays[0][1]
@@ -202,6 +219,70 @@ def exr_viewer(vid: str, title: str, images: list, *, kind: str = "hdr", error_r
         what = f"{error_label}: {label}" if len(arrays) > 2 else error_label
         v.images.append({"label": what, "data": name, "unit": error_unit, **img})
         v.readout.append({"label": what, "data": name})
-    if flip is not None:
-        add_flip(v, *flip)
-    return block(v)
+    return v
+
+
+#: Where a sweep unit's viewer data lives, relative to the sweep directory (``viewer.js`` derives the same path from
+#: the unit's key: keep the two in step).
+UNIT_SCRIPT = "viewer/{key}.js"
+
+
+def unit_script(v: ViewerData, key: str) -> bytes:
+    """The viewer data of sweep unit ``key`` as a script file (:data:`UNIT_SCRIPT`), loaded by the sweep page when a
+    plot point or a table row naming the unit is clicked.
+
+    A ``<script src>`` that the page adds runs from disk (``file://``), where ``fetch`` is refused, so the data is a
+    script: it stores ``{"config": ..., "arrays": [{"name", "shape", "dtype", "b64"}, ...]}`` (the description and
+    the blocks of :func:`block`, same encoding) under ``window.texvalUnitData[key]``. JSON is ASCII-escaped, so the
+    file is plain ASCII."""
+    doc = {"config": json.loads(v.config()),
+           "arrays": [{"name": k, "shape": list(a.shape), "dtype": d, "b64": encode(a, d)} for k, (a, d) in v.arrays.items()]}
+    text = json.dumps(doc, separators=(",", ":"), allow_nan=False)
+    return (f"(window.texvalUnitData = window.texvalUnitData || {{}})[{json.dumps(key)}] = {text};\n").encode("ascii")
+
+
+def unit_files(key: str, title: str, images: list, *, attributes: dict | None = None, **kwargs) -> dict:
+    """The files a sweep unit writes for its viewer: each image's EXR and the viewer data (:func:`unit_script`).
+
+    ``images`` is ``[(label, path, array), ...]`` (the first the reference; ``path``, relative to the sweep
+    directory, is where its EXR goes, None to write none: an image another file already holds); ``kwargs`` go to
+    :func:`images_viewer`. Returns ``{relative path: bytes}`` (empty when the images do not make a viewer)."""
+    from texval.kit.images import exr_bytes
+
+    v = images_viewer(f"tv-unit-{key}", title, [(label, a) for label, _, a in images], **kwargs)
+    if v is None:
+        return {}
+    files = {path: exr_bytes(np.asarray(a, np.float32), {**(attributes or {}), "image": label, "unit": key})
+             for label, path, a in images if path is not None}
+    files[UNIT_SCRIPT.format(key=key)] = unit_script(v, key)
+    return files
+
+
+def crop_box(mask: np.ndarray, pad: int = 4) -> tuple[slice, slice]:
+    """The bounding box of ``mask`` with ``pad`` pixels around it (the whole image when it is empty): a unit's viewer
+    shows the pixels its metric scores, not the whole frame."""
+    m = np.asarray(mask, bool)
+    if not m.any():
+        return slice(None), slice(None)
+    ys, xs = np.nonzero(m)
+    h, w = m.shape
+    return slice(max(int(ys.min()) - pad, 0), min(int(ys.max()) + pad + 1, h)), slice(max(int(xs.min()) - pad, 0), min(int(xs.max()) + pad + 1, w))
+
+
+def _ident(row: dict, fields) -> tuple:
+    def norm(x):
+        if x is None or x == "":
+            return ""
+        if isinstance(x, (int, float)) and not isinstance(x, bool):
+            return round(float(x), 6)
+        return str(x)
+
+    return tuple(norm(row.get(f)) for f in fields)
+
+
+def unit_keys(index: list, fields) -> callable:
+    """A function from a CSV row to the key of its sweep unit ("" when the unit has no viewer data), from a sweep's
+    image index (its items hold ``row``, ``key`` and ``viewer``; an older index without them gives ""); a row is
+    matched by its values of ``fields``, numbers compared to 6 decimals."""
+    keys = {_ident(item["row"], fields): item.get("key") or "" for item in index if item.get("viewer")}
+    return lambda row: keys.get(_ident(row, fields), "")

@@ -48,24 +48,29 @@
     return new T(buf);
   }
 
+  // blocks: [{name, shape: [..], dtype, b64}] -> a promise of {name: {name, shape, data}}
+  function decodeBlocks(blocks) {
+    return Promise.all(blocks.map(function (b) {
+      return inflate(b64bytes(b.b64)).then(function (planes) {
+        return { name: b.name, shape: b.shape, data: unshuffle(planes, b.dtype) };
+      });
+    })).then(function (list) {
+      var out = {};
+      list.forEach(function (a) { out[a.name] = a; });
+      return out;
+    });
+  }
+
   function loadArrays(id) {
-    var els = document.querySelectorAll('script.tv-data[data-viewer~="' + id + '"]'), jobs = [];
-    Array.prototype.forEach.call(els, function (el) {
-      var dtype = el.dataset.dtype, shape = el.dataset.shape.split(",").map(Number);
+    var els = document.querySelectorAll('script.tv-data[data-viewer~="' + id + '"]');
+    return decodeBlocks(Array.prototype.map.call(els, function (el) {
       var text = el.textContent;
       if (!text && el.dataset.key) {  // the same bytes as an earlier block of the page (written once)
         var first = document.querySelector('script.tv-data[data-key="' + el.dataset.key + '"]');
         text = first ? first.textContent : "";
       }
-      jobs.push(inflate(b64bytes(text)).then(function (planes) {
-        return { name: el.dataset.name, shape: shape, data: unshuffle(planes, dtype) };
-      }));
-    });
-    return Promise.all(jobs).then(function (list) {
-      var out = {};
-      list.forEach(function (a) { out[a.name] = a; });
-      return out;
-    });
+      return { name: el.dataset.name, shape: el.dataset.shape.split(",").map(Number), dtype: el.dataset.dtype, b64: text };
+    }));
   }
 
   // -- colour --------------------------------------------------------------------------------------------------
@@ -494,12 +499,7 @@
     }
     var figs = own('figure[data-map="' + u.map + '"]');
     if (!figs.length) figs = own('figure[data-res="' + u.res + '"]');
-    var host = from.closest(".plots, table") || from, panel = host.nextElementSibling;
-    if (!panel || !panel.classList.contains("tv-unit")) {
-      panel = document.createElement("div"); panel.className = "tv-unit";
-      host.parentNode.insertBefore(panel, host.nextSibling);
-    }
-    panel.textContent = "";
+    var panel = panelFor(from);
     var head = document.createElement("p"), hit = null;
     panel.appendChild(head);
     var row = document.createElement("div"); row.className = "thumbs"; panel.appendChild(row);
@@ -514,11 +514,87 @@
     document.body.dataset.unitOpened = u.map + "@" + u.bias + (hit ? "" : " (no image)");
   }
 
+  // The panel under the plots or the table that `from` belongs to (made on the first click, emptied on the next).
+  function panelFor(from) {
+    var host = from.closest(".plots, table") || from, panel = host.nextElementSibling;
+    if (!panel || !panel.classList.contains("tv-unit")) {
+      panel = document.createElement("div"); panel.className = "tv-unit";
+      host.parentNode.insertBefore(panel, host.nextSibling);
+    }
+    panel.textContent = "";
+    return panel;
+  }
+
+  // A unit's viewer data: the script viewer/KEY.js (written by the sweep next to report.html) stores it under
+  // window.texvalUnitData[KEY]. A <script src> runs from disk (file://), where fetch() is refused.
+  var UNIT_DIR = "viewer/", unitLoads = {};
+  function unitData(key) {
+    var have = window.texvalUnitData && window.texvalUnitData[key];
+    if (have) return Promise.resolve(have);
+    if (!unitLoads[key]) {
+      unitLoads[key] = new Promise(function (resolve, reject) {
+        var s = document.createElement("script");
+        s.src = UNIT_DIR + encodeURIComponent(key) + ".js";
+        s.onload = function () {
+          var d = window.texvalUnitData && window.texvalUnitData[key];
+          if (d) resolve(d); else reject(new Error(s.src + " holds no data for unit " + key));
+        };
+        s.onerror = function () { delete unitLoads[key]; reject(new Error("cannot read " + s.src + " (next to report.html)")); };
+        document.head.appendChild(s);
+      });
+    }
+    return unitLoads[key];
+  }
+
+  // A click on a point or a row that names sweep units (space-separated keys): a float viewer per unit, with the
+  // section's own figure of that unit beside it.
+  function openUnits(from, u) {
+    var scope = from.closest("section") || document.body, panel = panelFor(from), keys = u.units.split(/\s+/).filter(Boolean);
+    var token = String(Math.random());
+    panel.dataset.token = token;
+    var head = document.createElement("p");
+    head.textContent = u.text + (keys.length > 1 ? " — " + keys.length + " units:" : "");
+    panel.appendChild(head);
+    document.body.dataset.unitOpened = "";
+    var jobs = keys.map(function (key) {
+      var box = document.createElement("div"); box.className = "tv-unit-box"; panel.appendChild(box);
+      Array.prototype.forEach.call(scope.querySelectorAll("figure[data-unit]"), function (f) {
+        if (f.dataset.unit === key && !f.closest(".tv-unit")) box.appendChild(f.cloneNode(true));
+      });
+      var root = document.createElement("div");
+      root.className = "tv-viewer"; root.tabIndex = 0; root.dataset.unit = key; root.textContent = "loading the float data of " + key + " …";
+      box.appendChild(root);
+      return unitData(key).then(function (d) {
+        if (panel.dataset.token !== token) return null;  // a later click replaced this panel
+        return decodeBlocks(d.arrays).then(function (arrays) {
+          if (panel.dataset.token !== token) return null;
+          root.id = d.config.id;
+          var v = new Viewer(root, d.config, arrays);
+          viewers.push(v); active = v;
+          return key;
+        });
+      }, function (err) {
+        root.textContent = "No float viewer for " + key + ": " + err.message + ".";
+        console.error("texval viewer: " + err.message);
+        throw err;
+      });
+    });
+    panel.scrollIntoView({ block: "nearest" });
+    Promise.all(jobs).then(function (ks) {
+      if (panel.dataset.token === token) document.body.dataset.unitOpened = ks.join(" ");
+    }, function () { if (panel.dataset.token === token) document.body.dataset.unitOpened = "error"; });
+  }
+
   document.addEventListener("click", function (e) {
     var t = e.target, img = t.closest && t.closest("img.tv-plot");
-    if (img) { var p = nearestPoint(img, e); if (p) openUnit(img, p); return; }
+    if (img) {
+      var p = nearestPoint(img, e);
+      if (p) { if (p.units) openUnits(img, p); else openUnit(img, p); }
+      return;
+    }
     var tr = t.closest && t.closest("tr.tv-unit-row");
-    if (tr) openUnit(tr, { map: tr.dataset.map, res: tr.dataset.res, bias: tr.dataset.bias, text: tr.dataset.text });
+    if (tr && tr.dataset.units) openUnits(tr, { units: tr.dataset.units, text: tr.dataset.text });
+    else if (tr) openUnit(tr, { map: tr.dataset.map, res: tr.dataset.res, bias: tr.dataset.bias, text: tr.dataset.text });
   });
 
   window.texvalViewers = viewers;

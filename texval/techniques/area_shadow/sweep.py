@@ -21,6 +21,7 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass, replace
 
 from texval.techniques.area_shadow.config import SOFT_FILTERS, AreaShadowConfig, requirement
+from texval.reports.viewer import UNIT_SCRIPT
 from texval.techniques.area_shadow.rows import AREA
 
 #: ``area.csv``'s columns, in order (:data:`texval.techniques.area_shadow.rows.AREA`).
@@ -128,11 +129,32 @@ def run_unit(session, unit: AreaUnit, payload):
            "pcss_filter_taps": unit.pcss_filter_taps if unit.filter == "pcss" else "",
            **{k: m[k] for k in COLUMNS if k in m}, "reference_samples": int(rl.extra["samples"]),
            "technique_ms": round(float(ras["timing_ms"]["technique"]), 3), "raster_ms": round(raster_ms, 3)}
-    return UnitResult({"unit": asdict(unit), "row": row})
+    files = viewer_files(unit, rl, ras["visibility"])
+    script = UNIT_SCRIPT.format(key=unit.key())
+    return UnitResult({"unit": asdict(unit), "row": row, "key": unit.key(), "viewer": script if script in files else None}, files)
+
+
+#: The unit's float images (EXR): V* of its light (every unit of that light writes the same bytes) and its V, both 0
+#: off the receivers, as ``compare --out`` writes them.
+REFERENCE_EXR, RASTER_EXR = "images/area_reference_L{light}.exr", "images/{key}_V.exr"
+
+
+def viewer_files(unit: AreaUnit, rl, v) -> dict:
+    """The EXRs of the unit's viewer and its data (:func:`texval.reports.viewer.unit_files`): V*, V and V - V*."""
+    import numpy as np
+
+    from texval.reports.viewer import unit_files
+
+    rec = np.asarray(rl.receivers, bool)
+    vs = np.where(rec, np.nan_to_num(rl.visibility, nan=0.0), 0.0)
+    return unit_files(unit.key(), f"area light {unit.light}, {_label(asdict(unit))}",
+                      [("V* (reference)", REFERENCE_EXR.format(light=unit.light), vs),
+                       (f"V ({unit.filter})", RASTER_EXR.format(key=unit.key()), np.where(rec, np.nan_to_num(v, nan=0.0), 0.0))],
+                      kind="unit", error_label="V - V*", error_unit="V - V* (blue: darker than the reference; 0 off the receivers)")
 
 
 def write_outputs(store, units) -> None:
-    store.write_unit_csv(units, AREA.file, AREA.names, "area_index.json", ("unit",))
+    store.write_unit_csv(units, AREA.file, AREA.names, "area_index.json", ("unit", "key", "viewer"))
 
 
 def soft_filters(session) -> list[str]:
@@ -145,10 +167,15 @@ def _label(r: dict) -> str:
     return f"{r['filter']}{extra.get(r['filter'], '')} R{r['resolution']}"
 
 
-def _light_part(light: int, lr: list[dict]) -> dict:
-    """One area light of the sweep report: the speed-against-error plot and the table of methods."""
+#: The fields that tell the units of one area sweep apart (its CSV rows' identity).
+UNIT_FIELDS = ("backend", "light", "resolution", "bias", "filter", "light_samples", "pcss_blocker_taps", "pcss_filter_taps")
+
+
+def _light_part(light: int, lr: list[dict], key) -> dict:
+    """One area light of the sweep report: the speed-against-error plot (none for one method: its table says it all)
+    and the table of methods; each point and row opens its unit (``key``: row -> unit key)."""
     from texval.kit.html import g
-    from texval.reports.plots import pareto_front, speed_vs_error_png
+    from texval.reports.plots import figure_png, pareto_front, speed_vs_error_figure, unit_points
 
     ms, err = [r["technique_ms"] for r in lr], [r["visibility_mae"] for r in lr]
     front = pareto_front(ms, err)
@@ -157,20 +184,34 @@ def _light_part(light: int, lr: list[dict]) -> dict:
     groups = [{"label": f, "color": palette[k % len(palette)],
                "error": [r["visibility_mae"] for r in lr if r["filter"] == f],
                "ms": [r["technique_ms"] for r in lr if r["filter"] == f]} for k, f in enumerate(filters)]
-    png = speed_vs_error_png(f"light {light}: technique time against visibility MAE", "visibility MAE", groups,
-                             [(err[k], ms[k]) for k in front])
-    rows = [[_label(r), g(r["visibility_mae"]), g(r["penumbra_width_error_px"]), g(r["significant_share"]),
-             g(r["technique_ms"]), "yes" if k in front else ""] for k, r in enumerate(lr)]
-    return {"light": light, "light_type": lr[0]["light_type"], "png": png, "rows": rows}
+
+    def text(r):
+        return f"light {light}, {_label(r)}: visibility MAE {g(r['visibility_mae'])}, {g(r['technique_ms'])} ms"
+
+    png = points = None
+    if len(lr) > 1:
+        fig = speed_vs_error_figure(f"light {light}: technique time against visibility MAE", "visibility MAE", groups,
+                                    [(err[k], ms[k]) for k in front])
+        png = figure_png(fig)
+        points = unit_points(fig, [(r["visibility_mae"], r["technique_ms"], key(r), text(r)) for r in lr if key(r)])
+    rows = [{"cells": [_label(r), g(r["visibility_mae"]), g(r["penumbra_width_error_px"]), g(r["significant_share"]),
+                       g(r["technique_ms"]), "yes" if k in front else ""], "units": key(r), "text": text(r)}
+            for k, r in enumerate(lr)]
+    return {"light": light, "light_type": lr[0]["light_type"], "png": png, "points": points, "rows": rows}
 
 
 def sweep_section(out_dir) -> str:
     """The sweep report's area-light section from ``area.csv`` ("" when the sweep has none)."""
+    import json
+
     from texval.reports.render import render
+    from texval.reports.viewer import unit_keys
 
     path = out_dir / AREA.file
     if not path.is_file():
         return ""
     rows = AREA.read(path)
-    lights = [_light_part(light, [r for r in rows if r["light"] == light]) for light in sorted({r["light"] for r in rows})]
+    index_path = out_dir / "images" / "area_index.json"
+    key = unit_keys(json.loads(index_path.read_text()) if index_path.is_file() else [], UNIT_FIELDS)
+    lights = [_light_part(light, [r for r in rows if r["light"] == light], key) for light in sorted({r["light"] for r in rows})]
     return render("area_sweep.html.j2", lights=lights)

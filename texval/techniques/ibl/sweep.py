@@ -35,6 +35,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from texval.techniques.ibl.config import IblConfig
+from texval.reports.viewer import UNIT_SCRIPT
 from texval.techniques.ibl.rows import IBL, IBL_NV
 from texval.techniques.radiance import PASSES, SWEEP_REFERENCE_SPP
 from texval.techniques.reflection_map.config import ReflectionConfig
@@ -185,7 +186,8 @@ def run_unit(session, unit: IblUnit, payload):
     why = material_reason(mat) or (three_material_reason(mat) if unit.backend == "threejs" else None)
     if why is not None:
         entry = {"object": unit.object, "material": mat.name, "status": "unsupported", "reason": why}
-        return UnitResult({"unit": unit.record(), "entry": entry, "row": _row(scene, unit, entry), "nv_rows": [], "image": None})
+        return UnitResult({"unit": unit.record(), "entry": entry, "row": _row(scene, unit, entry), "nv_rows": [], "image": None,
+                           "key": unit.key(), "viewer": None})
     gbuf = session.resource(("ibl", "sweep_gbuffer"), lambda: _renderer(session).shadows.gbuffer(scene)[:3])
     faces, capture, ms = _capture(session, unit, rcfg)
     box = proxy_box(scene, rcfg) if rcfg.method == "box" else None
@@ -201,9 +203,35 @@ def run_unit(session, unit: IblUnit, payload):
     else:
         entry = ibl_entry(scene, unit.object, imgs, rad, mask, icfg, rcfg)
     name = f"{unit.key()}.png"
+    files = {f"images/{name}": panels_png(rad.mean, imgs, mask), **viewer_files(unit, rad.mean, imgs)}
+    script = UNIT_SCRIPT.format(key=unit.key())
     doc = {"unit": unit.record(), "entry": entry, "row": _row(scene, unit, entry),
-           "nv_rows": [{**_setting(scene, unit, entry), **b} for b in entry["by_nv"]], "image": name}
-    return UnitResult(doc, {f"images/{name}": panels_png(rad.mean, imgs, mask)})
+           "nv_rows": [{**_setting(scene, unit, entry), **b} for b in entry["by_nv"]], "image": name,
+           "key": unit.key(), "viewer": script if script in files else None}
+    return UnitResult(doc, files)
+
+
+#: The unit's float images (EXR, cropped to the receiver as its four-panel image is): the reference of the receiver
+#: (every unit of that receiver writes the same bytes), the unit's split sum (three.js's image for that backend) and
+#: its lobe over the capture.
+REFERENCE_EXR, SPLIT_EXR, LOBE_EXR = "images/ibl_reference_O{object}.exr", "images/{key}_split.exr", "images/{key}_lobe.exr"
+
+
+def viewer_files(unit: IblUnit, ref_mean, imgs) -> dict:
+    """The EXRs of the unit's viewer and its data (:func:`texval.reports.viewer.unit_files`): reference, split sum
+    (or three.js's image) and lobe, cropped to the receiver (4 px around), and their |error| against the reference."""
+    from texval.kit.images import RADIANCE_ERROR_LABEL
+    from texval.reports.viewer import unit_files
+
+    ys, xs = _crop(imgs.pixels)
+    split = "three.js PMREM" if unit.backend == "threejs" else "split sum"
+    return unit_files(unit.key(), f"image-based lighting, object {unit.object}, {unit.backend} {unit.method} {unit.cube_resolution}, "
+                      f"N={unit.samples}",
+                      [("reference (Mitsuba)", REFERENCE_EXR.format(object=unit.object), np.asarray(ref_mean)[ys, xs]),
+                       (split, SPLIT_EXR.format(key=unit.key()), np.asarray(imgs.split)[ys, xs]),
+                       ("lobe over the capture", LOBE_EXR.format(key=unit.key()), np.asarray(imgs.lobe)[ys, xs])],
+                      error_unit=RADIANCE_ERROR_LABEL + f" (every pixel of the crop; the split sum and the lobe are 0 off object {unit.object})",
+                      attributes={"crop": [ys.start or 0, xs.start or 0]})
 
 
 def _setting(scene, unit: IblUnit, entry: dict) -> dict:
@@ -260,7 +288,7 @@ def panels_png(ref_mean, imgs, mask) -> bytes:
 
 def write_outputs(store, us) -> None:
     """``ibl.csv``, ``ibl_nv.csv`` and ``images/ibl_index.json`` from the matching unit files."""
-    store.write_unit_csv(us, IBL.file, IBL.names, "ibl_index.json", ("unit", "image"))
+    store.write_unit_csv(us, IBL.file, IBL.names, "ibl_index.json", ("unit", "image", "key", "viewer"))
     nv = []
     for u in us:
         d = store.load(u.key())

@@ -22,39 +22,54 @@ from texval.techniques.reflection_map.rows import REFLECT
 METHOD_COLOURS = {"cube": "#1f77b4", "sphere": "#2ca02c", "box": "#d62728"}
 
 
-def _plots(obj: int, rs: list[dict]) -> tuple[list[dict], list[str]]:
-    """Error and parallax against the probe's offset, and error against cube resolution, with a note for each missing axis."""
-    from texval.reports.plots import line_png
+def _text(r: dict) -> str:
+    """A unit's row as the opened panel names it."""
+    return (f"object {r['object']}, {r['method']}, cube {r['cube_resolution']}, probe offset {_g(r['probe_offset'])} m: "
+            f"MAE {_g(r['mae'])}, parallax {_g(r['parallax_error_deg_mean'])} deg")
+
+
+def _plots(obj: int, rs: list[dict], key) -> tuple[list[dict], list[str]]:
+    """Error and parallax against the probe's offset, and error against cube resolution, with a note for each missing
+    axis (one value: a table, not a plot of one x); each point opens its unit (``key``: row -> unit key)."""
+    from texval.reports.plots import figure_png, line_figure, unit_points
 
     methods = sorted({r["method"] for r in rs})
     offsets = sorted({round(r["probe_offset"], 6) for r in rs})
     cres = sorted({r["cube_resolution"] for r in rs})
     plots, notes = [], []
+
+    def add(label, fig, sel, xk, yk):
+        plots.append({"label": label, "png": figure_png(fig),
+                      "points": unit_points(fig, [(r[xk], r[yk], key(r), _text(r)) for r in sel if key(r)])})
+
     if len(offsets) > 1:
-        for key, label in (("mae", "mean absolute error (linear)"), ("parallax_error_deg_mean", "mean parallax error (deg)")):
-            series = []
+        for yk, label in (("mae", "mean absolute error (linear)"), ("parallax_error_deg_mean", "mean parallax error (deg)")):
+            series, sel = [], []
             for m in methods:
-                sel = [r for r in rs if r["method"] == m and r["cube_resolution"] == cres[-1]]
-                series.append((m, [r["probe_offset"] for r in sel], [r[key] for r in sel], METHOD_COLOURS.get(m)))
-            plots.append({"label": label, "png": line_png(f"{label} vs probe offset, object {obj}",
-                                                          "probe offset from the mirror's centre (m)", label, series)})
+                here = [r for r in rs if r["method"] == m and r["cube_resolution"] == cres[-1]]
+                sel += here
+                series.append((m, [r["probe_offset"] for r in here], [r[yk] for r in here], METHOD_COLOURS.get(m)))
+            add(label, line_figure(f"{label} vs probe offset, object {obj}", "probe offset from the mirror's centre (m)",
+                                   label, series), sel, "probe_offset", yk)
     else:
         notes.append("One probe position only: pass several to --probe (x,y,z;x,y,z) to plot parallax error against probe offset.")
     if len(cres) > 1:
-        series = []
+        series, sel = [], []
         for m in methods:
-            sel = [r for r in rs if r["method"] == m and round(r["probe_offset"], 6) == offsets[0]]
-            series.append((m, [r["cube_resolution"] for r in sel], [r["mae"] for r in sel], METHOD_COLOURS.get(m)))
-        plots.append({"label": "error vs cube resolution",
-                      "png": line_png(f"error vs cube resolution, object {obj}", "cube-map resolution (texels, log2)",
-                                      "mean absolute error (linear)", series, logx=True, logy=True)})
+            here = [r for r in rs if r["method"] == m and round(r["probe_offset"], 6) == offsets[0]]
+            sel += here
+            series.append((m, [r["cube_resolution"] for r in here], [r["mae"] for r in here], METHOD_COLOURS.get(m)))
+        add("error vs cube resolution", line_figure(f"error vs cube resolution, object {obj}", "cube-map resolution (texels, log2)",
+                                                    "mean absolute error (linear)", series, logx=True, logy=True),
+            sel, "cube_resolution", "mae")
     else:
         notes.append("One cube resolution only: pass several to --cube-resolution to plot error against resolution.")
     return plots, notes
 
 
 def _figures(out_dir: Path, obj: int, rs: list[dict], index: list[dict]) -> tuple[list[dict], dict | None]:
-    """The reference | raster | error image of each setting of mirror ``obj``, and its self-reflection mask."""
+    """The reference | raster | error image of each setting of mirror ``obj`` (with its unit's key), and its
+    self-reflection mask."""
     figs, self_img = [], None
     for item in index:
         if int(item["row"]["object"]) != obj:
@@ -64,7 +79,7 @@ def _figures(out_dir: Path, obj: int, rs: list[dict], index: list[dict]) -> tupl
         if f.is_file():
             r = item["row"]
             cap = f"{r['method']}, cube {r['cube_resolution']}, probe offset {r['probe_offset']:.3g} m: MAE {r['mae']:.4f}"
-            figs.append({"data": f.read_bytes(), "caption": cap})
+            figs.append({"data": f.read_bytes(), "caption": cap, "unit": item.get("key") or ""})
     mask = None
     if self_img and (out_dir / "images" / self_img).is_file():
         n = rs[0]["self_reflection_pixels"]
@@ -73,12 +88,19 @@ def _figures(out_dir: Path, obj: int, rs: list[dict], index: list[dict]) -> tupl
     return figs, mask
 
 
+#: The fields that tell the units of one reflection sweep apart (its CSV rows' identity).
+UNIT_FIELDS = ("object", "method", "cube_resolution", "probe_x", "probe_y", "probe_z")
+
+
 def _object_part(out_dir: Path, obj: int, rs: list[dict], index: list[dict]) -> dict:
-    plots, notes = _plots(obj, rs)
-    rows = [[r["method"], r["cube_resolution"], _g(r["probe_offset"]), r["pixels"],
-             f"{_g(r['parallax_error_deg_mean'])} / {_g(r['parallax_error_deg_p95'])}", _g(r["mae"]), _g(r["flip_mean"]),
-             _g(r["delta_e2000_mean"]), r["self_reflection_pixels"], _g(r["self_reflection_mae"]), _g(r["other_mae"]),
-             _g(r["raster_ms"]), _g(r["reference_ms"])]
+    from texval.reports.viewer import unit_keys
+
+    key = unit_keys(index, UNIT_FIELDS)
+    plots, notes = _plots(obj, rs, key)
+    rows = [{"cells": [r["method"], r["cube_resolution"], _g(r["probe_offset"]), r["pixels"],
+                       f"{_g(r['parallax_error_deg_mean'])} / {_g(r['parallax_error_deg_p95'])}", _g(r["mae"]), _g(r["flip_mean"]),
+                       _g(r["delta_e2000_mean"]), r["self_reflection_pixels"], _g(r["self_reflection_mae"]), _g(r["other_mae"]),
+                       _g(r["raster_ms"]), _g(r["reference_ms"])], "units": key(r), "text": _text(r)}
             for r in sorted(rs, key=lambda r: (r["method"], r["cube_resolution"], r["probe_offset"]))]
     figs, mask = _figures(out_dir, obj, rs, index)
     return {"object": obj, "plots": plots, "notes": notes, "rows": rows, "figs": figs, "self": mask}

@@ -25,6 +25,7 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 
 from texval.techniques.reflection_map.config import ReflectionConfig, parse_probes  # noqa: F401 (parse_probes: the --probe axis)
+from texval.reports.viewer import UNIT_SCRIPT
 from texval.techniques.reflection_map.rows import REFLECT
 
 #: ``reflect.csv``'s columns, in order (:data:`texval.techniques.reflection_map.rows.REFLECT`).
@@ -180,7 +181,28 @@ def run_unit(session, unit: ReflectUnit, payload):
     img = f"reflect_{unit.key()[len('reflect_'):]}.png"
     doc = {"unit": unit.record(), "row": _row(scene, unit, entry), "image": img, "self_image": self_img.split("/", 1)[1]}
     png = _triptych(ref.image, ras.image, ref.mirror_mask & ras.mirror_mask)
-    return UnitResult(doc, {self_img: payload["self_png"], f"images/{img}": png})
+    files = {self_img: payload["self_png"], f"images/{img}": png, **viewer_files(unit, ref, ras)}
+    script = UNIT_SCRIPT.format(key=unit.key())
+    doc.update(key=unit.key(), viewer=script if script in files else None)
+    return UnitResult(doc, files)
+
+
+#: The unit's float images (EXR, cropped to the reference mirror's pixels): the reference is the mirror's (every
+#: unit of that mirror writes the same bytes), the raster the unit's.
+REFERENCE_EXR, RASTER_EXR = "images/reflect_reference_O{mirror}.exr", "images/{key}_raster.exr"
+
+
+def viewer_files(unit: ReflectUnit, ref, ras) -> dict:
+    """The EXRs of the unit's viewer and its data (:func:`texval.reports.viewer.unit_files`): the reference and the
+    raster mirror image, cropped to the reference mirror's pixels (4 px around), and |error| between them."""
+    from texval.kit.images import RADIANCE_ERROR_LABEL
+    from texval.reports.viewer import crop_box, unit_files
+
+    ys, xs = crop_box(ref.mirror_mask)
+    return unit_files(unit.key(), f"mirror, object {unit.mirror}, {unit.method} map, cube {unit.cube_resolution}",
+                      [("reference (Mitsuba mirror)", REFERENCE_EXR.format(mirror=unit.mirror), ref.image[ys, xs]),
+                       (f"raster ({unit.method} map)", RASTER_EXR.format(key=unit.key()), ras.image[ys, xs])],
+                      error_unit=RADIANCE_ERROR_LABEL, attributes={"crop": [ys.start or 0, xs.start or 0]})
 
 
 def reflection_renderer(session):
@@ -192,4 +214,4 @@ def reflection_renderer(session):
 
 
 def write_reflect_csv(store, units) -> list[dict]:
-    return store.write_unit_csv(units, REFLECT.file, REFLECT.names, "reflect_index.json", ("unit", "image", "self_image"))
+    return store.write_unit_csv(units, REFLECT.file, REFLECT.names, "reflect_index.json", ("unit", "image", "self_image", "key", "viewer"))
