@@ -11,6 +11,8 @@ import shutil
 import subprocess
 import sys
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -293,6 +295,65 @@ def test_sweep_report_click_on_a_plot_point_opens_its_overlay(browser, sweep_dir
         hits = page.locator("table.tv-units + div.tv-unit figure.tv-hit small").all_inner_texts()
         assert hits and set(hits) <= set(want), (hits, want)  # the best bias may also be the "too much" one
         assert page.locator("table.tv-units + div.tv-unit figure").count() == 3  # the map's three overlays, once each
+        assert page.errors == []
+    finally:
+        page.close()
+
+
+def test_sweep_overlay_opens_in_the_float_viewer_with_the_kept_overlays_classes(browser, sweep_dir):
+    """A click on a bias's point opens, under the overlays, the float viewer of that bias's overlay
+    (``viewer/KEY.js``, the index entry's ``viewer``): its overlay image at 1x is the kept PNG's classes pixel for
+    pixel (red acne, blue leak), and the readout of a red pixel says acne, V* 1, V 0, of a blue one leak, V* 0, V 1."""
+    import base64
+    import io
+    import json
+
+    from PIL import Image
+
+    index = json.loads((sweep_dir / "images" / "index.json").read_text())
+    page = open_page(browser, sweep_dir / "report.html")
+    try:
+        seen = set()
+        for bias in SWEEP_BIASES:
+            entries = {Path(e["viewer"]).stem: e for e in index if e["kind"] == "overlay" and e["bias"] == bias}
+            assert entries  # one entry, or two where the best bias is also the "too much" one
+            plot = page.locator("img.tv-plot").first
+            plot.scroll_into_view_if_needed()
+            (p,) = [p for p in json.loads(plot.get_attribute("data-points")) if float(p["bias"]) == bias]
+            box = plot.bounding_box()
+            page.mouse.click(box["x"] + p["x"] * box["width"], box["y"] + p["y"] * box["height"])
+            page.wait_for_function(f"{json.dumps(list(entries))}.includes(document.body.dataset.unitViewer)", timeout=20000)
+            key = page.evaluate("document.body.dataset.unitViewer")
+            png = np.asarray(Image.open(sweep_dir / "images" / entries[key]["file"]).convert("RGB"), int)
+            masks = {"acne": (png == [255, 0, 0]).all(axis=2), "leak": (png == [0, 63, 255]).all(axis=2)}  # overlay()'s 8 bits
+            vid = f'.tv-unit .tv-viewer[data-unit="{key}"]'
+            root = page.locator(vid)
+            root.scroll_into_view_if_needed()
+            labels = page.evaluate(f"Array.from(document.querySelectorAll({vid + ' .tv-bar button'!r})).map(b => b.innerText)")
+            k = next(n + 1 for n, t in enumerate(labels) if t.endswith("overlay"))
+            root.hover()
+            page.keyboard.press(str(k))
+            root.locator("select.tv-zoom").select_option("1")
+            url = page.evaluate(f"document.querySelector({vid + ' canvas.tv-canvas'!r}).toDataURL('image/png')")
+            c = np.asarray(Image.open(io.BytesIO(base64.b64decode(url.split(",", 1)[1]))).convert("RGB"), int)
+            h, w = png.shape[:2]
+            oy, ox = round(c.shape[0] / 2 - h / 2), round(c.shape[1] / 2 - w / 2)
+            shown = c[max(oy, 0):oy + h, max(ox, 0):ox + w]
+            crop = (slice(max(-oy, 0), max(-oy, 0) + shown.shape[0]), slice(max(-ox, 0), max(-ox, 0) + shown.shape[1]))
+            assert np.array_equal((shown == [255, 0, 0]).all(axis=2), masks["acne"][crop])
+            assert np.array_equal((shown == [0, 64, 255]).all(axis=2), masks["leak"][crop])  # the viewer's leak colour
+            root.locator("select.tv-zoom").select_option("fit")
+            for cls, vs, v in (("acne", "1", "0"), ("leak", "0", "1")):
+                ys, xs = np.nonzero(masks[cls])
+                if not len(ys):
+                    continue
+                seen.add(cls)
+                j, i = int(ys[len(ys) // 2]), int(xs[len(xs) // 2])
+                point_at_in(page, f"tv-unit-{key}", i, j, w, h)
+                r = readout_of(page, f"tv-unit-{key}")
+                assert r["pixel (i, j)"] == f"({i}, {j})"
+                assert r["class"].startswith(cls) and r["V* (reference visibility)"] == vs and r["V (test visibility)"] == v
+        assert seen == {"acne", "leak"}
         assert page.errors == []
     finally:
         page.close()

@@ -102,7 +102,7 @@ def write_png(path, rgb8: np.ndarray) -> Path:
     return atomic_writer(Path(path), write)
 
 
-def write_exr(path, image: np.ndarray, attributes: dict | None = None) -> Path:
+def write_exr(path, image: np.ndarray, attributes: dict | None = None, *, timestamp: bool = True) -> Path:
     """Write a linear float32 image (H, W) or (H, W, C) as EXR, atomically.
 
     A failed write raises :class:`~texval.errors.OutputError` naming ``path``
@@ -115,6 +115,9 @@ def write_exr(path, image: np.ndarray, attributes: dict | None = None) -> Path:
     image : ndarray, shape (H, W) or (H, W, C)
     attributes : dict, optional
         Header attributes ``texval:KEY``; values that are not strings are stored as JSON.
+    timestamp : bool
+        False: no ``DateTime`` attribute (OpenImageIO writes the time of writing otherwise), so the same image
+        and attributes give the same bytes (a sweep unit's files are compared by their digests).
     """
     import OpenImageIO as oiio
 
@@ -128,6 +131,8 @@ def write_exr(path, image: np.ndarray, attributes: dict | None = None) -> Path:
     elif c == 3:
         spec.channelnames = ("R", "G", "B")
     spec.attribute("compression", "zip")
+    if not timestamp:
+        spec.attribute("DateTime", "")  # an empty DateTime: OpenImageIO writes none
     for k, v in (attributes or {}).items():
         spec.attribute(f"texval:{k}", v if isinstance(v, str) else json_text(v, where=f"{Path(path).name} header texval:{k}",
                                                                              sort_keys=True))
@@ -156,11 +161,12 @@ def write_exr(path, image: np.ndarray, attributes: dict | None = None) -> Path:
 
 
 def exr_bytes(image: np.ndarray, attributes: dict | None = None) -> bytes:
-    """The bytes of :func:`write_exr`'s file of ``image`` (a sweep unit hands its files to the sweep as bytes)."""
+    """The bytes of :func:`write_exr`'s file of ``image``, with no time in its header: the same image gives the same
+    bytes (a sweep unit hands its files to the sweep as bytes, recorded by their digests)."""
     import tempfile
 
     with tempfile.TemporaryDirectory(prefix="texval-exr-") as d:
-        return write_exr(Path(d) / "image.exr", image, attributes).read_bytes()
+        return write_exr(Path(d) / "image.exr", image, attributes, timestamp=False).read_bytes()
 
 
 def write_flip_map(path, flip, mask, attributes: dict, what: str) -> Path:

@@ -227,16 +227,28 @@ def images_viewer(vid: str, title: str, arrays: list, *, kind: str = "hdr", erro
 UNIT_SCRIPT = "viewer/{key}.js"
 
 
-def unit_script(v: ViewerData, key: str) -> bytes:
+def unit_script(v: ViewerData, key: str, shared: tuple = ()) -> bytes:
     """The viewer data of sweep unit ``key`` as a script file (:data:`UNIT_SCRIPT`), loaded by the sweep page when a
     plot point or a table row naming the unit is clicked.
 
     A ``<script src>`` that the page adds runs from disk (``file://``), where ``fetch`` is refused, so the data is a
     script: it stores ``{"config": ..., "arrays": [{"name", "shape", "dtype", "b64"}, ...]}`` (the description and
     the blocks of :func:`block`, same encoding) under ``window.texvalUnitData[key]``. JSON is ASCII-escaped, so the
-    file is plain ASCII."""
-    doc = {"config": json.loads(v.config()),
+    file is plain ASCII.
+
+    ``shared`` names other such scripts (their keys) whose arrays the viewer also reads: arrays that many units
+    show (a light's reference), written once (:func:`shared_script`) and loaded once by the page."""
+    doc = {"config": json.loads(v.config()), "shared": list(shared),
            "arrays": [{"name": k, "shape": list(a.shape), "dtype": d, "b64": encode(a, d)} for k, (a, d) in v.arrays.items()]}
+    text = json.dumps(doc, separators=(",", ":"), allow_nan=False)
+    return (f"(window.texvalUnitData = window.texvalUnitData || {{}})[{json.dumps(key)}] = {text};\n").encode("ascii")
+
+
+def shared_script(key: str, arrays: dict) -> bytes:
+    """A script of arrays only (``{name: (array, dtype)}``), read by the units that name ``key`` in their ``shared``
+    (:func:`unit_script`)."""
+    doc = {"config": None, "shared": [],
+           "arrays": [{"name": k, "shape": list(np.shape(a)), "dtype": d, "b64": encode(a, d)} for k, (a, d) in arrays.items()]}
     text = json.dumps(doc, separators=(",", ":"), allow_nan=False)
     return (f"(window.texvalUnitData = window.texvalUnitData || {{}})[{json.dumps(key)}] = {text};\n").encode("ascii")
 
@@ -245,14 +257,15 @@ def unit_files(key: str, title: str, images: list, *, attributes: dict | None = 
     """The files a sweep unit writes for its viewer: each image's EXR and the viewer data (:func:`unit_script`).
 
     ``images`` is ``[(label, path, array), ...]`` (the first the reference; ``path``, relative to the sweep
-    directory, is where its EXR goes, None to write none: an image another file already holds); ``kwargs`` go to
+    directory, is where its EXR goes, None to write none: an image another file already holds; a file that several
+    units write, a reference, gets the same bytes from each: its header names no unit); ``kwargs`` go to
     :func:`images_viewer`. Returns ``{relative path: bytes}`` (empty when the images do not make a viewer)."""
     from texval.kit.images import exr_bytes
 
     v = images_viewer(f"tv-unit-{key}", title, [(label, a) for label, _, a in images], **kwargs)
     if v is None:
         return {}
-    files = {path: exr_bytes(np.asarray(a, np.float32), {**(attributes or {}), "image": label, "unit": key})
+    files = {path: exr_bytes(np.asarray(a, np.float32), {**(attributes or {}), "image": label})
              for label, path, a in images if path is not None}
     files[UNIT_SCRIPT.format(key=key)] = unit_script(v, key)
     return files

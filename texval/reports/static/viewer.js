@@ -510,8 +510,18 @@
     });
     head.textContent = u.text + " — " + (hit ? "its overlay, enlarged (click to shrink)" + (figs.length > 1 ? "; the map's other overlays beside it" : "")
       : figs.length ? "the sweep kept no image at this bias; the overlays of this map:" : "the sweep kept no image of this map");
-    panel.scrollIntoView({ block: "nearest" });
     document.body.dataset.unitOpened = u.map + "@" + u.bias + (hit ? "" : " (no image)");
+    var key = hit && hit.dataset.unit, token = String(Math.random());
+    panel.dataset.token = token;
+    document.body.dataset.unitViewer = "";
+    if (key) {  // the float data of the clicked bias's overlay (V*, V, the classes), written by the sweep
+      var root = unitRoot(key);
+      panel.appendChild(root);
+      unitViewer(root, key, function () { return panel.dataset.token === token; }).then(function (k) {
+        if (k) document.body.dataset.unitViewer = k;
+      }, function () { document.body.dataset.unitViewer = "error"; });
+    }
+    panel.scrollIntoView({ block: "nearest" });
   }
 
   // The panel under the plots or the table that `from` belongs to (made on the first click, emptied on the next).
@@ -526,7 +536,7 @@
   }
 
   // A unit's viewer data: the script viewer/KEY.js (written by the sweep next to report.html) stores it under
-  // window.texvalUnitData[KEY]. A <script src> runs from disk (file://), where fetch() is refused.
+  // window.texvalUnitData[KEY]. A <script src> runs in a page opened from disk, where fetch() of the file is refused.
   var UNIT_DIR = "viewer/", unitLoads = {};
   function unitData(key) {
     var have = window.texvalUnitData && window.texvalUnitData[key];
@@ -546,6 +556,36 @@
     return unitLoads[key];
   }
 
+  // Unit `key`'s viewer in `root` (its data and the shared data it names, each script read once); `current()`
+  // says whether the panel still wants it (a later click may have replaced it). A promise of the key.
+  function unitViewer(root, key, current) {
+    return unitData(key).then(function (d) {
+      return Promise.all([d].concat((d.shared || []).map(unitData)));
+    }).then(function (ds) {
+      if (!current()) return null;
+      var blocks = [];
+      ds.forEach(function (x) { blocks = blocks.concat(x.arrays); });
+      return decodeBlocks(blocks).then(function (arrays) {
+        if (!current()) return null;
+        root.id = ds[0].config.id;
+        var v = new Viewer(root, ds[0].config, arrays);
+        viewers.push(v); active = v;
+        return key;
+      });
+    }, function (err) {
+      root.textContent = "No float viewer for " + key + ": " + err.message + ".";
+      console.error("texval viewer: " + err.message);
+      throw err;
+    });
+  }
+
+  function unitRoot(key) {
+    var root = document.createElement("div");
+    root.className = "tv-viewer"; root.tabIndex = 0; root.dataset.unit = key;
+    root.textContent = "loading the float data of " + key + " …";
+    return root;
+  }
+
   // A click on a point or a row that names sweep units (space-separated keys): a float viewer per unit, with the
   // section's own figure of that unit beside it.
   function openUnits(from, u) {
@@ -561,23 +601,9 @@
       Array.prototype.forEach.call(scope.querySelectorAll("figure[data-unit]"), function (f) {
         if (f.dataset.unit === key && !f.closest(".tv-unit")) box.appendChild(f.cloneNode(true));
       });
-      var root = document.createElement("div");
-      root.className = "tv-viewer"; root.tabIndex = 0; root.dataset.unit = key; root.textContent = "loading the float data of " + key + " …";
+      var root = unitRoot(key);
       box.appendChild(root);
-      return unitData(key).then(function (d) {
-        if (panel.dataset.token !== token) return null;  // a later click replaced this panel
-        return decodeBlocks(d.arrays).then(function (arrays) {
-          if (panel.dataset.token !== token) return null;
-          root.id = d.config.id;
-          var v = new Viewer(root, d.config, arrays);
-          viewers.push(v); active = v;
-          return key;
-        });
-      }, function (err) {
-        root.textContent = "No float viewer for " + key + ": " + err.message + ".";
-        console.error("texval viewer: " + err.message);
-        throw err;
-      });
+      return unitViewer(root, key, function () { return panel.dataset.token === token; });
     });
     panel.scrollIntoView({ block: "nearest" });
     Promise.all(jobs).then(function (ks) {

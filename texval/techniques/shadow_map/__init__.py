@@ -413,9 +413,9 @@ class ShadowMap(TechniqueBase):
 
         result = run_unit(session.scene, unit, payload["biases"], payload["ref"], self._renderer(session, unit.backend),
                           base=session.raster_settings(unit.backend))
-        images = result.pop("images")
+        images, files = result.pop("images"), result.pop("files", {})
         doc = {"unit": result["unit"], "rows": result["rows"], "summary": result["summary"], "images": [e for _, e, _ in images]}
-        return UnitResult(doc, {f"images/{name}": png for name, _, png in images})
+        return UnitResult(doc, {**{f"images/{name}": png for name, _, png in images}, **files})
 
     def _renderer(self, session, backend):
         r = session.renderer(backend)

@@ -608,6 +608,8 @@ def _overlays_part(gr: _Group):
             if e.get("caption") and not one:
                 cap += f" — {e['caption']}"
             attrs = {**unit_key(gr.anchor, res if res >= 0 else "?", var), "bias": bias_key(bias if bias is not None else e.get("bias"))}
+            if e.get("viewer") and (gr.images.dir.parent / e["viewer"]).is_file():  # the overlay's float data: its viewer
+                attrs["unit"] = Path(e["viewer"]).stem
             figs.append(gr.images.figure(i, cap, attrs=attrs))
         if one:
             gr.images.used.update(i for i, _ in here)

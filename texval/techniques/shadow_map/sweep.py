@@ -802,10 +802,10 @@ def run_unit(scene, unit: Unit, biases, ref: dict, renderer, *, base=None, image
     if shimmer is not None:
         summary["shimmer"] = shimmer
 
-    out_images = []
+    out_images, files = [], {}
     if images:
-        out_images = _unit_images(unit, rows, critical, best, crit, ref, alias, ratio_map, valid, cascade_index)
-    return {"unit": asdict(unit), "rows": rows, "summary": summary, "images": out_images}
+        out_images = _unit_images(unit, rows, critical, best, crit, ref, alias, ratio_map, valid, cascade_index, files=files)
+    return {"unit": asdict(unit), "rows": rows, "summary": summary, "images": out_images, "files": files}
 
 
 def _unsupported_unit(unit: Unit, head: dict, lf) -> dict:
@@ -957,7 +957,12 @@ def own_config_entries(docs) -> list[dict]:
     return out
 
 
-def _unit_images(unit, rows, critical, best, crit, ref, alias, ratio_map, valid, cascade_index=None):
+def _unit_images(unit, rows, critical, best, crit, ref, alias, ratio_map, valid, cascade_index=None, files=None):
+    """The unit's images (file name, index entry, PNG bytes); ``files`` (a dict) gets each overlay's viewer data
+    (:func:`texval.techniques.shadow_map.viewer.sweep_overlay_files`), named by its entry's ``viewer``."""
+    from texval.reports.viewer import UNIT_SCRIPT
+    from texval.techniques.shadow_map.viewer import sweep_overlay_files
+
     tag = f"{unit.backend}_L{unit.light}_R{unit.resolution}"
     if (unit.slope_bias, unit.normal_offset, unit.filter, unit.depth_format) != (0.0, 0.0, "none", "d24") or unit.suffix():
         tag += f"_s{unit.slope_bias:g}_n{unit.normal_offset:g}_{unit.filter}_{unit.depth_format}" + unit.suffix()
@@ -987,6 +992,11 @@ def _unit_images(unit, rows, critical, best, crit, ref, alias, ratio_map, valid,
                      "resolution": unit.resolution, **setting, "which": which, "bias": b, "caption": caption}
             if which == "high":
                 entry["leak_grew"] = grown
+            if files is not None:
+                key = f"overlay_{tag}_{which}"
+                files.update(sweep_overlay_files(key, f"light {unit.light}, {unit.backend}, R={unit.resolution}, bias {b:g} ({which})",
+                                                 ref, unit.light, lit, m))
+                entry["viewer"] = UNIT_SCRIPT.format(key=key)
             out.append((name, entry, _thumb_png(overlay(base, m["acne"], m["leak"], exposure=ex))))
     name = f"aliasing_{tag}.png"
     png = _heatmap_png(np.where(rec, alias, np.nan), f"m(x), R={unit.resolution}", "image pixels per shadow texel")

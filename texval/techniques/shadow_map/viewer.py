@@ -166,3 +166,64 @@ def flip_reason(entry: dict) -> str | None:
     if entry.get("edge_flip") == 0.0 and not entry.get("edge_pixels"):
         return "the edge band is empty (no reference shadow edge on the receivers): edge_flip is 0 and FLIP did not run"
     return None
+
+
+#: The key of the script that holds a light's reference arrays for the sweep's overlay viewers (written by every
+#: unit of that light, the same bytes; the page reads it once).
+SWEEP_SHARED = "shadow_reference_L{light}"
+
+
+def _sweep_shared(ref: dict, light: int) -> dict:
+    """The light's shared arrays and their script, made once per payload (``ref`` is the light's payload)."""
+    from texval.kit.images import exposure
+    from texval.reports.viewer import shared_script
+
+    if "viewer_shared" not in ref:
+        vs = np.nan_to_num(np.asarray(ref["visibility"], np.float32), nan=0.0)
+        rec = np.asarray(ref["receivers"], bool)
+        arrays = {"vstar": (vs, "f2"), "receivers": (rec.astype(np.uint8), "u1"),
+                  "edge": (reference_edge(vs, rec).astype(np.uint8), "u1")}
+        shaded = ref.get("shaded")
+        ex = 1.0
+        if shaded is not None and np.shape(shaded)[:2] == vs.shape:
+            arrays["ref_shaded"] = (np.asarray(shaded, np.float32), "f2")
+            ex = float(exposure(np.nan_to_num(shaded)))
+            ex = ex if np.isfinite(ex) and ex > 0 else 1.0
+        key = SWEEP_SHARED.format(light=light)
+        ref["viewer_shared"] = {"key": key, "names": set(arrays), "exposure": ex,
+                                "file": {f"viewer/{key}.js": shared_script(key, arrays)}}
+    return ref["viewer_shared"]
+
+
+def sweep_overlay_files(key: str, title: str, ref: dict, light: int, v: np.ndarray, masks: dict) -> dict:
+    """The viewer data of one overlay of the shadow sweep (``viewer/{key}.js``, and the light's shared script): V at
+    the overlay's bias and the classes of ``masks`` (:func:`texval.compare.shadow.error_masks`, the metrics' own),
+    shown as compare's viewer shows a light: the reference shaded (where the sweep has it), V - V*, V*, V, the
+    overlay, with the readout and the acne and leak lists."""
+    from texval.reports.viewer import UNIT_SCRIPT, ViewerData, unit_script
+
+    sh = _sweep_shared(ref, light)
+    rec = np.asarray(ref["receivers"], bool)
+    vs = np.nan_to_num(np.asarray(ref["visibility"], np.float32), nan=0.0)
+    h, w = vs.shape
+    view = ViewerData(id=f"tv-unit-{key}", title=title, width=w, height=h, exposure=sh["exposure"])
+    view.add("v", np.asarray(v, np.float32))
+    view.add("error", np.where(rec, v - vs, np.nan))
+    view.add("abs_error", np.where(rec, np.abs(v - vs), 0.0))
+    view.add("class", pixel_classes(masks, rec), "u1")
+    shaded = "ref_shaded" in sh["names"]
+    images = [{"label": "reference shaded", "kind": "hdr", "data": "ref_shaded", "exposure": sh["exposure"]}] if shaded else []
+    images += [{"label": "error V - V*", "kind": "signed", "data": "error", "range": 1.0,
+                "unit": "V - V* (visibility; negative: darker than the reference)"},
+               {"label": "V* (reference)", "kind": "unit", "data": "vstar"},
+               {"label": "V (test, at this bias)", "kind": "unit", "data": "v"},
+               {"label": "overlay", "kind": "overlay", "data": "ref_shaded" if shaded else "vstar",
+                "exposure": sh["exposure"] if shaded else 1.0}]
+    view.images = images
+    view.readout = ([{"label": "reference, linear RGB W/(m² sr)", "data": "ref_shaded"}] if shaded else []) + [
+        {"label": "V* (reference visibility)", "data": "vstar"}, {"label": "V (test visibility)", "data": "v"},
+        {"label": "error V - V*", "data": "error"}, {"label": "receiver", "kind": "bool", "data": "receivers"},
+        {"label": "class", "kind": "class", "data": "class", "edge": "edge", "field": "class"}]
+    view.lists = [{"label": "acne", "key": "a", "class": ACNE, "order": "abs_error", "then": "edge"},
+                  {"label": "leak", "key": "l", "class": LEAK, "order": "abs_error", "then": "edge"}]
+    return {**sh["file"], UNIT_SCRIPT.format(key=key): unit_script(view, key, shared=(sh["key"],))}
