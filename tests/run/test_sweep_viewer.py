@@ -1,6 +1,6 @@
 """The sweep page's float viewer of a unit, in real Chromium (Playwright with the system Chromium), opened from disk.
 
-For a small sweep of each of reflection_map, area_shadow and ibl: a click on a plot point and on a table row opens
+For a small sweep of each of reflection_map, area_shadow, light_map and ibl: a click on a plot point and on a table row opens
 the unit the point or the row names, and its viewer shows that unit's float images. The expectations come from the
 files the sweep writes, read here with OpenImageIO (the unit's EXRs) and json (``units/KEY.json``, the unit's CSV
 row), never from the page's own data.
@@ -17,7 +17,7 @@ from importlib import resources
 import numpy as np
 import pytest
 
-from test_viewer import browser, open_page, srgb8  # noqa: F401 (browser: the module's Chromium fixture)
+from test_viewer import browser, open_page, point_at_in, srgb8  # noqa: F401 (browser: the module's Chromium fixture)
 
 TEXVAL = [sys.executable, "-m", "texval"]
 
@@ -45,6 +45,9 @@ CASES = {
                            ("raster ({method} map), linear RGB W/(m² sr)", "images/{key}_raster.exr")]},
     "area": {"plot": "speed against error", "x": "visibility_mae", "y": "technique_ms", "n": "light",
              "images": [("V* (reference)", "images/area_reference_L{n}.exr"), ("V ({filter})", "images/{key}_V.exr")]},
+    "lightmap": {"plot": "mean absolute error", "x": "lightmap_resolution", "y": "mae", "n": "filter",
+                 "images": [("reference (Mitsuba), linear RGB W/(m² sr)", "images/lightmap_reference.exr"),
+                            ("light-mapped ({filter}), linear RGB W/(m² sr)", "images/{key}_test.exr")]},
     "ibl": {"plot": "radiance MAE vs ibl_samples", "x": "ibl_samples", "y": "radiance_mae", "n": "object",
             "images": [("reference (Mitsuba), linear RGB W/(m² sr)", "images/ibl_reference_O{n}.exr"),
                        ("split sum, linear RGB W/(m² sr)", "images/{key}_split.exr"),
@@ -54,7 +57,7 @@ CASES = {
 
 @pytest.fixture(scope="module")
 def sweeps(tmp_path_factory):
-    """Small sweeps (a few units each, tiny images): reflection maps, an area light, image-based lighting."""
+    """Small sweeps (a few units each, tiny images): reflection maps, an area light, light maps, image-based lighting."""
     from tests.techniques.ibl.test_ibl_technique import room
 
     base = tmp_path_factory.mktemp("sweepview")
@@ -66,6 +69,10 @@ def sweeps(tmp_path_factory):
     (base / "ar" / "area.toml").write_text(_library("area_soft", 64))
     dirs["area"] = _sweep(base / "ar", base / "ar" / "area.toml", "--filter", "none,accumulate", "--light-samples", "4",
                           "--resolution", "256", "--reference-samples", "16")
+    (base / "lm").mkdir()
+    (base / "lm" / "lm.toml").write_text(_library("lightmap_room", 48))
+    dirs["lightmap"] = _sweep(base / "lm", base / "lm" / "lm.toml", "--bias", "0.02", "--resolution", "256", "--lightmap-resolution",
+                              "4,8", "--reference-spp", "64")
     (base / "ib").mkdir()
     room(base / "ib")  # a glossy ball and a diffuse floor: r.toml
     dirs["ibl"] = _sweep(base / "ib", base / "ib" / "r.toml", "--cube-resolution", "16", "--ibl-samples", "4,8", "--reflection",
@@ -95,13 +102,7 @@ def wait_opened(page, key):
 
 def move_to_pixel(page, key, i, j, iw, ih):
     """The mouse onto the centre of image pixel (i, j) of unit ``key``'s viewer at the whole-image zoom."""
-    sel = viewer_sel(key) + " canvas.tv-canvas"
-    page.locator(sel).scroll_into_view_if_needed()
-    box = page.locator(sel).bounding_box()
-    w, h = page.evaluate(f"(() => {{ const c = document.querySelector({sel!r}); return [c.width, c.height]; }})()")
-    z = min(w / iw, h / ih)
-    ox, oy = round(w / 2 - iw / 2 * z), round(h / 2 - ih / 2 * z)
-    page.mouse.move(round(box["x"] + ox + (i + 0.5) * z), round(box["y"] + oy + (j + 0.5) * z))
+    point_at_in(page, None, i, j, iw, ih, root=viewer_sel(key))
 
 
 def readout(page, key) -> dict:

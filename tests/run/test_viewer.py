@@ -427,9 +427,11 @@ def test_exr_viewer_on_degenerate_images(tmp_path):
 
 # -- FLIP maps in the viewer, and the score report's viewer ---------------------------------------------------------
 
-def point_at_in(page, vid, i, j, iw, ih):
-    """:func:`point_at` for viewer ``vid`` showing an ``iw`` x ``ih`` image at the whole-image zoom."""
-    sel = f"#{vid} canvas.tv-canvas"
+def point_at_in(page, vid, i, j, iw, ih, *, root=None):
+    """:func:`point_at` for viewer ``vid`` (or the viewer the CSS selector ``root`` finds) showing an ``iw`` x ``ih``
+    image at the whole-image zoom."""
+    sel = f"{root or '#' + vid} canvas.tv-canvas"
+    page.locator(sel).scroll_into_view_if_needed()
     box = page.locator(sel).bounding_box()
     w, h = page.evaluate(f"(() => {{ const c = document.querySelector({sel!r}); return [c.width, c.height]; }})()")
     z = min(w / iw, h / ih)

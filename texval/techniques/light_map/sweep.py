@@ -25,6 +25,7 @@ from dataclasses import asdict, dataclass
 
 from texval.errors import OptionError
 from texval.techniques.light_map.config import LightmapConfig
+from texval.reports.viewer import UNIT_SCRIPT
 from texval.techniques.light_map.rows import LIGHTMAP
 from texval.techniques.radiance import PASSES, SWEEP_REFERENCE_SPP
 
@@ -113,8 +114,31 @@ def run_unit(technique, session, unit: LightmapUnit, payload):
                                        use_cache=session.use_cache)
     e = finish_entry("lightmap", objects, rad, img, reg, extra)
     name = f"{unit.key()}.png"
-    doc = {"unit": asdict(unit), "row": _row(scene, unit, e), "image": name}
-    return UnitResult(doc, {f"images/{name}": triptych_png(rad.mean, img, reg, float64=True)})
+    files = {f"images/{name}": triptych_png(rad.mean, img, reg, float64=True), **viewer_files(unit, rad.mean, img, reg)}
+    script = UNIT_SCRIPT.format(key=unit.key())
+    doc = {"unit": asdict(unit), "row": _row(scene, unit, e), "image": name, "key": unit.key(),
+           "viewer": script if script in files else None}
+    return UnitResult(doc, files)
+
+
+#: The unit's float images (EXR, cropped to the light-mapped objects' pixels): the radiance reference (every unit
+#: writes the same bytes) and the light-mapped frame.
+REFERENCE_EXR, TEST_EXR = "images/lightmap_reference.exr", "images/{key}_test.exr"
+
+
+def viewer_files(unit: LightmapUnit, ref_mean, img, region) -> dict:
+    """The EXRs of the unit's viewer and its data (:func:`texval.reports.viewer.unit_files`): the reference and the
+    light-mapped frame, cropped to the scored pixels (4 px around), and their |error|."""
+    import numpy as np
+
+    from texval.kit.images import RADIANCE_ERROR_LABEL
+    from texval.reports.viewer import crop_box, unit_files
+
+    ys, xs = crop_box(region)
+    return unit_files(unit.key(), f"light map, {unit.resolution:g} texels/m, {unit.filter}",
+                      [("reference (Mitsuba)", REFERENCE_EXR, np.asarray(ref_mean)[ys, xs]),
+                       (f"light-mapped ({unit.filter})", TEST_EXR.format(key=unit.key()), np.asarray(img)[ys, xs])],
+                      error_unit=RADIANCE_ERROR_LABEL, attributes={"crop": [ys.start or 0, xs.start or 0]})
 
 
 def _row(scene, unit: LightmapUnit, e: dict) -> dict:
@@ -129,4 +153,4 @@ def _row(scene, unit: LightmapUnit, e: dict) -> dict:
 
 
 def write_lightmap_csv(store, units) -> list[dict]:
-    return store.write_unit_csv(units, LIGHTMAP.file, LIGHTMAP.names, "lightmap_index.json", ("unit", "image"))
+    return store.write_unit_csv(units, LIGHTMAP.file, LIGHTMAP.names, "lightmap_index.json", ("unit", "image", "key", "viewer"))
