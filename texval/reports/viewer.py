@@ -293,7 +293,7 @@ def _ident(row: dict, fields) -> tuple:
     return tuple(norm(row.get(f)) for f in fields)
 
 
-def unit_keys(index: list, fields) -> callable:
+def unit_keys(index: list, fields):
     """A function from a CSV row to the key of its sweep unit ("" when the unit has no viewer data), from a sweep's
     image index (its items hold ``row``, ``key`` and ``viewer``; an older index without them gives ""); a row is
     matched by its values of ``fields``, numbers compared to 6 decimals."""

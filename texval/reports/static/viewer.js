@@ -568,6 +568,9 @@
       return decodeBlocks(blocks).then(function (arrays) {
         if (!current()) return null;
         root.id = ds[0].config.id;
+        for (var n = viewers.length - 1; n >= 0; n--) {  // the viewers of panels a later click emptied: let them go
+          if (!document.body.contains(viewers[n].root)) viewers.splice(n, 1);
+        }
         var v = new Viewer(root, ds[0].config, arrays);
         viewers.push(v); active = v;
         return key;
