@@ -242,3 +242,24 @@ def test_one_method_or_setting_swept_gives_tables_not_one_point_plots(tmp_path):
     assert "One setting swept" in section and 'alt="speed against error"' not in section
     assert "One receiver roughness at this setting" in section  # the diffuse floor has no roughness: one value
     assert 'alt="parts vs roughness"' not in section
+
+
+@pytest.mark.parametrize("technique", ["reflect", "lightmap"])
+def test_a_units_viewer_holds_the_flip_map_its_flip_mean_averaged(sweeps, technique):
+    """The unit's viewer data (``viewer/KEY.js``, read here with json and the documented encoding) shows a FLIP image,
+    whose scored pixels average to the unit row's ``flip_mean`` (the crop holds every scored pixel), in [0, 1]."""
+    from texval.reports.viewer import decode
+
+    out = sweeps[technique]
+    keys = sorted(p.stem for p in (out / "viewer").glob(f"{technique}_*.js"))
+    assert keys
+    for key in keys:
+        text = (out / "viewer" / f"{key}.js").read_text()
+        doc = json.loads(text[text.index("] = ") + 4:].rstrip().rstrip(";"))
+        labels = {im["label"]: im["data"] for im in doc["config"]["images"]}
+        assert "FLIP" in labels, (key, sorted(labels))
+        arr = {a["name"]: decode(a["b64"], a["dtype"], a["shape"]) for a in doc["arrays"]}[labels["FLIP"]].astype(np.float64)
+        row = unit_doc(out, key)["row"]
+        scored = arr[np.isfinite(arr)]
+        assert scored.size and 0.0 <= scored.min() and scored.max() <= 1.0
+        assert scored.mean() == pytest.approx(row["flip_mean"], rel=2e-3, abs=1e-4), key

@@ -150,11 +150,16 @@ def add_flip(v: ViewerData, path, reason: str | None, label: str = "FLIP") -> No
             f = read_exr(path)[0][..., 0]
         except OSError:
             f = None
-    if f is None or f.shape != (v.height, v.width):
-        why = reason or (f"{Path(path).name} is missing or unreadable" if path is not None else "no FLIP map was computed")
-        v.notes.append(f"No {label} map: {why}.")
+    missing = f"{Path(path).name} is missing or unreadable" if path is not None else "no FLIP map was computed"
+    add_flip_map(v, f, reason or missing, label)
+
+
+def add_flip_map(v: ViewerData, f, reason: str | None, label: str = "FLIP") -> None:
+    """:func:`add_flip` from the map itself (``f``, (H, W), NaN where not scored; None: a note says ``reason``)."""
+    if f is None or np.shape(f) != (v.height, v.width):
+        v.notes.append(f"No {label} map: {reason or 'no FLIP map was computed'}.")
         return
-    name = v.add("flip", f)
+    name = v.add("flip", np.asarray(f, np.float32))
     v.images.append({"label": label, "kind": "heat", "data": name, "range": 1.0, "unit": FLIP_UNIT})
     v.readout.append({"label": label, "data": name})
 
@@ -253,18 +258,23 @@ def shared_script(key: str, arrays: dict) -> bytes:
     return (f"(window.texvalUnitData = window.texvalUnitData || {{}})[{json.dumps(key)}] = {text};\n").encode("ascii")
 
 
-def unit_files(key: str, title: str, images: list, *, attributes: dict | None = None, **kwargs) -> dict:
+def unit_files(key: str, title: str, images: list, *, attributes: dict | None = None, flip: tuple | None = None,
+               **kwargs) -> dict:
     """The files a sweep unit writes for its viewer: each image's EXR and the viewer data (:func:`unit_script`).
 
     ``images`` is ``[(label, path, array), ...]`` (the first the reference; ``path``, relative to the sweep
     directory, is where its EXR goes, None to write none: an image another file already holds; a file that several
     units write, a reference, gets the same bytes from each: its header names no unit); ``kwargs`` go to
-    :func:`images_viewer`. Returns ``{relative path: bytes}`` (empty when the images do not make a viewer)."""
+    :func:`images_viewer`; ``flip``, ``(map, reason)``, adds the unit's FLIP map, cropped as the images (None
+    beside the metric's ``flip_mean_reason`` where FLIP did not run: :func:`add_flip_map`). Returns ``{relative path:
+    bytes}`` (empty when the images do not make a viewer)."""
     from texval.kit.images import exr_bytes
 
     v = images_viewer(f"tv-unit-{key}", title, [(label, a) for label, _, a in images], **kwargs)
     if v is None:
         return {}
+    if flip is not None:
+        add_flip_map(v, *flip)
     files = {path: exr_bytes(np.asarray(a, np.float32), {**(attributes or {}), "image": label})
              for label, path, a in images if path is not None}
     files[UNIT_SCRIPT.format(key=key)] = unit_script(v, key)

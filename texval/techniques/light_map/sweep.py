@@ -100,6 +100,8 @@ def payloads(technique, session, units) -> dict:
 
 
 def run_unit(technique, session, unit: LightmapUnit, payload):
+    import numpy as np
+
     from texval.kit.images import triptych_png
     from texval.techniques.base import UnitResult
     from texval.techniques.light_map.evaluate import lightmap_test
@@ -112,9 +114,12 @@ def run_unit(technique, session, unit: LightmapUnit, payload):
     objects = technique.objects(scene)
     img, reg, extra, _ = lightmap_test(session.renderer("moderngl"), scene, ref, ras, objects, unit.config(), frame_ms,
                                        use_cache=session.use_cache)
-    e = finish_entry("lightmap", objects, rad, img, reg, extra)
+    maps = {}
+    e = finish_entry("lightmap", objects, rad, img, reg, extra, maps)
     name = f"{unit.key()}.png"
-    files = {f"images/{name}": triptych_png(rad.mean, img, reg, float64=True), **viewer_files(unit, rad.mean, img, reg)}
+    files = {f"images/{name}": triptych_png(rad.mean, img, reg, float64=True),
+             **viewer_files(unit, rad.mean, img, reg,
+                            (None if maps.get("flip") is None else np.where(reg, maps["flip"], np.nan), e.get("flip_mean_reason")))}
     script = UNIT_SCRIPT.format(key=unit.key())
     doc = {"unit": asdict(unit), "row": _row(scene, unit, e), "image": name, "key": unit.key(),
            "viewer": script if script in files else None}
@@ -126,9 +131,10 @@ def run_unit(technique, session, unit: LightmapUnit, payload):
 REFERENCE_EXR, TEST_EXR = "images/lightmap_reference.exr", "images/{key}_test.exr"
 
 
-def viewer_files(unit: LightmapUnit, ref_mean, img, region) -> dict:
+def viewer_files(unit: LightmapUnit, ref_mean, img, region, flip: tuple = (None, None)) -> dict:
     """The EXRs of the unit's viewer and its data (:func:`texval.reports.viewer.unit_files`): the reference and the
-    light-mapped frame, cropped to the scored pixels (4 px around), and their |error|."""
+    light-mapped frame, cropped to the scored pixels (4 px around), their |error|, and the FLIP map ``flip_mean``
+    averaged (``(map, reason)``)."""
     import numpy as np
 
     from texval.kit.images import RADIANCE_ERROR_LABEL
@@ -138,7 +144,8 @@ def viewer_files(unit: LightmapUnit, ref_mean, img, region) -> dict:
     return unit_files(unit.key(), f"light map, {unit.resolution:g} texels/m, {unit.filter}",
                       [("reference (Mitsuba)", REFERENCE_EXR, np.asarray(ref_mean)[ys, xs]),
                        (f"light-mapped ({unit.filter})", TEST_EXR.format(key=unit.key()), np.asarray(img)[ys, xs])],
-                      error_unit=RADIANCE_ERROR_LABEL, attributes={"crop": [ys.start or 0, xs.start or 0]})
+                      error_unit=RADIANCE_ERROR_LABEL, attributes={"crop": [ys.start or 0, xs.start or 0]},
+                      flip=(None if flip[0] is None else np.asarray(flip[0])[ys, xs], flip[1]))
 
 
 def _row(scene, unit: LightmapUnit, e: dict) -> dict:

@@ -176,15 +176,23 @@ def run_unit(session, unit: ReflectUnit, payload):
         r.render(scene, cfg, unit.mirror, unit.settings)  # shader compilation stays out of the timing
         warmed.add((unit.method, unit.cube_resolution))
     ras = r.render(scene, cfg, unit.mirror, unit.settings)
-    entry = reflector_entry(scene, unit.mirror, ref, ras)
+    maps = {}
+    entry = reflector_entry(scene, unit.mirror, ref, ras, maps)
     self_img = f"images/reflect_self_O{unit.mirror}.png"
     img = f"reflect_{unit.key()[len('reflect_'):]}.png"
     doc = {"unit": unit.record(), "row": _row(scene, unit, entry), "image": img, "self_image": self_img.split("/", 1)[1]}
     png = _triptych(ref.image, ras.image, ref.mirror_mask & ras.mirror_mask)
-    files = {self_img: payload["self_png"], f"images/{img}": png, **viewer_files(unit, ref, ras)}
+    files = {self_img: payload["self_png"], f"images/{img}": png,
+             **viewer_files(unit, ref, ras, (_scored(maps.get("flip"), ref.mirror_mask & ras.mirror_mask),
+                                             entry.get("flip_mean_reason")))}
     script = UNIT_SCRIPT.format(key=unit.key())
     doc.update(key=unit.key(), viewer=script if script in files else None)
     return UnitResult(doc, files)
+
+
+def _scored(fmap, mask):
+    """The FLIP map on the pixels ``flip_mean`` averages (NaN elsewhere), None without one."""
+    return None if fmap is None else np.where(mask, fmap, np.nan)
 
 
 #: The unit's float images (EXR, cropped to the reference mirror's pixels): the reference is the mirror's (every
@@ -192,9 +200,10 @@ def run_unit(session, unit: ReflectUnit, payload):
 REFERENCE_EXR, RASTER_EXR = "images/reflect_reference_O{mirror}.exr", "images/{key}_raster.exr"
 
 
-def viewer_files(unit: ReflectUnit, ref, ras) -> dict:
+def viewer_files(unit: ReflectUnit, ref, ras, flip: tuple = (None, None)) -> dict:
     """The EXRs of the unit's viewer and its data (:func:`texval.reports.viewer.unit_files`): the reference and the
-    raster mirror image, cropped to the reference mirror's pixels (4 px around), and |error| between them."""
+    raster mirror image, cropped to the reference mirror's pixels (4 px around), |error| between them, and the FLIP
+    map ``flip_mean`` averaged (``(map, reason)``)."""
     from texval.kit.images import RADIANCE_ERROR_LABEL
     from texval.reports.viewer import crop_box, unit_files
 
@@ -202,7 +211,8 @@ def viewer_files(unit: ReflectUnit, ref, ras) -> dict:
     return unit_files(unit.key(), f"mirror, object {unit.mirror}, {unit.method} map, cube {unit.cube_resolution}",
                       [("reference (Mitsuba mirror)", REFERENCE_EXR.format(mirror=unit.mirror), ref.image[ys, xs]),
                        (f"raster ({unit.method} map)", RASTER_EXR.format(key=unit.key()), ras.image[ys, xs])],
-                      error_unit=RADIANCE_ERROR_LABEL, attributes={"crop": [ys.start or 0, xs.start or 0]})
+                      error_unit=RADIANCE_ERROR_LABEL, attributes={"crop": [ys.start or 0, xs.start or 0]},
+                      flip=(None if flip[0] is None else flip[0][ys, xs], flip[1]))
 
 
 def reflection_renderer(session):
