@@ -547,3 +547,36 @@ def test_score_report_viewer_reads_out_an_injected_acne_pixel(browser, tmp_path)
         assert page.errors == []
     finally:
         page.close()
+
+
+def test_pyrender_and_engine_overlays_of_the_sweep_have_their_float_viewer(tmp_path):
+    """A backend's single frame (pyrender's fixed bias) gets the float viewer the moderngl overlays have: its index
+    entry names ``viewer/KEY.js``, whose class image (read here with json and the documented encoding) marks acne
+    and leak exactly where the kept 8-bit overlay PNG is red and blue, and whose V is darker than lit on acne and
+    brighter than shadowed on leak (pyrender's V is a shading ratio, fractional)."""
+    import json
+
+    from PIL import Image
+
+    from texval.reports.viewer import decode
+
+    out = tmp_path / "sw"
+    p = subprocess.run([*TEXVAL, "sweep", "spot_cube", "--out", str(out), "--quiet", "--backend", "moderngl,pyrender",
+                        "--resolution", "512", "--bias", "0.005,0.05"], capture_output=True, text=True, timeout=600)
+    assert p.returncode == 0, p.stderr[-3000:]
+    index = json.loads((out / "images" / "index.json").read_text())
+    (entry,) = [e for e in index if e["kind"] == "overlay" and e["backend"] == "pyrender"]
+    assert entry.get("viewer"), entry
+    text = (out / entry["viewer"]).read_text()
+    doc = json.loads(text[text.index("] = ") + 4:].rstrip().rstrip(";"))
+    arrays = {a["name"]: decode(a["b64"], a["dtype"], a["shape"]) for a in doc["arrays"]}
+    png = np.asarray(Image.open(out / "images" / entry["file"]).convert("RGB"), int)
+    acne, leak = (png == [255, 0, 0]).all(axis=2), (png == [0, 63, 255]).all(axis=2)
+    assert acne.any() or leak.any()
+    cls = arrays["class"]
+    assert cls.shape == acne.shape
+    from texval.techniques.shadow_map.viewer import ACNE, LEAK
+
+    assert np.array_equal(cls == ACNE, acne) and np.array_equal(cls == LEAK, leak)
+    v = arrays["v"].astype(np.float64)
+    assert np.all((v >= 0) & (v <= 1)) and np.all(v[acne] < 1.0) and np.all(v[leak] > 0.0)

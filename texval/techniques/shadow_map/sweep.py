@@ -833,6 +833,17 @@ def _frame_overlay(ref: dict, vref, v, rec) -> bytes:
     return _thumb_png(overlay(b, masks["acne"], masks["leak"], exposure=exposure(b)))
 
 
+def _frame_viewer(entry: dict, files: dict, ref: dict, light: int, vref, v, rec, title: str) -> None:
+    """A single frame's overlay gets the float viewer of the moderngl overlays (its V and the metrics' classes):
+    its data goes to ``files`` and its path to ``entry["viewer"]``."""
+    from texval.reports.viewer import UNIT_SCRIPT
+    from texval.techniques.shadow_map.viewer import sweep_overlay_files
+
+    key = entry["file"][:-len(".png")]
+    files.update(sweep_overlay_files(key, title, ref, light, v, error_masks(vref, v, mask=rec)))
+    entry["viewer"] = UNIT_SCRIPT.format(key=key)
+
+
 def _run_pyrender_unit(scene, unit: Unit, ref: dict, renderer, *, base, images: bool) -> dict:
     """pyrender: one frame per light and resolution; bias, slope bias, normal offset and filter are fixed.
 
@@ -860,14 +871,15 @@ def _run_pyrender_unit(scene, unit: Unit, ref: dict, renderer, *, base, images: 
     summary = {**base, "status": "ok", "critical_bias": None, "predicted_critical_bias": None, "prediction_ratio": None,
                "prediction_agrees": None, "texel_world": row["texel_world"], "aliasing_m_p95": None,
                "best": {"bias": "fixed", **{k: row[k] for k in ("acne_rate", "leak_rate", "boundary_error_px", "raster_ms")}}}
-    out_images = []
+    out_images, files = [], {}
     if images:
         name = f"overlay_pyrender_L{unit.light}_R{unit.resolution}_best.png"
         entry = {"file": name, "kind": "overlay", "backend": "pyrender", "light": unit.light, "resolution": unit.resolution,
                  "which": "best", "bias": "fixed",
                  "caption": f"pyrender, its fixed bias: acne {row['acne_rate']:.4f}, leak {row['leak_rate']:.4f}"}
         out_images.append((name, entry, _frame_overlay(ref, vref, v, rec)))
-    return {"unit": asdict(unit), "rows": [row], "summary": summary, "images": out_images}
+        _frame_viewer(entry, files, ref, unit.light, vref, v, rec, f"light {unit.light}, pyrender, R={unit.resolution}, its fixed bias")
+    return {"unit": asdict(unit), "rows": [row], "summary": summary, "images": out_images, "files": files}
 
 
 def _run_own_config_unit(scene, unit: Unit, ref: dict, renderer, *, base, images: bool) -> dict:
@@ -907,7 +919,7 @@ def _run_own_config_unit(scene, unit: Unit, ref: dict, renderer, *, base, images
     }
     summary = {**head, "status": "ok", "bias_m": bias_m, "row": {k: row[k] for k in ("acne_rate", "leak_rate", "boundary_error_px",
                                                                                          "raster_ms", "technique_ms")}}
-    out_images = []
+    out_images, files = [], {}
     if images:
         name = f"overlay_{unit.key()}.png"
         entry = {"file": name, "kind": "overlay", "backend": unit.backend, "light": unit.light, "resolution": unit.resolution,
@@ -915,7 +927,9 @@ def _run_own_config_unit(scene, unit: Unit, ref: dict, renderer, *, base, images
                  "caption": (f"{unit.backend} {unit.filter}, bias {dict(unit.backend_settings).get('bias')}: "
                              f"acne {row['acne_rate']:.4f}, leak {row['leak_rate']:.4f}")}
         out_images.append((name, entry, _frame_overlay(ref, vref, v, rec)))
-    return {"unit": asdict(unit), "rows": [row], "summary": summary, "images": out_images}
+        _frame_viewer(entry, files, ref, unit.light, vref, v, rec,
+                      f"light {unit.light}, {unit.backend} {unit.filter}, R={unit.resolution}, bias {dict(unit.backend_settings).get('bias')}")
+    return {"unit": asdict(unit), "rows": [row], "summary": summary, "images": out_images, "files": files}
 
 
 def own_config_entries(docs) -> list[dict]:
