@@ -241,19 +241,21 @@ REFERENCE_EXR, SPLIT_EXR, LOBE_EXR = "images/ibl_reference_O{object}.exr", "imag
 
 def viewer_files(unit: IblUnit, ref_mean, imgs) -> dict:
     """The EXRs of the unit's viewer and its data (:func:`texval.reports.viewer.unit_files`): reference, split sum
-    (or three.js's image) and lobe, cropped to the receiver (4 px around), and their |error| against the reference."""
+    (or the web engine's own image, three.js's or Babylon's) and lobe, cropped to the receiver (4 px around), and their |error| against the reference."""
     from texval.kit.images import RADIANCE_ERROR_LABEL
     from texval.reports.viewer import unit_files
 
+    from texval.techniques.ibl.report import PEER_TITLES
+
     ys, xs = _crop(imgs.pixels)
-    split = "three.js PMREM" if unit.backend == "threejs" else "split sum"
+    split = PEER_TITLES.get(unit.backend, "split sum")
     return unit_files(unit.key(), f"image-based lighting, object {unit.object}, {unit.backend} {unit.method} {unit.cube_resolution}, "
                       f"N={unit.samples}",
                       [("reference (Mitsuba)", REFERENCE_EXR.format(object=unit.object), np.asarray(ref_mean)[ys, xs]),
                        (split, SPLIT_EXR.format(key=unit.key()), np.asarray(imgs.split)[ys, xs]),
                        ("lobe over the capture", LOBE_EXR.format(key=unit.key()), np.asarray(imgs.lobe)[ys, xs])],
                       error_unit=RADIANCE_ERROR_LABEL + f" (every pixel of the crop; the split sum and the lobe are 0 off object {unit.object})",
-                      attributes={"crop": [ys.start or 0, xs.start or 0]})
+                      attributes={"crop": [int(ys.start or 0), int(xs.start or 0)]})
 
 
 def _setting(scene, unit: IblUnit, entry: dict) -> dict:
