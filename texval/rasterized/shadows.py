@@ -277,9 +277,15 @@ class ShadowRenderer(MomentMaps, CascadedMaps):
         if cached is not None and cached[0] is scene:
             return cached[1], cached[2]
         origin = scene.camera.position
-        allv = (np.concatenate([o.mesh.vertices for o in scene.objects]) - origin)
+        # in place, and the casters' copy only where some object casts none (10.5 M triangles: 1 s of fresh pages)
+        allv = np.concatenate([o.mesh.vertices for o in scene.objects])
+        allv -= origin
         casters = [o for o in scene.objects if o.casts_shadows]
-        cv = (np.concatenate([o.mesh.vertices for o in casters]) - origin) if casters else allv
+        if not casters or len(casters) == len(scene.objects):
+            cv = allv
+        else:
+            cv = np.concatenate([o.mesh.vertices for o in casters])
+            cv -= origin
         self._verts = (scene, allv, cv)
         return allv, cv
 
