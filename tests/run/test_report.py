@@ -336,6 +336,42 @@ def test_rate_plot_shows_bias_zero_with_the_legend_outside():
     assert rate_vs_bias_figure("acne", "acne rate", pos).axes[0].get_xscale() == "log"
 
 
+def _png_pixels(png: bytes) -> np.ndarray:
+    import io
+
+    from PIL import Image
+
+    return np.asarray(Image.open(io.BytesIO(png)).convert("RGB"), np.int16)
+
+
+@pytest.mark.parametrize("ys", [[0.052, 0.024, 0.032, 0.034], [0.5, 0.2, 0.3, 0.4], [1.2e5, 3.3e4, 5e4, 9e4]])
+def test_the_y_label_lies_inside_the_plot(ys):
+    """The y axis's label is drawn whole inside the PNG, also where wide tick labels (a log axis within one decade,
+    whose minor ticks read 5x10^-2) leave the fixed margin too narrow: its pixels are those that change when the
+    label is emptied, and they lie off the left column; the clickable points move with the margin."""
+    from texval.reports.plots import figure_png, line_figure, point_positions
+
+    def fig(label):
+        return line_figure("radiance MAE against ibl_samples", "GGX samples (log2)", label,
+                           [("a", [4, 8], ys[:2], "C0"), ("b", [4, 8], ys[2:], "C1")], logx=True, logy=True)
+
+    with_label, without = _png_pixels(figure_png(fig("MAE (linear radiance)"))), _png_pixels(figure_png(fig("")))
+    assert with_label.shape == without.shape
+    cols = np.nonzero((np.abs(with_label - without).max(axis=2) > 40).any(axis=0))[0]
+    assert cols.size >= 5, "the label is drawn"
+    assert cols.min() >= 2, f"the label reaches the left edge: column {cols.min()}"
+    # a point's place, read before the PNG is drawn, is on its drawn marker: a coloured pixel near it (the axes and
+    # the grid are grey)
+    f = fig("MAE (linear radiance)")
+    where = point_positions(f, [4, 8], ys[:2])
+    img = _png_pixels(figure_png(f))
+    h, w = img.shape[:2]
+    for x, y in where:
+        px, py = round(x * w), round(y * h)
+        patch = img[py - 3: py + 4, px - 3: px + 4]
+        assert (patch.max(axis=2) - patch.min(axis=2) > 80).any(), (px, py)
+
+
 def test_boundary_plot_legend_outside():
     from texval.reports.plots import boundary_vs_resolution_figure
 

@@ -25,6 +25,9 @@ FIGSIZE = (7.2, 3.5)
 DPI = 100
 LEGEND_WIDTH = 0.22
 
+#: The least room (pixels) left of the y axis's label, from the figure's edge (:func:`fit_left_margin`).
+EDGE_PX = 3.0
+
 #: Rates (acne, leak) are shown on a symmetric-log axis, linear below this.
 RATE_LINTHRESH = 1e-4
 
@@ -91,9 +94,29 @@ def legend_outside(ax, handles=None) -> None:
     ax.legend(**kw, fontsize=7, loc="upper left", bbox_to_anchor=(1.02, 1.0), borderaxespad=0.0, framealpha=0.9)
 
 
+def fit_left_margin(fig) -> None:
+    """Widen the figure's fixed left margin just enough that the y axis's label and tick labels lie inside it.
+
+    The margin of :func:`_new_figure` suits plain tick labels; a log axis spanning less than a decade labels its
+    minor ticks (``5×10⁻²``), which pushed the axis label off the figure's left edge. Only the first axes are
+    measured (a plot of this module has one). Idempotent: once everything fits, nothing moves, so
+    :func:`point_positions` and the PNG see the same layout whichever is called first.
+    """
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    if not fig.axes:
+        return
+    box = fig.axes[0].yaxis.get_tightbbox(FigureCanvasAgg(fig).get_renderer())
+    if box is None or box.x0 >= EDGE_PX:
+        return
+    sp = fig.subplotpars
+    fig.subplots_adjust(left=sp.left + (EDGE_PX - box.x0) / (fig.get_figwidth() * fig.dpi))
+
+
 def _png(fig) -> bytes:
     from matplotlib.backends.backend_agg import FigureCanvasAgg
 
+    fit_left_margin(fig)
     FigureCanvasAgg(fig)
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=DPI, metadata={"Software": None})
@@ -109,9 +132,11 @@ def point_positions(fig, xs: Sequence[float], ys: Sequence[float]) -> list[tuple
     """Where the data points (x, y) of the figure's first axes lie in its PNG, as fractions of its width and height
     from the top left (None for a point outside the axes or not finite): the sweep page's plots are clickable.
 
-    The figures have fixed margins (no tight bounding box), so the PNG is the figure at :data:`DPI`."""
+    The figures have fixed margins (no tight bounding box; :func:`fit_left_margin` widens the left one where a
+    label needs it, before the positions are read), so the PNG is the figure at :data:`DPI`."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
 
+    fit_left_margin(fig)
     FigureCanvasAgg(fig)
     ax = fig.axes[0]
     ax.get_xlim(), ax.get_ylim()  # brings a pending autoscale up to date before the transform is read
