@@ -272,3 +272,64 @@ def test_sweep_damaged_unit_is_recomputed_and_equals_fresh_run(tmp_path, caplog)
         assert len(warned) == 1 and unit.name in warned[0], (damage, warned)
         assert sweep_outputs(out) == sweep_outputs(fresh), damage
         assert json.loads(unit.read_text())["sha256"] != doc.get("sha256") or damage == "image"
+
+
+def _plot_widths(report: Path) -> list[int]:
+    """The pixel widths of the report's plots, read from their PNG headers (IHDR)."""
+    import base64
+    import struct
+
+    pngs = re.findall(r'<img class="tv-plot[^"]*" src="data:image/png;base64,([A-Za-z0-9+/=]+)"', report.read_text())
+    return [struct.unpack(">I", base64.b64decode(p)[16:20])[0] for p in pngs]
+
+
+def test_sweep_rerun_after_a_report_change_rebuilds_the_report_and_computes_nothing(tmp_path, monkeypatch):
+    """Every unit current, but the report built by other pages (a texval update that changed only the report): the
+    rerun rebuilds report.html with the new pages and reuses every unit file; without a change it keeps the report."""
+    import texval.kit.fingerprint as fp
+    import texval.reports.plots as plots
+
+    out = tmp_path / "s"
+    args = ("--bias", "0.005,0.02", "--resolution", "256")
+    sweep(out, "spot_cube", *args)
+    units = {p.name: p.stat().st_mtime_ns for p in (out / "units").glob("*.json")}
+    widths = _plot_widths(out / "report.html")
+    assert widths and set(widths) == {round(plots.FIGSIZE[0] * plots.DPI)}
+    built = (out / "report.html").stat().st_mtime_ns
+    sweep(out, "spot_cube", *args)
+    assert (out / "report.html").stat().st_mtime_ns == built, "nothing changed: the report is kept"
+    # the edit: the plots' size (presentation only, so the computing fingerprint and every unit stay current)
+    code = fp.code_fingerprint()
+    monkeypatch.setattr(plots, "FIGSIZE", (6.0, 3.0))
+    monkeypatch.setattr(fp, "report_fingerprint", lambda: "edited-report")
+    sweep(out, "spot_cube", *args)
+    assert fp.code_fingerprint() == code
+    assert {p.name: p.stat().st_mtime_ns for p in (out / "units").glob("*.json")} == units
+    assert set(_plot_widths(out / "report.html")) == {600}
+    assert json.loads((out / "sweep.json").read_text())["report_code"] == "edited-report"
+
+
+def test_the_fingerprints_follow_their_files(tmp_path):
+    """The computing fingerprint follows the Python, the shaders and the web engines' page scripts, not the report's
+    own scripts; the report fingerprint follows both (a copy of the package, one file edited at a time)."""
+    import shutil
+
+    import texval.kit.fingerprint as fp
+
+    root = tmp_path / "texval"
+    shutil.copytree(fp.PACKAGE, root, ignore=shutil.ignore_patterns("__pycache__"))
+    prints = [(fp.code_fingerprint(root), fp.report_fingerprint(root))]
+    assert prints[0] == (fp.code_fingerprint(), fp.report_fingerprint())  # the copy is the package
+    for rel in ("rasterized/threejs/page/texval_three.js", "rasterized/babylon/page/texval_babylon.js",
+                "rasterized/glsl/light.frag", "reference/render.py", "reports/static/viewer.js",
+                "reports/templates/ibl_sweep.html.j2", "reports/plots.py"):
+        f = root / rel
+        assert f.is_file(), rel
+        f.write_bytes(f.read_bytes() + b"\n")
+        fp.code_fingerprint.cache_clear()
+        fp.report_fingerprint.cache_clear()
+        prints.append((fp.code_fingerprint(root), fp.report_fingerprint(root)))
+    code, report = zip(*prints)
+    computing = 4  # the first four edits compute; the last three only present
+    assert len(set(code[: computing + 1])) == computing + 1 and len(set(code[computing:])) == 1
+    assert len(set(report)) == len(prints)

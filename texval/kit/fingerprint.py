@@ -1,11 +1,12 @@
 """Fingerprints of texval's own code, for deciding whether earlier results are still valid.
 
-:func:`code_fingerprint` hashes the source files (``.py`` and ``.glsl``)
-that compute a result, so that editing any of them invalidates what an
+:func:`code_fingerprint` hashes the source files (``.py``, the shaders and
+the web engines' page scripts) that compute a result, so that editing any of them invalidates what an
 earlier run computed with them (a sweep's unit files,
 :mod:`texval.run.sweep`). The files that only present results (the command
 line and the HTML report builders) are left out: changing a report does not
-change a number.
+change a number. :func:`report_fingerprint` hashes them all, the report's
+own scripts and templates too: it decides whether a sweep's report is current.
 """
 
 from __future__ import annotations
@@ -31,12 +32,35 @@ PRESENTATION_ONLY = (
 )
 
 
+#: The files that compute: Python, the shaders, and the web engines' page scripts (``rasterized/threejs/page``,
+#: ``rasterized/babylon/page``: they draw the engines' frames).
+CODE_PATTERNS = ("**/*.py", "**/*.glsl", "**/*.frag", "**/*.vert", "rasterized/*/page/*.js", "rasterized/*/page/*.html")
+
+#: Every source file of the package, the presentation's too: the report's scripts, style sheet and templates.
+REPORT_PATTERNS = (*CODE_PATTERNS, "reports/static/*", "reports/templates/*")
+
+
 @functools.lru_cache(maxsize=None)
-def code_fingerprint() -> str:
-    """SHA-256 over the relative path and bytes of every computing source file of the package (cached)."""
+def code_fingerprint(base=None) -> str:
+    """SHA-256 over the relative path and bytes of every computing source file of the package (cached).
+
+    ``base``: another copy of the package (the tests'); the installed one by default.
+    """
     from texval.kit.cache import source_fingerprint
 
-    return source_fingerprint(PACKAGE, ("**/*.py", "**/*.glsl", "**/*.frag", "**/*.vert"), exclude=PRESENTATION_ONLY)
+    return source_fingerprint(PACKAGE if base is None else base, CODE_PATTERNS, exclude=PRESENTATION_ONLY)
+
+
+@functools.lru_cache(maxsize=None)
+def report_fingerprint(base=None) -> str:
+    """SHA-256 over every source file of the package, the presentation's included (cached).
+
+    A sweep's report is rebuilt on a rerun when this differs from the one that built it (``sweep.json``'s
+    ``report_code``): a new texval's report, with numbers that are still current.
+    """
+    from texval.kit.cache import source_fingerprint
+
+    return source_fingerprint(PACKAGE if base is None else base, REPORT_PATTERNS)
 
 
 def library_versions(*distributions: str) -> dict:

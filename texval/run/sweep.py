@@ -271,7 +271,7 @@ def sweep(session, out: Path, *, progress=None) -> dict:
     that this sweep does not produce are removed at the end (the
     directory's manifest; a file texval did not write is never removed).
     """
-    from texval.kit.fingerprint import code_fingerprint
+    from texval.kit.fingerprint import code_fingerprint, report_fingerprint
     from texval.kit.io import write_json
     from texval.kit.outputs import Manifest, prepare_out_dir
     from texval.reference.cache import scene_digest
@@ -308,7 +308,8 @@ def sweep(session, out: Path, *, progress=None) -> dict:
             for c, a in session.axes_by_group.items()}
     fp = hashlib.sha256(json.dumps({"axes": axes, "backends": list(session.backends), "light": session.light, "scene": digest,
                                     "texval": __version__}, sort_keys=True, default=repr).encode()).hexdigest()[:16]
-    stamp = {"scene": scene.name, "fingerprint": fp, "code": code_fingerprint(), "units": len(every),
+    stamp = {"scene": scene.name, "fingerprint": fp, "code": code_fingerprint(), "report_code": report_fingerprint(),
+             "units": len(every),
              "unsupported": _unsupported_list(unsupported), "backends": list(session.backends),
              "settings": axis_settings(session), "versions": sweep_versions()}
     stamp_path = out / "sweep.json"
@@ -375,7 +376,10 @@ def sweep(session, out: Path, *, progress=None) -> dict:
                     continue
                 finished(t, u.key(), res)
     keys = [u.key() for _, u in every]
-    if todo or not same_sweep or not _report_current(out, store, keys, [f for f in fixed if f != SWEEP_FILES[0]]):
+    # the report is rebuilt when a unit ran, when the sweep differs, when another texval's code wrote it (its
+    # numbers may be current while its pages are not: a new texval's report), or when a unit file is newer than it
+    same_report = same_sweep and old.get("report_code") == stamp["report_code"]
+    if todo or not same_report or not _report_current(out, store, keys, [f for f in fixed if f != SWEEP_FILES[0]]):
         for t in TECHNIQUES:
             if files[t.name]:
                 t.write_outputs(session, store, units[t.name])
