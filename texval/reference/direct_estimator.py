@@ -46,11 +46,7 @@ import time
 
 import numpy as np
 
-from texval.reference.mitsuba_kit import to_np
 from texval.scenes.model import Scene, is_area_light
-
-#: Most lanes (pixels x samples) traced in one kernel.
-MAX_LANES = 1 << 22
 
 
 def needs_own_estimator(scene: Scene) -> bool:
@@ -146,37 +142,20 @@ class DirectEstimator:
         return out
 
     def pass_image(self, seed: int, spp: int) -> np.ndarray:
-        """One pass: the mean of ``spp`` samples per pixel, radiance (H*W, 3) float64."""
+        """One pass: the mean of ``spp`` samples per pixel, radiance (H*W, 3) float64 (:func:`~texval.reference.dr_rays.camera_pass`)."""
         import drjit as dr
 
-        from texval.reference.dr_rays import rng, walk_surface
-        from texval.reference.mitsuba_kit import camera_sensor
+        from texval.reference.dr_rays import camera_pass, walk_surface
 
-        mi, scene = self.mi, self.scene
-        w, h = scene.camera.width, scene.camera.height
-        npix = w * h
-        spp = int(spp)
-        per_chunk = max(1, MAX_LANES // spp)
-        sensor = camera_sensor(mi, self.scene, self.origin)
-        out = np.zeros((npix, 3))
-        for start in range(0, npix, per_chunk):
-            m = min(per_chunk, npix - start)
-            n = m * spp
-            lane = dr.arange(mi.UInt32, n)
-            pix = lane // spp + dr.opaque(mi.UInt32, start)
-            sampler = rng(mi, n, seed, 0, idx=pix * spp + lane % spp)
-            film = mi.Point2f((mi.Float(pix % w) + sampler.next_float32()) / w, (mi.Float(pix // w) + sampler.next_float32()) / h)
-            ray, _ = sensor.sample_ray(0.0, 0.5, film, mi.Point2f(0.5, 0.5))
+        mi = self.mi
+
+        def radiance(ray, sampler):
             si, t, emitted = walk_surface(mi, self.ms, ray, sampler, opacity=self.opacity, emission=self.emission)
             valid = si.is_valid()
             scale = dr.select(valid, 1.0 / dr.maximum(1.0 - t, 1e-12), 0.0)
-            L = emitted + self._shade(si, valid, sampler) * scale
-            L = dr.select(dr.isfinite(L), L, 0.0)
-            dr.eval(L)  # one kernel for the three channels (each block sum would otherwise trace its own)
-            acc = mi.Color3f(dr.block_sum(L.x, spp), dr.block_sum(L.y, spp), dr.block_sum(L.z, spp)) / spp
-            dr.eval(acc)
-            out[start : start + m] = to_np(acc, np.float64).T
-        return out
+            return emitted + self._shade(si, valid, sampler) * scale
+
+        return camera_pass(mi, self.scene, self.origin, seed, spp, radiance)
 
 
 def render_own_direct(scene: Scene, *, spp_per_pass: int = 16, passes: int = 8, seed0: int = 0):

@@ -58,6 +58,46 @@ def rng(mi, n: int, seed: int, stream: int = 0, idx=None):
     return r
 
 
+#: The most lanes (pixels x samples) one kernel of :func:`camera_pass` traces.
+PASS_LANES = 1 << 22
+
+
+def camera_pass(mi, scene, origin, seed: int, spp: int, radiance, *, max_lanes: int = PASS_LANES) -> np.ndarray:
+    """One pass of a Monte Carlo estimator over ``scene``'s camera: the mean of ``spp`` samples per pixel, (H*W, 3) float64.
+
+    Each lane is one sample of one pixel: its sampler (:func:`rng`, stream 0, indexed by pixel and sample), a
+    uniform point in the pixel and the camera ray through it (:func:`texval.reference.mitsuba_kit.camera_sensor`,
+    camera-relative to ``origin``). ``radiance(ray, sampler)`` gives the lane's estimate (``mi.Color3f``); a
+    non-finite one counts as 0. Pixels are traced in chunks of at most ``max_lanes`` lanes, each chunk one kernel
+    for the three channels and one for their per-pixel sums.
+    """
+    import drjit as dr
+
+    from texval.reference.mitsuba_kit import camera_sensor, to_np
+
+    w, h = scene.camera.width, scene.camera.height
+    npix = w * h
+    spp = int(spp)
+    per_chunk = max(1, max_lanes // spp)
+    sensor = camera_sensor(mi, scene, origin)
+    out = np.zeros((npix, 3))
+    for start in range(0, npix, per_chunk):
+        m = min(per_chunk, npix - start)
+        n = m * spp
+        lane = dr.arange(mi.UInt32, n)
+        pix = lane // spp + dr.opaque(mi.UInt32, start)
+        sampler = rng(mi, n, seed, 0, idx=pix * spp + lane % spp)
+        film = mi.Point2f((mi.Float(pix % w) + sampler.next_float32()) / w, (mi.Float(pix // w) + sampler.next_float32()) / h)
+        ray, _ = sensor.sample_ray(0.0, 0.5, film, mi.Point2f(0.5, 0.5))
+        L = radiance(ray, sampler)
+        L = dr.select(dr.isfinite(L), L, 0.0)
+        dr.eval(L)  # one kernel for the three channels (each block sum would otherwise trace its own)
+        acc = mi.Color3f(dr.block_sum(L.x, spp), dr.block_sum(L.y, spp), dr.block_sum(L.z, spp)) / spp
+        dr.eval(acc)
+        out[start : start + m] = to_np(acc, np.float64).T
+    return out
+
+
 def _null_t(si, active):
     """First channel of the BSDF's null transmission at the hits (0 for ordinary BSDFs)."""
     import drjit as dr

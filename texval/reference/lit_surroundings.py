@@ -53,11 +53,8 @@ import time
 
 import numpy as np
 
-from texval.reference.mitsuba_kit import to_np
 from texval.scenes.model import Scene, is_area_light
 
-#: Most lanes (pixels x samples) traced in one kernel.
-MAX_LANES = 1 << 22
 INTEGRATOR = "texval_lit_surroundings"
 NOTE = ("radiance of the receivers from their surroundings, one bounce as a probe capture holds it: the emissive "
         "surfaces (one emitter and one BSDF sample, power heuristic, as Mitsuba's direct integrator) and the surfaces "
@@ -154,36 +151,15 @@ class LitSurroundings:
         return out
 
     def pass_image(self, seed: int, spp: int) -> np.ndarray:
-        """One pass: the mean of ``spp`` samples per pixel, radiance (H*W, 3) float64."""
-        import drjit as dr
+        """One pass: the mean of ``spp`` samples per pixel, radiance (H*W, 3) float64 (:func:`~texval.reference.dr_rays.camera_pass`)."""
+        from texval.reference.dr_rays import camera_pass
 
-        from texval.reference.dr_rays import rng
-        from texval.reference.mitsuba_kit import camera_sensor
-
-        mi, scene = self.mi, self.scene
-        w, h = scene.camera.width, scene.camera.height
-        npix = w * h
-        spp = int(spp)
-        per_chunk = max(1, MAX_LANES // spp)
-        sensor = camera_sensor(mi, scene, self.origin)
-        out = np.zeros((npix, 3))
-        for start in range(0, npix, per_chunk):
-            m = min(per_chunk, npix - start)
-            n = m * spp
-            lane = dr.arange(mi.UInt32, n)
-            pix = lane // spp + dr.opaque(mi.UInt32, start)
-            sampler = rng(mi, n, seed, 0, idx=pix * spp + lane % spp)
-            film = mi.Point2f((mi.Float(pix % w) + sampler.next_float32()) / w, (mi.Float(pix // w) + sampler.next_float32()) / h)
-            ray, _ = sensor.sample_ray(0.0, 0.5, film, mi.Point2f(0.5, 0.5))
+        def radiance(ray, sampler):
             si = self.ms.ray_intersect(ray)
             valid = si.is_valid()
-            L = si.emitter(self.ms, valid).eval(si, valid) + self._sample(si, valid, sampler)
-            L = dr.select(dr.isfinite(L), L, 0.0)
-            dr.eval(L)
-            acc = mi.Color3f(dr.block_sum(L.x, spp), dr.block_sum(L.y, spp), dr.block_sum(L.z, spp)) / spp
-            dr.eval(acc)
-            out[start : start + m] = to_np(acc, np.float64).T
-        return out
+            return si.emitter(self.ms, valid).eval(si, valid) + self._sample(si, valid, sampler)
+
+        return camera_pass(self.mi, self.scene, self.origin, seed, spp, radiance)
 
 
 def render_lit_surroundings(scene: Scene, *, spp_per_pass: int = 16, passes: int = 8, seed0: int = 0):
