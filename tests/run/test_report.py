@@ -496,3 +496,31 @@ def test_every_template_compiles_and_an_undefined_name_is_an_error():
         render("run_compare_head.html.j2", command="compare", scene="s")  # no backend
     assert str(render("run_compare_head.html.j2", command="compare", scene="<i>", backend="b")) == \
         "<h1>texval compare: &lt;i&gt; (b)</h1>"
+
+
+@pytest.mark.parametrize("biases", [[0.005, 0.02, 0.05], [0.004, 0.07], [0.004, 0.009], [0.001, 0.01, 0.1, 1.0]])
+def test_no_two_tick_labels_overlap(biases):
+    """A log bias axis of about a decade labels its minor ticks (3x10^-2, 4x10^-2, ...), whose wide labels ran into
+    each other (0.004..0.07) or touched (0.005..0.05, a sweep's report): in the drawn figure two neighbouring tick
+    labels of an axis are 2 px apart or more, and at least two stay drawn. The boxes are measured here with
+    matplotlib's own text extents of the labels the PNG draws."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    from texval.reports.plots import figure_png, rate_vs_bias_figure
+
+    curves = [{"label": "R=512", "color": "C0", "bias": biases, "rate": [0.1 / (1 + k) for k in range(len(biases))]}]
+    fig = rate_vs_bias_figure("acne", "acne rate", curves, threshold=1e-3)
+    figure_png(fig)
+    renderer = FigureCanvasAgg(fig).get_renderer()
+    fig.draw_without_rendering()
+    ax = fig.axes[0]
+    for axis, lo, hi in ((ax.xaxis, "x0", "x1"), (ax.yaxis, "y0", "y1")):
+        view = sorted(axis.get_view_interval())
+        labels = [(t.label1.get_window_extent(renderer), t.label1.get_text())
+                  for ticks, locs in ((axis.get_major_ticks, axis.get_majorticklocs()), (axis.get_minor_ticks, axis.get_minorticklocs()))
+                  for t, loc in zip(ticks(len(locs)), locs)
+                  if view[0] * (1 - 1e-9) <= loc <= view[1] * (1 + 1e-9) and t.label1.get_visible() and t.label1.get_text()]
+        labels.sort(key=lambda b: getattr(b[0], lo))
+        assert len(labels) >= 2, [t for _, t in labels]
+        for (a, ta), (b, tb) in zip(labels, labels[1:]):
+            assert getattr(a, hi) + 2 <= getattr(b, lo), f"{axis.axis_name}: {ta!r} runs into {tb!r}"

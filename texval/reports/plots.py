@@ -27,6 +27,10 @@ LEGEND_WIDTH = 0.22
 
 #: The least room (pixels) left of the y axis's label, from the figure's edge (:func:`fit_left_margin`).
 EDGE_PX = 3.0
+#: The least gap (pixels) between two neighbouring tick labels of an axis (:func:`thin_tick_labels`).
+TICK_LABEL_GAP_PX = 2.0
+#: The minor ticks of a decimal log axis that keep their labels when all of them would overlap.
+MINOR_LABEL_MANTISSAS = (2, 5)
 
 #: Rates (acne, leak) are shown on a symmetric-log axis, linear below this.
 RATE_LINTHRESH = 1e-4
@@ -83,7 +87,7 @@ def _new_figure(title: str, xlabel: str, ylabel: str):
     ax.set_title(title, fontsize=10)
     ax.set_xlabel(xlabel, fontsize=9)
     ax.set_ylabel(ylabel, fontsize=9)
-    ax.tick_params(labelsize=8)
+    ax.tick_params(which="both", labelsize=8)  # minor labels too (a log axis of about a decade labels them)
     ax.grid(True, which="major", alpha=0.3)
     return fig, ax
 
@@ -113,9 +117,68 @@ def fit_left_margin(fig) -> None:
     fig.subplots_adjust(left=sp.left + (EDGE_PX - box.x0) / (fig.get_figwidth() * fig.dpi))
 
 
+def drawn_tick_label_boxes(axis, renderer) -> list:
+    """The window extents of ``axis``'s tick labels that are drawn: major and minor, inside the view, not empty."""
+    lo, hi = sorted(axis.get_view_interval())
+    tol = 1e-9 * max(abs(lo), abs(hi), 1e-300)
+    boxes = []
+    for locs, ticks in ((axis.get_majorticklocs(), axis.get_major_ticks), (axis.get_minorticklocs(), axis.get_minor_ticks)):
+        for loc, tick in zip(locs, ticks(len(locs))):
+            label = tick.label1
+            if lo - tol <= loc <= hi + tol and label.get_visible() and label.get_text():
+                boxes.append(label.get_window_extent(renderer))
+    return boxes
+
+
+def thin_tick_labels(fig) -> None:
+    """Label fewer minor ticks of an axis where two of its drawn tick labels would overlap.
+
+    A log axis spanning about a decade labels its minor ticks too (``3×10⁻²``, ``4×10⁻²``), and neighbours of
+    those wide labels ran into each other. Such an axis keeps the labels of the minor ticks at 2 and 5 times a
+    power of ten, in matplotlib's notation, and none if those still overlap (any other axis goes straight to
+    none); the major labels and every tick mark stay. Idempotent, like :func:`fit_left_margin`, which runs after
+    it.
+    """
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.ticker import NullFormatter
+
+    renderer = FigureCanvasAgg(fig).get_renderer()
+
+    def overlapping(axis, lo, hi) -> bool:
+        fig.draw_without_rendering()  # the ticks' labels and positions as the PNG will draw them
+        boxes = sorted(drawn_tick_label_boxes(axis, renderer), key=lambda b: getattr(b, lo))
+        return any(getattr(a, hi) + TICK_LABEL_GAP_PX > getattr(b, lo) for a, b in zip(boxes, boxes[1:]))
+
+    for ax in fig.axes:
+        for axis, lo, hi in ((ax.xaxis, "x0", "x1"), (ax.yaxis, "y0", "y1")):
+            decimal_log = axis.get_scale() == "log" and getattr(axis.get_transform(), "base", None) == 10
+            steps = ([_mantissa_formatter(MINOR_LABEL_MANTISSAS)] if decimal_log else []) + [NullFormatter()]
+            for formatter in steps:
+                if isinstance(axis.get_minor_formatter(), NullFormatter) or not overlapping(axis, lo, hi):
+                    break
+                axis.set_minor_formatter(formatter)
+
+
+def _mantissa_formatter(mantissas):
+    """Labels ``m×10ᵉ`` (matplotlib's mathtext, as its log formatter writes them) of the ticks whose mantissa m is
+    one of ``mantissas``; the others get none."""
+    from matplotlib.ticker import FuncFormatter
+
+    def label(x, pos=None):
+        if not (math.isfinite(x) and x > 0):
+            return ""
+        e = math.floor(math.log10(x) + 1e-9)
+        m = x / 10.0**e
+        hit = [k for k in mantissas if abs(m - k) < 1e-6 * k]
+        return f"$\\mathdefault{{{hit[0]:g}\\times10^{{{e}}}}}$" if hit else ""
+
+    return FuncFormatter(label)
+
+
 def _png(fig) -> bytes:
     from matplotlib.backends.backend_agg import FigureCanvasAgg
 
+    thin_tick_labels(fig)
     fit_left_margin(fig)
     FigureCanvasAgg(fig)
     buf = io.BytesIO()
@@ -136,6 +199,7 @@ def point_positions(fig, xs: Sequence[float], ys: Sequence[float]) -> list[tuple
     label needs it, before the positions are read), so the PNG is the figure at :data:`DPI`."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
 
+    thin_tick_labels(fig)
     fit_left_margin(fig)
     FigureCanvasAgg(fig)
     ax = fig.axes[0]
