@@ -16,6 +16,14 @@ One frame is:
    texel's world width and the unshadowed radiance (Lambertian for
    ``diffuse``, the format's GGX blend of ``brdf.glsl`` for ``glossy``).
 
+Where no light's map is fitted to the G-buffer (every light but a directional
+one without cascades), pass 1 is not drawn on its own: the first light's
+lighting pass writes the G-buffer's targets too (``GBUFFER_OUT`` in
+``light.frag``: the same vertex shader, depth test, alpha test and output
+values), so the camera's geometry is drawn once less, which is what a large
+scene on a software rasterizer pays for. The two ways give the same arrays
+bit for bit (``tests/rasterized/test_merged_gbuffer.py``).
+
 Materials with an ``opacity`` map are alpha-tested (discarded where the
 opacity at ``(u, 1 - v)`` is below ``config.alpha_threshold``) in the
 G-buffer and lighting passes, and in the depth passes when
@@ -225,27 +233,29 @@ class ShadowRenderer(MomentMaps, CascadedMaps):
         self._set(prog, "alpha_threshold", float(alpha_threshold))
 
         def per_object(p, o):
-            mat = scene.material_of(o)
-            self._set(p, "object_id", o.index)
-            self._set_opacity(p, mat, textures)
-            emit = mat.radiance if mat.type == "emissive" else np.zeros(3)
-            if isinstance(emit, Texture):
-                textures[id(emit)].use(UNIT_EMISSION)
-                self._set(p, "emission_tex", UNIT_EMISSION)
-                self._set(p, "use_emission_tex", True)
-            else:
-                self._set(p, "use_emission_tex", False)
-                self._set(p, "emission", np.asarray(emit, np.float32)[:3])
+            self._set_opacity(p, scene.material_of(o), textures)
+            self._set_gbuffer_object(p, scene, o, textures)
 
         fbo.use()
         fbo.clear(0.0, 0.0, 0.0, 0.0, depth=1.0)
         ctx.enable(moderngl.DEPTH_TEST)
         ctx.disable(moderngl.CULL_FACE)
         self._draw(prog, objs, per_object)
-        out = [flip_gl_rows(np.frombuffer(fbo.read(attachment=i, components=4, dtype="f4"), np.float32).reshape(h, w, 4)) for i in range(3)]
-        pos, nrm, emit = out
-        object_id = np.rint(nrm[..., 3]).astype(np.int32) - 1
-        return pos[..., :3], nrm[..., :3], object_id, emit[..., :3]
+        return gbuffer_arrays(*(self.read(fbo, h, w, i) for i in range(3)))
+
+    def _set_gbuffer_object(self, prog, scene: Scene, o, textures) -> None:
+        """The G-buffer outputs' per-object uniforms: the object's id and its emitted radiance (value or map on
+        :data:`UNIT_EMISSION`)."""
+        mat = scene.material_of(o)
+        self._set(prog, "object_id", o.index)
+        emit = mat.radiance if mat.type == "emissive" else np.zeros(3)
+        if isinstance(emit, Texture):
+            textures[id(emit)].use(UNIT_EMISSION)
+            self._set(prog, "emission_tex", UNIT_EMISSION)
+            self._set(prog, "use_emission_tex", True)
+        else:
+            self._set(prog, "use_emission_tex", False)
+            self._set(prog, "emission", np.asarray(emit, np.float32)[:3])
 
     def fit(self, scene: Scene, light, config: ShadowSettings, gpos=None, gnrm=None, gid=None, *, whole_scene: bool = False) -> LightView:
         """The light's fitted map projection (camera-relative).
@@ -315,7 +325,7 @@ class ShadowRenderer(MomentMaps, CascadedMaps):
         return tex, (time.perf_counter() - t0) * 1e3
 
     def light_pass(self, scene: Scene, light, lv: LightView, tex, config: ShadowSettings, *, taps: bool = False, moments=None,
-                   cascades=None):
+                   cascades=None, gbuffer: bool = False):
         """Shadow lookup from the camera.
 
         Returns
@@ -328,6 +338,11 @@ class ShadowRenderer(MomentMaps, CascadedMaps):
             (K = 1, or k*k for PCF); tap i is lit when its value <= bias.
             Not available for the ``hw`` filter, whose compare happens in
             the sampler, nor for the moment maps.
+        *gbuffer_out
+            With ``gbuffer`` (not with ``taps``): the camera G-buffer of
+            :meth:`gbuffer` as four more items, written by the same draw
+            (the same vertex shader, depth test, alpha test and outputs as
+            the G-buffer pass, so the same fragments and values).
 
         ``moments`` is the prefiltered moment map of :meth:`moment_pass`,
         required for the moment filters. ``cascades`` is ``(splits,
@@ -341,24 +356,36 @@ class ShadowRenderer(MomentMaps, CascadedMaps):
             raise ValueError("the hw filter compares in the sampler: it has no per-tap differences")
         if config.is_moment_map and (taps or moments is None):
             raise ValueError(f"the {config.filter} filter needs its moment map (moments=) and has no per-tap differences")
+        if taps and gbuffer:
+            raise ValueError("the per-tap differences and the G-buffer do not share a pass")
         ctx = self.ctx
         objs, textures = self._upload(scene)
         w, h = scene.camera.width, scene.camera.height
-        n_targets = 1 + -(-config.pcf_taps**2 // 4) if taps else 2
+        n_targets = 1 + -(-config.pcf_taps**2 // 4) if taps else (5 if gbuffer else 2)
         fbo = self._camera_fbo(w, h, n_targets)
-        defines = {"TAPS_OUT": n_targets - 1} if taps else {}
+        defines = {"TAPS_OUT": n_targets - 1} if taps else ({"GBUFFER_OUT": 1} if gbuffer else {})
         prog = self._light_program(light, config, cascades=cascades, **defines)
         samplers = self._bind_light(prog, scene, light, lv, tex, config, view_proj=camera_view_proj(scene), eye=np.zeros(3),
                                     moments=moments, cascades=cascades)
+        per_object = self._light_per_object(scene, textures)
+        if gbuffer:
+            self._set(prog, "emission_tex", UNIT_EMISSION)
+            light_object = per_object
+
+            def per_object(p, o):
+                light_object(p, o)
+                self._set_gbuffer_object(p, scene, o, textures)
 
         fbo.use()
         fbo.clear(0.0, 0.0, 0.0, 0.0, depth=1.0)
         ctx.enable(moderngl.DEPTH_TEST)
         ctx.disable(moderngl.CULL_FACE)
-        self._draw(prog, objs, self._light_per_object(scene, textures))
-        out = [flip_gl_rows(np.frombuffer(fbo.read(attachment=i, components=4, dtype="f4"), np.float32).reshape(h, w, 4)) for i in range(n_targets)]
+        self._draw(prog, objs, per_object)
+        out = [self.read(fbo, h, w, i) for i in range(n_targets)]
         if taps:
             out = [out[0], np.concatenate(out[1:], axis=2)[..., : config.pcf_taps**2]]
+        elif gbuffer:
+            out = [out[0], out[1], *gbuffer_arrays(*out[2:])]
         for s in samplers:
             s.release()
         return out
@@ -511,12 +538,20 @@ class ShadowRenderer(MomentMaps, CascadedMaps):
             ``depth`` is w, ``stored_depth`` is w' at the nearest texel and
             ``texel_world`` the texel width; ``extra`` holds ``cube_face``
             for point lights and ``radiance`` (unshadowed). ``timing_ms``
-            has ``gbuffer``, ``depth_pass_<i>``, ``light_pass_<i>``,
+            has ``gbuffer`` (only where the G-buffer is a pass of its own,
+            see below), ``depth_pass_<i>``, ``light_pass_<i>``,
             ``frame`` (everything, read-backs and scoring outputs included)
             and ``technique`` (the depth and lighting passes with the
             read-back of their result, plus the G-buffer pass when a
             directional map is fitted to it: what a renderer using the
             technique pays).
+
+        Where no light's map is fitted to the G-buffer (spot and point
+        lights, cascades), the G-buffer is written by the first light's
+        lighting pass (:meth:`light_pass` with ``gbuffer``): the same
+        fragments and values as the G-buffer pass, with the camera's
+        geometry drawn once for both; ``light_pass_<i>`` then includes the
+        G-buffer's three extra outputs.
         """
         t_frame = time.perf_counter()
         origin = scene.camera.position
@@ -528,11 +563,18 @@ class ShadowRenderer(MomentMaps, CascadedMaps):
                     f"light {i} ({scene.lights[i].type}) of scene {scene.name!r}: moderngl shadow maps support "
                     f"{', '.join(LIGHT_TYPES)} lights, not area lights (yet)"
                 )
-        t0 = time.perf_counter()
-        gpos, gnrm, gid, emit = self.gbuffer(scene, config)
-        timing = {"gbuffer": (time.perf_counter() - t0) * 1e3}
-        valid = gid >= 0
-        shaded = emit.copy()
+        # one camera pass for the G-buffer and the first light's lighting where no light's map is fitted to the
+        # G-buffer (the depth pass does not wait for it): a large scene's geometry is drawn from the camera once
+        # less; else the G-buffer pass first
+        merged = bool(lights) and not any(fit_needs_gbuffer(scene.lights[i], config) for i in lights)
+        timing = {}
+        gpos = gnrm = gid = None
+        if not merged:
+            t0 = time.perf_counter()
+            gpos, gnrm, gid, emit = self.gbuffer(scene, config)
+            timing["gbuffer"] = (time.perf_counter() - t0) * 1e3
+            valid = gid >= 0
+            shaded = emit.copy()
         frames = []
         fits = {}
         for i in lights:
@@ -549,8 +591,13 @@ class ShadowRenderer(MomentMaps, CascadedMaps):
                 else:
                     tex, ms = self.depth_pass(scene, light, lv, config)
             t0 = time.perf_counter()
-            shadow, rad = self.light_pass(scene, light, lv, tex, config, moments=mtex, cascades=cascades)
+            shadow, rad, *gbuf = self.light_pass(scene, light, lv, tex, config, moments=mtex, cascades=cascades,
+                                                 gbuffer=gpos is None)
             timing[f"light_pass_{i}"] = (time.perf_counter() - t0) * 1e3
+            if gbuf:
+                gpos, gnrm, gid, emit = gbuf
+                valid = gid >= 0
+                shaded = emit.copy()
             timing[f"depth_pass_{i}"] = ms
             tex.release()
             if mtex is not None:
@@ -583,7 +630,7 @@ class ShadowRenderer(MomentMaps, CascadedMaps):
         # lighting pass (with the read-back of its result), plus the G-buffer
         # pass when a directional map is fitted to it; not the scoring extras
         timing["technique"] = sum(timing[f"depth_pass_{i}"] + timing[f"light_pass_{i}"] for i in lights) + (
-            timing["gbuffer"] if any(scene.lights[i].type == "directional" and config.cascades == 1 for i in lights) else 0.0
+            timing["gbuffer"] if any(fit_needs_gbuffer(scene.lights[i], config) for i in lights) else 0.0
         )
         return Frame(
             backend="moderngl",
@@ -616,6 +663,18 @@ ForwardRenderer = ShadowRenderer
 
 #: Triangles an object keeps in :meth:`ShadowRenderer.warm_up`'s untimed frame.
 WARM_UP_FACES = 8
+
+
+def gbuffer_arrays(pos: np.ndarray, nrm: np.ndarray, emit: np.ndarray):
+    """The G-buffer's three RGBA targets as (position_rel (H,W,3), normal (H,W,3), object_id (H,W), emission (H,W,3))."""
+    object_id = np.rint(nrm[..., 3]).astype(np.int32) - 1
+    return pos[..., :3], nrm[..., :3], object_id, emit[..., :3]
+
+
+def fit_needs_gbuffer(light, config: ShadowSettings) -> bool:
+    """Whether ``light``'s map is fitted to the camera's G-buffer (a directional map without cascades): its
+    depth pass then waits for the G-buffer."""
+    return light.type == "directional" and config.cascades == 1
 
 
 def few_triangles(scene: Scene, faces: int = WARM_UP_FACES) -> Scene:

@@ -222,12 +222,14 @@ def test_each_pass_is_timed(renderer, scene, reference, name):
     ras = renderer.render(sc, cfg, lights=[0])
     wall = (time.perf_counter() - t0) * 1e3
     tm = ras.timing_ms
-    passes = tm["gbuffer"] + tm["depth_pass_0"] + tm["light_pass_0"]
-    assert min(tm["gbuffer"], tm["depth_pass_0"], tm["light_pass_0"]) > 0, tm
+    # a spot map does not wait for the G-buffer: the lighting pass writes it (no pass of its own)
+    assert ("gbuffer" in tm) == (sc.lights[0].type == "directional"), tm
+    gb = tm.get("gbuffer", 0.0)
+    passes = gb + tm["depth_pass_0"] + tm["light_pass_0"]
+    assert min(tm.get("gbuffer", 1.0), tm["depth_pass_0"], tm["light_pass_0"]) > 0, tm
     assert passes <= tm["frame"] <= wall, (tm, wall)
     assert tm["frame"] >= tol.TIMING_FRAME_MIN_SHARE * wall, (tm, wall)
     # technique: depth and lighting passes, plus the G-buffer where a directional map is fitted to it
-    gb = tm["gbuffer"] if sc.lights[0].type == "directional" else 0.0
     assert tm["technique"] == pytest.approx(tm["depth_pass_0"] + tm["light_pass_0"] + gb, rel=1e-12)
     e = build_result(sc, "moderngl", cfg, reference(name), ras, [0])
     assert e["lights"][0]["depth_pass_ms"] == round(tm["depth_pass_0"], 3)

@@ -16,6 +16,10 @@
 // location 1; with TAPS_OUT the per-tap depth differences instead of the
 // radiance; with SHADED_OUT only (V * radiance, 0) at location 0, for
 // multipass lighting that adds the lights up with blending.
+// With GBUFFER_OUT also the camera G-buffer of gbuffer.frag at locations 2-4
+// (position, normal and object id, emitted radiance: the same values), so a
+// frame whose first light's map does not depend on the G-buffer draws the
+// camera's geometry once for both.
 //#include "brdf.glsl"
 in vec3 v_pos;
 in vec3 v_normal;
@@ -70,6 +74,15 @@ uniform sampler2D moment_map;
 layout(location = 0) out vec4 o_shaded;   // V * radiance, 0
 #else
 layout(location = 0) out vec4 o_shadow;   // V, w, w' (nearest texel), texel width
+#endif
+#ifdef GBUFFER_OUT
+uniform int object_id;
+uniform vec3 emission;
+uniform bool use_emission_tex;
+uniform sampler2D emission_tex;
+layout(location = 2) out vec4 o_pos;
+layout(location = 3) out vec4 o_normal;
+layout(location = 4) out vec4 o_emit;
 #endif
 #ifdef TAPS_OUT
 // TAPS_OUT = number of vec4 targets for the taps: ceil(NTAPS / 4), at most 7 (pcf5 needs 25 slots)
@@ -316,6 +329,12 @@ void main() {
     vec2 st = vec2(v_uv.x, 1.0 - v_uv.y);
     // the alpha test last: every derivative above is taken in uniform control flow
     if (use_opacity_tex && texture(opacity_tex, st).r < alpha_threshold) discard;
+#ifdef GBUFFER_OUT
+    o_pos = vec4(v_pos, 1.0);
+    o_normal = vec4(normalize(v_normal), float(object_id + 1));
+    vec3 emitted = use_emission_tex ? texture(emission_tex, st).rgb : emission;
+    o_emit = vec4(gl_FrontFacing ? emitted : vec3(0.0), 1.0);
+#endif
 #ifdef TAPS_OUT
     o_shadow = vec4(V, w, w_stored, texel_world(v_pos));
     for (int i = 0; i < 4 * TAPS_OUT; ++i) o_taps[i / 4][i % 4] = (i < NTAPS) ? taps[min(i, NTAPS - 1)] : 0.0;
