@@ -26,7 +26,9 @@ then the median of ``--repeat`` calls (warm, kernels in memory).
 
 ``--compare`` also times ``texval compare SCENE --json`` as whole processes:
 with an empty reference cache (cold) and again on that cache (warm), with
-each one's peak resident memory.
+each one's peak resident memory. ``--compare-repeat N`` takes N such pairs,
+each beside a fresh process's first call of the bare queries (a big scene's
+single runs vary by 20 % on a shared machine), and prints the medians.
 ``--big N,S`` adds a generated scene (not in the library) of a spot light
 over a floor and N icospheres of subdivision S, written to a temporary
 folder; ``--big-only`` leaves the library scenes out.
@@ -39,7 +41,7 @@ runnable).
 Usage::
 
     python benchmarks/bench_reference_limit.py [SCENE ...] [--size 512] [--k 4] [--repeat 3] [--compare]
-        [--big N,S [--big-only]] [--json OUT]
+        [--compare-repeat N] [--big N,S [--big-only]] [--json OUT]
 """
 
 from __future__ import annotations
@@ -337,6 +339,8 @@ def main(argv=None) -> int:
     ap.add_argument("--k", type=int, default=4, help="K of the K x K grid")
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--compare", action="store_true", help="also time whole texval compare processes, cold and warm")
+    ap.add_argument("--compare-repeat", type=int, default=1, metavar="N",
+                    help="with --compare: N pairs of (cold and warm compare, a fresh bare first call), and their medians")
     ap.add_argument("--tiny", action="store_true", help="32 px spot_cube, K=2, one repeat (smoke test)")
     ap.add_argument("--json", help="write the measurements to this file")
     ap.add_argument("--big-only", action="store_true", help="with --big: leave the library scenes out")
@@ -361,14 +365,24 @@ def main(argv=None) -> int:
             on = _run_child(name, a.size, a.k, a.repeat, warm_dir)
             result[name] = {"kernel_cache_off": off, "kernel_cache_on": on, "targets": _table(name, a.size, a.k, off, on)}
             if a.compare:
-                c = _compare(name, a.size)
-                result[name]["compare"] = c
-                print(f"texval compare {name} --json as a process: cold {c['cold_ms']:.0f} ms ({c['cold_peak_mb']:.0f} MB peak), "
-                      f"warm {c['warm_ms']:.0f} ms ({c['warm_peak_mb']:.0f} MB), cold / warm = {c['cold_over_warm']:.2f} (target <= 2)")
-                b = on["first"]["bare"]
-                bare = b["build"] + b["total_1"] + b["total_grid"] + on["import_ms"]
-                print(f"  cold compare / (Mitsuba import + one scene build + bare 1 and {a.k}x{a.k} ray queries) = "
-                      f"{c['cold_ms'] / bare:.2f} (target <= 2 on the 10.5 M-triangle scene)")
+                pairs = []
+                for r in range(a.compare_repeat):
+                    if r:  # another first call of the bare queries, next to this pair's compare processes
+                        on = _run_child(name, a.size, a.k, 1, warm_dir)
+                    c = _compare(name, a.size)
+                    b = on["first"]["bare"]
+                    c["bare_ms"] = b["build"] + b["total_1"] + b["total_grid"] + on["import_ms"]
+                    c["cold_over_bare"] = c["cold_ms"] / c["bare_ms"]
+                    pairs.append(c)
+                    print(f"texval compare {name} --json as a process: cold {c['cold_ms']:.0f} ms ({c['cold_peak_mb']:.0f} MB peak), "
+                          f"warm {c['warm_ms']:.0f} ms ({c['warm_peak_mb']:.0f} MB), cold / warm = {c['cold_over_warm']:.2f} (target <= 2)")
+                    print(f"  cold compare / (Mitsuba import + one scene build + bare 1 and {a.k}x{a.k} ray queries, "
+                          f"{c['bare_ms']:.0f} ms) = {c['cold_over_bare']:.2f} (target <= 2 on the 10.5 M-triangle scene)")
+                result[name]["compare"] = pairs[0] if len(pairs) == 1 else pairs
+                if len(pairs) > 1:
+                    for key, what in (("cold_over_warm", "cold / warm"), ("cold_over_bare", "cold compare / bare")):
+                        v = sorted(c[key] for c in pairs)
+                        print(f"  {what} over {len(v)} pairs: median {statistics.median(v):.2f} (min {v[0]:.2f}, max {v[-1]:.2f})")
     print(f"load average {os.getloadavg()[0]:.2f}")
     if a.json:
         with open(a.json, "w") as fh:
