@@ -83,6 +83,58 @@ def test_adaptive_supersample_equals_the_full_grid_at_128(mi, name):
     assert diff <= ADAPTIVE_PIXELS_DIFFERENT, f"{name}: {diff} pixels differ ({traced} of {total} traced)"
 
 
+def _generated_adaptive_against_full(doc, k=4):
+    """(pixels whose adaptive V*_ss or weight differ from the full grid's, pixels traced, pixels) of a generated scene
+    document, or None when no delta light casts shadows there."""
+    import tempfile
+
+    from texval.reference.render import SUPERSAMPLE_STATS, render_reference
+    from texval.scenes import load_scene_file
+    from tests.scenes.strategies import write_scene
+
+    # the documents' own views are 1 x 1 to 24 x 3 pixels, where every pixel is on the image's border (always traced)
+    doc = {**doc, "camera": {**doc["camera"], "resolution": [GENERATED_VIEW[0], GENERATED_VIEW[1]]}}
+    with tempfile.TemporaryDirectory() as d:
+        sc = load_scene_file(write_scene(doc, Path(d)))
+        if not any(not is_area_light(lt) and lt.casts_shadows for lt in sc.lights):
+            return None
+        a = render_reference(sc, shaded=False, supersample=k, adaptive=True)
+        traced = SUPERSAMPLE_STATS["traced"]
+        b = render_reference(sc, shaded=False, supersample=k, adaptive=False)
+    return _ss_differences(a, b), traced, sc.camera.width * sc.camera.height
+
+
+#: The view of the generated scenes in the adaptive test (pixels): large enough that uniform pixels are skipped.
+GENERATED_VIEW = (96, 72)
+
+
+def _generated_scene_docs():
+    from tests.scenes.strategies import scene_docs
+
+    return scene_docs()
+
+
+@settings(max_examples=40, deadline=None, derandomize=True, database=None)
+@given(doc=_generated_scene_docs())
+def test_adaptive_supersample_equals_the_full_grid_on_generated_scenes(mi, doc):
+    """The scenes of the generated-scene tests (any lights and cameras, textures, opacity maps, coplanar and
+    intersecting objects, lights inside boxes), seen at 40 x 30 pixels: the adaptive V*_ss is the full grid's."""
+    got = _generated_adaptive_against_full(doc)
+    if got is not None:
+        diff, traced, total = got
+        assert diff <= ADAPTIVE_PIXELS_DIFFERENT, f"{diff} pixels differ ({traced} of {total} traced): {doc}"
+
+
+@pytest.mark.slow
+@settings(max_examples=300, deadline=None)
+@given(doc=_generated_scene_docs())
+def test_adaptive_supersample_equals_the_full_grid_on_many_generated_scenes(mi, doc):
+    got = _generated_adaptive_against_full(doc)
+    if got is not None:
+        diff, traced, total = got
+        assert diff <= ADAPTIVE_PIXELS_DIFFERENT, f"{diff} pixels differ ({traced} of {total} traced): {doc}"
+
+
 @pytest.mark.parametrize("name", _delta_scenes())
 def test_the_grid_counted_in_dr_jit_is_the_counting_rule_on_the_fine_camera(mi, name):
     """V*_ss traced and counted per pixel in Dr.Jit (``traced_blocks``) against a second method: the K W x K H
