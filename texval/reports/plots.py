@@ -145,7 +145,7 @@ def thin_tick_labels(fig) -> None:
     renderer = FigureCanvasAgg(fig).get_renderer()
 
     def overlapping(axis, lo, hi) -> bool:
-        fig.draw_without_rendering()  # the ticks' labels and positions as the PNG will draw them
+        axis.get_tightbbox(renderer)  # lays out the axis's ticks and labels as the PNG will draw them
         boxes = sorted(drawn_tick_label_boxes(axis, renderer), key=lambda b: getattr(b, lo))
         return any(getattr(a, hi) + TICK_LABEL_GAP_PX > getattr(b, lo) for a, b in zip(boxes, boxes[1:]))
 
